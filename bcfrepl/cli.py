@@ -1,0 +1,134 @@
+"""Command line of bcfrepl: ``bcfrepl gait | params | tasks ...``.
+
+Every argument is checked before any simulation runs; a bad one ends the command with
+exit code 2 and one line naming it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+class UsageError(Exception):
+    """A bad argument: printed as one line, exit code 2."""
+
+
+def _floats(text: str, what: str) -> list[float]:
+    try:
+        vals = [float(x) for x in str(text).split(",") if x.strip() != ""]
+    except ValueError:
+        raise UsageError(f"--{what}: expected a number or a comma-separated list, got {text!r}") from None
+    if not vals or not all(math.isfinite(v) for v in vals):
+        raise UsageError(f"--{what}: expected finite numbers, got {text!r}")
+    return vals
+
+
+def _params(spec: str):
+    from .params import load_params
+    try:
+        return load_params(spec)
+    except (ValueError, KeyError) as e:
+        raise UsageError(f"--params: {e}") from None
+
+
+def _gait_from_args(args, params):
+    from .gaits import Gait
+    psi = _floats(args.psi, "psi")
+    n = params.n_joints
+    if len(psi) not in (1, n - 1):
+        raise UsageError(f"--psi: give one lag or {n - 1} comma-separated lags, got {len(psi)}")
+    freq = _floats(args.freq, "freq")
+    if len(freq) != 1 or freq[0] <= 0:
+        raise UsageError(f"--freq: must be one number > 0 Hz, got {args.freq!r}")
+    amp = _floats(args.amp, "amp")
+    offsets = _floats(args.offsets, "offsets")
+    if len(amp) not in (1, n):
+        raise UsageError(f"--amp: give one amplitude or {n}, got {len(amp)}")
+    if len(offsets) not in (1, n):
+        raise UsageError(f"--offsets: give one offset or {n}, got {len(offsets)}")
+    if args.head not in ("big", "small"):
+        raise UsageError(f"--head: must be 'big' or 'small', got {args.head!r}")
+    g = Gait.make(psi, freq[0], amp, offsets, args.head, n_joints=n)
+    try:
+        g.validate(params)
+    except ValueError as e:
+        raise UsageError(f"--{str(e).split(':')[0]}: {str(e).split(':', 1)[1].strip()}") from None
+    return g
+
+
+def cmd_gait(args) -> int:
+    from .gaits import EvalConfig, evaluate_one
+    params = _params(args.params)
+    gait = _gait_from_args(args, params)
+    res = evaluate_one(gait, params, EvalConfig())
+    if args.json:
+        print(json.dumps(res, allow_nan=True))
+    else:
+        for k, v in res.items():
+            print(f"{k:28s} {v}")
+    return 0
+
+
+def cmd_params(args) -> int:
+    p = _params(args.params)
+    if args.json:
+        print(json.dumps(p.to_dict()))
+        return 0
+    from .params import RobotParams
+    rows = RobotParams.table()
+    for r in rows:
+        print(f"{r['name']:32s} {str(getattr(p, r['name'])):28s} {r['unit']:10s} {r['source']:15s} {r['doc']}")
+    return 0
+
+
+def cmd_tasks(args) -> int:
+    from . import tasks
+    for name in tasks.ALL_TASKS:
+        print(name)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="bcfrepl", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    g = sub.add_parser("gait", help="evaluate one open-loop CPG gait on the mount and swimming freely")
+    g.add_argument("--psi", required=True, help="neighbour lag(s) in rad: one for all, or a comma list of 3")
+    g.add_argument("--freq", default="1.0", help="tail-beat frequency in Hz (default 1.0)")
+    g.add_argument("--amp", default="0.3", help="CPG amplitude U in rad, one or one per joint (default 0.3)")
+    g.add_argument("--offsets", default="0", help="CPG offsets D in rad, one or one per joint (default 0)")
+    g.add_argument("--head", default="big", help="big | small (default big)")
+    g.add_argument("--params", default="default", help="parameter set: default | uncalibrated | FILE.json")
+    g.add_argument("--json", action="store_true", help="print one JSON object")
+    g.set_defaults(func=cmd_gait)
+
+    p = sub.add_parser("params", help="show a parameter set with units and sources")
+    p.add_argument("--params", default="default")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_params)
+
+    t = sub.add_parser("tasks", help="list the registered dm_control tasks")
+    t.set_defaults(func=cmd_tasks)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return args.func(args)
+    except UsageError as e:
+        print(f"bcfrepl {args.cmd}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"bcfrepl {args.cmd}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,223 @@
+"""Typed, documented physical parameter sets of the simulated BCFbot (paper Sec. 3.4, 4.1).
+
+Every number that reaches the MuJoCo model lives here, with its unit in its name and
+its *source*: ``paper`` (stated in Hameed et al. 2025), ``assumption`` (our choice, the
+paper is silent; the reason is in the doc string), ``mujoco-default`` (MuJoCo's own
+default, kept on purpose) or ``calibration`` (fitted, see ``bcfrepl.calibrate``).
+
+A parameter set is a frozen dataclass, :class:`RobotParams`. Named sets:
+
+``uncalibrated``
+    The paper's geometry and MuJoCo's default fluid coefficients.
+``default``
+    The set every command uses unless told otherwise. Until the calibration issue
+    lands it is ``uncalibrated``; the calibration replaces it with a fitted file in
+    ``data/params/`` and records that in this module.
+
+A parameter *file* is JSON: ``{"base": "uncalibrated", "values": {"fluid_density_kg_m3": 1000}}``.
+Unknown keys are an error (a typo must not silently leave the default in place).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+SOURCES = ("paper", "assumption", "mujoco-default", "calibration")
+
+
+def _p(value: Any, unit: str, source: str, doc: str):
+    assert source in SOURCES, source
+    return field(default=value, metadata={"unit": unit, "source": source, "doc": doc})
+
+
+# MuJoCo's default fluidcoef: blunt drag, slender drag, angular drag, Kutta lift, Magnus lift.
+MUJOCO_DEFAULT_FLUIDCOEF = (0.5, 0.25, 1.5, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Physical parameters of the BCFbot model; see the module doc for sources."""
+
+    # --- body plan (paper Sec. 4.1) --------------------------------------------------
+    n_joints: int = _p(4, "1", "paper", "Four 1-DoF yaw joints (Sec. 4.1).")
+    joint_spacing_m: float = _p(0.065, "m", "paper", "Distance between consecutive joints (Sec. 4.1).")
+    last_link_length_m: float = _p(
+        0.065, "m", "assumption",
+        "Length of the segment behind joint 4 that carries the fin; the paper gives only the "
+        "joint spacing, so the last segment is taken as long as the others.")
+    link_width_m: float = _p(0.02, "m", "assumption", "Lateral width of the rectangular link bars (servo housings).")
+    link_height_m: float = _p(0.03, "m", "assumption", "Vertical height of the link bars.")
+    body_density_kg_m3: float = _p(
+        1000.0, "kg/m^3", "assumption",
+        "Density of head and links: the robot is trimmed to neutral buoyancy (Sec. 4.2).")
+
+    # --- head (Fig. 2: big head with Pi and battery, small head for backward swimming) -
+    head: str = _p("big", "-", "paper", "Which head is fitted: 'big' (Sec. 4-6.2) or 'small' (Sec. 6.3).")
+    big_head_semi_axes_m: tuple = _p(
+        (0.06, 0.03, 0.025), "m", "assumption",
+        "Semi-axes (x forward, y lateral, z up) of the big ellipsoid head; 12 x 6 x 5 cm holds a "
+        "Raspberry Pi 4B (8.5 x 5.6 cm) and a battery.")
+    small_head_semi_axes_m: tuple = _p(
+        (0.04, 0.025, 0.02), "m", "assumption", "Semi-axes of the small head of Fig. 2 (right).")
+    big_head_mass_kg: float = _p(
+        0.0, "kg", "assumption",
+        "Mass of the big head; 0 means 'from the ellipsoid volume at body density' (neutral buoyancy).")
+    small_head_mass_kg: float = _p(0.0, "kg", "assumption", "Mass of the small head; 0 = from volume.")
+
+    # --- caudal fin (Sec. 4.1: 0.7 mm carbon-fibre sheet) -----------------------------
+    fin_thickness_m: float = _p(0.0007, "m", "paper", "Caudal fin sheet thickness (Sec. 4.1).")
+    fin_chord_m: float = _p(0.07, "m", "assumption", "Fin length along the body axis.")
+    fin_span_m: float = _p(0.08, "m", "assumption", "Fin height (dorso-ventral span).")
+    fin_density_kg_m3: float = _p(1600.0, "kg/m^3", "assumption", "Carbon-fibre laminate density.")
+
+    # --- servos (Sec. 4.1: position servos in every segment) --------------------------
+    servo_kp_Nm_per_rad: float = _p(10.0, "N m/rad", "assumption", "Position-servo stiffness.")
+    servo_kv_Nms_per_rad: float = _p(0.0, "N m s/rad", "assumption", "Position-servo velocity damping.")
+    servo_torque_limit_Nm: float = _p(
+        1.5, "N m", "assumption", "Servo torque limit (a 15 kg cm class servo).")
+    joint_range_rad: float = _p(1.2, "rad", "assumption", "Mechanical joint limit, +- (servo travel ~ +-70 deg).")
+    joint_armature_kg_m2: float = _p(
+        1e-4, "kg m^2", "assumption",
+        "Reflected rotor inertia of each servo; also keeps the light fin stable at 2 ms (FACTS).")
+    joint_damping_Nms_per_rad: float = _p(0.0, "N m s/rad", "assumption", "Passive joint damping.")
+
+    # --- fluid (MuJoCo's ellipsoid model) ----------------------------------------------
+    fluid_density_kg_m3: float = _p(1000.0, "kg/m^3", "paper", "Water (the pool, Sec. 4.2).")
+    fluid_viscosity_Pa_s: float = _p(0.0009, "Pa s", "assumption", "Water at ~25 C.")
+    head_fluidcoef: tuple = _p(MUJOCO_DEFAULT_FLUIDCOEF, "1", "mujoco-default",
+                               "Head: blunt drag, slender drag, angular drag, Kutta lift, Magnus lift.")
+    link_fluidcoef: tuple = _p(MUJOCO_DEFAULT_FLUIDCOEF, "1", "mujoco-default", "Links: as head_fluidcoef.")
+    fin_fluidcoef: tuple = _p(MUJOCO_DEFAULT_FLUIDCOEF, "1", "mujoco-default", "Fin: as head_fluidcoef.")
+
+    # --- thrust mount (Sec. 3.4, Fig. 4-left) -------------------------------------------
+    mount_yaw: str = _p(
+        "held", "-", "assumption",
+        "'held': the mount holds yaw as well as x and y (the rig's rod turns only about "
+        "horizontal axes); 'free': yaw free on the mount (Sec. 3.4 literally locks only x, y).")
+    mount_stiffness_N_per_m: float = _p(
+        2.0e4, "N/m", "assumption",
+        "Stiffness of the simulated load cell holding the head in x and y (head moves < 0.3 mm at 5 N).")
+    mount_damping_Ns_per_m: float = _p(100.0, "N s/m", "assumption", "Damping of the simulated load cell.")
+
+    # --- integration -------------------------------------------------------------------
+    timestep_s: float = _p(
+        0.002, "s", "assumption",
+        "Physics step; implicitfast at 2 ms is within 1 % of 0.5 ms (tested in tests/test_tasks.py).")
+    integrator: str = _p("implicitfast", "-", "assumption", "MuJoCo integrator.")
+
+    # --- electrical power model (for CoT, eq. 11-12) ------------------------------------
+    electronics_power_W: float = _p(
+        4.0, "W", "assumption",
+        "Raspberry Pi 4B and servo driver electronics, constant (Pi 4B: 2.7 W idle, 6.4 W loaded).")
+    servo_supply_V: float = _p(6.0, "V", "assumption", "Servo supply voltage.")
+    servo_idle_current_A: float = _p(0.15, "A", "assumption", "Per-servo quiescent current.")
+    servo_torque_constant_Nm_per_A: float = _p(
+        0.6, "N m/A", "assumption", "Output-shaft torque per ampere (stall 1.5 N m at 2.5 A).")
+    servo_winding_resistance_ohm: float = _p(2.4, "ohm", "assumption", "Motor winding resistance (6 V / 2.5 A stall).")
+    servo_gear_efficiency: float = _p(0.5, "1", "assumption", "Gearbox efficiency of a hobby servo.")
+
+    # ---------------------------------------------------------------------------------
+    name: str = field(default="custom", metadata={"unit": "-", "source": "assumption", "doc": "Set name."})
+
+    def __post_init__(self):
+        errors = []
+        if self.head not in ("big", "small"):
+            errors.append(f"head must be 'big' or 'small', got {self.head!r}")
+        if self.mount_yaw not in ("held", "free"):
+            errors.append(f"mount_yaw must be 'held' or 'free', got {self.mount_yaw!r}")
+        if self.integrator not in ("implicitfast", "implicit", "Euler", "RK4"):
+            errors.append(f"integrator unknown: {self.integrator!r}")
+        if self.n_joints < 1:
+            errors.append("n_joints must be >= 1")
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name.endswith(("_m", "_kg_m3", "_s", "_Nm", "_V", "_ohm")) and isinstance(v, (int, float)):
+                if not v > 0:
+                    errors.append(f"{f.name} must be > 0, got {v}")
+            if f.name.endswith("fluidcoef") and len(v) != 5:
+                errors.append(f"{f.name} needs 5 coefficients, got {len(v)}")
+        if errors:
+            raise ValueError("invalid parameter set: " + "; ".join(errors))
+
+    # --- derived quantities ------------------------------------------------------------
+    @property
+    def head_semi_axes_m(self) -> tuple:
+        return self.big_head_semi_axes_m if self.head == "big" else self.small_head_semi_axes_m
+
+    @property
+    def head_mass_kg(self) -> float:
+        m = self.big_head_mass_kg if self.head == "big" else self.small_head_mass_kg
+        if m > 0:
+            return m
+        a, b, c = self.head_semi_axes_m
+        return 4.0 / 3.0 * 3.141592653589793 * a * b * c * self.body_density_kg_m3
+
+    @property
+    def body_length_m(self) -> float:
+        """Head length + links + fin chord: the robot's length."""
+        return (2 * self.head_semi_axes_m[0] + (self.n_joints - 1) * self.joint_spacing_m
+                + self.last_link_length_m + self.fin_chord_m)
+
+    def replace(self, **changes) -> "RobotParams":
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise KeyError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+        changes = {k: tuple(v) if isinstance(v, list) else v for k, v in changes.items()}
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+                for f in dataclasses.fields(self)}
+
+    def digest(self) -> str:
+        """A short hash of every value: cache keys and provenance use it."""
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+
+    @staticmethod
+    def table() -> list[dict]:
+        """One row per parameter: name, default, unit, source, doc (for the README and notebooks)."""
+        rows = []
+        for f in dataclasses.fields(RobotParams):
+            rows.append({"name": f.name, "value": f.default, **f.metadata})
+        return rows
+
+
+UNCALIBRATED = RobotParams(name="uncalibrated")
+PRESETS: dict[str, RobotParams] = {"uncalibrated": UNCALIBRATED, "default": UNCALIBRATED.replace(name="default")}
+
+
+def load_params(spec: "str | Path | RobotParams | None" = None, **overrides) -> RobotParams:
+    """Resolve a parameter set: a preset name, a JSON file, or a RobotParams; then overrides.
+
+    Raises ``ValueError`` with a one-line message for an unknown name or a bad file.
+    """
+    if spec is None:
+        spec = "default"
+    if isinstance(spec, RobotParams):
+        params = spec
+    elif str(spec) in PRESETS:
+        params = PRESETS[str(spec)]
+    else:
+        path = Path(spec)
+        if not path.is_file():
+            raise ValueError(f"unknown parameter set {str(spec)!r}: not one of {sorted(PRESETS)} nor a file")
+        try:
+            doc = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"parameter file {path}: not valid JSON ({e})") from None
+        if not isinstance(doc, dict) or not isinstance(doc.get("values", {}), dict):
+            raise ValueError(f"parameter file {path}: expected {{'base': NAME, 'values': {{...}}}}")
+        base = doc.get("base", "uncalibrated")
+        if base not in PRESETS:
+            raise ValueError(f"parameter file {path}: unknown base {base!r}")
+        try:
+            params = PRESETS[base].replace(name=doc.get("name", path.stem), **doc.get("values", {}))
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"parameter file {path}: {e}") from None
+    if overrides:
+        params = params.replace(**overrides)
+    return params

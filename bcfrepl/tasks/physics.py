@@ -1,0 +1,164 @@
+"""dm_control ``Physics`` of the BCFbot: named physical accessors and the CPG in the loop.
+
+As in ``dm_control/suite/swimmer.py``, the physics owns what can be *measured*:
+``mount_force()``, ``fin_tip_xy()``, ``midline_xy()``, ``joint_angles()``, ... Here it
+also owns the CPG (Sec. 3.3: the policy's action is the CPG's set point, not a joint
+command): :meth:`BCFPhysics.step` integrates the CPG for the control step's substeps
+(C kernel) and lets MuJoCo step them natively with ``mujoco.rollout``, recording every
+sensor after every substep into a history buffer, so cycle averages (F_a of eq. 10b)
+use every physics step while no Python runs per substep.
+"""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from dm_control.mujoco import engine
+from mujoco import rollout as mj_rollout
+
+from ..analysis import kinematics as kin
+from ..cpg import CPG, CPGConfig
+from ..model import make_mjcf, midline_site_names
+from ..params import RobotParams, load_params
+from ..sim import SensorLayout
+
+_STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+class BCFPhysics(engine.Physics):
+    """Physics with BCFbot-specific features. Build with :meth:`make`."""
+
+    @classmethod
+    def make(cls, params: "RobotParams | str | None" = None, mount: str = "thrust",
+             cpg_config: CPGConfig = CPGConfig(), history_s: float = 3.0) -> "BCFPhysics":
+        p = load_params(params)
+        physics = cls.from_xml_string(make_mjcf(p, mount))
+        physics._bcf_setup(p, mount, cpg_config, history_s)
+        return physics
+
+    def _bcf_setup(self, p: RobotParams, mount: str, cpg_config: CPGConfig, history_s: float):
+        self.params, self.mount, self.n_joints = p, mount, p.n_joints
+        self.cpg = CPG(1, p.n_joints, cpg_config)
+        self.layout = SensorLayout.of(self.model.ptr)
+        self._roll = mj_rollout.Rollout(nthread=0)
+        self._nstate = mujoco.mj_stateSize(self.model.ptr, _STATE_SPEC)
+        self._hist_len = int(round(history_s / self.timestep()))
+        self._hist_sensor = np.zeros((self._hist_len, self.model.nsensordata))
+        self._hist_cmd = np.zeros((self._hist_len, p.n_joints))
+        self._hist_n = 0  # valid samples (<= _hist_len)
+        self._midline_names = [f"pos_{s}" for s in midline_site_names(p)]
+
+    # --- stepping -------------------------------------------------------------------
+    def reset_cpg(self, *, psi_rad, freq_hz=None, amp_rad=None, offset_rad=None, warm=False):
+        """Set the CPG's set points, put it phase-locked at rest, clear the history."""
+        self.cpg.set(psi_rad=psi_rad, freq_hz=freq_hz, amp_rad=amp_rad, offset_rad=offset_rad)
+        self.cpg.reset(warm=warm)
+        self._hist_n = 0
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` physics steps, the joints driven by the CPG."""
+        m, d = self.model.ptr, self.data.ptr
+        cmds = self.cpg.rollout(nstep, self.timestep())
+        ctrl = np.zeros((1, nstep, m.nu))
+        ctrl[0, :, :self.n_joints] = cmds[0]
+        state0 = np.empty(self._nstate)
+        mujoco.mj_getState(m, d, state0, _STATE_SPEC)
+        states = np.empty((1, nstep, self._nstate))
+        sens = np.empty((1, nstep, m.nsensordata))
+        with self.check_invalid_state():
+            self._roll.rollout(m, d, state0[None], ctrl, state=states, sensordata=sens)
+            mujoco.mj_setState(m, d, states[0, -1], _STATE_SPEC)
+            d.ctrl[:self.n_joints] = cmds[0, -1]
+            mujoco.mj_forward(m, d)
+        self._push(sens[0], cmds[0])
+
+    def _push(self, sens: np.ndarray, cmds: np.ndarray):
+        n = len(sens)
+        if n >= self._hist_len:
+            self._hist_sensor[:] = sens[-self._hist_len:]
+            self._hist_cmd[:] = cmds[-self._hist_len:]
+        else:
+            self._hist_sensor[:-n] = self._hist_sensor[n:]
+            self._hist_sensor[-n:] = sens
+            self._hist_cmd[:-n] = self._hist_cmd[n:]
+            self._hist_cmd[-n:] = cmds
+        self._hist_n = min(self._hist_len, self._hist_n + n)
+
+    # --- history ----------------------------------------------------------------------
+    def history(self, seconds: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(time_s, sensordata) of the last ``seconds`` (default: one tail-beat cycle)."""
+        if seconds is None:
+            seconds = 1.0 / float(self.cpg.freq_hz[0])
+        n = min(self._hist_n, int(round(seconds / self.timestep())))
+        t = self.data.time - self.timestep() * np.arange(n)[::-1]
+        return t, self._hist_sensor[self._hist_len - n:]
+
+    def _sensor(self, sd, name):
+        return self.layout.get(sd, name)
+
+    # --- named accessors ---------------------------------------------------------------
+    def mount_force(self) -> np.ndarray:
+        """Force the robot exerts on the mount now (N), world frame, x forward: (Fx, Fy)."""
+        sd = self.data.sensordata
+        return -np.array([sd[self.layout.slices["loadcell_x"]][0], sd[self.layout.slices["loadcell_y"]][0]])
+
+    def mount_force_history(self, seconds: float | None = None) -> np.ndarray:
+        """(T, 2) mount force at every physics step of the last ``seconds`` (default 1 cycle)."""
+        _, sd = self.history(seconds)
+        return -np.concatenate([self._sensor(sd, "loadcell_x"), self._sensor(sd, "loadcell_y")], axis=-1)
+
+    def cycle_mean_force(self, signed: bool = False) -> float:
+        """F_a (eq. 10b): mean of sqrt(Fx^2 + Fy^2) over the last tail-beat cycle (N).
+
+        ``signed``: multiplied by the sign of the cycle's mean thrust Fx (the backward mode's
+        reading of a negative target, Sec. 6.3). 0 before any step.
+        """
+        F = self.mount_force_history()
+        if len(F) == 0:
+            return 0.0
+        fa = float(np.sqrt((F ** 2).sum(-1)).mean())
+        return fa * (1.0 if F[:, 0].mean() >= 0 else -1.0) if signed else fa
+
+    def joint_angles(self) -> np.ndarray:
+        """Measured joint angles (rad), head to tail."""
+        return np.array(self.named.data.qpos[[f"joint{i + 1}" for i in range(self.n_joints)]])
+
+    def joint_lags(self) -> np.ndarray:
+        """Neighbour phase lags (rad) estimated from the last cycle's joint angles (Sec. 3.3).
+
+        Zeros until a quarter cycle of history exists.
+        """
+        t, sd = self.history()
+        f = float(self.cpg.freq_hz[0])
+        if len(t) < max(4, int(0.25 / f / self.timestep())):
+            return np.zeros(self.n_joints - 1)
+        q = np.stack([self._sensor(sd, f"q{i + 1}")[:, 0] for i in range(self.n_joints)], -1)
+        return kin.phase_lags(q, t, f)
+
+    def head_xy(self) -> np.ndarray:
+        return self.named.data.site_xpos["head"][:2].copy()
+
+    def heading(self) -> float:
+        """Head yaw (rad) from its x axis."""
+        x = self.named.data.site_xmat["head"].reshape(3, 3)[:, 0]
+        return float(np.arctan2(x[1], x[0]))
+
+    def fin_tip_xy(self) -> np.ndarray:
+        return self.named.data.site_xpos["fin_tip"][:2].copy()
+
+    def midline_xy(self) -> np.ndarray:
+        """(P, 2) nose, joints and fin tip in the world."""
+        return np.stack([self.named.data.site_xpos[n[4:]][:2] for n in self._midline_names])
+
+    def head_velocity_local(self) -> np.ndarray:
+        """Head velocity in its own frame (m/s): (forward, left). Zero on a held mount."""
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE,
+                                 self.model.name2id("head", "site"), vel, 1)
+        return vel[3:5].copy()
+
+    def yaw_rate(self) -> float:
+        """Head yaw rate (rad/s)."""
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE,
+                                 self.model.name2id("head", "site"), vel, 0)
+        return float(vel[2])

@@ -1,0 +1,74 @@
+"""The ``swim`` and ``turn`` tasks: free planar swimming driven by the CPG (Sec. 5, 6.1, 6.2).
+
+x, y and yaw are free; the robot starts straight, at rest, at the origin facing +x, with
+the CPG phase-locked at the initial lags and its amplitudes ramping in from 0 (fixed
+initial conditions: from rest some lags can settle forward or backward, FACTS.md).
+The action is the neighbour lags psi. ``swim`` rewards the forward speed along the
+heading (m/s); ``turn`` adds the offsets D = [0, .3, .3, .3] rad of Sec. 6.2 and rewards
+the yaw rate (rad/s).
+"""
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_env import specs
+
+from .physics import BCFPhysics
+
+_DEFAULT_TIME_LIMIT_S = 10.0
+_CONTROL_TIMESTEP_S = 0.25
+TURN_OFFSETS_RAD = (0.0, 0.3, 0.3, 0.3)  # Sec. 6.2
+
+
+class Swim(base.Task):
+    """Free swimming; reward = speed along the heading (m/s), or yaw rate with ``reward='yaw_rate'``."""
+
+    def __init__(self, n_lags: int = 3, freq_hz: float = 1.0, amp_rad: float = 0.3, offsets_rad=0.0,
+                 initial_lag_rad=None, reward: str = "speed", random=None):
+        super().__init__(random=random)
+        if reward not in ("speed", "yaw_rate"):
+            raise ValueError("reward must be 'speed' or 'yaw_rate'")
+        self.n_lags, self.freq_hz, self.amp_rad, self.offsets_rad = int(n_lags), freq_hz, amp_rad, offsets_rad
+        self.initial_lag_rad, self.reward = initial_lag_rad, reward
+
+    def action_spec(self, physics):
+        return specs.BoundedArray((self.n_lags,), np.float64, -np.pi, np.pi, name="psi_rad")
+
+    def _lags(self, action, physics):
+        a = np.clip(np.asarray(action, float), -np.pi, np.pi)
+        return np.broadcast_to(a, (physics.n_joints - 1,)) if a.size == 1 else a
+
+    def initialize_episode(self, physics):
+        lag = (self.random.uniform(0.0, np.pi / 2, size=self.n_lags) if self.initial_lag_rad is None
+               else np.full(self.n_lags, float(self.initial_lag_rad)))
+        physics.reset_cpg(psi_rad=self._lags(lag, physics), freq_hz=self.freq_hz, amp_rad=self.amp_rad,
+                          offset_rad=self.offsets_rad)
+        super().initialize_episode(physics)
+
+    def before_step(self, action, physics):
+        physics.cpg.set(psi_rad=self._lags(action, physics))
+
+    def get_observation(self, physics):
+        obs = collections.OrderedDict()
+        obs["joint_lags"] = physics.joint_lags()
+        obs["head_velocity"] = physics.head_velocity_local()
+        obs["yaw_rate"] = np.array([physics.yaw_rate()])
+        h = physics.heading()
+        obs["heading"] = np.array([np.cos(h), np.sin(h)])
+        return obs
+
+    def get_reward(self, physics):
+        if self.reward == "yaw_rate":
+            return physics.yaw_rate()
+        return float(physics.head_velocity_local()[0])
+
+
+def make_swim_env(params=None, time_limit_s=_DEFAULT_TIME_LIMIT_S, control_timestep_s=_CONTROL_TIMESTEP_S,
+                  random=None, environment_kwargs=None, **task_kwargs):
+    physics = BCFPhysics.make(params, "swim")
+    task = Swim(random=random, **task_kwargs)
+    return control.Environment(physics, task, time_limit=time_limit_s, control_timestep=control_timestep_s,
+                               **(environment_kwargs or {}))
