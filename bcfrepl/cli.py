@@ -6,6 +6,7 @@ exit code 2 and one line naming it.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import os
@@ -14,8 +15,12 @@ import sys
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
-class UsageError(Exception):
-    """A bad argument: printed as one line, exit code 2."""
+from .errors import UsageError
+
+# Subcommands living with their package: each module has register(subparsers), adding
+# parsers whose handler (set_defaults(func=...)) takes the parsed args and returns an
+# exit code, raising UsageError for bad input. Heavy imports belong inside handlers.
+PLUGINS = ("bcfrepl.mapping_cli", "bcfrepl.logs.cli", "bcfrepl.rig.cli", "bcfrepl.video.cli", "bcfrepl.rl.cli")
 
 
 def _floats(text: str, what: str) -> list[float]:
@@ -114,6 +119,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("tasks", help="list the registered dm_control tasks")
     t.set_defaults(func=cmd_tasks)
+
+    for modname in PLUGINS:
+        try:
+            mod = importlib.import_module(modname)
+        except ModuleNotFoundError as e:
+            if e.name and modname.startswith(e.name):
+                continue  # that part of bcfrepl is not there (yet)
+            raise
+        mod.register(sub)
     return ap
 
 

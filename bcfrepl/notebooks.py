@@ -1,0 +1,117 @@
+"""Run the notebook suite with papermill: ``python -m bcfrepl.notebooks run [--profile quick]``.
+
+The notebooks' source of truth are jupytext percent scripts, ``notebooks/NN_name.py``
+(reviewable in git). ``sync`` writes a plain ``notebooks/NN_name.ipynb`` beside each
+(untracked), so ``papermill notebooks/NN_name.ipynb out.ipynb -p profile quick`` works for
+any single notebook; ``run`` executes them all in order into ``build/``, stops at the
+first failure naming the notebook and the cell, and ends with a summary of the figures
+written. Order: the numbered notebooks (01, 03_1, ...) by number, then the hardware
+notebooks (hw_01, ...).
+
+Every notebook has a cell tagged ``parameters`` with at least ``profile`` (smoke | quick
+| full) and ``seed``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+from . import paths
+
+PROFILES = ("smoke", "quick", "full")
+
+
+def _order(p: Path):
+    name = p.stem
+    hw = name.startswith("hw_")
+    nums = [int(x) for x in re.findall(r"\d+", name)]
+    return (hw, nums, name)
+
+
+def sources(only: list[str] | None = None) -> list[Path]:
+    files = sorted((f for f in paths.NOTEBOOKS.glob("*.py") if re.match(r"^(\d|hw_)", f.name)), key=_order)
+    if only:
+        files = [f for f in files if any(f.stem.startswith(o) or f.name == o for o in only)]
+    return files
+
+
+def sync(files: list[Path] | None = None) -> list[Path]:
+    """Write notebooks/NAME.ipynb from each jupytext source (when the source is newer)."""
+    import jupytext
+    out = []
+    for src in files or sources():
+        nb_path = src.with_suffix(".ipynb")
+        if not nb_path.exists() or nb_path.stat().st_mtime < src.stat().st_mtime:
+            nb = jupytext.read(src)
+            nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+            jupytext.write(nb, nb_path, fmt="ipynb")
+        out.append(nb_path)
+    return out
+
+
+def run(profile: str = "quick", only: list[str] | None = None, seed: int = 0, extra: dict | None = None) -> int:
+    import papermill as pm
+    from papermill.exceptions import PapermillExecutionError
+
+    if profile not in PROFILES:
+        print(f"unknown profile {profile!r}; one of {PROFILES}", file=sys.stderr)
+        return 2
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    paths.ensure(paths.BUILD, paths.FIGURES)
+    files = sources(only)
+    if not files:
+        print("no notebooks found", file=sys.stderr)
+        return 2
+    nbs = sync(files)
+    t_start = time.time()
+    durations = {}
+    for src, nb in zip(files, nbs):
+        out = paths.BUILD / f"{src.stem}.ipynb"
+        t0 = time.time()
+        print(f"[{src.stem}] running (profile={profile}) ...", flush=True)
+        try:
+            pm.execute_notebook(str(nb), str(out), parameters={"profile": profile, "seed": seed, **(extra or {})},
+                                kernel_name="python3", cwd=str(paths.NOTEBOOKS), progress_bar=False,
+                                log_output=False)
+        except PapermillExecutionError as e:
+            print(f"FAILED: notebook {src.relative_to(paths.ROOT)}, cell {e.exec_count} "
+                  f"(index {e.cell_index}): {e.ename}: {e.evalue}", file=sys.stderr)
+            print(f"executed copy with the traceback: {out}", file=sys.stderr)
+            return 1
+        durations[src.stem] = time.time() - t0
+        print(f"[{src.stem}] done in {durations[src.stem]:.1f} s", flush=True)
+    written = sorted(f for f in paths.FIGURES.glob("*") if f.is_file() and f.stat().st_mtime >= t_start - 1)
+    print(f"\n{len(files)} notebooks in {time.time() - t_start:.1f} s (profile {profile}); "
+          f"{len(written)} figures/tables written:")
+    for f in written:
+        print(f"  {f.relative_to(paths.ROOT) if f.is_relative_to(paths.ROOT) else f}")
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bcfrepl.notebooks")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--profile", default="quick", choices=PROFILES)
+    r.add_argument("--only", nargs="*", help="notebook name prefixes")
+    r.add_argument("--seed", type=int, default=0)
+    sub.add_parser("sync")
+    sub.add_parser("list")
+    args = ap.parse_args(argv)
+    if args.cmd == "run":
+        return run(args.profile, args.only, args.seed)
+    if args.cmd == "sync":
+        for p in sync():
+            print(p)
+        return 0
+    for p in sources():
+        print(p.relative_to(paths.ROOT))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
