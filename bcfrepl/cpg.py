@@ -22,7 +22,8 @@ equations have two typos, FACTS.md):
   coupling (the paper gives none; ``coupling_per_s``).
 - ``c1`` is not given in the paper (only c2 = c1/4): ``c1_per_s`` = 10 1/s by default,
   which ramps the amplitude in over about one 1 Hz cycle (critically damped, double pole
-  at -c1/2: within 2 % of U after 1.2 s). The offsets (c2 = 2.5 1/s) settle in ~ 4.5 s.
+  at -c1/2: within 2 % of U after 1.2 s). The offsets (c2 = 2.5 1/s) are within 2 % after
+  4.7 s. Phase lags: a jump of 0.9 rad at U = 0.3 rad settles within 0.02 rad in 2 s (w = 20).
 
 Integration: classical RK4 at the physics step (2 ms), in C (``bcfrepl/native/cpg.c``)
 with a line-for-line numpy reference (:meth:`CPG.rollout_numpy`) that the tests compare.

@@ -1,0 +1,63 @@
+"""The gait evaluator and `bcfrepl gait`: batch = single run to the last digit; CLI contract."""
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from bcfrepl.gaits import EvalConfig, Gait, evaluate, evaluate_one
+
+KEYS = {"mean_force_N", "mean_thrust_N", "speed_cm_s", "yaw_rate_deg_s", "body_wavelength_cm",
+        "track_wavelength_cm", "power_W", "cot_J_per_m"}
+
+
+def test_batch_equals_single_runs_bit_for_bit():
+    gaits = [Gait.make(p) for p in (0.2, 0.9, 1.4)] + [Gait.make(0.8, freq_hz=1.3), Gait.make(0.5, head="small")]
+    batch = evaluate(gaits, "uncalibrated", EvalConfig(swim_cycles=6, nthread=2))
+    for g, b in zip(gaits, batch):
+        s = evaluate_one(g, "uncalibrated", EvalConfig(swim_cycles=6, nthread=1))
+        assert json.dumps(s) == json.dumps(b)
+
+
+def test_gait_trends_uncalibrated():
+    """Higher lag, lower mount force (FACTS: 3.24 -> 1.09 -> 0.29 N in another model)."""
+    r = evaluate([Gait.make(p) for p in (0.0, 1.0, 1.67)], "uncalibrated", EvalConfig(swim_cycles=4))
+    f = [x["mean_force_N"] for x in r]
+    assert f[0] > f[1] > f[2]
+    assert 2.5 < f[0] < 4.0 and 0.6 < f[1] < 1.6
+
+
+def test_turning_offsets_turn():
+    r = evaluate_one(Gait.make(0.8, offsets=[0, 0.3, 0.3, 0.3]), "uncalibrated")
+    assert abs(r["yaw_rate_deg_s"]) > 2.0
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "bcfrepl.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_cli_gait_json():
+    p = _cli("gait", "--psi", "1.0", "--json")
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert KEYS <= set(out)
+    assert out["speed_cm_s"] > 0
+    p3 = _cli("gait", "--psi", "0.9,1.0,1.1", "--freq", "1.3", "--head", "small", "--offsets", "0,0.1,0.1,0.1", "--json")
+    assert p3.returncode == 0 and json.loads(p3.stdout)["psi_rad"] == [0.9, 1.0, 1.1]
+
+
+@pytest.mark.parametrize("args,word", [
+    (["--psi", "abc"], "--psi"), (["--psi", "1,2"], "--psi"), (["--psi", "1", "--freq", "0"], "--freq"),
+    (["--psi", "1", "--freq", "-1"], "--freq"), (["--psi", "1", "--amp", "1.5"], "--amp"),
+    (["--psi", "1", "--head", "huge"], "--head"), (["--psi", "1", "--params", "/no/such.json"], "--params"),
+    (["--psi", "nan"], "--psi"), (["--psi", "1", "--offsets", "1,1"], "--offsets")])
+def test_cli_bad_input_one_line_before_simulating(args, word):
+    t0 = time.perf_counter()
+    p = _cli("gait", *args)
+    assert p.returncode == 2
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and word in lines[0], p.stderr
+    assert "Traceback" not in p.stderr and p.stdout == ""
+    assert time.perf_counter() - t0 < 20

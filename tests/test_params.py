@@ -1,0 +1,111 @@
+"""Every parameter of the set reaches the model (or the power model); files are checked."""
+import dataclasses
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from bcfrepl.analysis import energetics
+from bcfrepl.model import make_model
+from bcfrepl.params import RobotParams, load_params
+
+_MODEL_ARRAYS = ["geom_size", "geom_pos", "body_mass", "body_inertia", "body_pos", "geom_fluid", "actuator_gainprm",
+                 "actuator_biasprm", "actuator_forcerange", "actuator_ctrlrange", "jnt_range", "dof_armature",
+                 "dof_damping", "body_ipos"]
+_POWER_FIELDS = {"electronics_power_W", "servo_supply_V", "servo_idle_current_A", "servo_torque_constant_Nm_per_A",
+                 "servo_winding_resistance_ohm", "servo_gear_efficiency"}
+
+
+def _snapshot(p, mount):
+    m = make_model(p, mount)
+    snap = {k: np.array(getattr(m, k)).copy() for k in _MODEL_ARRAYS}
+    snap["opt"] = np.array([m.opt.timestep, m.opt.density, m.opt.viscosity, m.opt.integrator])
+    snap["nq"] = np.array([m.nq])
+    return snap
+
+
+def _differs(a, b):
+    return any(a[k].shape != b[k].shape or not np.allclose(a[k], b[k], rtol=0, atol=0) for k in a)
+
+
+def _perturbed(p, f):
+    v = getattr(p, f.name)
+    if isinstance(v, bool):
+        return None
+    if isinstance(v, int):
+        return v + 1
+    if isinstance(v, float):
+        return v * 1.1 if v != 0 else 0.5
+    if isinstance(v, tuple):
+        return tuple(x * 1.1 + 0.01 for x in v)
+    return {"head": "small", "mount_yaw": "free", "integrator": "RK4"}.get(f.name)
+
+
+@pytest.mark.parametrize("field", [f for f in dataclasses.fields(RobotParams) if f.name != "name"], ids=lambda f: f.name)
+def test_every_parameter_reaches_the_model(field):
+    base = load_params("uncalibrated")
+    new_value = _perturbed(base, field)
+    assert new_value is not None, f"no perturbation defined for {field.name}"
+    if field.name == "small_head_semi_axes_m" or field.name == "small_head_mass_kg":
+        base = base.replace(head="small")
+    if field.name == "small_head_mass_kg":
+        new_value = 0.2
+    if field.name == "big_head_mass_kg":
+        new_value = 0.5
+    changed = base.replace(**{field.name: new_value})
+    if field.name in _POWER_FIELDS:
+        tau, w = np.full((10, 4), 0.3), np.full((10, 4), 1.0)
+        assert not np.allclose(energetics.input_power_W(tau, w, base), energetics.input_power_W(tau, w, changed))
+        return
+    mounts = ["thrust", "swim"] if field.name.startswith("mount_") is False else ["thrust"]
+    assert any(_differs(_snapshot(base, m), _snapshot(changed, m)) for m in mounts), field.name
+
+
+def test_every_field_documented_with_unit_and_source():
+    for row in RobotParams.table():
+        assert row["unit"] and row["doc"], row["name"]
+        assert row["source"] in ("paper", "assumption", "mujoco-default", "calibration")
+
+
+def test_paper_values():
+    p = load_params("uncalibrated")
+    assert p.n_joints == 4 and p.joint_spacing_m == 0.065 and p.fin_thickness_m == 0.0007
+
+
+def test_parameter_file_roundtrip_and_errors(tmp_path):
+    good = tmp_path / "p.json"
+    good.write_text(json.dumps({"base": "uncalibrated", "values": {"fluid_density_kg_m3": 1200, "head": "small"}}))
+    p = load_params(good)
+    assert p.fluid_density_kg_m3 == 1200 and p.head == "small" and p.name == "p"
+    assert make_model(p).opt.density == 1200
+    bad_key = tmp_path / "bad.json"
+    bad_key.write_text(json.dumps({"values": {"fluid_densty": 1}}))
+    with pytest.raises(ValueError, match="fluid_densty"):
+        load_params(bad_key)
+    not_json = tmp_path / "x.json"
+    not_json.write_text("{nope")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        load_params(not_json)
+    with pytest.raises(ValueError, match="unknown parameter set"):
+        load_params("no-such-set")
+    with pytest.raises(ValueError, match="head"):
+        load_params("uncalibrated", head="huge")
+    with pytest.raises(ValueError, match="must be > 0"):
+        load_params("uncalibrated", fin_span_m=-1.0)
+
+
+def test_digest_changes_with_values():
+    p = load_params("uncalibrated")
+    assert p.digest() == load_params("uncalibrated").digest()
+    assert p.digest() != p.replace(fin_span_m=0.09).digest()
+
+
+def test_model_compiles_for_both_heads_and_mounts():
+    for head in ("big", "small"):
+        for mount in ("thrust", "swim"):
+            m = make_model(load_params("uncalibrated", head=head), mount)
+            assert m.nu == (6 if mount == "thrust" else 4)
+            d = mujoco.MjData(m)
+            mujoco.mj_step(m, d, 10)
+            assert np.all(np.isfinite(d.qpos))
