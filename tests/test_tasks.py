@@ -47,7 +47,7 @@ def test_determinism(name):
     def run(seed):
         env = tasks.load(name, task_kwargs={"random": seed})
         rng = np.random.default_rng(seed)
-        obs, rewards, _ = _rollout(env, 8, lambda k: rng.uniform(-1, 1, 3))
+        obs, rewards, _ = _rollout(env, 4, lambda k: rng.uniform(-1, 1, 3))
         return np.concatenate([np.concatenate([v.ravel() for v in o.values()]) for o in obs]), np.array(rewards)
     a, b, c = run(5), run(5), run(6)
     np.testing.assert_array_equal(a[0], b[0])
@@ -65,7 +65,7 @@ def test_dm_control_task_equals_batch_core():
     """The thrust task's physics and BatchSim give the same mount force, step for step."""
     env = tasks.load("thrust", task_kwargs={"random": 0, "initial_lag_rad": 0.8})
     env.reset()
-    for _ in range(12):  # 3 s at 0.25 s per control step
+    for _ in range(3):  # 3 s at one tail beat per control step
         env.step(np.full(3, 0.8))
     F_task = env.physics.mount_force_history(3.0)
     sim = BatchSim(None, "thrust", nsim=1)
@@ -117,7 +117,7 @@ def test_timestep_converged():
 def test_physics_accessors():
     env = tasks.load("swim", task_kwargs={"random": 0, "initial_lag_rad": 1.0})
     env.reset()
-    for _ in range(24):  # 6 s: the first ~3 s drift backward while the amplitude ramps in
+    for _ in range(6):  # 6 s: the first ~3 s drift backward while the amplitude ramps in
         env.step(np.full(3, 1.0))
     ph = env.physics
     assert ph.midline_xy().shape == (6, 2)

@@ -73,7 +73,9 @@ def first_harmonic(signal: np.ndarray, time_s: np.ndarray, freq_hz: float) -> np
     t = np.asarray(time_s, float)
     w = 2 * np.pi * freq_hz
     X = np.stack([np.cos(w * t), np.sin(w * t), np.ones_like(t)], axis=1)  # (T, 3)
-    coef, *_ = np.linalg.lstsq(X, np.moveaxis(np.asarray(signal, float), -1, 0).reshape(len(t), -1), rcond=None)
+    Y = np.moveaxis(np.asarray(signal, float), -1, 0).reshape(len(t), -1)
+    # normal equations of the 3-column least squares (well conditioned over >= 1/4 period)
+    coef = np.linalg.solve(X.T @ X, X.T @ Y)
     a, b = coef[0], coef[1]  # signal = a cos + b sin = Re((a - i b) e^{iwt})
     return (a - 1j * b).reshape(np.shape(signal)[:-1])
 

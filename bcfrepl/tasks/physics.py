@@ -41,10 +41,8 @@ class BCFPhysics(engine.Physics):
         self.layout = SensorLayout.of(self.model.ptr)
         self._roll = mj_rollout.Rollout(nthread=0)
         self._nstate = mujoco.mj_stateSize(self.model.ptr, _STATE_SPEC)
-        self._hist_len = int(round(history_s / self.timestep()))
-        self._hist_sensor = np.zeros((self._hist_len, self.model.nsensordata))
-        self._hist_cmd = np.zeros((self._hist_len, p.n_joints))
-        self._hist_n = 0  # valid samples (<= _hist_len)
+        self._history_s = float(history_s)
+        self._chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (sensordata, commands) per step() call
         self._midline_names = [f"pos_{s}" for s in midline_site_names(p)]
 
     # --- stepping -------------------------------------------------------------------
@@ -52,7 +50,7 @@ class BCFPhysics(engine.Physics):
         """Set the CPG's set points, put it phase-locked at rest, clear the history."""
         self.cpg.set(psi_rad=psi_rad, freq_hz=freq_hz, amp_rad=amp_rad, offset_rad=offset_rad)
         self.cpg.reset(warm=warm)
-        self._hist_n = 0
+        self._chunks = []
 
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` physics steps, the joints driven by the CPG."""
@@ -72,25 +70,32 @@ class BCFPhysics(engine.Physics):
         self._push(sens[0], cmds[0])
 
     def _push(self, sens: np.ndarray, cmds: np.ndarray):
-        n = len(sens)
-        if n >= self._hist_len:
-            self._hist_sensor[:] = sens[-self._hist_len:]
-            self._hist_cmd[:] = cmds[-self._hist_len:]
-        else:
-            self._hist_sensor[:-n] = self._hist_sensor[n:]
-            self._hist_sensor[-n:] = sens
-            self._hist_cmd[:-n] = self._hist_cmd[n:]
-            self._hist_cmd[-n:] = cmds
-        self._hist_n = min(self._hist_len, self._hist_n + n)
+        """Keep the recorded chunks that cover the last ``history_s`` seconds."""
+        self._chunks.append((sens, cmds))
+        keep = int(round(self._history_s / self.timestep()))
+        total = sum(len(c[0]) for c in self._chunks)
+        while len(self._chunks) > 1 and total - len(self._chunks[0][0]) >= keep:
+            total -= len(self._chunks.pop(0)[0])
 
     # --- history ----------------------------------------------------------------------
     def history(self, seconds: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(time_s, sensordata) of the last ``seconds`` (default: one tail-beat cycle)."""
+        """(time_s, sensordata) of the physics steps of the last ``seconds`` (default: one
+        tail-beat cycle at the CPG's current frequency), oldest first."""
         if seconds is None:
             seconds = 1.0 / float(self.cpg.freq_hz[0])
-        n = min(self._hist_n, int(round(seconds / self.timestep())))
-        t = self.data.time - self.timestep() * np.arange(n)[::-1]
-        return t, self._hist_sensor[self._hist_len - n:]
+        want = int(round(seconds / self.timestep()))
+        parts, n = [], 0
+        for sens, _ in reversed(self._chunks):
+            if n >= want:
+                break
+            parts.append(sens)
+            n += len(sens)
+        if not parts:
+            return np.zeros(0), np.zeros((0, self.model.nsensordata))
+        sd = parts[0] if len(parts) == 1 else np.concatenate(parts[::-1])
+        sd = sd[-want:]
+        t = self.data.time - self.timestep() * np.arange(len(sd))[::-1]
+        return t, sd
 
     def _sensor(self, sd, name):
         return self.layout.get(sd, name)

@@ -18,8 +18,8 @@ from dm_env import specs
 
 from .physics import BCFPhysics
 
-_DEFAULT_TIME_LIMIT_S = 10.0
-_CONTROL_TIMESTEP_S = 0.25
+_DEFAULT_CYCLES = 10  # episode length in tail beats
+_CONTROL_CYCLES = 1  # one decision per tail beat, as in the thrust task
 TURN_OFFSETS_RAD = (0.0, 0.3, 0.3, 0.3)  # Sec. 6.2
 
 
@@ -66,8 +66,12 @@ class Swim(base.Task):
         return float(physics.head_velocity_local()[0])
 
 
-def make_swim_env(params=None, time_limit_s=_DEFAULT_TIME_LIMIT_S, control_timestep_s=_CONTROL_TIMESTEP_S,
-                  random=None, environment_kwargs=None, **task_kwargs):
+def make_swim_env(params=None, time_limit_s=None, control_timestep_s=None, random=None, environment_kwargs=None,
+                  **task_kwargs):
+    """A dm_control Environment of free swimming; one control step per tail beat, 10 beats."""
+    freq = float(task_kwargs.get("freq_hz", 1.0))
+    control_timestep_s = control_timestep_s or _CONTROL_CYCLES / freq
+    time_limit_s = time_limit_s or _DEFAULT_CYCLES / freq
     physics = BCFPhysics.make(params, "swim")
     task = Swim(random=random, **task_kwargs)
     return control.Environment(physics, task, time_limit=time_limit_s, control_timestep=control_timestep_s,

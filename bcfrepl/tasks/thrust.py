@@ -26,8 +26,10 @@ from dm_env import specs
 
 from .physics import BCFPhysics
 
-_DEFAULT_TIME_LIMIT_S = 4.0
-_CONTROL_TIMESTEP_S = 0.25  # the policy acts 4 times per 1 Hz tail beat
+_DEFAULT_CYCLES = 4  # episode length in tail beats
+# The policy acts once per tail-beat cycle: its observation (lags estimated from the last
+# cycle) and its reward (F_a over the last cycle) are both defined per cycle (Sec. 3.3).
+_CONTROL_CYCLES = 1
 
 
 class Thrust(base.Task):
@@ -83,9 +85,13 @@ class Thrust(base.Task):
         return -(self.target_force_N - self.measured_force(physics)) ** 2
 
 
-def make_thrust_env(target_force_N=1.8, params=None, time_limit_s=_DEFAULT_TIME_LIMIT_S,
-                    control_timestep_s=_CONTROL_TIMESTEP_S, random=None, environment_kwargs=None, **task_kwargs):
-    """A dm_control Environment of the thrust task."""
+def make_thrust_env(target_force_N=1.8, params=None, time_limit_s=None, control_timestep_s=None, random=None,
+                    environment_kwargs=None, **task_kwargs):
+    """A dm_control Environment of the thrust task; by default one control step per tail beat
+    (1 / freq_hz) and 4 tail beats per episode."""
+    freq = float(task_kwargs.get("freq_hz", 1.0))
+    control_timestep_s = control_timestep_s or _CONTROL_CYCLES / freq
+    time_limit_s = time_limit_s or _DEFAULT_CYCLES / freq
     physics = BCFPhysics.make(params, "thrust")
     task = Thrust(target_force_N=target_force_N, random=random, **task_kwargs)
     return control.Environment(physics, task, time_limit=time_limit_s, control_timestep=control_timestep_s,

@@ -1,0 +1,124 @@
+"""Benchmarks (``make bench``), each measured side by side in one run; not tests.
+
+Timings on the project's machines are noisy: every figure is the median of several
+interleaved repetitions, and ratios are taken between runs made in the same loop.
+
+Parts: the physics path of the dm_control ``thrust`` task against raw MuJoCo stepping of
+the same model and commands; the gait evaluator's throughput against single-thread raw
+stepping; then whatever the other packages register (``bench()`` in
+``bcfrepl.<pkg>.bench`` modules: rl, video, logs, fluid), when present.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import statistics
+import sys
+import time
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _median(xs):
+    return statistics.median(xs)
+
+
+def bench_task_vs_raw(reps: int = 5, episode_s: float = 4.0) -> dict:
+    """Physics steps/s: thrust task through dm_control vs one native rollout of the same commands."""
+    from . import tasks
+    from .cpg import CPG
+
+    env = tasks.load("thrust", task_kwargs={"random": 0, "initial_lag_rad": 0.8})
+    m = env.physics.model.ptr
+    n_phys = int(round(episode_s / m.opt.timestep))
+    cpg = CPG(1, 4)
+    cpg.set(psi_rad=0.8)
+    cpg.reset()
+    cmds = cpg.rollout(n_phys, m.opt.timestep)
+    ctrl = np.zeros((1, n_phys, m.nu))
+    ctrl[0, :, :4] = cmds[0]
+    d = mujoco.MjData(m)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    s0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, s0, spec)
+    roll = mj_rollout.Rollout(nthread=0)
+    states = np.empty((1, n_phys, len(s0)))
+    sens = np.empty((1, n_phys, m.nsensordata))
+    task_rate, raw_rate, ratios = [], [], []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        ts = env.reset()
+        steps = 0
+        while not ts.last():
+            ts = env.step(np.full(3, 0.8))
+            steps += 1
+        t_task = time.perf_counter() - t0
+        phys_steps = steps * round(env.control_timestep() / m.opt.timestep)
+        t0 = time.perf_counter()
+        roll.rollout(m, d, s0[None], ctrl, state=states, sensordata=sens)
+        t_raw = time.perf_counter() - t0
+        task_rate.append(phys_steps / t_task)
+        raw_rate.append(n_phys / t_raw)
+        ratios.append(task_rate[-1] / raw_rate[-1])
+    return {"task_steps_per_s": _median(task_rate), "raw_steps_per_s": _median(raw_rate),
+            "ratio": _median(ratios), "reps": reps}
+
+
+def bench_gait_map(n_gaits: int = 128, reps: int = 3) -> dict:
+    """Gait evaluator (mount + free swim, both cores) vs single-thread raw stepping of the same model."""
+    from .gaits import EvalConfig, Gait, evaluate
+    from .model import make_model
+
+    gaits = [Gait.make(p) for p in np.linspace(0.0, 2.0, n_gaits)]
+    cfg = EvalConfig()
+    steps_per_gait = int(round(cfg.mount_cycles / 0.002)) + int(round(cfg.swim_cycles / 0.002))
+    m = make_model(None, "swim")
+    d = mujoco.MjData(m)
+    d.ctrl[:4] = 0.2
+    rates, raw, gpm = [], [], []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        evaluate(gaits, None, cfg)
+        dt = time.perf_counter() - t0
+        rates.append(n_gaits * steps_per_gait / dt)
+        gpm.append(n_gaits / dt * 60)
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, 20000)
+        raw.append(20000 / (time.perf_counter() - t0))
+    return {"gaits_per_min": _median(gpm), "steps_per_s_all_cores": _median(rates),
+            "raw_steps_per_s_one_thread": _median(raw), "ratio_vs_one_thread": _median(rates) / _median(raw),
+            "n_gaits": n_gaits, "nthread": os.cpu_count()}
+
+
+PLUGINS = ("bcfrepl.rl.bench", "bcfrepl.video.bench", "bcfrepl.logs.bench", "bcfrepl.fluid.bench")
+
+
+def main(argv=None) -> int:
+    print(f"bcfrepl bench on {os.cpu_count()} cores, mujoco {mujoco.__version__} (medians of repeated, interleaved runs)")
+    r = bench_task_vs_raw()
+    print(f"\n[foundation] thrust task physics through dm_control: {r['task_steps_per_s']:,.0f} steps/s; "
+          f"raw MuJoCo rollout of the same model and commands: {r['raw_steps_per_s']:,.0f} steps/s; "
+          f"ratio {r['ratio']:.3f} (target >= 0.9)")
+    g = bench_gait_map()
+    print(f"[gait map] {g['gaits_per_min']:,.0f} gaits/min (mount 3 cycles + swim 12 cycles each), "
+          f"{g['steps_per_s_all_cores']:,.0f} physics steps/s on {g['nthread']} cores vs "
+          f"{g['raw_steps_per_s_one_thread']:,.0f} raw single-thread: x{g['ratio_vs_one_thread']:.2f}; "
+          f"1000 gaits in {1000 / g['gaits_per_min']:.1f} min (target <= 5)")
+    for modname in PLUGINS:
+        try:
+            mod = importlib.import_module(modname)
+        except ModuleNotFoundError as e:
+            if e.name and modname.startswith(e.name):
+                continue
+            raise
+        print(f"\n[{modname}]")
+        mod.bench()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
