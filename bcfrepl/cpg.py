@@ -192,3 +192,21 @@ def locked_lags(phase: np.ndarray) -> np.ndarray:
     """Neighbour lags phi_k - phi_{k+1} wrapped to (-pi, pi], (B, N-1)."""
     d = phase[:, :-1] - phase[:, 1:]
     return np.angle(np.exp(1j * d))
+
+
+def record(cpg: CPG, duration_s: float, dt_s: float = 0.002, every: int = 5) -> dict:
+    """Run ``cpg`` for ``duration_s`` and keep its state every ``every`` steps (for plots).
+
+    Returns time_s (K,), alpha_rad (B, K*every, N) at every step with time_fine_s, and lags_rad
+    (B, K, N-1), amp_rad and offset_rad (B, K, N) at the coarse times.
+    """
+    k = int(round(duration_s / dt_s / every))
+    alpha, lags, amp, off = [], [], [], []
+    for _ in range(k):
+        alpha.append(cpg.rollout(every, dt_s))
+        lags.append(locked_lags(cpg.phase))
+        amp.append(cpg.amp.copy())
+        off.append(cpg.offset.copy())
+    return {"time_s": dt_s * every * (np.arange(k) + 1), "time_fine_s": dt_s * np.arange(k * every),
+            "alpha_rad": np.concatenate(alpha, axis=1), "lags_rad": np.stack(lags, 1),
+            "amp_rad": np.stack(amp, 1), "offset_rad": np.stack(off, 1)}
