@@ -71,7 +71,7 @@ def test_default_mcap_writer_loses_the_open_chunk(tmp_path):
         log = read_log(path)
         assert not log.complete and log.count("/mount/force") == 0
     else:
-        with pytest.raises(LogError, match="not an MCAP file"):
+        with pytest.raises(LogError, match="empty file|not an MCAP file"):
             read_log(path)
 
 

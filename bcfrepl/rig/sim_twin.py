@@ -1,0 +1,254 @@
+"""The rig's simulated twin: the MuJoCo BCFbot behind the device interfaces (paper Sec. 4).
+
+:func:`make_sim_rig` returns a :class:`bcfrepl.rig.devices.Rig` whose servo bus, load
+cell, motion capture and power sensor read a :class:`bcfrepl.sim.BatchSim` (nsim = 1), the
+suite's one physics core. Physics advances only when the trial waits on the rig's clock
+(:meth:`SimClock.wait_until`), in one chunk per control period handed to
+``mujoco.batch`` (no Python per physics step). The servos hold the last target they
+received (zero-order hold, as a position servo does between bus frames).
+
+What each device adds to the ideal signal (the paper gives none of these numbers; every
+value is an assumption, declared in :class:`TwinConfig` and written into each log):
+
+- servo bus: a command takes effect ``servo_latency_s`` after it is sent; angles read back
+  are quantised to ``servo_resolution_rad`` (a 10-bit, 300 deg servo), with noise;
+- load cell: samples at ``load_cell_rate_hz`` (at most one per 2 ms physics step), white
+  noise and a per-trial bias that :meth:`SimLoadCell.tare` removes, as on the rig;
+  Fz is noise only (the model is planar);
+- motion capture: head pose at ``mocap_rate_hz``, position and yaw noise, frames
+  dropped at random, each delivered ``mocap_latency_s`` after it was taken; pool frame
+  with the robot starting at ``start_xy_m`` in a 4 x 2.5 m pool;
+- power sensor: the electrical model of :mod:`bcfrepl.analysis.energetics` averaged over
+  each sample interval, drawn from a battery at ``battery_V`` with internal resistance,
+  with noise.
+
+Every random draw comes from one ``seed``.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..analysis import energetics as en
+from ..params import RobotParams, load_params
+from ..sim import BatchSim, Trace
+from .devices import (Clock, DeviceFault, LoadCell, MotionCapture, PowerSensor, Rig, Samples, ServoBus,
+                      yaw_to_quat_xyzw)
+
+
+@dataclass(frozen=True)
+class TwinConfig:
+    """Rates, noise and latencies of the simulated devices (all assumptions, see module doc)."""
+
+    servo_latency_s: float = 0.004  #: bus transaction + servo processing before a target acts
+    servo_resolution_rad: float = 0.00511  #: 300 deg / 1024 steps
+    servo_noise_rad: float = 0.002  #: read-back noise (std)
+    load_cell_rate_hz: float = 500.0  #: data-recorder sampling rate (<= 1 / physics step)
+    load_cell_noise_N: float = 0.02  #: white noise per axis (std)
+    load_cell_bias_N: float = 0.1  #: std of the per-trial zero offset, removed by tare
+    mocap_rate_hz: float = 100.0  #: camera frame rate
+    mocap_latency_s: float = 0.015  #: frame capture to delivery
+    mocap_noise_m: float = 0.0005  #: position noise per axis (std)
+    mocap_yaw_noise_rad: float = 0.005  #: heading noise (std)
+    mocap_dropout: float = 0.01  #: probability that a frame is missed
+    marker_height_m: float = 0.03  #: head markers above the water surface (z of the pose)
+    start_xy_m: tuple = (0.5, 1.25)  #: the robot's start in the pool frame (pool 4 x 2.5 m)
+    power_rate_hz: float = 100.0  #: power-sensor sampling rate
+    battery_V: float = 7.4  #: battery open-circuit voltage (2S Li-ion)
+    battery_resistance_ohm: float = 0.05  #: battery internal resistance
+    power_noise_A: float = 0.005  #: current noise (std)
+    power_noise_V: float = 0.005  #: voltage noise (std)
+
+
+class SimClock(Clock):
+    def __init__(self, twin: "SimTwin"):
+        self.twin = twin
+
+    def now_s(self) -> float:
+        return self.twin.time_s
+
+    def wait_until(self, t_s: float) -> None:
+        self.twin.advance_to(t_s)
+
+
+class SimTwin:
+    """One simulated BCFbot on the mount ('thrust') or swimming ('swim'), with its devices."""
+
+    def __init__(self, params: "RobotParams | str | None" = None, mount: str = "thrust", seed: int = 0,
+                 config: TwinConfig = TwinConfig()):
+        self.params = load_params(params)
+        self.mount, self.config = mount, config
+        self.sim = BatchSim(self.params, mount, nsim=1, nthread=1)
+        self.dt_s = self.sim.dt_s
+        self.n = self.params.n_joints
+        self.step = 0  # physics steps done
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)]
+        self.rng_servo, self.rng_cell, self.rng_mocap, self.rng_power = rngs
+        self._target = np.zeros(self.n)  # what the servos are holding
+        self._queue: list[tuple[float, np.ndarray]] = []  # (time it takes effect, targets)
+        self._last = None  # last chunk's Trace
+        self.buffers = {"cell": [], "mocap": [], "power": []}  # pending Samples, by arrival
+
+    @property
+    def time_s(self) -> float:
+        return self.step * self.dt_s
+
+    # --- the physics ------------------------------------------------------------------
+    def advance_to(self, t_s: float) -> None:
+        """Step the physics up to t_s (rounded to whole physics steps) in one batch call."""
+        nsteps = int(round(t_s / self.dt_s)) - self.step
+        if nsteps <= 0:
+            return
+        t_step = (self.step + np.arange(nsteps)) * self.dt_s  # start time of each step
+        cmds = np.empty((nsteps, self.n))
+        for k in range(nsteps):
+            while self._queue and self._queue[0][0] <= t_step[k] + 1e-12:
+                self._target = self._queue.pop(0)[1]
+            cmds[k] = self._target
+        ctrl = np.zeros((1, nsteps, self.sim.model.nu))
+        ctrl[0, :, :self.n] = cmds
+        rec = self.sim.batch.rollout(nsteps, ctrl, record=("sensordata",))
+        tr = Trace(rec["sensordata"], self.sim.layout, self.params, self.time_s, self.dt_s, cmds[None])
+        if not np.all(np.isfinite(rec["sensordata"])):
+            raise DeviceFault(f"simulation diverged at t = {self.time_s:.3f} s")
+        self.sim.time_s += nsteps * self.dt_s
+        first = self.step + 1  # sensors are read after each step: step index of each sample
+        self.step += nsteps
+        self._last = tr
+        self._sample(tr, first + np.arange(nsteps))
+
+    def _every(self, idx: np.ndarray, rate_hz: float) -> np.ndarray:
+        k = max(1, int(round(1.0 / (rate_hz * self.dt_s))))
+        return np.nonzero(idx % k == 0)[0], k
+
+    def _sample(self, tr: Trace, idx: np.ndarray) -> None:
+        c = self.config
+        t = idx * self.dt_s
+        if self.mount == "thrust":
+            sel, _ = self._every(idx, c.load_cell_rate_hz)
+            if len(sel):
+                F = np.zeros((len(sel), 3))
+                F[:, :2] = tr.mount_force_N[0, sel]
+                F += self._cell_bias + self.rng_cell.normal(0, c.load_cell_noise_N, F.shape)
+                self.buffers["cell"].append(Samples(t[sel], t[sel], {"force_N": F}))
+        sel, _ = self._every(idx, c.mocap_rate_hz)
+        if len(sel):
+            keep = sel[self.rng_mocap.random(len(sel)) >= c.mocap_dropout]
+            xy = tr.head_xy_m[0, keep] + np.asarray(c.start_xy_m)
+            pos = np.concatenate([xy, np.full((len(keep), 1), c.marker_height_m)], axis=1)
+            pos += self.rng_mocap.normal(0, c.mocap_noise_m, pos.shape)
+            yaw = tr.heading_rad[0, keep] + self.rng_mocap.normal(0, c.mocap_yaw_noise_rad, len(keep))
+            self.buffers["mocap"].append(Samples(t[keep], t[keep] + c.mocap_latency_s,
+                                                 {"position_m": pos, "quat_xyzw": yaw_to_quat_xyzw(yaw),
+                                                  "yaw_rad": yaw}))
+        P = en.input_power_W(tr.servo_torque_Nm[0], tr.joint_vel_rad_s[0], self.params)
+        sel, k = self._every(idx, c.power_rate_hz)
+        if len(sel):
+            # the mean over each sample interval that ends at a selected step (within this chunk)
+            cs = np.concatenate([[0.0], np.cumsum(P)])
+            lo = np.maximum(sel + 1 - k, 0)
+            Pm = (cs[sel + 1] - cs[lo]) / (sel + 1 - lo)
+            R, V0 = c.battery_resistance_ohm, c.battery_V
+            # P = V I with V = V0 - R I  ->  I = (V0 - sqrt(V0^2 - 4 R P)) / (2 R)
+            I = (V0 - np.sqrt(np.maximum(V0 ** 2 - 4 * R * Pm, 0))) / (2 * R)
+            V = V0 - R * I + self.rng_power.normal(0, c.power_noise_V, len(sel))
+            I = I + self.rng_power.normal(0, c.power_noise_A, len(sel))
+            self.buffers["power"].append(Samples(t[sel], t[sel], {"voltage_V": V, "current_A": I, "power_W": V * I}))
+
+    def drain(self, name: str) -> Samples:
+        """Samples of one device that have arrived by now, oldest first."""
+        now = self.time_s + 1e-12
+        out, keep = [], []
+        for s in self.buffers[name]:
+            m = s.arrival_s <= now
+            if m.all():
+                out.append(s)
+            else:
+                if m.any():
+                    out.append(Samples(s.t_s[m], s.arrival_s[m], {k: v[m] for k, v in s.values.items()}))
+                keep.append(Samples(s.t_s[~m], s.arrival_s[~m], {k: v[~m] for k, v in s.values.items()}))
+        self.buffers[name] = keep
+        if not out:
+            return Samples(np.zeros(0), np.zeros(0), {})
+        return Samples(np.concatenate([s.t_s for s in out]), np.concatenate([s.arrival_s for s in out]),
+                       {k: np.concatenate([s.values[k] for s in out]) for k in out[0].values})
+
+    def reset_bias(self) -> None:
+        self._cell_bias = np.zeros(3)
+        if self.mount == "thrust":
+            self._cell_bias = self.rng_cell.normal(0, self.config.load_cell_bias_N, 3)
+            self._cell_bias[2] = 0.0
+
+
+class SimServoBus(ServoBus):
+    def __init__(self, twin: SimTwin):
+        self.twin = twin
+        self.n_joints = twin.n
+        self.joint_range_rad = twin.params.joint_range_rad
+
+    def set_targets(self, angles_rad) -> None:
+        a = np.clip(np.asarray(angles_rad, float).reshape(self.n_joints), -self.joint_range_rad, self.joint_range_rad)
+        tw = self.twin
+        tw._queue.append((tw.time_s + tw.config.servo_latency_s, a.copy()))
+
+    def read_angles(self):
+        tw, c = self.twin, self.twin.config
+        q = np.zeros(self.n_joints) if tw._last is None else tw._last.joint_pos_rad[0, -1]
+        q = q + tw.rng_servo.normal(0, c.servo_noise_rad, self.n_joints)
+        return tw.time_s, np.round(q / c.servo_resolution_rad) * c.servo_resolution_rad
+
+
+class SimLoadCell(LoadCell):
+    def __init__(self, twin: SimTwin):
+        self.twin = twin
+        self.rate_hz = twin.config.load_cell_rate_hz
+        self.offset_N = np.zeros(3)
+
+    def tare(self, seconds: float = 0.5) -> np.ndarray:
+        """Average the cell over ``seconds`` at rest and subtract that from now on."""
+        tw = self.twin
+        tw.drain("cell")
+        tw.advance_to(tw.time_s + seconds)
+        s = tw.drain("cell")
+        self.offset_N = s.values["force_N"].mean(axis=0) if len(s) else np.zeros(3)
+        return self.offset_N.copy()
+
+    def read(self) -> Samples:
+        s = self.twin.drain("cell")
+        if len(s):
+            s.values["force_N"] = s.values["force_N"] - self.offset_N
+        return s
+
+
+class SimMocap(MotionCapture):
+    def __init__(self, twin: SimTwin):
+        self.twin = twin
+        self.rate_hz = twin.config.mocap_rate_hz
+
+    def read(self) -> Samples:
+        return self.twin.drain("mocap")
+
+
+class SimPower(PowerSensor):
+    def __init__(self, twin: SimTwin):
+        self.twin = twin
+        self.rate_hz = twin.config.power_rate_hz
+
+    def read(self) -> Samples:
+        return self.twin.drain("power")
+
+
+def make_sim_rig(mount: str, params: "RobotParams | str | None" = None, seed: int = 0,
+                 config: TwinConfig = TwinConfig()) -> Rig:
+    """The twin's devices for one trial ('thrust': on the mount, 'swim': in the pool)."""
+    twin = SimTwin(params, mount, seed, config)
+    twin.reset_bias()
+    rig = Rig(backend="sim", clock=SimClock(twin), servos=SimServoBus(twin),
+              load_cell=SimLoadCell(twin) if mount == "thrust" else None, mocap=SimMocap(twin),
+              power=SimPower(twin),
+              config={"backend": "sim", "mount": mount, "twin": asdict(config), "seed": seed,
+                      "physics_step_s": twin.dt_s, "params": twin.params.name,
+                      "params_digest": twin.params.digest()})
+    rig.twin = twin  # type: ignore[attr-defined]
+    return rig

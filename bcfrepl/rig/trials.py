@@ -1,0 +1,301 @@
+"""The rig's trials: thrust on the mount, free swimming, turning, backward (paper Sec. 5.2, 6).
+
+One controller for every experiment and every backend. :func:`run_trial` builds the rig
+(``backend='sim'``: the MuJoCo twin of :mod:`bcfrepl.rig.sim_twin`; ``'hardware'``: the
+physical devices of ``hardware/``, not implemented yet), runs the CPG of eq. 9 at a fixed
+control rate on the controller's side (as the Raspberry Pi does), sends its output to the
+servo bus, and writes everything the devices report into one MCAP log
+(:mod:`bcfrepl.logs`).
+
+===========  =======================  =====================================================
+kind         rig                      gait
+===========  =======================  =====================================================
+thrust       head on the load cell    as given (Sec. 5.2, Fig. 6c, 7)
+swim         free in the pool         offsets 0 (Sec. 6.1, Fig. 8 left, Table 1)
+turn         free in the pool         offsets D = [0, .3, .3, .3] rad (Sec. 6.2, Fig. 8 right)
+backward     free, small head         default the named ``backward`` gait (Sec. 6.3, Fig. 9)
+===========  =======================  =====================================================
+
+Each control tick (period 1 / ``control_hz``): read the servo angles, send the CPG's
+output alpha(t), log joints and CPG state, drain the load cell, motion capture and power
+sensor into the log, then wait for the next tick on the rig's clock (the twin steps its
+physics there, one chunk per tick). On the mount the load cell is tared at rest for
+``tare_s`` first. A gait switch (``switch_to`` at ``switch_at_s``) changes the CPG's set
+points mid-trial, which the oscillators follow smoothly (Sec. 1). Ctrl-C (or a device
+fault) stops the trial cleanly: servos to the straight safe pose, the stop logged as an
+event, the file finished.
+"""
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import paths
+from ..cpg import CPG, CPGConfig
+from ..errors import UsageError
+from ..gaits import Gait
+from ..logs import TrialWriter
+from ..params import load_params
+from .devices import DeviceFault, HardwareNotImplemented, Rig
+from .named_gaits import NamedGait, git_commit, load_gait
+
+KINDS = ("thrust", "swim", "turn", "backward")
+BACKENDS = ("sim", "hardware")
+TURN_OFFSETS_RAD = (0.0, 0.3, 0.3, 0.3)  #: D of Sec. 6.2
+DEFAULT_GAIT = {"thrust": "sub-carangiform", "swim": "sub-carangiform", "turn": "sub-carangiform",
+                "backward": "backward"}
+
+
+@dataclass
+class TrialSpec:
+    """What one trial does (every field goes into the log's metadata)."""
+
+    kind: str = "thrust"
+    gait: str = ""  #: a named gait or a gait JSON file ('' = the kind's default)
+    freq_hz: float = 1.0  #: tail-beat frequency f (Hz); the gait's own frequency is replaced
+    seconds: float = 10.0  #: duration of the CPG run (after the tare)
+    #: control rate of the Pi (assumption; the paper gives none). The servos hold each target
+    #: (zero-order hold): at 50 Hz the staircase jerks the model's stiff servos, raising F_a by
+    #: ~30 % and the power ~2x against continuous commands (anguilliform, 1 Hz); from 100 Hz
+    #: up F_a is within 1 % of the continuous CPG (measured, tests/test_rig.py)
+    control_hz: float = 100.0
+    seed: int = 0  #: every random draw of the twin's devices
+    params: str = "default"  #: parameter set of the twin
+    tare_s: float = 0.5  #: load-cell zeroing at rest before the trial (mount only)
+    switch_to: str = ""  #: optional gait to switch to ...
+    switch_at_s: float = math.inf  #: ... at this trial time (s after start)
+    safe_pose_s: float = 0.5  #: time given to the servos to reach the safe pose at the end
+    realtime: bool = False  #: pace the twin at wall-clock speed (hardware always is)
+    cpg: dict = field(default_factory=lambda: asdict(CPGConfig()))
+
+    def validate(self) -> None:
+        if self.kind not in KINDS:
+            raise UsageError(f"kind: must be one of {', '.join(KINDS)}, got {self.kind!r}")
+        for name, v, lo in (("freq", self.freq_hz, 0), ("seconds", self.seconds, 0), ("control-hz", self.control_hz, 0)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > lo):
+                raise UsageError(f"--{name}: must be a number > {lo}, got {v!r}")
+        if self.freq_hz > 5:
+            raise UsageError(f"--freq: {self.freq_hz} Hz is beyond the servos (at most 5 Hz)")
+        if self.control_hz > 500:
+            raise UsageError(f"--control-hz: at most 500 Hz (the twin's physics runs at 500 Hz), got {self.control_hz}")
+        if self.control_hz < 4 * self.freq_hz:
+            raise UsageError(f"--control-hz: {self.control_hz} Hz is too slow for a {self.freq_hz} Hz tail beat "
+                             f"(need >= {4 * self.freq_hz} Hz)")
+
+
+def resolve_gait(spec: TrialSpec, which: str | None = None) -> NamedGait:
+    """The trial's gait (or its switch target) adjusted to the kind: frequency, offsets, head."""
+    name = (spec.switch_to if which == "switch" else spec.gait) or DEFAULT_GAIT[spec.kind]
+    try:
+        ng = load_gait(name)
+    except ValueError as e:
+        raise UsageError(f"--{'switch-to' if which == 'switch' else 'gait'}: {e}") from None
+    g = ng.gait
+    offsets = TURN_OFFSETS_RAD if spec.kind == "turn" else (g.offsets_rad if spec.kind == "thrust" else (0.0,) * len(g.amp_rad))
+    head = "small" if spec.kind == "backward" else (g.head or "big")
+    g = Gait(g.psi_rad, float(spec.freq_hz), g.amp_rad, tuple(offsets), head)
+    return NamedGait(ng.name, g, ng.provenance)
+
+
+def make_rig(backend: str, mount: str, params, seed: int) -> Rig:
+    """The devices of one trial on ``backend`` ('sim' or 'hardware')."""
+    if backend == "sim":
+        from .sim_twin import make_sim_rig
+        return make_sim_rig(mount, params, seed)
+    if backend == "hardware":
+        path = paths.ROOT / "hardware" / "backends.py"
+        if not path.is_file():
+            raise HardwareNotImplemented(f"{path} is missing")
+        specm = importlib.util.spec_from_file_location("bcfrepl_hardware_backends", path)
+        mod = importlib.util.module_from_spec(specm)
+        specm.loader.exec_module(mod)
+        return mod.make_rig(mount, params, seed)
+    raise UsageError(f"--backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
+
+
+@dataclass
+class TrialResult:
+    path: Path
+    stop_reason: str  #: 'completed' | 'interrupted' | 'fault: ...'
+    duration_s: float  #: trial time actually run (s)
+    wall_s: float  #: wall-clock time taken
+    counts: dict  #: messages per topic
+
+    @property
+    def ok(self) -> bool:
+        return self.stop_reason == "completed"
+
+
+def _json_cpg(cpg: CPG, name: str) -> dict:
+    f = lambda a: [float(x) for x in np.asarray(a).ravel()]  # noqa: E731
+    return {"phase_rad": f(np.mod(cpg.phase[0], 2 * np.pi)), "amp_rad": f(cpg.amp[0]), "offset_rad": f(cpg.offset[0]),
+            "freq_hz": float(cpg.freq_hz[0]), "psi_rad": f(cpg.psi_rad[0]), "amp_target_rad": f(cpg.amp_target_rad[0]),
+            "offset_target_rad": f(cpg.offset_target_rad[0]), "gait": name}
+
+
+def _drain(rig: Rig, w: TrialWriter) -> dict:
+    """Write every sample that arrived since the last tick; returns the mocap gap info."""
+    if rig.load_cell is not None:
+        s = rig.load_cell.read()
+        F = s.values.get("force_N")
+        for i in range(len(s)):
+            w.write("/mount/force", {"frame_id": "mount", "force_N": {"x": float(F[i, 0]), "y": float(F[i, 1]),
+                                                                      "z": float(F[i, 2])}}, s.t_s[i], s.arrival_s[i])
+    last_mocap = None
+    if rig.mocap is not None:
+        s = rig.mocap.read()
+        for i in range(len(s)):
+            p, q = s.values["position_m"][i], s.values["quat_xyzw"][i]
+            w.write("/mocap/head", {"frame_id": "pool", "pose": {
+                "position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
+                "orientation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}}},
+                s.t_s[i], s.arrival_s[i])
+        if len(s):
+            last_mocap = float(s.t_s[-1])
+    if rig.power is not None:
+        s = rig.power.read()
+        for i in range(len(s)):
+            w.write("/power", {k: float(s.values[k][i]) for k in ("voltage_V", "current_A", "power_W")},
+                    s.t_s[i], s.arrival_s[i])
+    return {"last_mocap_s": last_mocap}
+
+
+def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True) -> TrialResult:
+    """Run one trial and write its MCAP log to ``out``; see the module doc."""
+    spec.validate()
+    ng = resolve_gait(spec)
+    ng_switch = resolve_gait(spec, "switch") if spec.switch_to else None
+    g = ng.gait
+    params = load_params(spec.params)
+    try:
+        g.validate(params)
+    except ValueError as e:
+        raise UsageError(f"--gait: {e}") from None
+    params = params.replace(head=g.head)
+    mount = "thrust" if spec.kind == "thrust" else "swim"
+    rig = make_rig(backend, mount, params, spec.seed)
+    out = Path(out)
+    if out.parent and not out.parent.exists():
+        raise UsageError(f"--out: directory {out.parent} does not exist")
+    meta = {"kind": spec.kind, "backend": backend, "spec": asdict(spec), "gait": ng.to_json(),
+            "switch_gait": ng_switch.to_json() if ng_switch else None,
+            "freq_hz": spec.freq_hz, "rig": rig.config, "params": params.to_dict(),
+            "params_digest": params.digest(), "commit": git_commit(), "host": platform.node(),
+            "joint_names": [f"joint{i + 1}" for i in range(params.n_joints)],
+            "start_wall_time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    w = TrialWriter(out, meta)
+    cpg = CPG(1, params.n_joints, CPGConfig(**spec.cpg))
+    cpg.set(freq_hz=g.freq_hz, psi_rad=np.array(g.psi_rad), amp_rad=np.array(g.amp_rad), offset_rad=np.array(g.offsets_rad))
+    cpg.reset()
+    clock, servos = rig.clock, rig.servos
+    period = 1.0 / spec.control_hz
+    substeps = max(1, int(round(period / 0.002)))
+    names = meta["joint_names"]
+    wall0 = time.time()
+    t_start = clock.now_s()
+    stop, t_run = "completed", 0.0
+    bar = None
+    try:
+        servos.safe_pose()
+        if rig.load_cell is not None and spec.tare_s > 0:
+            off = rig.load_cell.tare(spec.tare_s)
+            w.add_metadata("calibration", {"load_cell_tare_N": [float(x) for x in off], "tare_s": spec.tare_s,
+                                           "at_s": clock.now_s()})
+        _drain(rig, w)
+        t_start = clock.now_s()
+        w.add_metadata("start", {"start_s": t_start})
+        w.log("INFO", f"trial start: {spec.kind}, gait {ng.name} (psi {list(g.psi_rad)} rad), f = {g.freq_hz} Hz, "
+                      f"backend {backend}", t_start)
+        nticks = int(round(spec.seconds * spec.control_hz))
+        if progress:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=nticks, desc=f"{spec.kind} {ng.name}", unit="tick", leave=False)
+        switched = False
+        gait_name = ng.name
+        mocap_seen = t_start
+        mocap_warned = False
+        for k in range(nticks):
+            t = t_start + k * period
+            if ng_switch is not None and not switched and t - t_start >= spec.switch_at_s - 1e-9:
+                gs = ng_switch.gait
+                cpg.set(psi_rad=np.array(gs.psi_rad), amp_rad=np.array(gs.amp_rad), offset_rad=np.array(gs.offsets_rad))
+                switched, gait_name = True, ng_switch.name
+                w.log("INFO", f"gait switch: {ng.name} -> {ng_switch.name} (psi {list(gs.psi_rad)} rad)", t)
+            t_meas, q = servos.read_angles()
+            cmd = cpg.output()[0]
+            servos.set_targets(cmd)
+            w.write("/servo/joints", {"name": names, "command_rad": [float(x) for x in cmd],
+                                      "measured_rad": [float(x) for x in q]}, t_meas)
+            w.write("/cpg/state", _json_cpg(cpg, gait_name), t)
+            cpg.rollout(substeps, period / substeps)
+            info = _drain(rig, w)
+            if info["last_mocap_s"] is not None:
+                mocap_seen, mocap_warned = info["last_mocap_s"], False
+            elif rig.mocap is not None and not mocap_warned and t - mocap_seen > 0.2:
+                w.log("WARNING", f"motion capture: no frame for {t - mocap_seen:.2f} s", t)
+                mocap_warned = True
+            clock.wait_until(t + period)
+            if spec.realtime or backend != "sim":
+                lag = wall0 + (clock.now_s() - t_start) - time.time()
+                if lag > 0:
+                    time.sleep(lag)
+            t_run = clock.now_s() - t_start
+            if bar is not None:
+                bar.update(1)
+    except KeyboardInterrupt:
+        stop = "interrupted"
+    except DeviceFault as e:
+        stop = f"fault: {e}"
+    finally:
+        if bar is not None:
+            bar.close()
+        now = clock.now_s()
+        level = "INFO" if stop == "completed" else ("WARNING" if stop == "interrupted" else "ERROR")
+        try:
+            w.log(level, f"trial stop: {stop} after {now - t_start:.2f} s; servos to the safe pose", now)
+            servos.safe_pose()
+            if not stop.startswith("fault"):  # keep ticking (and logging) while the servos settle
+                for k in range(int(round(spec.safe_pose_s / period))):
+                    tq, q = servos.read_angles()
+                    servos.safe_pose()
+                    w.write("/servo/joints", {"name": names, "command_rad": [0.0] * len(names),
+                                              "measured_rad": [float(x) for x in q]}, tq)
+                    _drain(rig, w)
+                    clock.wait_until(now + (k + 1) * period)
+        except (KeyboardInterrupt, DeviceFault):
+            pass
+        w.add_metadata("end", {"stop_reason": stop, "duration_s": t_run, "wall_s": time.time() - wall0,
+                               "counts": dict(w.counts)})
+        w.close()
+        rig.close()
+    return TrialResult(out, stop, t_run, time.time() - wall0, dict(w.counts))
+
+
+def default_out(spec: TrialSpec) -> Path:
+    g = (spec.gait or DEFAULT_GAIT[spec.kind])
+    g = Path(g).stem if os.sep in g or g.endswith(".json") else g
+    return Path(f"{spec.kind}_{g}_{spec.freq_hz:g}hz_seed{spec.seed}.mcap")
+
+
+def bench() -> dict:
+    """Throughput of the twin: trial seconds per wall second (median of 3 runs, 5 s thrust
+    and swim trials at the default control rate, logging included)."""
+    import tempfile
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        for kind in ("thrust", "swim"):
+            rates = []
+            for i in range(3):
+                r = run_trial(TrialSpec(kind=kind, seconds=5.0, seed=i), Path(d) / f"{kind}{i}.mcap", progress=False)
+                rates.append(r.duration_s / r.wall_s)
+            out[f"twin_{kind}_realtime_factor"] = float(np.median(rates))
+    for k, v in out.items():
+        print(f"{k:36s} {v:8.1f} x real time")
+    return out
