@@ -1,0 +1,290 @@
+"""Training the gaits with TRPO on the batched thrust environment (paper Sec. 3.4, 5.1, Algorithm I).
+
+``train(TrainConfig(...), out_dir)`` runs TRPO (:mod:`bcfrepl.rl.trpo`) on
+:class:`bcfrepl.rl.env.ThrustEnv` with TorchRL's ``Collector``. Each iteration:
+collect ``n_envs x episode_steps x episodes_per_iter`` decisions, one TRPO update, then
+evaluate the deterministic policy (its mean action) on the evaluation targets and
+record F_a and the relative error |F_a - F_d| / |F_d|.
+
+Run directory ``out_dir``: ``config.json`` (the whole config, written at the start),
+``checkpoint.pt`` (every ``checkpoint_every`` iterations and at the end: networks, value
+optimiser, history), ``history.jsonl`` is inside the checkpoint, ``summary.json`` at the
+end. ``resume=True`` continues a killed run from its last checkpoint; the result is the
+same as an uninterrupted run because every iteration's randomness is seeded from
+(seed, iteration) alone (tests/test_rl_train.py).
+
+Stopping: the profile's ``stop_rel_error`` (quick 5 %, full 1 %) reached by every
+evaluation target on ``stop_patience`` consecutive iterations, or ``max_iterations``.
+
+Hyperparameters (paper value where given; TRPO's own in :class:`TRPOConfig`):
+
+================== ========================================================== ==========
+field               meaning                                                    value
+================== ========================================================== ==========
+target_force_N      F_d, a number or a (low, high) range per episode (goal)    1.8 N
+n_envs              simulations per TorchRL step                               64
+episodes_per_iter   episodes per env per iteration (batch = n_envs x this)     1
+max_iterations      TRPO iterations at most                                    quick 300, full 600
+stop_rel_error      stop when every eval target is this close                  quick 0.05, full 0.01
+trpo.max_kl         delta, KL trust region (paper 0.001)                       0.001
+trpo.gamma          discount (paper 0.99)                                      0.99
+env.*               see :class:`EnvConfig`                                     --
+================== ========================================================== ==========
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .env import EnvConfig, ThrustEnv
+from .trpo import TRPO, TRPOConfig, make_actor, make_value
+
+PROFILES = ("smoke", "quick", "full")
+CHECKPOINT = "checkpoint.pt"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run; every field is saved in ``config.json``."""
+
+    target_force_N: tuple = (1.8, 1.8)  #: F_d (low, high); equal values = a fixed target
+    seed: int = 0  #: seeds every random draw (env initial lags and targets, policy sampling, init)
+    profile: str = "quick"  #: smoke | quick | full (sets the defaults below)
+    n_envs: int = 64  #: simulations per TorchRL step
+    episodes_per_iter: int = 1  #: episodes per env per iteration
+    max_iterations: int = 300  #: iteration budget
+    stop_rel_error: float = 0.05  #: stop when every eval target has |F_a - F_d| <= this x |F_d| ...
+    stop_patience: int = 3  #: ... on this many consecutive iterations (0: never stop early)
+    eval_targets_N: tuple = ()  #: targets the deterministic policy is scored on ((): the training target)
+    checkpoint_every: int = 10  #: iterations between checkpoints
+    env: EnvConfig = field(default_factory=EnvConfig)
+    trpo: TRPOConfig = field(default_factory=TRPOConfig)
+    torch_threads: int = 1  #: torch intra-op threads (the networks are tiny; MuJoCo gets the cores)
+
+    @classmethod
+    def make(cls, target_force_N=1.8, profile: str = "quick", seed: int = 0, **kw) -> "TrainConfig":
+        """A config from a target (number or (low, high)) and a profile; ``kw`` overrides fields,
+        ``env_kw`` / ``trpo_kw`` override the sub-configs."""
+        if profile not in PROFILES:
+            raise ValueError(f"profile must be one of {PROFILES}, got {profile!r}")
+        t = (float(target_force_N),) * 2 if np.ndim(target_force_N) == 0 else tuple(float(x) for x in target_force_N)
+        base = {"smoke": dict(n_envs=16, max_iterations=3, stop_patience=0, checkpoint_every=2),
+                "quick": dict(max_iterations=300, stop_rel_error=0.05),
+                "full": dict(max_iterations=600, stop_rel_error=0.01)}[profile]
+        env_kw = dict(kw.pop("env_kw", {}) or {})
+        trpo_kw = dict(kw.pop("trpo_kw", {}) or {})
+        base.update(kw)
+        n_envs = base.get("n_envs", 64)
+        env = EnvConfig(n_envs=n_envs, target_force_N=t, **env_kw)
+        return cls(target_force_N=t, seed=int(seed), profile=profile, env=env, trpo=TRPOConfig(**trpo_kw), **base)
+
+    @property
+    def goal_conditioned(self) -> bool:
+        return self.target_force_N[1] > self.target_force_N[0]
+
+    def eval_targets(self) -> tuple:
+        if self.eval_targets_N:
+            return tuple(self.eval_targets_N)
+        lo, hi = self.target_force_N
+        return (lo,) if hi == lo else (lo, 0.5 * (lo + hi), hi)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        d = dict(d)
+        d["env"] = EnvConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["env"].items()})
+        d["trpo"] = TRPOConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["trpo"].items()})
+        for k in ("target_force_N", "eval_targets_N"):
+            d[k] = tuple(d[k])
+        return cls(**d)
+
+
+def _iter_seed(seed: int, it: int) -> int:
+    """The seed of iteration ``it`` (it = -1: the collector's first reset)."""
+    return int(np.random.SeedSequence([seed, it + 1]).generate_state(1)[0])
+
+
+def build(config: TrainConfig):
+    """(env, actor, value, trpo) for a config, the networks initialised from the seed."""
+    env = ThrustEnv(config.env, seed=config.seed)
+    torch.manual_seed(config.seed)
+    actor = make_actor(env.obs_dim, env.action_dim, config.trpo, spec=env.action_spec)
+    value = make_value(env.obs_dim, config.trpo)
+    return env, actor, value, TRPO(actor, value, config.trpo)
+
+
+def make_eval_env(config: TrainConfig, targets=None, freq_hz=None) -> ThrustEnv:
+    """One simulation per evaluation target; initial lags fixed at pi/4 (the middle of the
+    training range) so the evaluation is deterministic."""
+    targets = tuple(config.eval_targets() if targets is None else targets)
+    kw = dict(n_envs=len(targets), log_joint_cmd=False, episode_steps=1)
+    if freq_hz is not None:
+        kw["freq_hz"] = float(freq_hz)
+    env = ThrustEnv(config.env.with_(**kw), seed=0)
+    env.fixed_targets = np.array(targets, float)
+    env.fixed_initial_lags = np.full((len(targets), config.env.n_lags), np.pi / 4)
+    return env
+
+
+@torch.no_grad()
+def deterministic_action(actor, td) -> torch.Tensor:
+    """The policy's mean action for the observations in ``td``."""
+    return actor.module[0](td.select("observation").clone(False))["loc"]
+
+
+@torch.no_grad()
+def evaluate_policy(actor, env: ThrustEnv) -> dict:
+    """Run one decision of the mean policy in ``env``; F_a, F_d, relative error and action."""
+    td = env.reset()
+    lo, hi = env.action_bounds()
+    a = deterministic_action(actor, td)
+    td["action"] = a
+    nxt = env.step(td)["next"]
+    fa = nxt["force_N"][:, 0].double().numpy()
+    fd = env.target.copy()
+    return {"target_N": fd.tolist(), "force_N": fa.tolist(),
+            "rel_error": (np.abs(fa - fd) / np.abs(fd)).tolist(),
+            "action": np.clip(a.double().numpy(), lo, hi).tolist()}
+
+
+def _save(path: Path, obj) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def train(config: TrainConfig, out_dir: "str | Path | None" = None, *, resume: bool = False,
+          progress: bool = True, stop_after: int | None = None) -> dict:
+    """Train; returns the summary (also written to ``out_dir/summary.json``).
+
+    ``stop_after``: end (with a checkpoint) after that many iterations of this call, as if
+    killed (tests of ``resume``).
+    """
+    from torchrl.collectors import Collector
+
+    torch.set_num_threads(config.torch_threads)
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    env, actor, value, trpo = build(config)
+    history: list[dict] = []
+    start_it, elapsed0 = 0, 0.0
+    if resume:
+        if out is None or not (out / CHECKPOINT).exists():
+            raise FileNotFoundError(f"nothing to resume: no {CHECKPOINT} in {out}")
+        ck = torch.load(out / CHECKPOINT, weights_only=False)
+        saved = TrainConfig.from_dict(ck["config"])
+        if saved != config:
+            raise ValueError("resume: the run directory was made with a different config")
+        trpo.load_state_dict(ck["trpo"])
+        history, start_it, elapsed0 = ck["history"], ck["iteration"], ck["elapsed_s"]
+    elif out is not None:
+        (out / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
+    eval_env = make_eval_env(config)
+    episode_len = config.env.episode_steps
+    frames = config.n_envs * episode_len * config.episodes_per_iter
+    env.set_seed(_iter_seed(config.seed, start_it - 1), static_seed=True)
+    collector = Collector(env, actor, frames_per_batch=frames, total_frames=-1, reset_at_each_iter=False,
+                          auto_register_policy_transforms=False)
+    phys_steps_per_iter = config.n_envs * config.episodes_per_iter * (
+        env.warmup_steps + episode_len * env.substeps)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=config.max_iterations, initial=start_it, desc="TRPO", unit="it")
+    t0 = time.perf_counter() - elapsed0
+    streak = 0
+    for h in history[-config.stop_patience:] if config.stop_patience else []:
+        streak = streak + 1 if h["max_rel_error"] <= config.stop_rel_error else 0
+    it = start_it
+    done_reason = "max_iterations"
+    n_this_call = 0
+    while it < config.max_iterations:
+        if config.stop_patience and streak >= config.stop_patience:
+            done_reason = "converged"
+            break
+        if stop_after is not None and n_this_call >= stop_after:
+            done_reason = "stopped"
+            break
+        ti = time.perf_counter()
+        s = _iter_seed(config.seed, it)
+        env.set_seed(s, static_seed=True)
+        torch.manual_seed(s)
+        batch = collector.rollout()
+        t_collect = time.perf_counter() - ti
+        stats = trpo.update(batch)
+        collector.update_policy_weights_()
+        ev = evaluate_policy(actor, eval_env)
+        rec = {"iteration": it + 1, "mean_return": float(batch["next", "reward"].sum(-2).mean()),
+               "mean_force_N": float(batch["next", "force_N"][..., -1, 0].mean()),
+               **{k: float(v) for k, v in stats.items()},
+               "eval_target_N": ev["target_N"], "eval_force_N": ev["force_N"], "eval_action": ev["action"],
+               "max_rel_error": float(max(ev["rel_error"])),
+               "collect_s": t_collect, "iter_s": time.perf_counter() - ti,
+               "physics_steps_per_s": phys_steps_per_iter / max(t_collect, 1e-9),
+               "wall_s": time.perf_counter() - t0}
+        history.append(rec)
+        streak = streak + 1 if rec["max_rel_error"] <= config.stop_rel_error else 0
+        it += 1
+        n_this_call += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(ret=f"{rec['mean_return']:.3f}", F_a=",".join(f"{f:.2f}" for f in ev["force_N"]),
+                            err=f"{rec['max_rel_error']:.3f}", kl=f"{rec['kl']:.1e}",
+                            sps=f"{rec['physics_steps_per_s'] / 1e3:.0f}k")
+        if out is not None and (it % config.checkpoint_every == 0):
+            _checkpoint(out, config, trpo, history, it, time.perf_counter() - t0)
+    else:
+        if config.stop_patience and streak >= config.stop_patience:
+            done_reason = "converged"
+    if bar is not None:
+        bar.close()
+    collector.shutdown()
+    elapsed = time.perf_counter() - t0
+    if out is not None:
+        _checkpoint(out, config, trpo, history, it, elapsed)
+    summary = summarize(config, history, done_reason, elapsed)
+    if out is not None and done_reason != "stopped":
+        (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    summary["actor"] = actor
+    return summary
+
+
+def _checkpoint(out: Path, config, trpo, history, it, elapsed):
+    _save(out / CHECKPOINT, {"config": config.to_dict(), "trpo": trpo.state_dict(), "history": history,
+                             "iteration": it, "elapsed_s": elapsed})
+
+
+def summarize(config: TrainConfig, history: list[dict], reason: str, elapsed_s: float) -> dict:
+    """Final errors and the wall time (and physics steps) to reach 5 % and 1 %."""
+    def first(tol):
+        for h in history:
+            if h["max_rel_error"] <= tol:
+                return {"iteration": h["iteration"], "wall_s": h["wall_s"]}
+        return None
+    last = history[-1] if history else {}
+    return {"target_force_N": list(config.target_force_N), "seed": config.seed, "profile": config.profile,
+            "iterations": len(history), "stop_reason": reason, "wall_s": elapsed_s,
+            "eval_target_N": last.get("eval_target_N"), "eval_force_N": last.get("eval_force_N"),
+            "eval_action": last.get("eval_action"), "final_max_rel_error": last.get("max_rel_error"),
+            "reached_5pct": first(0.05), "reached_1pct": first(0.01),
+            "median_physics_steps_per_s": float(np.median([h["physics_steps_per_s"] for h in history])) if history else None}
+
+
+def load_run(run_dir: "str | Path"):
+    """(config, actor, checkpoint dict) of a run directory."""
+    run_dir = Path(run_dir)
+    ck = torch.load(run_dir / CHECKPOINT, weights_only=False)
+    config = TrainConfig.from_dict(ck["config"])
+    _, actor, value, trpo = build(dataclasses.replace(config, env=config.env.with_(n_envs=1)))
+    trpo.load_state_dict(ck["trpo"])
+    return config, actor, ck
