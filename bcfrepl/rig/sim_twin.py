@@ -10,7 +10,9 @@ received (zero-order hold, as a position servo does between bus frames).
 What each device adds to the ideal signal (the paper gives none of these numbers; every
 value is an assumption, declared in :class:`TwinConfig` and written into each log):
 
-- servo bus: a command takes effect ``servo_latency_s`` after it is sent; angles read back
+- servo bus: a command takes effect ``servo_latency_s`` after it is sent and is followed
+  with a first-order lag of ``servo_response_s`` (servo firmware smooths a new target;
+  the model's ideal servo would otherwise jerk at every step); angles read back
   are quantised to ``servo_resolution_rad`` (a 10-bit, 300 deg servo), with noise;
 - load cell: samples at ``load_cell_rate_hz`` (at most one per 2 ms physics step), white
   noise and a per-trial bias that :meth:`SimLoadCell.tare` removes, as on the rig;
@@ -42,6 +44,10 @@ class TwinConfig:
     """Rates, noise and latencies of the simulated devices (all assumptions, see module doc)."""
 
     servo_latency_s: float = 0.004  #: bus transaction + servo processing before a target acts
+    #: first-order response of the servo to a new target (its internal motion smoothing); 0 =
+    #: a pure step. The model's servo (kp 10 N m/rad on 1e-4 kg m^2) is far stiffer than a real
+    #: one: raw 100 Hz steps diverged a free turning trial (sub-carangiform, 1.3 Hz) after 4.8 s
+    servo_response_s: float = 0.01
     servo_resolution_rad: float = 0.00511  #: 300 deg / 1024 steps
     servo_noise_rad: float = 0.002  #: read-back noise (std)
     load_cell_rate_hz: float = 500.0  #: data-recorder sampling rate (<= 1 / physics step)
@@ -89,6 +95,8 @@ class SimTwin:
         self._queue: list[tuple[float, np.ndarray]] = []  # (time it takes effect, targets)
         self._last = None  # last chunk's Trace
         self.buffers = {"cell": [], "mocap": [], "power": []}  # pending Samples, by arrival
+        self._filt = np.zeros((1, self.n))  # state of the servo response filter
+        self._prev = None  # last joint angles and head position (divergence check)
 
     @property
     def time_s(self) -> float:
@@ -106,17 +114,35 @@ class SimTwin:
             while self._queue and self._queue[0][0] <= t_step[k] + 1e-12:
                 self._target = self._queue.pop(0)[1]
             cmds[k] = self._target
+        tau = self.config.servo_response_s
+        if tau > 0:  # y_k = y_{k-1} + a (u_k - y_{k-1}), continued across chunks
+            from scipy.signal import lfilter
+            a = 1.0 - np.exp(-self.dt_s / tau)
+            cmds, self._filt = lfilter([a], [1.0, a - 1.0], cmds, axis=0, zi=self._filt)
         ctrl = np.zeros((1, nsteps, self.sim.model.nu))
         ctrl[0, :, :self.n] = cmds
         rec = self.sim.batch.rollout(nsteps, ctrl, record=("sensordata",))
         tr = Trace(rec["sensordata"], self.sim.layout, self.params, self.time_s, self.dt_s, cmds[None])
-        if not np.all(np.isfinite(rec["sensordata"])):
-            raise DeviceFault(f"simulation diverged at t = {self.time_s:.3f} s")
+        if self._diverged(tr):
+            raise DeviceFault(f"simulation diverged near t = {self.time_s:.3f} s (MuJoCo reset it)")
         self.sim.time_s += nsteps * self.dt_s
         first = self.step + 1  # sensors are read after each step: step index of each sample
         self.step += nsteps
         self._last = tr
         self._sample(tr, first + np.arange(nsteps))
+
+    def _diverged(self, tr: Trace) -> bool:
+        """A non-finite value, or the jump of MuJoCo's automatic reset after a bad state
+        (joints snap to 0, the head to the origin, within one 2 ms step)."""
+        q, xy = tr.joint_pos_rad[0], tr.head_xy_m[0]
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(xy))):
+            return True
+        if self._prev is not None:
+            q = np.concatenate([self._prev[0][None], q])
+            xy = np.concatenate([self._prev[1][None], xy])
+        self._prev = (q[-1].copy(), xy[-1].copy())
+        return bool(len(q) > 1 and (np.abs(np.diff(q, axis=0)).max() > 0.25
+                                    or np.linalg.norm(np.diff(xy, axis=0), axis=-1).max() > 0.02))
 
     def _every(self, idx: np.ndarray, rate_hz: float) -> np.ndarray:
         k = max(1, int(round(1.0 / (rate_hz * self.dt_s))))

@@ -62,9 +62,9 @@ class TrialSpec:
     freq_hz: float = 1.0  #: tail-beat frequency f (Hz); the gait's own frequency is replaced
     seconds: float = 10.0  #: duration of the CPG run (after the tare)
     #: control rate of the Pi (assumption; the paper gives none). The servos hold each target
-    #: (zero-order hold): at 50 Hz the staircase jerks the model's stiff servos, raising F_a by
-    #: ~30 % and the power ~2x against continuous commands (anguilliform, 1 Hz); from 100 Hz
-    #: up F_a is within 1 % of the continuous CPG (measured, tests/test_rig.py)
+    #: and follow it with the twin's first-order servo response; anguilliform on the mount at
+    #: 1 Hz, F_a at 50 / 100 / 500 Hz: 2.648 / 2.606 / 2.606 N, power 20.2 / 17.5 / 17.5 W
+    #: (measured with the default set of this commit's working tree)
     control_hz: float = 100.0
     seed: int = 0  #: every random draw of the twin's devices
     params: str = "default"  #: parameter set of the twin
@@ -178,6 +178,7 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
         g.validate(params)
     except ValueError as e:
         raise UsageError(f"--gait: {e}") from None
+    base_digest, base_name = params.digest(), params.name
     params = params.replace(head=g.head)
     mount = "thrust" if spec.kind == "thrust" else "swim"
     rig = make_rig(backend, mount, params, spec.seed)
@@ -211,6 +212,11 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
         _drain(rig, w)
         t_start = clock.now_s()
         w.add_metadata("start", {"start_s": t_start})
+        pd_ = ng.provenance.get("params_digest")
+        if pd_ and pd_ != base_digest:
+            w.log("WARNING", f"gait {ng.name} was found on parameter set {ng.provenance.get('params')} ({pd_}); "
+                             f"this trial runs {base_name} ({base_digest}): regenerate the named gaits "
+                             f"(bcfrepl rig gaits --regenerate)", t_start)
         w.log("INFO", f"trial start: {spec.kind}, gait {ng.name} (psi {list(g.psi_rad)} rad), f = {g.freq_hz} Hz, "
                       f"backend {backend}", t_start)
         nticks = int(round(spec.seconds * spec.control_hz))
