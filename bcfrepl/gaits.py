@@ -140,11 +140,27 @@ def _midline(trace: Trace, j: int, p: RobotParams, mask) -> kin.Midline:
                        trace.head_xy_m[j, mask])
 
 
+NUMERIC_OUTPUTS = ("mean_force_N", "mean_thrust_N", "mean_lateral_N", "peak_force_N", "body_wavelength_mount_cm",
+                   "power_mount_W", "joint_lag_wavelength_cm", "speed_cm_s", "heading_deg", "yaw_rate_deg_s",
+                   "track_wavelength_cm", "track_wavelength_std_cm", "body_wavelength_cm", "tail_beat_hz",
+                   "amplitude_cm", "power_W", "mechanical_power_W", "cot_J_per_m", "cotu_J_per_rad")
+
+
 def _metrics(g: Gait, p: RobotParams, mount: Trace, swim: Trace | None, j: int, config: EvalConfig) -> dict:
     T = 1.0 / g.freq_hz
     out: dict = {"psi_rad": list(g.psi_rad), "freq_hz": g.freq_hz, "amp_rad": list(g.amp_rad),
                  "offsets_rad": list(g.offsets_rad), "head": p.head, "params": p.name,
                  "params_digest": p.digest()}
+    unstable = bool(mount.unstable[j] or (swim is not None and swim.unstable[j]))
+    out["unstable"] = unstable
+    if unstable:  # MuJoCo stopped this simulation: report no numbers rather than wrong ones
+        import warnings
+        warnings.warn(f"gait psi={g.psi_rad} f={g.freq_hz} offsets={g.offsets_rad}: the simulation became "
+                      f"unstable (MuJoCo warnings); its results are NaN. Try a smaller timestep_s.")
+        for k in NUMERIC_OUTPUTS:
+            out[k] = float("nan")
+        out["measured_lags_rad"] = [float("nan")] * len(g.psi_rad)
+        return out
     # --- mount ---
     m = mount.select(mount.time_s[-1] - T)
     F = mount.mount_force_N[j, m]

@@ -9,10 +9,11 @@ A parameter set is a frozen dataclass, :class:`RobotParams`. Named sets:
 
 ``uncalibrated``
     The paper's geometry and MuJoCo's default fluid coefficients.
+``calibrated``
+    ``data/params/calibrated.json``, written by :mod:`bcfrepl.calibrate` (fitted fluid
+    coefficients, with provenance in the file and the fit report beside it).
 ``default``
-    The set every command uses unless told otherwise. Until the calibration issue
-    lands it is ``uncalibrated``; the calibration replaces it with a fitted file in
-    ``data/params/`` and records that in this module.
+    The set every command uses unless told otherwise: ``calibrated``.
 
 A parameter *file* is JSON: ``{"base": "uncalibrated", "values": {"fluid_density_kg_m3": 1000}}``.
 Unknown keys are an error (a typo must not silently leave the default in place).
@@ -106,8 +107,12 @@ class RobotParams:
     # --- integration -------------------------------------------------------------------
     timestep_s: float = _p(
         0.002, "s", "assumption",
-        "Physics step; implicitfast at 2 ms is within 1 % of 0.5 ms (tested in tests/test_tasks.py).")
-    integrator: str = _p("implicitfast", "-", "assumption", "MuJoCo integrator.")
+        "Physics step; at 2 ms the results are within 1 % of a 4x smaller step (tests/test_tasks.py).")
+    integrator: str = _p(
+        "implicit", "-", "assumption",
+        "MuJoCo integrator. 'implicit' (velocity derivatives of the fluid forces included, asymmetric) "
+        "stays stable at 2 ms with the calibrated lift; 'implicitfast' (symmetric part only) failed there "
+        "for turning gaits at 1.3 - 1.6 Hz and costs ~25 % less per step.")
 
     # --- electrical power model (for CoT, eq. 11-12) ------------------------------------
     electronics_power_W: float = _p(
@@ -187,7 +192,31 @@ class RobotParams:
 
 
 UNCALIBRATED = RobotParams(name="uncalibrated")
-PRESETS: dict[str, RobotParams] = {"uncalibrated": UNCALIBRATED, "default": UNCALIBRATED.replace(name="default")}
+CALIBRATED_FILE = Path(__file__).resolve().parents[1] / "data" / "params" / "calibrated.json"
+PRESETS: dict[str, RobotParams] = {"uncalibrated": UNCALIBRATED}
+
+
+def _load_file(path: Path, base_presets: dict) -> RobotParams:
+    try:
+        doc = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"parameter file {path}: not valid JSON ({e})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("values", {}), dict):
+        raise ValueError(f"parameter file {path}: expected {{'base': NAME, 'values': {{...}}}}")
+    base = doc.get("base", "uncalibrated")
+    if base not in base_presets:
+        raise ValueError(f"parameter file {path}: unknown base {base!r}")
+    try:
+        return base_presets[base].replace(name=doc.get("name", path.stem), **doc.get("values", {}))
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"parameter file {path}: {e}") from None
+
+
+if CALIBRATED_FILE.exists():  # written by bcfrepl.calibrate (make calibrate); the default set
+    PRESETS["calibrated"] = _load_file(CALIBRATED_FILE, PRESETS).replace(name="calibrated")
+    PRESETS["default"] = PRESETS["calibrated"].replace(name="default")
+else:  # before the first calibration
+    PRESETS["default"] = UNCALIBRATED.replace(name="default")
 
 
 def load_params(spec: "str | Path | RobotParams | None" = None, **overrides) -> RobotParams:
@@ -205,19 +234,7 @@ def load_params(spec: "str | Path | RobotParams | None" = None, **overrides) -> 
         path = Path(spec)
         if not path.is_file():
             raise ValueError(f"unknown parameter set {str(spec)!r}: not one of {sorted(PRESETS)} nor a file")
-        try:
-            doc = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise ValueError(f"parameter file {path}: not valid JSON ({e})") from None
-        if not isinstance(doc, dict) or not isinstance(doc.get("values", {}), dict):
-            raise ValueError(f"parameter file {path}: expected {{'base': NAME, 'values': {{...}}}}")
-        base = doc.get("base", "uncalibrated")
-        if base not in PRESETS:
-            raise ValueError(f"parameter file {path}: unknown base {base!r}")
-        try:
-            params = PRESETS[base].replace(name=doc.get("name", path.stem), **doc.get("values", {}))
-        except (KeyError, TypeError) as e:
-            raise ValueError(f"parameter file {path}: {e}") from None
+        params = _load_file(path, PRESETS)
     if overrides:
         params = params.replace(**overrides)
     return params

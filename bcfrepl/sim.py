@@ -55,6 +55,7 @@ class Trace:
         T = sensordata.shape[1]
         self.time_s = t0_s + dt_s * (np.arange(T) + 1)  # sensors are read after each step
         self.dt_s = dt_s
+        self.unstable = np.zeros(sensordata.shape[0], bool)  #: set by BatchSim.run
         self.joint_cmd_rad = commands  #: CPG output alpha sent to the servos, (B, T, N)
         self._names = [f"{{}}{i + 1}" for i in range(params.n_joints)]
 
@@ -141,6 +142,7 @@ class BatchSim:
         self.batch.reset()
         self.cpg.reset(warm=warm)
         self.time_s = 0.0
+        self.unstable = np.zeros(self.nsim, bool)  #: simulations MuJoCo stopped (warnings rose)
 
     def run(self, nsteps: int) -> Trace:
         """Advance every robot ``nsteps`` physics steps; return what the sensors read."""
@@ -148,7 +150,12 @@ class BatchSim:
         cmds = self.cpg.rollout(nsteps, self.dt_s)
         ctrl = np.zeros((self.nsim, nsteps, self.model.nu))
         ctrl[..., :self.n_joints] = cmds
+        warn0 = np.array(self.batch.warning, copy=True)
         rec = self.batch.rollout(nsteps, ctrl, record=("sensordata",))
         trace = Trace(rec["sensordata"], self.layout, self.params, self.time_s, self.dt_s, cmds)
+        # MuJoCo stops stepping a simulation whose warning counters rise (an unstable
+        # integration); its records then repeat its last state. Flag it, never use it.
+        self.unstable |= np.any(np.array(self.batch.warning) > warn0, axis=tuple(range(1, warn0.ndim)))
+        trace.unstable = self.unstable.copy()
         self.time_s += nsteps * self.dt_s
         return trace

@@ -105,13 +105,26 @@ def test_force_sign_convention():
 
 
 def test_timestep_converged():
-    """F_a and free speed at the default 2 ms are within 1 % of a 4x smaller step."""
-    gaits = [Gait.make(0.4), Gait.make(1.0)]
-    coarse = evaluate(gaits, "uncalibrated", EvalConfig(swim_cycles=8))
-    fine = evaluate(gaits, load_params("uncalibrated", timestep_s=0.0005), EvalConfig(swim_cycles=8))
+    """F_a, free speed and yaw rate at the default 2 ms are within 1 % of a 4x smaller step,
+    for the three calibrated gaits and a turning gait at 1.6 Hz. (The uncalibrated set is
+    bistable near psi = 0.9: from rest it can settle forward or backward, a physical
+    bifurcation rather than a timestep error, so it is not used here.)"""
+    gaits = [Gait.make(0.13), Gait.make(0.58), Gait.make(0.93), Gait.make(0.58, 1.6, offsets=[0, .3, .3, .3])]
+    coarse = evaluate(gaits, "calibrated")
+    fine = evaluate(gaits, load_params("calibrated", timestep_s=0.0005))
     for c, f in zip(coarse, fine):
+        assert not c["unstable"] and not f["unstable"]
         assert c["mean_force_N"] == pytest.approx(f["mean_force_N"], rel=0.01)
         assert c["speed_cm_s"] == pytest.approx(f["speed_cm_s"], rel=0.01)
+        assert c["yaw_rate_deg_s"] == pytest.approx(f["yaw_rate_deg_s"], rel=0.01, abs=0.3)
+
+
+def test_unstable_simulation_is_flagged_not_reported():
+    """implicitfast at 2 ms diverges for this turning gait: the result is NaN and flagged."""
+    g = Gait.make(0.58, 1.6, offsets=[0, .3, .3, .3])
+    with pytest.warns(UserWarning, match="unstable"):
+        r = evaluate([g], load_params("calibrated", integrator="implicitfast"))[0]
+    assert r["unstable"] and np.isnan(r["speed_cm_s"]) and np.isnan(r["mean_force_N"])
 
 
 def test_physics_accessors():

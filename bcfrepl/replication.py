@@ -1,0 +1,144 @@
+"""The paper's numbers beside ours: the held-out table of the calibration and the replication table.
+
+``PAPER`` holds every quantitative claim the suite compares (FACTS.md's table, from Sec.
+5.1 - 6.3, Fig. 4, Table 1). :func:`study` computes our value of each for one parameter
+set: the three gaits are the shared lags where the mount force equals the training
+targets (what a TRPO policy with one shared lag must find; ``bcfrepl.mapping.shared_lag_root``),
+evaluated at 0.7 - 1.6 Hz with their set point held (Sec. 6), with the turning offsets of
+Sec. 6.2, and mirrored (a head-ward wave, small head) for the backward mode of Sec. 6.3.
+:func:`held_out_table` lays several parameter sets side by side, marking what was fitted.
+
+Readings decided here (and in the README):
+- "wavelength" of Sec. 5: the fin-track wavelength is compared; the body wavelength is
+  shown beside it.
+- Table 1's "x10^2 J/m": the values are read as x100 (67 - 129 J/m), with the text's x1
+  reading kept in a column (FACTS.md).
+- The backward gait: the anguilliform gait's lags with their sign reversed (Sec. 6.3: "the
+  motion pattern looks like the anguilliform pattern"), with the small head.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .gaits import EvalConfig, Gait, evaluate
+from .mapping import PAPER_TARGETS_N, shared_lag_root
+from .params import load_params
+
+GAITS = ("anguilliform", "sub-carangiform", "carangiform")
+FREQS_HZ = (0.7, 1.0, 1.3, 1.6)
+TURN_OFFSETS_RAD = (0.0, 0.3, 0.3, 0.3)
+
+PAPER = {
+    "sim_track_wavelength_cm": {"anguilliform": 12.2, "sub-carangiform": 24.5, "carangiform": 38.0},
+    "sim_ratio_ang_sub": 0.5, "sim_ratio_sub_car": 0.6,
+    "hw_track_wavelength_cm": {"anguilliform": 13.0, "sub-carangiform": 24.0, "carangiform": 40.0},
+    "hw_ratio_ang_sub": 0.54, "hw_ratio_sub_car": 0.6,
+    "hw_mean_combined_force_N": {"anguilliform": 1.7, "sub-carangiform": 2.9, "carangiform": 4.1},
+    "hw_mean_thrust_ang_N": 0.4,
+    "speed_range_cm_s": {"anguilliform": (12.0, 17.0), "sub-carangiform": (22.5, 36.0), "carangiform": (30.0, 45.0)},
+    "cot_x100_J_per_m": {"anguilliform": (1.29, 1.16, 1.17, 1.23), "sub-carangiform": (0.88, 0.73, 0.71, 0.67),
+                         "carangiform": (1.15, 0.85, 0.82, 0.77)},
+    "turn_max_deg_s": {"anguilliform": 25.0, "sub-carangiform": 57.0, "carangiform": 45.0},
+    "cotu_x100_J_per_rad": {"anguilliform": (0.61, 0.58, 0.53, 0.96), "sub-carangiform": (0.32, 0.30, 0.28, 0.32),
+                            "carangiform": (0.51, 0.47, 0.44, 0.46)},
+    "backward_speed_cm_s": 8.0,
+}
+
+
+def gait_lags(params=None, config: EvalConfig = EvalConfig()) -> dict:
+    """Shared lag reaching each training target on the mount (1 Hz, U = 0.3 rad)."""
+    out = {}
+    for name in GAITS:
+        r = shared_lag_root(PAPER_TARGETS_N[name], params, config=config)
+        out[name] = r
+    return out
+
+
+def study(params=None, config: EvalConfig = EvalConfig(), progress: bool = False) -> dict:
+    """Every compared quantity for one parameter set (see module doc). Returns a dict with the
+    gait lags, the per-gait/per-frequency results and the derived numbers."""
+    p = load_params(params)
+    lags = gait_lags(p, config)
+    psi = {g: (r["psi_rad"] if r["reached"] else r["closest_psi_rad"]) for g, r in lags.items()}
+    straight = [Gait.make(psi[g], f) for g in GAITS for f in FREQS_HZ]
+    turning = [Gait.make(psi[g], f, offsets=TURN_OFFSETS_RAD) for g in GAITS for f in FREQS_HZ]
+    backward = [Gait.make(-psi["anguilliform"], 1.0, head="small")]
+    res = evaluate(straight + turning + backward, p, config, progress=progress)
+    n = len(FREQS_HZ)
+    by = {}
+    for i, g in enumerate(GAITS):
+        by[g] = {"straight": res[i * n:(i + 1) * n], "turning": res[len(straight) + i * n:len(straight) + (i + 1) * n]}
+    one_hz = {g: by[g]["straight"][FREQS_HZ.index(1.0)] for g in GAITS}
+    out = {"params": p.name, "digest": p.digest(), "lags": lags, "psi_rad": psi, "by_gait": by,
+           "backward": res[-1], "one_hz": one_hz}
+    return out
+
+
+def _fmt_range(vals):
+    return f"{min(vals):.1f} - {max(vals):.1f}"
+
+
+def rows_for(s: dict) -> list[dict]:
+    """Flat rows (quantity, gait, value) of one study."""
+    rows = []
+    for g in GAITS:
+        lag = s["lags"][g]
+        rows.append({"quantity": "F_a at the trained gait (N), 1 Hz", "gait": g, "paper": PAPER_TARGETS_N[g],
+                     "value": s["one_hz"][g]["mean_force_N"], "kind": "fitted",
+                     "note": f"psi = {s['psi_rad'][g]:.3f} rad" + ("" if lag["reached"] else " (target unreachable: closest)")})
+    for g in GAITS:
+        rows.append({"quantity": "sim fin-track wavelength (cm), 1 Hz", "gait": g,
+                     "paper": PAPER["sim_track_wavelength_cm"][g], "value": s["one_hz"][g]["track_wavelength_cm"],
+                     "kind": "held out", "note": f"body wavelength {s['one_hz'][g]['body_wavelength_cm']:.1f} cm"})
+    tw = {g: s["one_hz"][g]["track_wavelength_cm"] for g in GAITS}
+    rows.append({"quantity": "track wavelength ratio ang/sub", "gait": "-", "paper": PAPER["sim_ratio_ang_sub"],
+                 "value": tw["anguilliform"] / tw["sub-carangiform"], "kind": "held out", "note": ""})
+    rows.append({"quantity": "track wavelength ratio sub/car", "gait": "-", "paper": PAPER["sim_ratio_sub_car"],
+                 "value": tw["sub-carangiform"] / tw["carangiform"], "kind": "held out", "note": ""})
+    for g in GAITS:
+        rows.append({"quantity": "combined force F_c on the rig (N)", "gait": g,
+                     "paper": PAPER["hw_mean_combined_force_N"][g], "value": s["one_hz"][g]["mean_force_N"],
+                     "kind": "held out", "note": "hardware; sim mount"})
+    rows.append({"quantity": "mean thrust Fx on the mount (N), Fig. 4", "gait": "anguilliform",
+                 "paper": PAPER["hw_mean_thrust_ang_N"], "value": s["one_hz"]["anguilliform"]["mean_thrust_N"],
+                 "kind": "held out", "note": "hardware"})
+    for g in GAITS:
+        speeds = [r["speed_cm_s"] for r in s["by_gait"][g]["straight"]]
+        lo, hi = PAPER["speed_range_cm_s"][g]
+        rows.append({"quantity": "speed over 0.7 - 1.6 Hz (cm/s), min", "gait": g, "paper": lo, "value": min(speeds),
+                     "kind": "held out", "note": "speeds " + ", ".join(f"{v:.1f}" for v in speeds)})
+        rows.append({"quantity": "speed over 0.7 - 1.6 Hz (cm/s), max", "gait": g, "paper": hi, "value": max(speeds),
+                     "kind": "held out", "note": ""})
+    for g in GAITS:
+        for f, r, pv in zip(FREQS_HZ, s["by_gait"][g]["straight"], PAPER["cot_x100_J_per_m"][g]):
+            rows.append({"quantity": f"CoT (J/m) at {f} Hz", "gait": g, "paper": pv * 100, "value": r["cot_J_per_m"],
+                         "kind": "held out", "note": f"text's x1 reading: {pv} J/m"})
+    for g in GAITS:
+        rates = [abs(r["yaw_rate_deg_s"]) for r in s["by_gait"][g]["turning"]]
+        rows.append({"quantity": "max turning rate (deg/s), D = [0,.3,.3,.3]", "gait": g,
+                     "paper": PAPER["turn_max_deg_s"][g], "value": max(rates), "kind": "held out",
+                     "note": "rates " + ", ".join(f"{v:.1f}" for v in rates)})
+    for g in GAITS:
+        for f, r, pv in zip(FREQS_HZ, s["by_gait"][g]["turning"], PAPER["cotu_x100_J_per_rad"][g]):
+            rows.append({"quantity": f"CoTu (J/rad) at {f} Hz", "gait": g, "paper": pv * 100,
+                         "value": r["cotu_J_per_rad"], "kind": "held out", "note": f"x1 reading: {pv} J/rad"})
+    rows.append({"quantity": "backward speed (cm/s), small head", "gait": "backward",
+                 "paper": PAPER["backward_speed_cm_s"], "value": -s["backward"]["speed_cm_s"], "kind": "held out",
+                 "note": f"psi = {-s['psi_rad']['anguilliform']:.3f} rad"})
+    return rows
+
+
+def held_out_table(studies: dict) -> pd.DataFrame:
+    """Side by side: quantity, gait, paper, one value column per study, residual of the last, kind."""
+    frames = []
+    for name, s in studies.items():
+        df = pd.DataFrame(rows_for(s))
+        frames.append(df.rename(columns={"value": name, "note": f"note ({name})"}))
+    out = frames[0]
+    for f in frames[1:]:
+        out = out.merge(f, on=["quantity", "gait", "paper", "kind"], how="left", sort=False)
+    last = list(studies)[-1]
+    out["rel_residual"] = (out[last] - out["paper"]) / out["paper"].abs()
+    cols = ["quantity", "gait", "paper"] + list(studies) + ["rel_residual", "kind"] + [c for c in out if c.startswith("note")]
+    return out[cols]
