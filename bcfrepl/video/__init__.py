@@ -1,0 +1,19 @@
+"""Video analysis of overhead pool footage (paper Sec. 4.2, 5.1 - 5.2, Fig. 5b, 6a - b, 10).
+
+``track``    finds the robot against the water in every frame: head, fin tip, midline.
+``analyze``  frames -> a :class:`bcfrepl.analysis.kinematics.Midline` in the pool frame ->
+             tail-beat frequency, speed, heading, fin-track and body wavelengths, amplitude.
+``calib``    pixel -> pool cm: a scale, four points (pool corners), a checkerboard or ArUco.
+``synth``    overhead footage rendered from the simulation, with a pool's nuisances and
+             its ground truth.
+``cli``      ``bcfrepl video analyze | compare | synth``.
+
+:func:`bench` is the throughput benchmark called by ``make bench``.
+"""
+from __future__ import annotations
+
+
+def bench(seconds: float = 4.0, repeats: int = 3) -> dict:
+    """Analysis throughput on 1280x720, 30 fps synthetic footage on one core (x real time)."""
+    from .analyze import bench as _bench
+    return _bench(seconds=seconds, repeats=repeats)

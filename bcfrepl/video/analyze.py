@@ -1,0 +1,395 @@
+"""Overhead footage -> Midline -> tail beat, speed, heading, wavelengths, amplitude (Sec. 5.1 - 5.2, Fig. 6).
+
+:func:`analyze_video` reads a clip frame by frame (OpenCV; any container OpenCV's FFmpeg
+reads, any size and frame rate), tracks the robot (:mod:`bcfrepl.video.track`), maps the
+tracked midline to the pool frame (:mod:`bcfrepl.video.calib`) and builds one
+:class:`bcfrepl.analysis.kinematics.Midline` (pool frame, metres: the kinematics module's
+unit). :func:`midline_metrics` turns that Midline into numbers with the *same* functions
+the simulation uses (``track_wavelength``, ``body_wavelength``, ``tail_beat_frequency``,
+``tail_beat_amplitude_cm``, ``forward_speed_cm_s``), so footage and simulation compare
+number for number; the spread of each quantity is its standard deviation over the tail-beat
+cycles of the clip.
+
+On the thrust mount (Fig. 6a) the head does not travel: the result says ``on_mount`` and
+the fin-track wavelength, a property of swimming, is null; body wavelength, amplitude and
+the fin trajectory (the overlay) remain.
+
+Bad input ends with a one-line :class:`~bcfrepl.errors.UsageError` naming the problem:
+not a video, no frames, no robot in view; a truncated file is analysed up to the cut with
+a warning (an mp4 cut before its index, which OpenCV cannot open at all, is named as such).
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis import kinematics as kin
+from ..errors import UsageError
+
+PAPER_RATIOS = {"sim": (0.5, 0.6), "hardware": (0.54, 0.6)}  #: Sec. 5.1 / 5.2: lambda1/lambda2, lambda2/lambda3
+PAPER_TRACK_WAVELENGTH_CM = {"sim": (12.2, 24.5, 38.0), "hardware": (13.0, 24.0, 40.0)}
+
+
+# ---------------------------------------------------------------------------------------
+# Midline -> numbers (shared with the synthetic ground truth)
+# ---------------------------------------------------------------------------------------
+def _cycles(m: kin.Midline) -> np.ndarray:
+    """Start times of the tail-beat cycles: upward crossings of the fin tip's lateral motion
+    relative to the head (the crossings ``kinematics.tail_beat_frequency`` counts)."""
+    e, n = kin.path_frame(m)
+    rel = (m.fin_tip_xy_m - m.head_xy_m) @ n
+    return kin.upward_crossings(rel - rel.mean(), m.time_s)
+
+
+def _spread(values) -> float:
+    v = np.asarray([x for x in values if np.isfinite(x)], float)
+    return float(v.std()) if v.size >= 2 else float("nan")
+
+
+def first_body_point(arclength_m: np.ndarray, head_length_cm: float) -> int:
+    """Index of the first midline point behind the head (the body wave starts there)."""
+    s = np.asarray(arclength_m) * 100.0
+    idx = np.nonzero(s >= head_length_cm - 0.25)[0]
+    return int(idx[0]) if idx.size else 1
+
+
+def midline_metrics(m: kin.Midline, heading_rad: np.ndarray, head_length_cm: float) -> dict:
+    """Tail-beat frequency, speed, heading, wavelengths, amplitude of one Midline, each with
+    its spread over the tail-beat cycles (std; NaN with fewer than two cycles).
+
+    ``heading_rad`` (T,) is the head's direction; ``head_length_cm`` sets where the body wave
+    starts (the first point behind the head, as ``body_wavelength``'s ``first_point``).
+    """
+    t = m.time_s
+    if t.size < 4:
+        raise ValueError("too few samples for a Midline analysis")
+    f = kin.tail_beat_frequency(m)
+    c = _cycles(m)
+    periods = np.diff(c)
+    fp = first_body_point(m.arclength_m, head_length_cm)
+    speed = kin.forward_speed_cm_s(m.head_xy_m, heading_rad, t)
+    disp_cm = float(np.linalg.norm(m.head_xy_m[-1] - m.head_xy_m[0]) * 100)
+    span_cm = float(np.ptp(m.head_xy_m, axis=0).max() * 100)
+    body_len_cm = float(m.arclength_m[-1] * 100)
+    on_mount = bool(span_cm < 0.05 * body_len_cm and abs(speed) < 1.0)
+    tw = kin.track_wavelength(m)
+    fbody = f if np.isfinite(f) else float("nan")
+    bw = kin.body_wavelength(m, fbody, first_point=fp) if np.isfinite(fbody) else {"wavelength_cm": float("nan")}
+    per_cycle = {"speed": [], "body": [], "amp": []}
+    for a, b in zip(c[:-1], c[1:]):
+        w = m.window(a, b)
+        if w.time_s.size < 4:
+            continue
+        hd = heading_rad[(t > a + 1e-9) & (t <= b + 1e-9)]
+        per_cycle["speed"].append(kin.forward_speed_cm_s(w.head_xy_m, hd, w.time_s))
+        per_cycle["body"].append(kin.body_wavelength(w, 1.0 / (b - a), first_point=fp)["wavelength_cm"])
+        per_cycle["amp"].append(kin.tail_beat_amplitude_cm(w))
+    heading_deg = float(np.degrees(kin.wrap_angle(np.angle(np.mean(np.exp(1j * heading_rad))))))
+    out = {
+        "tail_beat_hz": f,
+        "tail_beat_hz_std": float(np.std(1.0 / periods)) if periods.size >= 2 else float("nan"),
+        "speed_cm_s": speed,
+        "speed_cm_s_std": _spread(per_cycle["speed"]),
+        "heading_deg": heading_deg,
+        "yaw_rate_deg_s": kin.yaw_rate_deg_s(np.unwrap(heading_rad), t),
+        "track_wavelength_cm": float("nan") if on_mount else tw["mean_cm"],
+        "track_wavelength_cm_std": float("nan") if on_mount else tw["std_cm"],
+        "track_cycles": 0 if on_mount else tw["n"],
+        "body_wavelength_cm": bw["wavelength_cm"],
+        "body_wavelength_cm_std": _spread(per_cycle["body"]),
+        "amplitude_cm": kin.tail_beat_amplitude_cm(m),
+        "amplitude_cm_std": _spread(per_cycle["amp"]),
+        "cycles": int(max(len(c) - 1, 0)),
+        "on_mount": on_mount,
+        "displacement_cm": disp_cm,
+        "duration_s": float(t[-1] - t[0]),
+        "body_length_cm": body_len_cm,
+    }
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# reading footage
+# ---------------------------------------------------------------------------------------
+def _mp4_has_index(path: Path) -> bool | None:
+    """For an ISO-BMFF file (mp4/mov): is the 'moov' box there? None if not such a file."""
+    with open(path, "rb") as f:
+        head = f.read(12)
+        if len(head) < 8 or head[4:8] != b"ftyp":
+            return None
+        f.seek(0)
+        size_total = path.stat().st_size
+        pos = 0
+        while pos + 8 <= size_total:
+            f.seek(pos)
+            hdr = f.read(16)
+            size = int.from_bytes(hdr[:4], "big")
+            kind = hdr[4:8]
+            if kind == b"moov":
+                return True
+            if size == 1:
+                size = int.from_bytes(hdr[8:16], "big")
+            if size < 8:
+                return False
+            pos += size
+        return False
+
+
+class VideoSource:
+    """Frames of a clip with one-line errors for files that are not usable footage."""
+
+    def __init__(self, path, fps: float | None = None):
+        import cv2
+        self.path = p = Path(path)
+        if not p.exists():
+            raise UsageError(f"{p}: no such file")
+        if p.is_dir():
+            raise UsageError(f"{p}: is a directory, not a video")
+        if p.stat().st_size == 0:
+            raise UsageError(f"{p}: empty file (0 bytes), no frames")
+        cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
+        if not cap.isOpened():
+            idx = _mp4_has_index(p)
+            if idx is False:
+                raise UsageError(f"{p}: truncated mp4/mov: the file ends before its index (moov box), "
+                                 "no frame can be read; re-record or repair it (e.g. untrunc)")
+            raise UsageError(f"{p}: not a video (OpenCV/FFmpeg cannot decode it)")
+        ok, first = cap.read()
+        if not ok or first is None:
+            cap.release()
+            raise UsageError(f"{p}: a video container with no readable frames")
+        self.cap = cap
+        self.first = first
+        self.height, self.width = first.shape[:2]
+        self.declared_frames = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        f = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        if fps is not None:
+            f = float(fps)
+        if not (0 < f < 1000):
+            raise UsageError(f"{p}: the frame rate is unknown ({f}); give --fps")
+        self.fps = f
+
+    def frames(self):
+        """Yield (index, frame) from the first frame on."""
+        yield 0, self.first
+        i = 1
+        while True:
+            ok, fr = self.cap.read()
+            if not ok or fr is None:
+                break
+            yield i, fr
+            i += 1
+        self.frames_read = i
+
+    def close(self):
+        self.cap.release()
+
+
+# ---------------------------------------------------------------------------------------
+# tracking a clip
+# ---------------------------------------------------------------------------------------
+def _resample(poly_m: np.ndarray, n: int) -> tuple[np.ndarray, float]:
+    """Polyline (K, 2) -> n points equally spaced in arclength, and its length."""
+    seg = np.linalg.norm(np.diff(poly_m, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    L = float(s[-1])
+    q = np.linspace(0.0, L, n)
+    return np.stack([np.interp(q, s, poly_m[:, 0]), np.interp(q, s, poly_m[:, 1])], 1), L
+
+
+def _resample_to(poly_m: np.ndarray, length_m: float, n: int) -> np.ndarray:
+    """n points at arclengths 0..length_m along a polyline (clamped at its end)."""
+    seg = np.linalg.norm(np.diff(poly_m, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    q = np.linspace(0.0, length_m, n)
+    return np.stack([np.interp(q, s, poly_m[:, 0]), np.interp(q, s, poly_m[:, 1])], 1)
+
+
+def _along(points: np.ndarray, s_m: np.ndarray, at_m: float) -> np.ndarray:
+    """Point at arclength ``at_m`` of a resampled midline (points at arclengths s_m)."""
+    return np.array([np.interp(at_m, s_m, points[:, 0]), np.interp(at_m, s_m, points[:, 1])])
+
+
+def analyze_video(path, calibration=None, *, head_length_cm: float | None = None, fin_chord_cm: float | None = None,
+                  n_points: int = 25,
+                  markers: str = "auto", overlay=None, fps: float | None = None, progress: bool | None = None,
+                  max_frames: int | None = None) -> dict:
+    """Track a clip and return its metrics (see the module doc); ``result['midline']`` is the
+    :class:`~bcfrepl.analysis.kinematics.Midline` (pool frame, metres) that fed them.
+
+    ``calibration``: a :class:`~bcfrepl.video.calib.Calibration`, a calibration file, or None
+    to use the clip's sidecar ``CLIP.json`` (as written by ``bcfrepl video synth``).
+    ``head_length_cm`` (where the body wave starts, and the head centre without a marker)
+    and ``fin_chord_cm`` (the fin beyond the silhouette, without a fin marker) default to
+    the robot of the 'default' parameter set (12 cm, 7 cm).
+    """
+    import cv2
+    from tqdm.auto import tqdm
+
+    from .calib import Calibration
+    from .track import Tracker, TrackConfig
+    if markers not in ("auto", "off"):
+        raise UsageError(f"--markers: must be 'auto' or 'off', got {markers!r}")
+    from ..params import load_params
+    dp = load_params("default")
+    if head_length_cm is None:
+        head_length_cm = 200 * dp.head_semi_axes_m[0]
+    if fin_chord_cm is None:
+        fin_chord_cm = 100 * dp.fin_chord_m
+    tangent_cm = 90 * dp.last_link_length_m  # the last link's straight part that gives the fin's direction
+    src = VideoSource(path, fps)
+    cal_source = None
+    first_frames = [src.first]
+    if calibration is None:
+        side = Path(path).with_suffix(".json")
+        if side.is_file():
+            calibration = Calibration.load(side, first_frames)
+            cal_source = f"sidecar {side.name}: {calibration.source}"
+        else:
+            src.close()
+            raise UsageError(f"{path}: no calibration: give --scale CM_PER_PX or --calib FILE "
+                             f"(or put {side.name} beside the clip)")
+    elif not isinstance(calibration, Calibration):
+        calibration = Calibration.load(calibration, first_frames)
+    cal_source = cal_source or calibration.source
+    try:
+        tracker = Tracker(src.first, TrackConfig(markers=markers))
+    except ValueError as e:
+        src.close()
+        raise UsageError(f"{path}: no robot can be found: {e}") from None
+
+    writer = None
+    if overlay is not None:
+        overlay = Path(overlay)
+        fourcc = {".avi": "MJPG", ".mkv": "MJPG"}.get(overlay.suffix.lower(), "mp4v")
+        writer = cv2.VideoWriter(str(overlay), cv2.VideoWriter_fourcc(*fourcc), src.fps, (src.width, src.height))
+        if not writer.isOpened():
+            src.close()
+            raise UsageError(f"--overlay: OpenCV cannot write {overlay}")
+    total = src.declared_frames or None
+    if max_frames is not None and total:
+        total = min(total, max_frames)
+    bar = tqdm(total=total, desc=Path(path).name, unit="frame", disable=progress is False if progress is not None else None,
+               leave=False)
+    times, polys, heads, n_head_m, n_fin_m = [], [], [], 0, 0
+    fin_track_px: list = []
+    n_frames = 0
+    try:
+        for i, frame in src.frames():
+            if max_frames is not None and i >= max_frames:
+                break
+            n_frames += 1
+            res = tracker.track(frame)
+            if res is not None:
+                times.append(i / src.fps)
+                polys.append(calibration.to_cm(res.midline_px) / 100.0)
+                heads.append(calibration.to_cm(res.head_px) / 100.0 if res.head_marker else np.array([np.nan, np.nan]))
+                n_head_m += res.head_marker
+                n_fin_m += res.fin_marker
+                fin_track_px.append(res.midline_px[-1])
+            if writer is not None:
+                writer.write(_draw_overlay(frame, res, fin_track_px, i / src.fps))
+            bar.update(1)
+    finally:
+        bar.close()
+        src.close()
+        if writer is not None:
+            writer.release()
+    read = getattr(src, "frames_read", n_frames)
+    warn = None
+    if max_frames is None and src.declared_frames and read < src.declared_frames - 1:
+        warn = (f"{path}: truncated: read {read} of {src.declared_frames} declared frames; "
+                f"analysed up to the cut ({read / src.fps:.2f} s)")
+        print(f"warning: {warn}", file=sys.stderr)
+    if len(times) == 0:
+        raise UsageError(f"{path}: no robot found in any of {n_frames} frames")
+    if len(times) < max(8, 0.5 * n_frames):
+        raise UsageError(f"{path}: the robot was found in only {len(times)} of {n_frames} frames")
+
+    # midline: every frame resampled at n_points equally spaced points. With the fin-tip
+    # marker the polyline ends at the fin tip in every frame: resample by fraction of its
+    # length. Without it the silhouette's far end wanders (the upright fin shows, edge-on or
+    # in perspective, in some frames and not in others): resample at fixed arclengths up to
+    # the 10th percentile of the lengths, a point the body reaches in (nearly) every frame.
+    fin_tip = n_fin_m >= 0.5 * len(times)
+    lens = np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for p in polys])
+    if fin_tip:
+        L = float(np.median(lens))
+        pts = np.array([_resample(p, n_points)[0] for p in polys])
+        s_m = np.linspace(0.0, L, n_points)
+    else:
+        # ... and the fin tip extrapolated: the rigid fin continues the last link straight
+        L = float(np.percentile(lens, 10))
+        pts = np.array([_resample_to(p, L, n_points) for p in polys])
+        s_m = np.linspace(0.0, L, n_points)
+        # the last link's direction: principal axis of the midline points along it
+        seg = pts[:, s_m >= L - tangent_cm / 100.0]  # (T, k, 2)
+        c = seg - seg.mean(axis=1, keepdims=True)
+        cov = np.einsum("tki,tkj->tij", c, c)
+        w, v = np.linalg.eigh(cov)
+        tan = v[:, :, 1]
+        tan *= np.sign(np.einsum("ti,ti->t", tan, pts[:, -1] - pts[:, 0]))[:, None]
+        pts = np.concatenate([pts, (pts[:, -1] + tan * fin_chord_cm / 100.0)[:, None]], axis=1)
+        s_m = np.append(s_m, L + fin_chord_cm / 100.0)
+    hl = head_length_cm / 100.0
+    heads = np.array(heads)
+    est = np.array([_along(p, s_m, hl / 2) for p in pts])
+    head_xy = np.where(np.isfinite(heads), heads, est)
+    rear = np.array([_along(p, s_m, hl) for p in pts])
+    d = pts[:, 0] - rear
+    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    ml = kin.Midline(np.array(times), pts, s_m, head_xy)
+    try:
+        out = midline_metrics(ml, heading, head_length_cm)
+    except ValueError as e:
+        raise UsageError(f"{path}: {e}") from None
+    out.update({
+        "frames_used": len(times), "frames_read": int(n_frames), "frames_declared": src.declared_frames,
+        "fps": src.fps, "width_px": src.width, "height_px": src.height,
+        "head_marker_frames": int(n_head_m), "fin_marker_frames": int(n_fin_m),
+        "tail_point": "fin-tip marker" if fin_tip else
+        f"fin tip extrapolated: silhouette's end (reached in 90 % of frames) + {fin_chord_cm:g} cm rigid fin",
+        "calibration": cal_source, "head_length_cm": head_length_cm, "truncated": warn is not None,
+        "warning": warn, "video": str(path),
+    })
+    out["midline"] = ml
+    return out
+
+
+def _draw_overlay(frame, res, fin_track_px, t_s):
+    import cv2
+    img = frame.copy()
+    if len(fin_track_px) >= 2:
+        cv2.polylines(img, [np.round(np.array(fin_track_px) * 4).astype(np.int32)], False, (0, 230, 255), 1,
+                      cv2.LINE_AA, shift=2)
+    if res is not None:
+        cv2.polylines(img, [np.round(res.midline_px * 4).astype(np.int32)], False, (0, 255, 0), 2, cv2.LINE_AA, shift=2)
+        for p in res.midline_px:
+            cv2.circle(img, tuple(int(v) for v in np.round(p)), 2, (255, 255, 255), -1)
+        hp = res.head_px if res.head_marker else res.midline_px[0]
+        cv2.circle(img, tuple(int(v) for v in np.round(hp)), 7, (0, 0, 255), 2)
+        cv2.circle(img, tuple(int(v) for v in np.round(res.midline_px[-1])), 6, (0, 230, 255), 2)
+        label = f"t = {t_s:6.2f} s   head {'marker' if res.head_marker else 'silhouette'}   fin {'marker' if res.fin_marker else 'silhouette'}"
+    else:
+        label = f"t = {t_s:6.2f} s   robot not found"
+    cv2.putText(img, label, (12, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
+    cv2.putText(img, "green: midline  red: head  yellow: fin track", (12, 56), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
+                (255, 255, 255), 1, cv2.LINE_AA)
+    return img
+
+
+def public(result: dict) -> dict:
+    """The JSON-serialisable part of an analysis result (no Midline), NaN -> None."""
+    out = {}
+    for k, v in result.items():
+        if k == "midline":
+            continue
+        if isinstance(v, float) and not math.isfinite(v):
+            v = None
+        out[k] = v
+    return out

@@ -1,0 +1,183 @@
+"""``bcfrepl video analyze | compare | synth``: overhead footage on the command line (Sec. 5.1 - 5.2).
+
+analyze FILE [--scale CM_PER_PX | --calib FILE] [--overlay OUT.mp4] [--json]
+    track a clip and print tail-beat frequency, speed, heading, fin-track and body
+    wavelengths and amplitude, each with its spread over the cycles.
+compare A B C ...
+    analyse several clips and print the fin-track wavelength ratios between consecutive
+    ones (lambda1/lambda2, lambda2/lambda3, ...), beside the paper's 0.5 / 0.6 (simulation,
+    Sec. 5.1) and 0.54 / 0.6 (hardware, Sec. 5.2). A ``.json`` written by ``analyze --json``
+    may stand in for a clip.
+synth --gait LAGS --out clip.mp4
+    render a clip of the simulated robot with a pool's nuisances and its ground truth
+    (clip.json, also a calibration file for the clip).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+from ..errors import UsageError
+
+
+def _calibration(args):
+    from .calib import Calibration
+    if args.scale is not None and args.calib is not None:
+        raise UsageError("give --scale or --calib, not both")
+    if args.scale is not None:
+        return Calibration.from_scale(args.scale)
+    return args.calib  # a path (loaded with the clip's first frames) or None (sidecar)
+
+
+def _one_thread():
+    import cv2
+    cv2.setNumThreads(1)
+
+
+def _analyze(path, args) -> dict:
+    from .analyze import analyze_video, public
+    if str(path).lower().endswith(".json"):
+        p = Path(path)
+        if not p.is_file():
+            raise UsageError(f"{p}: no such file")
+        try:
+            doc = json.loads(p.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise UsageError(f"{p}: not valid JSON ({e})") from None
+        if "track_wavelength_cm" not in doc:
+            raise UsageError(f"{p}: not a result of 'bcfrepl video analyze --json' (no track_wavelength_cm)")
+        return doc
+    res = analyze_video(path, _calibration(args), head_length_cm=args.head_length_cm, markers=args.markers,
+                        overlay=getattr(args, "overlay", None), fps=args.fps, progress=None)
+    return public(res)
+
+
+def cmd_analyze(args) -> int:
+    _one_thread()
+    out = _analyze(args.file, args)
+    if args.json:
+        print(json.dumps(out, allow_nan=False, default=str))
+        return 0
+    rows = [("tail-beat frequency", "tail_beat_hz", "Hz"), ("speed", "speed_cm_s", "cm/s"),
+            ("heading", "heading_deg", "deg"), ("fin-track wavelength", "track_wavelength_cm", "cm"),
+            ("body wavelength", "body_wavelength_cm", "cm"), ("tail-beat amplitude", "amplitude_cm", "cm")]
+    for label, k, unit in rows:
+        v, sd = out.get(k), out.get(k + "_std") if k != "heading_deg" else None
+        vs = "n/a" if v is None else f"{v:.3f}"
+        sds = "" if sd is None else f" +- {sd:.3f}"
+        print(f"{label:22s} {vs}{sds} {unit}")
+    print(f"{'frames used':22s} {out['frames_used']} of {out['frames_read']} ({out['cycles']} cycles"
+          f"{', on the mount' if out['on_mount'] else ''}; tail point: {out['tail_point']})")
+    print(f"{'calibration':22s} {out['calibration']}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .analyze import PAPER_RATIOS
+    _one_thread()
+    if len(args.files) < 2:
+        raise UsageError("compare needs at least two recordings")
+    results = [_analyze(f, args) for f in args.files]
+    lam = [r.get("track_wavelength_cm") for r in results]
+    for f, r, la in zip(args.files, results, lam):
+        if la is None:
+            raise UsageError(f"{f}: no fin-track wavelength (on the mount, or fewer than two tail beats)")
+    ratios = [lam[i] / lam[i + 1] for i in range(len(lam) - 1)]
+    if args.json:
+        print(json.dumps({"files": args.files, "track_wavelength_cm": lam,
+                          "track_wavelength_cm_std": [r.get("track_wavelength_cm_std") for r in results],
+                          "ratios": ratios, "paper_ratios_sim": PAPER_RATIOS["sim"],
+                          "paper_ratios_hardware": PAPER_RATIOS["hardware"]}))
+        return 0
+    for i, (f, r) in enumerate(zip(args.files, results)):
+        sd = r.get("track_wavelength_cm_std")
+        print(f"lambda{i + 1} = {lam[i]:7.2f} cm" + (f" +- {sd:.2f}" if sd is not None else "") + f"   {f}")
+    for i, q in enumerate(ratios):
+        paper = ""
+        if i < 2:
+            paper = f"   (paper: {PAPER_RATIOS['sim'][i]} sim, {PAPER_RATIOS['hardware'][i]} hardware)"
+        print(f"lambda{i + 1}/lambda{i + 2} = {q:.3f}{paper}")
+    return 0
+
+
+def cmd_synth(args) -> int:
+    from ..cli import _floats
+    from ..gaits import Gait
+    from ..params import load_params
+    from .synth import SynthConfig, synthesize
+    try:
+        params = load_params(args.params)
+    except (ValueError, KeyError) as e:
+        raise UsageError(f"--params: {e}") from None
+    psi = _floats(args.gait, "gait")
+    n = params.n_joints
+    if len(psi) not in (1, n - 1):
+        raise UsageError(f"--gait: give one lag or {n - 1} comma-separated lags (rad), got {len(psi)}")
+    freq = _floats(args.freq, "freq")
+    amp = _floats(args.amp, "amp")
+    offsets = _floats(args.offsets, "offsets")
+    try:
+        gait = Gait.make(psi, freq[0], amp, offsets, None, n_joints=n)
+        gait.validate(params)
+    except ValueError as e:
+        raise UsageError(f"--{str(e).split(':')[0]}: {str(e).split(':', 1)[-1].strip()}") from None
+    try:
+        w, h = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--size: expected WIDTHxHEIGHT, e.g. 1280x720, got {args.size!r}") from None
+    cfg = SynthConfig(width_px=w, height_px=h, fps=args.fps, duration_s=args.duration, settle_s=args.settle,
+                      mount=args.mount, markers=not args.no_markers, seed=args.seed,
+                      **({} if not args.clean else dict(ripple_px=0, caustics=0, glints=0, blur_subframes=1,
+                                                        uneven_light=0, noise_sigma=0, tilt_deg=0, yaw_deg=0)))
+    doc = synthesize(gait, params, cfg, out=args.out, progress=True)
+    t = doc["truth"]
+    print(f"wrote {args.out} and {Path(args.out).with_suffix('.json')} ({doc['n_frames']} frames)")
+    for k in ("tail_beat_hz", "speed_cm_s", "track_wavelength_cm", "body_wavelength_cm", "amplitude_cm"):
+        v = t[k]
+        print(f"  truth {k:22s} {v:.3f}" if isinstance(v, float) and math.isfinite(v) else f"  truth {k:22s} n/a")
+    return 0
+
+
+def register(sub) -> None:
+    v = sub.add_parser("video", help="overhead footage: analyze, compare, synth (Sec. 5.1 - 5.2)",
+                       description=__doc__.splitlines()[0])
+    vs = v.add_subparsers(dest="video_cmd", required=True)
+
+    def common(p):
+        p.add_argument("--scale", type=float, default=None, help="known scale, cm per pixel (camera straight down)")
+        p.add_argument("--calib", default=None, help="calibration JSON: cm_per_px | image_px+pool_cm | checkerboard | aruco")
+        p.add_argument("--markers", default="auto", help="auto (use coloured head/fin markers when seen) | off")
+        p.add_argument("--head-length-cm", type=float, default=None, help="head length (default: the robot's, 12 cm)")
+        p.add_argument("--fps", type=float, default=None, help="override the file's frame rate")
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+
+    a = vs.add_parser("analyze", help="track one clip: frequency, speed, heading, wavelengths, amplitude")
+    a.add_argument("file")
+    common(a)
+    a.add_argument("--overlay", default=None, help="write a video with the detected midline, head and fin track")
+    a.set_defaults(func=cmd_analyze)
+
+    c = vs.add_parser("compare", help="fin-track wavelength ratios between recordings (Sec. 5.2)")
+    c.add_argument("files", nargs="+")
+    common(c)
+    c.set_defaults(func=cmd_compare)
+
+    s = vs.add_parser("synth", help="render synthetic overhead footage of a gait, with its ground truth")
+    s.add_argument("--gait", required=True, help="neighbour lag(s) psi in rad: one for all, or a comma list")
+    s.add_argument("--freq", default="1.0", help="tail-beat frequency in Hz (default 1.0)")
+    s.add_argument("--amp", default="0.3", help="CPG amplitude U in rad (default 0.3)")
+    s.add_argument("--offsets", default="0", help="CPG offsets D in rad (default 0)")
+    s.add_argument("--params", default="default", help="parameter set: default | uncalibrated | FILE.json")
+    s.add_argument("--out", required=True, help="clip.mp4 | clip.avi | clip.mov (truth: clip.json)")
+    s.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT in pixels (default 1280x720)")
+    s.add_argument("--fps", type=float, default=30.0, help="frame rate (default 30)")
+    s.add_argument("--duration", type=float, default=4.0, help="clip length in s (default 4)")
+    s.add_argument("--settle", type=float, default=4.0, help="swimming before the clip starts, s (default 4)")
+    s.add_argument("--mount", default="swim", help="swim | thrust (head on the mount, Fig. 6a)")
+    s.add_argument("--no-markers", action="store_true", help="no coloured head / fin-tip markers")
+    s.add_argument("--clean", action="store_true", help="no nuisances (straight-down camera, no ripples, noise...)")
+    s.add_argument("--seed", type=int, default=0, help="seed of the nuisances (default 0)")
+    s.set_defaults(func=cmd_synth)
