@@ -33,12 +33,40 @@ def _floats(text: str, what: str) -> list[float]:
     return vals
 
 
-def _params(spec: str):
+def _params(spec: str, fluid: str | None = None, sets: list[str] | None = None):
+    """The parameter set named by --params, with --fluid and --set KEY=VALUE applied."""
+    import json as _json
+
     from .params import load_params
     try:
-        return load_params(spec)
+        p = load_params(spec)
     except (ValueError, KeyError) as e:
         raise UsageError(f"--params: {e}") from None
+    if fluid is not None:
+        if fluid not in ("quasisteady", "ebt"):
+            raise UsageError(f"--fluid: must be 'quasisteady' or 'ebt', got {fluid!r}")
+        p = p.replace(fluid_model=fluid)
+    for item in sets or []:
+        if "=" not in item:
+            raise UsageError(f"--set: expected KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        try:
+            value = _json.loads(v)
+        except _json.JSONDecodeError:
+            value = v
+        try:
+            p = p.replace(**{k.strip(): value})
+        except (KeyError, ValueError, TypeError) as e:
+            raise UsageError(f"--set: {e}") from None
+    return p
+
+
+def add_params_args(parser) -> None:
+    """--params, --fluid and --set, shared by every command that simulates."""
+    parser.add_argument("--params", default="default", help="parameter set: default | calibrated | uncalibrated | FILE.json")
+    parser.add_argument("--fluid", default=None, help="fluid model: quasisteady | ebt (default: the set's)")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
+                        help="override one parameter, e.g. --set big_head_mass_kg=0.45 (repeatable)")
 
 
 def _gait_from_args(args, params):
@@ -68,7 +96,7 @@ def _gait_from_args(args, params):
 
 def cmd_gait(args) -> int:
     from .gaits import EvalConfig, evaluate_one
-    params = _params(args.params)
+    params = _params(args.params, args.fluid, args.set)
     gait = _gait_from_args(args, params)
     res = evaluate_one(gait, params, EvalConfig())
     if args.json:
@@ -80,7 +108,7 @@ def cmd_gait(args) -> int:
 
 
 def cmd_params(args) -> int:
-    p = _params(args.params)
+    p = _params(args.params, args.fluid, args.set)
     if args.json:
         print(json.dumps(p.to_dict()))
         return 0
@@ -108,12 +136,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--amp", default="0.3", help="CPG amplitude U in rad, one or one per joint (default 0.3)")
     g.add_argument("--offsets", default="0", help="CPG offsets D in rad, one or one per joint (default 0)")
     g.add_argument("--head", default="big", help="big | small (default big)")
-    g.add_argument("--params", default="default", help="parameter set: default | uncalibrated | FILE.json")
+    add_params_args(g)
     g.add_argument("--json", action="store_true", help="print one JSON object")
     g.set_defaults(func=cmd_gait)
 
     p = sub.add_parser("params", help="show a parameter set with units and sources")
-    p.add_argument("--params", default="default")
+    add_params_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_params)
 

@@ -15,7 +15,8 @@ def register(sub) -> None:
     m.add_argument("--freq", default="1.0", help="frequencies (Hz): START:STOP:N or list (default 1.0)")
     m.add_argument("--amp", default="0.3", help="amplitudes U (rad): START:STOP:N or list (default 0.3)")
     m.add_argument("--head", default="big", help="big | small")
-    m.add_argument("--params", default="default", help="default | calibrated | uncalibrated | FILE.json")
+    from .cli import add_params_args
+    add_params_args(m)
     m.add_argument("--mount-only", action="store_true", help="skip free swimming (forces only, ~5x faster)")
     m.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
     m.add_argument("--plot", help="FILE.png: F_a, thrust, speed, wavelengths and CoT against the lag")
@@ -26,7 +27,6 @@ def cmd_map(args) -> int:
     import numpy as np
 
     from .mapping import gait_map, parse_range, plot_map
-    from .params import load_params
 
     psi = parse_range(args.psi, "psi")
     psi2 = parse_range(args.psi2, "psi2") if args.psi2 else None
@@ -44,10 +44,8 @@ def cmd_map(args) -> int:
         raise UsageError(f"--out: folder {out.parent} does not exist")
     if args.plot and not args.plot.endswith(".png"):
         raise UsageError(f"--plot: must end in .png, got {args.plot!r}")
-    try:
-        params = load_params(args.params)
-    except (ValueError, KeyError) as e:
-        raise UsageError(f"--params: {e}") from None
+    from .cli import _params
+    params = _params(args.params, args.fluid, args.set)
     if np.any(np.abs(amp) > params.joint_range_rad):
         raise UsageError(f"--amp: amplitudes beyond the joint range +-{params.joint_range_rad} rad")
     df = gait_map(psi, psi2, psi3, freq, amp, head=args.head, params=params, swim=not args.mount_only)

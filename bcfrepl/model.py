@@ -105,7 +105,7 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
     sensors.append('<framepos name="pos_head" objtype="site" objname="head"/>')
     sensors.append('<framexaxis name="head_xaxis" objtype="site" objname="head"/>')
     nl = "\n    "
-    return f"""<mujoco model="bcfbot_{mount}">
+    xml = f"""<mujoco model="bcfbot_{mount}">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{p.timestep_s:.9g}" integrator="{p.integrator}" gravity="0 0 0"
           density="{p.fluid_density_kg_m3:.9g}" viscosity="{p.fluid_viscosity_Pa_s:.9g}">
@@ -141,6 +141,10 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
   </sensor>
 </mujoco>
 """
+    if p.fluid_model == "ebt":  # Lighthill's reactive forces: bcfrepl.fluid patches the model
+        from .fluid import patch_mjcf
+        xml = patch_mjcf(xml, p, mount)
+    return xml
 
 
 @lru_cache(maxsize=64)

@@ -94,6 +94,11 @@ class RobotParams:
     link_fluidcoef: tuple = _p(MUJOCO_DEFAULT_FLUIDCOEF, "1", "mujoco-default", "Links: as head_fluidcoef.")
     fin_fluidcoef: tuple = _p(MUJOCO_DEFAULT_FLUIDCOEF, "1", "mujoco-default", "Fin: as head_fluidcoef.")
 
+    fluid_model: str = _p(
+        "quasisteady", "-", "assumption",
+        "'quasisteady': MuJoCo's ellipsoid fluid model alone; 'ebt': plus Lighthill's elongated-body "
+        "reactive forces (bcfrepl.fluid), the added-mass part MuJoCo leaves out (FACTS.md).")
+
     # --- thrust mount (Sec. 3.4, Fig. 4-left) -------------------------------------------
     mount_yaw: str = _p(
         "held", "-", "assumption",
@@ -134,6 +139,8 @@ class RobotParams:
             errors.append(f"head must be 'big' or 'small', got {self.head!r}")
         if self.mount_yaw not in ("held", "free"):
             errors.append(f"mount_yaw must be 'held' or 'free', got {self.mount_yaw!r}")
+        if self.fluid_model not in ("quasisteady", "ebt"):
+            errors.append(f"fluid_model must be 'quasisteady' or 'ebt', got {self.fluid_model!r}")
         if self.integrator not in ("implicitfast", "implicit", "Euler", "RK4"):
             errors.append(f"integrator unknown: {self.integrator!r}")
         if self.n_joints < 1:

@@ -39,7 +39,7 @@ def _perturbed(p, f):
         return v * 1.1 if v != 0 else 0.5
     if isinstance(v, tuple):
         return tuple(x * 1.1 + 0.01 for x in v)
-    return {"head": "small", "mount_yaw": "free", "integrator": "RK4"}.get(f.name)
+    return {"head": "small", "mount_yaw": "free", "integrator": "RK4", "fluid_model": "ebt"}.get(f.name)
 
 
 @pytest.mark.parametrize("field", [f for f in dataclasses.fields(RobotParams) if f.name != "name"], ids=lambda f: f.name)
@@ -53,6 +53,14 @@ def test_every_parameter_reaches_the_model(field):
         new_value = 0.2
     if field.name == "big_head_mass_kg":
         new_value = 0.5
+    if field.name == "fluid_model":
+        new_value = "ebt"
+        try:
+            import bcfrepl.fluid  # noqa: F401  (the elongated-body issue)
+        except ModuleNotFoundError:
+            with pytest.raises(ModuleNotFoundError):
+                make_model(base.replace(fluid_model="ebt"))
+            return
     changed = base.replace(**{field.name: new_value})
     if field.name in _POWER_FIELDS:
         tau, w = np.full((10, 4), 0.3), np.full((10, 4), 1.0)
