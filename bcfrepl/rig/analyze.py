@@ -88,7 +88,7 @@ def summarize(log_or_path, window_cycles: int | None = None) -> dict:
     """The trial's numbers: mount forces (thrust), or speed / yaw rate / wavelengths / CoT.
 
     Analysed window: the last ``window_cycles`` whole tail beats (default: all but the
-    first two, which the CPG's amplitude ramp and the start from rest take).
+    first two, which the CPG's amplitude ramp and the start from rest take; at least the last one).
     """
     log = read_log(log_or_path) if not isinstance(log_or_path, TrialLog) else log_or_path
     md = log.metadata.get("trial", {})
@@ -98,7 +98,7 @@ def summarize(log_or_path, window_cycles: int | None = None) -> dict:
     t0 = start_s(log)
     t_end = t0 + float(log.metadata.get("end", {}).get("duration_s", md.get("spec", {}).get("seconds", 0.0)))
     ncyc = int(np.floor((t_end - t0) / T + 1e-6))
-    nwin = ncyc - 2 if window_cycles is None else min(window_cycles, ncyc)
+    nwin = max(min(ncyc, 1), ncyc - 2) if window_cycles is None else min(window_cycles, ncyc)
     if nwin < 1:
         raise ValueError(f"{log.path.name}: trial too short ({t_end - t0:.2f} s) for a whole analysed cycle")
     lo = t_end - nwin * T
