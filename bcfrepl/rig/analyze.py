@@ -138,10 +138,11 @@ def summarize(log_or_path, window_cycles: int | None = None) -> dict:
 
 
 def force_series(log: TrialLog, seconds: float | None = None) -> dict:
-    """Mount force over the trial (time from the start), for Fig. 4 / 6c / 7 style plots."""
+    """Mount force over the trial (time from the start to the stop, not the safe-pose ramp),
+    for Fig. 4 / 6c / 7 style plots."""
     a = log.arrays("/mount/force")
     t = a["time_s"] - start_s(log)
-    s = t >= 0
+    s = (t >= 0) & (t <= float(log.metadata.get("end", {}).get("duration_s", np.inf)) + 1e-9)
     if seconds is not None:
         s &= t <= seconds
     Fx, Fy = a["force_N.x"][s], a["force_N.y"][s]

@@ -71,7 +71,7 @@ class TrialSpec:
     tare_s: float = 0.5  #: load-cell zeroing at rest before the trial (mount only)
     switch_to: str = ""  #: optional gait to switch to ...
     switch_at_s: float = math.inf  #: ... at this trial time (s after start)
-    safe_pose_s: float = 0.5  #: time given to the servos to reach the safe pose at the end
+    safe_pose_s: float = 0.5  #: the end: targets ramp to 0 over 80 % of this, then hold
     realtime: bool = False  #: pace the twin at wall-clock speed (hardware always is)
     cpg: dict = field(default_factory=lambda: asdict(CPGConfig()))
 
@@ -266,12 +266,16 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
         level = "INFO" if stop == "completed" else ("WARNING" if stop == "interrupted" else "ERROR")
         try:
             w.log(level, f"trial stop: {stop} after {now - t_start:.2f} s; servos to the safe pose", now)
-            servos.safe_pose()
-            if not stop.startswith("fault"):  # keep ticking (and logging) while the servos settle
-                for k in range(int(round(spec.safe_pose_s / period))):
+            if stop.startswith("fault"):
+                servos.safe_pose()
+            else:  # ramp to the straight pose over safe_pose_s, ticking and logging (a step jerks the body)
+                last = np.asarray(cpg.output()[0]) if stop == "completed" or t_run > 0 else np.zeros(len(names))
+                nk = max(1, int(round(spec.safe_pose_s / period)))
+                for k in range(nk):
                     tq, q = servos.read_angles()
-                    servos.safe_pose()
-                    w.write("/servo/joints", {"name": names, "command_rad": [0.0] * len(names),
+                    servos.set_targets(last * max(0.0, 1.0 - (k + 1) / (0.8 * nk)))
+                    w.write("/servo/joints", {"name": names, "command_rad": [float(x) for x in
+                                                                              last * max(0.0, 1.0 - (k + 1) / (0.8 * nk))],
                                               "measured_rad": [float(x) for x in q]}, tq)
                     _drain(rig, w)
                     clock.wait_until(now + (k + 1) * period)
