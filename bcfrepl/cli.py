@@ -170,6 +170,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"bcfrepl {args.cmd}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `bcfrepl log info FILE | head`
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
 
 
 if __name__ == "__main__":

@@ -13,8 +13,10 @@ Readings decided here (and in the README):
   shown beside it.
 - Table 1's "x10^2 J/m": the values are read as x100 (67 - 129 J/m), with the text's x1
   reading kept in a column (FACTS.md).
-- The backward gait: the anguilliform gait's lags with their sign reversed (Sec. 6.3: "the
-  motion pattern looks like the anguilliform pattern"), with the small head.
+- The backward gait (Sec. 6.3: "a negative target for the desired force", small head): the
+  negative shared lag (a tail-to-head wave) whose F_a signed by the mean thrust equals
+  F_d = -1.0 N (the paper gives no value; the same rule as the rig's named backward gait,
+  ``bcfrepl.rig.named_gaits``).
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ from .params import load_params
 GAITS = ("anguilliform", "sub-carangiform", "carangiform")
 FREQS_HZ = (0.7, 1.0, 1.3, 1.6)
 TURN_OFFSETS_RAD = (0.0, 0.3, 0.3, 0.3)
+BACKWARD_TARGET_N = -1.0
 
 PAPER = {
     "sim_track_wavelength_cm": {"anguilliform": 12.2, "sub-carangiform": 24.5, "carangiform": 38.0},
@@ -63,7 +66,11 @@ def study(params=None, config: EvalConfig = EvalConfig(), progress: bool = False
     psi = {g: (r["psi_rad"] if r["reached"] else r["closest_psi_rad"]) for g, r in lags.items()}
     straight = [Gait.make(psi[g], f) for g in GAITS for f in FREQS_HZ]
     turning = [Gait.make(psi[g], f, offsets=TURN_OFFSETS_RAD) for g in GAITS for f in FREQS_HZ]
-    backward = [Gait.make(-psi["anguilliform"], 1.0, head="small")]
+    back = shared_lag_root(BACKWARD_TARGET_N, p, head="small", lo=-2.0, hi=0.0, config=config)
+    psi_back = back["psi_rad"] if back["reached"] else back["closest_psi_rad"]
+    backward = [Gait.make(psi_back, 1.0, head="small")]
+    from .calibrate import FITTED_TARGETS
+    posture = evaluate([Gait.make(psi_q) for _, psi_q, _ in FITTED_TARGETS], p, config, swim=False)
     res = evaluate(straight + turning + backward, p, config, progress=progress)
     n = len(FREQS_HZ)
     by = {}
@@ -71,7 +78,8 @@ def study(params=None, config: EvalConfig = EvalConfig(), progress: bool = False
         by[g] = {"straight": res[i * n:(i + 1) * n], "turning": res[len(straight) + i * n:len(straight) + (i + 1) * n]}
     one_hz = {g: by[g]["straight"][FREQS_HZ.index(1.0)] for g in GAITS}
     out = {"params": p.name, "digest": p.digest(), "lags": lags, "psi_rad": psi, "by_gait": by,
-           "backward": res[-1], "one_hz": one_hz}
+           "backward": res[-1], "backward_lag": back, "one_hz": one_hz,
+           "posture": {name: (psi_q, r["mean_force_N"]) for (name, psi_q, _), r in zip(FITTED_TARGETS, posture)}}
     return out
 
 
@@ -83,10 +91,15 @@ def rows_for(s: dict) -> list[dict]:
     """Flat rows (quantity, gait, value) of one study."""
     rows = []
     for g in GAITS:
+        psi_q, fa = s["posture"][g]
+        rows.append({"quantity": "F_a at the paper's posture lag (N), 1 Hz", "gait": g, "paper": PAPER_TARGETS_N[g],
+                     "value": fa, "kind": "fitted", "note": f"psi_q = {psi_q:.3f} rad (Sec. 5.1 wave fraction)"})
+    for g in GAITS:
         lag = s["lags"][g]
-        rows.append({"quantity": "F_a at the trained gait (N), 1 Hz", "gait": g, "paper": PAPER_TARGETS_N[g],
-                     "value": s["one_hz"][g]["mean_force_N"], "kind": "fitted",
-                     "note": f"psi = {s['psi_rad'][g]:.3f} rad" + ("" if lag["reached"] else " (target unreachable: closest)")})
+        rows.append({"quantity": "shared lag with F_a = F_d (rad)", "gait": g, "paper": s["posture"][g][0],
+                     "value": s["psi_rad"][g], "kind": "derived",
+                     "note": "paper: the posture lag" + ("" if lag["reached"] else
+                                                          f"; F_d unreachable, closest F_a {lag['closest_force_N']:.2f} N")})
     for g in GAITS:
         rows.append({"quantity": "sim fin-track wavelength (cm), 1 Hz", "gait": g,
                      "paper": PAPER["sim_track_wavelength_cm"][g], "value": s["one_hz"][g]["track_wavelength_cm"],
@@ -125,7 +138,7 @@ def rows_for(s: dict) -> list[dict]:
                          "value": r["cotu_J_per_rad"], "kind": "held out", "note": f"x1 reading: {pv} J/rad"})
     rows.append({"quantity": "backward speed (cm/s), small head", "gait": "backward",
                  "paper": PAPER["backward_speed_cm_s"], "value": -s["backward"]["speed_cm_s"], "kind": "held out",
-                 "note": f"psi = {-s['psi_rad']['anguilliform']:.3f} rad"})
+                 "note": f"psi = {s['backward']['psi_rad'][0]:.3f} rad, F_d = {BACKWARD_TARGET_N} N"})
     return rows
 
 

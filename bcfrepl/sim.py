@@ -144,10 +144,19 @@ class BatchSim:
         self.time_s = 0.0
         self.unstable = np.zeros(self.nsim, bool)  #: simulations MuJoCo stopped (warnings rose)
 
-    def run(self, nsteps: int) -> Trace:
-        """Advance every robot ``nsteps`` physics steps; return what the sensors read."""
+    def run(self, nsteps: int, commands: np.ndarray | None = None) -> Trace:
+        """Advance every robot ``nsteps`` physics steps; return what the sensors read.
+
+        ``commands``: joint commands (B, nsteps, N) to send instead of the CPG's (e.g. the
+        rig twin's servo bus, or a DRL-only policy); the CPG is then not advanced.
+        """
         nsteps = int(nsteps)
-        cmds = self.cpg.rollout(nsteps, self.dt_s)
+        if commands is None:
+            cmds = self.cpg.rollout(nsteps, self.dt_s)
+        else:
+            cmds = np.asarray(commands, float)
+            if cmds.shape != (self.nsim, nsteps, self.n_joints):
+                raise ValueError(f"commands must be {(self.nsim, nsteps, self.n_joints)}, got {cmds.shape}")
         ctrl = np.zeros((self.nsim, nsteps, self.model.nu))
         ctrl[..., :self.n_joints] = cmds
         warn0 = np.array(self.batch.warning, copy=True)

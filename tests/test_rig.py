@@ -136,7 +136,7 @@ def test_gait_switch_is_logged_and_followed(tmp_path):
     assert len(ev) == 1 and ev[0][0] - analyze.start_s(log) == pytest.approx(2.0)
     c = log.arrays("/cpg/state")
     t = c["time_s"] - analyze.start_s(log)
-    assert np.allclose(c["psi_rad"][t < 1.99], 0.7) and np.allclose(c["psi_rad"][t > 2.01], load_gait("sub-carangiform").gait.psi_rad)
+    assert np.allclose(c["psi_rad"][t < 1.99], load_gait("anguilliform").gait.psi_rad) and np.allclose(c["psi_rad"][t > 2.01], load_gait("sub-carangiform").gait.psi_rad)
     assert set(c["gait"]) == {"anguilliform", "sub-carangiform"} and r.ok
 
 

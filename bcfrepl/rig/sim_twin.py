@@ -119,13 +119,10 @@ class SimTwin:
             from scipy.signal import lfilter
             a = 1.0 - np.exp(-self.dt_s / tau)
             cmds, self._filt = lfilter([a], [1.0, a - 1.0], cmds, axis=0, zi=self._filt)
-        ctrl = np.zeros((1, nsteps, self.sim.model.nu))
-        ctrl[0, :, :self.n] = cmds
-        rec = self.sim.batch.rollout(nsteps, ctrl, record=("sensordata",))
-        tr = Trace(rec["sensordata"], self.sim.layout, self.params, self.time_s, self.dt_s, cmds[None])
-        if self._diverged(tr):
-            raise DeviceFault(f"simulation diverged near t = {self.time_s:.3f} s (MuJoCo reset it)")
-        self.sim.time_s += nsteps * self.dt_s
+        t0 = self.sim.time_s
+        tr = self.sim.run(nsteps, commands=cmds[None])
+        if tr.unstable[0] or self._diverged(tr):
+            raise DeviceFault(f"simulation diverged near t = {t0:.3f} s (MuJoCo warnings)")
         first = self.step + 1  # sensors are read after each step: step index of each sample
         self.step += nsteps
         self._last = tr
