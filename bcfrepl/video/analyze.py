@@ -28,8 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis import kinematics as kin
-from ..errors import UsageError
+# FFmpeg's own log lines (e.g. "[mjpeg @ 0x...] overread 8" on a cut file) would break the
+# one-line error contract; our messages say what went wrong instead.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
+from ..analysis import kinematics as kin  # noqa: E402
+from ..errors import UsageError  # noqa: E402
 
 PAPER_RATIOS = {"sim": (0.5, 0.6), "hardware": (0.54, 0.6)}  #: Sec. 5.1 / 5.2: lambda1/lambda2, lambda2/lambda3
 PAPER_TRACK_WAVELENGTH_CM = {"sim": (12.2, 24.5, 38.0), "hardware": (13.0, 24.0, 40.0)}
@@ -276,7 +280,7 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
         total = min(total, max_frames)
     bar = tqdm(total=total, desc=Path(path).name, unit="frame", disable=progress is False if progress is not None else None,
                leave=False)
-    times, polys, heads, n_head_m, n_fin_m = [], [], [], 0, 0
+    times, polys, heads, n_head_m, n_fin_m, fin_seen = [], [], [], 0, 0, []
     fin_track_px: list = []
     n_frames = 0
     try:
@@ -291,6 +295,7 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
                 heads.append(calibration.to_cm(res.head_px) / 100.0 if res.head_marker else np.array([np.nan, np.nan]))
                 n_head_m += res.head_marker
                 n_fin_m += res.fin_marker
+                fin_seen.append(res.fin_marker)
                 fin_track_px.append(res.midline_px[-1])
             if writer is not None:
                 writer.write(_draw_overlay(frame, res, fin_track_px, i / src.fps))
@@ -317,6 +322,11 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
     # in perspective, in some frames and not in others): resample at fixed arclengths up to
     # the 10th percentile of the lengths, a point the body reaches in (nearly) every frame.
     fin_tip = n_fin_m >= 0.5 * len(times)
+    if fin_tip:  # the frames where the fin marker was hidden (a glint, blur) are left out
+        keep = np.nonzero(fin_seen)[0]
+        times = [times[i] for i in keep]
+        polys = [polys[i] for i in keep]
+        heads = [heads[i] for i in keep]
     lens = np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for p in polys])
     if fin_tip:
         L = float(np.median(lens))
@@ -392,4 +402,46 @@ def public(result: dict) -> dict:
         if isinstance(v, float) and not math.isfinite(v):
             v = None
         out[k] = v
+    return out
+
+
+def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
+    """Throughput of :func:`analyze_video` on 1280x720, 30 fps footage, one thread (OpenCV
+    single-threaded; run it pinned to one core, e.g. ``taskset -c 0``). Uses the sample clip
+    in ``data/video`` (or renders one). Reports the median over ``repeats`` of the real-time
+    factor (clip length / wall time), and the decode-only factor measured side by side."""
+    import tempfile
+    import time
+
+    import cv2
+
+    from .. import paths
+    cv2.setNumThreads(1)
+    if clip is None:
+        clip = paths.DATA / "video" / "sample_swim.mp4"
+        if not Path(clip).is_file():
+            from ..gaits import Gait
+            from .synth import SynthConfig, synthesize
+            clip = Path(tempfile.mkdtemp()) / "bench.mp4"
+            synthesize(Gait.make(1.0), "default", SynthConfig(duration_s=seconds), out=clip, progress=False)
+    full, dec = [], []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        r = analyze_video(clip, progress=False)
+        full.append(time.perf_counter() - t)
+        cap = cv2.VideoCapture(str(clip))
+        t = time.perf_counter()
+        while cap.read()[0]:
+            pass
+        dec.append(time.perf_counter() - t)
+        cap.release()
+    dur = r["frames_read"] / r["fps"]
+    out = {"clip": str(clip), "size": f"{r['width_px']}x{r['height_px']}", "fps": r["fps"], "clip_s": dur,
+           "analyze_x_realtime_median": float(dur / np.median(full)),
+           "decode_only_x_realtime_median": float(dur / np.median(dec)),
+           "analyze_ms_per_frame_median": float(np.median(full) / r["frames_read"] * 1000),
+           "target_x_realtime": 4.0}
+    print("video analyze: {analyze_x_realtime_median:.1f} x real time on {size} @ {fps:g} fps "
+          "({analyze_ms_per_frame_median:.1f} ms/frame; decoding alone {decode_only_x_realtime_median:.1f} x; "
+          "target 4 x)".format(**out))
     return out

@@ -40,7 +40,7 @@ class TrackConfig:
     min_area_frac: float = 0.35  #: a detection smaller than this x the reference area is rejected
     head_frac: float = 0.2  #: fraction of the body length at each end compared to find the head
     refine: bool = True  #: second pass: slice across the first midline itself, not the principal axis
-    refine_stride: int = 2  #: every n-th silhouette pixel in the second pass
+    refine_stride: int = 3  #: every n-th silhouette pixel in the second pass
 
 
 @dataclass
@@ -134,15 +134,34 @@ class Tracker:
         return res
 
     # --- one frame --------------------------------------------------------------------------
-    def _markers(self, crop):
-        """Centroids (crop pixels) of the red and green marker blobs, or None."""
+    def _markers(self, crop, origin):
+        """Centroids (crop pixels) of the red (head) and green (fin-tip) marker blobs, or None.
+
+        Each is searched in a window around where it was in the last frame (the whole crop
+        when it was not seen)."""
         import cv2
-        hsv = cv2.cvtColor(crop, cv2.COLOR_BGR2HSV)
-        red = cv2.bitwise_or(cv2.inRange(hsv, (0, 130, 70), (7, 255, 255)),
-                             cv2.inRange(hsv, (173, 130, 70), (180, 255, 255)))
-        green = cv2.inRange(hsv, (45, 110, 60), (85, 255, 255))
+        u0, v0 = origin
+        prev = self.prev
         out = []
-        for m in (red, green):
+        r = int(0.12 * (self.ref_len or 0)) + 16
+        for which in ("head", "fin"):
+            x0, y0, x1, y1 = 0, 0, crop.shape[1], crop.shape[0]
+            if prev is not None and self.ref_len is not None:
+                last = prev.head_px if which == "head" and prev.head_marker else (
+                    prev.midline_px[-1] if which == "fin" and prev.fin_marker else None)
+                if last is not None:
+                    cu, cv = int(last[0]) - u0, int(last[1]) - v0
+                    x0, y0 = max(cu - r, 0), max(cv - r, 0)
+                    x1, y1 = min(cu + r, crop.shape[1]), min(cv + r, crop.shape[0])
+            if x1 - x0 < 3 or y1 - y0 < 3:
+                out.append(None)
+                continue
+            hsv = cv2.cvtColor(crop[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
+            if which == "head":
+                m = cv2.bitwise_or(cv2.inRange(hsv, (0, 130, 70), (7, 255, 255)),
+                                   cv2.inRange(hsv, (173, 130, 70), (180, 255, 255)))
+            else:
+                m = cv2.inRange(hsv, (45, 110, 60), (85, 255, 255))
             n, lab, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
             if n <= 1:
                 out.append(None)
@@ -151,14 +170,14 @@ class Tracker:
             if st[i, cv2.CC_STAT_AREA] < 6:
                 out.append(None)
                 continue
-            # intensity-weighted centroid of the blob's pixels (sub-pixel)
+            # saturation-weighted centroid of the blob's pixels (sub-pixel)
             x, y, w, h = st[i, :4]
             sub = (lab[y:y + h, x:x + w] == i).astype(np.float32) * hsv[y:y + h, x:x + w, 1].astype(np.float32)
             mom = cv2.moments(sub)
             if mom["m00"] <= 0:
                 out.append(None)
                 continue
-            out.append(np.array([x + mom["m10"] / mom["m00"], y + mom["m01"] / mom["m00"]]))
+            out.append(np.array([x0 + x + mom["m10"] / mom["m00"], y0 + y + mom["m01"] / mom["m00"]]))
         return out
 
     def _detect(self, bgr, roi) -> FrameTrack | None:
@@ -183,7 +202,7 @@ class Tracker:
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
         head_m = fin_m = None
         if self.use_markers:
-            head_m, fin_m = self._markers(crop)
+            head_m, fin_m = self._markers(crop, (u0, v0))
         # principal axis
         mean = P.mean(axis=0)
         C = np.cov((P - mean).T)
@@ -226,8 +245,9 @@ class Tracker:
         nose = mean + smin * e + ll[0] * nvec
         tail = mean + smax * e + ll[-1] * nvec
         rough = np.vstack([nose, pts, tail])
-        if self.c.refine and len(rough) >= 4:
-            rough = _refine(P[::self.c.refine_stride], rough, K)
+        if self.c.refine and len(rough) >= 4 and ok.all():
+            st_ = self.c.refine_stride
+            rough = _refine(P[::st_], idx[::st_], rough, K)
         poly = [rough]
         fin_used = False
         tail = rough[-1]
@@ -246,26 +266,34 @@ class Tracker:
         return FrameTrack(mid, head, head_m is not None, fin_used, area, bx)
 
 
-def _refine(P: np.ndarray, Q: np.ndarray, K: int) -> np.ndarray:
+def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarray:
     """Second pass of the midline: each pixel P (N, 2) projected on the polyline Q (M, 2)
     (the end segments extended as lines), binned by arclength into K slices; each slice's
-    mean lateral offset moves the polyline. Returns nose, K slice centres, tail end."""
+    mean lateral offset moves the polyline. Returns nose, K slice centres, tail end.
+
+    ``bins`` (N,) are the pixels' first-pass slices: a pixel's nearest segment is searched
+    among the three around its slice only (Q[k + 1] is slice k's centre)."""
     d = np.diff(Q, axis=0)  # (M-1, 2)
     ln = np.linalg.norm(d, axis=1) + 1e-9
     u = d / ln[:, None]
     S = np.concatenate([[0.0], np.cumsum(ln)])
-    rel = P[:, None, :] - Q[None, :-1, :]  # (N, M-1, 2)
-    t = np.einsum("nmk,mk->nm", rel, u)
-    tc = np.clip(t, 0.0, ln)
-    tc[:, 0] = np.minimum(t[:, 0], ln[0])  # before the nose: extend the first segment
-    tc[:, -1] = np.maximum(t[:, -1], 0.0)  # beyond the tail: extend the last
-    foot = Q[None, :-1, :] + tc[..., None] * u[None]
-    dist2 = ((P[:, None, :] - foot) ** 2).sum(-1)
+    nseg = len(u)
+    cand = np.clip(bins[:, None] + np.array([-1, 0, 1, 2])[None], 0, nseg - 1)  # (N, 4)
+    rel = P[:, None, :] - Q[cand]  # (N, 4, 2)
+    uc = u[cand]
+    t = (rel * uc).sum(-1)
+    lnc = ln[cand]
+    tc = np.clip(t, 0.0, lnc)
+    first, last = cand == 0, cand == nseg - 1
+    tc = np.where(first, np.minimum(t, lnc), tc)  # before the nose: extend the first segment
+    tc = np.where(last, np.maximum(t, 0.0), tc)  # beyond the tail: extend the last
+    lat_all = rel[..., 1] * uc[..., 0] - rel[..., 0] * uc[..., 1]
+    dist2 = (t - tc) ** 2 + lat_all ** 2
     j = np.argmin(dist2, axis=1)
     r = np.arange(len(P))
-    arc = S[j] + tc[r, j]
-    lat = rel[r, j, 0] * -u[j, 1] + rel[r, j, 1] * u[j, 0] - 0.0
-    lat = lat - (tc[r, j] - t[r, j]) * 0.0
+    seg = cand[r, j]
+    arc = S[seg] + tc[r, j]
+    lat = lat_all[r, j]
     a0, a1 = arc.min(), arc.max()
     span = max(a1 - a0, 1e-6)
     idx = np.minimum(((arc - a0) / span * K).astype(np.int64), K - 1)
@@ -275,7 +303,7 @@ def _refine(P: np.ndarray, Q: np.ndarray, K: int) -> np.ndarray:
     la = np.bincount(idx, weights=lat, minlength=K)[ok] / cnt[ok]
 
     def at(a, off):
-        k = np.clip(np.searchsorted(S, a, side="right") - 1, 0, len(u) - 1)
+        k = np.clip(np.searchsorted(S, a, side="right") - 1, 0, nseg - 1)
         base = Q[k] + (a - S[k])[:, None] * u[k]
         nrm = np.stack([-u[k, 1], u[k, 0]], 1)
         return base + off[:, None] * nrm

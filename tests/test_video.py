@@ -1,0 +1,257 @@
+"""Video analysis against synthetic footage with known truth (issue 5; paper Sec. 5.1 - 5.2).
+
+The accuracy targets of the issue, on 1280x720, 30 fps footage with every nuisance on:
+fin-track wavelength and tail-beat frequency within 5 % of the truth, body wavelength
+within 10 %, wavelength ratios between gaits within 5 %. Then calibration, bad input, the
+mount, the CLI.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from bcfrepl import paths  # noqa: E402
+from bcfrepl.cli import main  # noqa: E402
+from bcfrepl.gaits import Gait  # noqa: E402
+from bcfrepl.video.analyze import analyze_video, public  # noqa: E402
+from bcfrepl.video.calib import Calibration  # noqa: E402
+from bcfrepl.video.synth import SynthConfig, project_px, synthesize  # noqa: E402
+
+SAMPLE = paths.DATA / "video" / "sample_swim.mp4"
+LAGS = (1.0, 0.3)  # two gaits rendered here; the shipped sample (psi 0.6) is the third
+
+
+def rel(a, b):
+    return abs(a - b) / abs(b)
+
+
+@pytest.fixture(scope="module")
+def hd_clips(tmp_path_factory):
+    """Two 3 s, 1280x720, 30 fps clips with every nuisance, and their truth."""
+    d = tmp_path_factory.mktemp("hd")
+    out = []
+    for psi in LAGS:
+        f = d / f"psi{psi}.mp4"
+        doc = synthesize(Gait.make(psi), "default", SynthConfig(duration_s=3.0, settle_s=3.0, seed=1), out=f,
+                         progress=False)
+        out.append((f, doc["truth"]))
+    return out
+
+
+def test_sample_clip_ships_small_with_truth():
+    assert SAMPLE.is_file() and SAMPLE.stat().st_size < 5e6
+    doc = json.loads(SAMPLE.with_suffix(".json").read_text())
+    assert doc["config"]["width_px"] == 1280 and doc["config"]["fps"] == 30
+    assert doc["truth"]["track_wavelength_cm"] > 0
+
+
+def test_accuracy_on_1280x720(hd_clips):
+    for f, truth in hd_clips + [(SAMPLE, json.loads(SAMPLE.with_suffix(".json").read_text())["truth"])]:
+        r = analyze_video(f, progress=False)
+        assert r["frames_used"] == r["frames_read"] >= 90
+        assert r["tail_point"] == "fin-tip marker"
+        assert rel(r["tail_beat_hz"], truth["tail_beat_hz"]) < 0.05, f
+        assert rel(r["track_wavelength_cm"], truth["track_wavelength_cm"]) < 0.05, f
+        assert rel(r["body_wavelength_cm"], truth["body_wavelength_cm"]) < 0.10, f
+        assert rel(r["speed_cm_s"], truth["speed_cm_s"]) < 0.05, f
+        assert rel(r["amplitude_cm"], truth["amplitude_cm"]) < 0.10, f
+        assert abs(r["heading_deg"] - truth["heading_deg"]) < 3.0
+        # the Midline is in the pool frame, metres, nose -> fin tip
+        m = r["midline"]
+        assert abs(m.arclength_m[-1] - truth["body_length_cm"] / 100) < 0.02
+
+
+def test_ratios_between_gaits(hd_clips):
+    clips = hd_clips + [(SAMPLE, json.loads(SAMPLE.with_suffix(".json").read_text())["truth"])]
+    lam_v = [analyze_video(f, progress=False)["track_wavelength_cm"] for f, _ in clips]
+    lam_t = [t["track_wavelength_cm"] for _, t in clips]
+    assert len(set(np.round(lam_t, 1))) == 3  # three different gaits
+    for i in range(len(clips)):
+        for j in range(i + 1, len(clips)):
+            assert rel(lam_v[i] / lam_v[j], lam_t[i] / lam_t[j]) < 0.05
+
+
+def test_silhouette_only(hd_clips):
+    """Without markers: head from the wider end, fin tip extrapolated from the last link."""
+    f, truth = hd_clips[0]
+    r = analyze_video(f, markers="off", progress=False)
+    assert r["head_marker_frames"] == 0 and r["fin_marker_frames"] == 0
+    assert "extrapolated" in r["tail_point"]
+    assert rel(r["tail_beat_hz"], truth["tail_beat_hz"]) < 0.05
+    assert rel(r["track_wavelength_cm"], truth["track_wavelength_cm"]) < 0.05
+    assert rel(r["speed_cm_s"], truth["speed_cm_s"]) < 0.05
+    assert r["heading_deg"] * truth["heading_deg"] >= 0 or abs(r["heading_deg"] - truth["heading_deg"]) < 3
+
+
+def test_scale_only_is_worse_than_homography_but_close(hd_clips):
+    """A bare scale ignores the camera's tilt: a few % off, ratios still fine."""
+    f, truth = hd_clips[0]
+    doc = json.loads(f.with_suffix(".json").read_text())
+    r = analyze_video(f, Calibration.from_scale(1.0 / doc["px_per_cm_nominal"]), progress=False)
+    assert rel(r["track_wavelength_cm"], truth["track_wavelength_cm"]) < 0.08
+    assert rel(r["tail_beat_hz"], truth["tail_beat_hz"]) < 0.05
+
+
+# --- calibration ------------------------------------------------------------------------
+def test_points_calibration_inverts_the_camera():
+    cam = {"pos": [0.1, -0.14, 2.0], "xaxis": [0.9986, 0.0523, 0.0], "fovy_deg": 20.0}
+    t = np.radians(5)
+    x = np.array(cam["xaxis"]) / np.linalg.norm(cam["xaxis"])
+    y0 = np.array([-x[1], x[0], 0.0])
+    y = np.cos(t) * y0 + np.sin(t) * np.array([0, 0, 1.0])
+    cam["xaxis"], cam["yaxis"], cam["zaxis"] = x.tolist(), y.tolist(), np.cross(x, y).tolist()
+    world = np.array([[-0.3, -0.2], [0.4, -0.2], [0.4, 0.25], [-0.3, 0.25]])
+    px = project_px(cam, np.c_[world, np.zeros(4)], 1280, 720)
+    cal = Calibration.from_points(px, world * 100)
+    test_w = np.array([[0.05, 0.02], [-0.21, 0.13], [0.33, -0.1]])
+    back = cal.to_cm(project_px(cam, np.c_[test_w, np.zeros(3)], 1280, 720))
+    np.testing.assert_allclose(back, test_w * 100, atol=1e-4)
+    np.testing.assert_allclose(cal.to_px(back), project_px(cam, np.c_[test_w, np.zeros(3)], 1280, 720), atol=1e-4)
+
+
+def test_scale_calibration_axes():
+    cal = Calibration.from_scale(0.5)
+    np.testing.assert_allclose(cal.to_cm([[10, 0], [0, 10]]), [[5, 0], [0, -5]])  # image down = pool -y
+    with pytest.raises(Exception, match="--scale"):
+        Calibration.from_scale(-1)
+
+
+def test_checkerboard_calibration_recovers_the_mapping():
+    import cv2
+    sq_px, nx, ny = 30, 7, 5  # inner corners
+    board = np.full(((ny + 3) * sq_px, (nx + 3) * sq_px), 255, np.uint8)
+    for i in range(ny + 1):
+        for j in range(nx + 1):
+            if (i + j) % 2 == 0:
+                board[(i + 1) * sq_px:(i + 2) * sq_px, (j + 1) * sq_px:(j + 2) * sq_px] = 0
+    Hwarp = np.array([[1.1, 0.05, 200], [-0.04, 1.05, 120], [2e-5, 1e-5, 1]])
+    img = cv2.warpPerspective(board, Hwarp, (640, 480), borderValue=255)
+    frame = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    cal = Calibration.from_checkerboard([frame], (nx, ny), square_cm=2.5)
+    # two inner corners a known distance apart on the board
+    c00 = np.array([2 * sq_px, 2 * sq_px], float) - 0.5
+    c60 = c00 + [6 * sq_px, 0]
+    warp = lambda p: cv2.perspectiveTransform(p[None, None].astype(np.float64), Hwarp)[0, 0]  # noqa: E731
+    a, b = cal.to_cm(np.array([warp(c00), warp(c60)]))
+    assert abs(np.linalg.norm(b - a) - 6 * 2.5) < 0.05
+    with pytest.raises(Exception, match="no 9x9 checkerboard"):
+        Calibration.from_checkerboard([frame], (9, 9), 2.5)
+
+
+# --- the mount, bad input, the CLI ---------------------------------------------------------
+def test_thrust_mount_footage(tmp_path):
+    f = tmp_path / "mount.mp4"
+    doc = synthesize(Gait.make(1.0), "default", SynthConfig(width_px=640, height_px=360, duration_s=2.5, settle_s=2.0,
+                                                            mount="thrust"), out=f, progress=False)
+    t = doc["truth"]
+    r = analyze_video(f, progress=False)
+    assert r["on_mount"] and t["on_mount"]
+    assert np.isnan(r["track_wavelength_cm"])
+    assert rel(r["body_wavelength_cm"], t["body_wavelength_cm"]) < 0.10
+    assert rel(r["amplitude_cm"], t["amplitude_cm"]) < 0.10
+    assert rel(r["tail_beat_hz"], t["tail_beat_hz"]) < 0.05
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
+    import cv2
+    text = tmp_path / "notes.mp4"
+    text.write_text("this is not a video\n" * 20)
+    empty = tmp_path / "empty.avi"
+    empty.write_bytes(b"")
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(SAMPLE.read_bytes()[: SAMPLE.stat().st_size // 2])  # OpenCV's mp4 has its index at the end
+    water = tmp_path / "water.avi"
+    w = cv2.VideoWriter(str(water), cv2.VideoWriter_fourcc(*"MJPG"), 30, (160, 96))
+    for i in range(20):
+        fr = np.zeros((96, 160, 3), np.uint8)
+        fr[:] = (160, 110, 40)  # BGR blue water
+        fr[:, (i * 3) % 160] = (200, 160, 120)  # a moving ripple line
+        w.write(fr)
+    w.release()
+    cases = [([str(text), "--scale", "0.1"], "not a video"),
+             ([str(empty), "--scale", "0.1"], "empty file"),
+             ([str(cut), "--scale", "0.1"], "truncated"),
+             ([str(water), "--scale", "0.1"], "no robot found"),
+             ([str(tmp_path / "missing.mp4"), "--scale", "0.1"], "no such file"),
+             ([str(SAMPLE), "--scale", "-2"], "--scale"),
+             ([str(SAMPLE), "--calib", str(text)], "not valid JSON")]
+    for argv, msg in cases:
+        code, out, err = _run(["video", "analyze", *argv], capsys)
+        assert code == 2, (argv, err)
+        lines = [ln for ln in err.strip().splitlines() if ln.startswith("bcfrepl")]
+        assert len(lines) == 1 and msg in lines[0], (argv, err)
+
+
+def test_truncated_avi_is_analysed_up_to_the_cut(tmp_path, capsys):
+    f = tmp_path / "clip.avi"
+    synthesize(Gait.make(0.3), "default", SynthConfig(width_px=480, height_px=270, duration_s=3.0, settle_s=2.0),
+               out=f, progress=False)
+    full = analyze_video(f, progress=False)
+    data = f.read_bytes()
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(data[: int(len(data) * 0.8)])
+    shutil.copy(f.with_suffix(".json"), cut.with_suffix(".json"))
+    r = analyze_video(cut, progress=False)
+    err = capsys.readouterr().err
+    assert r["truncated"] and "truncated" in err and "analysed up to the cut" in err
+    assert r["frames_read"] < full["frames_read"] == 90
+    assert rel(r["track_wavelength_cm"], full["track_wavelength_cm"]) < 0.05
+
+
+def test_cli_analyze_json_overlay_and_compare(tmp_path, capsys):
+    import cv2
+    ov = tmp_path / "overlay.mp4"
+    code, out, err = _run(["video", "analyze", str(SAMPLE), "--json", "--overlay", str(ov)], capsys)
+    assert code == 0, err
+    res = json.loads(out)
+    for k in ("tail_beat_hz", "speed_cm_s", "heading_deg", "track_wavelength_cm", "body_wavelength_cm",
+              "amplitude_cm", "frames_used", "track_wavelength_cm_std", "body_wavelength_cm_std"):
+        assert k in res
+    cap = cv2.VideoCapture(str(ov))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == res["frames_read"]
+    ok, frame = cap.read()
+    assert ok and frame.shape == (720, 1280, 3)
+    # compare: a JSON result stands in for a clip
+    j = tmp_path / "a.json"
+    j.write_text(out)
+    half = dict(res, track_wavelength_cm=res["track_wavelength_cm"] / 2)
+    (tmp_path / "b.json").write_text(json.dumps(half))
+    code, out, err = _run(["video", "compare", str(tmp_path / "b.json"), str(j)], capsys)
+    assert code == 0, err
+    assert "lambda1/lambda2 = 0.500" in out and "0.54 hardware" in out
+    code, out, err = _run(["video", "compare", str(j)], capsys)
+    assert code == 2
+
+
+def test_cli_synth_writes_clip_and_truth(tmp_path, capsys):
+    f = tmp_path / "s.mp4"
+    code, out, err = _run(["video", "synth", "--gait", "0.8", "--out", str(f), "--size", "320x180", "--duration", "1",
+                           "--settle", "0.5"], capsys)
+    assert code == 0, err
+    doc = json.loads(f.with_suffix(".json").read_text())
+    assert doc["n_frames"] == 30 and doc["gait"]["psi_rad"] == [0.8, 0.8, 0.8]
+    assert set(doc["calibration"]) >= {"image_px", "pool_cm"}
+    for bad, msg in ((["--size", "big"], "--size"), (["--gait", "x"], "--gait"), (["--mount", "wall"], "--mount")):
+        code, out, err = _run(["video", "synth", "--gait", "0.8", "--out", str(f), *bad], capsys)
+        assert code == 2 and msg in err
+
+
+def test_synth_is_seeded():
+    cfg = SynthConfig(width_px=160, height_px=96, duration_s=0.2, settle_s=0.2)
+    a = synthesize(Gait.make(1.0), "default", cfg, progress=False)["frames"]
+    b = synthesize(Gait.make(1.0), "default", cfg, progress=False)["frames"]
+    c = synthesize(Gait.make(1.0), "default", SynthConfig(**{**cfg.__dict__, "seed": 7}), progress=False)["frames"]
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c))
