@@ -81,3 +81,10 @@ def test_midline_rejects_bad_shapes():
         kin.Midline(np.arange(3), np.zeros((3, 4)), np.arange(4))
     with pytest.raises(ValueError):
         kin.Midline(np.arange(3), np.zeros((4, 2, 2)), np.arange(2))
+
+
+def test_tail_beat_frequency_robust_to_noise():
+    m = travelling_wave_midline(freq_hz=1.3, amp_m=0.02)
+    rng = np.random.default_rng(0)
+    noisy = kin.Midline(m.time_s, m.points_xy_m + rng.normal(0, 0.002, m.points_xy_m.shape), m.arclength_m)
+    assert kin.tail_beat_frequency(noisy) == pytest.approx(1.3, rel=0.01)

@@ -100,13 +100,41 @@ def upward_crossings(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return t[idx] + frac * (t[idx + 1] - t[idx])
 
 
+def dominant_frequency(y: np.ndarray, t: np.ndarray, f_min_hz: float = 0.2) -> float:
+    """Frequency of the strongest periodic component of y(t) (Hz), robust to noise.
+
+    A zero-padded, Hann-windowed periodogram gives the peak; around it, the frequency whose
+    least-squares sinusoid (cos, sin, constant) leaves the smallest residual is taken (the
+    maximum-likelihood estimate for a sinusoid in white noise: exact for a clean sinusoid,
+    even over a single period, and free of the double-counted zero crossings of noisy data).
+    """
+    from scipy.optimize import minimize_scalar
+    y = np.asarray(y, float) - np.mean(y)
+    t = np.asarray(t, float)
+    if len(t) < 8:
+        return float("nan")
+    dt = float(np.median(np.diff(t)))
+    n = int(2 ** np.ceil(np.log2(len(y) * 16)))
+    spec = np.abs(np.fft.rfft(y * np.hanning(len(y)), n))
+    freqs = np.fft.rfftfreq(n, dt)
+    ok = freqs >= f_min_hz
+    if not ok.any():
+        return float("nan")
+    f0 = float(freqs[ok][np.argmax(spec[ok])])
+    half_bin = 1.0 / (t[-1] - t[0])
+    lo, hi = max(f_min_hz, f0 - half_bin), f0 + half_bin
+    def rss(f):
+        w = 2 * np.pi * f
+        X = np.stack([np.cos(w * t), np.sin(w * t), np.ones_like(t)], axis=1)
+        coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+        return float(np.sum((y - X @ coef) ** 2))
+    res = minimize_scalar(rss, bounds=(lo, hi), method="bounded", options={"xatol": 1e-7})
+    return float(res.x)
+
+
 def tail_beat_frequency(midline: Midline) -> float:
     """Tail-beat frequency from the fin tip's lateral motion relative to the head (Hz)."""
-    rel = _lateral_rel_head(midline)
-    c = upward_crossings(rel - rel.mean(), midline.time_s)
-    if len(c) < 2:
-        return float("nan")
-    return float((len(c) - 1) / (c[-1] - c[0]))
+    return dominant_frequency(_lateral_rel_head(midline), midline.time_s)
 
 
 def _lateral_rel_head(m: Midline) -> np.ndarray:
@@ -117,9 +145,9 @@ def _lateral_rel_head(m: Midline) -> np.ndarray:
 
 def path_frame(m: Midline) -> tuple[np.ndarray, np.ndarray]:
     """Unit vectors (along, across) of the swimming path: the head's net displacement,
-    or the body axis (head minus tail, mean) when the head barely moves (on the mount)."""
+    or the body axis (head minus tail, mean) when the head moves less than 1 cm (on the mount)."""
     d = m.head_xy_m[-1] - m.head_xy_m[0]
-    if np.linalg.norm(d) < 1e-3:
+    if np.linalg.norm(d) < 1e-2:  # < 1 cm: on the mount (or noise of mocap/video): use the body axis
         d = (m.points_xy_m[:, 0] - m.points_xy_m[:, -1]).mean(axis=0)
     e = d / (np.linalg.norm(d) + 1e-300)
     return e, np.array([-e[1], e[0]])
