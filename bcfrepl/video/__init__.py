@@ -8,12 +8,5 @@
              its ground truth.
 ``cli``      ``bcfrepl video analyze | compare | synth``.
 
-:func:`bench` is the throughput benchmark called by ``make bench``.
+:mod:`bcfrepl.video.bench` holds the throughput benchmark called by ``make bench``.
 """
-from __future__ import annotations
-
-
-def bench(seconds: float = 4.0, repeats: int = 3) -> dict:
-    """Analysis throughput on 1280x720, 30 fps synthetic footage on one core (x real time)."""
-    from .analyze import bench as _bench
-    return _bench(seconds=seconds, repeats=repeats)

@@ -40,7 +40,8 @@ class TrackConfig:
     min_area_frac: float = 0.35  #: a detection smaller than this x the reference area is rejected
     head_frac: float = 0.2  #: fraction of the body length at each end compared to find the head
     refine: bool = True  #: second pass: slice across the first midline itself, not the principal axis
-    refine_stride: int = 3  #: every n-th silhouette pixel in the second pass
+    refine_stride: int = 2  #: every n-th silhouette pixel in the second pass
+    half_res_from_px: int = 960  #: frames at least this wide are segmented at half resolution (0: never)
 
 
 @dataclass
@@ -89,6 +90,9 @@ class Tracker:
         self.ref_len = None  # body length in pixels (nose to tail end)
         self.prev: FrameTrack | None = None
         self.use_markers = config.markers != "off"
+        # the silhouette is segmented at half resolution on large frames (each midline point
+        # still averages hundreds of pixels); markers are always found at full resolution
+        self.sil_scale = 0.5 if (config.half_res_from_px and self.W >= config.half_res_from_px) else 1.0
 
     # --- search ---------------------------------------------------------------------------
     def _roi(self):
@@ -186,13 +190,16 @@ class Tracker:
         crop = bgr[v0:v1, u0:u1]
         if crop.size == 0:
             return None
-        mask = cv2.morphologyEx(blueness_mask(crop, self.thr), cv2.MORPH_OPEN, self.kernel)
+        f = self.sil_scale
+        small = crop if f == 1 else cv2.resize(crop, (max((u1 - u0) // 2, 1), max((v1 - v0) // 2, 1)),
+                                               interpolation=cv2.INTER_AREA)
+        mask = cv2.morphologyEx(blueness_mask(small, self.thr), cv2.MORPH_OPEN, self.kernel)
         n, lab, st, cen = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return None
         areas = st[1:, cv2.CC_STAT_AREA]
         best = 1 + int(np.argmax(areas))
-        area = int(st[best, cv2.CC_STAT_AREA])
+        area = int(st[best, cv2.CC_STAT_AREA] / (f * f))
         if self.ref_area is not None and area < self.c.min_area_frac * self.ref_area:
             return None
         if self.ref_area is None and area < 200:
@@ -200,6 +207,9 @@ class Tracker:
         x, y, w, h = st[best, :4]
         ys, xs = np.nonzero(lab[y:y + h, x:x + w] == best)
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
+        if f != 1:  # centres of the half-resolution pixels in full-resolution pixels
+            P = P / f + (1 / f - 1) / 2
+            x, y, w, h = int(x / f), int(y / f), int(np.ceil(w / f)), int(np.ceil(h / f))
         head_m = fin_m = None
         if self.use_markers:
             head_m, fin_m = self._markers(crop, (u0, v0))
