@@ -10,7 +10,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: help venv test test-all figures bench lock native clean distclean
+.PHONY: help venv test test-all figures bench lock native readme clean distclean
 
 help:
 	@echo "make figures [PROFILE=quick|full]  run every notebook with papermill, write figures/"
@@ -18,6 +18,7 @@ help:
 	@echo "make bench                         benchmarks (physics throughput, ...), printed side by side"
 	@echo "make lock                          re-resolve pyproject.toml into environment.lock (hashed)"
 	@echo "make native                        (re)build the C kernels in bcfrepl/native/"
+	@echo "make readme                        fill README.md's generated tables from figures/ and build/bench.json"
 
 $(STAMP): environment.lock pyproject.toml
 	@command -v $(PYTHON) >/dev/null || { echo "need $(PYTHON) (set PYTHON=...)"; exit 1; }
@@ -44,6 +45,9 @@ figures: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m bcfrepl.bench
+
+readme: $(STAMP)
+	$(PY) scripts/update_readme.py
 
 lock:
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

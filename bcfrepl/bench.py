@@ -98,16 +98,23 @@ PLUGINS = ("bcfrepl.rl.bench", "bcfrepl.video.bench", "bcfrepl.logs.bench", "bcf
 
 
 def main(argv=None) -> int:
+    import json
+
+    from . import paths
     print(f"bcfrepl bench on {os.cpu_count()} cores, mujoco {mujoco.__version__} (medians of repeated, interleaved runs)")
+    lines = {}
     r = bench_task_vs_raw()
-    print(f"\n[foundation] thrust task physics through dm_control: {r['task_steps_per_s']:,.0f} steps/s; "
-          f"raw MuJoCo rollout of the same model and commands: {r['raw_steps_per_s']:,.0f} steps/s; "
-          f"ratio {r['ratio']:.3f} (target >= 0.9)")
+    lines["thrust task through dm_control vs raw MuJoCo"] = (
+        f"{r['task_steps_per_s']:,.0f} vs {r['raw_steps_per_s']:,.0f} physics steps/s (one native rollout of the "
+        f"same model and commands): ratio {r['ratio']:.2f} (target >= 0.9)")
     g = bench_gait_map()
-    print(f"[gait map] {g['gaits_per_min']:,.0f} gaits/min (mount 3 cycles + swim 12 cycles each), "
-          f"{g['steps_per_s_all_cores']:,.0f} physics steps/s on {g['nthread']} cores vs "
-          f"{g['raw_steps_per_s_one_thread']:,.0f} raw single-thread: x{g['ratio_vs_one_thread']:.2f}; "
-          f"1000 gaits in {1000 / g['gaits_per_min']:.1f} min (target <= 5)")
+    lines["gait map"] = (
+        f"{g['gaits_per_min']:,.0f} gaits/min (mount 3 cycles + free swim 12 cycles each): 1,000 gaits in "
+        f"{1000 / g['gaits_per_min']:.1f} min (target <= 5); {g['steps_per_s_all_cores']:,.0f} physics steps/s on "
+        f"{g['nthread']} cores vs {g['raw_steps_per_s_one_thread']:,.0f} raw single-thread mj_step "
+        f"(x{g['ratio_vs_one_thread']:.2f})")
+    for k, v in lines.items():
+        print(f"[{k}] {v}")
     for modname in PLUGINS:
         try:
             mod = importlib.import_module(modname)
@@ -115,8 +122,13 @@ def main(argv=None) -> int:
             if e.name and modname.startswith(e.name):
                 continue
             raise
-        print(f"\n[{modname}]")
-        mod.bench()
+        print(f"\n[{modname}]", flush=True)
+        out = mod.bench()
+        if isinstance(out, dict):
+            lines.update({f"{modname}: {k}": str(v) for k, v in out.items()})
+    paths.ensure(paths.BUILD)
+    (paths.BUILD / "bench.json").write_text(json.dumps(
+        {"date": time.strftime("%Y-%m-%d"), "cores": os.cpu_count(), "lines": lines}, indent=1))
     return 0
 
 

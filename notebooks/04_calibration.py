@@ -144,6 +144,7 @@ studies = {name: cached("replication_study", {"params": load_params(name).digest
            for name in ("uncalibrated", "calibrated")}
 table = held_out_table(studies)
 (paths.FIGURES / "table_calibration_held_out.md").write_text(table.round(3).to_markdown(index=False))
+table.to_csv(paths.FIGURES / "table_calibration_held_out.csv", index=False)
 table.round(3)
 
 # %%
