@@ -55,3 +55,37 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
           "({analyze_ms_per_frame_median:.1f} ms/frame; decoding alone {decode_only_x_realtime_median:.1f} x; "
           "target 4 x)".format(**out))
     return out
+
+
+def accuracy_table(seconds: float = 3.0, seed: int = 1) -> list[str]:
+    """The README's accuracy table: psi 1.0 and 0.3 rendered here (1280x720, 30 fps, every
+    nuisance), plus the shipped sample (psi 0.6); video / truth for markers and silhouette."""
+    import json
+    import tempfile
+
+    from .. import paths
+    from ..gaits import Gait
+    from .synth import SynthConfig, synthesize
+    d = Path(tempfile.mkdtemp())
+    clips = []
+    for psi in (1.0, 0.3):
+        f = d / f"psi{psi}.mp4"
+        doc = synthesize(Gait.make(psi), "default", SynthConfig(duration_s=seconds, settle_s=3.0, seed=seed), out=f,
+                         progress=False)
+        clips.append((psi, f, doc["truth"]))
+    sample = paths.DATA / "video" / "sample_swim.mp4"
+    clips.append((0.6, sample, json.loads(sample.with_suffix(".json").read_text())["truth"]))
+    keys = ["tail_beat_hz", "track_wavelength_cm", "body_wavelength_cm", "speed_cm_s", "amplitude_cm"]
+    rows, lam = [], {}
+    for mk in ("auto", "off"):
+        for psi, f, t in clips:
+            r = analyze_video(f, markers=mk, progress=False)
+            lam[(mk, psi)] = (r["track_wavelength_cm"], t["track_wavelength_cm"])
+            rows.append(f"| {psi} | {'markers' if mk == 'auto' else 'silhouette'} | " + " | ".join(
+                f"{r[k]:.2f} / {t[k]:.2f} ({100 * (r[k] - t[k]) / abs(t[k]):+.1f} %)" for k in keys) + " |")
+    for mk in ("auto", "off"):
+        for a, b in ((1.0, 0.6), (0.6, 0.3), (1.0, 0.3)):
+            rv, rt = lam[(mk, a)][0] / lam[(mk, b)][0], lam[(mk, a)][1] / lam[(mk, b)][1]
+            rows.append(f"ratio {mk} psi {a}/{b}: video {rv:.3f} truth {rt:.3f} ({100 * (rv - rt) / rt:+.1f} %)")
+    print("\n".join(rows))
+    return rows
