@@ -88,6 +88,12 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
 </body>"""
 
     head_mass = p.head_mass_kg
+    head_inertial = ""
+    if p.head_yaw_inertia_kg_m2 > 0:  # declared yaw inertia; roll/pitch are frozen in the planar model,
+        izz = p.head_yaw_inertia_kg_m2  # so theirs only need to keep the inertia physical (A + B >= C)
+        ixx, iyy = max(head_mass * (b * b + c * c) / 5, izz), max(head_mass * (a * a + c * c) / 5, izz)
+        head_inertial = f'<inertial pos="0 0 0" mass="{head_mass:.9g}" diaginertia="{_fmt(ixx, iyy, izz)}"/>'
+
     actuators = [f'<position name="servo{i + 1}" joint="joint{i + 1}" kp="{p.servo_kp_Nm_per_rad:.9g}" '
                  f'kv="{p.servo_kv_Nms_per_rad:.9g}" ctrlrange="{_fmt(-rng, rng)}" '
                  f'forcerange="{_fmt(-p.servo_torque_limit_Nm, p.servo_torque_limit_Nm)}"/>'
@@ -126,7 +132,7 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
     <camera name="top" pos="-0.15 0 1.0" xyaxes="1 0 0 0 1 0" fovy="35"/>
     <camera name="top_track" mode="trackcom" pos="-0.15 0 1.0" xyaxes="1 0 0 0 1 0" fovy="35"/>
     <body name="head" pos="0 0 0">
-      {nl.join(root)}
+      {nl.join(root + ([head_inertial] if head_inertial else []))}
       <geom name="head" type="ellipsoid" size="{_fmt(a, b, c)}" mass="{head_mass:.9g}" fluidcoef="{hc}" rgba="0.9 0.9 0.9 1"/>
       <site name="head" size="0.005"/>
       <site name="nose" pos="{_fmt(a, 0, 0)}" size="0.004"/>

@@ -66,8 +66,18 @@ class RobotParams:
         (0.04, 0.025, 0.02), "m", "assumption", "Semi-axes of the small head of Fig. 2 (right).")
     big_head_mass_kg: float = _p(
         0.0, "kg", "assumption",
-        "Mass of the big head; 0 means 'from the ellipsoid volume at body density' (neutral buoyancy).")
+        "Mass of the big head; 0 means 'from the ellipsoid volume at body density' (neutral buoyancy, "
+        "0.19 kg for 12 x 6 x 5 cm). Hardware bound 0.15 - 0.5 kg: a Raspberry Pi 4B (46 g), a 2S LiPo "
+        "(60 - 130 g), a machined plastic shell (50 - 150 g) and ballast, trimmed neutrally buoyant, so a "
+        "heavier head also displaces more water (Sec. 4.2, 6.3: 'a big and heavy head').")
     small_head_mass_kg: float = _p(0.0, "kg", "assumption", "Mass of the small head; 0 = from volume.")
+    big_head_yaw_inertia_kg_m2: float = _p(
+        0.0, "kg m^2", "assumption",
+        "Yaw inertia of the big head about its centre; 0 = a uniform ellipsoid of the head's mass, "
+        "m (a^2 + b^2) / 5 (1.7e-4 kg m^2 at 0.19 kg). Hardware bound 0.5 - 2x that: the Pi and battery "
+        "sit near the centre (less) or a battery at the nose end (more).")
+    small_head_yaw_inertia_kg_m2: float = _p(
+        0.0, "kg m^2", "assumption", "Yaw inertia of the small head; 0 = uniform ellipsoid of its mass.")
 
     # --- caudal fin (Sec. 4.1: 0.7 mm carbon-fibre sheet) -----------------------------
     fin_thickness_m: float = _p(0.0007, "m", "paper", "Caudal fin sheet thickness (Sec. 4.1).")
@@ -98,6 +108,27 @@ class RobotParams:
         "quasisteady", "-", "assumption",
         "'quasisteady': MuJoCo's ellipsoid fluid model alone; 'ebt': plus Lighthill's elongated-body "
         "reactive forces (bcfrepl.fluid), the added-mass part MuJoCo leaves out (FACTS.md).")
+    ebt_added_mass_coef: float = _p(
+        1.0, "1", "assumption",
+        "beta: added mass per length of a section of depth d is beta rho pi d^2 / 4 (links: link_height_m, "
+        "fin and trailing edge: fin_span_m). 1 = Lighthill's strip theory; a rectangular plate of aspect "
+        "ratio ~1 has ~0.6 of it (Brennen 1982), so 0.5 - 1 is the defensible range. Only with fluid_model 'ebt'.")
+    ebt_trailing_edge_coef: float = _p(
+        1.0, "1", "assumption",
+        "Scale of the trailing-edge momentum flux of elongated-body theory (1 = Lighthill 1971, 0 = off; "
+        "the study switches it). Only with fluid_model 'ebt'.")
+    ebt_section_coef: float = _p(
+        1.0, "1", "assumption",
+        "Scale of the links' and fin's added-mass (reactive) wrench (1 = strip theory, 0 = off). Only with 'ebt'.")
+    head_added_mass_coef: float = _p(
+        1.0, "1", "assumption",
+        "Scale of the head's potential-flow added mass (Lamb's ellipsoid: surge, sway, yaw; anisotropic, "
+        "applied by bcfrepl.fluid, not as body mass). 1 = potential flow; 0 = off. Only with 'ebt'.")
+    ebt_coupling: str = _p(
+        "implicit", "-", "assumption",
+        "How the reactive forces are coupled to MuJoCo's step: 'implicit' (added mass solved with the "
+        "dynamics, only the other forces lagged one step; stable at 2 ms) or 'explicit' (lagged accelerations; "
+        "diverges for the fin, kept to show it).")
 
     # --- thrust mount (Sec. 3.4, Fig. 4-left) -------------------------------------------
     mount_yaw: str = _p(
@@ -141,6 +172,12 @@ class RobotParams:
             errors.append(f"mount_yaw must be 'held' or 'free', got {self.mount_yaw!r}")
         if self.fluid_model not in ("quasisteady", "ebt"):
             errors.append(f"fluid_model must be 'quasisteady' or 'ebt', got {self.fluid_model!r}")
+        if self.ebt_coupling not in ("implicit", "explicit"):
+            errors.append(f"ebt_coupling must be 'implicit' or 'explicit', got {self.ebt_coupling!r}")
+        for k in ("ebt_added_mass_coef", "ebt_trailing_edge_coef", "ebt_section_coef", "head_added_mass_coef",
+                  "big_head_yaw_inertia_kg_m2", "small_head_yaw_inertia_kg_m2"):
+            if not getattr(self, k) >= 0:
+                errors.append(f"{k} must be >= 0, got {getattr(self, k)}")
         if self.integrator not in ("implicitfast", "implicit", "Euler", "RK4"):
             errors.append(f"integrator unknown: {self.integrator!r}")
         if self.n_joints < 1:
@@ -167,6 +204,11 @@ class RobotParams:
             return m
         a, b, c = self.head_semi_axes_m
         return 4.0 / 3.0 * 3.141592653589793 * a * b * c * self.body_density_kg_m3
+
+    @property
+    def head_yaw_inertia_kg_m2(self) -> float:
+        """Declared yaw inertia of the fitted head, or 0 (then the ellipsoid geom's own)."""
+        return self.big_head_yaw_inertia_kg_m2 if self.head == "big" else self.small_head_yaw_inertia_kg_m2
 
     @property
     def body_length_m(self) -> float:

@@ -12,7 +12,7 @@ from bcfrepl.params import RobotParams, load_params
 
 _MODEL_ARRAYS = ["geom_size", "geom_pos", "body_mass", "body_inertia", "body_pos", "geom_fluid", "actuator_gainprm",
                  "actuator_biasprm", "actuator_forcerange", "actuator_ctrlrange", "jnt_range", "dof_armature",
-                 "dof_damping", "body_ipos"]
+                 "dof_damping", "body_ipos", "plugin_attr"]
 _POWER_FIELDS = {"electronics_power_W", "servo_supply_V", "servo_idle_current_A", "servo_torque_constant_Nm_per_A",
                  "servo_winding_resistance_ohm", "servo_gear_efficiency"}
 
@@ -39,7 +39,11 @@ def _perturbed(p, f):
         return v * 1.1 if v != 0 else 0.5
     if isinstance(v, tuple):
         return tuple(x * 1.1 + 0.01 for x in v)
-    return {"head": "small", "mount_yaw": "free", "integrator": "RK4", "fluid_model": "ebt"}.get(f.name)
+    return {"head": "small", "mount_yaw": "free", "integrator": "RK4", "fluid_model": "ebt",
+            "ebt_coupling": "explicit"}.get(f.name)
+
+
+_EBT_ONLY = {"ebt_added_mass_coef", "ebt_trailing_edge_coef", "ebt_section_coef", "head_added_mass_coef", "ebt_coupling"}
 
 
 @pytest.mark.parametrize("field", [f for f in dataclasses.fields(RobotParams) if f.name != "name"], ids=lambda f: f.name)
@@ -47,12 +51,16 @@ def test_every_parameter_reaches_the_model(field):
     base = load_params("uncalibrated")
     new_value = _perturbed(base, field)
     assert new_value is not None, f"no perturbation defined for {field.name}"
-    if field.name == "small_head_semi_axes_m" or field.name == "small_head_mass_kg":
+    if field.name in _EBT_ONLY:  # these act through the reactive-force plugin (bcfrepl.fluid)
+        base = base.replace(fluid_model="ebt")
+    if field.name in ("small_head_semi_axes_m", "small_head_mass_kg", "small_head_yaw_inertia_kg_m2"):
         base = base.replace(head="small")
     if field.name == "small_head_mass_kg":
         new_value = 0.2
     if field.name == "big_head_mass_kg":
         new_value = 0.5
+    if field.name.endswith("_head_yaw_inertia_kg_m2"):
+        new_value = 3e-4
     if field.name == "fluid_model":
         new_value = "ebt"
         try:

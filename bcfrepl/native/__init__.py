@@ -41,3 +41,33 @@ def load(name: str) -> ctypes.CDLL:
     if name not in _LOADED:
         _LOADED[name] = ctypes.CDLL(str(build(name)))
     return _LOADED[name]
+
+
+def build_ext(src: Path, lib: Path, extra_flags: tuple = (), force: bool = False) -> Path:
+    """Compile any C source ``src`` to the shared library ``lib`` (extra compiler/linker flags,
+    e.g. include paths and libraries) if missing or stale; atomic like :func:`build`."""
+    src, lib = Path(src), Path(lib)
+    if not force and lib.exists() and lib.stat().st_mtime >= src.stat().st_mtime:
+        return lib
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise RuntimeError("bcfrepl needs a C compiler (cc/gcc) to build its native kernels: apt-get install gcc")
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)
+    os.close(fd)
+    cmd = [cc, "-O2", "-fPIC", "-shared", "-std=c99", "-o", tmp, str(src), *extra_flags, "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        os.unlink(tmp)
+        raise RuntimeError(f"building {src.name} failed:\n{proc.stderr}")
+    os.replace(tmp, lib)
+    return lib
+
+
+def mujoco_flags() -> tuple:
+    """Include path and link flags for code built against the mujoco wheel's headers and library."""
+    import mujoco
+    base = Path(mujoco.__file__).resolve().parent
+    libs = sorted(base.glob("libmujoco.so*"))
+    if not libs:
+        raise RuntimeError(f"no libmujoco.so* beside {base}")
+    return (f"-I{base / 'include'}", str(libs[0]), f"-Wl,-rpath,{base}")
