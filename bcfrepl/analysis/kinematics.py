@@ -20,6 +20,7 @@ Two wavelengths, because the paper's "wavelength" is ambiguous (FACTS.md):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -72,12 +73,32 @@ def first_harmonic(signal: np.ndarray, time_s: np.ndarray, freq_hz: float) -> np
     """
     t = np.asarray(time_s, float)
     w = 2 * np.pi * freq_hz
-    X = np.stack([np.cos(w * t), np.sin(w * t), np.ones_like(t)], axis=1)  # (T, 3)
     Y = np.moveaxis(np.asarray(signal, float), -1, 0).reshape(len(t), -1)
-    # normal equations of the 3-column least squares (well conditioned over >= 1/4 period)
-    coef = np.linalg.solve(X.T @ X, X.T @ Y)
-    a, b = coef[0], coef[1]  # signal = a cos + b sin = Re((a - i b) e^{iwt})
-    return (a - 1j * b).reshape(np.shape(signal)[:-1])
+    n = len(t)
+    dt = (t[-1] - t[0]) / (n - 1) if n > 1 else 0.0
+    if n > 2 and np.allclose(np.diff(t), dt, rtol=1e-9, atol=1e-12):
+        # uniform sampling (the simulation, the rig): a cached projector on relative time,
+        # the phase shifted back by w t0 afterwards
+        P = _projector(n, round(dt, 15), float(freq_hz))
+        a, b = P @ Y
+        A = (a - 1j * b) * np.exp(-1j * w * t[0])
+    else:
+        X = np.stack([np.cos(w * t), np.sin(w * t), np.ones_like(t)], axis=1)  # (T, 3)
+        # normal equations of the 3-column least squares (well conditioned over >= 1/4 period)
+        coef = np.linalg.solve(X.T @ X, X.T @ Y)
+        A = coef[0] - 1j * coef[1]  # signal = a cos + b sin = Re((a - i b) e^{iwt})
+    return A.reshape(np.shape(signal)[:-1])
+
+
+@lru_cache(maxsize=64)
+def _projector(n: int, dt: float, freq_hz: float) -> np.ndarray:
+    """Rows of the least-squares pseudo-inverse giving (a, b) of a cos + b sin + c on t = k dt."""
+    t = dt * np.arange(n)
+    w = 2 * np.pi * freq_hz
+    X = np.stack([np.cos(w * t), np.sin(w * t), np.ones_like(t)], axis=1)
+    P = np.linalg.solve(X.T @ X, X.T)[:2]
+    P.setflags(write=False)
+    return P
 
 
 def phase_lags(angles: np.ndarray, time_s: np.ndarray, freq_hz: float) -> np.ndarray:
@@ -91,10 +112,23 @@ def phase_lags(angles: np.ndarray, time_s: np.ndarray, freq_hz: float) -> np.nda
     return wrap_angle(ph[..., :-1] - ph[..., 1:])
 
 
-def upward_crossings(y: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Times where y crosses zero from below, linearly interpolated."""
+def upward_crossings(y: np.ndarray, t: np.ndarray, hysteresis: float = 0.1) -> np.ndarray:
+    """Times where y crosses zero from below, linearly interpolated.
+
+    With ``hysteresis`` h > 0, a crossing counts only if the signal went below -h r since
+    the last counted one, r being its 2 - 98 % range (a Schmitt trigger): a noisy signal
+    jittering around zero, or one bad video frame, adds no crossing.
+    """
+    y = np.asarray(y, float)
     s = np.signbit(y)
     idx = np.nonzero(s[:-1] & ~s[1:])[0]
+    if hysteresis > 0 and len(idx) > 1:
+        lo = -hysteresis * float(np.percentile(y, 98) - np.percentile(y, 2))
+        keep = [idx[0]]
+        for i in idx[1:]:
+            if y[keep[-1]:i + 1].min() <= lo:
+                keep.append(i)
+        idx = np.array(keep)
     y0, y1 = y[idx], y[idx + 1]
     frac = np.where(y1 != y0, -y0 / (y1 - y0 + 1e-300), 0.0)
     return t[idx] + frac * (t[idx + 1] - t[idx])
