@@ -28,11 +28,16 @@ and ``control_timestep_s = 0.25`` the env reproduces ``bcfrepl.tasks.load('thrus
 step by step (tests/test_rl_env.py).
 
 Episodes (an assumption, FACTS.md "TRPO probe"): training uses short episodes, by
-default one decision: reset from rest with random initial lags, run ``warmup_s`` (half a
-cycle) so the observation holds measured lags, then the policy sets the lags and the
-robot runs ``control_timestep_s`` (1.5 cycles); F_a is read on the last one, the second
-cycle from rest (amplitudes within 4 % of U at its start, FACTS.md: 0.04 - 0.9 % below
-steady state). The time
+default one decision taken at rest (observation: lags 0 - nothing measured yet - and F_d,
+as the dm_control task's first observation). That decision also puts the CPG
+phase-locked at the chosen lags (``lock_first_action``), the robot runs
+``control_timestep_s`` (three cycles) and F_a is read on the third: within 0.04 % of the
+steady state over psi in [-1.6, 3.1] (on the second cycle it is still ~3 % low, as the
+amplitudes ramp in by eq. 9c; starting them at their targets instead makes a transient
+of several hundred %). Starting from arbitrary lags instead and switching biases F_a
+on the following cycles by up to +-20 % (half a cycle of warm-up) or +-3 % (one cycle):
+the lag coupling needs more than a cycle to settle. The goal-conditioned mode adds a
+second decision with a new F_d from the running gait (``retarget_each_step``). The time
 limit ends the episode as a *termination* (the return is a finite-horizon sum), so GAE
 does not bootstrap past it.
 """
@@ -43,7 +48,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from ..cpg import CPGConfig
@@ -64,9 +69,15 @@ class EnvConfig:
     freq_hz: float = 1.0  #: CPG frequency f held during training (Table 2)
     amp_rad: float = 0.3  #: CPG amplitude U held during training (Table 2)
     offsets_rad: float = 0.0  #: CPG offsets D (0: straight)
-    control_timestep_s: float = 1.5  #: physics time per policy decision
+    control_timestep_s: float = 3.0  #: physics time per policy decision
     episode_steps: int = 1  #: decisions per episode
-    warmup_s: float = 0.5  #: run at the initial lags before the first decision
+    warmup_s: float = 0.0  #: run at the initial lags before the first decision
+    #: the first decision of an episode (robot at rest) also sets the CPG's phase-locked
+    #: initial condition, so F_a carries no transient from arbitrary initial lags
+    lock_first_action: bool = True
+    #: draw a new F_d from the range before every decision after the first (goal mode:
+    #: the policy learns to switch gait from a running one)
+    retarget_each_step: bool = False
     initial_lag_range_rad: tuple = (0.0, np.pi / 2)  #: initial lags drawn uniformly (thrust task: [0, pi/2])
     #: bounds of the lag action (rad). F_a is nearly even in psi (a head-ward wave loads the
     #: mount as a tail-ward one does), so bounds spanning 0 leave a saddle at psi = 0 where a
@@ -174,6 +185,8 @@ class ThrustEnv(EnvBase):
             obs["joint_cmd_rad"] = Unbounded((B, self.substeps, self.N), dtype=f32)
         self.observation_spec = Composite(obs, shape=(B,))
         self.reward_spec = Unbounded((B, 1), dtype=f32)
+        self.done_spec = Composite({k: Categorical(2, shape=(B, 1), dtype=torch.bool)
+                                    for k in ("done", "terminated", "truncated")}, shape=(B,))
 
     # --- seeding -------------------------------------------------------------------------
     def _set_seed(self, seed):
@@ -302,14 +315,26 @@ class ThrustEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         a = tensordict["action"].detach().cpu().numpy().astype(float)
+        c = self.config
         self._apply_action(a)
+        if c.lock_first_action and c.mode == "cpg":
+            first = np.flatnonzero((self._steps == 0) & (self._hn == 0))
+            if len(first):
+                self.sim.cpg.reset(robots=first)
         tr, cmds = self._run(self.substeps)
         self._record(tr)
         self._steps += 1
         fa, lags = self.measured()
         r = rw.thrust_reward(self.target, fa)
-        done = self._steps >= self.config.episode_steps
-        return self._out(fa, lags, cmds, reward=r, done=done)
+        done = self._steps >= c.episode_steps
+        out = self._out(fa, lags, cmds, reward=r, done=done)
+        lo, hi = c.target_range
+        if c.retarget_each_step and hi > lo and not done.all():
+            # the next decision's F_d (in the next observation; the reward above used the old one)
+            cont = np.flatnonzero(~done)
+            self.target[cont] = self.rng.uniform(lo, hi, len(cont))
+            out["observation"] = torch.as_tensor(self._observation(lags), dtype=torch.float32)
+        return out
 
     # --- helpers for evaluation --------------------------------------------------------------
     def set_target(self, target_force_N) -> None:

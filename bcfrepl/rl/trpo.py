@@ -42,7 +42,10 @@ class TRPOConfig:
     gae_lambda: float = 0.95  #: GAE lambda (not in the paper; the usual value)
     hidden: tuple = (64, 64)  #: policy and value MLP hidden sizes (paper: 2 hidden layers x 64)
     activation: str = "tanh"  #: hidden activation (not in the paper)
-    init_log_std: float = 0.0  #: initial log of the policy std (std 1 in action units, rad)
+    #: initial log of the policy std: std 0.5 rad. With std 1 the lower tail is clipped at psi = 0
+    #: (the largest force), which biases the mean past the answer and costs ~80 iterations
+    #: of overshoot (measured: 1.8 N reached at iteration 26, converged at 106); 0.5: 59.
+    init_log_std: float = -0.6931471805599453
     init_last_layer_scale: float = 0.01  #: last policy layer scaled so the mean action starts near 0
     cg_iters: int = 10  #: conjugate-gradient iterations for H^-1 g
     cg_damping: float = 0.1  #: damping added to the Fisher-vector product (H + damping I)
@@ -236,7 +239,7 @@ class TRPO:
                 self.vf_optim.zero_grad()
                 loss.backward()
                 self.vf_optim.step()
-                tot += float(loss) * len(idx)
+                tot += float(loss.detach()) * len(idx)
             loss_val = tot / n
         return loss_val
 

@@ -1,0 +1,171 @@
+"""``bcfrepl train | eval | sweep | baseline``: the DRL side of the suite on the command line (Sec. 3.4, 5.1, 6).
+
+Every argument is checked before anything is built; a bad one is one line and exit code 2.
+torch and TorchRL are imported inside the handlers, so ``bcfrepl --help`` stays fast.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+from ..errors import UsageError
+
+
+def _target(text: str, what: str = "target") -> tuple:
+    """'1.8' -> (1.8, 1.8); '1.5:4.5' -> (1.5, 4.5) (a goal-conditioned range)."""
+    try:
+        parts = [float(x) for x in str(text).split(":")]
+    except ValueError:
+        raise UsageError(f"--{what}: expected a force in N or a range LOW:HIGH, got {text!r}") from None
+    if len(parts) not in (1, 2) or not all(math.isfinite(v) for v in parts):
+        raise UsageError(f"--{what}: expected a force in N or a range LOW:HIGH, got {text!r}")
+    lo, hi = (parts[0], parts[0]) if len(parts) == 1 else parts
+    if hi < lo:
+        raise UsageError(f"--{what}: range LOW:HIGH needs LOW <= HIGH, got {text!r}")
+    if lo == 0 or hi == 0 or (lo < 0 < hi):
+        raise UsageError(f"--{what}: a target must be non-zero and not change sign, got {text!r}")
+    return lo, hi
+
+
+def _list(text: str, what: str, conv=float) -> list:
+    try:
+        vals = [conv(x) for x in str(text).split(",") if x.strip()]
+    except ValueError:
+        raise UsageError(f"--{what}: expected a comma-separated list, got {text!r}") from None
+    if not vals:
+        raise UsageError(f"--{what}: empty list")
+    return vals
+
+
+def _train_config(target, profile, seed, n_lags, params, extra=None):
+    from .train import TrainConfig
+    env_kw = {"n_lags": n_lags, "params": params}
+    lo, hi = target
+    if lo < 0:  # backward mode (Sec. 6.3): head-ward waves, small head
+        env_kw.update(lag_bounds_rad=(-math.pi, 0.0), initial_lag_range_rad=(-math.pi / 2, 0.0), head="small")
+    if hi > lo:  # goal-conditioned: a second decision with a new F_d from the running gait
+        env_kw.update(episode_steps=2, retarget_each_step=True)
+    env_kw.update(extra or {})
+    return TrainConfig.make(target, profile, seed, env_kw=env_kw)
+
+
+def cmd_train(args) -> int:
+    if args.profile not in ("smoke", "quick", "full"):
+        raise UsageError(f"--profile: one of smoke|quick|full, got {args.profile!r}")
+    if args.n_lags not in (1, 3):
+        raise UsageError(f"--n-lags: 1 (shared lag) or 3, got {args.n_lags}")
+    from .train import CHECKPOINT, TrainConfig, train
+    if args.resume:
+        run = Path(args.resume)
+        if not (run / CHECKPOINT).exists():
+            raise UsageError(f"--resume: no {CHECKPOINT} in {run}")
+        config = TrainConfig.from_dict(json.loads((run / "config.json").read_text()))
+        s = train(config, run, resume=True, progress=not args.no_progress)
+    else:
+        if args.target is None:
+            raise UsageError("--target: required (a force in N, or LOW:HIGH for one goal-conditioned policy)")
+        target = _target(args.target)
+        config = _train_config(target, args.profile, args.seed, args.n_lags, args.params)
+        tag = f"{target[0]:g}" if target[0] == target[1] else f"{target[0]:g}-{target[1]:g}"
+        out = Path(args.out) if args.out else Path("runs") / f"thrust__{tag}N__{args.profile}__seed{args.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+        if (out / CHECKPOINT).exists():
+            raise UsageError(f"--out: {out} already holds a run; use --resume {out} or another --out")
+        s = train(config, out, progress=not args.no_progress)
+        run = out
+    s.pop("actor", None)
+    s["run_dir"] = str(run)
+    print(json.dumps(s) if args.json else "\n".join(f"{k:24s} {v}" for k, v in s.items()))
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from .train import CHECKPOINT
+    run = Path(args.run_dir)
+    if not (run / CHECKPOINT).exists():
+        raise UsageError(f"DIR: no {CHECKPOINT} in {run} (train first: bcfrepl train --target F_N --out DIR)")
+    target = None if args.target is None else _target(args.target)[0]
+    if args.freq is not None and not (args.freq > 0 and math.isfinite(args.freq)):
+        raise UsageError(f"--freq: must be > 0 Hz, got {args.freq}")
+    from .evaluate import eval_run
+    res = eval_run(run, target, args.freq, iso_force=not args.no_iso_force)
+    print(json.dumps(res, allow_nan=True) if args.json else "\n".join(f"{k:24s} {v}" for k, v in res.items()))
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    targets = _list(args.targets, "targets")
+    seeds = _list(args.seeds, "seeds", int)
+    freqs = _list(args.freqs, "freqs")
+    if any(f <= 0 for f in freqs):
+        raise UsageError("--freqs: every frequency must be > 0 Hz")
+    for t in targets:
+        _target(str(t), "targets")
+    if args.profile not in ("smoke", "quick", "full"):
+        raise UsageError(f"--profile: one of smoke|quick|full, got {args.profile!r}")
+    from .sweep import sweep
+    rows = sweep(targets, seeds, freqs, profile=args.profile, out_dir=args.out, address=args.address,
+                 n_lags=args.n_lags, progress=not args.no_progress)
+    if args.json:
+        print(json.dumps(rows, allow_nan=True))
+    else:
+        cols = ("target_N", "seed", "freq_hz", "mean_force_N", "rel_error", "psi", "speed_cm_s", "train_wall_s")
+        print("  ".join(f"{c:>13s}" for c in cols))
+        for r in rows:
+            print("  ".join(f"{str(r.get(c))[:13]:>13s}" for c in cols))
+    return 0
+
+
+def cmd_baseline(args) -> int:
+    if args.profile not in ("smoke", "quick", "full"):
+        raise UsageError(f"--profile: one of smoke|quick|full, got {args.profile!r}")
+    targets = _list(args.targets, "targets")
+    from .baseline import run_baseline
+    res = run_baseline(targets, profile=args.profile, seed=args.seed, out_dir=args.out, progress=not args.no_progress)
+    print(json.dumps(res, allow_nan=True, default=str) if args.json else
+          "\n".join(f"{k:24s} {v}" for k, v in res.items()))
+    return 0
+
+
+def register(sub) -> None:
+    t = sub.add_parser("train", help="train a gait with TRPO on the thrust mount (DRL + CPG)")
+    t.add_argument("--target", help="F_d in N (negative: backward), or LOW:HIGH for a goal-conditioned policy")
+    t.add_argument("--profile", default="quick", help="smoke | quick (stop at 5 %%) | full (stop at 1 %%)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--n-lags", type=int, default=1, help="1: one lag shared by the joint pairs; 3: one each")
+    t.add_argument("--params", default="default", help="parameter set: default | uncalibrated | FILE.json")
+    t.add_argument("--out", help="run directory (default runs/thrust__...)")
+    t.add_argument("--resume", metavar="DIR", help="continue a killed run from its last checkpoint")
+    t.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    t.add_argument("--no-progress", action="store_true")
+    t.set_defaults(func=cmd_train)
+
+    e = sub.add_parser("eval", help="evaluate a trained run: force, lags, wavelengths, speed")
+    e.add_argument("run_dir", metavar="DIR")
+    e.add_argument("--target", help="F_d in N (default: the training target)")
+    e.add_argument("--freq", type=float, help="tail-beat frequency in Hz; the learned set point is held")
+    e.add_argument("--no-iso-force", action="store_true", help="skip the distance to the iso-force set")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=cmd_eval)
+
+    s = sub.add_parser("sweep", help="train and evaluate over targets x seeds x frequencies (local or Ray)")
+    s.add_argument("--targets", default="1.8,2.5", help="comma list of F_d in N")
+    s.add_argument("--seeds", default="0", help="comma list of seeds")
+    s.add_argument("--freqs", default="1.0", help="comma list of evaluation frequencies in Hz")
+    s.add_argument("--profile", default="quick")
+    s.add_argument("--n-lags", type=int, default=1)
+    s.add_argument("--out", default="runs/sweep", help="folder for the runs and sweep.json")
+    s.add_argument("--address", help="Ray cluster address ('auto', 'local' or HOST:PORT); default: run locally")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--no-progress", action="store_true")
+    s.set_defaults(func=cmd_sweep)
+
+    b = sub.add_parser("baseline", help="the DRL-only baseline: joint angles commanded directly, no CPG")
+    b.add_argument("--targets", default="1.8,2.5", help="comma list of F_d in N")
+    b.add_argument("--profile", default="quick")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--out", default="runs/baseline")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--no-progress", action="store_true")
+    b.set_defaults(func=cmd_baseline)

@@ -1,0 +1,212 @@
+"""Evaluating trained policies: the learned gait, its distance to the iso-force set, switching (Sec. 5.1, 6).
+
+- :func:`learned_setpoint`: the deterministic policy's CPG set point for a target, taken
+  as the decision at rest (the first observation of an episode: lags 0, F_d).
+- :func:`eval_run`: that set point held while the frequency changes (Sec. 6: the
+  frequency is changed after training, the gait kept) and run through
+  :func:`bcfrepl.gaits.evaluate` on the mount and swimming: ``target_N``,
+  ``mean_force_N``, ``rel_error``, ``psi``, ``body_wavelength_cm``,
+  ``track_wavelength_cm``, ``speed_cm_s``, and the distance to the iso-force set.
+- :func:`iso_force_lag`: the shared lag with F_a = F_d on the mount, by a 1-D search
+  with ``gaits.evaluate(swim=False)`` (the CPG is open loop given its set points, so
+  the set {psi : F_a(psi) = F_d} is a property of the gait map, not of the policy).
+  It is the one place to switch to the gait map of ``bcfrepl.mapping`` when that is in.
+- :func:`switching_transient`: one goal-conditioned policy in closed loop, F_d changed
+  in steps; the CPG's smooth convergence and the time until F_a is within 5 %.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from ..gaits import EvalConfig, Gait, evaluate
+from ..params import load_params
+from .env import ThrustEnv
+from .train import TrainConfig, deterministic_action, load_run
+
+
+def mount_force_N(lags, params="default", freq_hz: float = 1.0, amp_rad: float = 0.3, signed: bool = False,
+                  mount_cycles: int = 3) -> np.ndarray:
+    """F_a on the mount for each row of lags (one shared lag or N-1 lags per row)."""
+    p = load_params(params)
+    rows = np.atleast_2d(np.asarray(lags, float))
+    if rows.shape[0] == 1 and rows.shape[1] > p.n_joints - 1:
+        rows = rows.T
+    gaits = [Gait.make(r if r.size > 1 else r[0], freq_hz, amp_rad, n_joints=p.n_joints) for r in rows]
+    res = evaluate(gaits, p, EvalConfig(mount_cycles=mount_cycles), swim=False)
+    fa = np.array([r["mean_force_N"] for r in res])
+    if signed:
+        fa = fa * np.sign([r["mean_thrust_N"] for r in res])
+    return fa
+
+
+def iso_force_lag(target_N: float, params="default", freq_hz: float = 1.0, amp_rad: float = 0.3,
+                  n_grid: int = 33, refine: int = 3) -> dict:
+    """The shared neighbour lag psi* with F_a(psi*) = F_d (first crossing from psi = 0 on).
+
+    Forward targets search psi in [0, pi], negative targets psi in [-pi, 0] with the force
+    signed by the mean thrust. Returns ``psi_rad`` (nan when unreachable), ``force_N``,
+    ``reachable``, and the grid's ``max_force_N`` / ``min_force_N``.
+    """
+    signed = target_N < 0
+    sgn = -1.0 if signed else 1.0
+    grid = sgn * np.linspace(0.0, np.pi, n_grid)
+    F = mount_force_N(grid[:, None], params, freq_hz, amp_rad, signed=signed)
+    d = F - target_N
+    out = {"target_N": float(target_N), "max_force_N": float(F.max()), "min_force_N": float(F.min()),
+           "grid_rad": grid.tolist(), "grid_force_N": F.tolist()}
+    idx = np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))
+    if len(idx) == 0:
+        out.update(psi_rad=float("nan"), force_N=float("nan"), reachable=False)
+        return out
+    a, b = grid[idx[0]], grid[idx[0] + 1]
+    fa_, fb_ = F[idx[0]], F[idx[0] + 1]
+    for _ in range(refine):  # refine the bracket on a finer grid
+        sub = np.linspace(a, b, 9)
+        Fs = mount_force_N(sub[:, None], params, freq_hz, amp_rad, signed=signed)
+        ds = Fs - target_N
+        j = np.flatnonzero(np.sign(ds[:-1]) != np.sign(ds[1:]))
+        if len(j) == 0:
+            break
+        a, b, fa_, fb_ = sub[j[0]], sub[j[0] + 1], Fs[j[0]], Fs[j[0] + 1]
+    psi = a + (target_N - fa_) * (b - a) / (fb_ - fa_)  # linear interpolation inside the bracket
+    out.update(psi_rad=float(psi), force_N=float(mount_force_N([[psi]], params, freq_hz, amp_rad, signed=signed)[0]),
+               reachable=True)
+    return out
+
+
+def distance_to_iso_force(lags, target_N: float, params="default", freq_hz: float = 1.0) -> dict:
+    """How far learned lags are from the iso-force set, and where on it they land.
+
+    One lag: |psi - psi*|. Several lags: the set is a surface; we report the offset s along
+    the diagonal (all lags shifted by s) that brings F_a to F_d (distance |s| sqrt(N-1)),
+    and the learned lags' spread around the shared solution psi*.
+    """
+    lags = np.atleast_1d(np.asarray(lags, float))
+    ref = iso_force_lag(target_N, params, freq_hz)
+    out = {"iso_force_lag_rad": ref["psi_rad"], "reachable": ref["reachable"], "learned_lags_rad": lags.tolist()}
+    if not ref["reachable"]:
+        return out
+    if lags.size == 1:
+        out["lag_distance_rad"] = float(abs(lags[0] - ref["psi_rad"]))
+        return out
+    s_grid = np.linspace(-0.3, 0.3, 13)
+    F = mount_force_N(lags[None, :] + s_grid[:, None], params, freq_hz, signed=target_N < 0)
+    d = F - target_N
+    j = np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))
+    if len(j):
+        k = j[np.argmin(np.abs(s_grid[j]))]
+        s = s_grid[k] + (target_N - F[k]) * (s_grid[k + 1] - s_grid[k]) / (F[k + 1] - F[k])
+        out["diagonal_offset_rad"] = float(s)
+        out["lag_distance_rad"] = float(abs(s) * np.sqrt(lags.size))
+    else:
+        out["diagonal_offset_rad"] = float("nan")
+        out["lag_distance_rad"] = float("nan")
+    out["mean_lag_minus_shared_rad"] = float(lags.mean() - ref["psi_rad"])
+    return out
+
+
+def learned_setpoint(actor, config: TrainConfig, target_N: float) -> np.ndarray:
+    """The policy's mean lags (N-1,) for F_d at rest (observation [0, ..., 0, F_d]), clipped."""
+    env_c = config.env
+    n = load_params(env_c.params).n_joints
+    obs = torch.zeros(1, n)
+    obs[0, -1] = float(target_N)
+    a = deterministic_action(actor, TensorDict({"observation": obs}, [1]))[0].double().numpy()
+    lo, hi = env_c.lag_bounds_rad
+    psi = np.clip(a[:env_c.n_lags], lo, hi)
+    return np.repeat(psi, n - 1) if env_c.n_lags == 1 else psi
+
+
+def eval_run(run_dir: "str | Path", target_N: float | None = None, freq_hz: float | None = None,
+             iso_force: bool = True) -> dict:
+    """The learned gait for ``target_N`` held at ``freq_hz`` (defaults: the training target and
+    frequency), evaluated on the mount and swimming freely (see the module doc)."""
+    config, actor, _ = load_run(run_dir)
+    lo, hi = config.target_force_N
+    target = float(lo if target_N is None else target_N)
+    f = float(config.env.freq_hz if freq_hz is None else freq_hz)
+    psi = learned_setpoint(actor, config, target)
+    env_c = config.env
+    p = load_params(env_c.params)
+    if env_c.head:
+        p = p.replace(head=env_c.head)
+    g = Gait.make(psi, f, env_c.amp_rad, env_c.offsets_rad, n_joints=p.n_joints)
+    r = evaluate([g], p, EvalConfig())[0]
+    fa = r["mean_force_N"] * (np.sign(r["mean_thrust_N"]) if target < 0 else 1.0)
+    out = {"target_N": target, "freq_hz": f, "trained_freq_hz": env_c.freq_hz,
+           "trained_target_range_N": [lo, hi], "mean_force_N": float(fa),
+           "rel_error": float(abs(fa - target) / abs(target)), "psi": [float(x) for x in psi],
+           "body_wavelength_cm": r["body_wavelength_cm"], "track_wavelength_cm": r["track_wavelength_cm"],
+           "speed_cm_s": r["speed_cm_s"], "mean_thrust_N": r["mean_thrust_N"], "tail_beat_hz": r["tail_beat_hz"],
+           "power_W": r["power_W"], "cot_J_per_m": r["cot_J_per_m"], "params": p.name}
+    if iso_force:
+        out["iso_force"] = distance_to_iso_force(psi, target, p, f)
+    return out
+
+
+def switching_transient(run_dir: "str | Path", targets_N=(1.8, 3.0, 2.4), hold_s: float = 6.0,
+                        tolerance: float = 0.05) -> dict:
+    """Closed loop, one decision per tail beat, F_d stepped through ``targets_N``.
+
+    Returns per-physics-step ``time_s``, ``force_N`` (|F|), ``cycle_force_N`` (the running
+    one-cycle mean, i.e. F_a), ``target_N``; per-decision ``decision_time_s``, ``psi_rad``
+    and measured ``lags_rad``; and per switch the ``settle_s``: time from the switch until
+    F_a enters +-tolerance of F_d and stays there until the next switch.
+    """
+    config, actor, _ = load_run(run_dir)
+    c = config.env
+    cycle_s = 1.0 / c.freq_hz
+    n_dec = int(round(hold_s / cycle_s))
+    env = ThrustEnv(c.with_(n_envs=1, episode_steps=10 ** 6, control_timestep_s=cycle_s, log_joint_cmd=True,
+                            retarget_each_step=False), seed=config.seed)
+    env.fixed_targets = np.array([targets_N[0]])
+    env.fixed_initial_lags = np.zeros((1, c.n_lags))
+    td = env.reset()
+    steps = env.substeps
+    forces, tgt, psis, lags, tdec, cmds = [], [], [], [], [], []
+    t = 0.0
+    for k, fd in enumerate(targets_N):
+        env.set_target(fd)
+        td["observation"] = torch.as_tensor(env._observation(env.measured()[1]), dtype=torch.float32)
+        for _ in range(n_dec):
+            a = deterministic_action(actor, td)
+            td["action"] = a
+            nxt = env.step(td)["next"]
+            F = env._hF[0, -steps:]
+            forces.append(np.sqrt((F ** 2).sum(-1)))
+            cmds.append(nxt["joint_cmd_rad"][0].numpy())
+            tgt.append(np.full(steps, fd))
+            lo, hi = env.action_bounds()
+            psis.append(np.clip(a[0].double().numpy(), lo, hi)[:c.n_lags].tolist())
+            lags.append(nxt["lags_rad"][0].numpy().tolist())
+            tdec.append(t)
+            t += steps * env.dt_s
+            td = nxt
+    force = np.concatenate(forces)
+    target = np.concatenate(tgt)
+    time_s = env.dt_s * (np.arange(len(force)) + 1)
+    L = env.cycle_steps
+    cs = np.cumsum(np.r_[0.0, force])
+    cyc = np.full(len(force), np.nan)
+    cyc[L - 1:] = (cs[L:] - cs[:-L]) / L
+    settle = []
+    for k, fd in enumerate(targets_N):
+        t0, t1 = k * hold_s, (k + 1) * hold_s
+        m = (time_s > t0) & (time_s <= t1)
+        ok = np.abs(cyc[m] - fd) <= tolerance * abs(fd)
+        bad = np.flatnonzero(~ok)
+        if ok.all():
+            s = 0.0
+        elif len(bad) and bad[-1] + 1 < ok.size:
+            s = float(time_s[m][bad[-1] + 1] - t0)
+        else:
+            s = float("nan")
+        settle.append({"target_N": float(fd), "switch_s": t0, "settle_s": s,
+                       "final_cycle_force_N": float(cyc[m][-1])})
+    return {"time_s": time_s, "force_N": force, "cycle_force_N": cyc, "target_N": target,
+            "decision_time_s": np.array(tdec), "psi_rad": np.array(psis), "lags_rad": np.array(lags),
+            "joint_cmd_rad": np.concatenate(cmds), "switches": settle, "tolerance": tolerance}
