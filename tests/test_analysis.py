@@ -93,6 +93,6 @@ def test_tail_beat_frequency_robust_to_noise():
 def test_upward_crossings_hysteresis_ignores_jitter():
     t = np.arange(0, 4, 0.01)
     y = np.sin(2 * np.pi * t - 0.1)  # upward crossings at k + 0.0159 s
-    y[102] = -0.05  # one bad sample just after the crossing near t = 1 s
+    y[103] = -0.05  # one bad sample just after the crossing near t = 1 s
     assert len(kin.upward_crossings(y, t, hysteresis=0.0)) == 5
     np.testing.assert_allclose(kin.upward_crossings(y, t), 0.0159 + np.arange(4), atol=0.002)
