@@ -1,0 +1,146 @@
+"""What limits the BCFbot's speed: each factor alone and combined (paper Sec. 4.1, 5.1, 6.1, 6.3).
+
+The three gaits are held at the quasi-steady model's trained lags (:data:`GAIT_LAGS_RAD`, the
+shared lags where the default model's F_a = 1.8 / 3.0 / 4.2 N), so a factor changes the robot
+and the fluid, not the command. Each variant of :data:`VARIANTS` is evaluated on the mount
+and swimming freely (:func:`bcfrepl.gaits.evaluate`), and the free-swimming midline is read by
+:mod:`bcfrepl.fluid.diagnostics` (recoil, fin-edge velocity, slip, Lighthill thrust, U0,
+balance speed). :func:`factor_table` returns one row per (variant, gait); :func:`speed_sweep`
+the speeds over 0.7 - 1.6 Hz; :func:`calibrate_ebt` refits the calibration under the
+physically defensible EBT combination (:data:`DEFENSIBLE`) into ``data/params/calibrated_ebt.json``.
+"""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pandas as pd
+
+from .. import paths
+from ..gaits import EvalConfig, Gait, evaluate
+from ..params import load_params
+
+GAIT_LAGS_RAD = {"anguilliform": 0.93, "sub-carangiform": 0.58, "carangiform": 0.13}
+PAPER_SPEED_1HZ_CM_S = {"anguilliform": 12.2, "sub-carangiform": 24.5, "carangiform": 38.0}  # Sec. 5.1 tracks at 1 Hz
+CALIBRATED_EBT_PATH = paths.DATA / "params" / "calibrated_ebt.json"
+
+#: The physically defensible combination: the reactive forces on, the fin's added mass at a
+#: 3D plate's ~0.6 of strip theory (Brennen 1982, aspect ratio ~1), the head at the heavy end
+#: of its hardware bound (Pi 4B, LiPo, shell: 0.35 kg, neutrally buoyant).
+DEFENSIBLE = {"fluid_model": "ebt", "ebt_added_mass_coef": 0.6, "big_head_mass_kg": 0.35}
+
+VARIANTS = {
+    "quasi-steady (default)": {},
+    "EBT: trailing edge only": {"fluid_model": "ebt", "ebt_section_coef": 0.0, "head_added_mass_coef": 0.0},
+    "EBT: head added mass only": {"fluid_model": "ebt", "ebt_section_coef": 0.0, "ebt_trailing_edge_coef": 0.0},
+    "EBT: added mass only (links, fin, head)": {"fluid_model": "ebt", "ebt_trailing_edge_coef": 0.0},
+    "EBT: full (beta 1)": {"fluid_model": "ebt"},
+    "EBT: full, beta 0.6": {"fluid_model": "ebt", "ebt_added_mass_coef": 0.6},
+    "head 0.15 kg": {"big_head_mass_kg": 0.15},
+    "head 0.45 kg": {"big_head_mass_kg": 0.45},
+    "head 0.45 kg, 2x yaw inertia": {"big_head_mass_kg": 0.45, "big_head_yaw_inertia_kg_m2": 8.1e-4},
+    "servo kp 30 N m/rad": {"servo_kp_Nm_per_rad": 30.0},
+    "servo torque limit 0.5 N m": {"servo_torque_limit_Nm": 0.5},
+    "servo torque limit 3 N m": {"servo_torque_limit_Nm": 3.0},
+    "defensible: EBT beta 0.6 + head 0.35 kg": DEFENSIBLE,
+    "defensible + kp 30, 3 N m": {**DEFENSIBLE, "servo_kp_Nm_per_rad": 30.0, "servo_torque_limit_Nm": 3.0},
+    "bound: very heavy head (5 kg, 0.05 kg m^2; not physical)": {"big_head_mass_kg": 5.0,
+                                                                "big_head_yaw_inertia_kg_m2": 0.05},
+}
+
+
+def _swim_midlines(p, psis, freq_hz, config: EvalConfig):
+    """Free-swimming midlines (analysis window) of shared-lag gaits, as the evaluator runs them."""
+    from ..analysis import kinematics as kin
+    from ..model import midline_arclength_m
+    from ..sim import BatchSim
+    sim = BatchSim(p, "swim", nsim=len(psis), nthread=config.nthread, cpg_config=config.cpg)
+    sim.cpg.set(freq_hz=freq_hz, psi_rad=np.array([[x] * (p.n_joints - 1) for x in psis]))
+    sim.reset()
+    tr = sim.run(int(round(config.swim_cycles / freq_hz / sim.dt_s)))
+    w = tr.select(tr.time_s[-1] - config.swim_window_cycles / freq_hz)
+    s = np.array(midline_arclength_m(p))
+    return [kin.Midline(tr.time_s[w], tr.midline_xyz_m[j, w, :, :2], s, tr.head_xy_m[j, w]) for j in range(len(psis))], tr
+
+
+def variant_rows(name: str, overrides: dict, base="default", freq_hz: float = 1.0, lags=GAIT_LAGS_RAD,
+                 config: EvalConfig = EvalConfig()) -> list[dict]:
+    """Metrics and speed diagnostics of the gaits ``lags`` under one variant."""
+    import warnings
+
+    from .diagnostics import diagnose, towed_drag
+    p = load_params(base, **overrides).replace(name=name[:40])
+    gaits = list(lags)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = evaluate([Gait.make(lags[g], freq_hz) for g in gaits], p, config)
+    mids, tr = _swim_midlines(p, [lags[g] for g in gaits], freq_hz, config)
+    drag = towed_drag(p)
+    rows = []
+    for g, r, m, bad in zip(gaits, res, mids, tr.unstable):
+        row = {"variant": name, "gait": g, "psi_rad": lags[g], "freq_hz": freq_hz,
+               "speed_cm_s": r["speed_cm_s"], "mean_force_N": r["mean_force_N"], "mean_thrust_N": r["mean_thrust_N"],
+               "amplitude_cm": r["amplitude_cm"], "track_wavelength_cm": r["track_wavelength_cm"],
+               "power_W": r["power_W"], "unstable": bool(r["unstable"] or bad),
+               "paper_speed_1hz_cm_s": PAPER_SPEED_1HZ_CM_S[g]}
+        if not row["unstable"]:
+            row.update(diagnose(m, freq_hz, r["speed_cm_s"], p, drag))
+        rows.append(row)
+    return rows
+
+
+def factor_table(variants: dict = VARIANTS, base="default", freq_hz: float = 1.0, config: EvalConfig = EvalConfig(),
+                 progress: bool = True) -> pd.DataFrame:
+    """One row per (variant, gait): speed, mount forces, diagnostics; plus the speed's change
+    against the first variant (the reference)."""
+    items = list(variants.items())
+    if progress:
+        from tqdm.auto import tqdm
+        items = tqdm(items, desc="variants")
+    rows = [r for name, ov in items for r in variant_rows(name, ov, base, freq_hz, config=config)]
+    df = pd.DataFrame(rows)
+    ref = df[df["variant"] == next(iter(variants))].set_index("gait")["speed_cm_s"]
+    df["speed_vs_ref"] = df["speed_cm_s"] / df["gait"].map(ref)
+    return df
+
+
+def speed_sweep(variants: dict, base="default", freqs_hz=(0.7, 1.0, 1.3, 1.6), lags=GAIT_LAGS_RAD,
+                config: EvalConfig = EvalConfig()) -> pd.DataFrame:
+    """Free-swimming speed over frequency for each variant at the fixed gait lags."""
+    import warnings
+    rows = []
+    for name, ov in variants.items():
+        p = load_params(base, **ov)
+        gaits = [Gait.make(lags[g], f) for g in lags for f in freqs_hz]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = evaluate(gaits, p, config)
+        for gt, r in zip(gaits, res):
+            g = next(k for k in lags if abs(lags[k] - gt.psi_rad[0]) < 1e-12)
+            rows.append({"variant": name, "gait": g, "freq_hz": gt.freq_hz, "speed_cm_s": r["speed_cm_s"],
+                         "mean_force_N": r["mean_force_N"]})
+    return pd.DataFrame(rows)
+
+
+def calibrate_ebt(restarts: int = 4, seed: int = 0, write: bool = True, progress: bool = True) -> dict:
+    """Refit the calibration's free parameters (fin blunt drag, Kutta lift) to the three force
+    targets under :data:`DEFENSIBLE`; write ``data/params/calibrated_ebt.json`` (the default
+    calibration file is left alone)."""
+    from ..calibrate import CALIBRATED_BASE_OVERRIDES, Calibration, calibrated_base, fit
+    cal = Calibration(restarts=restarts, seed=seed)
+    base = calibrated_base().replace(**DEFENSIBLE)
+    result = fit(cal, base=base, progress=progress)
+    p = cal.apply(result["best_x"], base, name="calibrated_ebt")
+    if write:
+        ref = load_params("uncalibrated").to_dict()
+        values = {k: v for k, v in p.to_dict().items() if v != ref[k] and k != "name"}
+        doc = {"base": "uncalibrated", "name": "calibrated_ebt",
+               "provenance": {"fitted": result["free"], "targets": result["targets"],
+                              "declared": {**CALIBRATED_BASE_OVERRIDES, **DEFENSIBLE},
+                              "best_rel_residuals": result["best_rel_residuals"], "best_at_bound": result["best_at_bound"],
+                              "by": "bcfrepl.fluid.study.calibrate_ebt", "date": time.strftime("%Y-%m-%d")},
+               "values": values}
+        CALIBRATED_EBT_PATH.parent.mkdir(parents=True, exist_ok=True)
+        CALIBRATED_EBT_PATH.write_text(json.dumps(doc, indent=2) + "\n")
+    return {"params": p, "fit": result}
