@@ -1,0 +1,111 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 07 What limits the speed: recoil, the heavy head, Lighthill's reactive forces (Sec. 4.1, 5.1, 6.1, 6.3)
+#
+# The three gaits are held at the quasi-steady model's trained lags (psi 0.93 / 0.58 / 0.13 rad,
+# 1 Hz, U = 0.3 rad) while one factor at a time changes: the elongated-body reactive forces
+# (`fluid_model='ebt'`, parts switched separately), the head's mass and yaw inertia, the servos'
+# stiffness and torque limit, then the physically defensible combination. Mount forces beside
+# speeds; the diagnostics of `bcfrepl.fluid.diagnostics` say why. Paper: fin tracks 12.2 / 24.5 /
+# 38 cm at 1 Hz (Sec. 5.1), speeds 12-17 / 22.5-36 / 30-45 cm/s over 0.7-1.6 Hz (Sec. 6.1).
+
+# %% tags=["parameters"]
+profile = "quick"
+seed = 0  # the study is deterministic (no random draws); kept for the runner
+
+# %%
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import pandas as pd
+
+from bcfrepl import paths
+from bcfrepl.cache import cached
+from bcfrepl.fluid import study
+
+paths.ensure(paths.FIGURES)
+variants = study.VARIANTS if profile != "smoke" else {k: study.VARIANTS[k] for k in list(study.VARIANTS)[:2]}
+pd.set_option("display.width", 200)
+
+# %%
+df = cached("fluid_factor_table", {"variants": variants, "profile": profile},
+            lambda: study.factor_table(variants, progress=False))
+df[["variant", "gait", "speed_cm_s", "paper_speed_1hz_cm_s", "speed_vs_ref", "mean_force_N", "mean_thrust_N",
+    "head_yaw_amp_deg", "fin_lateral_velocity_rms_cm_s", "slip", "lighthill_thrust_N", "zero_thrust_speed_cm_s",
+    "balance_speed_cm_s"]].round(3)
+
+# %% [markdown]
+# ## Speed and mount force per factor (1 Hz), the paper's speed beside ours
+
+# %%
+fig, axs = plt.subplots(1, 2, figsize=(13, 0.45 * len(variants) + 2), sharey=True)
+names = list(variants)
+for k, g in enumerate(study.GAIT_LAGS_RAD):
+    t = df[df["gait"] == g].set_index("variant").loc[names]
+    y = [i + 0.25 * (k - 1) for i in range(len(names))]
+    axs[0].barh(y, t["speed_cm_s"], height=0.25, label=f"{g} (ours)")
+    axs[0].axvline(study.PAPER_SPEED_1HZ_CM_S[g], color=f"C{k}", ls="--", label=f"{g}: paper, 1 Hz track")
+    axs[1].barh(y, t["mean_force_N"], height=0.25, label=g)
+axs[0].set_yticks(range(len(names)), names)
+axs[0].set_xlabel("free-swimming speed (cm/s); negative = backward")
+axs[1].set_xlabel("mean mount force F_a (N)")
+axs[1].axvline(1.8, color="C0", ls=":"), axs[1].axvline(3.0, color="C1", ls=":"), axs[1].axvline(4.2, color="C2", ls=":")
+axs[0].legend(fontsize=7, loc="lower right")
+axs[1].legend(fontsize=7)
+axs[0].invert_yaxis()
+fig.suptitle("What limits speed: each factor at the quasi-steady model's trained lags (dotted: force targets)")
+fig.tight_layout()
+fig.savefig(paths.FIGURES / "fig08a_speed_limits_factors.png", dpi=120)
+
+# %% [markdown]
+# ## Speed over 0.7 - 1.6 Hz for the quasi-steady, EBT and defensible models (Sec. 6.1)
+
+# %%
+if profile != "smoke":
+    sweep_variants = {k: study.VARIANTS[k] for k in ("quasi-steady (default)", "EBT: full (beta 1)",
+                                                      "defensible: EBT beta 0.6 + head 0.35 kg")}
+    sw = cached("fluid_speed_sweep", sweep_variants, lambda: study.speed_sweep(sweep_variants))
+    paper = {"anguilliform": (12, 17), "sub-carangiform": (22.5, 36), "carangiform": (30, 45)}
+    fig, axs = plt.subplots(1, 3, figsize=(14, 4), sharey=True)
+    for ax, g in zip(axs, study.GAIT_LAGS_RAD):
+        for v in sweep_variants:
+            t = sw[(sw["gait"] == g) & (sw["variant"] == v)]
+            ax.plot(t["freq_hz"], t["speed_cm_s"], "o-", label=v)
+        ax.plot([0.7, 1.6], paper[g], "k--", label="paper (hardware, Sec. 6.1)")
+        ax.set_title(g), ax.set_xlabel("tail-beat frequency (Hz)")
+    axs[0].set_ylabel("speed (cm/s)")
+    axs[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(paths.FIGURES / "fig08b_speed_limits_frequency.png", dpi=120)
+    sw.pivot_table(index=["gait", "freq_hz"], columns="variant", values="speed_cm_s").round(1)
+
+# %% [markdown]
+# ## The held-out table, one column per model (full profile)
+#
+# `data/params/calibrated_ebt.json` is the calibration refitted under the defensible combination
+# (`bcfrepl.fluid.study.calibrate_ebt`); the default calibration is left alone.
+
+# %%
+if profile == "full":
+    from bcfrepl import replication
+    from bcfrepl.params import load_params
+    models = {"quasi-steady": "default", "EBT (calibrated_ebt)": str(study.CALIBRATED_EBT_PATH)}
+    studies = {k: cached("replication_study", {"params": load_params(v).to_dict()},
+                         lambda v=v: replication.study(load_params(v))) for k, v in models.items()}
+    table = replication.held_out_table(studies)
+    table
