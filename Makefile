@@ -10,7 +10,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: help venv test test-all figures bench lock native readme clean distclean
+.PHONY: help venv test test-all figures bench lock native readme report clean distclean
 
 help:
 	@echo "make figures [PROFILE=quick|full]  run every notebook with papermill, write figures/"
@@ -27,12 +27,14 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	$(PY) -c "import torch, sys; sys.exit('CUDA torch installed; the lock must pin the CPU build' if torch.version.cuda else 0)"
 	$(PY) -c "from bcfrepl import native; native.build('cpg', force=True)"
+	$(PY) -c "from bcfrepl.fluid import plugin_library; plugin_library(force=True)"
 	touch $(STAMP)
 
 venv: $(STAMP)
 
 native: $(STAMP)
 	$(PY) -c "from bcfrepl import native; print(native.build('cpg', force=True))"
+	$(PY) -c "from bcfrepl.fluid import plugin_library; print(plugin_library(force=True))"
 
 test: $(STAMP)
 	$(PY) -m pytest -q -m "not slow" --timeout=900
@@ -45,6 +47,9 @@ figures: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m bcfrepl.bench
+
+report: $(STAMP)
+	$(PY) -m bcfrepl.report
 
 readme: $(STAMP)
 	$(PY) scripts/update_readme.py

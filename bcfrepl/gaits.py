@@ -203,3 +203,23 @@ def evaluate_one(gait: Gait, params=None, config: EvalConfig = EvalConfig()) -> 
 
 def gait_asdict(g: Gait) -> dict:
     return asdict(g)
+
+
+def traces(gaits, params=None, mount: str = "swim", cycles: int | None = None,
+           config: EvalConfig = EvalConfig()) -> list[dict]:
+    """The time series behind :func:`evaluate` for plots: per gait, a dict with the Midline
+    (world frame), heading, mount force (thrust mount) and time, from the same simulation."""
+    p = load_params(params)
+    out = []
+    for g in gaits:
+        g.validate(p)
+        pg = p.replace(head=g.head) if g.head and g.head != p.head else p
+        n = cycles or (config.swim_cycles if mount == "swim" else config.mount_cycles)
+        tr = _run(pg, mount, [g], g.freq_hz, n, config)
+        all_t = np.ones_like(tr.time_s, bool)
+        d = {"time_s": tr.time_s, "midline": _midline(tr, 0, pg, all_t), "heading_rad": tr.heading_rad[0],
+             "joint_pos_rad": tr.joint_pos_rad[0], "unstable": bool(tr.unstable[0])}
+        if mount == "thrust":
+            d["mount_force_N"] = tr.mount_force_N[0]
+        out.append(d)
+    return out

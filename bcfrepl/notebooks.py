@@ -84,6 +84,12 @@ def run(profile: str = "quick", only: list[str] | None = None, seed: int = 0, ex
             return 1
         durations[src.stem] = time.time() - t0
         print(f"[{src.stem}] done in {durations[src.stem]:.1f} s", flush=True)
+    import json
+    (paths.BUILD / "durations.json").write_text(json.dumps({"profile": profile, "seed": seed,
+                                                             "durations": {k: round(v, 1) for k, v in durations.items()}}))
+    if not only:  # the whole suite ran: build the report
+        from .report import build
+        print(f"report: {build()}")
     written = sorted(f for f in paths.FIGURES.glob("*") if f.is_file() and f.stat().st_mtime >= t_start - 1)
     print(f"\n{len(files)} notebooks in {time.time() - t_start:.1f} s (profile {profile}); "
           f"{len(written)} figures/tables written:")

@@ -155,3 +155,87 @@ def held_out_table(studies: dict) -> pd.DataFrame:
     out["rel_residual"] = (out[last] - out["paper"]) / out["paper"].abs()
     cols = ["quantity", "gait", "paper"] + list(studies) + ["rel_residual", "kind"] + [c for c in out if c.startswith("note")]
     return out[cols]
+
+
+# --- the replication table (notebook 07) ------------------------------------------------
+
+def models(include_uncalibrated: bool = False) -> dict:
+    """Parameter sets compared in the results notebooks: the calibrated quasi-steady model and,
+    when bcfrepl.fluid exists, the elongated-body model (its own calibration file when present)."""
+    from .params import PRESETS
+    out = {}
+    if include_uncalibrated:
+        out["uncalibrated"] = load_params("uncalibrated")
+    out["quasi-steady"] = load_params("calibrated")
+    try:
+        import bcfrepl.fluid  # noqa: F401
+        from pathlib import Path
+        f = Path(__file__).resolve().parents[1] / "data" / "params" / "calibrated_ebt.json"
+        out["elongated-body"] = (load_params(f) if f.exists() else load_params("calibrated", fluid_model="ebt"))
+    except ModuleNotFoundError:
+        pass
+    _ = PRESETS
+    return out
+
+
+def verdict(paper: float, ours: float, tol: float = 0.2) -> str:
+    """'reproduced' within tol (relative), 'partly' within 2 tol or same sign and order of
+    magnitude, 'not' otherwise (a sign change is always 'not')."""
+    if ours is None or not np.isfinite(ours) or not np.isfinite(paper):
+        return "not"
+    if np.sign(ours) != np.sign(paper):
+        return "not"
+    r = abs(ours - paper) / abs(paper)
+    if r <= tol:
+        return "reproduced"
+    if r <= 2 * tol or 0.5 <= abs(ours / paper) <= 2.0:
+        return "partly"
+    return "not"
+
+
+CAUSES = {  # measured causes, keyed by a substring of the quantity (shown when the verdict is not 'reproduced')
+    "F_a at the paper's posture": "two fitted coefficients cannot give F_a's shape over the lag exactly (notebook 04)",
+    "shared lag": "the fitted model reaches 4.2 N only at psi = 0.12 rad, a stiffer posture than the paper's",
+    "fin-track wavelength": "the carangiform gait (psi ~ 0.12) swims backward: the mount thrust is negative there",
+    "ratio": "follows the fin-track wavelengths; a backward carangiform flips the second ratio's sign",
+    "mean thrust Fx": "the calibrated Kutta lift (2.8x default) makes the mount thrust larger than the rig's ~0.4 N",
+    "speed": "quasi-steady forces and head recoil; speed saturates near 0.5 body lengths per beat (FACTS, notebook 07)",
+    "CoT": "our electrical model draws 8 - 10 W, the paper's numbers imply 15 - 35 W (Table 1 read x100)",
+    "CoTu": "the same power model over faster simulated turning",
+    "turning": "turning in the simulation is faster for the anguilliform and carangiform gaits",
+    "backward": "",
+    "combined force": "",
+}
+
+
+def replication_table(studies: dict, tol: float = 0.2) -> pd.DataFrame:
+    """One row per quantitative claim: paper, ours per model, verdict per model, why."""
+    t = held_out_table(studies)
+    names = list(studies)
+    for n in names:
+        t[f"verdict ({n})"] = [verdict(p, v, tol) for p, v in zip(t["paper"], t[n])]
+    why = []
+    for q, *vs in zip(t["quantity"], *[t[f"verdict ({n})"] for n in names]):
+        if all(v == "reproduced" for v in vs):
+            why.append("")
+        else:
+            why.append(next((c for k, c in CAUSES.items() if k in q), ""))
+    t["why (where known)"] = why
+    cols = ["quantity", "gait", "paper"] + names + [f"verdict ({n})" for n in names] + ["kind", "why (where known)"]
+    return t[cols]
+
+
+def profile_config(profile: str) -> EvalConfig:
+    """Trial lengths per notebook profile: smoke is a plumbing check, quick and full the real thing."""
+    if profile == "smoke":
+        return EvalConfig(mount_cycles=2, swim_cycles=6, swim_window_cycles=2)
+    return EvalConfig()
+
+
+def cached_study(params, profile: str = "quick") -> dict:
+    """:func:`study` through the input-hash cache (parameters, profile, code)."""
+    from .cache import cached
+    p = load_params(params)
+    cfg = profile_config(profile)
+    return cached("replication_study", {"params": p.digest(), "config": repr(cfg)},
+                  lambda: study(p, cfg), verbose=False)

@@ -11,7 +11,7 @@
 # ---
 
 # %% [markdown]
-# # 07 What limits the speed: recoil, the heavy head, Lighthill's reactive forces (Sec. 4.1, 5.1, 6.1, 6.3)
+# # 06.4 What limits the speed: recoil, the heavy head, Lighthill's reactive forces (Sec. 4.1, 5.1, 6.1, 6.3)
 #
 # The three gaits are held at the quasi-steady model's trained lags (psi 0.93 / 0.58 / 0.13 rad,
 # 1 Hz, U = 0.3 rad) while one factor at a time changes: the elongated-body reactive forces
