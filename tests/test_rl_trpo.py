@@ -34,31 +34,22 @@ def _tiny(obs_dim=2, act_dim=2, n=64, seed=0):
 
 
 def test_fisher_vector_product_equals_hessian_of_kl():
-    trpo, td = _tiny()
-    theta0 = _flat([p.detach() for p in trpo.params]).clone()
-
-    def kl_of(theta):
-        _set_flat(trpo.params, theta.detach())  # keeps shapes; the KL below is rebuilt functionally
-        return None
-
-    # explicit Hessian of theta -> mean KL(pi_old || pi_theta) by torch.func
+    from torch.distributions import Independent, Normal, kl_divergence
     from torch.func import functional_call, hessian
-    names = [n for n, p in trpo.actor.named_parameters() if p.requires_grad]
-    shapes = [p.shape for p in trpo.params]
+    trpo, td = _tiny()
+    net = trpo.actor.module[0].module  # the plain nn.Module obs -> (loc, scale)
+    named = [(n, p) for n, p in net.named_parameters()]
+    assert [p for _, p in named] == trpo.params  # same parameters, same order
+    theta0 = _flat([p.detach() for _, p in named]).clone()
+    old = Independent(Normal(td["old_loc"], td["old_scale"]), 1)
 
-    def unflat(vec):
-        out, i = {}, 0
-        for n, s in zip(names, shapes):
-            k = int(np.prod(s))
-            out[n] = vec[i:i + k].view(s)
-            i += k
-        return out
-
-    def kl(vec):
-        params = unflat(vec)
-        sub = td.select("observation", "action", "advantage", "old_loc", "old_scale")
-        # run the loss with the given parameters
-        return functional_call(trpo.loss, {("actor." + n): v for n, v in params.items()}, (sub,))["kl"]
+    def kl(vec):  # mean KL(pi_old || pi_theta), written independently of TRPOLoss
+        params, i = {}, 0
+        for n, p in named:
+            params[n] = vec[i:i + p.numel()].view_as(p)
+            i += p.numel()
+        loc, scale = functional_call(net, params, (td["observation"],))
+        return kl_divergence(old, Independent(Normal(loc, scale), 1)).mean()
 
     H = hessian(kl)(theta0)
     v = torch.randn_like(theta0)
@@ -67,6 +58,7 @@ def test_fisher_vector_product_equals_hessian_of_kl():
     fvp_d = trpo.fisher_vector_product(td, v, damping=0.1)
     assert torch.allclose(fvp_d, H @ v + 0.1 * v, rtol=1e-4, atol=1e-6)
     assert float(v @ (H @ v)) > 0  # the KL Hessian is positive semi-definite at theta_old
+    assert float(H.abs().max()) > 1e-3  # and not trivially zero
 
 
 @pytest.mark.parametrize("scale", [1.0, 30.0, 1000.0])
@@ -107,10 +99,6 @@ def test_policy_step_respects_trust_region():
     assert res["accepted"]
     assert 0 < res["kl"] <= trpo.config.max_kl
     assert any(not torch.equal(a, b.detach()) for a, b in zip(before, trpo.params))
-
-
-class _Bandit:
-    """A one-step problem: obs = 1, reward = -(a - 1.5)^2; returns the best action 1.5."""
 
 
 def test_trpo_learns_a_tiny_bandit_quickly():

@@ -40,15 +40,8 @@ def _list(text: str, what: str, conv=float) -> list:
 
 
 def _train_config(target, profile, seed, n_lags, params, extra=None):
-    from .train import TrainConfig
-    env_kw = {"n_lags": n_lags, "params": params}
-    lo, hi = target
-    if lo < 0:  # backward mode (Sec. 6.3): head-ward waves, small head
-        env_kw.update(lag_bounds_rad=(-math.pi, 0.0), initial_lag_range_rad=(-math.pi / 2, 0.0), head="small")
-    if hi > lo:  # goal-conditioned: a second decision with a new F_d from the running gait
-        env_kw.update(episode_steps=2, retarget_each_step=True)
-    env_kw.update(extra or {})
-    return TrainConfig.make(target, profile, seed, env_kw=env_kw)
+    from .train import config_for
+    return config_for(target, profile, seed, n_lags, params, **(extra or {}))
 
 
 def cmd_train(args) -> int:

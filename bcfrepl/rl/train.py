@@ -22,7 +22,7 @@ Hyperparameters (paper value where given; TRPO's own in :class:`TRPOConfig`):
 field               meaning                                                    value
 ================== ========================================================== ==========
 target_force_N      F_d, a number or a (low, high) range per episode (goal)    1.8 N
-n_envs              simulations per TorchRL step                               64
+n_envs              simulations per TorchRL step                               32
 episodes_per_iter   episodes per env per iteration (batch = n_envs x this)     1
 max_iterations      TRPO iterations at most                                    quick 300, full 600
 stop_rel_error      stop when every eval target is this close                  quick 0.05, full 0.01
@@ -47,6 +47,7 @@ from .env import EnvConfig, ThrustEnv
 from .trpo import TRPO, TRPOConfig, make_actor, make_value
 
 PROFILES = ("smoke", "quick", "full")
+PAPER_TARGETS_N = (1.8, 3.0, 4.2)  #: F_d of the anguilliform, sub-carangiform, carangiform gaits (Sec. 5.1)
 CHECKPOINT = "checkpoint.pt"
 
 
@@ -57,7 +58,7 @@ class TrainConfig:
     target_force_N: tuple = (1.8, 1.8)  #: F_d (low, high); equal values = a fixed target
     seed: int = 0  #: seeds every random draw (env initial lags and targets, policy sampling, init)
     profile: str = "quick"  #: smoke | quick | full (sets the defaults below)
-    n_envs: int = 64  #: simulations per TorchRL step
+    n_envs: int = 32  #: simulations per TorchRL step (32: the same iterations as 64 at half the time)
     episodes_per_iter: int = 1  #: episodes per env per iteration
     max_iterations: int = 300  #: iteration budget
     stop_rel_error: float = 0.05  #: stop when every eval target has |F_a - F_d| <= this x |F_d| ...
@@ -81,7 +82,7 @@ class TrainConfig:
         env_kw = dict(kw.pop("env_kw", {}) or {})
         trpo_kw = dict(kw.pop("trpo_kw", {}) or {})
         base.update(kw)
-        n_envs = base.get("n_envs", 64)
+        n_envs = base.get("n_envs", 32)
         env = EnvConfig(n_envs=n_envs, target_force_N=t, **env_kw)
         return cls(target_force_N=t, seed=int(seed), profile=profile, env=env, trpo=TRPOConfig(**trpo_kw), **base)
 
@@ -106,6 +107,27 @@ class TrainConfig:
         for k in ("target_force_N", "eval_targets_N"):
             d[k] = tuple(d[k])
         return cls(**d)
+
+
+def config_for(target_N, profile: str = "quick", seed: int = 0, n_lags: int = 1, params: str = "default",
+               **env_kw) -> TrainConfig:
+    """The config ``bcfrepl train`` uses for a target (number, or (low, high) for one
+    goal-conditioned policy). A negative target is the backward mode (Sec. 6.3): head-ward
+    waves (lags in [-pi, 0]) and the small head. A range adds a second decision per episode
+    with a new F_d drawn from the running gait, so the policy learns to switch."""
+    lo, hi = ((float(target_N),) * 2 if np.ndim(target_N) == 0 else tuple(float(x) for x in target_N))
+    kw = {"n_lags": n_lags, "params": params}
+    if lo < 0:
+        kw.update(lag_bounds_rad=(-np.pi, 0.0), initial_lag_range_rad=(-np.pi / 2, 0.0), head="small")
+    extra = {}
+    if hi > lo:
+        kw.update(episode_steps=2, retarget_each_step=True)
+        paper = tuple(t for t in PAPER_TARGETS_N if lo <= t <= hi)
+        if paper:
+            extra["eval_targets_N"] = paper  # scored on the paper's gaits that lie in the range
+    extra.update({k: env_kw.pop(k) for k in list(env_kw) if k in TrainConfig.__dataclass_fields__})
+    kw.update(env_kw)
+    return TrainConfig.make((lo, hi), profile, seed, env_kw=kw, **extra)
 
 
 def _iter_seed(seed: int, it: int) -> int:

@@ -218,7 +218,7 @@ class TRPO:
             flat.set("advantage", adv)
         stats = self.policy_step(flat)
         stats["value_loss"] = self.fit_value(flat)
-        stats["std"] = float(self.actor.module[0].module.log_std.exp().mean())
+        stats["std"] = float(self.actor.module[0].module.log_std.detach().exp().mean())
         return TensorDict({k: torch.as_tensor(float(v)) for k, v in stats.items()}, batch_size=[])
 
     def fit_value(self, flat: TensorDictBase) -> float:

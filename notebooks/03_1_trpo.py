@@ -1,0 +1,84 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 03.1 TRPO learns the three gaits on the mount (paper Sec. 3.1, 3.4, 5.1)
+#
+# TRPO (delta = 0.001, gamma = 0.99, MLP 2 x 64) sets the CPG's neighbour lag psi at a fixed
+# 1 Hz so that the cycle-mean force on the mount F_a meets F_d. The paper's targets are
+# 1.8 / 3.0 / 4.2 N. Beside each learned lag: the lag psi* with F_a = F_d from a 1-D search
+# of the open-loop gait (the iso-force set; the CPG is open loop given its set point), and
+# the paper's fin-track wavelength beside ours.
+
+# %% tags=["parameters"]
+profile = "quick"
+seed = 0
+targets_N = [1.8, 3.0, 4.2]
+
+# %%
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import pandas as pd
+import torch
+
+from bcfrepl import paths
+from bcfrepl.cache import cached
+from bcfrepl.rl.evaluate import eval_run, iso_force_lag
+from bcfrepl.rl.train import CHECKPOINT, config_for, train
+
+paths.ensure(paths.FIGURES, paths.CACHE)
+PAPER_TRACK_CM = {1.8: 12.2, 3.0: 24.5, 4.2: 38.0}  # Sec. 5.1, simulation, 1 Hz
+
+
+# %%
+def run(target):
+    """Train one gait (quick: until 5 %), evaluate it; cached by config and code."""
+    cfg = config_for(target, profile, seed)
+    out = paths.CACHE / f"rl_run_{target:g}N_{profile}_{seed}"
+    def compute():
+        s = train(cfg, out, progress=False)
+        s.pop("actor")
+        hist = torch.load(out / CHECKPOINT, weights_only=False)["history"]
+        return {"summary": s, "history": hist, "eval": eval_run(out, target)}
+    return cached("rl_train_gait", {"config": cfg.to_dict()}, compute)
+
+results = {t: run(t) for t in targets_N}
+iso = {t: iso_force_lag(t) for t in targets_N}
+
+# %%
+fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+for t, r in results.items():
+    it = [h["iteration"] for h in r["history"]]
+    l, = ax[0].plot(it, [h["eval_force_N"][0] for h in r["history"]], label=f"F_d = {t} N")
+    ax[0].axhline(t, ls="--", color=l.get_color(), lw=0.8)
+    ax[1].plot(it, [h["eval_action"][0][0] for h in r["history"]], color=l.get_color(), label=f"learned, F_d = {t} N")
+    if iso[t]["reachable"]:
+        ax[1].axhline(iso[t]["psi_rad"], ls="--", color=l.get_color(), lw=0.8)
+ax[0].set(xlabel="TRPO iteration", ylabel="F_a of the mean policy (N)", title="force (dashed: target F_d)")
+ax[1].set(xlabel="TRPO iteration", ylabel="neighbour lag psi (rad)", title="lag (dashed: iso-force lag psi*)")
+ax[0].legend(); ax[1].legend()
+fig.tight_layout()
+fig.savefig(paths.FIGURES / "sec5_1_trpo_convergence.png", dpi=120)
+
+# %%
+rows = []
+for t, r in results.items():
+    e, s = r["eval"], r["summary"]
+    rows.append({"F_d (N)": t, "F_a ours (N)": e["mean_force_N"], "rel. error": e["rel_error"],
+                 "psi learned (rad)": e["psi"][0], "psi* iso-force (rad)": iso[t]["psi_rad"],
+                 "fin-track wavelength ours (cm)": e["track_wavelength_cm"],
+                 "fin-track wavelength paper (cm)": PAPER_TRACK_CM.get(t),
+                 "body wavelength ours (cm)": e["body_wavelength_cm"], "speed ours (cm/s)": e["speed_cm_s"],
+                 "iterations": s["iterations"], "train wall (s)": s["wall_s"], "5 % reached at (s)":
+                 (s["reached_5pct"] or {}).get("wall_s")})
+table = pd.DataFrame(rows)
+table.to_csv(paths.FIGURES / "sec5_1_trpo_gaits.csv", index=False)
+table
