@@ -144,7 +144,7 @@ def eval_run(run_dir: "str | Path", target_N: float | None = None, freq_hz: floa
            "speed_cm_s": r["speed_cm_s"], "mean_thrust_N": r["mean_thrust_N"], "tail_beat_hz": r["tail_beat_hz"],
            "power_W": r["power_W"], "cot_J_per_m": r["cot_J_per_m"], "params": p.name}
     if iso_force:
-        out["iso_force"] = distance_to_iso_force(psi, target, p, f)
+        out["iso_force"] = distance_to_iso_force(psi[:1] if env_c.n_lags == 1 else psi, target, p, f)
     return out
 
 
