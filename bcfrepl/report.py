@@ -53,17 +53,20 @@ def _md_table_to_html(md: str) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def build(out_dir: Path | None = None) -> Path:
-    """Write the report; returns the index page's path."""
+def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_dir: Path | None = None) -> Path:
+    """Write the report (from ``build_dir``'s executed notebooks and ``figures_dir``'s figures and
+    tables, by default build/ and figures/); returns the index page's path."""
     from nbconvert import HTMLExporter
     import nbformat
 
-    out_dir = out_dir or paths.BUILD / "report"
+    figures = Path(figures_dir or paths.FIGURES)
+    built = Path(build_dir or paths.BUILD)
+    out_dir = out_dir or built / "report"
     out_dir.mkdir(parents=True, exist_ok=True)
     exporter = HTMLExporter()
     exporter.exclude_input = True
     pages = []
-    for nb_path in sorted(paths.BUILD.glob("*.ipynb")):
+    for nb_path in sorted(built.glob("*.ipynb")):
         body, _ = exporter.from_notebook_node(nbformat.read(nb_path, as_version=4))
         (out_dir / f"{nb_path.stem}.html").write_text(body)
         pages.append(nb_path.stem)
@@ -76,16 +79,16 @@ def build(out_dir: Path | None = None) -> Path:
              "<h2>Provenance</h2><table>" + "".join(
                  f"<tr><th>{html.escape(k)}</th><td>{html.escape(json.dumps(v) if isinstance(v, dict) else str(v))}</td></tr>"
                  for k, v in prov.items()) + "</table>"]
-    rep = paths.FIGURES / "table_replication.md"
+    rep = figures / "table_replication.md"
     parts.append("<h2 id='replication-table'>Replication table</h2>")
     parts.append(_md_table_to_html(rep.read_text()) if rep.exists() else "<p>(notebook 07 has not run)</p>")
     parts.append("<h2>Notebooks</h2><ul>" + "".join(f"<li><a href='{p}.html'>{p}</a></li>" for p in pages) + "</ul>")
     parts.append("<h2>Figures</h2>")
-    for f in sorted(paths.FIGURES.glob("*.png")):
+    for f in sorted(figures.glob("*.png")):
         b64 = base64.b64encode(f.read_bytes()).decode()
         parts.append(f"<h3>{html.escape(f.name)}</h3><img alt='{html.escape(f.name)}' src='data:image/png;base64,{b64}'>")
     parts.append("<h2>Tables</h2>")
-    for f in sorted(paths.FIGURES.glob("*.md")):
+    for f in sorted(figures.glob("*.md")):
         if f.name == "table_replication.md":
             continue
         parts.append(f"<h3>{html.escape(f.name)}</h3>" + _md_table_to_html(f.read_text()))

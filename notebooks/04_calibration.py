@@ -38,9 +38,10 @@ import pandas as pd
 
 from bcfrepl import calibrate, paths
 from bcfrepl.cache import cached
-from bcfrepl.mapping import PAPER_TARGETS_N, gait_map
+from bcfrepl.gaits import Gait, evaluate
+from bcfrepl.mapping import PAPER_TARGETS_N, flatten, gait_map
 from bcfrepl.params import load_params
-from bcfrepl.replication import held_out_table, study
+from bcfrepl.replication import cached_study, held_out_table
 
 paths.ensure(paths.FIGURES)
 pd.set_option("display.max_colwidth", 80)
@@ -108,6 +109,30 @@ fig.tight_layout()
 fig.savefig(paths.FIGURES / "fig_calibration_force_speed_vs_lag.png", dpi=120)
 
 # %% [markdown]
+# ## Per-joint lags: the iso-force sets
+# With three neighbour lags the targets are reached on surfaces, not points: F_a on a grid of
+# psi_1 (head side) against psi_2 = psi_3, on the mount. The contours at 1.8 / 3.0 / 4.2 N are
+# the sets a trained three-lag policy may land anywhere on (notebook 03.4 compares).
+
+# %%
+ng = {"smoke": 5, "quick": 13, "full": 25}[profile]
+grid = np.linspace(0.0, 1.6, ng)
+lag_sets = [(a, b, b) for a in grid for b in grid]
+pj = cached("gait_map_per_joint", {"params": load_params("calibrated").digest(), "grid": grid.tolist()},
+            lambda: flatten(evaluate([Gait.make(l) for l in lag_sets], "calibrated", swim=False)))
+Z = pj.pivot_table(index="psi2_rad", columns="psi1_rad", values="mean_force_N")
+fig, ax = plt.subplots(figsize=(6.5, 5))
+cs = ax.contourf(Z.columns, Z.index, Z.values, levels=20, cmap="viridis")
+fig.colorbar(cs, label="F_a on the mount (N)")
+cl = ax.contour(Z.columns, Z.index, Z.values, levels=sorted(PAPER_TARGETS_N.values()), colors="w")
+ax.clabel(cl, fmt="%.1f N")
+ax.plot(grid, grid, "k:", lw=0.8, label="shared lag")
+ax.set(xlabel="psi_1 (rad)", ylabel="psi_2 = psi_3 (rad)", title="iso-force contours (calibrated, 1 Hz)")
+ax.legend(fontsize=8)
+fig.tight_layout()
+fig.savefig(paths.FIGURES / "fig_iso_force_contours.png", dpi=120)
+
+# %% [markdown]
 # ## Plausibility of the calibrated set
 # Where does it swim backward for a tail-ward wave, and is that explained by the mount's
 # thrust? How well does mount thrust predict free speed over the map?
@@ -140,8 +165,7 @@ pivot
 # small head. CoT is read as Table 1 x 100 (the text's x1 reading in the notes).
 
 # %%
-studies = {name: cached("replication_study", {"params": load_params(name).digest()}, lambda name=name: study(name))
-           for name in ("uncalibrated", "calibrated")}
+studies = {name: cached_study(name, profile) for name in ("uncalibrated", "calibrated")}
 table = held_out_table(studies)
 (paths.FIGURES / "table_calibration_held_out.md").write_text(table.round(3).to_markdown(index=False))
 table.to_csv(paths.FIGURES / "table_calibration_held_out.csv", index=False)

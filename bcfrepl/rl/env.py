@@ -20,7 +20,7 @@ mapping it performs is the same (set point in, joint commands out).
 no CPG; the action is the N joint angles, held over the control step.
 
 Reward and observation are those of the dm_control ``thrust`` task, computed by the
-shared functions of :mod:`bcfrepl.rl.reward` from the last tail-beat cycle of physics
+shared functions of :mod:`bcfrepl.tasks.reward` from the last tail-beat cycle of physics
 steps: r = -(F_d - F_a)^2, obs = [neighbour lags measured from the joint angles, F_d]
 (``direct`` mode prepends the joint angles and velocities: without a CPG the policy
 needs the state of the body to oscillate). With ``warmup_s = 0``, ``episode_steps = 16``
@@ -54,7 +54,7 @@ from torchrl.envs import EnvBase
 from ..cpg import CPGConfig
 from ..params import load_params
 from ..sim import BatchSim, Trace
-from . import reward as rw
+from ..tasks import reward as rw
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,8 @@
 """
 from __future__ import annotations
 
+import collections.abc  # noqa: F401  (dm_control.utils.containers uses it without importing it)
+
 from dm_control.utils import containers
 
 from . import swim as _swim

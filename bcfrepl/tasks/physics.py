@@ -15,7 +15,7 @@ import numpy as np
 from dm_control.mujoco import engine
 from mujoco import rollout as mj_rollout
 
-from ..analysis import kinematics as kin
+from . import reward
 from ..cpg import CPG, CPGConfig
 from ..model import make_mjcf, midline_site_names
 from ..params import RobotParams, load_params
@@ -115,13 +115,9 @@ class BCFPhysics(engine.Physics):
         """F_a (eq. 10b): mean of sqrt(Fx^2 + Fy^2) over the last tail-beat cycle (N).
 
         ``signed``: multiplied by the sign of the cycle's mean thrust Fx (the backward mode's
-        reading of a negative target, Sec. 6.3). 0 before any step.
+        reading of a negative target, Sec. 6.3). 0 before any step. (``tasks.reward``.)
         """
-        F = self.mount_force_history()
-        if len(F) == 0:
-            return 0.0
-        fa = float(np.sqrt((F ** 2).sum(-1)).mean())
-        return fa * (1.0 if F[:, 0].mean() >= 0 else -1.0) if signed else fa
+        return float(reward.cycle_mean_force_N(self.mount_force_history(), signed=signed))
 
     def joint_angles(self) -> np.ndarray:
         """Measured joint angles (rad), head to tail."""
@@ -130,14 +126,11 @@ class BCFPhysics(engine.Physics):
     def joint_lags(self) -> np.ndarray:
         """Neighbour phase lags (rad) estimated from the last cycle's joint angles (Sec. 3.3).
 
-        Zeros until a quarter cycle of history exists.
+        Zeros until a quarter cycle of history exists (``tasks.reward.joint_lags_rad``).
         """
         t, sd = self.history()
-        f = float(self.cpg.freq_hz[0])
-        if len(t) < max(4, int(0.25 / f / self.timestep())):
-            return np.zeros(self.n_joints - 1)
         q = np.stack([self._sensor(sd, f"q{i + 1}")[:, 0] for i in range(self.n_joints)], -1)
-        return kin.phase_lags(q, t, f)
+        return reward.joint_lags_rad(q, t, float(self.cpg.freq_hz[0]), self.timestep())
 
     def head_xy(self) -> np.ndarray:
         return self.named.data.site_xpos["head"][:2].copy()

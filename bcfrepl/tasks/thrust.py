@@ -24,6 +24,7 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_env import specs
 
+from . import reward
 from .physics import BCFPhysics
 
 _DEFAULT_CYCLES = 4  # episode length in tail beats
@@ -82,7 +83,7 @@ class Thrust(base.Task):
         return obs
 
     def get_reward(self, physics):
-        return -(self.target_force_N - self.measured_force(physics)) ** 2
+        return float(reward.thrust_reward(self.target_force_N, self.measured_force(physics)))
 
 
 def make_thrust_env(target_force_N=1.8, params=None, time_limit_s=None, control_timestep_s=None, random=None,
