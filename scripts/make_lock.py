@@ -1,4 +1,4 @@
-"""Write environment.lock: every package `pip install .[dev]` resolves to, pinned with its hash.
+"""Write environment.lock: every package `pip install .[dev,bench]` resolves to, pinned with its hash.
 
 Run through `make lock`. pip resolves the loose requirements of pyproject.toml on this
 machine (PyPI plus the machine's wheel folders, where the CPU build of torch 2.13.0
@@ -16,13 +16,15 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the optional extras the lock pins too: dev (pytest) and bench (sb3-contrib, the reference TRPO of make bench)
+EXTRAS = "dev,bench"
 
 
 def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         report = Path(tmp) / "report.json"
         subprocess.run([sys.executable, "-m", "pip", "install", "--dry-run", "--ignore-installed", "--quiet",
-                        "--report", str(report), f"{ROOT}[dev]"], check=True)
+                        "--report", str(report), f"{ROOT}[{EXTRAS}]"], check=True)
         items = json.loads(report.read_text())["install"]
     lines = []
     for it in sorted(items, key=lambda x: x["metadata"]["name"].lower()):
