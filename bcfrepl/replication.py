@@ -193,18 +193,23 @@ def verdict(paper: float, ours: float, tol: float = 0.2) -> str:
     return "not"
 
 
-CAUSES = {  # measured causes, keyed by a substring of the quantity (shown when the verdict is not 'reproduced')
-    "F_a at the paper's posture": "two fitted coefficients cannot give F_a's shape over the lag exactly (notebook 04)",
-    "shared lag": "the fitted model reaches 4.2 N only at psi = 0.12 rad, a stiffer posture than the paper's",
-    "fin-track wavelength": "the carangiform gait (psi ~ 0.12) swims backward: the mount thrust is negative there",
-    "ratio": "follows the fin-track wavelengths; a backward carangiform flips the second ratio's sign",
-    "mean thrust Fx": "the calibrated Kutta lift (2.8x default) makes the mount thrust larger than the rig's ~0.4 N",
-    "speed": "quasi-steady forces and head recoil; speed saturates near 0.5 body lengths per beat (FACTS, notebook 07)",
-    "CoT": "our electrical model draws 8 - 10 W, the paper's numbers imply 15 - 35 W (Table 1 read x100)",
-    "CoTu": "the same power model over faster simulated turning",
-    "turning": "turning in the simulation is faster for the anguilliform and carangiform gaits",
-    "backward": "",
-    "combined force": "",
+CAUSES = {  # measured causes (notebooks 04, 05.1, 06.4), keyed by a substring of the quantity
+    "F_a at the paper's posture": "quasi-steady: two fitted coefficients give F_a's shape over the lag within 7 %; "
+                                  "elongated-body: the fin's lateral added-mass reaction alone gives 4.4 - 5 N at "
+                                  "these lags, above the targets (notebook 06.4)",
+    "shared lag": "quasi-steady: 4.2 N needs psi = 0.12 rad, stiffer than the paper's posture; elongated-body: "
+                  "forces too high, the targets are met only at 1.0 - 1.4 rad",
+    "fin-track wavelength": "quasi-steady: the carangiform gait (psi = 0.12) swims backward, its mount thrust is "
+                            "negative; elongated-body: the trained gaits (psi 1.0 - 1.4) barely swim",
+    "ratio": "follows the fin-track wavelengths (a backward carangiform flips the sign)",
+    "mean thrust Fx": "quasi-steady: the fitted Kutta lift (2.8x MuJoCo's default) gives ~1 N of mount thrust",
+    "speed": "quasi-steady: the carangiform gait swims backward, the others near the paper's range; "
+             "elongated-body: the trained lags swim 0.2 - 6 cm/s (notebook 06.4)",
+    "CoT": "the declared power model draws 8 - 10 W against the paper's implied 15 - 35 W; speed errors on top",
+    "CoTu": "the declared power model (8 - 10 W) over the simulated turning rates",
+    "turning": "quasi-steady turns faster, elongated-body slower than the rig; same offsets D",
+    "backward": "elongated-body: the backward gait's lag (F_a = -1 N) barely swims",
+    "combined force": "by construction: each trained gait meets its F_d (the rig read ~0.1 N below its targets)",
 }
 
 
@@ -216,10 +221,8 @@ def replication_table(studies: dict, tol: float = 0.2) -> pd.DataFrame:
         t[f"verdict ({n})"] = [verdict(p, v, tol) for p, v in zip(t["paper"], t[n])]
     why = []
     for q, *vs in zip(t["quantity"], *[t[f"verdict ({n})"] for n in names]):
-        if all(v == "reproduced" for v in vs):
-            why.append("")
-        else:
-            why.append(next((c for k, c in CAUSES.items() if k in q), ""))
+        cause = next((c for k, c in CAUSES.items() if k in q), "")
+        why.append(cause if (cause.startswith("by construction") or not all(v == "reproduced" for v in vs)) else "")
     t["why (where known)"] = why
     cols = ["quantity", "gait", "paper"] + names + [f"verdict ({n})" for n in names] + ["kind", "why (where known)"]
     return t[cols]
