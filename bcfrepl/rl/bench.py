@@ -10,8 +10,9 @@ sides of a ratio are measured interleaved in one process.
    model and batch size with precomputed controls, both on every core.
 2. Wall time per gait, quick profile (stop at 5 %) and, with ``full=True``, full (1 %):
    targets 1.8, 3.0, 4.2 N at 1 Hz, delta = 0.001.
-3. sb3-contrib's TRPO against ours, when ``sb3_contrib`` is installed (optional extra):
-   see :func:`bench_sb3`.
+3. sb3-contrib's TRPO against ours, when ``sb3_contrib`` is installed (optional extra
+   ``bench``, in environment.lock): same budget and hyperparameters on Pendulum-v1 and
+   the thrust task, three seeds, medians (:func:`bench_sb3`, :mod:`bcfrepl.rl.compare_sb3`).
 """
 from __future__ import annotations
 
@@ -87,7 +88,17 @@ def bench(full: bool = False) -> dict:
         import sb3_contrib  # noqa: F401
     except ModuleNotFoundError:
         print("[rl] sb3-contrib comparison skipped: sb3_contrib is not installed (optional extra 'bench')")
+    else:
+        out["sb3"] = bench_sb3()
     return out
+
+
+def bench_sb3(tasks=("Pendulum-v1", "Pendulum-v1/8envs", "thrust"), seeds=(0, 1, 2)) -> dict:
+    """Ours vs sb3-contrib's TRPO, same budget and hyperparameters (:mod:`bcfrepl.rl.compare_sb3`;
+    ~4 min on 2 cores with the default budgets); prints the side-by-side table."""
+    from .compare_sb3 import compare
+    r = compare(tasks=tasks, seeds=seeds, progress=False)
+    return {"seeds": r["seeds"], "summary": r["summary"]}
 
 
 if __name__ == "__main__":

@@ -17,13 +17,18 @@ at physics rate between two policy calls and reset together with the physics; th
 mapping it performs is the same (set point in, joint commands out).
 
 ``mode="direct"`` is the DRL-only baseline (claim 4 of Sec. 1.3, ``bcfrepl.rl.baseline``):
-no CPG; the action is the N joint angles, held over the control step.
+no CPG; the action is the N joint-angle *targets* of the servos, held over the control
+step, and the command sent to each servo moves towards its target at a bounded speed
+(``servo_speed_rad_s``, a rate limiter, as a hobby servo's no-load speed bounds it: the
+command is continuous, piecewise linear, never a jump). Holding the raw target as the
+command instead (a step of up to 2.4 rad every control step) made the simulation
+numerically unstable with random early policies.
 
 Reward and observation are those of the dm_control ``thrust`` task, computed by the
 shared functions of :mod:`bcfrepl.tasks.reward` from the last tail-beat cycle of physics
 steps: r = -(F_d - F_a)^2, obs = [neighbour lags measured from the joint angles, F_d]
-(``direct`` mode prepends the joint angles and velocities: without a CPG the policy
-needs the state of the body to oscillate). With ``warmup_s = 0``, ``episode_steps = 16``
+(``direct`` mode prepends the joint angles, velocities and the servo commands - the
+rate limiter's state: without a CPG the policy needs the state of the body to oscillate). With ``warmup_s = 0``, ``episode_steps = 16``
 and ``control_timestep_s = 0.25`` the env reproduces ``bcfrepl.tasks.load('thrust')``
 step by step (tests/test_rl_env.py).
 
@@ -88,6 +93,9 @@ class EnvConfig:
     head: str = ""  #: "" = the parameter set's head; "big" | "small"
     nthread: int = 0  #: MuJoCo threads (0: every core)
     log_joint_cmd: bool = True  #: record the per-physics-step joint commands under joint_cmd_rad
+    #: direct mode: the servo command's top speed towards the policy's target (rad/s); a
+    #: 15 kg cm hobby servo turns 60 deg in ~0.17 s at no load (~6 rad/s); 0 = no limit
+    servo_speed_rad_s: float = 6.0
 
     def with_(self, **kw) -> "EnvConfig":
         d = asdict(self)
@@ -144,7 +152,8 @@ class ThrustEnv(EnvBase):
         self.fixed_targets: np.ndarray | None = None
         #: per-env initial lags (n_envs, n_lags) used at every reset instead of drawing
         self.fixed_initial_lags: np.ndarray | None = None
-        self._hold_cmd = np.zeros((B, N))  # direct mode: the held joint command
+        self._hold_cmd = np.zeros((B, N))  # direct mode: the policy's joint-angle targets
+        self._servo_cmd = np.zeros((B, N))  # direct mode: the rate-limited command now
         self.rng = np.random.default_rng(seed)
         self._make_specs()
 
@@ -158,7 +167,7 @@ class ThrustEnv(EnvBase):
 
     @property
     def obs_dim(self) -> int:
-        return (self.N - 1) + 1 + (2 * self.N if self.config.mode == "direct" else 0)
+        return (self.N - 1) + 1 + (3 * self.N if self.config.mode == "direct" else 0)
 
     def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         c, N, jr = self.config, self.N, self.params.joint_range_rad
@@ -219,7 +228,8 @@ class ThrustEnv(EnvBase):
             return tr, tr.joint_cmd_rad
         sim = self.sim
         ctrl = np.zeros((sim.nsim, nsteps, sim.model.nu))
-        ctrl[..., :self.N] = self._hold_cmd[:, None, :]
+        ctrl[..., :self.N] = self.servo_commands(nsteps)
+        self._servo_cmd = ctrl[:, -1, :self.N].copy()
         rec = sim.batch.rollout(nsteps, ctrl, record=("sensordata",))
         cmds = ctrl[..., :self.N]
         tr = Trace(rec["sensordata"], sim.layout, self.params, sim.time_s, self.dt_s, cmds)
@@ -238,6 +248,19 @@ class ThrustEnv(EnvBase):
                 buf[:, -n:] = new
         self._hn = np.minimum(L, self._hn + n)
         self._t += n * self.dt_s
+
+    def servo_commands(self, nsteps: int) -> np.ndarray:
+        """Direct mode: the commands (B, nsteps, N) of the next ``nsteps`` physics steps, each
+        moving from the current command towards the held target by at most
+        ``servo_speed_rad_s * dt`` per step (the target is constant over the control step,
+        so the rate-limited path is a straight ramp that stops at the target)."""
+        v = self.config.servo_speed_rad_s
+        c0, tgt = self._servo_cmd[:, None, :], self._hold_cmd[:, None, :]
+        if v <= 0:
+            return np.broadcast_to(tgt, (len(c0), nsteps, self.N)).copy()
+        reach = v * self.dt_s * np.arange(1, nsteps + 1)[None, :, None]
+        d = tgt - c0
+        return c0 + np.sign(d) * np.minimum(np.abs(d), reach)
 
     # --- reward and observation (shared with the dm_control task) ------------------------
     def measured(self) -> tuple[np.ndarray, np.ndarray]:
@@ -259,7 +282,7 @@ class ThrustEnv(EnvBase):
         obs = rw.thrust_observation(lags, self.target)
         if self.config.mode == "direct":
             q, qd = self._hq[:, -1], self._hqd[:, -1]
-            obs = np.concatenate([q, 0.1 * qd, obs], axis=1)
+            obs = np.concatenate([q, 0.1 * qd, self._servo_cmd, obs], axis=1)
         return obs
 
     def _out(self, fa, lags, cmds, reward=None, done=None) -> TensorDict:
@@ -301,6 +324,7 @@ class ThrustEnv(EnvBase):
         sim.cpg.set(freq_hz=c.freq_hz, psi_rad=psi0, amp_rad=c.amp_rad, offset_rad=c.offsets_rad, robots=ids)
         sim.cpg.reset(robots=ids)
         self._hold_cmd[ids] = 0.0
+        self._servo_cmd[ids] = 0.0
         self._hn[ids] = 0
         self._t[ids] = 0.0
         self._steps[ids] = 0

@@ -165,12 +165,19 @@ class TRPO:
     # --- pieces (public for the tests) ------------------------------------------------------
     def fisher_vector_product(self, td: TensorDictBase, v: torch.Tensor, damping: float | None = None) -> torch.Tensor:
         """(H + damping I) v with H the Hessian of the mean KL(pi_old || pi_theta) at theta = theta_old."""
+        return self.fisher_vector_product_fn(td, damping)(v)
+
+    def fisher_vector_product_fn(self, td: TensorDictBase, damping: float | None = None):
+        """v -> (H + damping I) v for one batch: the KL and its gradient (with its graph) are
+        built once, each product is then one backward pass through that gradient."""
         damping = self.config.cg_damping if damping is None else damping
         kl = self.loss(td)["kl"]
-        g = torch.autograd.grad(kl, self.params, create_graph=True)
-        gv = _flat(g) @ v
-        hv = torch.autograd.grad(gv, self.params)
-        return _flat(hv) + damping * v
+        g = _flat(torch.autograd.grad(kl, self.params, create_graph=True))
+
+        def fvp(v: torch.Tensor) -> torch.Tensor:
+            hv = torch.autograd.grad(g @ v, self.params, retain_graph=True)
+            return _flat(hv) + damping * v
+        return fvp
 
     def line_search(self, td: TensorDictBase, full_step: torch.Tensor, surr_old: float) -> dict:
         """Backtrack from the full step; accept only KL <= delta and an improved surrogate."""
@@ -197,8 +204,10 @@ class TRPO:
         g = _flat(torch.autograd.grad(-out["loss_objective"], self.params))
         if not torch.isfinite(g).all() or float(g @ g) == 0.0:
             return {"accepted": False, "step_frac": 0.0, "kl": 0.0, "surrogate_gain": 0.0, "backtracks": 0}
-        x = conjugate_gradient(lambda v: self.fisher_vector_product(td, v), g, c.cg_iters, c.cg_residual_tol)
-        xHx = float(x @ self.fisher_vector_product(td, x))
+        fvp = self.fisher_vector_product_fn(td)
+        x = conjugate_gradient(fvp, g, c.cg_iters, c.cg_residual_tol)
+        xHx = float(x @ fvp(x))
+        del fvp  # frees the KL gradient's graph before the line search
         full_step = (2.0 * c.max_kl / max(xHx, 1e-12)) ** 0.5 * x
         return self.line_search(td, full_step, surr_old)
 
