@@ -242,3 +242,13 @@ def cached_study(params, profile: str = "quick") -> dict:
     cfg = profile_config(profile)
     return cached("replication_study", {"params": p.digest(), "config": repr(cfg)},
                   lambda: study(p, cfg), verbose=False)
+
+
+GAIT_COLORS = {"anguilliform": "C0", "sub-carangiform": "C5", "carangiform": "C2"}  # blue, brown, green (Fig. 8)
+
+
+def results_context(profile: str = "quick", include_uncalibrated: bool = False):
+    """What every results notebook starts from: (trial config, models, their studies), cached."""
+    cfg = profile_config(profile)
+    ms = models(include_uncalibrated)
+    return cfg, ms, {name: cached_study(p, profile) for name, p in ms.items()}

@@ -39,12 +39,10 @@ from bcfrepl.analysis import kinematics as kin
 from bcfrepl.gaits import Gait, traces
 from bcfrepl.mapping import PAPER_TARGETS_N
 from bcfrepl.render import snapshots
-from bcfrepl.replication import GAITS, PAPER, cached_study, models, profile_config
+from bcfrepl.replication import GAITS, PAPER, results_context
 
 paths.ensure(paths.FIGURES)
-cfg = profile_config(profile)
-MODELS = models()
-studies = {name: cached_study(p, profile) for name, p in MODELS.items()}
+cfg, MODELS, studies = results_context(profile)
 for name, s in studies.items():
     print(name, {g: round(v, 3) for g, v in s["psi_rad"].items()}, "rad")
 

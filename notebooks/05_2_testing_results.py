@@ -41,14 +41,12 @@ from bcfrepl import paths
 from bcfrepl.cache import cached
 from bcfrepl.gaits import Gait, traces
 from bcfrepl.mapping import PAPER_TARGETS_N
-from bcfrepl.replication import GAITS, PAPER, cached_study, models, profile_config
+from bcfrepl.replication import GAITS, PAPER, results_context
 from bcfrepl.video.analyze import analyze_video, public
 from bcfrepl.video.synth import SynthConfig, synthesize
 
 paths.ensure(paths.FIGURES)
-cfg = profile_config(profile)
-MODELS = models()
-studies = {name: cached_study(p, profile) for name, p in MODELS.items()}
+cfg, MODELS, studies = results_context(profile)
 
 # %% [markdown]
 # ## Force profiles on the mount at 1 Hz (Fig. 4 right, Fig. 6c, Fig. 7)

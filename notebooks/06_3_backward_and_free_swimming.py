@@ -31,16 +31,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-import pandas as pd
 
 from bcfrepl import paths
-from bcfrepl.replication import FREQS_HZ, GAITS, PAPER, cached_study, models, profile_config
+from bcfrepl.replication import GAIT_COLORS, GAITS, PAPER, results_context
 
 paths.ensure(paths.FIGURES)
-cfg = profile_config(profile)
-MODELS = models()
-studies = {name: cached_study(p, profile) for name, p in MODELS.items()}
-COLORS = {"anguilliform": "C0", "sub-carangiform": "C5", "carangiform": "C2"}  # blue, brown, green as Fig. 8
+cfg, MODELS, studies = results_context(profile)
+COLORS = GAIT_COLORS
 from bcfrepl.gaits import Gait, traces
 from bcfrepl.render import snapshots
 

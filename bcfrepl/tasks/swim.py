@@ -13,9 +13,8 @@ import collections
 
 import numpy as np
 from dm_control.rl import control
-from dm_control.suite import base
-from dm_env import specs
 
+from .base import CPGTask
 from .physics import BCFPhysics
 
 _DEFAULT_CYCLES = 10  # episode length in tail beats
@@ -23,33 +22,15 @@ _CONTROL_CYCLES = 1  # one decision per tail beat, as in the thrust task
 TURN_OFFSETS_RAD = (0.0, 0.3, 0.3, 0.3)  # Sec. 6.2
 
 
-class Swim(base.Task):
+class Swim(CPGTask):
     """Free swimming; reward = speed along the heading (m/s), or yaw rate with ``reward='yaw_rate'``."""
 
     def __init__(self, n_lags: int = 3, freq_hz: float = 1.0, amp_rad: float = 0.3, offsets_rad=0.0,
                  initial_lag_rad=None, reward: str = "speed", random=None):
-        super().__init__(random=random)
+        super().__init__(n_lags, freq_hz, amp_rad, offsets_rad, initial_lag_rad, random)
         if reward not in ("speed", "yaw_rate"):
             raise ValueError("reward must be 'speed' or 'yaw_rate'")
-        self.n_lags, self.freq_hz, self.amp_rad, self.offsets_rad = int(n_lags), freq_hz, amp_rad, offsets_rad
-        self.initial_lag_rad, self.reward = initial_lag_rad, reward
-
-    def action_spec(self, physics):
-        return specs.BoundedArray((self.n_lags,), np.float64, -np.pi, np.pi, name="psi_rad")
-
-    def _lags(self, action, physics):
-        a = np.clip(np.asarray(action, float), -np.pi, np.pi)
-        return np.broadcast_to(a, (physics.n_joints - 1,)) if a.size == 1 else a
-
-    def initialize_episode(self, physics):
-        lag = (self.random.uniform(0.0, np.pi / 2, size=self.n_lags) if self.initial_lag_rad is None
-               else np.full(self.n_lags, float(self.initial_lag_rad)))
-        physics.reset_cpg(psi_rad=self._lags(lag, physics), freq_hz=self.freq_hz, amp_rad=self.amp_rad,
-                          offset_rad=self.offsets_rad)
-        super().initialize_episode(physics)
-
-    def before_step(self, action, physics):
-        physics.cpg.set(psi_rad=self._lags(action, physics))
+        self.reward = reward
 
     def get_observation(self, physics):
         obs = collections.OrderedDict()

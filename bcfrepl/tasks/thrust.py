@@ -21,10 +21,9 @@ import collections
 
 import numpy as np
 from dm_control.rl import control
-from dm_control.suite import base
-from dm_env import specs
 
 from . import reward
+from .base import CPGTask
 from .physics import BCFPhysics
 
 _DEFAULT_CYCLES = 4  # episode length in tail beats
@@ -33,7 +32,7 @@ _DEFAULT_CYCLES = 4  # episode length in tail beats
 _CONTROL_CYCLES = 1
 
 
-class Thrust(base.Task):
+class Thrust(CPGTask):
     """Force tracking on the mount.
 
     Args:
@@ -46,31 +45,15 @@ class Thrust(base.Task):
 
     def __init__(self, target_force_N=1.8, n_lags: int = 3, freq_hz: float = 1.0, amp_rad: float = 0.3,
                  offsets_rad=0.0, initial_lag_rad=None, random=None):
-        super().__init__(random=random)
+        super().__init__(n_lags, freq_hz, amp_rad, offsets_rad, initial_lag_rad, random)
         self.target_range = (tuple(float(x) for x in target_force_N) if np.ndim(target_force_N)
                              else (float(target_force_N),) * 2)
         self.target_force_N = self.target_range[0]
-        self.n_lags, self.freq_hz, self.amp_rad, self.offsets_rad = int(n_lags), freq_hz, amp_rad, offsets_rad
-        self.initial_lag_rad = initial_lag_rad
-
-    def action_spec(self, physics):
-        return specs.BoundedArray((self.n_lags,), np.float64, -np.pi, np.pi, name="psi_rad")
-
-    def _lags(self, action, physics):
-        a = np.clip(np.asarray(action, float), -np.pi, np.pi)
-        return np.broadcast_to(a, (physics.n_joints - 1,)) if a.size == 1 else a
 
     def initialize_episode(self, physics):
         lo, hi = self.target_range
         self.target_force_N = float(self.random.uniform(lo, hi)) if hi > lo else lo
-        lag = (self.random.uniform(0.0, np.pi / 2, size=self.n_lags) if self.initial_lag_rad is None
-               else np.full(self.n_lags, float(self.initial_lag_rad)))
-        physics.reset_cpg(psi_rad=self._lags(lag, physics), freq_hz=self.freq_hz, amp_rad=self.amp_rad,
-                          offset_rad=self.offsets_rad)
-        super().initialize_episode(physics)
-
-    def before_step(self, action, physics):
-        physics.cpg.set(psi_rad=self._lags(action, physics))
+        super().initialize_episode(physics)  # then the initial lags, from the same random state
 
     def measured_force(self, physics) -> float:
         """F_a: cycle-mean force magnitude; signed by mean thrust for a negative target."""
