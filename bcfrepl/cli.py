@@ -61,6 +61,20 @@ def _params(spec: str, fluid: str | None = None, sets: list[str] | None = None):
     return p
 
 
+def params_spec(args) -> str:
+    """--params, or, when --fluid/--set change it, the path of a parameter file holding the
+    resolved set (under data/cache/params/, named by its digest), so that runs, logs and
+    resumed trainings can name it as a string."""
+    fluid, sets = getattr(args, "fluid", None), getattr(args, "set", None)
+    if fluid is None and not sets:
+        _params(args.params)  # validate
+        return args.params
+    from . import paths
+    from .params import save_params
+    p = _params(args.params, fluid, sets)
+    return str(save_params(p, paths.CACHE / "params" / f"{p.name}-{p.digest()}.json"))
+
+
 def add_params_args(parser) -> None:
     """--params, --fluid and --set, shared by every command that simulates."""
     parser.add_argument("--params", default="default", help="parameter set: default | calibrated | uncalibrated | FILE.json")

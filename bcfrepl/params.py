@@ -287,3 +287,13 @@ def load_params(spec: "str | Path | RobotParams | None" = None, **overrides) -> 
     if overrides:
         params = params.replace(**overrides)
     return params
+
+
+def save_params(p: RobotParams, path: "str | Path") -> Path:
+    """Write ``p`` as a parameter file: base 'uncalibrated' plus every value that differs."""
+    ref = UNCALIBRATED.to_dict()
+    values = {k: v for k, v in p.to_dict().items() if v != ref[k] and k != "name"}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"base": "uncalibrated", "name": p.name, "values": values}, indent=1) + "\n")
+    return path

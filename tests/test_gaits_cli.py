@@ -61,3 +61,21 @@ def test_cli_bad_input_one_line_before_simulating(args, word):
     assert len(lines) == 1 and word in lines[0], p.stderr
     assert "Traceback" not in p.stderr and p.stdout == ""
     assert time.perf_counter() - t0 < 20
+
+
+def test_fluid_and_set_reach_every_simulating_command(tmp_path):
+    """--fluid ebt and --set change the physics of `gait` and of the rig's twin, and the trial
+    log records the resolved parameters."""
+    qs = json.loads(_cli("gait", "--psi", "0.9", "--json").stdout)
+    ebt = json.loads(_cli("gait", "--psi", "0.9", "--fluid", "ebt", "--json").stdout)
+    heavy = json.loads(_cli("gait", "--psi", "0.9", "--set", "big_head_mass_kg=0.45", "--json").stdout)
+    assert ebt["mean_force_N"] != qs["mean_force_N"] and heavy["speed_cm_s"] != qs["speed_cm_s"]
+    out = tmp_path / "t.mcap"
+    p = _cli("rig", "run", "thrust", "--gait", "anguilliform", "--seconds", "2", "--fluid", "ebt", "--quiet",
+             "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    from bcfrepl.logs import read_log
+    md = read_log(out).metadata
+    assert '"fluid_model": "ebt"' in json.dumps(md)
+    bad = _cli("rig", "run", "thrust", "--gait", "anguilliform", "--seconds", "1", "--set", "nope=1", "--out", str(out))
+    assert bad.returncode == 2 and "--set" in bad.stderr

@@ -5,6 +5,7 @@ import json
 import math
 import sys
 
+from ..cli import add_params_args, params_spec
 from ..errors import UsageError
 
 
@@ -12,7 +13,7 @@ def cmd_run(args) -> int:
     from .devices import HardwareNotImplemented
     from .trials import TrialSpec, default_out, run_trial
     spec = TrialSpec(kind=args.kind, gait=args.gait or "", freq_hz=args.freq, seconds=args.seconds,
-                     control_hz=args.control_hz, seed=args.seed, params=args.params,
+                     control_hz=args.control_hz, seed=args.seed, params=params_spec(args),
                      switch_to=args.switch_to or "", switch_at_s=args.switch_at if args.switch_at is not None else math.inf,
                      realtime=args.realtime)
     if args.switch_to and args.switch_at is None:
@@ -77,7 +78,7 @@ def register(sub) -> None:
     r.add_argument("--seconds", type=float, default=10.0, help="trial duration in s (default 10)")
     r.add_argument("--control-hz", type=float, default=100.0, help="control rate in Hz (default 100)")
     r.add_argument("--seed", type=int, default=0, help="seed of the twin's sensor noise (default 0)")
-    r.add_argument("--params", default="default", help="parameter set of the twin (default | uncalibrated | FILE.json)")
+    add_params_args(r)
     r.add_argument("--switch-to", default=None, help="switch to this gait mid-trial ...")
     r.add_argument("--switch-at", type=float, default=None, help="... at this many seconds after the start")
     r.add_argument("--realtime", action="store_true", help="pace the twin at wall-clock speed")

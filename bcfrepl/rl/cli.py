@@ -10,6 +10,7 @@ import math
 import time
 from pathlib import Path
 
+from ..cli import add_params_args, params_spec
 from ..errors import UsageError
 
 
@@ -60,7 +61,7 @@ def cmd_train(args) -> int:
         if args.target is None:
             raise UsageError("--target: required (a force in N, or LOW:HIGH for one goal-conditioned policy)")
         target = _target(args.target)
-        config = _train_config(target, args.profile, args.seed, args.n_lags, args.params)
+        config = _train_config(target, args.profile, args.seed, args.n_lags, params_spec(args))
         tag = f"{target[0]:g}" if target[0] == target[1] else f"{target[0]:g}-{target[1]:g}"
         out = Path(args.out) if args.out else Path("runs") / f"thrust__{tag}N__{args.profile}__seed{args.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
         if (out / CHECKPOINT).exists():
@@ -127,7 +128,7 @@ def register(sub) -> None:
     t.add_argument("--profile", default="quick", help="smoke | quick (stop at 5 %%) | full (stop at 1 %%)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--n-lags", type=int, default=1, help="1: one lag shared by the joint pairs; 3: one each")
-    t.add_argument("--params", default="default", help="parameter set: default | uncalibrated | FILE.json")
+    add_params_args(t)
     t.add_argument("--out", help="run directory (default runs/thrust__...)")
     t.add_argument("--resume", metavar="DIR", help="continue a killed run from its last checkpoint")
     t.add_argument("--json", action="store_true", help="print the summary as one JSON object")
