@@ -70,7 +70,7 @@ axs[1].legend(fontsize=7)
 axs[0].invert_yaxis()
 fig.suptitle("What limits speed: each factor at the quasi-steady model's trained lags (dotted: force targets)")
 fig.tight_layout()
-fig.savefig(paths.FIGURES / "fig08a_speed_limits_factors.png", dpi=120)
+fig.savefig(paths.FIGURES / "fig_speed_limits_factors.png", dpi=120)
 
 # %% [markdown]
 # ## Speed over 0.7 - 1.6 Hz for the quasi-steady, EBT and defensible models (Sec. 6.1)
@@ -91,21 +91,20 @@ if profile != "smoke":
     axs[0].set_ylabel("speed (cm/s)")
     axs[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(paths.FIGURES / "fig08b_speed_limits_frequency.png", dpi=120)
+    fig.savefig(paths.FIGURES / "fig_speed_limits_frequency.png", dpi=120)
     sw.pivot_table(index=["gait", "freq_hz"], columns="variant", values="speed_cm_s").round(1)
 
 # %% [markdown]
-# ## The held-out table, one column per model (full profile)
+# ## The held-out table, one column per model
 #
 # `data/params/calibrated_ebt.json` is the calibration refitted under the defensible combination
-# (`bcfrepl.fluid.study.calibrate_ebt`); the default calibration is left alone.
+# (`bcfrepl.fluid.study.calibrate_ebt`); the default calibration is left alone. The same
+# studies feed the replication table of notebook 07.
 
 # %%
-if profile == "full":
-    from bcfrepl import replication
-    from bcfrepl.params import load_params
-    models = {"quasi-steady": "default", "EBT (calibrated_ebt)": str(study.CALIBRATED_EBT_PATH)}
-    studies = {k: cached("replication_study", {"params": load_params(v).to_dict()},
-                         lambda v=v: replication.study(load_params(v))) for k, v in models.items()}
-    table = replication.held_out_table(studies)
-    table
+from bcfrepl import replication
+
+_, _models, studies = replication.results_context(profile)
+table = replication.held_out_table(studies)
+(paths.FIGURES / "table_held_out_per_fluid_model.md").write_text(table.round(3).to_markdown(index=False))
+table.round(3)
