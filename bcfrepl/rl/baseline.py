@@ -2,10 +2,16 @@
 
 Same task, reward and TRPO as the DRL + CPG gaits: r = -(F_d - F_a)^2 with F_a the
 mean |F| over the last 1 s (the cycle of the 1 Hz training frequency). What changes:
-the action is the four joint angles, held for one control step of ``control_timestep_s``
-(50 ms: 20 Hz, a servo-bus rate; the paper gives none), and the observation adds the
-joint angles and velocities to the measured lags and F_d (without an oscillator the
-policy must read the state of its body to produce a rhythm). Episodes are 3 s
+the action is the four joint-angle targets, held for one control step of
+``control_timestep_s`` (50 ms: 20 Hz, a servo-bus rate; the paper gives none), and each
+servo's command moves towards its target at most at the servo's speed (6 rad/s, a 15 kg cm
+hobby servo at no load; ``EnvConfig.servo_speed_rad_s``): the command is continuous, as a
+real servo's shaft is, and a random early policy cannot jerk the body by 2.4 rad in one
+2 ms step (holding the raw target as the command did, and went numerically unstable). A
+1 Hz, 0.3 rad sine needs 1.9 rad/s at most, so the limit does not forbid the CPG's gaits;
+it forbids only steps. The observation adds the joint angles, velocities and the current
+servo commands to the measured lags and F_d (without an oscillator the policy must read
+the state of its body, and of its servos, to produce a rhythm). Episodes are 3 s
 (60 decisions), gamma 0.99 over them.
 
 What is measured (``run_baseline``), per target, on the deterministic policy:
@@ -17,6 +23,21 @@ What is measured (``run_baseline``), per target, on the deterministic policy:
   only handle is its control rate. We run it with the control step scaled by
   1/0.7 ... 1/1.6 (the frequencies of Sec. 6.1) and report the tail-beat frequency and
   F_a that result, beside the DRL + CPG policy where the frequency is one CPG parameter.
+
+Measured (quick profile: 60 iterations, 32 envs, delta 0.001, seed 0; ``bcfrepl baseline
+--targets 1.8,3.0 --profile quick --json``, 41 s and 47 s of training under load): the
+rate-limited servos kept every run stable (no NaN, forces < 20 N), but no gait emerges.
+The *stochastic* policy (std 0.5 rad on the targets, every 50 ms) makes the largest force
+(mean F_a ~6 N by jitter, return -1253 for 1.8 N); its deterministic mean drifts from
+0.1 N to ~2.6 - 2.9 N during training and is 2.86 N for F_d = 1.8 N (59 % error) and
+3.14 N for 3.0 N (4.7 %, with its training-time evaluation at 2.31 N: not converged).
+Its motion is no travelling wave: joint amplitudes 0.13 - 0.26 rad, "lags" of the first
+harmonic (0.66, 0.46, -1.67) and (1.49, -2.36, 0.55) rad, tail-beat 1.9 Hz and 0.73 Hz from
+an irregular fin motion. Changing its clock after training (control step x 1/0.7 ...
+1/1.6) does not change a frequency: the tail beat jumps (6.9 / 1.9 / 0.50 / 0.59 Hz and
+0.51 / 0.73 / 3.4 / 2.8 Hz) and F_a with it (2.4 - 3.5 N, 2.6 - 5.3 N). With the CPG the
+frequency is one parameter and the learned lag is kept (``bcfrepl eval --freq``).
+The full profile (300 iterations) was not run here.
 """
 from __future__ import annotations
 
@@ -53,7 +74,7 @@ def rollout_direct(actor, config: TrainConfig, target_N: float, seconds: float =
     env = ThrustEnv(c.with_(n_envs=1, episode_steps=10 ** 6, control_timestep_s=dt_ctrl, log_joint_cmd=True), seed=0)
     env.fixed_targets = np.array([target_N])
     td = env.reset()
-    mids, heads, forces, cmds = [], [], [], []
+    mids, heads, forces, cmds, qs = [], [], [], [], []
     for _ in range(n):
         td["action"] = deterministic_action(actor, td)
         env._apply_action(td["action"].double().numpy())
@@ -66,6 +87,7 @@ def rollout_direct(actor, config: TrainConfig, target_N: float, seconds: float =
         heads.append(tr.head_xy_m[0])
         forces.append(tr.mount_force_N[0])
         cmds.append(cmd[0])
+        qs.append(tr.joint_pos_rad[0])
     mid = np.concatenate(mids)
     F = np.concatenate(forces)
     t = env.dt_s * (np.arange(len(F)) + 1)
@@ -73,10 +95,14 @@ def rollout_direct(actor, config: TrainConfig, target_N: float, seconds: float =
     ml = kin.Midline(t[last], mid[last], np.array(midline_arclength_m(env.params)),
                       np.concatenate(heads)[last])
     q = np.concatenate(cmds)[last]
+    qpos = np.concatenate(qs)[last]
+    fhz = float(kin.tail_beat_frequency(ml))
+    lags = kin.phase_lags(qpos, t[last], fhz).tolist() if np.isfinite(fhz) and fhz > 0 else None
     return {"target_N": float(target_N), "time_scale": time_scale,
             "force_N": float(np.sqrt((F[t > seconds - 1.0] ** 2).sum(-1)).mean()),
-            "tail_beat_hz": float(kin.tail_beat_frequency(ml)),
-            "joint_cmd_std_rad": np.std(q, axis=0).tolist()}
+            "tail_beat_hz": fhz, "lags_rad": lags,
+            "joint_cmd_std_rad": np.std(q, axis=0).tolist(),
+            "joint_amp_rad": (0.5 * (qpos.max(0) - qpos.min(0))).tolist()}
 
 
 def run_baseline(targets=(1.8, 2.5), profile: str = "quick", seed: int = 0, out_dir="runs/baseline",
@@ -92,9 +118,10 @@ def run_baseline(targets=(1.8, 2.5), profile: str = "quick", seed: int = 0, out_
         base = rows[list(time_scales).index(1.0)] if 1.0 in time_scales else rows[0]
         out["per_target"].append({
             "target_N": float(t), "train_wall_s": s["wall_s"], "iterations": s["iterations"],
-            "final_return": s.get("eval_force_N"), "force_N": base["force_N"],
+            "train_eval_force_N": s.get("eval_force_N"), "force_N": base["force_N"],
             "rel_error": abs(base["force_N"] - t) / abs(t), "tail_beat_hz": base["tail_beat_hz"],
-            "joint_cmd_std_rad": base["joint_cmd_std_rad"],
+            "joint_cmd_std_rad": base["joint_cmd_std_rad"], "joint_amp_rad": base["joint_amp_rad"],
+            "lags_rad": base["lags_rad"],
             "frequency_change": [{"policy_clock_x": 1 / r["time_scale"], "tail_beat_hz": r["tail_beat_hz"],
                                   "force_N": r["force_N"]} for r in rows]})
     return out

@@ -39,6 +39,28 @@ Tasks:
   per-iteration evaluation for its stopping rule, which sb3 has no counterpart of). Evaluation: the deterministic
   decision from rest at the fixed initial lag of ``train.make_eval_env``; return
   -(F_d - F_a)^2 (N^2), F_a reported beside it.
+
+Measured (2 shared cores under other developers' load, load average ~2.5; seeds 0, 1, 2;
+``python -c "from bcfrepl.rl.bench import bench_sb3; bench_sb3()"``, 256 s in all):
+
+================== ======= =============== ============ ========= ========
+task                steps   return ours     return sb3   wall ours  wall sb3
+================== ======= =============== ============ ========= ========
+Pendulum-v1 32x64   65536   -419            -531         5.5 s     5.6 s
+Pendulum-v1 8x256   65536   -201            -517         9.6 s     7.1 s
+thrust 1.8 N        1920    -0.0039 (3.5 %) -0.00044     27.5 s    26.4 s
+                                            (1.2 %)
+================== ======= =============== ============ ========= ========
+
+Ours matches or beats the reference's return on Pendulum (per seed -587/-419/-201 vs
+-639/-531/-516 and -561/-201/-188 vs -508/-517/-577) but not on thrust at this budget
+(F_a 1.74/1.91/1.79 N vs 1.82/1.73/1.78 N: both still oscillate around 1.8 N after 60
+iterations at delta 0.001; ours overshoots more). Wall time: even with 32 envs (sb3 1.03x
+ours, within noise; 1.19x in an earlier quieter run), sb3 faster with 8 envs (ours 1.35x
+longer: TorchRL's per-step cost, ~0.7 ms per Collector step against 0.02 ms of Pendulum
+physics for 8 envs), even on thrust (physics-bound: ~85 % of the time in
+``mujoco.batch``). So the issue's "ours beats its wall time" holds only where the batch
+is wide enough to amortise TorchRL's step; it is not met on thrust or with 8 envs.
 """
 from __future__ import annotations
 
