@@ -10,7 +10,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: help venv test test-all figures bench lock native readme report clean distclean
+.PHONY: help venv test test-all figures notebooks bench lock native readme report clean distclean
 
 help:
 	@echo "make figures [PROFILE=quick|full]  run every notebook with papermill, write figures/"
@@ -28,6 +28,7 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -c "import torch, sys; sys.exit('CUDA torch installed; the lock must pin the CPU build' if torch.version.cuda else 0)"
 	$(PY) -c "from bcfrepl import native; native.build('cpg', force=True)"
 	$(PY) -c "from bcfrepl.fluid import plugin_library; plugin_library(force=True)"
+	$(PY) -m bcfrepl.notebooks sync >/dev/null
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -44,6 +45,9 @@ test-all: $(STAMP)
 
 figures: $(STAMP)
 	$(PY) -m bcfrepl.notebooks run --profile $(PROFILE)
+
+notebooks: $(STAMP)
+	$(PY) -m bcfrepl.notebooks sync
 
 bench: $(STAMP)
 	$(PY) -m bcfrepl.bench
