@@ -89,7 +89,7 @@ class Trace:
     def head_xaxis(self) -> np.ndarray:
         return self.layout.get(self.sensordata, "head_xaxis")
 
-    @property
+    @cached_property
     def mount_force_N(self) -> np.ndarray:
         """Force the robot exerts on the mount, world frame (x forward), (B, T, 2).
 
@@ -100,7 +100,7 @@ class Trace:
         return -np.concatenate([self.layout.get(self.sensordata, "loadcell_x"),
                                 self.layout.get(self.sensordata, "loadcell_y")], axis=-1)
 
-    @property
+    @cached_property
     def heading_rad(self) -> np.ndarray:
         """Head yaw from its x axis, unwrapped over time, (B, T)."""
         return np.unwrap(np.arctan2(self.head_xaxis[..., 1], self.head_xaxis[..., 0]), axis=-1)
