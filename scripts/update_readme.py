@@ -50,6 +50,8 @@ def bench_block() -> str | None:
     b = json.loads(f.read_text())
     lines = [f"Measured {b.get('date', '')} on {b.get('cores', '?')} cores (`make bench`):", ""]
     for k, v in b.get("lines", {}).items():
+        if str(v).startswith(("{", "[", "/")) or len(str(v)) > 400:
+            continue  # raw records of the plugins' bench() are kept in build/bench.json only
         lines.append(f"- **{k}**: {v}")
     return "\n".join(lines)
 
