@@ -102,7 +102,7 @@ def main(argv=None) -> int:
 
     from . import paths
     print(f"bcfrepl bench on {os.cpu_count()} cores, mujoco {mujoco.__version__} (medians of repeated, interleaved runs)")
-    lines = {}
+    lines, records = {}, {}
     r = bench_task_vs_raw()
     lines["thrust task through dm_control vs raw MuJoCo"] = (
         f"{r['task_steps_per_s']:,.0f} vs {r['raw_steps_per_s']:,.0f} physics steps/s (one native rollout of the "
@@ -124,11 +124,16 @@ def main(argv=None) -> int:
             raise
         print(f"\n[{modname}]", flush=True)
         out = mod.bench()
-        if isinstance(out, dict):
-            lines.update({f"{modname}: {k}": str(v) for k, v in out.items()})
+        if isinstance(out, dict):  # one compact line per package; nested records stay in "records"
+            flat = [f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in out.items()
+                    if isinstance(v, (int, float, str)) and not str(v).startswith("/")]
+            if flat:
+                lines[modname] = ", ".join(flat)
+            records[modname] = out
     paths.ensure(paths.BUILD)
     (paths.BUILD / "bench.json").write_text(json.dumps(
-        {"date": time.strftime("%Y-%m-%d"), "cores": os.cpu_count(), "lines": lines}, indent=1))
+        {"date": time.strftime("%Y-%m-%d"), "cores": os.cpu_count(), "lines": lines, "records": records}, indent=1,
+        default=str))
     return 0
 
 
