@@ -82,3 +82,22 @@ for t, r in results.items():
 table = pd.DataFrame(rows)
 table.to_csv(paths.FIGURES / "sec5_1_trpo_gaits.csv", index=False)
 table
+
+# %% [markdown]
+# ## The algorithm on a standard task, against sb3-contrib's TRPO
+# Same environment steps and hyperparameters on both sides (`bcfrepl/rl/compare_sb3.py`);
+# Pendulum-v1 here (the thrust task too in `make bench`). Quick: one seed; full: three.
+
+# %%
+from bcfrepl.rl.compare_sb3 import compare
+
+seeds = {"smoke": (0,), "quick": (0,), "full": (0, 1, 2)}[profile]
+budget = {"smoke": {"Pendulum-v1": 4096}, "quick": None, "full": None}[profile]
+cmp = cached("trpo_vs_sb3", {"seeds": seeds, "budget": budget},
+             lambda: compare(tasks=("Pendulum-v1",), seeds=seeds, budget_steps=budget, progress=False))
+sb3_table = pd.DataFrame([{"task": s["task"], "env steps": s["ours"]["env_steps"],
+                           "return ours": s["ours"]["median_return"], "return sb3-contrib": s["sb3-contrib"]["median_return"],
+                           "wall ours (s)": s["ours"]["median_wall_s"], "wall sb3-contrib (s)": s["sb3-contrib"]["median_wall_s"]}
+                          for s in cmp["summary"]])
+(paths.FIGURES / "table_trpo_vs_sb3.md").write_text(sb3_table.round(3).to_markdown(index=False))
+sb3_table
