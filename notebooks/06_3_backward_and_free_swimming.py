@@ -72,19 +72,23 @@ fig.savefig(paths.FIGURES / "fig09_backward.png", dpi=110)
 
 # %% [markdown]
 # ## Fig. 10: stills of free swimming at 1 Hz (quasi-steady model), three moments each
+# The overhead camera follows the robot; the distance swum since the start is in each title.
 
 # %%
 p = MODELS["quasi-steady"]
 st = studies["quasi-steady"]
 modes = {g: (st["psi_rad"][g], None) for g in GAITS}
 modes["backward"] = (st["backward"]["psi_rad"][0], "small")
-times = (4.0, 6.0, 8.0) if profile != "smoke" else (1.0, 2.0)
+times = (4.0, 6.25, 8.5) if profile != "smoke" else (1.0, 2.25)  # different phases of the beat
 fig, axes = plt.subplots(len(modes), 1, figsize=(12, 2.6 * len(modes)))
 for ax, (mode, (psi, head)) in zip(axes, modes.items()):
     pp = p.replace(head=head) if head else p
-    ims = snapshots(pp, "swim", psi_rad=psi, times_s=times, width=480, height=270, camera="top")
+    ims = snapshots(pp, "swim", psi_rad=psi, times_s=times, width=480, height=270, camera="top_track")
+    tr = traces([Gait.make(psi, 1.0, head=head)], p, "swim", cycles=int(max(times)) + 1, config=cfg)[0]
+    x = [100 * np.interp(t, tr["time_s"], tr["midline"].head_xy_m[:, 0]) for t in times]
     ax.imshow(np.concatenate(ims, axis=1))
-    ax.set_title(f"{mode}: psi = {psi:.2f} rad, t = {', '.join(f'{t:g}' for t in times)} s (fixed camera)")
+    ax.set_title(f"{mode}: psi = {psi:.2f} rad; " + "; ".join(f"t = {t:g} s: head at x = {xi:+.0f} cm"
+                                                             for t, xi in zip(times, x)) + " (camera follows)")
     ax.axis("off")
 fig.tight_layout()
 fig.savefig(paths.FIGURES / "fig10_free_swimming_stills.png", dpi=100)
