@@ -4,7 +4,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
 
 from bcfrepl.gaits import EvalConfig, Gait, evaluate, evaluate_one

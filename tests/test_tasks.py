@@ -1,11 +1,10 @@
 """dm_control tasks: spec conformance and determinism over every registered task, the mount,
 the force sign, agreement with the batch physics core, timestep convergence."""
-import mujoco
 import numpy as np
 import pytest
 
 from bcfrepl import tasks
-from bcfrepl.gaits import EvalConfig, Gait, evaluate
+from bcfrepl.gaits import Gait, evaluate
 from bcfrepl.params import load_params
 from bcfrepl.sim import BatchSim
 

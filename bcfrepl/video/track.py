@@ -24,7 +24,7 @@ Output per frame, pixel coordinates (OpenCV convention): :class:`FrameTrack`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
