@@ -76,7 +76,7 @@ def first_harmonic(signal: np.ndarray, time_s: np.ndarray, freq_hz: float) -> np
     Y = np.moveaxis(np.asarray(signal, float), -1, 0).reshape(len(t), -1)
     n = len(t)
     dt = (t[-1] - t[0]) / (n - 1) if n > 1 else 0.0
-    if n > 2 and np.allclose(np.diff(t), dt, rtol=1e-9, atol=1e-12):
+    if n > 2 and np.ptp(np.diff(t)) <= 1e-9 * max(dt, 1e-12):
         # uniform sampling (the simulation, the rig): a cached projector on relative time,
         # the phase shifted back by w t0 afterwards
         P = _projector(n, round(dt, 15), float(freq_hz))
