@@ -34,7 +34,7 @@ import numpy as np
 
 from . import paths
 from .gaits import EvalConfig, Gait, evaluate
-from .params import RobotParams, load_params
+from .params import RobotParams, load_params, save_params
 
 CALIBRATED_PATH = paths.DATA / "params" / "calibrated.json"
 FIT_REPORT_PATH = paths.DATA / "params" / "calibration_report.json"
@@ -173,15 +173,9 @@ def write_calibrated(result: dict, cal: Calibration = Calibration(), path: Path 
     """Write the fitted set as a parameter file (base uncalibrated + every changed value)."""
     base = calibrated_base()
     p = cal.apply(result["best_x"], base)
-    ref = load_params("uncalibrated").to_dict()
-    values = {k: v for k, v in p.to_dict().items() if v != ref[k] and k != "name"}
-    doc = {"base": "uncalibrated", "name": "calibrated",
-           "provenance": {"fitted": result["free"], "targets": result["targets"],
-                          "declared": CALIBRATED_BASE_OVERRIDES, "by": "bcfrepl.calibrate.fit",
-                          "date": time.strftime("%Y-%m-%d")},
-           "values": values}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(doc, indent=2) + "\n")
+    save_params(p, path, provenance={"fitted": result["free"], "targets": result["targets"],
+                                     "declared": CALIBRATED_BASE_OVERRIDES, "by": "bcfrepl.calibrate.fit",
+                                     "date": time.strftime("%Y-%m-%d")})
     FIT_REPORT_PATH.write_text(json.dumps(result, indent=2, default=float) + "\n")
     return p
 

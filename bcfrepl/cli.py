@@ -108,16 +108,20 @@ def _gait_from_args(args, params):
     return g
 
 
+def emit(result: dict, as_json: bool, width: int = 28) -> None:
+    """Print a result dict: one JSON object, or one aligned `key value` line per entry."""
+    if as_json:
+        print(json.dumps(result, allow_nan=True))
+    else:
+        for k, v in result.items():
+            print(f"{k:{width}s} {v}")
+
+
 def cmd_gait(args) -> int:
     from .gaits import EvalConfig, evaluate_one
     params = _params(args.params, args.fluid, args.set)
     gait = _gait_from_args(args, params)
-    res = evaluate_one(gait, params, EvalConfig())
-    if args.json:
-        print(json.dumps(res, allow_nan=True))
-    else:
-        for k, v in res.items():
-            print(f"{k:28s} {v}")
+    emit(evaluate_one(gait, params, EvalConfig()), args.json)
     return 0
 
 

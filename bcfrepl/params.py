@@ -289,11 +289,16 @@ def load_params(spec: "str | Path | RobotParams | None" = None, **overrides) -> 
     return params
 
 
-def save_params(p: RobotParams, path: "str | Path") -> Path:
-    """Write ``p`` as a parameter file: base 'uncalibrated' plus every value that differs."""
+def save_params(p: RobotParams, path: "str | Path", provenance: dict | None = None) -> Path:
+    """Write ``p`` as a parameter file: base 'uncalibrated' plus every value that differs
+    (and, when given, a ``provenance`` record: who made it, from what)."""
     ref = UNCALIBRATED.to_dict()
     values = {k: v for k, v in p.to_dict().items() if v != ref[k] and k != "name"}
+    doc = {"base": "uncalibrated", "name": p.name}
+    if provenance is not None:
+        doc["provenance"] = provenance
+    doc["values"] = values
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"base": "uncalibrated", "name": p.name, "values": values}, indent=1) + "\n")
+    path.write_text(json.dumps(doc, indent=2) + "\n")
     return path

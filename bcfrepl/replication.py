@@ -162,7 +162,6 @@ def held_out_table(studies: dict) -> pd.DataFrame:
 def models(include_uncalibrated: bool = False) -> dict:
     """Parameter sets compared in the results notebooks: the calibrated quasi-steady model and,
     when bcfrepl.fluid exists, the elongated-body model (its own calibration file when present)."""
-    from .params import PRESETS
     out = {}
     if include_uncalibrated:
         out["uncalibrated"] = load_params("uncalibrated")
@@ -174,7 +173,6 @@ def models(include_uncalibrated: bool = False) -> dict:
         out["elongated-body"] = (load_params(f) if f.exists() else load_params("calibrated", fluid_model="ebt"))
     except ModuleNotFoundError:
         pass
-    _ = PRESETS
     return out
 
 

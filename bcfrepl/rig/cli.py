@@ -1,11 +1,10 @@
 """``bcfrepl rig run | gaits | analyze``: the paper's hardware experiments (Sec. 5.2, 6) on a backend."""
 from __future__ import annotations
 
-import json
 import math
 import sys
 
-from ..cli import add_params_args, params_spec
+from ..cli import add_params_args, emit, params_spec
 from ..errors import UsageError
 
 
@@ -57,11 +56,7 @@ def cmd_analyze(args) -> int:
         s = summarize(args.file)
     except ValueError as e:
         raise UsageError(str(e)) from None
-    if args.json:
-        print(json.dumps(s, allow_nan=True))
-    else:
-        for k, v in s.items():
-            print(f"{k:26s} {v}")
+    emit(s, args.json, width=26)
     return 0
 
 

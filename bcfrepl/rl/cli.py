@@ -10,7 +10,7 @@ import math
 import time
 from pathlib import Path
 
-from ..cli import add_params_args, params_spec
+from ..cli import add_params_args, emit, params_spec
 from ..errors import UsageError
 
 
@@ -70,7 +70,7 @@ def cmd_train(args) -> int:
         run = out
     s.pop("actor", None)
     s["run_dir"] = str(run)
-    print(json.dumps(s) if args.json else "\n".join(f"{k:24s} {v}" for k, v in s.items()))
+    emit(s, args.json, width=24)
     return 0
 
 
