@@ -180,12 +180,11 @@ class CPG:
 
 
 def _bcast(value, shape, n):
+    """``value`` checked to have ``n`` (or 1) values per robot; the assignment broadcasts it to ``shape``."""
     v = np.asarray(value, float)
-    if v.ndim == 0:
-        return np.broadcast_to(v, shape)
-    if v.shape[-1] not in (n, 1):
+    if v.ndim and v.shape[-1] not in (n, 1):
         raise ValueError(f"expected {n} values per robot, got shape {v.shape}")
-    return np.broadcast_to(v, shape)
+    return v
 
 
 def locked_lags(phase: np.ndarray) -> np.ndarray:

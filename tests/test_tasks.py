@@ -138,3 +138,58 @@ def test_physics_accessors():
     np.testing.assert_allclose(ph.joint_lags(), 1.0, atol=0.15)
     assert ph.head_xy()[0] > 0.02  # swam forward at psi = 1
     assert ph.head_velocity_local().shape == (2,) and np.isfinite(ph.yaw_rate())
+
+
+def test_step_leaves_data_at_the_final_state():
+    """BCFPhysics.step relies on one-thread mujoco.rollout stepping its MjData in place."""
+    import mujoco
+    from mujoco import rollout as mj_rollout
+    env = tasks.load("thrust", task_kwargs={"random": 0, "initial_lag_rad": 0.7})
+    env.reset()
+    ph = env.physics
+    m, d = ph.model.ptr, ph.data.ptr
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    s0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, s0, spec)
+    cpg_state = ph.cpg.state.copy()
+    ph.step(300)
+    s1 = np.empty_like(s0)
+    mujoco.mj_getState(m, d, s1, spec)
+    # the same chunk recomputed on a separate MjData, recording every state
+    ph.cpg.state[...] = cpg_state
+    cmds = ph.cpg.rollout(300, ph.timestep())
+    ctrl = np.zeros((1, 300, m.nu))
+    ctrl[0, :, :4] = cmds[0]
+    states, _ = mj_rollout.rollout(m, mujoco.MjData(m), s0[None], ctrl)
+    np.testing.assert_array_equal(s1, states[0, -1])
+    assert s1[0] == pytest.approx(d.time) and d.time > 0.5
+
+
+@pytest.mark.parametrize("control_s,target", [(1.0, 1.8), (0.5, -1.0), (1.5, 3.0)])
+def test_last_cycle_quantities_equal_the_reference_functions(control_s, target):
+    """The fused last-cycle F_a and lags equal tasks.reward's reference functions on the history,
+    whether the cycle is one chunk (control step = 1 beat) or spans chunks."""
+    from bcfrepl.tasks import reward
+    env = tasks.load("thrust", task_kwargs={"random": 0, "target_force_N": target, "control_timestep_s": control_s,
+                                            "time_limit_s": 10.0})
+    env.reset()
+    rng = np.random.default_rng(1)
+    ph = env.physics
+    for _ in range(4):
+        env.step(rng.uniform(0.2, 1.2, 3))
+        t, sd = ph.history()
+        q = np.stack([ph.layout.get(sd, f"q{i + 1}")[:, 0] for i in range(4)], -1)
+        ref_lags = reward.joint_lags_rad(q, t, 1.0, ph.timestep())
+        np.testing.assert_allclose(ph.joint_lags(), ref_lags, rtol=0, atol=1e-12)
+        F = ph.mount_force_history()
+        for signed in (False, True):
+            assert ph.cycle_mean_force(signed) == pytest.approx(float(reward.cycle_mean_force_N(F, signed)), abs=1e-12)
+    assert np.abs(ref_lags).max() > 0.1  # a real signal, not zeros
+
+
+def test_swim_mount_has_no_load_cell():
+    env = tasks.load("swim", task_kwargs={"random": 0, "initial_lag_rad": 1.0})
+    env.reset()
+    env.step(np.full(3, 1.0))
+    with pytest.raises(ValueError, match="no load cell"):
+        env.physics.cycle_mean_force()

@@ -26,8 +26,8 @@ class CPGTask(base.Task):
         return specs.BoundedArray((self.n_lags,), np.float64, -np.pi, np.pi, name="psi_rad")
 
     def _lags(self, action, physics):
-        a = np.clip(np.asarray(action, float), -np.pi, np.pi)
-        return np.broadcast_to(a, (physics.n_joints - 1,)) if a.size == 1 else a
+        """The action clipped to its spec; one value is shared by every neighbour pair."""
+        return np.clip(np.asarray(action, float), -np.pi, np.pi).reshape(-1)
 
     def initialize_episode(self, physics):
         lag = (self.random.uniform(0.0, np.pi / 2, size=self.n_lags) if self.initial_lag_rad is None

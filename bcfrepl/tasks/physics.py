@@ -16,12 +16,14 @@ from dm_control.mujoco import engine
 from mujoco import rollout as mj_rollout
 
 from . import reward
+from ..analysis import kinematics as kin
 from ..cpg import CPG, CPGConfig
 from ..model import make_mjcf, midline_site_names
 from ..params import RobotParams, load_params
 from ..sim import SensorLayout
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_CTRL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL)
 
 
 class BCFPhysics(engine.Physics):
@@ -43,7 +45,13 @@ class BCFPhysics(engine.Physics):
         self._nstate = mujoco.mj_stateSize(self.model.ptr, _STATE_SPEC)
         self._history_s = float(history_s)
         self._chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (sensordata, commands) per step() call
+        self._cycle_cache: dict = {}  # last-cycle quantities, computed once per step() (obs and reward share them)
+        self._ctrl_buf = None
+        self._state_buf = np.empty((1, self._nstate))
         self._midline_names = [f"pos_{s}" for s in midline_site_names(p)]
+        sl = self.layout.slices
+        self._force_cols = np.array([sl["loadcell_x"].start, sl["loadcell_y"].start]) if "loadcell_x" in sl else None
+        self._q_cols = np.array([sl[f"q{i + 1}"].start for i in range(p.n_joints)])
 
     # --- stepping -------------------------------------------------------------------
     def reset_cpg(self, *, psi_rad, freq_hz=None, amp_rad=None, offset_rad=None, warm=False):
@@ -51,27 +59,37 @@ class BCFPhysics(engine.Physics):
         self.cpg.set(psi_rad=psi_rad, freq_hz=freq_hz, amp_rad=amp_rad, offset_rad=offset_rad)
         self.cpg.reset(warm=warm)
         self._chunks = []
+        self._cycle_cache.clear()
 
     def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` physics steps, the joints driven by the CPG."""
-        m, d = self.model.ptr, self.data.ptr
+        """Advance ``nstep`` physics steps, the joints driven by the CPG.
+
+        One native ``mujoco.rollout`` call steps ``self.data`` itself (one thread, one data:
+        it is left at the final state, tested), recording only the sensors; the CPG's
+        commands for the whole chunk come from one C call before it.
+        """
+        m, d, nj = self.model.ptr, self.data.ptr, self.n_joints
+        ctrl, state0 = self._buffers(nstep)
         cmds = self.cpg.rollout(nstep, self.timestep())
-        ctrl = np.zeros((1, nstep, m.nu))
-        ctrl[0, :, :self.n_joints] = cmds[0]
-        state0 = np.empty(self._nstate)
-        mujoco.mj_getState(m, d, state0, _STATE_SPEC)
-        states = np.empty((1, nstep, self._nstate))
+        ctrl[0, :, :nj] = cmds[0]
+        mujoco.mj_getState(m, d, state0[0], _STATE_SPEC)
         sens = np.empty((1, nstep, m.nsensordata))
         with self.check_invalid_state():
-            self._roll.rollout(m, d, state0[None], ctrl, state=states, sensordata=sens)
-            mujoco.mj_setState(m, d, states[0, -1], _STATE_SPEC)
-            d.ctrl[:self.n_joints] = cmds[0, -1]
-            mujoco.mj_forward(m, d)
+            self._roll.rollout([m], [d], state0, ctrl, control_spec=_CTRL_SPEC, skip_checks=True, nstep=nstep,
+                               sensordata=sens)
+            mujoco.mj_forward(m, d)  # derived quantities (site poses, sensors) of the final state
         self._push(sens[0], cmds[0])
+
+    def _buffers(self, nstep: int) -> tuple[np.ndarray, np.ndarray]:
+        """Reused (1, nstep, nu) control buffer (mount actuators held at 0) and initial state."""
+        if self._ctrl_buf is None or self._ctrl_buf.shape[1] != nstep:
+            self._ctrl_buf = np.zeros((1, nstep, self.model.nu))
+        return self._ctrl_buf, self._state_buf
 
     def _push(self, sens: np.ndarray, cmds: np.ndarray):
         """Keep the recorded chunks that cover the last ``history_s`` seconds."""
         self._chunks.append((sens, cmds))
+        self._cycle_cache.clear()
         keep = int(round(self._history_s / self.timestep()))
         total = sum(len(c[0]) for c in self._chunks)
         while len(self._chunks) > 1 and total - len(self._chunks[0][0]) >= keep:
@@ -117,7 +135,10 @@ class BCFPhysics(engine.Physics):
         ``signed``: multiplied by the sign of the cycle's mean thrust Fx (the backward mode's
         reading of a negative target, Sec. 6.3). 0 before any step. (``tasks.reward``.)
         """
-        return float(reward.cycle_mean_force_N(self.mount_force_history(), signed=signed))
+        if self._force_cols is None:
+            raise ValueError(f"the {self.mount!r} mount has no load cell: F_a is measured on the thrust mount")
+        fa, mean_fx, _ = self._last_cycle()
+        return -fa if signed and mean_fx < 0 else fa
 
     def joint_angles(self) -> np.ndarray:
         """Measured joint angles (rad), head to tail."""
@@ -128,9 +149,41 @@ class BCFPhysics(engine.Physics):
 
         Zeros until a quarter cycle of history exists (``tasks.reward.joint_lags_rad``).
         """
+        return self._last_cycle()[2].copy()
+
+    def _last_cycle(self) -> tuple[float, float, np.ndarray]:
+        """(F_a, mean Fx, lags) of the last cycle, computed once per :meth:`step`.
+
+        The observation and the reward both read the last cycle right after a step, while
+        the rollout has just left the caches cold, so they are computed here together, in
+        a few array operations: F_a as ``tasks.reward.cycle_mean_force_N``, the lags as
+        ``tasks.reward.joint_lags_rad`` (first harmonic by the cached least-squares projector
+        of ``analysis.kinematics``; the common time shift of the phases cancels in their
+        differences). tests/test_tasks.py checks both against those reference functions.
+        """
+        c = self._cycle_cache.get("cycle")
+        if c is not None:
+            return c
         t, sd = self.history()
-        q = np.stack([self._sensor(sd, f"q{i + 1}")[:, 0] for i in range(self.n_joints)], -1)
-        return reward.joint_lags_rad(q, t, float(self.cpg.freq_hz[0]), self.timestep())
+        T, N = len(sd), self.n_joints
+        if T == 0:
+            c = (0.0, 0.0, np.zeros(N - 1))
+        else:
+            fa = mean_fx = float("nan")
+            if self._force_cols is not None:
+                F = sd[:, self._force_cols]  # the load cell's reaction; the robot pushes with the opposite sign
+                fa = float(np.sqrt(np.einsum("ij,ij->i", F, F)).mean())
+                mean_fx = -float(F[:, 0].mean())
+            f_hz, dt = float(self.cpg.freq_hz[0]), self.timestep()
+            if T < reward.min_lag_samples(f_hz, dt):
+                lags = np.zeros(N - 1)
+            else:
+                a, b = kin._projector(T, round(dt, 15), f_hz) @ sd[:, self._q_cols]  # a cos + b sin, (N,) each
+                ph = np.arctan2(-b, a)  # angle of the complex amplitude a - i b
+                lags = kin.wrap_angle(ph[:-1] - ph[1:])
+            c = (fa, mean_fx, lags)
+        self._cycle_cache["cycle"] = c
+        return c
 
     def head_xy(self) -> np.ndarray:
         return self.named.data.site_xpos["head"][:2].copy()
