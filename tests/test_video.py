@@ -86,7 +86,23 @@ def test_silhouette_only(hd_clips):
     assert rel(r["tail_beat_hz"], truth["tail_beat_hz"]) < 0.05
     assert rel(r["track_wavelength_cm"], truth["track_wavelength_cm"]) < 0.05
     assert rel(r["speed_cm_s"], truth["speed_cm_s"]) < 0.05
+    assert rel(r["body_wavelength_cm"], truth["body_wavelength_cm"]) < 0.10
     assert r["heading_deg"] * truth["heading_deg"] >= 0 or abs(r["heading_deg"] - truth["heading_deg"]) < 3
+
+
+def test_silhouette_only_footage_without_markers_small_head(tmp_path):
+    """Footage with no markers at all, the small head: body wavelength within 10 %."""
+    f = tmp_path / "bare.mp4"
+    doc = synthesize(Gait.make(0.45, head="small"), "default",
+                     SynthConfig(duration_s=2.0, settle_s=2.0, seed=3, markers=False), out=f, progress=False)
+    truth = doc["truth"]
+    r = analyze_video(f, head_length_cm=8.0, progress=False)
+    assert r["head_marker_frames"] == 0 and r["fin_marker_frames"] == 0
+    assert rel(r["tail_beat_hz"], truth["tail_beat_hz"]) < 0.05
+    assert rel(r["track_wavelength_cm"], truth["track_wavelength_cm"]) < 0.05
+    assert rel(r["body_wavelength_cm"], truth["body_wavelength_cm"]) < 0.10
+    # the Midline holds the robot's stations: nose, the joints, the fin tip
+    np.testing.assert_allclose(r["midline"].arclength_m, [0, 0.08, 0.145, 0.21, 0.275, 0.41], atol=1e-9)
 
 
 def test_scale_only_is_worse_than_homography_but_close(hd_clips):

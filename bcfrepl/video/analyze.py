@@ -213,6 +213,21 @@ def _resample_to(poly_m: np.ndarray, length_m: float, n: int) -> np.ndarray:
     return np.stack([np.interp(q, s, poly_m[:, 0]), np.interp(q, s, poly_m[:, 1])], 1)
 
 
+def _resample_at(poly_m: np.ndarray, frac: np.ndarray) -> np.ndarray:
+    """Points at fractions ``frac`` (0..1) of a polyline's length."""
+    seg = np.linalg.norm(np.diff(poly_m, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    q = np.asarray(frac) * s[-1]
+    return np.stack([np.interp(q, s, poly_m[:, 0]), np.interp(q, s, poly_m[:, 1])], 1)
+
+
+def _resample_to_at(poly_m: np.ndarray, at_m: np.ndarray) -> np.ndarray:
+    """Points at arclengths ``at_m`` along a polyline (clamped at its end)."""
+    seg = np.linalg.norm(np.diff(poly_m, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    return np.stack([np.interp(at_m, s, poly_m[:, 0]), np.interp(at_m, s, poly_m[:, 1])], 1)
+
+
 def _along(points: np.ndarray, s_m: np.ndarray, at_m: float) -> np.ndarray:
     """Point at arclength ``at_m`` of a resampled midline (points at arclengths s_m)."""
     return np.array([np.interp(at_m, s_m, points[:, 0]), np.interp(at_m, s_m, points[:, 1])])
@@ -221,7 +236,7 @@ def _along(points: np.ndarray, s_m: np.ndarray, at_m: float) -> np.ndarray:
 def analyze_video(path, calibration=None, *, head_length_cm: float | None = None, fin_chord_cm: float | None = None,
                   n_points: int = 25,
                   markers: str = "auto", overlay=None, fps: float | None = None, progress: bool | None = None,
-                  max_frames: int | None = None) -> dict:
+                  max_frames: int | None = None, track: dict | None = None) -> dict:
     """Track a clip and return its metrics (see the module doc); ``result['midline']`` is the
     :class:`~bcfrepl.analysis.kinematics.Midline` (pool frame, metres) that fed them.
 
@@ -244,7 +259,10 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
         head_length_cm = 200 * dp.head_semi_axes_m[0]
     if fin_chord_cm is None:
         fin_chord_cm = 100 * dp.fin_chord_m
-    tangent_cm = 90 * dp.last_link_length_m  # the last link's straight part that gives the fin's direction
+    last_link_cm = 100 * dp.last_link_length_m
+    # the robot's stations along the straight body: nose, joints, fin tip (as bcfrepl.model.midline_arclength_m)
+    stations_cm = [0.0] + [head_length_cm + k * 100 * dp.joint_spacing_m for k in range(dp.n_joints)]
+    stations_cm.append(stations_cm[-1] + last_link_cm + fin_chord_cm)
     src = VideoSource(path, fps)
     cal_source = None
     first_frames = [src.first]
@@ -261,7 +279,7 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
         calibration = Calibration.load(calibration, first_frames)
     cal_source = cal_source or calibration.source
     try:
-        tracker = Tracker(src.first, TrackConfig(markers=markers))
+        tracker = Tracker(src.first, TrackConfig(markers=markers, **(track or {})))
     except ValueError as e:
         src.close()
         raise UsageError(f"{path}: no robot can be found: {e}") from None
@@ -315,11 +333,17 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
     if len(times) < max(8, 0.5 * n_frames):
         raise UsageError(f"{path}: the robot was found in only {len(times)} of {n_frames} frames")
 
-    # midline: every frame resampled at n_points equally spaced points. With the fin-tip
-    # marker the polyline ends at the fin tip in every frame: resample by fraction of its
-    # length. Without it the silhouette's far end wanders (the upright fin shows, edge-on or
-    # in perspective, in some frames and not in others): resample at fixed arclengths up to
-    # the 10th percentile of the lengths, a point the body reaches in (nearly) every frame.
+    # midline. Each frame's tracked polyline is resampled densely (``n_points``); the
+    # Midline handed to the metrics holds the robot's own stations (nose, joints, fin tip at
+    # the arclengths of the straight body, ``bcfrepl.model.midline_arclength_m``), the
+    # points the simulation's ground truth uses. The body wavelength is a line fitted to the
+    # phase against arclength: it depends on where the body is sampled (the phase is not
+    # linear along a chain of rigid links), so footage and simulation must sample the same
+    # points. With the fin-tip marker the polyline ends at the fin tip in every frame: the
+    # stations are taken at their fraction of its length. Without it the silhouette's far
+    # end wanders (the upright fin shows, edge-on or in perspective, in some frames and not
+    # in others): the polyline is cut at the 10th percentile of the lengths, a point the
+    # body reaches in (nearly) every frame, and the fin tip is extrapolated (below).
     fin_tip = n_fin_m >= 0.5 * len(times)
     if fin_tip:  # the frames where the fin marker was hidden (a glint, blur) are left out
         keep = np.nonzero(fin_seen)[0]
@@ -327,24 +351,39 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
         polys = [polys[i] for i in keep]
         heads = [heads[i] for i in keep]
     lens = np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for p in polys])
+    st_m = np.array(stations_cm) / 100.0
+    body_m = st_m[-1]
     if fin_tip:
         L = float(np.median(lens))
         pts = np.array([_resample(p, n_points)[0] for p in polys])
         s_m = np.linspace(0.0, L, n_points)
+        # each frame's stations at their fraction of that frame's polyline
+        st_pts = np.array([_resample_at(p, st_m / body_m) for p in polys])
     else:
-        # ... and the fin tip extrapolated: the rigid fin continues the last link straight
         L = float(np.percentile(lens, 10))
+        jN = st_m[-2]  # the last joint; the last link and the rigid fin run straight from it
+        if L < jN + 0.5 * last_link_cm / 100.0:
+            raise UsageError(f"{path}: the silhouette is {100 * L:.1f} cm long in 10 % of the frames, shorter "
+                             f"than the body up to the middle of the last link ({100 * jN + 0.5 * last_link_cm:.1f} cm): "
+                             "the fin tip cannot be extrapolated; check --calib/--scale or film with a fin marker")
         pts = np.array([_resample_to(p, L, n_points) for p in polys])
         s_m = np.linspace(0.0, L, n_points)
-        # the last link's direction: principal axis of the midline points along it
-        seg = pts[:, s_m >= L - tangent_cm / 100.0]  # (T, k, 2)
-        c = seg - seg.mean(axis=1, keepdims=True)
-        cov = np.einsum("tki,tkj->tij", c, c)
-        w, v = np.linalg.eigh(cov)
+        st_pts = np.array([_resample_to_at(p, st_m[:-1]) for p in polys])
+        # the fin tip: the rigid fin continues the last link straight. The last link's axis is
+        # fitted (principal axis) to the midline over the link's interior, from 30 % of its
+        # length behind the last joint (the midline rounds the joint's bend) to the
+        # silhouette's cut; the tip lies on it, ``last link + fin chord`` behind the joint.
+        a_m = jN + 0.3 * last_link_cm / 100.0
+        b_m = min(L, jN + last_link_cm / 100.0)
+        q = np.linspace(a_m, b_m, 9)
+        seg = np.array([_resample_to_at(p, q) for p in polys])  # (T, 9, 2)
+        cen = seg.mean(axis=1)
+        c = seg - cen[:, None]
+        w, v = np.linalg.eigh(np.einsum("tki,tkj->tij", c, c))
         tan = v[:, :, 1]
-        tan *= np.sign(np.einsum("ti,ti->t", tan, pts[:, -1] - pts[:, 0]))[:, None]
-        pts = np.concatenate([pts, (pts[:, -1] + tan * fin_chord_cm / 100.0)[:, None]], axis=1)
-        s_m = np.append(s_m, L + fin_chord_cm / 100.0)
+        tan *= np.sign(np.einsum("ti,ti->t", tan, seg[:, -1] - seg[:, 0]))[:, None]
+        tip = cen + tan * (body_m - q.mean())
+        st_pts = np.concatenate([st_pts, tip[:, None]], axis=1)
     hl = head_length_cm / 100.0
     heads = np.array(heads)
     est = np.array([_along(p, s_m, hl / 2) for p in pts])
@@ -352,6 +391,7 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
     rear = np.array([_along(p, s_m, hl) for p in pts])
     d = pts[:, 0] - rear
     heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    pts, s_m = st_pts, st_m
     ml = kin.Midline(np.array(times), pts, s_m, head_xy)
     try:
         out = midline_metrics(ml, heading, head_length_cm)
@@ -362,7 +402,8 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
         "fps": src.fps, "width_px": src.width, "height_px": src.height,
         "head_marker_frames": int(n_head_m), "fin_marker_frames": int(n_fin_m),
         "tail_point": "fin-tip marker" if fin_tip else
-        f"fin tip extrapolated: silhouette's end (reached in 90 % of frames) + {fin_chord_cm:g} cm rigid fin",
+        f"fin tip extrapolated: the last link's axis (fitted up to the silhouette's end reached in 90 % of "
+        f"frames) + {fin_chord_cm:g} cm rigid fin",
         "calibration": cal_source, "head_length_cm": head_length_cm, "truncated": warn is not None,
         "warning": warn, "video": str(path),
     })

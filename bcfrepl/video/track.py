@@ -18,7 +18,7 @@ quarter of the resolution, when the robot is lost):
   the links), kept consistent from frame to frame;
 * the midline: the silhouette sliced across the axis in ``n_slices`` bins, each slice's
   centre a midline point, the nose and the tail end (fin marker, or the silhouette's far
-  end) closing it.
+  end, on the line through the last two slice centres) closing it.
 
 Output per frame, pixel coordinates (OpenCV convention): :class:`FrameTrack`.
 """
@@ -319,5 +319,14 @@ def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarra
         return base + off[:, None] * nrm
 
     mids = at(sa, la)
-    ends = at(np.array([a0, a1]), la[[0, -1]])
-    return np.vstack([ends[0], mids, ends[1]])
+    if len(mids) < 2:
+        ends = at(np.array([a0, a1]), la[[0, -1]])
+        return np.vstack([ends[0], mids, ends[1]])
+    # the ends continue the line through the two outermost slice centres. (Placing them at
+    # the end slice's mean lateral offset hooks the midline sideways: the end face of a
+    # link tilted against the slices fills the last slice on one side only.)
+    a, b = mids[0], mids[1]
+    nose = a + (a - b) / (np.linalg.norm(a - b) + 1e-9) * (sa[0] - a0)
+    a, b = mids[-2], mids[-1]
+    tail = b + (b - a) / (np.linalg.norm(b - a) + 1e-9) * (a1 - sa[-1])
+    return np.vstack([nose, mids, tail])
