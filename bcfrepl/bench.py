@@ -27,8 +27,16 @@ def _median(xs):
     return statistics.median(xs)
 
 
-def bench_task_vs_raw(reps: int = 5, episode_s: float = 4.0) -> dict:
-    """Physics steps/s: thrust task through dm_control vs one native rollout of the same commands."""
+def bench_task_vs_raw(reps: int = 11, episodes: int = 5, episode_s: float = 4.0) -> dict:
+    """Physics steps/s: thrust task through dm_control vs one native rollout of the same commands.
+
+    The task runs whole episodes (reset, one control step per tail beat, observation and
+    reward from the last cycle); the raw reference steps the same model from the same state
+    with the same joint commands in one ``mujoco.rollout`` call, recording the same sensors
+    (what the task needs: the load cell and joint angles at every step). Repetitions are
+    interleaved; the ratio is the median of the per-repetition ratios, by wall clock and by
+    process CPU time (the latter is less disturbed by other processes on a shared machine).
+    """
     from . import tasks
     from .cpg import CPG
 
@@ -46,26 +54,29 @@ def bench_task_vs_raw(reps: int = 5, episode_s: float = 4.0) -> dict:
     s0 = np.empty(mujoco.mj_stateSize(m, spec))
     mujoco.mj_getState(m, d, s0, spec)
     roll = mj_rollout.Rollout(nthread=0)
-    states = np.empty((1, n_phys, len(s0)))
     sens = np.empty((1, n_phys, m.nsensordata))
-    task_rate, raw_rate, ratios = [], [], []
+    sub = round(env.control_timestep() / m.opt.timestep)
+    task_rate, raw_rate, ratios, cpu_ratios = [], [], [], []
     for _ in range(reps):
-        t0 = time.perf_counter()
-        ts = env.reset()
+        w0, c0 = time.perf_counter(), time.process_time()
         steps = 0
-        while not ts.last():
-            ts = env.step(np.full(3, 0.8))
-            steps += 1
-        t_task = time.perf_counter() - t0
-        phys_steps = steps * round(env.control_timestep() / m.opt.timestep)
-        t0 = time.perf_counter()
-        roll.rollout(m, d, s0[None], ctrl, state=states, sensordata=sens)
-        t_raw = time.perf_counter() - t0
-        task_rate.append(phys_steps / t_task)
-        raw_rate.append(n_phys / t_raw)
+        for _ in range(episodes):
+            ts = env.reset()
+            while not ts.last():
+                ts = env.step(np.full(3, 0.8))
+                steps += 1
+        t_task, c_task = time.perf_counter() - w0, time.process_time() - c0
+        w0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(episodes):
+            roll.rollout(m, d, s0[None], ctrl, sensordata=sens)
+        t_raw, c_raw = time.perf_counter() - w0, time.process_time() - c0
+        task_rate.append(steps * sub / t_task)
+        raw_rate.append(episodes * n_phys / t_raw)
         ratios.append(task_rate[-1] / raw_rate[-1])
+        cpu_ratios.append((steps * sub / c_task) / (episodes * n_phys / c_raw))
     return {"task_steps_per_s": _median(task_rate), "raw_steps_per_s": _median(raw_rate),
-            "ratio": _median(ratios), "reps": reps}
+            "ratio": _median(ratios), "ratio_cpu_time": _median(cpu_ratios), "reps": reps,
+            "ratio_quartiles": [float(np.percentile(ratios, 25)), float(np.percentile(ratios, 75))]}
 
 
 def bench_gait_map(n_gaits: int = 128, reps: int = 3) -> dict:
@@ -106,7 +117,9 @@ def main(argv=None) -> int:
     r = bench_task_vs_raw()
     lines["thrust task through dm_control vs raw MuJoCo"] = (
         f"{r['task_steps_per_s']:,.0f} vs {r['raw_steps_per_s']:,.0f} physics steps/s (one native rollout of the "
-        f"same model and commands): ratio {r['ratio']:.2f} (target >= 0.9)")
+        f"same model, commands and recorded sensors): ratio {r['ratio']:.2f} by wall clock (quartiles "
+        f"{r['ratio_quartiles'][0]:.2f}-{r['ratio_quartiles'][1]:.2f}), {r['ratio_cpu_time']:.2f} by CPU time "
+        f"(target >= 0.9)")
     g = bench_gait_map()
     lines["gait map"] = (
         f"{g['gaits_per_min']:,.0f} gaits/min (mount 3 cycles + free swim 12 cycles each): 1,000 gaits in "
