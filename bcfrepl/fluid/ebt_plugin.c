@@ -55,6 +55,22 @@ typedef struct {
   int implicit;
 } EbtConfig;
 
+// Per-MjData state built once at init (geometry-only quantities and workspace), so that a
+// step allocates nothing: the dofs that move each section's body (its kinematic chain, as
+// mj_jac walks it), and dense nv-sized buffers whose entries outside a chain stay zero.
+typedef struct {
+  EbtConfig cfg;
+  int nv, nbody;
+  int nchain[MAXSEC + 1], *chain[MAXSEC + 1];  // [MAXSEC]: the trailing edge's body
+  mjtNum *G;     // K x nv section rows (a.t, a.n, dW/dt) = G qacc + gdot
+  mjtNum *Jt;    // 2 x nv trailing-edge point Jacobian (x, y)
+  mjtNum *Xt;    // 2 x nv M^-1 Jt'
+  mjtNum *H;     // nv x nv: M + G' Ma G, then its Cholesky factor (lower)
+  mjtNum *Q, *f, *bias, *qacc, *rhs;  // nv
+  mjtNum *Abias; // nbody x 6: spatial bias acceleration sum(cdof_dot qvel) (rot:lin)
+  int *chainbuf;
+} EbtData;
+
 static const char* ATTRS[] = {"sections", "te", "coupling"};
 
 static int parse(const mjModel* m, int instance, EbtConfig* cfg) {
@@ -110,6 +126,10 @@ static int parse(const mjModel* m, int instance, EbtConfig* cfg) {
       cfg->te_pos[0] = v[1];
       cfg->te_pos[1] = v[2];
       cfg->te_mass = v[3];
+      if (cfg->te_body < 1 || cfg->te_body >= m->nbody) {
+        mju_warning("bcfrepl.ebt: trailing-edge body id %d out of range", cfg->te_body);
+        return -1;
+      }
     }
   }
   const char* c = mj_getPluginConfig(m, instance, "coupling");
@@ -123,13 +143,56 @@ static int ebt_nstate(const mjModel* m, int instance) {
   return cfg.nrow;  // lam of the previous step
 }
 
-static int ebt_init(const mjModel* m, mjData* d, int instance) {
-  EbtConfig* cfg = (EbtConfig*)malloc(sizeof(EbtConfig));
-  if (!cfg || parse(m, instance, cfg)) {
-    free(cfg);
-    return -1;
+// the dofs that move body b, ascending (mj_jac's chain: b's last dof, or its nearest ancestor's,
+// then dof_parentid)
+static int body_chain(const mjModel* m, int b, int* out) {
+  while (b > 0 && m->body_dofnum[b] == 0) b = m->body_parentid[b];
+  int n = 0;
+  if (b > 0) {
+    for (int j = m->body_dofadr[b] + m->body_dofnum[b] - 1; j >= 0; j = m->dof_parentid[j]) out[n++] = j;
   }
-  d->plugin_data[instance] = (uintptr_t)cfg;
+  for (int i = 0; i < n / 2; i++) {
+    int tmp = out[i];
+    out[i] = out[n - 1 - i];
+    out[n - 1 - i] = tmp;
+  }
+  return n;
+}
+
+static EbtData* ebt_alloc(const mjModel* m, const EbtConfig* cfg) {
+  const int nv = m->nv, K = cfg->nrow, nb = m->nbody;
+  size_t nnum = (size_t)K * nv + 4 * (size_t)nv + (size_t)nv * nv + 5 * (size_t)nv + 6 * (size_t)nb;
+  EbtData* e = (EbtData*)calloc(1, sizeof(EbtData) + nnum * sizeof(mjtNum) + (MAXSEC + 1) * (nv + 1) * sizeof(int));
+  if (!e) return NULL;
+  e->cfg = *cfg;
+  e->nv = nv;
+  e->nbody = nb;
+  mjtNum* p = (mjtNum*)(e + 1);
+  e->G = p, p += (size_t)K * nv;
+  e->Jt = p, p += 2 * nv;
+  e->Xt = p, p += 2 * nv;
+  e->H = p, p += (size_t)nv * nv;
+  e->Q = p, p += nv;
+  e->f = p, p += nv;
+  e->bias = p, p += nv;
+  e->qacc = p, p += nv;
+  e->rhs = p, p += nv;
+  e->Abias = p, p += 6 * nb;
+  e->chainbuf = (int*)p;
+  for (int i = 0; i <= MAXSEC; i++) {
+    e->chain[i] = e->chainbuf + i * (nv + 1);
+    int b = i < cfg->nsec ? cfg->body[i] : (i == MAXSEC && cfg->te_body > 0 ? cfg->te_body : 0);
+    e->nchain[i] = b > 0 ? body_chain(m, b, e->chain[i]) : 0;
+  }
+  return e;
+}
+
+static int ebt_init(const mjModel* m, mjData* d, int instance) {
+  EbtConfig cfg;
+  if (parse(m, instance, &cfg)) return -1;
+  EbtData* e = ebt_alloc(m, &cfg);
+  if (!e) return -1;
+  d->plugin_data[instance] = (uintptr_t)e;
   return 0;
 }
 
@@ -139,10 +202,8 @@ static void ebt_destroy(mjData* d, int instance) {
 }
 
 static void ebt_copy(mjData* dest, const mjModel* m, const mjData* src, int instance) {
-  (void)m;
-  EbtConfig* cfg = (EbtConfig*)malloc(sizeof(EbtConfig));
-  memcpy(cfg, (const void*)src->plugin_data[instance], sizeof(EbtConfig));
-  dest->plugin_data[instance] = (uintptr_t)cfg;
+  const EbtData* s = (const EbtData*)src->plugin_data[instance];
+  dest->plugin_data[instance] = (uintptr_t)(s ? ebt_alloc(m, &s->cfg) : NULL);
 }
 
 static void ebt_reset(const mjModel* m, mjtNum* state, void* data, int instance) {
@@ -151,69 +212,137 @@ static void ebt_reset(const mjModel* m, mjtNum* state, void* data, int instance)
   for (int i = 0; i < n; i++) state[i] = 0;
 }
 
-// world point of (x, y) in body b's frame, and the body's axis t = its x axis
-static void frame(const mjData* d, int b, const double c[2], mjtNum pt[3], double t[2]) {
+// world point of (x, y) in body b's frame, its offset from the tree's com (mj_jac's reference
+// point), and the body's axis t = its x axis
+static void frame(const mjModel* m, const mjData* d, int b, const double c[2], mjtNum off[3], double t[2]) {
   const mjtNum* R = d->xmat + 9 * b;
   const mjtNum* x = d->xpos + 3 * b;
-  for (int k = 0; k < 3; k++) pt[k] = x[k] + R[3 * k] * c[0] + R[3 * k + 1] * c[1];
+  const mjtNum* com = d->subtree_com + 3 * m->body_rootid[b];
+  for (int k = 0; k < 3; k++) off[k] = x[k] + R[3 * k] * c[0] + R[3 * k + 1] * c[1] - com[k];
   double nrm = sqrt(R[0] * R[0] + R[3] * R[3]);
   t[0] = R[0] / nrm;
   t[1] = R[3] / nrm;
 }
 
-static double dotv(const mjtNum* a, const mjtNum* b, int n) {
-  double s = 0;
-  for (int i = 0; i < n; i++) s += a[i] * b[i];
-  return s;
+// x, y rows of the point Jacobian (cdof_lin + cdof_rot x off, as mj_jac) on a chain's dofs
+static void point_jac(const mjData* d, const int* ch, int nch, const mjtNum off[3], mjtNum* jx, mjtNum* jy) {
+  for (int k = 0; k < nch; k++) {
+    const int j = ch[k];
+    const mjtNum* cd = d->cdof + 6 * j;
+    jx[j] = cd[3] + (cd[1] * off[2] - cd[2] * off[1]);
+    jy[j] = cd[4] + (cd[2] * off[0] - cd[0] * off[2]);
+  }
+}
+
+// velocity (x, y) of the body point at off, and the body's yaw rate, from cvel
+static void point_vel(const mjData* d, int b, const mjtNum off[3], double v[2], double* W) {
+  const mjtNum* cv = d->cvel + 6 * b;
+  v[0] = cv[3] + (cv[1] * off[2] - cv[2] * off[1]);
+  v[1] = cv[4] + (cv[2] * off[0] - cv[0] * off[2]);
+  *W = cv[2];
+}
+
+// dense Cholesky H = L L' in place (lower), nv x nv; returns 0 on success
+static int chol(mjtNum* H, int n) {
+  for (int j = 0; j < n; j++) {
+    mjtNum s = H[j * n + j];
+    for (int k = 0; k < j; k++) s -= H[j * n + k] * H[j * n + k];
+    if (s < 1e-15) s = 1e-15;
+    s = sqrt(s);
+    H[j * n + j] = s;
+    const mjtNum inv = 1.0 / s;
+    for (int i = j + 1; i < n; i++) {
+      mjtNum a = H[i * n + j];
+      for (int k = 0; k < j; k++) a -= H[i * n + k] * H[j * n + k];
+      H[i * n + j] = a * inv;
+    }
+  }
+  return 0;
+}
+
+static void chol_solve(const mjtNum* L, int n, mjtNum* x) {
+  for (int i = 0; i < n; i++) {
+    mjtNum s = x[i];
+    for (int k = 0; k < i; k++) s -= L[i * n + k] * x[k];
+    x[i] = s / L[i * n + i];
+  }
+  for (int i = n - 1; i >= 0; i--) {
+    mjtNum s = x[i];
+    for (int k = i + 1; k < n; k++) s -= L[k * n + i] * x[k];
+    x[i] = s / L[i * n + i];
+  }
 }
 
 static void ebt_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   (void)capability_bit;
-  const EbtConfig* cfg = (const EbtConfig*)d->plugin_data[instance];
-  if (!cfg) return;
+  EbtData* e = (EbtData*)d->plugin_data[instance];
+  if (!e) return;
+  const EbtConfig* cfg = &e->cfg;
   const int nv = m->nv, K = cfg->nrow;
   const mjtNum* qv = d->qvel;
   mjtNum* lam_prev = d->plugin_state + m->plugin_stateadr[instance];
-  mj_markStack(d);
-  mjtNum* jp = mj_stackAllocNum(d, 3 * nv);
-  mjtNum* jr = mj_stackAllocNum(d, 3 * nv);
-  mjtNum* jdp = mj_stackAllocNum(d, 3 * nv);
-  mjtNum* jdr = mj_stackAllocNum(d, 3 * nv);
-  mjtNum* Q = mj_stackAllocNum(d, nv);
+  mjtNum* Q = e->Q;
   mju_zero(Q, nv);
-  mjtNum* G = K ? mj_stackAllocNum(d, K * nv) : NULL;
-  mjtNum* gdot = K ? mj_stackAllocNum(d, K) : NULL;
+
+  // spatial bias accelerations sum(cdof_dot qvel) along each body's chain (parents first):
+  // a section point's Jdot qvel = A_lin + A_rot x off + omega x v
+  if (K) {
+    mjtNum* A = e->Abias;
+    mju_zero(A, 6);
+    for (int b = 1; b < m->nbody; b++) {
+      mjtNum* Ab = A + 6 * b;
+      mju_copy(Ab, A + 6 * m->body_parentid[b], 6);
+      for (int j = m->body_dofadr[b], je = j + m->body_dofnum[b]; j < je; j++) {
+        const mjtNum* cdd = d->cdof_dot + 6 * j;
+        for (int k = 0; k < 6; k++) Ab[k] += cdd[k] * qv[j];
+      }
+    }
+  }
 
   // --- sections: rows of G, their velocity-product accelerations, velocity wrenches ---
+  double gdot[3 * MAXSEC];
   int row = 0;
   for (int i = 0; i < cfg->nsec; i++) {
-    mjtNum pt[3];
-    double t[2], n[2];
-    frame(d, cfg->body[i], cfg->c[i], pt, t);
+    const int b = cfg->body[i], *ch = e->chain[i], nch = e->nchain[i];
+    mjtNum off[3];
+    double t[2], n[2], v[2], W;
+    frame(m, d, b, cfg->c[i], off, t);
     n[0] = -t[1];
     n[1] = t[0];
-    mj_jac(m, d, jp, jr, pt, cfg->body[i]);
-    mj_jacDot(m, d, jdp, jdr, pt, cfg->body[i]);
-    double vx = dotv(jp, qv, nv), vy = dotv(jp + nv, qv, nv), W = dotv(jr + 2 * nv, qv, nv);
-    double ax = dotv(jdp, qv, nv), ay = dotv(jdp + nv, qv, nv), aw = dotv(jdr + 2 * nv, qv, nv);
-    double u = vx * t[0] + vy * t[1], w = vx * n[0] + vy * n[1];
+    point_vel(d, b, off, v, &W);
+    const mjtNum* Ab = e->Abias + 6 * b;
+    const mjtNum* w3 = d->cvel + 6 * b;  // angular velocity (rot part)
+    mjtNum vp[3] = {v[0], v[1], d->cvel[6 * b + 5] + (w3[0] * off[1] - w3[1] * off[0])};
+    double ax = Ab[3] + (Ab[1] * off[2] - Ab[2] * off[1]) + (w3[1] * vp[2] - w3[2] * vp[1]);
+    double ay = Ab[4] + (Ab[2] * off[0] - Ab[0] * off[2]) + (w3[2] * vp[0] - w3[0] * vp[2]);
+    double aw = Ab[2];
+    double u = v[0] * t[0] + v[1] * t[1], w = v[0] * n[0] + v[1] * n[1];
     double dm = cfg->mn[i] - cfg->mt[i];
     double Fx = dm * W * (w * t[0] + u * n[0]), Fy = dm * W * (w * t[1] + u * n[1]), N = -dm * u * w;
-    for (int j = 0; j < nv; j++) Q[j] += jp[j] * Fx + jp[nv + j] * Fy + jr[2 * nv + j] * N;
+    for (int k = 0; k < nch; k++) {
+      const int j = ch[k];
+      const mjtNum* cd = d->cdof + 6 * j;
+      const mjtNum jx = cd[3] + (cd[1] * off[2] - cd[2] * off[1]);
+      const mjtNum jy = cd[4] + (cd[2] * off[0] - cd[0] * off[2]);
+      Q[j] += jx * Fx + jy * Fy + cd[2] * N;
+    }
     while (row < K && cfg->row_sec[row] == i) {
-      mjtNum* g = G + row * nv;
+      mjtNum* g = e->G + row * nv;
+      for (int k = 0; k < nch; k++) {
+        const int j = ch[k];
+        const mjtNum* cd = d->cdof + 6 * j;
+        const mjtNum jx = cd[3] + (cd[1] * off[2] - cd[2] * off[1]);
+        const mjtNum jy = cd[4] + (cd[2] * off[0] - cd[0] * off[2]);
+        switch (cfg->row_kind[row]) {
+          case 0: g[j] = t[0] * jx + t[1] * jy; break;
+          case 1: g[j] = n[0] * jx + n[1] * jy; break;
+          default: g[j] = cd[2];
+        }
+      }
       switch (cfg->row_kind[row]) {
-        case 0:
-          for (int j = 0; j < nv; j++) g[j] = t[0] * jp[j] + t[1] * jp[nv + j];
-          gdot[row] = t[0] * ax + t[1] * ay;
-          break;
-        case 1:
-          for (int j = 0; j < nv; j++) g[j] = n[0] * jp[j] + n[1] * jp[nv + j];
-          gdot[row] = n[0] * ax + n[1] * ay;
-          break;
-        default:
-          for (int j = 0; j < nv; j++) g[j] = jr[2 * nv + j];
-          gdot[row] = aw;
+        case 0: gdot[row] = t[0] * ax + t[1] * ay; break;
+        case 1: gdot[row] = n[0] * ax + n[1] * ay; break;
+        default: gdot[row] = aw;
       }
       row++;
     }
@@ -221,45 +350,71 @@ static void ebt_compute(const mjModel* m, mjData* d, int instance, int capabilit
 
   // --- the acceleration (added-mass) part ---
   if (K) {
-    mjtNum* lam = mj_stackAllocNum(d, K);
+    double lam[3 * MAXSEC];
     if (cfg->implicit) {
-      mjtNum* X = mj_stackAllocNum(d, K * nv);
-      mjtNum* S = mj_stackAllocNum(d, K * K);
-      mjtNum* rhs = mj_stackAllocNum(d, K);
-      mj_solveM(m, d, X, G, K);  // rows of X: M^-1 G_i'
-      for (int a = 0; a < K; a++)
-        for (int b = 0; b < K; b++) S[a * K + b] = dotv(G + a * nv, X + b * nv, nv);
+      // (M + G' Ma G) qacc = f - G' Ma gdot, lam = -Ma (G qacc + gdot): the same multipliers as
+      // the Woodbury form (Ma^-1 + G M^-1 G') lam = -(G M^-1 f + gdot), with one nv x nv
+      // factorisation instead of K solves with M and a K x K one
+      mjtNum *H = e->H, *f = e->f, *x = e->qacc;
+      mj_fullM(m, d, H);
       // every other force of this step: passive so far (springs, fluid), this plugin's velocity
       // wrenches, actuators (computed here as MuJoCo will right after), minus bias (RNE)
-      mjtNum* f = mj_stackAllocNum(d, nv);
-      mjtNum* Mf = mj_stackAllocNum(d, nv);
       mj_fwdActuation(m, d);
-      mj_rne(m, d, 0, f);
-      for (int j = 0; j < nv; j++) f[j] = d->qfrc_passive[j] + Q[j] + d->qfrc_actuator[j] - f[j];
-      mj_solveM(m, d, Mf, f, 1);
-      for (int a = 0; a < K; a++) rhs[a] = -(dotv(G + a * nv, Mf, nv) + gdot[a]);  // b = G M^-1 f
-      for (int a = 0; a < K; a++) S[a * K + a] += 1.0 / cfg->row_mass[a];
-      mju_cholFactor(S, K, 1e-12);
-      mju_cholSolve(lam, S, rhs, K);
+      mj_rne(m, d, 0, e->bias);
+      for (int j = 0; j < nv; j++) x[j] = f[j] = d->qfrc_passive[j] + Q[j] + d->qfrc_actuator[j] - e->bias[j];
+      for (int a = 0; a < K; a++) {
+        const mjtNum* g = e->G + a * nv;
+        const int* ch = e->chain[cfg->row_sec[a]];
+        const int nch = e->nchain[cfg->row_sec[a]];
+        const double ma = cfg->row_mass[a], mg = ma * gdot[a];
+        for (int p = 0; p < nch; p++) {
+          const int i = ch[p];
+          const mjtNum mgi = ma * g[i];
+          x[i] -= mg * g[i];
+          for (int q = 0; q <= p; q++) H[i * nv + ch[q]] += mgi * g[ch[q]];
+        }
+      }
+      chol(H, nv);
+      chol_solve(H, nv, x);
+      for (int a = 0; a < K; a++) {
+        const mjtNum* g = e->G + a * nv;
+        const int* ch = e->chain[cfg->row_sec[a]];
+        const int nch = e->nchain[cfg->row_sec[a]];
+        double s = 0;
+        for (int p = 0; p < nch; p++) s += g[ch[p]] * x[ch[p]];
+        lam[a] = -cfg->row_mass[a] * (s + gdot[a]);
+      }
     } else {
-      for (int a = 0; a < K; a++) lam[a] = -cfg->row_mass[a] * (dotv(G + a * nv, d->qacc, nv) + gdot[a]);
+      for (int a = 0; a < K; a++) {
+        const mjtNum* g = e->G + a * nv;
+        const int* ch = e->chain[cfg->row_sec[a]];
+        const int nch = e->nchain[cfg->row_sec[a]];
+        double s = 0;
+        for (int p = 0; p < nch; p++) s += g[ch[p]] * d->qacc[ch[p]];
+        lam[a] = -cfg->row_mass[a] * (s + gdot[a]);
+      }
     }
     for (int a = 0; a < K; a++) {
-      for (int j = 0; j < nv; j++) Q[j] += G[a * nv + j] * lam[a];
+      const mjtNum* g = e->G + a * nv;
+      const int* ch = e->chain[cfg->row_sec[a]];
+      const int nch = e->nchain[cfg->row_sec[a]];
+      for (int p = 0; p < nch; p++) Q[ch[p]] += g[ch[p]] * lam[a];
       lam_prev[a] = lam[a];
     }
   }
 
   // --- trailing edge ---
   if (cfg->te_body > 0) {
-    mjtNum pt[3];
-    double t[2], n[2];
-    frame(d, cfg->te_body, cfg->te_pos, pt, t);
+    const int b = cfg->te_body, *ch = e->chain[MAXSEC], nch = e->nchain[MAXSEC];
+    mjtNum off[3];
+    double t[2], n[2], v[2], W;
+    frame(m, d, b, cfg->te_pos, off, t);
     n[0] = -t[1];
     n[1] = t[0];
-    mj_jac(m, d, jp, jr, pt, cfg->te_body);
-    double vx = dotv(jp, qv, nv), vy = dotv(jp + nv, qv, nv);
-    double u = vx * t[0] + vy * t[1], w = vx * n[0] + vy * n[1];
+    point_vel(d, b, off, v, &W);
+    mjtNum *jx = e->Jt, *jy = e->Jt + nv;
+    point_jac(d, ch, nch, off, jx, jy);
+    double u = v[0] * t[0] + v[1] * t[1], w = v[0] * n[0] + v[1] * n[1];
     double g = u <= 0 ? 0.0 : (u >= U_GATE ? 1.0 : u / U_GATE);
     double mte = cfg->te_mass * g;
     double F[2] = {mte * (0.5 * w * w * t[0] - u * w * n[0]), mte * (0.5 * w * w * t[1] - u * w * n[1])};
@@ -267,17 +422,18 @@ static void ebt_compute(const mjModel* m, mjData* d, int instance, int capabilit
       // D = dF/dV = mte [w t n' - w n t' - u n n']
       double D[2][2];
       for (int a = 0; a < 2; a++)
-        for (int b = 0; b < 2; b++) D[a][b] = mte * (w * t[a] * n[b] - w * n[a] * t[b] - u * n[a] * n[b]);
-      mjtNum* Jt = mj_stackAllocNum(d, 2 * nv);
-      mjtNum* Xt = mj_stackAllocNum(d, 2 * nv);
-      mju_copy(Jt, jp, 2 * nv);
-      mj_solveM(m, d, Xt, Jt, 2);
+        for (int c = 0; c < 2; c++) D[a][c] = mte * (w * t[a] * n[c] - w * n[a] * t[c] - u * n[a] * n[c]);
+      mj_solveM(m, d, e->Xt, e->Jt, 2);  // rows: M^-1 J_x', M^-1 J_y'
       double Am[2][2], B[2][2];
       for (int a = 0; a < 2; a++)
-        for (int b = 0; b < 2; b++) Am[a][b] = dotv(Jt + a * nv, Xt + b * nv, nv);
+        for (int c = 0; c < 2; c++) {
+          double s = 0;
+          for (int p = 0; p < nch; p++) s += e->Jt[a * nv + ch[p]] * e->Xt[c * nv + ch[p]];
+          Am[a][c] = s;
+        }
       double h = m->opt.timestep;
       for (int a = 0; a < 2; a++)
-        for (int b = 0; b < 2; b++) B[a][b] = (a == b) - h * (D[a][0] * Am[0][b] + D[a][1] * Am[1][b]);
+        for (int c = 0; c < 2; c++) B[a][c] = (a == c) - h * (D[a][0] * Am[0][c] + D[a][1] * Am[1][c]);
       double det = B[0][0] * B[1][1] - B[0][1] * B[1][0];
       if (fabs(det) > 1e-9) {
         double f0 = (B[1][1] * F[0] - B[0][1] * F[1]) / det, f1 = (-B[1][0] * F[0] + B[0][0] * F[1]) / det;
@@ -285,10 +441,9 @@ static void ebt_compute(const mjModel* m, mjData* d, int instance, int capabilit
         F[1] = f1;
       }
     }
-    for (int j = 0; j < nv; j++) Q[j] += jp[j] * F[0] + jp[nv + j] * F[1];
+    for (int p = 0; p < nch; p++) Q[ch[p]] += jx[ch[p]] * F[0] + jy[ch[p]] * F[1];
   }
   mju_addTo(d->qfrc_passive, Q, nv);
-  mj_freeStack(d);
 }
 
 mjPLUGIN_LIB_INIT(bcfrepl_ebt) {
