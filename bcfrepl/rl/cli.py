@@ -100,7 +100,7 @@ def cmd_sweep(args) -> int:
         raise UsageError(f"--profile: one of smoke|quick|full, got {args.profile!r}")
     from .sweep import sweep
     rows = sweep(targets, seeds, freqs, profile=args.profile, out_dir=args.out, address=args.address,
-                 n_lags=args.n_lags, progress=not args.no_progress)
+                 n_lags=args.n_lags, progress=not args.no_progress, cpus_per_job=args.cpus_per_job)
     if args.json:
         print(json.dumps(rows, allow_nan=True))
     else:
@@ -151,6 +151,7 @@ def register(sub) -> None:
     s.add_argument("--n-lags", type=int, default=1)
     s.add_argument("--out", default="runs/sweep", help="folder for the runs and sweep.json")
     s.add_argument("--address", help="Ray cluster address ('auto', 'local' or HOST:PORT); default: run locally")
+    s.add_argument("--cpus-per-job", type=int, default=1, help="with --address: CPUs (MuJoCo threads) per Ray task")
     s.add_argument("--json", action="store_true")
     s.add_argument("--no-progress", action="store_true")
     s.set_defaults(func=cmd_sweep)
