@@ -122,9 +122,10 @@ def learned_setpoint(actor, config: TrainConfig, target_N: float) -> np.ndarray:
 
 
 def eval_run(run_dir: "str | Path", target_N: float | None = None, freq_hz: float | None = None,
-             iso_force: bool = True) -> dict:
+             iso_force: bool = True, nthread: int = 0) -> dict:
     """The learned gait for ``target_N`` held at ``freq_hz`` (defaults: the training target and
-    frequency), evaluated on the mount and swimming freely (see the module doc)."""
+    frequency), evaluated on the mount and swimming freely (see the module doc). ``nthread``:
+    MuJoCo threads (0: every core; the result does not depend on it)."""
     config, actor, _ = load_run(run_dir)
     lo, hi = config.target_force_N
     target = float(lo if target_N is None else target_N)
@@ -135,7 +136,7 @@ def eval_run(run_dir: "str | Path", target_N: float | None = None, freq_hz: floa
     if env_c.head:
         p = p.replace(head=env_c.head)
     g = Gait.make(psi, f, env_c.amp_rad, env_c.offsets_rad, n_joints=p.n_joints)
-    r = evaluate([g], p, EvalConfig())[0]
+    r = evaluate([g], p, EvalConfig(nthread=int(nthread)))[0]
     fa = r["mean_force_N"] * (np.sign(r["mean_thrust_N"]) if target < 0 else 1.0)
     out = {"target_N": target, "freq_hz": f, "trained_freq_hz": env_c.freq_hz,
            "trained_target_range_N": [lo, hi], "mean_force_N": float(fa),
