@@ -108,6 +108,31 @@ def test_oscillating_in_still_fluid_gains_no_net_work():
 
 
 @pytest.mark.parametrize("mount", ["swim", "thrust"])
+def test_c_plugin_force_equals_numpy_at_random_states_with_gravity(mount):
+    """Every term (sections, head, edge, implicit coupling with the actuators and the bias force the
+    plugin computes itself) at arbitrary states, gravity switched on in the plane so that the
+    plugin's own bias RNE is checked with a gravity term too."""
+    p = load_params("default", fluid_model="ebt")
+    mc = make_model(p, mount)
+    mr = mujoco.MjModel.from_xml_string(make_mjcf(p.replace(fluid_model="quasisteady"), mount))
+    for m in (mc, mr):
+        m.opt.gravity[:] = (0.7, -0.4, 0.0)
+    dc, dr = mujoco.MjData(mc), mujoco.MjData(mr)
+    cfg = ebt.config_for(p)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        qpos, qvel = rng.uniform(-0.4, 0.4, mc.nq), rng.uniform(-0.5, 0.5, mc.nv)
+        qvel[0] = 0.3
+        ctrl = rng.uniform(-1, 1, mc.nu)
+        for m, d in ((mc, dc), (mr, dr)):
+            d.qpos[:], d.qvel[:], d.ctrl[:] = qpos, qvel, ctrl
+            mujoco.mj_forward(m, d)
+        q_ref, _ = ebt.reactive_qfrc(mr, dr, cfg, np.zeros(0), np.zeros(mr.nv))
+        assert np.abs(q_ref).max() > 1e-3
+        np.testing.assert_allclose(_plugin_force(mc, dc), q_ref, rtol=0, atol=1e-10 * np.abs(q_ref).max())
+
+
+@pytest.mark.parametrize("mount", ["swim", "thrust"])
 def test_c_path_equals_numpy_reference(mount):
     p = load_params("default", fluid_model="ebt")
     mc = make_model(p, mount)

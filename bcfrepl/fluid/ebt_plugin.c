@@ -68,6 +68,7 @@ typedef struct {
   mjtNum *H;     // nv x nv: M + G' Ma G, then its Cholesky factor (lower)
   mjtNum *Q, *f, *bias, *qacc, *rhs;  // nv
   mjtNum *Abias; // nbody x 6: spatial bias acceleration sum(cdof_dot qvel) (rot:lin)
+  mjtNum *cfrc;  // nbody x 6: body forces of the bias RNE
   int *chainbuf;
 } EbtData;
 
@@ -161,7 +162,7 @@ static int body_chain(const mjModel* m, int b, int* out) {
 
 static EbtData* ebt_alloc(const mjModel* m, const EbtConfig* cfg) {
   const int nv = m->nv, K = cfg->nrow, nb = m->nbody;
-  size_t nnum = (size_t)K * nv + 4 * (size_t)nv + (size_t)nv * nv + 5 * (size_t)nv + 6 * (size_t)nb;
+  size_t nnum = (size_t)K * nv + 4 * (size_t)nv + (size_t)nv * nv + 5 * (size_t)nv + 12 * (size_t)nb;
   EbtData* e = (EbtData*)calloc(1, sizeof(EbtData) + nnum * sizeof(mjtNum) + (MAXSEC + 1) * (nv + 1) * sizeof(int));
   if (!e) return NULL;
   e->cfg = *cfg;
@@ -178,6 +179,7 @@ static EbtData* ebt_alloc(const mjModel* m, const EbtConfig* cfg) {
   e->qacc = p, p += nv;
   e->rhs = p, p += nv;
   e->Abias = p, p += 6 * nb;
+  e->cfrc = p, p += 6 * nb;
   e->chainbuf = (int*)p;
   for (int i = 0; i <= MAXSEC; i++) {
     e->chain[i] = e->chainbuf + i * (nv + 1);
@@ -273,6 +275,48 @@ static void chol_solve(const mjtNum* L, int n, mjtNum* x) {
   }
 }
 
+// cinert (10: I_xx I_yy I_zz I_xy I_xz I_yz, m c, m) times a motion vector (rot:lin), as mju_mulInertVec
+static void mul_inert(mjtNum r[6], const mjtNum* i, const mjtNum v[6]) {
+  r[0] = i[0] * v[0] + i[3] * v[1] + i[4] * v[2] - i[8] * v[4] + i[7] * v[5];
+  r[1] = i[3] * v[0] + i[1] * v[1] + i[5] * v[2] + i[8] * v[3] - i[6] * v[5];
+  r[2] = i[4] * v[0] + i[5] * v[1] + i[2] * v[2] - i[7] * v[3] + i[6] * v[4];
+  r[3] = i[8] * v[1] - i[7] * v[2] + i[9] * v[3];
+  r[4] = i[6] * v[2] - i[8] * v[0] + i[9] * v[4];
+  r[5] = i[7] * v[0] - i[6] * v[1] + i[9] * v[5];
+}
+
+// qfrc_bias as mj_rne(m, d, 0, .) computes it (MuJoCo fills d->qfrc_bias only after mj_passive),
+// reusing the bias accelerations A (without gravity) already summed for the sections:
+// cfrc_b = cinert (A_b - g) + cvel x* (cinert cvel), summed from the leaves, projected on cdof
+static void bias_force(const mjModel* m, const mjData* d, const mjtNum* A, mjtNum* cfrc, mjtNum* bias) {
+  mjtNum g0[6] = {0, 0, 0, 0, 0, 0};
+  if (!(m->opt.disableflags & mjDSBL_GRAVITY))
+    for (int k = 0; k < 3; k++) g0[3 + k] = -m->opt.gravity[k];
+  mju_zero(cfrc, 6);
+  for (int b = 1; b < m->nbody; b++) {
+    const mjtNum *I = d->cinert + 10 * b, *v = d->cvel + 6 * b, *Ab = A + 6 * b;
+    mjtNum acc[6], h[6], *f = cfrc + 6 * b;
+    for (int k = 0; k < 6; k++) acc[k] = Ab[k] + g0[k];
+    mul_inert(f, I, acc);
+    mul_inert(h, I, v);
+    f[0] += -v[2] * h[1] + v[1] * h[2] - v[5] * h[4] + v[4] * h[5];
+    f[1] += v[2] * h[0] - v[0] * h[2] + v[5] * h[3] - v[3] * h[5];
+    f[2] += -v[1] * h[0] + v[0] * h[1] - v[4] * h[3] + v[3] * h[4];
+    f[3] += -v[2] * h[4] + v[1] * h[5];
+    f[4] += v[2] * h[3] - v[0] * h[5];
+    f[5] += -v[1] * h[3] + v[0] * h[4];
+  }
+  for (int b = m->nbody - 1; b > 0; b--) {
+    const int par = m->body_parentid[b];
+    if (par)
+      for (int k = 0; k < 6; k++) cfrc[6 * par + k] += cfrc[6 * b + k];
+  }
+  for (int j = 0; j < m->nv; j++) {
+    const mjtNum *c = d->cdof + 6 * j, *f = cfrc + 6 * m->dof_bodyid[j];
+    bias[j] = c[0] * f[0] + c[1] * f[1] + c[2] * f[2] + c[3] * f[3] + c[4] * f[4] + c[5] * f[5];
+  }
+}
+
 static void ebt_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   (void)capability_bit;
   EbtData* e = (EbtData*)d->plugin_data[instance];
@@ -360,19 +404,35 @@ static void ebt_compute(const mjModel* m, mjData* d, int instance, int capabilit
       // every other force of this step: passive so far (springs, fluid), this plugin's velocity
       // wrenches, actuators (computed here as MuJoCo will right after), minus bias (RNE)
       mj_fwdActuation(m, d);
+#ifdef EBT_MJ_RNE
       mj_rne(m, d, 0, e->bias);
+#else
+      bias_force(m, d, e->Abias, e->cfrc, e->bias);
+#endif
       for (int j = 0; j < nv; j++) x[j] = f[j] = d->qfrc_passive[j] + Q[j] + d->qfrc_actuator[j] - e->bias[j];
-      for (int a = 0; a < K; a++) {
-        const mjtNum* g = e->G + a * nv;
-        const int* ch = e->chain[cfg->row_sec[a]];
-        const int nch = e->nchain[cfg->row_sec[a]];
-        const double ma = cfg->row_mass[a], mg = ma * gdot[a];
+      // G' Ma G and G' Ma gdot, one section (its 1-3 rows share a chain) at a time
+      for (int a0 = 0; a0 < K;) {
+        const int sec = cfg->row_sec[a0], *ch = e->chain[sec], nch = e->nchain[sec];
+        int a1 = a0 + 1;
+        while (a1 < K && cfg->row_sec[a1] == sec) a1++;
+        const int nr = a1 - a0;
+        const mjtNum* g0 = e->G + a0 * nv;
+        const mjtNum* g1 = nr > 1 ? g0 + nv : g0;
+        const mjtNum* g2 = nr > 2 ? g0 + 2 * nv : g0;
+        const double m0 = cfg->row_mass[a0], m1 = nr > 1 ? cfg->row_mass[a0 + 1] : 0.0,
+                     m2 = nr > 2 ? cfg->row_mass[a0 + 2] : 0.0;
+        const double d0 = m0 * gdot[a0], d1 = nr > 1 ? m1 * gdot[a0 + 1] : 0.0, d2 = nr > 2 ? m2 * gdot[a0 + 2] : 0.0;
         for (int p = 0; p < nch; p++) {
           const int i = ch[p];
-          const mjtNum mgi = ma * g[i];
-          x[i] -= mg * g[i];
-          for (int q = 0; q <= p; q++) H[i * nv + ch[q]] += mgi * g[ch[q]];
+          const mjtNum u0 = m0 * g0[i], u1 = m1 * g1[i], u2 = m2 * g2[i];
+          x[i] -= d0 * g0[i] + d1 * g1[i] + d2 * g2[i];
+          mjtNum* Hi = H + i * nv;
+          for (int q = 0; q <= p; q++) {
+            const int j = ch[q];
+            Hi[j] += u0 * g0[j] + u1 * g1[j] + u2 * g2[j];
+          }
         }
+        a0 = a1;
       }
       chol(H, nv);
       chol_solve(H, nv, x);
