@@ -18,7 +18,9 @@ wheel's headers). Its parts and their parameters:
   F = m_te (1/2 w^2 t - u w n) with m_te = beta rho pi s^2 / 4 at the fin's edge.
 
 How it stays stable at 2 ms (``ebt_coupling='implicit'``): the added-mass accelerations are
-solved with the step, (M + G' Ma G) qacc = f by Woodbury, nothing lagged (the C file's header);
+solved with the step, (M + G' Ma G) qacc = f - G' Ma gdot, nothing lagged (the C file's header:
+one dense Cholesky in C; :func:`reactive_qfrc` solves the equivalent Woodbury form, so the
+test oracle is an independent formulation);
 the trailing-edge force is linearly implicit in the edge velocity. ``'explicit'`` (lagged
 accelerations) is kept to show that the fin's added mass, ~50x its own, diverges.
 

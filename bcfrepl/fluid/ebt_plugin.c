@@ -1,6 +1,6 @@
 // Lighthill's elongated-body reactive forces as a MuJoCo passive-force plugin "bcfrepl.ebt"
 // (paper Sec. 4.1, 5.1, 6.1: what limits the BCFbot's speed; Lighthill 1971, Porez, Boyer &
-// Ijspeert IJRR 2014). Built on demand by bcfrepl.native.build_plugin against the headers in
+// Ijspeert IJRR 2014). Built on demand by bcfrepl.fluid.plugin_library against the headers in
 // the mujoco wheel, loaded with mujoco.mj_loadPluginLibrary; runs inside mj_passive, so
 // mujoco.batch and mujoco.rollout step it with no Python per step.
 //
@@ -20,16 +20,23 @@
 //
 // Stability ("coupling" attribute):
 //   implicit (default): the acceleration part is solved together with the rest of the
-//     dynamics. With G the K section rows (a.t, a.n, dW/dt) = G qacc + gdot, A = G M^-1 G',
-//     the reactive multipliers lam solve (Ma^-1 + A) lam = -(b + gdot), b = G M^-1 f the
-//     sections' accelerations under every other force f of this step (passive, actuators,
-//     bias; the model has no active constraints): the same qacc as (M + G' Ma G) qacc = f, by
-//     Woodbury, with nothing lagged. The fin's added mass (~50x its own) never enters explicitly.
+//     dynamics. With G the K section rows (a.t, a.n, dW/dt) = G qacc + gdot and f every other
+//     force of this step (passive, actuators, bias; the model has no active constraints), the
+//     plugin solves (M + G' Ma G) qacc = f - G' Ma gdot and applies lam = -Ma (G qacc + gdot):
+//     by Woodbury the same multipliers as (Ma^-1 + G M^-1 G') lam = -(G M^-1 f + gdot), with
+//     nothing lagged. The fin's added mass (~50x its own) never enters explicitly.
 //     (MuJoCo's implicit integrator then applies its own (M - h D)^-1 velocity update.)
 //     The trailing-edge force is linearly implicit in the edge's velocity:
 //     F <- (I - dt D A_te)^-1 F, D = dF/dV, A_te = J M^-1 J' at the edge.
 //   explicit: lam = -Ma (G qacc_prev + gdot) and the edge force at the current velocity
 //     (kept to show why it fails: the fin's added mass ratio makes it diverge).
+//
+// Cost (bench.py: ~1.15x a quasi-steady step, thrust and swim): everything geometry-only (each
+// section's chain of dofs) and all workspace is built at init, a step allocates nothing; point
+// velocities come from cvel and Jdot qvel from cdof_dot (one pass over the tree, no
+// mj_jac / mj_jacDot per section), and the bias force from an RNE on those same accelerations
+// (MuJoCo fills qfrc_bias only after mj_passive). For nv ~ 7 one dense nv x nv Cholesky of
+// M + G' Ma G is cheaper than Woodbury's K = 13 solves with M and a K x K factorisation.
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -244,8 +251,8 @@ static void point_vel(const mjData* d, int b, const mjtNum off[3], double v[2], 
   *W = cv[2];
 }
 
-// dense Cholesky H = L L' in place (lower), nv x nv; returns 0 on success
-static int chol(mjtNum* H, int n) {
+// dense Cholesky H = L L' in place (lower triangle), n x n (H is M plus a PSD term: SPD)
+static void chol(mjtNum* H, int n) {
   for (int j = 0; j < n; j++) {
     mjtNum s = H[j * n + j];
     for (int k = 0; k < j; k++) s -= H[j * n + k] * H[j * n + k];
@@ -259,7 +266,6 @@ static int chol(mjtNum* H, int n) {
       H[i * n + j] = a * inv;
     }
   }
-  return 0;
 }
 
 static void chol_solve(const mjtNum* L, int n, mjtNum* x) {
@@ -404,7 +410,7 @@ static void ebt_compute(const mjModel* m, mjData* d, int instance, int capabilit
       // every other force of this step: passive so far (springs, fluid), this plugin's velocity
       // wrenches, actuators (computed here as MuJoCo will right after), minus bias (RNE)
       mj_fwdActuation(m, d);
-#ifdef EBT_MJ_RNE
+#ifdef EBT_MJ_RNE  // (MuJoCo's own, for checking: same values to round-off, slower)
       mj_rne(m, d, 0, e->bias);
 #else
       bias_force(m, d, e->Abias, e->cfrc, e->bias);
