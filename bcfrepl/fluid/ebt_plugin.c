@@ -210,8 +210,16 @@ static void ebt_destroy(mjData* d, int instance) {
   d->plugin_data[instance] = 0;
 }
 
+// mj_copyData keeps dest's own plugin_data (from its init, same model): reuse it, so that copying
+// into an existing MjData neither leaks nor allocates
 static void ebt_copy(mjData* dest, const mjModel* m, const mjData* src, int instance) {
   const EbtData* s = (const EbtData*)src->plugin_data[instance];
+  EbtData* e = (EbtData*)dest->plugin_data[instance];
+  if (e && s && e != s && e->nv == m->nv && e->nbody == m->nbody && e->cfg.nrow == s->cfg.nrow) {
+    e->cfg = s->cfg;  // the chains and workspace follow from the model, already built
+    return;
+  }
+  if (e && e != s) free(e);
   dest->plugin_data[instance] = (uintptr_t)(s ? ebt_alloc(m, &s->cfg) : NULL);
 }
 
