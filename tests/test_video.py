@@ -186,8 +186,14 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     text.write_text("this is not a video\n" * 20)
     empty = tmp_path / "empty.avi"
     empty.write_bytes(b"")
+    # OpenCV's own mp4 writer (like most cameras) puts the index (moov) at the end: cut, it has none
+    whole = tmp_path / "opencv.mp4"
+    w = cv2.VideoWriter(str(whole), cv2.VideoWriter_fourcc(*"mp4v"), 30, (160, 96))
+    for i in range(30):
+        w.write(np.full((96, 160, 3), (160, 110, 40 + i), np.uint8))
+    w.release()
     cut = tmp_path / "cut.mp4"
-    cut.write_bytes(SAMPLE.read_bytes()[: SAMPLE.stat().st_size // 2])  # OpenCV's mp4 has its index at the end
+    cut.write_bytes(whole.read_bytes()[: whole.stat().st_size // 2])
     water = tmp_path / "water.avi"
     w = cv2.VideoWriter(str(water), cv2.VideoWriter_fourcc(*"MJPG"), 30, (160, 96))
     for i in range(20):
@@ -198,7 +204,7 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     w.release()
     cases = [([str(text), "--scale", "0.1"], "not a video"),
              ([str(empty), "--scale", "0.1"], "empty file"),
-             ([str(cut), "--scale", "0.1"], "truncated"),
+             ([str(cut), "--scale", "0.1"], "truncated mp4/mov without its index"),
              ([str(water), "--scale", "0.1"], "no robot found"),
              ([str(tmp_path / "missing.mp4"), "--scale", "0.1"], "no such file"),
              ([str(SAMPLE), "--scale", "-2"], "--scale"),
@@ -208,6 +214,57 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
         assert code == 2, (argv, err)
         lines = [ln for ln in err.strip().splitlines() if ln.startswith("bcfrepl")]
         assert len(lines) == 1 and msg in lines[0], (argv, err)
+
+
+def _remux(src, dst, movflags):
+    """Copy a clip's packets into another container (no re-encoding)."""
+    import av
+    with av.open(str(src)) as i, av.open(str(dst), "w", options={"movflags": movflags} if movflags else {}) as o:
+        s = o.add_stream_from_template(i.streams.video[0])
+        for pk in i.demux(i.streams.video[0]):
+            if pk.dts is None:
+                continue
+            pk.stream = s
+            o.mux(pk)
+
+
+def test_truncated_mp4_mov_are_analysed_up_to_the_cut(tmp_path, capsys):
+    """Our writer's fragmented MP4 / MOV, and a faststart MP4 (index first), cut at 60 %."""
+    from bcfrepl.video.io import container_cut, iso_boxes
+    f = tmp_path / "clip.mp4"
+    doc = synthesize(Gait.make(0.6), "default", SynthConfig(width_px=480, height_px=270, duration_s=3.0, settle_s=2.0),
+                     out=f, progress=False)
+    kinds = [k for k, _, _ in iso_boxes(f)]
+    assert kinds[:2] == ["ftyp", "moov"] and "moof" in kinds  # fragmented: index first, then fragments
+    fast = tmp_path / "fast.mp4"
+    _remux(f, fast, "+faststart")
+    kinds = [k for k, _, _ in iso_boxes(fast)]
+    assert kinds.index("moov") < kinds.index("mdat") and "moof" not in kinds
+    mov = tmp_path / "clip.mov"
+    _remux(f, mov, "frag_keyframe+empty_moov")
+    truth = doc["truth"]
+    for clip in (f, fast, mov):
+        if clip.with_suffix(".json") != f.with_suffix(".json"):
+            shutil.copy(f.with_suffix(".json"), clip.with_suffix(".json"))
+        assert container_cut(clip) is None
+        full = analyze_video(clip, progress=False)
+        assert not full["truncated"] and full["frames_read"] == 90
+        data = clip.read_bytes()
+        cut = tmp_path / f"cut_{clip.stem}{clip.suffix}"
+        cut.write_bytes(data[: int(len(data) * 0.6)])
+        shutil.copy(f.with_suffix(".json"), cut.with_suffix(".json"))
+        capsys.readouterr()
+        r = analyze_video(cut, progress=False)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "truncated" in err[0] and "analysed up to the cut" in err[0], err
+        assert f"the file ends at byte {int(len(data) * 0.6)} inside its 'mdat' box" in err[0], err
+        assert r["truncated"] and 30 <= r["frames_read"] < 90, (clip, r["frames_read"])
+        assert rel(r["tail_beat_hz"], truth["tail_beat_hz"]) < 0.05, clip
+        assert rel(r["track_wavelength_cm"], truth["track_wavelength_cm"]) < 0.05, clip
+    # the CLI: exit 0, the one-line warning on stderr
+    code, out, err = _run(["video", "analyze", str(tmp_path / "cut_clip.mp4"), "--json"], capsys)
+    assert code == 0 and json.loads(out)["truncated"]
+    assert len([ln for ln in err.splitlines() if ln.strip()]) == 1 and err.startswith("warning:"), err
 
 
 def test_truncated_avi_is_analysed_up_to_the_cut(tmp_path, capsys):

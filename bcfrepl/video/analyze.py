@@ -119,30 +119,6 @@ def midline_metrics(m: kin.Midline, heading_rad: np.ndarray, head_length_cm: flo
 # ---------------------------------------------------------------------------------------
 # reading footage
 # ---------------------------------------------------------------------------------------
-def _mp4_has_index(path: Path) -> bool | None:
-    """For an ISO-BMFF file (mp4/mov): is the 'moov' box there? None if not such a file."""
-    with open(path, "rb") as f:
-        head = f.read(12)
-        if len(head) < 8 or head[4:8] != b"ftyp":
-            return None
-        f.seek(0)
-        size_total = path.stat().st_size
-        pos = 0
-        while pos + 8 <= size_total:
-            f.seek(pos)
-            hdr = f.read(16)
-            size = int.from_bytes(hdr[:4], "big")
-            kind = hdr[4:8]
-            if kind == b"moov":
-                return True
-            if size == 1:
-                size = int.from_bytes(hdr[8:16], "big")
-            if size < 8:
-                return False
-            pos += size
-        return False
-
-
 class VideoSource:
     """Frames of a clip with one-line errors for files that are not usable footage."""
 
@@ -155,12 +131,14 @@ class VideoSource:
             raise UsageError(f"{p}: is a directory, not a video")
         if p.stat().st_size == 0:
             raise UsageError(f"{p}: empty file (0 bytes), no frames")
+        from .io import mp4_has_index
         cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
         if not cap.isOpened():
-            idx = _mp4_has_index(p)
-            if idx is False:
-                raise UsageError(f"{p}: truncated mp4/mov: the file ends before its index (moov box), "
-                                 "no frame can be read; re-record or repair it (e.g. untrunc)")
+            if mp4_has_index(p) is False:
+                raise UsageError(f"{p}: truncated mp4/mov without its index: the writer puts the index (moov box) at "
+                                 "the end and the file was cut before it, so no frame can be located; repair it "
+                                 "with untrunc and an intact clip from the same camera, and record fragmented "
+                                 "MP4 or MKV to survive a cut (see bcfrepl/video/README.md)")
             raise UsageError(f"{p}: not a video (OpenCV/FFmpeg cannot decode it)")
         ok, first = cap.read()
         if not ok or first is None:
@@ -246,7 +224,6 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
     and ``fin_chord_cm`` (the fin beyond the silhouette, without a fin marker) default to
     the robot of the 'default' parameter set (12 cm, 7 cm).
     """
-    import cv2
     from tqdm.auto import tqdm
 
     from .calib import Calibration
@@ -286,12 +263,12 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
 
     writer = None
     if overlay is not None:
-        overlay = Path(overlay)
-        fourcc = {".avi": "MJPG", ".mkv": "MJPG"}.get(overlay.suffix.lower(), "mp4v")
-        writer = cv2.VideoWriter(str(overlay), cv2.VideoWriter_fourcc(*fourcc), src.fps, (src.width, src.height))
-        if not writer.isOpened():
+        from .io import ClipWriter
+        try:
+            writer = ClipWriter(overlay, src.fps, (src.width, src.height))
+        except UsageError as e:
             src.close()
-            raise UsageError(f"--overlay: OpenCV cannot write {overlay}")
+            raise UsageError(f"--overlay: {e}") from None
     total = src.declared_frames or None
     if max_frames is not None and total:
         total = min(total, max_frames)
@@ -321,13 +298,19 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
         bar.close()
         src.close()
         if writer is not None:
-            writer.release()
+            writer.close()
     read = getattr(src, "frames_read", n_frames)
     warn = None
-    if max_frames is None and src.declared_frames and read < src.declared_frames - 1:
-        warn = (f"{path}: truncated: read {read} of {src.declared_frames} declared frames; "
-                f"analysed up to the cut ({read / src.fps:.2f} s)")
-        print(f"warning: {warn}", file=sys.stderr)
+    if max_frames is None:
+        from .io import container_cut
+        cut = container_cut(path)
+        short = bool(src.declared_frames) and read < src.declared_frames - 1
+        if cut is not None or short:
+            where = f"the file ends at byte {cut.file_bytes} {cut.where}" if cut is not None else "the file ends early"
+            of = f" of {src.declared_frames} in its index" if short else ""
+            warn = (f"{path}: truncated: {where}; analysed up to the cut: {read}{of} frames "
+                    f"({read / src.fps:.2f} s)")
+            print(f"warning: {warn}", file=sys.stderr)
     if len(times) == 0:
         raise UsageError(f"{path}: no robot found in any of {n_frames} frames")
     if len(times) < max(8, 0.5 * n_frames):

@@ -57,16 +57,31 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
     return out
 
 
-def accuracy_table(seconds: float = 3.0, seed: int = 1) -> list[str]:
-    """The README's accuracy table: psi 1.0 and 0.3 rendered here (1280x720, 30 fps, every
-    nuisance), plus the shipped sample (psi 0.6); video / truth for markers and silhouette."""
+def accuracy_table(seconds: float = 3.0, seed: int = 1, bare_seeds=(1, 2), bare_lags=(0.3, 0.6, 1.0),
+                   heads=("big", "small")) -> list[str]:
+    """The README's accuracy tables (1280x720, 30 fps, every nuisance on), video / truth:
+
+    1. footage with markers: psi 1.0 and 0.3 rendered here (``seed``) plus the shipped sample
+       (psi 0.6), each analysed with the markers and silhouette-only (``--markers off``), and
+       the fin-track wavelength ratios between the three gaits;
+    2. footage without markers (nothing but the robot's own silhouette): every lag of
+       ``bare_lags`` x head of ``heads`` x seed of ``bare_seeds``.
+    """
     import json
     import tempfile
 
+    from tqdm.auto import tqdm
+
     from .. import paths
     from ..gaits import Gait
+    from ..params import load_params
     from .synth import SynthConfig, synthesize
     d = Path(tempfile.mkdtemp())
+    keys = ["tail_beat_hz", "track_wavelength_cm", "body_wavelength_cm", "speed_cm_s", "amplitude_cm"]
+
+    def cells(r, t):
+        return " | ".join(f"{r[k]:.2f} / {t[k]:.2f} ({100 * (r[k] - t[k]) / abs(t[k]):+.1f} %)" for k in keys)
+
     clips = []
     for psi in (1.0, 0.3):
         f = d / f"psi{psi}.mp4"
@@ -75,17 +90,25 @@ def accuracy_table(seconds: float = 3.0, seed: int = 1) -> list[str]:
         clips.append((psi, f, doc["truth"]))
     sample = paths.DATA / "video" / "sample_swim.mp4"
     clips.append((0.6, sample, json.loads(sample.with_suffix(".json").read_text())["truth"]))
-    keys = ["tail_beat_hz", "track_wavelength_cm", "body_wavelength_cm", "speed_cm_s", "amplitude_cm"]
-    rows, lam = [], {}
+    rows, lam = ["footage with markers: | psi (rad) | mode | " + " | ".join(keys) + " |"], {}
     for mk in ("auto", "off"):
         for psi, f, t in clips:
             r = analyze_video(f, markers=mk, progress=False)
             lam[(mk, psi)] = (r["track_wavelength_cm"], t["track_wavelength_cm"])
-            rows.append(f"| {psi} | {'markers' if mk == 'auto' else 'silhouette'} | " + " | ".join(
-                f"{r[k]:.2f} / {t[k]:.2f} ({100 * (r[k] - t[k]) / abs(t[k]):+.1f} %)" for k in keys) + " |")
+            rows.append(f"| {psi} | {'markers' if mk == 'auto' else 'silhouette'} | " + cells(r, t) + " |")
     for mk in ("auto", "off"):
         for a, b in ((1.0, 0.6), (0.6, 0.3), (1.0, 0.3)):
             rv, rt = lam[(mk, a)][0] / lam[(mk, b)][0], lam[(mk, a)][1] / lam[(mk, b)][1]
             rows.append(f"ratio {mk} psi {a}/{b}: video {rv:.3f} truth {rt:.3f} ({100 * (rv - rt) / rt:+.1f} %)")
+    rows.append("footage without markers: | psi (rad) | head | seed | " + " | ".join(keys) + " |")
+    cases = [(psi, h, s) for psi in bare_lags for h in heads for s in bare_seeds]
+    for psi, h, s in tqdm(cases, desc="bare clips", unit="clip"):
+        f = d / f"bare_{psi}_{h}_{s}.mp4"
+        doc = synthesize(Gait.make(psi, head=h), "default",
+                         SynthConfig(duration_s=seconds, settle_s=3.0, seed=s, markers=False), out=f, progress=False)
+        hl = 200 * load_params("default").replace(head=h).head_semi_axes_m[0]
+        r = analyze_video(f, head_length_cm=hl, progress=False)
+        rows.append(f"| {psi} | {h} | {s} | " + cells(r, doc["truth"]) + " |")
+        f.unlink()
     print("\n".join(rows))
     return rows

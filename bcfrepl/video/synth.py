@@ -14,7 +14,8 @@ checked on footage rendered from the simulation, where the truth is known:
 3. the nuisances of a pool added with numpy / OpenCV: tiled floor (rendered), moving
    ripples (refraction warp and caustic light), specular glints, motion blur (the mean of
    ``blur_subframes`` renders across the exposure; by default this frame's and the previous
-   one's: a shutter open for one frame period), uneven light, sensor noise, and the codec's compression.
+   one's: a shutter open for one frame period), uneven light, sensor noise, and the codec's compression
+   (H.264 in a fragmented MP4 that survives truncation, or Motion-JPEG in AVI: :mod:`bcfrepl.video.io`).
 
 The ground truth is :func:`bcfrepl.video.analyze.midline_metrics` on the simulation's own
 :class:`~bcfrepl.analysis.kinematics.Midline` (nose, joints, fin tip at every physics step
@@ -37,7 +38,7 @@ import numpy as np  # noqa: E402
 
 from ..errors import UsageError  # noqa: E402
 
-FOURCC = {".mp4": "mp4v", ".mov": "mp4v", ".avi": "MJPG", ".mkv": "MJPG"}
+from .io import CODECS, ClipWriter  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -302,7 +303,6 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
     :func:`bcfrepl.video.analyze.midline_metrics` of the simulation's Midline over the
     clip's time span.
     """
-    import cv2
     import mujoco
 
     from ..params import load_params
@@ -313,8 +313,8 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
         params = params.replace(head=gait.head)
     gait.validate(params)
     out = Path(out) if out is not None else None
-    if out is not None and out.suffix.lower() not in FOURCC:
-        raise UsageError(f"--out: unsupported container {out.suffix!r}; use one of {sorted(FOURCC)}")
+    if out is not None and out.suffix.lower() not in CODECS:
+        raise UsageError(f"--out: unsupported container {out.suffix!r}; use one of {sorted(CODECS)}")
 
     trace = simulate(gait, params, config)
     dt = trace.dt_s
@@ -346,9 +346,10 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
     writer = None
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
-        writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*FOURCC[out.suffix.lower()]), config.fps, (W, Hh))
-        if not writer.isOpened():
-            raise UsageError(f"--out: OpenCV cannot write {out}")
+        try:
+            writer = ClipWriter(out, config.fps, (W, Hh))
+        except UsageError as e:
+            raise UsageError(f"--out: {e}") from None
     opt = mujoco.MjvOption()
     opt.sitegroup[:] = 0
     bar = None
@@ -382,7 +383,7 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
                     bar.update(1)
     finally:
         if writer is not None:
-            writer.release()
+            writer.close()
         if bar is not None:
             bar.close()
 

@@ -171,7 +171,9 @@ class Tracker:
                 out.append(None)
                 continue
             i = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-            if st[i, cv2.CC_STAT_AREA] < 6:
+            # a disc is a compact blob; the thin green fringe that 4:2:0 chroma (H.264) leaves
+            # where an orange link meets blue water is not
+            if st[i, cv2.CC_STAT_AREA] < 12 or st[i, cv2.CC_STAT_AREA] < 0.4 * st[i, 2] * st[i, 3]:
                 out.append(None)
                 continue
             # saturation-weighted centroid of the blob's pixels (sub-pixel)
@@ -223,11 +225,10 @@ class Tracker:
         L = smax - smin
         if L < 8:
             return None
-        # which end is the head
+        # which end is the head: the head marker, else the wider end kept where it was (a fin
+        # marker alone does not decide it: one false green blob near the head would flip the body)
         if head_m is not None:
             head_first = (head_m - mean) @ e < 0
-        elif fin_m is not None:
-            head_first = (fin_m - mean) @ e > 0
         else:
             k = self.c.head_frac * L
             n_lo = int(np.count_nonzero(s < smin + k))
