@@ -15,8 +15,10 @@ the fin-track wavelength, a property of swimming, is null; body wavelength, ampl
 the fin trajectory (the overlay) remain.
 
 Bad input ends with a one-line :class:`~bcfrepl.errors.UsageError` naming the problem:
-not a video, no frames, no robot in view; a truncated file is analysed up to the cut with
-a warning (an mp4 cut before its index, which OpenCV cannot open at all, is named as such).
+not a video, no frames, no robot in view. A truncated file is analysed up to the cut with
+a one-line warning saying where the container was cut (:func:`bcfrepl.video.io.container_cut`)
+and how many frames were used; an mp4/mov cut before its index (the index written last, as
+OpenCV and most cameras do), which no frame can be read from, is a one-line error saying so.
 """
 from __future__ import annotations
 
@@ -307,9 +309,8 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
         short = bool(src.declared_frames) and read < src.declared_frames - 1
         if cut is not None or short:
             where = f"the file ends at byte {cut.file_bytes} {cut.where}" if cut is not None else "the file ends early"
-            of = f" of {src.declared_frames} in its index" if short else ""
-            warn = (f"{path}: truncated: {where}; analysed up to the cut: {read}{of} frames "
-                    f"({read / src.fps:.2f} s)")
+            of = f" of the {src.declared_frames} the container declares" if short else ""
+            warn = f"{path}: truncated: {where}; analysed up to the cut: {read} frames ({read / src.fps:.2f} s){of}"
             print(f"warning: {warn}", file=sys.stderr)
     if len(times) == 0:
         raise UsageError(f"{path}: no robot found in any of {n_frames} frames")

@@ -109,6 +109,88 @@ def accuracy_table(seconds: float = 3.0, seed: int = 1, bare_seeds=(1, 2), bare_
         hl = 200 * load_params("default").replace(head=h).head_semi_axes_m[0]
         r = analyze_video(f, head_length_cm=hl, progress=False)
         rows.append(f"| {psi} | {h} | {s} | " + cells(r, doc["truth"]) + " |")
+        lam[("bare", psi, h, s)] = (r["track_wavelength_cm"], doc["truth"]["track_wavelength_cm"])
         f.unlink()
+    for h in heads:
+        for s in bare_seeds:
+            for a, b in zip(sorted(bare_lags, reverse=True)[:-1], sorted(bare_lags, reverse=True)[1:]):
+                va, vb = lam[("bare", a, h, s)], lam[("bare", b, h, s)]
+                rv, rt = va[0] / vb[0], va[1] / vb[1]
+                rows.append(f"ratio bare {h} seed {s} psi {a}/{b}: video {rv:.3f} truth {rt:.3f} "
+                            f"({100 * (rv - rt) / rt:+.1f} %)")
     print("\n".join(rows))
     return rows
+
+
+def bench_codecs(repeats: int = 3, clip=None) -> dict:
+    """Throughput by codec, side by side: the sample as shipped (H.264, x264 ``fastdecode``,
+    fragmented MP4: :mod:`bcfrepl.video.io`), and its frames re-encoded with x264's defaults
+    (CABAC and the deblocking filter, as a camera's H.264) and as MPEG-4 part 2 (OpenCV's
+    ``mp4v``, the writer before PyAV). One core, OpenCV single-threaded; the clips are timed
+    in turn in every repeat, and the medians reported."""
+    import tempfile
+    import time
+
+    import av
+    import cv2
+
+    from .. import paths
+    cv2.setNumThreads(1)
+    clip = Path(clip) if clip is not None else paths.DATA / "video" / "sample_swim.mp4"
+    d = Path(tempfile.mkdtemp())
+    cap = cv2.VideoCapture(str(clip))
+    frames = []
+    while True:
+        ok, fr = cap.read()
+        if not ok:
+            break
+        frames.append(fr)
+    fps = cap.get(cv2.CAP_PROP_FPS)
+    cap.release()
+    h, w = frames[0].shape[:2]
+    clips = {"shipped (x264 fastdecode)": clip}
+    for name, codec, opts in (("x264 defaults (CABAC, deblocking)", "libx264", {"crf": "20", "preset": "veryfast"}),
+                              ("MPEG-4 part 2 (OpenCV mp4v)", "mpeg4", {})):
+        f = d / f"{codec}.mp4"
+        with av.open(str(f), "w") as c:
+            s = c.add_stream(codec, rate=int(round(fps)), options=opts)
+            s.width, s.height, s.pix_fmt = w, h, "yuv420p"
+            if codec == "mpeg4":
+                s.codec_context.bit_rate = 4_000_000  # about the old OpenCV-written sample's 4 Mbit/s
+            for fr in frames:
+                for pk in s.encode(av.VideoFrame.from_ndarray(fr, format="bgr24")):
+                    c.mux(pk)
+            for pk in s.encode():
+                c.mux(pk)
+        f.with_suffix(".json").write_bytes(clip.with_suffix(".json").read_bytes())
+        clips[name] = f
+    affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    if affinity:
+        os.sched_setaffinity(0, {min(affinity)})
+    t_an = {k: [] for k in clips}
+    t_dec = {k: [] for k in clips}
+    analyze_video(clip, progress=False, max_frames=10)  # warm-up (imports, caches), not timed
+    try:
+        for _ in range(repeats):
+            for k, f in clips.items():
+                t = time.perf_counter()
+                r = analyze_video(f, progress=False)
+                t_an[k].append(time.perf_counter() - t)
+                cap = cv2.VideoCapture(str(f))
+                t = time.perf_counter()
+                while cap.read()[0]:
+                    pass
+                t_dec[k].append(time.perf_counter() - t)
+                cap.release()
+    finally:
+        if affinity:
+            os.sched_setaffinity(0, affinity)
+    dur = r["frames_read"] / r["fps"]
+    out = {}
+    for k in clips:
+        out[k] = {"analyze_x_realtime_median": float(dur / np.median(t_an[k])),
+                  "decode_only_x_realtime_median": float(dur / np.median(t_dec[k])),
+                  "bytes": Path(clips[k]).stat().st_size}
+        print(f"{k}: analyze {out[k]['analyze_x_realtime_median']:.1f} x real time, decoding alone "
+              f"{out[k]['decode_only_x_realtime_median']:.1f} x ({out[k]['bytes'] / 1e6:.2f} MB)")
+    return out
