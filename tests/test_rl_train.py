@@ -98,3 +98,25 @@ def test_cli_train_then_eval_json(tmp_path):
         assert k in e
     assert e["freq_hz"] == 1.3 and len(e["psi"]) == 3 and e["target_N"] == 2.5
     assert np.isfinite(e["mean_force_N"]) and e["mean_force_N"] > 0
+
+
+def test_goal_mode_networks_see_the_target_scaled_to_its_range():
+    from tensordict import TensorDict
+
+    from bcfrepl.rl.train import build, config_for
+    goal = config_for((1.5, 4.3), "smoke", seed=0, n_envs=2)
+    env, actor, value, _ = build(goal)
+    net = actor.module[0].module
+    obs = torch.tensor([[0.3, 0.3, 0.3, 1.5], [0.3, 0.3, 0.3, 4.3]])
+    scaled = net.obs_scaling(obs)
+    np.testing.assert_allclose(scaled[:, -1].numpy(), [-1.0, 1.0], atol=1e-6)  # F_d: range -> [-1, 1]
+    np.testing.assert_allclose(scaled[:, :3].numpy(), obs[:, :3].numpy())  # lags unchanged
+    loc = actor.module[0](TensorDict({"observation": obs}, [2]))["loc"]
+    torch.testing.assert_close(loc, net.mlp(scaled))
+    v = value(TensorDict({"observation": obs}, [2]))["state_value"]
+    torch.testing.assert_close(v, value.module[1](scaled))
+    # a fixed target: no scaling, the networks see F_d in N (and the saved keys are the plain MLPs')
+    _, actor1, value1, _ = build(config_for(1.8, "smoke", seed=0, n_envs=2))
+    assert actor1.module[0].module.obs_scaling.identity
+    assert not any("scaling" in k for k in list(actor1.state_dict()) + list(value1.state_dict()))
+    env.close()

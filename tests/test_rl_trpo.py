@@ -81,6 +81,37 @@ def test_line_search_never_accepts_kl_above_delta(scale):
         assert not res["accepted"]  # 0.8^9 x 1000 is still far outside the trust region
 
 
+def test_line_search_rescales_a_step_slightly_outside_the_trust_region():
+    """A full step whose exact KL is 1.2 delta: plain backtracking keeps 0.8 of it, the
+    KL-rescaled search ~0.9 (the quadratic model's sqrt(0.98 / 1.2)); both stay inside delta."""
+    res = {}
+    for margin in (0.0, 0.98):
+        trpo, td = _tiny(seed=1)
+        trpo.config = TRPOConfig(**{**trpo.config.to_dict(), "kl_rescale_margin": margin})
+        out = trpo.loss(td)
+        surr_old = -float(out["loss_objective"].detach())
+        g = _flat(torch.autograd.grad(-out["loss_objective"], trpo.params))
+        theta0 = _flat([p.detach() for p in trpo.params]).clone()
+        d = g / g.norm()
+
+        def kl_at(t):
+            _set_flat(trpo.params, theta0 + t * d)
+            with torch.no_grad():
+                return float(trpo.loss(td)["kl"])
+        lo, hi = 0.0, 1.0
+        while kl_at(hi) < 1.2 * trpo.config.max_kl:
+            hi *= 2
+        for _ in range(60):  # bisection: exact KL of the full step = 1.2 delta
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if kl_at(mid) < 1.2 * trpo.config.max_kl else (lo, mid)
+        _set_flat(trpo.params, theta0)
+        res[margin] = trpo.line_search(td, hi * d, surr_old)
+        assert res[margin]["accepted"] and res[margin]["kl"] <= trpo.config.max_kl
+    assert res[0.0]["step_frac"] == pytest.approx(0.8)
+    assert 0.85 < res[0.98]["step_frac"] < 0.95
+    assert res[0.98]["kl"] > res[0.0]["kl"]  # more of the trust region used
+
+
 def test_line_search_rejects_a_step_that_worsens_the_surrogate():
     trpo, td = _tiny(seed=2)
     out = trpo.loss(td)

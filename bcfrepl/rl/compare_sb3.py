@@ -313,9 +313,11 @@ def run_ours(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
         col.update_policy_weights_()
     col.shutdown()
     wall = time.perf_counter() - t0
+    physics_s = env.physics_s if task == "thrust" else None
     ev = eval_thrust(_mean_policy(actor), tc) if task == "thrust" else {
         "return": eval_pendulum(_mean_policy(actor), spec["gym_id"])}
-    return {"impl": "ours", "task": task, "seed": seed, "env_steps": iters * n_envs * n_steps, "wall_s": wall, **ev}
+    return {"impl": "ours", "task": task, "seed": seed, "env_steps": iters * n_envs * n_steps, "wall_s": wall,
+            "physics_s": physics_s, **ev}
 
 
 def run_sb3(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
@@ -339,11 +341,13 @@ def run_sb3(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
     model = SB3TRPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **kw)
     model.learn(total_timesteps=steps)
     wall = time.perf_counter() - t0
+    physics_s = venv.env.physics_s if task == "thrust" else None
 
     def pol(obs):
         return model.predict(obs, deterministic=True)[0]
     ev = eval_thrust(pol, tc) if task == "thrust" else {"return": eval_pendulum(pol, spec["gym_id"])}
-    return {"impl": "sb3-contrib", "task": task, "seed": seed, "env_steps": steps, "wall_s": wall, **ev}
+    return {"impl": "sb3-contrib", "task": task, "seed": seed, "env_steps": steps, "wall_s": wall,
+            "physics_s": physics_s, **ev}
 
 
 def compare(tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2), budget_steps=None, progress: bool = True,
@@ -354,14 +358,21 @@ def compare(tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2), budget_steps=None,
     ``budget_steps``: env steps per run (None: the task's default in ``TASKS``; a dict maps task -> steps).
     """
     runs = []
+    for task in tasks:
+        if task not in TASKS:
+            raise ValueError(f"task must be one of {tuple(TASKS)}, got {task!r}")
     todo = [(t, s, impl) for t in tasks for s in seeds for impl in ("ours", "sb3")]
     bar = None
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=len(todo), desc="TRPO vs sb3-contrib", unit="run")
+    warm = set()
     for task, seed, impl in todo:
-        if task not in TASKS:
-            raise ValueError(f"task must be one of {tuple(TASKS)}, got {task!r}")
+        if task not in warm:  # one untimed iteration of each side first: imports, first-call costs
+            warm.add(task)
+            one = TASKS[task]["n_envs"] * TASKS[task]["n_steps"]
+            run_ours(task, seed, one, **trpo_overrides)
+            run_sb3(task, seed, one, **trpo_overrides)
         b = budget_steps.get(task) if isinstance(budget_steps, dict) else budget_steps
         b = TASKS[task]["budget_steps"] if b is None else int(b)
         runs.append((run_ours if impl == "ours" else run_sb3)(task, seed, b, **trpo_overrides))
@@ -379,9 +390,13 @@ def compare(tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2), budget_steps=None,
                          "returns": [r["return"] for r in rs],
                          "median_wall_s": float(np.median([r["wall_s"] for r in rs])),
                          "env_steps": rs[0]["env_steps"]}
+            row[impl]["walls_s"] = [r["wall_s"] for r in rs]
             if task == "thrust":
                 row[impl]["median_rel_error"] = float(np.median([r["rel_error"] for r in rs]))
+                row[impl]["rel_errors"] = [r["rel_error"] for r in rs]
                 row[impl]["force_N"] = [r["force_N"] for r in rs]
+                # the wall time outside the (identical) physics: the learning side and the plumbing
+                row[impl]["median_nonphysics_s"] = float(np.median([r["wall_s"] - r["physics_s"] for r in rs]))
         row["wall_ratio_sb3_over_ours"] = row["sb3-contrib"]["median_wall_s"] / row["ours"]["median_wall_s"]
         summary.append(row)
     print(format_table(summary, seeds))
@@ -398,7 +413,14 @@ def format_table(summary: list[dict], seeds) -> str:
                      f"{o['median_wall_s']:9.1f}s {s['median_wall_s']:9.1f}s {r['wall_ratio_sb3_over_ours']:8.2f}")
         if "median_rel_error" in o:
             lines.append(f"  {'':18s} {'':7s} |F_a-F_d|/F_d ours {100 * o['median_rel_error']:.1f} %, "
-                         f"sb3 {100 * s['median_rel_error']:.1f} %")
+                         f"sb3 {100 * s['median_rel_error']:.1f} %; time outside physics ours "
+                         f"{o['median_nonphysics_s']:.2f} s, sb3 {s['median_nonphysics_s']:.2f} s")
+    lines.append("  per seed (return ours / sb3, wall ours / sb3):")
+    for r in summary:
+        o, s = r["ours"], r["sb3-contrib"]
+        cells = [f"{a:.4g}/{b:.4g} {c:.1f}/{d:.1f}s" for a, b, c, d in zip(o["returns"], s["returns"],
+                                                                          o["walls_s"], s["walls_s"])]
+        lines.append(f"    {r['task']:18s} " + "; ".join(cells))
     return "\n".join(lines)
 
 

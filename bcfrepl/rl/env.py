@@ -48,6 +48,7 @@ does not bootstrap past it.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -155,6 +156,7 @@ class ThrustEnv(EnvBase):
         self._hold_cmd = np.zeros((B, N))  # direct mode: the policy's joint-angle targets
         self._servo_cmd = np.zeros((B, N))  # direct mode: the rate-limited command now
         self.rng = np.random.default_rng(seed)
+        self.physics_s = 0.0  #: wall time spent stepping the simulations (benchmarks)
         self._make_specs()
 
     # --- specs -------------------------------------------------------------------------
@@ -222,7 +224,15 @@ class ThrustEnv(EnvBase):
         return a
 
     def _run(self, nsteps: int) -> tuple[Trace, np.ndarray]:
-        """Advance every simulation; return the trace and the joint commands (B, nsteps, N)."""
+        """Advance every simulation; return the trace and the joint commands (B, nsteps, N).
+        The wall time spent here (physics and CPG) accumulates in ``physics_s``."""
+        t0 = time.perf_counter()
+        try:
+            return self._run_physics(nsteps)
+        finally:
+            self.physics_s += time.perf_counter() - t0
+
+    def _run_physics(self, nsteps: int) -> tuple[Trace, np.ndarray]:
         if self.config.mode == "cpg":
             tr = self.sim.run(nsteps)
             return tr, tr.joint_cmd_rad

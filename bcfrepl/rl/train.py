@@ -68,6 +68,12 @@ class TrainConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
     trpo: TRPOConfig = field(default_factory=TRPOConfig)
     torch_threads: int = 1  #: torch intra-op threads (the networks are tiny; MuJoCo gets the cores)
+    #: goal mode: the networks see F_d centred on the range and divided by its half-width
+    #: ((F_d - mid) / half, in [-1, 1]) instead of in N (a fixed input scaling in front of
+    #: both MLPs; the env's observation is unchanged). In N, F_d in [1.5, 4.3] is mostly a
+    #: second bias and the gait's dependence on it a small, ill-conditioned direction.
+    #: No effect for a fixed target.
+    scale_goal_obs: bool = True
 
     @classmethod
     def make(cls, target_force_N=1.8, profile: str = "quick", seed: int = 0, **kw) -> "TrainConfig":
@@ -135,12 +141,23 @@ def _iter_seed(seed: int, it: int) -> int:
     return int(np.random.SeedSequence([seed, it + 1]).generate_state(1)[0])
 
 
+def obs_scaling(config: TrainConfig, obs_dim: int):
+    """(loc, scale) of the networks' input scaling (None, None: identity); see ``scale_goal_obs``."""
+    if not (config.scale_goal_obs and config.goal_conditioned):
+        return None, None
+    lo, hi = config.target_force_N
+    loc, scale = np.zeros(obs_dim), np.ones(obs_dim)
+    loc[-1], scale[-1] = 0.5 * (lo + hi), 0.5 * (hi - lo)  # F_d is the observation's last entry
+    return loc, scale
+
+
 def build(config: TrainConfig):
     """(env, actor, value, trpo) for a config, the networks initialised from the seed."""
     env = ThrustEnv(config.env, seed=config.seed)
     torch.manual_seed(config.seed)
-    actor = make_actor(env.obs_dim, env.action_dim, config.trpo, spec=env.action_spec)
-    value = make_value(env.obs_dim, config.trpo)
+    loc, scale = obs_scaling(config, env.obs_dim)
+    actor = make_actor(env.obs_dim, env.action_dim, config.trpo, spec=env.action_spec, obs_loc=loc, obs_scale=scale)
+    value = make_value(env.obs_dim, config.trpo, obs_loc=loc, obs_scale=scale)
     return env, actor, value, TRPO(actor, value, config.trpo)
 
 

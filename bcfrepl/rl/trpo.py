@@ -12,15 +12,17 @@ collected batch (TensorDict in, TensorDict of statistics out):
    KL(pi_old || pi_theta) at theta_old applied through Fisher-vector products (double
    backward, automatic differentiation) with damping: Hv + damping v;
 4. the maximal step sqrt(2 delta / x^T H x) x (eq. 8: KL <= delta, second-order);
-5. a backtracking line search (step x ``backtrack_coeff``^k) that accepts the first step
-   whose *exact* mean KL is <= delta and whose surrogate improves; if none, the old
-   parameters are kept;
+5. a backtracking line search that accepts the first step whose *exact* mean KL is
+   <= delta and whose surrogate improves; if none, the old parameters are kept. A trial
+   rejected for its KL shrinks to the fraction the quadratic model puts just inside delta
+   (``kl_rescale_margin``), one rejected for its surrogate by ``backtrack_coeff``;
 6. value regression on the GAE returns (Adam, minibatches).
 
 Every hyperparameter is a field of :class:`TRPOConfig` with its meaning and value.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import torch
@@ -52,6 +54,14 @@ class TRPOConfig:
     cg_residual_tol: float = 1e-10  #: CG stops when the squared residual falls below this
     backtrack_coeff: float = 0.8  #: line-search shrink factor per trial
     max_backtracks: int = 10  #: line-search trials before the old parameters are kept
+    #: when a trial's exact KL exceeds delta, shrink the step to the fraction the quadratic
+    #: model predicts lands at ``kl_rescale_margin x delta`` (KL ~ step^2: frac x
+    #: sqrt(margin delta / KL)) instead of by ``backtrack_coeff`` (kept for a surrogate that
+    #: does not improve, and as the largest shrink). The second-order full step overshoots
+    #: the exact KL(old || new) by a few % whenever the std shrinks; a fixed 0.8 then throws
+    #: away 36 % of the KL budget (measured on the thrust task: every second iteration).
+    #: 0 disables (plain backtracking, as sb3-contrib and the original TRPO).
+    kl_rescale_margin: float = 0.98
     normalize_advantage: bool = True  #: advantages standardised per batch
     vf_lr: float = 3e-3  #: value network Adam learning rate
     vf_epochs: int = 5  #: passes over the batch per update for the value regression
@@ -64,10 +74,28 @@ class TRPOConfig:
 _ACT = {"tanh": nn.Tanh, "relu": nn.ReLU}
 
 
+class ObsScaling(nn.Module):
+    """A fixed affine map of the observation, (obs - loc) / scale, in front of an MLP (no
+    parameters, nothing saved: rebuilt from the run's config). Identity by default."""
+
+    def __init__(self, obs_dim: int, loc=None, scale=None):
+        super().__init__()
+        loc = torch.zeros(obs_dim) if loc is None else torch.as_tensor(loc, dtype=torch.float32).reshape(obs_dim)
+        scale = torch.ones(obs_dim) if scale is None else torch.as_tensor(scale, dtype=torch.float32).reshape(obs_dim)
+        if not bool((scale > 0).all()):
+            raise ValueError("observation scale must be positive")
+        self.identity = bool((loc == 0).all() and (scale == 1).all())
+        self.register_buffer("loc", loc, persistent=False)
+        self.register_buffer("scale", scale, persistent=False)
+
+    def forward(self, obs):
+        return obs if self.identity else (obs - self.loc) / self.scale
+
+
 class GaussianPolicyNet(nn.Module):
     """obs -> (loc, scale): MLP mean and a learned state-independent log-std."""
 
-    def __init__(self, obs_dim: int, act_dim: int, config: TRPOConfig):
+    def __init__(self, obs_dim: int, act_dim: int, config: TRPOConfig, obs_loc=None, obs_scale=None):
         super().__init__()
         self.mlp = MLP(in_features=obs_dim, out_features=act_dim, num_cells=list(config.hidden),
                        activation_class=_ACT[config.activation])
@@ -76,24 +104,30 @@ class GaussianPolicyNet(nn.Module):
             last.weight.mul_(config.init_last_layer_scale)
             last.bias.zero_()
         self.log_std = nn.Parameter(torch.full((act_dim,), float(config.init_log_std)))
+        self.obs_scaling = ObsScaling(obs_dim, obs_loc, obs_scale)
 
     def forward(self, obs):
-        loc = self.mlp(obs)
+        loc = self.mlp(self.obs_scaling(obs))
         return loc, self.log_std.exp().expand_as(loc)
 
 
-def make_actor(obs_dim: int, act_dim: int, config: TRPOConfig, spec=None) -> ProbabilisticActor:
-    """The stochastic policy pi_theta(a|s) as a TorchRL ProbabilisticActor."""
-    net = TensorDictModule(GaussianPolicyNet(obs_dim, act_dim, config), in_keys=["observation"],
-                           out_keys=["loc", "scale"])
+def make_actor(obs_dim: int, act_dim: int, config: TRPOConfig, spec=None, obs_loc=None,
+               obs_scale=None) -> ProbabilisticActor:
+    """The stochastic policy pi_theta(a|s) as a TorchRL ProbabilisticActor (``obs_loc`` /
+    ``obs_scale``: a fixed input scaling, :class:`ObsScaling`)."""
+    net = TensorDictModule(GaussianPolicyNet(obs_dim, act_dim, config, obs_loc, obs_scale),
+                           in_keys=["observation"], out_keys=["loc", "scale"])
     return ProbabilisticActor(net, in_keys=["loc", "scale"], distribution_class=IndependentNormal,
                               spec=spec, safe=False, return_log_prob=False)
 
 
-def make_value(obs_dim: int, config: TRPOConfig) -> ValueOperator:
-    """The state-value function V_phi(s)."""
-    return ValueOperator(MLP(in_features=obs_dim, out_features=1, num_cells=list(config.hidden),
-                             activation_class=_ACT[config.activation]), in_keys=["observation"])
+def make_value(obs_dim: int, config: TRPOConfig, obs_loc=None, obs_scale=None) -> ValueOperator:
+    """The state-value function V_phi(s) (the same input scaling as the policy)."""
+    mlp = MLP(in_features=obs_dim, out_features=1, num_cells=list(config.hidden),
+              activation_class=_ACT[config.activation])
+    scaling = ObsScaling(obs_dim, obs_loc, obs_scale)
+    net = mlp if scaling.identity else nn.Sequential(scaling, mlp)
+    return ValueOperator(net, in_keys=["observation"])
 
 
 def conjugate_gradient(Avp, b: torch.Tensor, iters: int = 10, residual_tol: float = 1e-10) -> torch.Tensor:
@@ -159,8 +193,14 @@ class TRPO:
         self.actor, self.value, self.config = actor, value, config
         self.loss = TRPOLoss(actor)
         self.params = [p for p in actor.parameters() if p.requires_grad]
-        self.gae = GAE(gamma=config.gamma, lmbda=config.gae_lambda, value_network=value, average_gae=False)
-        self.vf_optim = torch.optim.Adam(value.parameters(), lr=config.vf_lr)
+        # deactivate_vmap: V(s) and V(s') in two plain calls (vmap's setup costs more than the
+        # 2 x 64 network at these batch sizes; the same values)
+        self.gae = GAE(gamma=config.gamma, lmbda=config.gae_lambda, value_network=value, average_gae=False,
+                       deactivate_vmap=True)
+        # fused: one kernel per Adam step over all tensors; PyTorch's default on CPU loops over
+        # the tensors in Python, the value regression's main cost at these sizes (measured:
+        # TRPO update on the thrust batch 21 -> 15 ms)
+        self.vf_optim = torch.optim.Adam(value.parameters(), lr=config.vf_lr, fused=True)
 
     # --- pieces (public for the tests) ------------------------------------------------------
     def fisher_vector_product(self, td: TensorDictBase, v: torch.Tensor, damping: float | None = None) -> torch.Tensor:
@@ -169,7 +209,9 @@ class TRPO:
 
     def fisher_vector_product_fn(self, td: TensorDictBase, damping: float | None = None):
         """v -> (H + damping I) v for one batch: the KL and its gradient (with its graph) are
-        built once, each product is then one backward pass through that gradient."""
+        built once, each product is then one backward pass through that gradient. (The
+        Gauss-Newton form J^T M J through torch.func jvp/vjp gives the same numbers but
+        measured 0.94x the time at 2048 samples and 1.6x at 64: kept double backward.)"""
         damping = self.config.cg_damping if damping is None else damping
         kl = self.loss(td)["kl"]
         g = _flat(torch.autograd.grad(kl, self.params, create_graph=True))
@@ -183,8 +225,8 @@ class TRPO:
         """Backtrack from the full step; accept only KL <= delta and an improved surrogate."""
         c = self.config
         theta0 = _flat([p.detach() for p in self.params]).clone()
+        frac = 1.0
         for k in range(c.max_backtracks):
-            frac = c.backtrack_coeff ** k
             _set_flat(self.params, theta0 + frac * full_step)
             with torch.no_grad():
                 out = self.loss(td)
@@ -192,6 +234,12 @@ class TRPO:
             if kl <= c.max_kl and surr > surr_old:
                 return {"accepted": True, "step_frac": frac, "kl": kl, "surrogate_gain": surr - surr_old,
                         "backtracks": k}
+            shrink = c.backtrack_coeff
+            if c.kl_rescale_margin > 0 and kl > c.max_kl and math.isfinite(kl):
+                # KL too large (not the surrogate): aim at margin x delta, but shrink at least 2 %
+                # and at most by backtrack_coeff
+                shrink = min(0.98, max(c.backtrack_coeff, (c.kl_rescale_margin * c.max_kl / kl) ** 0.5))
+            frac *= shrink
         _set_flat(self.params, theta0)
         return {"accepted": False, "step_frac": 0.0, "kl": 0.0, "surrogate_gain": 0.0, "backtracks": c.max_backtracks}
 
