@@ -1,10 +1,11 @@
 """Benchmark of the reactive-force plugin (``make bench``): cost per physics step, ebt against quasisteady.
 
-Both models step the same commands (4 gaits x 5000 steps) through ``mujoco.rollout`` on the
-calling thread, at the same 2 ms step, interleaved (the order alternates between repetitions).
-Each repetition is timed twice: by the thread's CPU time (``time.thread_time``: what a step
-costs, not counting the time the thread waits while other processes hold the cores) and by wall
-clock. The figures are medians over the repetitions of the per-repetition ratio ebt / quasisteady.
+Both models step the same commands (4 gaits x 5000 steps, from rest) through ``mujoco.rollout``
+on the calling thread, at the same 2 ms step, interleaved gait by gait (one gait of one model,
+then the same gait of the other; the order alternates), ``reps`` times. Each rollout is timed
+twice: by the thread's CPU time (``time.thread_time``: what a step costs, without the time the
+thread waits while other processes hold the cores) and by wall clock. The figures are medians
+over the reps x gaits pairs of the ratio ebt / quasisteady, and median us per step.
 """
 from __future__ import annotations
 
@@ -35,19 +36,24 @@ def bench(reps: int = 7, nsteps: int = 5000, nsim: int = 4) -> dict:
         cmds = cpg.rollout(nsteps, 0.002)
         cpu = {fm: [] for fm in models}
         wall = {fm: [] for fm in models}
+        setup = {}
+        for fm, m in models.items():
+            d = mujoco.MjData(m)
+            spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+            s0 = np.empty(mujoco.mj_stateSize(m, spec))
+            mujoco.mj_getState(m, d, s0, spec)
+            ctrl = np.zeros((nsim, nsteps, m.nu))
+            ctrl[..., :4] = cmds
+            setup[fm] = (m, d, s0[None], ctrl)
+        # pairs as short as one gait (nsteps steps), so that both sides of a ratio see the same load
         for r in range(reps):
-            for fm in (("quasisteady", "ebt") if r % 2 == 0 else ("ebt", "quasisteady")):
-                m = models[fm]
-                d = mujoco.MjData(m)
-                spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-                s0 = np.empty(mujoco.mj_stateSize(m, spec))
-                mujoco.mj_getState(m, d, s0, spec)
-                ctrl = np.zeros((nsim, nsteps, m.nu))
-                ctrl[..., :4] = cmds
-                c0, w0 = time.thread_time(), time.perf_counter()
-                roll.rollout([m] * nsim, [d], np.tile(s0, (nsim, 1)), ctrl)
-                cpu[fm].append((time.thread_time() - c0) / (nsim * nsteps) * 1e6)
-                wall[fm].append((time.perf_counter() - w0) / (nsim * nsteps) * 1e6)
+            for g in range(nsim):
+                for fm in (("quasisteady", "ebt") if (r * nsim + g) % 2 == 0 else ("ebt", "quasisteady")):
+                    m, d, s0, ctrl = setup[fm]
+                    c0, w0 = time.thread_time(), time.perf_counter()
+                    roll.rollout([m], [d], s0, ctrl[g:g + 1])
+                    cpu[fm].append((time.thread_time() - c0) / nsteps * 1e6)
+                    wall[fm].append((time.perf_counter() - w0) / nsteps * 1e6)
         rc = statistics.median(e / q for e, q in zip(cpu["ebt"], cpu["quasisteady"]))
         rw = statistics.median(e / q for e, q in zip(wall["ebt"], wall["quasisteady"]))
         qs_us, ebt_us = statistics.median(cpu["quasisteady"]), statistics.median(cpu["ebt"])
