@@ -221,3 +221,14 @@ def test_gait_cli_with_ebt_and_head_parameters():
     bad = subprocess.run([sys.executable, "-m", "bcfrepl.cli", "gait", "--psi", "0.6", "--set", "ebt_coupling=semi"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "ebt_coupling" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_bench_runs_and_reports_both_clocks():
+    from bcfrepl.fluid.bench import bench
+    out = bench(reps=1, nsteps=50, nsim=2)
+    for mount in ("thrust", "swim"):
+        assert out[f"{mount}_us_per_step_quasisteady_cpu"] > 0 and out[f"{mount}_us_per_step_ebt_cpu"] > 0
+        assert np.isfinite(out[f"{mount}_ratio_cpu"]) and np.isfinite(out[f"{mount}_ratio_wall"])
+    assert out["met"] in ("yes", "no")
+    with pytest.raises(ValueError, match="reps"):
+        bench(reps=0)
