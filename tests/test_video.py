@@ -316,7 +316,8 @@ def test_cli_synth_writes_clip_and_truth(tmp_path, capsys):
     doc = json.loads(f.with_suffix(".json").read_text())
     assert doc["n_frames"] == 30 and doc["gait"]["psi_rad"] == [0.8, 0.8, 0.8]
     assert set(doc["calibration"]) >= {"image_px", "pool_cm"}
-    for bad, msg in ((["--size", "big"], "--size"), (["--gait", "x"], "--gait"), (["--mount", "wall"], "--mount")):
+    for bad, msg in ((["--size", "big"], "--size"), (["--gait", "x"], "--gait"), (["--mount", "wall"], "--mount"),
+                     (["--size", "321x181"], "even width and height")):
         code, out, err = _run(["video", "synth", "--gait", "0.8", "--out", str(f), *bad], capsys)
         assert code == 2 and msg in err
 

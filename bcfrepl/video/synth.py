@@ -315,6 +315,9 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
     out = Path(out) if out is not None else None
     if out is not None and out.suffix.lower() not in CODECS:
         raise UsageError(f"--out: unsupported container {out.suffix!r}; use one of {sorted(CODECS)}")
+    if out is not None and CODECS[out.suffix.lower()] == "libx264" and (config.width_px % 2 or config.height_px % 2):
+        raise UsageError(f"--size: H.264 ({out.suffix}) needs an even width and height, "
+                         f"got {config.width_px}x{config.height_px}")
 
     trace = simulate(gait, params, config)
     dt = trace.dt_s
