@@ -19,7 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from bcfrepl import paths  # noqa: E402
 from bcfrepl.cli import main  # noqa: E402
 from bcfrepl.gaits import Gait  # noqa: E402
-from bcfrepl.video.analyze import analyze_video, public  # noqa: E402
+from bcfrepl.video.analyze import analyze_video  # noqa: E402
 from bcfrepl.video.calib import Calibration  # noqa: E402
 from bcfrepl.video.synth import SynthConfig, project_px, synthesize  # noqa: E402
 
