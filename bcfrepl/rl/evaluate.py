@@ -96,6 +96,8 @@ def lag_force_map(params="default", freq_hz: float = 1.0, amp_rad: float = 0.3, 
     p = load_params(params)
     if p.n_joints != 4:
         raise ValueError(f"lag_force_map: a 3-lag map needs 4 joints, the parameter set has {p.n_joints}")
+    if int(n_per_axis) < 4:
+        raise ValueError(f"lag_force_map: n_per_axis must be >= 4 (a cubic interpolant), got {n_per_axis}")
     axis = np.linspace(float(bounds_rad[0]), float(bounds_rad[1]), int(n_per_axis))
     inputs = {"params": p.digest(), "head": p.head, "freq_hz": float(freq_hz), "amp_rad": np.atleast_1d(amp_rad).tolist(),
               "offsets_rad": np.atleast_1d(offsets_rad).tolist(), "axis_rad": axis.tolist(), "mount_cycles": int(mount_cycles)}

@@ -192,5 +192,55 @@ def sweep(targets, seeds, freqs, profile: str = "quick", out_dir="runs/sweep", a
 
 
 def comparable(rows: list[dict]) -> list[dict]:
-    """The rows without the fields that depend on where and when a job ran."""
-    return [{k: v for k, v in r.items() if k not in MACHINE_FIELDS} for r in rows]
+    """The rows without the fields that depend on where and when a job ran (also the
+    ``wall_s`` inside ``train_reached_5pct``)."""
+    def strip(v):
+        return {k: strip(x) for k, x in v.items() if k not in MACHINE_FIELDS + ("wall_s",)} if isinstance(v, dict) else v
+    return [strip(r) for r in rows]
+
+
+def _noop() -> int:
+    return 0
+
+
+def bench_ray(targets=(1.8, 3.0), seeds=(0, 1), freqs=(1.0,), profile: str = "smoke", repeats: int = 2,
+              out_dir: str | None = None) -> dict:
+    """Wall time of the same sweep locally and on a local Ray instance, interleaved in one
+    process (imports warm for the local path; Ray's workers start fresh each time, part of
+    its cost), plus Ray's bare start-up (init, one empty task, shutdown). Medians."""
+    import statistics
+    ray = _import_ray()
+    own_out = out_dir is None
+    out = Path(out_dir or tempfile.mkdtemp(prefix="bcfsweep-"))
+    startup = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        tmp = tempfile.mkdtemp(prefix="bcfray-")
+        try:
+            ray.init(num_cpus=_available_cpus(), include_dashboard=False, _temp_dir=tmp, log_to_driver=False,
+                     logging_level="ERROR", object_store_memory=100 * 1024 ** 2)
+            t1 = time.perf_counter()
+            ray.get(ray.remote(num_cpus=1)(_noop).remote())
+            t2 = time.perf_counter()
+        finally:
+            ray.shutdown()
+            shutil.rmtree(tmp, ignore_errors=True)
+        startup.append((t1 - t0, t2 - t1, time.perf_counter() - t2))
+    sweep(targets, seeds[:1], freqs, profile, out / "warmup", progress=False)  # imports, caches
+    local, on_ray, same = [], [], True
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        a = sweep(targets, seeds, freqs, profile, out / f"local{r}", progress=False)
+        local.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        b = sweep(targets, seeds, freqs, profile, out / f"ray{r}", address="local", progress=False)
+        on_ray.append(time.perf_counter() - t0)
+        same &= json.dumps(comparable(a), sort_keys=True) == json.dumps(comparable(b), sort_keys=True)
+    if own_out:
+        shutil.rmtree(out, ignore_errors=True)
+    med = statistics.median
+    return {"jobs": len(targets) * len(seeds), "profile": profile, "cpus": _available_cpus(), "repeats": repeats,
+            "ray_init_s": med(s[0] for s in startup), "ray_first_task_s": med(s[1] for s in startup),
+            "ray_shutdown_s": med(s[2] for s in startup), "local_sweep_s": med(local), "ray_sweep_s": med(on_ray),
+            "ray_over_local": med(on_ray) / med(local), "local_all_s": local, "ray_all_s": on_ray,
+            "rows_identical": bool(same)}
