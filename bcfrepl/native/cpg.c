@@ -18,10 +18,15 @@
 #define MAXN 32
 static const double TWO_PI = 6.283185307179586476925286766559;
 
-/* sin and cos of a small angle x by their Taylor series (reciprocal constants: no divisions) (|x| < 0.3: the first omitted term is
- * below 1e-19, i.e. exact to rounding); a larger x falls back to libm. */
+/* sin and cos of a small angle x by their Taylor series, short for |x| < 0.03 and long for
+ * |x| < 0.3 (either way the first omitted term is below 1e-19: exact to rounding; reciprocal
+ * constants, no divisions); a larger x falls back to libm. */
 static inline void sincos_small(double x, double *s, double *c) {
-  if (fabs(x) < 0.3) {
+  if (fabs(x) < 0.03) { /* the usual case: a stage's increment is ~2 pi f dt / 2 = 0.006 at 1 Hz, 2 ms */
+    const double x2 = x * x;
+    *s = x * (1 - x2 * (1.0 / 6) * (1 - x2 * (1.0 / 20) * (1 - x2 * (1.0 / 42))));
+    *c = 1 - x2 * 0.5 * (1 - x2 * (1.0 / 12) * (1 - x2 * (1.0 / 30) * (1 - x2 * (1.0 / 56))));
+  } else if (fabs(x) < 0.3) {
     const double x2 = x * x;
     *s = x * (1 - x2 * (1.0 / 6) * (1 - x2 * (1.0 / 20) * (1 - x2 * (1.0 / 42) * (1 - x2 * (1.0 / 72) *
          (1 - x2 * (1.0 / 110) * (1 - x2 * (1.0 / 156)))))));
@@ -35,21 +40,22 @@ static inline void sincos_small(double x, double *s, double *c) {
 
 /* The right-hand side at the state s, given sn[i] = sin(phase_i), cs[i] = cos(phase_i).
  * sin(a - b - psi) = (sin a cos b - cos a sin b) cos psi - (cos a cos b + sin a sin b) sin psi:
- * the couplings need only each oscillator's own sin and cos. */
+ * the couplings need only each oscillator's own sin and cos, once per neighbour pair. */
 static void deriv(int N, const double *s, const double *sn, const double *cs, const double *sp,
                   const double *cpsi, const double *spsi, double c1, double c2, double w, double *ds) {
   const double *u = s + N, *du = s + 2 * N, *d = s + 3 * N, *dd = s + 4 * N;
   const double f = sp[0], *U = sp + N, *D = sp + 2 * N;
+  /* per neighbour pair k: g_k = sin(ph_k - ph_{k+1} - psi_k); the pair's other term is
+   * sin(ph_{k+1} - ph_k + psi_k) = -g_k exactly */
+  double g[MAXN];
+  for (int k = 0; k < N - 1; k++) {
+    double sd = sn[k] * cs[k + 1] - cs[k] * sn[k + 1], cd = cs[k] * cs[k + 1] + sn[k] * sn[k + 1];
+    g[k] = sd * cpsi[k] - cd * spsi[k];
+  }
   for (int i = 0; i < N; i++) {
     double dph = TWO_PI * f;
-    if (i > 0) { /* w u_{i-1} sin(ph_{i-1} - ph_i - psi_{i-1}) */
-      double sd = sn[i - 1] * cs[i] - cs[i - 1] * sn[i], cd = cs[i - 1] * cs[i] + sn[i - 1] * sn[i];
-      dph += w * u[i - 1] * (sd * cpsi[i - 1] - cd * spsi[i - 1]);
-    }
-    if (i < N - 1) { /* w u_{i+1} sin(ph_{i+1} - ph_i + psi_i) */
-      double sd = sn[i + 1] * cs[i] - cs[i + 1] * sn[i], cd = cs[i + 1] * cs[i] + sn[i + 1] * sn[i];
-      dph += w * u[i + 1] * (sd * cpsi[i] + cd * spsi[i]);
-    }
+    if (i > 0) dph += w * u[i - 1] * g[i - 1];        /* w u_{i-1} sin(ph_{i-1} - ph_i - psi_{i-1}) */
+    if (i < N - 1) dph += w * u[i + 1] * (-g[i]);     /* w u_{i+1} sin(ph_{i+1} - ph_i + psi_i) */
     ds[i] = dph;
     ds[N + i] = du[i];
     ds[2 * N + i] = c1 * (c1 / 4.0 * (U[i] - u[i]) - du[i]);

@@ -70,7 +70,7 @@ class BCFPhysics(engine.Physics):
         """
         m, d, nj = self.model.ptr, self.data.ptr, self.n_joints
         ctrl, state0 = self._buffers(nstep)
-        cmds = self.cpg.rollout(nstep, self.timestep())
+        cmds = self.cpg.rollout(nstep, m.opt.timestep)
         ctrl[0, :, :nj] = cmds[0]
         mujoco.mj_getState(m, d, state0[0], _STATE_SPEC)
         sens = np.empty((1, nstep, m.nsensordata))
@@ -90,7 +90,7 @@ class BCFPhysics(engine.Physics):
         """Keep the recorded chunks that cover the last ``history_s`` seconds."""
         self._chunks.append((sens, cmds))
         self._cycle_cache.clear()
-        keep = int(round(self._history_s / self.timestep()))
+        keep = int(round(self._history_s / self.model.ptr.opt.timestep))
         total = sum(len(c[0]) for c in self._chunks)
         while len(self._chunks) > 1 and total - len(self._chunks[0][0]) >= keep:
             total -= len(self._chunks.pop(0)[0])
@@ -99,21 +99,28 @@ class BCFPhysics(engine.Physics):
     def history(self, seconds: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(time_s, sensordata) of the physics steps of the last ``seconds`` (default: one
         tail-beat cycle at the CPG's current frequency), oldest first."""
+        sd = self._history_sensordata(seconds)
+        dt = self.model.ptr.opt.timestep
+        return self.data.time - dt * np.arange(len(sd))[::-1], sd
+
+    def _history_sensordata(self, seconds: float | None = None) -> np.ndarray:
+        """The sensordata rows of :meth:`history` (a view of the last chunk when it covers them)."""
+        dt = self.model.ptr.opt.timestep
         if seconds is None:
-            seconds = 1.0 / float(self.cpg.freq_hz[0])
-        want = int(round(seconds / self.timestep()))
+            seconds = 1.0 / float(self.cpg.setpoints[0, 0])
+        want = int(round(seconds / dt))
+        if not self._chunks:
+            return np.zeros((0, self.model.ptr.nsensordata))
+        last = self._chunks[-1][0]
+        if len(last) >= want:
+            return last[len(last) - want:]
         parts, n = [], 0
         for sens, _ in reversed(self._chunks):
             if n >= want:
                 break
             parts.append(sens)
             n += len(sens)
-        if not parts:
-            return np.zeros(0), np.zeros((0, self.model.nsensordata))
-        sd = parts[0] if len(parts) == 1 else np.concatenate(parts[::-1])
-        sd = sd[-want:]
-        t = self.data.time - self.timestep() * np.arange(len(sd))[::-1]
-        return t, sd
+        return np.concatenate(parts[::-1])[-want:]
 
     def _sensor(self, sd, name):
         return self.layout.get(sd, name)
@@ -164,7 +171,7 @@ class BCFPhysics(engine.Physics):
         c = self._cycle_cache.get("cycle")
         if c is not None:
             return c
-        t, sd = self.history()
+        sd = self._history_sensordata()
         T, N = len(sd), self.n_joints
         if T == 0:
             c = (0.0, 0.0, np.zeros(N - 1))
@@ -174,7 +181,7 @@ class BCFPhysics(engine.Physics):
                 F = sd[:, self._force_cols]  # the load cell's reaction; the robot pushes with the opposite sign
                 fa = float(np.sqrt(np.einsum("ij,ij->i", F, F)).mean())
                 mean_fx = -float(F[:, 0].mean())
-            f_hz, dt = float(self.cpg.freq_hz[0]), self.timestep()
+            f_hz, dt = float(self.cpg.setpoints[0, 0]), self.model.ptr.opt.timestep
             if T < reward.min_lag_samples(f_hz, dt):
                 lags = np.zeros(N - 1)
             else:
