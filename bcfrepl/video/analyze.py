@@ -4,7 +4,9 @@
 reads, any size and frame rate), tracks the robot (:mod:`bcfrepl.video.track`), maps the
 tracked midline to the pool frame (:mod:`bcfrepl.video.calib`) and builds one
 :class:`bcfrepl.analysis.kinematics.Midline` (pool frame, metres: the kinematics module's
-unit). :func:`midline_metrics` turns that Midline into numbers with the *same* functions
+unit) at the robot's own stations, nose, joints and fin tip, the points the simulation's
+ground truth uses (the body wavelength, a line fitted to phase against arclength, depends
+on where the body is sampled). :func:`midline_metrics` turns that Midline into numbers with the *same* functions
 the simulation uses (``track_wavelength``, ``body_wavelength``, ``tail_beat_frequency``,
 ``tail_beat_amplitude_cm``, ``forward_speed_cm_s``), so footage and simulation compare
 number for number; the spread of each quantity is its standard deviation over the tail-beat
