@@ -12,7 +12,7 @@ sides of a ratio are measured interleaved in one process.
    targets 1.8, 3.0, 4.2 N at 1 Hz, delta = 0.001.
 3. sb3-contrib's TRPO against ours, when ``sb3_contrib`` is installed (optional extra
    ``bench``, in environment.lock): same budget and hyperparameters on Pendulum-v1 and
-   the thrust task, three seeds, medians (:func:`bench_sb3`, :mod:`bcfrepl.rl.compare_sb3`).
+   the thrust task, five seeds, medians (:func:`bench_sb3`, :mod:`bcfrepl.rl.compare_sb3`).
 """
 from __future__ import annotations
 
@@ -67,7 +67,8 @@ def bench_gaits(targets=(1.8, 3.0, 4.2), profile: str = "quick", seed: int = 0) 
         s = train(_train_config((t, t), profile, seed, 1, "default"), None, progress=False)
         rows.append({"target_N": t, "profile": profile, "iterations": s["iterations"], "wall_s": s["wall_s"],
                      "reached_5pct": s["reached_5pct"], "reached_1pct": s["reached_1pct"],
-                     "final_force_N": s["eval_force_N"][0], "final_rel_error": s["final_max_rel_error"]})
+                     "final_force_N": s["eval_force_N"][0], "final_rel_error": s["final_max_rel_error"],
+                     "final_psi_rad": s["eval_action"][0]})
     return rows
 
 
@@ -93,9 +94,10 @@ def bench(full: bool = False) -> dict:
     return out
 
 
-def bench_sb3(tasks=("Pendulum-v1", "Pendulum-v1/8envs", "thrust"), seeds=(0, 1, 2)) -> dict:
+def bench_sb3(tasks=("Pendulum-v1", "Pendulum-v1/8envs", "thrust"), seeds=(0, 1, 2, 3, 4)) -> dict:
     """Ours vs sb3-contrib's TRPO, same budget and hyperparameters (:mod:`bcfrepl.rl.compare_sb3`;
-    ~4 min on 2 cores with the default budgets); prints the side-by-side table."""
+    ~7 min on 2 quiet cores with the default budgets, 12 min under load); prints the side-by-side
+    table."""
     from .compare_sb3 import compare
     r = compare(tasks=tasks, seeds=seeds, progress=False)
     return {"seeds": r["seeds"], "summary": r["summary"]}

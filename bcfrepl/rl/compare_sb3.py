@@ -40,27 +40,38 @@ Tasks:
   decision from rest at the fixed initial lag of ``train.make_eval_env``; return
   -(F_d - F_a)^2 (N^2), F_a reported beside it.
 
-Measured (2 shared cores under other developers' load, load average ~2.5; seeds 0, 1, 2;
-``python -c "from bcfrepl.rl.bench import bench_sb3; bench_sb3()"``, 256 s in all):
+Not a hyperparameter of sb3-contrib: ours shrinks a line-search trial rejected for its KL
+to the fraction the quadratic model puts at 0.98 delta (``kl_rescale_margin``) instead of
+by 0.8; the second-order step overshoots the exact KL(old || new) by a few % whenever the
+std shrinks, and sb3 (which measures KL(new || old), below the quadratic model there)
+rarely meets that case. Before this change ours backtracked on about every second thrust
+iteration and lagged sb3's trajectory; with it the two move the mean at the same pace.
+
+Measured (2 shared cores under other developers' load, load average 4 - 5; seeds 0 - 4;
+``python -c "from bcfrepl.rl.bench import bench_sb3; bench_sb3(seeds=tuple(range(5)))"``,
+12 min in all), medians:
 
 ================== ======= =============== ============ ========= ========
 task                steps   return ours     return sb3   wall ours  wall sb3
 ================== ======= =============== ============ ========= ========
-Pendulum-v1 32x64   65536   -419            -531         5.5 s     5.6 s
-Pendulum-v1 8x256   65536   -201            -517         9.6 s     7.1 s
-thrust 1.8 N        1920    -0.0039 (3.5 %) -0.00044     27.5 s    26.4 s
+Pendulum-v1 32x64   65536   -202            -531         8.4 s     10.7 s
+Pendulum-v1 8x256   65536   -359            -520         10.5 s    8.3 s
+thrust 1.8 N        1920    -0.0017 (2.3 %) -0.00044     36.1 s    35.8 s
                                             (1.2 %)
 ================== ======= =============== ============ ========= ========
 
-Ours matches or beats the reference's return on Pendulum (per seed -587/-419/-201 vs
--639/-531/-516 and -561/-201/-188 vs -508/-517/-577) but not on thrust at this budget
-(F_a 1.74/1.91/1.79 N vs 1.82/1.73/1.78 N: both still oscillate around 1.8 N after 60
-iterations at delta 0.001; ours overshoots more). Wall time: even with 32 envs (sb3 1.03x
-ours, within noise; 1.19x in an earlier quieter run), sb3 faster with 8 envs (ours 1.35x
-longer: TorchRL's per-step cost, ~0.7 ms per Collector step against 0.02 ms of Pendulum
-physics for 8 envs), even on thrust (physics-bound: ~85 % of the time in
-``mujoco.batch``). So the issue's "ours beats its wall time" holds only where the batch
-is wide enough to amortise TorchRL's step; it is not met on thrust or with 8 envs.
+Return: ours beats the reference on Pendulum in every layout (per seed, 32 envs:
+-644/-357/-201/-174/-202 vs -639/-531/-516/-490/-548; 8 envs: -359/-386/-222/-214/-382
+vs -508/-517/-577/-520/-663) but not on thrust after 60 iterations (error per seed ours
+6.5/2.3/1.8/1.2/3.9 %, sb3 1.0/4.1/1.2/0.2/2.2 %): at delta 0.001 both are still
+closing on psi* ~0.94 rad and the snapshot at iteration 60 falls at a different point of
+each run's approach; ours, with KL(old || new), keeps a slightly larger std (0.26 vs 0.24
+rad at iteration 58) and arrives a little faster, past the answer on seeds 0 and 4. Wall
+time: thrust is physics-bound (~90 % of the time in ``mujoco.batch``, the same env on both
+sides) and ties within the load's noise; the time outside the physics (learning side and
+plumbing) is ours 2.6 s vs sb3 3.2 s. Pendulum: ours 1.26x faster with 32 envs, 0.79x with
+8 envs (TorchRL's Collector costs ~0.9 ms per step against sb3's DummyVecEnv loop, and the
+8-env layout takes four times the steps per sample).
 """
 from __future__ import annotations
 
@@ -307,7 +318,7 @@ def run_ours(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
     actor = make_actor(env.obs_dim, env.action_dim, cfg, spec=env.action_spec)
     trpo = TRPO(actor, make_value(env.obs_dim, cfg), cfg)
     col = Collector(env, actor, frames_per_batch=n_envs * n_steps, total_frames=-1, reset_at_each_iter=False,
-                    auto_register_policy_transforms=False)
+                    auto_register_policy_transforms=False, device="cpu")
     for _ in range(iters):
         trpo.update(col.rollout())
         col.update_policy_weights_()
@@ -350,7 +361,7 @@ def run_sb3(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
             "physics_s": physics_s, **ev}
 
 
-def compare(tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2), budget_steps=None, progress: bool = True,
+def compare(tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2, 3, 4), budget_steps=None, progress: bool = True,
             **trpo_overrides) -> dict:
     """Both TRPOs on every task and seed, interleaved (ours, sb3, ours, ...) so machine load hits both
     alike; returns the runs and the per-task medians over seeds, and prints the side-by-side table.

@@ -28,6 +28,7 @@ max_iterations      TRPO iterations at most                                    q
 stop_rel_error      stop when every eval target is this close                  quick 0.05, full 0.01
 trpo.max_kl         delta, KL trust region (paper 0.001)                       0.001
 trpo.gamma          discount (paper 0.99)                                      0.99
+scale_goal_obs      goal mode: the networks see F_d scaled to [-1, 1]          True
 env.*               see :class:`EnvConfig`                                     --
 ================== ========================================================== ==========
 """
@@ -112,6 +113,7 @@ class TrainConfig:
         d["trpo"] = TRPOConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["trpo"].items()})
         for k in ("target_force_N", "eval_targets_N"):
             d[k] = tuple(d[k])
+        d.setdefault("scale_goal_obs", False)  # runs saved before the field existed saw F_d in N
         return cls(**d)
 
 
@@ -233,7 +235,7 @@ def train(config: TrainConfig, out_dir: "str | Path | None" = None, *, resume: b
     frames = config.n_envs * episode_len * config.episodes_per_iter
     env.set_seed(_iter_seed(config.seed, start_it - 1), static_seed=True)
     collector = Collector(env, actor, frames_per_batch=frames, total_frames=-1, reset_at_each_iter=False,
-                          auto_register_policy_transforms=False)
+                          auto_register_policy_transforms=False, device="cpu")
     phys_steps_per_iter = config.n_envs * config.episodes_per_iter * (
         env.warmup_steps + episode_len * env.substeps)
     bar = None
