@@ -26,7 +26,7 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m pip install --quiet --require-hashes -r environment.lock
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	$(PY) -c "import torch, sys; sys.exit('CUDA torch installed; the lock must pin the CPU build' if torch.version.cuda else 0)"
-	$(PY) -c "from bcfrepl import native; native.build('cpg', force=True)"
+	$(PY) -c "from bcfrepl import native; [native.build(k, force=True) for k in ('cpg', 'cycle')]"
 	$(PY) -c "from bcfrepl.fluid import plugin_library; plugin_library(force=True)"
 	$(PY) -m bcfrepl.notebooks sync >/dev/null
 	touch $(STAMP)
@@ -34,7 +34,7 @@ $(STAMP): environment.lock pyproject.toml
 venv: $(STAMP)
 
 native: $(STAMP)
-	$(PY) -c "from bcfrepl import native; print(native.build('cpg', force=True))"
+	$(PY) -c "from bcfrepl import native; print(*(native.build(k, force=True) for k in ('cpg', 'cycle')))"
 	$(PY) -c "from bcfrepl.fluid import plugin_library; print(plugin_library(force=True))"
 
 test: $(STAMP)

@@ -10,12 +10,16 @@ use every physics step while no Python runs per substep.
 """
 from __future__ import annotations
 
+import ctypes
+import functools
+
 import mujoco
 import numpy as np
 from dm_control.mujoco import engine
 from mujoco import rollout as mj_rollout
 
 from . import reward
+from .. import native
 from ..analysis import kinematics as kin
 from ..cpg import CPG, CPGConfig
 from ..model import make_mjcf, midline_site_names
@@ -23,6 +27,16 @@ from ..params import RobotParams, load_params
 from ..sim import SensorLayout
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@functools.lru_cache(maxsize=1)
+def _cycle_kernel():
+    fn = native.load("cycle").bcf_cycle_stats
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int,
+                   ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    fn.restype = ctypes.c_int
+    return fn
+
 _CTRL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL)
 
 
@@ -50,8 +64,9 @@ class BCFPhysics(engine.Physics):
         self._state_buf = np.empty((1, self._nstate))
         self._midline_names = [f"pos_{s}" for s in midline_site_names(p)]
         sl = self.layout.slices
-        self._force_cols = np.array([sl["loadcell_x"].start, sl["loadcell_y"].start]) if "loadcell_x" in sl else None
-        self._q_cols = np.array([sl[f"q{i + 1}"].start for i in range(p.n_joints)])
+        self._force_cols = (sl["loadcell_x"].start, sl["loadcell_y"].start) if "loadcell_x" in sl else None
+        self._q_cols = np.array([sl[f"q{i + 1}"].start for i in range(p.n_joints)], dtype=np.intc)
+        self._cycle_out = np.zeros(2 + p.n_joints)
 
     # --- stepping -------------------------------------------------------------------
     def reset_cpg(self, *, psi_rad, freq_hz=None, amp_rad=None, offset_rad=None, warm=False):
@@ -161,34 +176,28 @@ class BCFPhysics(engine.Physics):
     def _last_cycle(self) -> tuple[float, float, np.ndarray]:
         """(F_a, mean Fx, lags) of the last cycle, computed once per :meth:`step`.
 
-        The observation and the reward both read the last cycle right after a step, while
-        the rollout has just left the caches cold, so they are computed here together, in
-        a few array operations: F_a as ``tasks.reward.cycle_mean_force_N``, the lags as
-        ``tasks.reward.joint_lags_rad`` (first harmonic by the cached least-squares projector
-        of ``analysis.kinematics``; the common time shift of the phases cancels in their
-        differences). tests/test_tasks.py checks both against those reference functions.
+        The observation and the reward both read the last cycle right after a step, when the
+        rollout has just left the caches cold, so they are computed together in one native
+        pass (``bcfrepl/native/cycle.c``): F_a as ``tasks.reward.cycle_mean_force_N``, the lags
+        as ``tasks.reward.joint_lags_rad`` (first harmonic by the cached least-squares
+        projector of ``analysis.kinematics``). tests/test_tasks.py checks both against those
+        reference functions.
         """
         c = self._cycle_cache.get("cycle")
         if c is not None:
             return c
         sd = self._history_sensordata()
         T, N = len(sd), self.n_joints
-        if T == 0:
-            c = (0.0, 0.0, np.zeros(N - 1))
-        else:
-            fa = mean_fx = float("nan")
-            if self._force_cols is not None:
-                F = sd[:, self._force_cols]  # the load cell's reaction; the robot pushes with the opposite sign
-                fa = float(np.sqrt(np.einsum("ij,ij->i", F, F)).mean())
-                mean_fx = -float(F[:, 0].mean())
-            f_hz, dt = float(self.cpg.setpoints[0, 0]), self.model.ptr.opt.timestep
-            if T < reward.min_lag_samples(f_hz, dt):
-                lags = np.zeros(N - 1)
-            else:
-                a, b = kin._projector(T, round(dt, 15), f_hz) @ sd[:, self._q_cols]  # a cos + b sin, (N,) each
-                ph = np.arctan2(-b, a)  # angle of the complex amplitude a - i b
-                lags = kin.wrap_angle(ph[:-1] - ph[1:])
-            c = (fa, mean_fx, lags)
+        f_hz, dt = float(self.cpg.setpoints[0, 0]), self.model.ptr.opt.timestep
+        P = kin._projector(T, round(dt, 15), f_hz) if T >= max(3, reward.min_lag_samples(f_hz, dt)) else None
+        sd = np.ascontiguousarray(sd)  # a no-op for a chunk's rows (the usual case)
+        if P is not None:
+            P = np.ascontiguousarray(P)
+        out = self._cycle_out
+        fx, fy = (-1, -1) if self._force_cols is None else self._force_cols
+        _cycle_kernel()(T, sd.shape[1], sd.ctypes.data, fx, fy, N, self._q_cols.ctypes.data,
+                        None if P is None else P.ctypes.data, out.ctypes.data)
+        c = (float(out[0]), float(out[1]), out[2:2 + N - 1].copy())
         self._cycle_cache["cycle"] = c
         return c
 
