@@ -47,31 +47,34 @@ std shrinks, and sb3 (which measures KL(new || old), below the quadratic model t
 rarely meets that case. Before this change ours backtracked on about every second thrust
 iteration and lagged sb3's trajectory; with it the two move the mean at the same pace.
 
-Measured (2 shared cores under other developers' load, load average 4 - 5; seeds 0 - 4;
-``python -c "from bcfrepl.rl.bench import bench_sb3; bench_sb3(seeds=tuple(range(5)))"``,
-12 min in all), medians:
+Measured (2 cores, seeds 0 - 4, medians; ``compare(seeds=range(5))`` at load average
+~1.5, the 8-env and 120-iteration rows in runs under other developers' load, average 4 - 5;
+the returns are deterministic, the same in both runs):
 
 ================== ======= =============== ============ ========= ========
 task                steps   return ours     return sb3   wall ours  wall sb3
 ================== ======= =============== ============ ========= ========
-Pendulum-v1 32x64   65536   -202            -531         8.4 s     10.7 s
+Pendulum-v1 32x64   65536   -202            -531         4.9 s     5.3 s
 Pendulum-v1 8x256   65536   -359            -520         10.5 s    8.3 s
-thrust 1.8 N        1920    -0.0017 (2.3 %) -0.00044     36.1 s    35.8 s
+thrust 1.8 N        1920    -0.0017 (2.3 %) -0.00044     21.2 s    20.8 s
                                             (1.2 %)
+thrust, 120 it      3840    -4.5e-5 (0.37%) -2.5e-5      35 s      51 s
+                                            (0.28 %)
 ================== ======= =============== ============ ========= ========
 
 Return: ours beats the reference on Pendulum in every layout (per seed, 32 envs:
 -644/-357/-201/-174/-202 vs -639/-531/-516/-490/-548; 8 envs: -359/-386/-222/-214/-382
-vs -508/-517/-577/-520/-663) but not on thrust after 60 iterations (error per seed ours
-6.5/2.3/1.8/1.2/3.9 %, sb3 1.0/4.1/1.2/0.2/2.2 %): at delta 0.001 both are still
-closing on psi* ~0.94 rad and the snapshot at iteration 60 falls at a different point of
-each run's approach; ours, with KL(old || new), keeps a slightly larger std (0.26 vs 0.24
-rad at iteration 58) and arrives a little faster, past the answer on seeds 0 and 4. Wall
-time: thrust is physics-bound (~90 % of the time in ``mujoco.batch``, the same env on both
-sides) and ties within the load's noise; the time outside the physics (learning side and
-plumbing) is ours 2.6 s vs sb3 3.2 s. Pendulum: ours 1.26x faster with 32 envs, 0.79x with
-8 envs (TorchRL's Collector costs ~0.9 ms per step against sb3's DummyVecEnv loop, and the
-8-env layout takes four times the steps per sample).
+vs -508/-517/-577/-520/-663) but not on thrust. After 60 iterations (error per seed ours
+6.5/2.3/1.8/1.2/3.9 %, sb3 1.0/4.1/1.2/0.2/2.2 %) both are still closing on psi* ~0.94
+rad at delta 0.001 and the snapshot falls at a different point of each run's approach;
+ours, with KL(old || new), keeps a slightly larger std (0.26 vs 0.24 - 0.25 rad at
+iteration 58) and arrives a little faster, past the answer on seeds 0 and 4. After 120
+iterations ours settles at 0.37 - 0.49 % on every seed, sb3 at 0.07 - 0.83 %. Wall time:
+thrust is physics-bound (~90 % of the time in ``mujoco.batch``, the same env on both sides)
+and ties within noise; the time outside the physics (learning side and plumbing) is ours
+2.3 s vs sb3 2.8 s. Pendulum: ours 1.08x faster with 32 envs (1.26x in the loaded run),
+0.79x with 8 envs (TorchRL's Collector costs ~0.9 ms per step against sb3's DummyVecEnv
+loop, and the 8-env layout takes four times the steps per sample).
 """
 from __future__ import annotations
 
