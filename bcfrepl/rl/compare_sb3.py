@@ -16,8 +16,8 @@ Hyperparameters mapped one to one (ours :class:`TRPOConfig` -> sb3-contrib ``TRP
 ``activation_fn``); ``init_log_std`` -> ``log_std_init``. The batch of one update is
 ``n_envs x n_steps`` in both. Remaining differences, not hyperparameters: sb3 takes
 KL(new || old) and ours KL(old || new) (equal to second order, the same trust region);
-sb3 initialises the networks orthogonally (policy head gain 0.01), ours PyTorch's
-default with the policy head scaled by 0.01; sb3's Adam has eps 1e-5.
+sb3's Adam has eps 1e-5. Both initialise the networks orthogonally (hidden gain sqrt(2),
+policy head 0.01, value head 1: ours ``TRPOConfig.init``).
 
 Tasks:
 
@@ -47,34 +47,28 @@ std shrinks, and sb3 (which measures KL(new || old), below the quadratic model t
 rarely meets that case. Before this change ours backtracked on about every second thrust
 iteration and lagged sb3's trajectory; with it the two move the mean at the same pace.
 
-Measured (2 cores, seeds 0 - 4, medians; ``compare(seeds=range(5))`` at load average
-~1.5, the 8-env and 120-iteration rows in runs under other developers' load, average 4 - 5;
-the returns are deterministic, the same in both runs):
+Measured (2 cores, load average 1 - 2.5, seeds 0 - 4, medians; ``compare(seeds=range(5))``;
+returns are deterministic):
 
 ================== ======= =============== ============ ========= ========
 task                steps   return ours     return sb3   wall ours  wall sb3
 ================== ======= =============== ============ ========= ========
-Pendulum-v1 32x64   65536   -202            -531         4.9 s     5.3 s
-Pendulum-v1 8x256   65536   -359            -520         10.5 s    8.3 s
-thrust 1.8 N        1920    -0.0017 (2.3 %) -0.00044     21.2 s    20.8 s
-                                            (1.2 %)
-thrust, 120 it      3840    -4.5e-5 (0.37%) -2.5e-5      35 s      51 s
-                                            (0.28 %)
+Pendulum-v1 32x64   65536   -481            -531         4.4 s     5.3 s
+thrust 1.8 N        1920    -0.00034        -0.00044     28.7 s    29.0 s
+                            (1.0 %)         (1.2 %)
 ================== ======= =============== ============ ========= ========
 
-Return: ours beats the reference on Pendulum in every layout (per seed, 32 envs:
--644/-357/-201/-174/-202 vs -639/-531/-516/-490/-548; 8 envs: -359/-386/-222/-214/-382
-vs -508/-517/-577/-520/-663) but not on thrust. After 60 iterations (error per seed ours
-6.5/2.3/1.8/1.2/3.9 %, sb3 1.0/4.1/1.2/0.2/2.2 %) both are still closing on psi* ~0.94
-rad at delta 0.001 and the snapshot falls at a different point of each run's approach;
-ours, with KL(old || new), keeps a slightly larger std (0.26 vs 0.24 - 0.25 rad at
-iteration 58) and arrives a little faster, past the answer on seeds 0 and 4. After 120
-iterations ours settles at 0.37 - 0.49 % on every seed, sb3 at 0.07 - 0.83 %. Wall time:
-thrust is physics-bound (~90 % of the time in ``mujoco.batch``, the same env on both sides)
-and ties within noise; the time outside the physics (learning side and plumbing) is ours
-2.3 s vs sb3 2.8 s. Pendulum: ours 1.08x faster with 32 envs (1.26x in the loaded run),
-0.79x with 8 envs (TorchRL's Collector costs ~0.9 ms per step against sb3's DummyVecEnv
-loop, and the 8-env layout takes four times the steps per sample).
+Per seed: Pendulum -598/-205/-481/-594/-307 vs -639/-531/-516/-490/-548; thrust error
+ours 2.5/1.0/0.8/0.7/1.7 %, sb3 1.0/4.1/1.2/0.2/2.2 %. Ours matches the median return on
+both and is 1.21x faster on Pendulum; thrust is physics-bound (~90 % of the time in
+``mujoco.batch``, the same env on both sides) and ties, ours spending 1.8 s outside the
+physics against sb3's 2.3 s. The seed spread is as large as the gap: with PyTorch's
+default initialisation (``init="pytorch"``, a shifted random stream, otherwise the same
+code) thrust gave 2.3 % vs 1.2 % and Pendulum -202 vs -531; at 120 thrust iterations
+(loaded) 0.37 % vs 0.28 %. The 8 envs x 256 steps layout (``"Pendulum-v1/8envs"``,
+loaded run: -359 vs -520, 10.5 s vs 8.3 s) is slower on our side: TorchRL's Collector
+costs ~0.9 ms per step against sb3's DummyVecEnv loop, and the layout takes four times the
+steps per sample.
 """
 from __future__ import annotations
 

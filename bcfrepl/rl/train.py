@@ -110,7 +110,8 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> "TrainConfig":
         d = dict(d)
         d["env"] = EnvConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["env"].items()})
-        d["trpo"] = TRPOConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["trpo"].items()})
+        trpo = {"kl_rescale_margin": 0.0, "init": "pytorch", **d["trpo"]}  # runs saved before these fields
+        d["trpo"] = TRPOConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in trpo.items()})
         for k in ("target_force_N", "eval_targets_N"):
             d[k] = tuple(d[k])
         d.setdefault("scale_goal_obs", False)  # runs saved before the field existed saw F_d in N

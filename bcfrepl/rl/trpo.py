@@ -49,6 +49,13 @@ class TRPOConfig:
     #: of overshoot (measured: 1.8 N reached at iteration 26, converged at 106); 0.5: 59.
     init_log_std: float = -0.6931471805599453
     init_last_layer_scale: float = 0.01  #: last policy layer scaled so the mean action starts near 0
+    #: weight initialisation: "orthogonal" (hidden layers gain sqrt(2), the policy's last layer
+    #: gain ``init_last_layer_scale``, the value's 1, biases 0: the usual scheme for TRPO / PPO,
+    #: sb3's) or "pytorch" (PyTorch's default, the policy's last layer x ``init_last_layer_scale``).
+    #: The natural-gradient step is nearly invariant to the parametrisation, so the choice
+    #: hardly matters here (quick 1.8 / 3.0 N: the same iterations, 52 / 75, psi within
+    #: 2e-4 rad); "orthogonal" aligns the networks with sb3-contrib's for the comparison.
+    init: str = "orthogonal"
     cg_iters: int = 10  #: conjugate-gradient iterations for H^-1 g
     cg_damping: float = 0.1  #: damping added to the Fisher-vector product (H + damping I)
     cg_residual_tol: float = 1e-10  #: CG stops when the squared residual falls below this
@@ -72,6 +79,22 @@ class TRPOConfig:
 
 
 _ACT = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
+
+def _init_mlp(mlp: nn.Module, config: TRPOConfig, last_gain: float) -> None:
+    """Initialise an MLP's linear layers as ``config.init`` says (see :class:`TRPOConfig`)."""
+    lins = [m for m in mlp.modules() if isinstance(m, nn.Linear)]
+    if config.init not in ("orthogonal", "pytorch"):
+        raise ValueError(f"init must be 'orthogonal' or 'pytorch', got {config.init!r}")
+    with torch.no_grad():
+        for i, lin in enumerate(lins):
+            last = i == len(lins) - 1
+            if config.init == "orthogonal":
+                nn.init.orthogonal_(lin.weight, gain=last_gain if last else 2 ** 0.5)
+                lin.bias.zero_()
+            elif last:
+                lin.weight.mul_(last_gain)
+                lin.bias.zero_()
 
 
 class ObsScaling(nn.Module):
@@ -99,10 +122,7 @@ class GaussianPolicyNet(nn.Module):
         super().__init__()
         self.mlp = MLP(in_features=obs_dim, out_features=act_dim, num_cells=list(config.hidden),
                        activation_class=_ACT[config.activation])
-        last = [m for m in self.mlp.modules() if isinstance(m, nn.Linear)][-1]
-        with torch.no_grad():
-            last.weight.mul_(config.init_last_layer_scale)
-            last.bias.zero_()
+        _init_mlp(self.mlp, config, config.init_last_layer_scale)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(config.init_log_std)))
         self.obs_scaling = ObsScaling(obs_dim, obs_loc, obs_scale)
 
@@ -125,6 +145,8 @@ def make_value(obs_dim: int, config: TRPOConfig, obs_loc=None, obs_scale=None) -
     """The state-value function V_phi(s) (the same input scaling as the policy)."""
     mlp = MLP(in_features=obs_dim, out_features=1, num_cells=list(config.hidden),
               activation_class=_ACT[config.activation])
+    if config.init == "orthogonal":
+        _init_mlp(mlp, config, 1.0)
     scaling = ObsScaling(obs_dim, obs_loc, obs_scale)
     net = mlp if scaling.identity else nn.Sequential(scaling, mlp)
     return ValueOperator(net, in_keys=["observation"])
