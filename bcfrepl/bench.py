@@ -108,6 +108,32 @@ def bench_gait_map(n_gaits: int = 128, reps: int = 3) -> dict:
 PLUGINS = ("bcfrepl.rl.bench", "bcfrepl.video.bench", "bcfrepl.logs.bench", "bcfrepl.fluid.bench")
 
 
+def rl_lines(record: dict) -> dict:
+    """README lines from ``bcfrepl.rl.bench.bench()``'s nested record (collection, training, sb3)."""
+    out = {}
+    tp = record.get("throughput")
+    if tp:
+        out["rl collection"] = (f"Collector + ThrustEnv {tp['collector_steps_per_s'] / 1e3:.0f} k steps/s vs raw "
+                                f"mujoco.batch {tp['raw_batch_steps_per_s'] / 1e3:.0f} k steps/s: "
+                                f"{100 * tp['ratio']:.0f} % (target >= 70 %), {tp['n_envs']} robots")
+    for prof in ("quick", "full"):
+        rows = record.get(f"gaits_{prof}")
+        if rows:
+            out[f"rl {prof} training"] = "; ".join(
+                f"{r['target_N']:g} N: {r['wall_s']:.1f} s ({r['iterations']} it, {100 * r['final_rel_error']:.1f} %)"
+                for r in rows)
+    sb3 = record.get("sb3")
+    if sb3:
+        parts = []
+        for row in sb3["summary"]:
+            o, r = row["ours"], row["sb3-contrib"]
+            ret = (f"error {100 * o['median_rel_error']:.1f} % vs {100 * r['median_rel_error']:.1f} %"
+                   if "median_rel_error" in o else f"return {o['median_return']:.0f} vs {r['median_return']:.0f}")
+            parts.append(f"{row['task']}: {ret}, wall {o['median_wall_s']:.1f} s vs {r['median_wall_s']:.1f} s")
+        out[f"TRPO ours vs sb3-contrib (medians of {len(sb3['seeds'])} seeds)"] = "; ".join(parts)
+    return out
+
+
 def main(argv=None) -> int:
     import json
 
@@ -142,6 +168,8 @@ def main(argv=None) -> int:
                     if isinstance(v, (int, float, str)) and not str(v).startswith("/")]
             if flat:
                 lines[modname] = ", ".join(flat)
+            if modname == "bcfrepl.rl.bench":
+                lines.update(rl_lines(out))
             records[modname] = out
     paths.ensure(paths.BUILD)
     (paths.BUILD / "bench.json").write_text(json.dumps(
