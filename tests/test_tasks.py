@@ -193,3 +193,21 @@ def test_swim_mount_has_no_load_cell():
     env.step(np.full(3, 1.0))
     with pytest.raises(ValueError, match="no load cell"):
         env.physics.cycle_mean_force()
+
+
+def test_history_is_not_overwritten_by_reused_buffers():
+    """step() reuses the sensor buffers of chunks that left the history; what history() and
+    mount_force_history() returned earlier stays as it was."""
+    env = tasks.load("thrust", task_kwargs={"random": 0, "initial_lag_rad": 0.8, "time_limit_s": 12.0})
+    env.reset()
+    ph = env.physics
+    for _ in range(2):
+        env.step(np.full(3, 0.8))
+    t, sd = ph.history(2.0)
+    F = ph.mount_force_history(2.0)
+    sd0, F0 = sd.copy(), F.copy()
+    for _ in range(6):  # far beyond the 3 s history: its first chunks are reused
+        env.step(np.full(3, 0.5))
+    assert ph._free_chunks or len(ph._chunks) <= 3
+    np.testing.assert_array_equal(sd, sd0)
+    np.testing.assert_array_equal(F, F0)

@@ -61,6 +61,7 @@ class BCFPhysics(engine.Physics):
         self._chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (sensordata, commands) per step() call
         self._cycle_cache: dict = {}  # last-cycle quantities, computed once per step() (obs and reward share them)
         self._ctrl_buf = None
+        self._free_chunks: list[np.ndarray] = []  # sensor chunks out of the history, for reuse
         self._state_buf = np.empty((1, self._nstate))
         self._midline_names = [f"pos_{s}" for s in midline_site_names(p)]
         sl = self.layout.slices
@@ -73,6 +74,7 @@ class BCFPhysics(engine.Physics):
         """Set the CPG's set points, put it phase-locked at rest, clear the history."""
         self.cpg.set(psi_rad=psi_rad, freq_hz=freq_hz, amp_rad=amp_rad, offset_rad=offset_rad)
         self.cpg.reset(warm=warm)
+        self._free_chunks = (self._free_chunks + [c[0] for c in self._chunks])[-4:]  # reused by step()
         self._chunks = []
         self._cycle_cache.clear()
 
@@ -88,12 +90,23 @@ class BCFPhysics(engine.Physics):
         cmds = self.cpg.rollout(nstep, m.opt.timestep)
         ctrl[0, :, :nj] = cmds[0]
         mujoco.mj_getState(m, d, state0[0], _STATE_SPEC)
-        sens = np.empty((1, nstep, m.nsensordata))
+        sens = self._sensor_buffer(nstep)
         with self.check_invalid_state():
             self._roll.rollout([m], [d], state0, ctrl, control_spec=_CTRL_SPEC, skip_checks=True, nstep=nstep,
-                               sensordata=sens)
+                               sensordata=sens[None])
             mujoco.mj_forward(m, d)  # derived quantities (site poses, sensors) of the final state
-        self._push(sens[0], cmds[0])
+        self._push(sens, cmds[0])
+
+    def _sensor_buffer(self, nstep: int) -> np.ndarray:
+        """A (nstep, nsensordata) array for the next chunk: one that dropped out of the history
+        when there is one (a fresh 150 kB array per beat is mmap'd and page-faulted in as the
+        rollout writes it: ~2 % of the step), else a new one."""
+        free = self._free_chunks
+        while free:
+            buf = free.pop()
+            if buf.shape[0] == nstep:
+                return buf
+        return np.empty((nstep, self.model.ptr.nsensordata))
 
     def _buffers(self, nstep: int) -> tuple[np.ndarray, np.ndarray]:
         """Reused (1, nstep, nu) control buffer (mount actuators held at 0) and initial state."""
@@ -108,13 +121,16 @@ class BCFPhysics(engine.Physics):
         keep = int(round(self._history_s / self.model.ptr.opt.timestep))
         total = sum(len(c[0]) for c in self._chunks)
         while len(self._chunks) > 1 and total - len(self._chunks[0][0]) >= keep:
-            total -= len(self._chunks.pop(0)[0])
+            old = self._chunks.pop(0)[0]
+            total -= len(old)
+            if len(self._free_chunks) < 4:
+                self._free_chunks.append(old)  # reused by the next step(): nothing outside holds it
 
     # --- history ----------------------------------------------------------------------
     def history(self, seconds: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(time_s, sensordata) of the physics steps of the last ``seconds`` (default: one
         tail-beat cycle at the CPG's current frequency), oldest first."""
-        sd = self._history_sensordata(seconds)
+        sd = np.array(self._history_sensordata(seconds))  # a copy: the chunks' buffers are reused
         dt = self.model.ptr.opt.timestep
         return self.data.time - dt * np.arange(len(sd))[::-1], sd
 
@@ -148,7 +164,7 @@ class BCFPhysics(engine.Physics):
 
     def mount_force_history(self, seconds: float | None = None) -> np.ndarray:
         """(T, 2) mount force at every physics step of the last ``seconds`` (default 1 cycle)."""
-        _, sd = self.history(seconds)
+        sd = self._history_sensordata(seconds)
         return -np.concatenate([self._sensor(sd, "loadcell_x"), self._sensor(sd, "loadcell_y")], axis=-1)
 
     def cycle_mean_force(self, signed: bool = False) -> float:
