@@ -108,11 +108,11 @@ class CPG:
                 raise ValueError("CPG frequency must be > 0 Hz")
             sp[idx, 0] = f
         if psi_rad is not None:
-            sp[idx, 1:self.N] = _bcast(psi_rad, sp[idx, 1:self.N].shape, self.N - 1)
+            sp[idx, 1:self.N] = _per_robot(psi_rad, self.N - 1)
         if amp_rad is not None:
-            sp[idx, self.N:2 * self.N] = _bcast(amp_rad, sp[idx, self.N:2 * self.N].shape, self.N)
+            sp[idx, self.N:2 * self.N] = _per_robot(amp_rad, self.N)
         if offset_rad is not None:
-            sp[idx, 2 * self.N:] = _bcast(offset_rad, sp[idx, 2 * self.N:].shape, self.N)
+            sp[idx, 2 * self.N:] = _per_robot(offset_rad, self.N)
 
     def reset(self, robots=None, *, warm: bool = False):
         """Phases at the locked state of the current lags; amplitudes and offsets at rest.
@@ -179,8 +179,8 @@ class CPG:
         return out
 
 
-def _bcast(value, shape, n):
-    """``value`` checked to have ``n`` (or 1) values per robot; the assignment broadcasts it to ``shape``."""
+def _per_robot(value, n):
+    """``value`` checked to have ``n`` (or 1) values per robot; the assignment broadcasts it."""
     v = np.asarray(value, float)
     if v.ndim and v.shape[-1] not in (n, 1):
         raise ValueError(f"expected {n} values per robot, got shape {v.shape}")

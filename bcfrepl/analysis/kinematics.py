@@ -96,7 +96,7 @@ def _projector(n: int, dt: float, freq_hz: float) -> np.ndarray:
     t = dt * np.arange(n)
     w = 2 * np.pi * freq_hz
     X = np.stack([np.cos(w * t), np.sin(w * t), np.ones_like(t)], axis=1)
-    P = np.linalg.solve(X.T @ X, X.T)[:2]
+    P = np.ascontiguousarray(np.linalg.solve(X.T @ X, X.T)[:2])  # C order: native code reads it
     P.setflags(write=False)
     return P
 

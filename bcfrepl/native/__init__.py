@@ -20,21 +20,7 @@ _LOADED: dict[str, ctypes.CDLL] = {}
 
 def build(name: str, force: bool = False) -> Path:
     """Compile ``HERE/name.c`` to ``HERE/lib<name>.so`` if missing or stale; return its path."""
-    src, lib = HERE / f"{name}.c", HERE / f"lib{name}.so"
-    if not force and lib.exists() and lib.stat().st_mtime >= src.stat().st_mtime:
-        return lib
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        raise RuntimeError("bcfrepl needs a C compiler (cc/gcc) to build its native kernels: apt-get install gcc")
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=HERE)
-    os.close(fd)
-    cmd = [cc, "-O2", "-fPIC", "-shared", "-std=c99", "-o", tmp, str(src), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        os.unlink(tmp)
-        raise RuntimeError(f"building {src.name} failed:\n{proc.stderr}")
-    os.replace(tmp, lib)
-    return lib
+    return build_ext(HERE / f"{name}.c", HERE / f"lib{name}.so", force=force)
 
 
 def load(name: str) -> ctypes.CDLL:
@@ -45,7 +31,8 @@ def load(name: str) -> ctypes.CDLL:
 
 def build_ext(src: Path, lib: Path, extra_flags: tuple = (), force: bool = False) -> Path:
     """Compile any C source ``src`` to the shared library ``lib`` (extra compiler/linker flags,
-    e.g. include paths and libraries) if missing or stale; atomic like :func:`build`."""
+    e.g. include paths and libraries) if missing or stale; atomic (compile to a temporary
+    name beside ``lib``, then rename)."""
     src, lib = Path(src), Path(lib)
     if not force and lib.exists() and lib.stat().st_mtime >= src.stat().st_mtime:
         return lib

@@ -27,6 +27,8 @@ from ..params import RobotParams, load_params
 from ..sim import SensorLayout
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_CTRL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL)
+_MAX_FREE_CHUNKS = 4  # sensor buffers kept for reuse (the 3 s history holds at most 4 one-beat chunks)
 
 
 @functools.lru_cache(maxsize=1)
@@ -36,8 +38,6 @@ def _cycle_kernel():
                    ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
     fn.restype = ctypes.c_int
     return fn
-
-_CTRL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL)
 
 
 class BCFPhysics(engine.Physics):
@@ -58,7 +58,7 @@ class BCFPhysics(engine.Physics):
         self._roll = mj_rollout.Rollout(nthread=0)
         self._nstate = mujoco.mj_stateSize(self.model.ptr, _STATE_SPEC)
         self._history_s = float(history_s)
-        self._chunks: list[tuple[np.ndarray, np.ndarray]] = []  # (sensordata, commands) per step() call
+        self._chunks: list[np.ndarray] = []  # (nstep, nsensordata) sensor rows per step() call, oldest first
         self._cycle_cache: dict = {}  # last-cycle quantities, computed once per step() (obs and reward share them)
         self._ctrl_buf = None
         self._free_chunks: list[np.ndarray] = []  # sensor chunks out of the history, for reuse
@@ -74,7 +74,7 @@ class BCFPhysics(engine.Physics):
         """Set the CPG's set points, put it phase-locked at rest, clear the history."""
         self.cpg.set(psi_rad=psi_rad, freq_hz=freq_hz, amp_rad=amp_rad, offset_rad=offset_rad)
         self.cpg.reset(warm=warm)
-        self._free_chunks = (self._free_chunks + [c[0] for c in self._chunks])[-4:]  # reused by step()
+        self._recycle(*self._chunks)
         self._chunks = []
         self._cycle_cache.clear()
 
@@ -86,16 +86,15 @@ class BCFPhysics(engine.Physics):
         commands for the whole chunk come from one C call before it.
         """
         m, d, nj = self.model.ptr, self.data.ptr, self.n_joints
-        ctrl, state0 = self._buffers(nstep)
-        cmds = self.cpg.rollout(nstep, m.opt.timestep)
-        ctrl[0, :, :nj] = cmds[0]
+        ctrl, state0 = self._ctrl_buffer(nstep), self._state_buf
+        ctrl[0, :, :nj] = self.cpg.rollout(nstep, m.opt.timestep)[0]
         mujoco.mj_getState(m, d, state0[0], _STATE_SPEC)
         sens = self._sensor_buffer(nstep)
         with self.check_invalid_state():
             self._roll.rollout([m], [d], state0, ctrl, control_spec=_CTRL_SPEC, skip_checks=True, nstep=nstep,
                                sensordata=sens[None])
             mujoco.mj_forward(m, d)  # derived quantities (site poses, sensors) of the final state
-        self._push(sens, cmds[0])
+        self._push(sens)
 
     def _sensor_buffer(self, nstep: int) -> np.ndarray:
         """A (nstep, nsensordata) array for the next chunk: one that dropped out of the history
@@ -108,23 +107,26 @@ class BCFPhysics(engine.Physics):
                 return buf
         return np.empty((nstep, self.model.ptr.nsensordata))
 
-    def _buffers(self, nstep: int) -> tuple[np.ndarray, np.ndarray]:
-        """Reused (1, nstep, nu) control buffer (mount actuators held at 0) and initial state."""
+    def _recycle(self, *chunks: np.ndarray):
+        """Offer sensor chunks that left the history to the next step() (nothing outside holds them:
+        history() returns copies)."""
+        self._free_chunks = (self._free_chunks + list(chunks))[-_MAX_FREE_CHUNKS:]
+
+    def _ctrl_buffer(self, nstep: int) -> np.ndarray:
+        """Reused (1, nstep, nu) control buffer (mount actuators held at 0)."""
         if self._ctrl_buf is None or self._ctrl_buf.shape[1] != nstep:
             self._ctrl_buf = np.zeros((1, nstep, self.model.nu))
-        return self._ctrl_buf, self._state_buf
+        return self._ctrl_buf
 
-    def _push(self, sens: np.ndarray, cmds: np.ndarray):
+    def _push(self, sens: np.ndarray):
         """Keep the recorded chunks that cover the last ``history_s`` seconds."""
-        self._chunks.append((sens, cmds))
+        self._chunks.append(sens)
         self._cycle_cache.clear()
         keep = int(round(self._history_s / self.model.ptr.opt.timestep))
-        total = sum(len(c[0]) for c in self._chunks)
-        while len(self._chunks) > 1 and total - len(self._chunks[0][0]) >= keep:
-            old = self._chunks.pop(0)[0]
-            total -= len(old)
-            if len(self._free_chunks) < 4:
-                self._free_chunks.append(old)  # reused by the next step(): nothing outside holds it
+        total = sum(len(c) for c in self._chunks)
+        while len(self._chunks) > 1 and total - len(self._chunks[0]) >= keep:
+            total -= len(self._chunks[0])
+            self._recycle(self._chunks.pop(0))
 
     # --- history ----------------------------------------------------------------------
     def history(self, seconds: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -142,11 +144,11 @@ class BCFPhysics(engine.Physics):
         want = int(round(seconds / dt))
         if not self._chunks:
             return np.zeros((0, self.model.ptr.nsensordata))
-        last = self._chunks[-1][0]
+        last = self._chunks[-1]
         if len(last) >= want:
             return last[len(last) - want:]
         parts, n = [], 0
-        for sens, _ in reversed(self._chunks):
+        for sens in reversed(self._chunks):
             if n >= want:
                 break
             parts.append(sens)
@@ -207,8 +209,6 @@ class BCFPhysics(engine.Physics):
         f_hz, dt = float(self.cpg.setpoints[0, 0]), self.model.ptr.opt.timestep
         P = kin._projector(T, round(dt, 15), f_hz) if T >= max(3, reward.min_lag_samples(f_hz, dt)) else None
         sd = np.ascontiguousarray(sd)  # a no-op for a chunk's rows (the usual case)
-        if P is not None:
-            P = np.ascontiguousarray(P)
         out = self._cycle_out
         fx, fy = (-1, -1) if self._force_cols is None else self._force_cols
         _cycle_kernel()(T, sd.shape[1], sd.ctypes.data, fx, fy, N, self._q_cols.ctypes.data,
