@@ -37,14 +37,14 @@ def _params(spec: str, fluid: str | None = None, sets: list[str] | None = None):
     """The parameter set named by --params, with --fluid and --set KEY=VALUE applied."""
     import json as _json
 
-    from .params import load_params
+    from .params import FLUID_MODELS, load_params
     try:
         p = load_params(spec)
     except (ValueError, KeyError) as e:
         raise UsageError(f"--params: {e}") from None
     if fluid is not None:
-        if fluid not in ("quasisteady", "ebt"):
-            raise UsageError(f"--fluid: must be 'quasisteady' or 'ebt', got {fluid!r}")
+        if fluid not in FLUID_MODELS:
+            raise UsageError(f"--fluid: must be one of {' | '.join(FLUID_MODELS)}, got {fluid!r}")
         p = p.replace(fluid_model=fluid)
     for item in sets or []:
         if "=" not in item:
@@ -78,7 +78,7 @@ def params_spec(args) -> str:
 def add_params_args(parser) -> None:
     """--params, --fluid and --set, shared by every command that simulates."""
     parser.add_argument("--params", default="default", help="parameter set: default | calibrated | uncalibrated | FILE.json")
-    parser.add_argument("--fluid", default=None, help="fluid model: quasisteady | ebt (default: the set's)")
+    parser.add_argument("--fluid", default=None, help="fluid model: quasisteady | ebt | inertia (default: the set's)")
     parser.add_argument("--set", action="append", metavar="KEY=VALUE",
                         help="override one parameter, e.g. --set big_head_mass_kg=0.45 (repeatable)")
 

@@ -110,6 +110,9 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
     sensors += [f'<framepos name="pos_{s}" objtype="site" objname="{s}"/>' for s in midline_site_names(p)]
     sensors.append('<framepos name="pos_head" objtype="site" objname="head"/>')
     sensors.append('<framexaxis name="head_xaxis" objtype="site" objname="head"/>')
+    # the ellipsoid model (quasisteady, ebt) is per geom; without fluidshape MuJoCo applies its
+    # inertia-box model to each body instead (fluid_model 'inertia')
+    geom_fluidshape = "" if p.fluid_model == "inertia" else ' fluidshape="ellipsoid"'
     nl = "\n    "
     xml = f"""<mujoco model="bcfbot_{mount}">
   <compiler angle="radian" autolimits="true"/>
@@ -118,7 +121,7 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
     <flag contact="disable"/>
   </option>
   <default>
-    <geom contype="0" conaffinity="0" fluidshape="ellipsoid"/>
+    <geom contype="0" conaffinity="0"{geom_fluidshape}/>
     <joint armature="{p.joint_armature_kg_m2:.9g}" damping="{p.joint_damping_Nms_per_rad:.9g}"/>
   </default>
   <visual><global offwidth="1280" offheight="720"/><quality shadowsize="2048"/></visual>

@@ -35,6 +35,14 @@ def _p(value: Any, unit: str, source: str, doc: str):
     return field(default=value, metadata={"unit": unit, "source": source, "doc": doc})
 
 
+#: the fluid models a parameter set can name (``fluid_model``; ``--fluid`` on every command that simulates)
+FLUID_MODELS = ("quasisteady", "ebt", "inertia")
+
+#: fluid density of dm_control's own swimming tasks with the inertia-box model (suite/swimmer.xml: 3000;
+#: suite/fish.xml: 5000), against water's 1000: the "as dm_control's swimmer" reading of the inertia model
+DM_CONTROL_SWIMMER_DENSITY_KG_M3 = 3000.0
+WATER_DENSITY_KG_M3 = 1000.0
+
 # MuJoCo's default fluidcoef: blunt drag, slender drag, angular drag, Kutta lift, Magnus lift.
 MUJOCO_DEFAULT_FLUIDCOEF = (0.5, 0.25, 1.5, 1.0, 1.0)
 
@@ -106,8 +114,11 @@ class RobotParams:
 
     fluid_model: str = _p(
         "quasisteady", "-", "assumption",
-        "'quasisteady': MuJoCo's ellipsoid fluid model alone; 'ebt': plus Lighthill's elongated-body "
-        "reactive forces (bcfrepl.fluid), the added-mass part MuJoCo leaves out (FACTS.md).")
+        "'quasisteady': MuJoCo's ellipsoid fluid model alone (the *_fluidcoef coefficients); 'ebt': plus "
+        "Lighthill's elongated-body reactive forces (bcfrepl.fluid), the added-mass part MuJoCo leaves out "
+        "(FACTS.md); 'inertia': MuJoCo's inertia-box model (quadratic and viscous drag on each body's "
+        "equivalent inertia box, no lift; what dm_control's swimmer and fish use), set by the fluid density "
+        "and viscosity only (the *_fluidcoef are ignored).")
     ebt_added_mass_coef: float = _p(
         1.0, "1", "assumption",
         "beta: added mass per length of a section of depth d is beta rho pi d^2 / 4 (links: link_height_m, "
@@ -170,8 +181,8 @@ class RobotParams:
             errors.append(f"head must be 'big' or 'small', got {self.head!r}")
         if self.mount_yaw not in ("held", "free"):
             errors.append(f"mount_yaw must be 'held' or 'free', got {self.mount_yaw!r}")
-        if self.fluid_model not in ("quasisteady", "ebt"):
-            errors.append(f"fluid_model must be 'quasisteady' or 'ebt', got {self.fluid_model!r}")
+        if self.fluid_model not in FLUID_MODELS:
+            errors.append(f"fluid_model must be one of {', '.join(FLUID_MODELS)}, got {self.fluid_model!r}")
         if self.ebt_coupling not in ("implicit", "explicit"):
             errors.append(f"ebt_coupling must be 'implicit' or 'explicit', got {self.ebt_coupling!r}")
         for k in ("ebt_added_mass_coef", "ebt_trailing_edge_coef", "ebt_section_coef", "head_added_mass_coef",
@@ -242,7 +253,15 @@ class RobotParams:
 
 UNCALIBRATED = RobotParams(name="uncalibrated")
 CALIBRATED_FILE = Path(__file__).resolve().parents[1] / "data" / "params" / "calibrated.json"
-PRESETS: dict[str, RobotParams] = {"uncalibrated": UNCALIBRATED}
+PRESETS: dict[str, RobotParams] = {
+    "uncalibrated": UNCALIBRATED,
+    # MuJoCo's inertia-box model, nothing fitted: in water (the physical reading) and at dm_control's
+    # swimmer density (the reading a dm_control-based model would start from)
+    "inertia-water": UNCALIBRATED.replace(name="inertia-water", fluid_model="inertia",
+                                          fluid_density_kg_m3=WATER_DENSITY_KG_M3),
+    "inertia-dmc-swimmer": UNCALIBRATED.replace(name="inertia-dmc-swimmer", fluid_model="inertia",
+                                                fluid_density_kg_m3=DM_CONTROL_SWIMMER_DENSITY_KG_M3),
+}
 
 
 def _load_file(path: Path, base_presets: dict) -> RobotParams:
