@@ -75,21 +75,39 @@ CALIBRATED_BASE_OVERRIDES = {  # declared assumptions applied before the fit (se
 }
 
 
+#: groups of geoms a key ``GROUP[i]`` sets coefficient i of: every geom, or the body (head and links, not the fin)
+COEF_GROUPS = {"all_fluidcoef": GEOM_GROUPS, "body_fluidcoef": ("head_fluidcoef", "link_fluidcoef")}
+
+
+def _uniform_head_yaw_inertia(p: RobotParams) -> float:
+    a, b, _ = p.head_semi_axes_m
+    return p.head_mass_kg * (a * a + b * b) / 5.0
+
+
 def get_value(p: RobotParams, key: str) -> float:
+    """The value behind a free-parameter key: a RobotParams field, ``FIELD[i]``, ``GROUP[i]``
+    (mean over the group) or ``head_yaw_inertia_rel`` (the head's yaw inertia over that of a
+    uniform ellipsoid of its mass)."""
+    if key == "head_yaw_inertia_rel":
+        izz = p.head_yaw_inertia_kg_m2
+        return 1.0 if izz <= 0 else izz / _uniform_head_yaw_inertia(p)
     if "[" in key:
         name, idx = key[:-1].split("[")
         idx = int(idx)
-        if name == "all_fluidcoef":
-            return float(np.mean([getattr(p, g)[idx] for g in GEOM_GROUPS]))
+        if name in COEF_GROUPS:
+            return float(np.mean([getattr(p, g)[idx] for g in COEF_GROUPS[name]]))
         return float(getattr(p, name)[idx])
     return float(getattr(p, key))
 
 
 def set_value(p: RobotParams, key: str, value: float) -> RobotParams:
+    if key == "head_yaw_inertia_rel":  # relative to the uniform ellipsoid of the head's current mass
+        field_name = "big_head_yaw_inertia_kg_m2" if p.head == "big" else "small_head_yaw_inertia_kg_m2"
+        return p.replace(**{field_name: float(value) * _uniform_head_yaw_inertia(p)})
     if "[" in key:
         name, idx = key[:-1].split("[")
         idx = int(idx)
-        names = GEOM_GROUPS if name == "all_fluidcoef" else (name,)
+        names = COEF_GROUPS.get(name, (name,))
         changes = {}
         for n in names:
             c = list(getattr(p, n))

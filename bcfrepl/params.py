@@ -9,11 +9,19 @@ A parameter set is a frozen dataclass, :class:`RobotParams`. Named sets:
 
 ``uncalibrated``
     The paper's geometry and MuJoCo's default fluid coefficients.
+``inertia-water``, ``inertia-dmc-swimmer``
+    MuJoCo's inertia-box fluid model with nothing fitted, in water (1000 kg/m^3) and at the
+    density of dm_control's swimmer (3000 kg/m^3).
 ``calibrated``
-    ``data/params/calibrated.json``, written by :mod:`bcfrepl.calibrate` (fitted fluid
-    coefficients, with provenance in the file and the fit report beside it).
+    ``data/params/calibrated.json``, written by :mod:`bcfrepl.calibrate`: the quasi-steady
+    model with two fitted fluid coefficients (provenance in the file, the fit report beside it).
+``calibrated-<family>``, ``calibrated-<family>-speed``
+    ``data/params/selected/*.json``, written by the model-selection study (:mod:`bcfrepl.select`,
+    ``make calibrate``): one set per fluid model family (inertia, quasisteady, ebt), fitted to the
+    three forces, or to the forces and one speed (``-speed``).
 ``default``
-    The set every command uses unless told otherwise: ``calibrated``.
+    The set every command uses unless told otherwise: the one :mod:`bcfrepl.select` chose
+    (:func:`default_name`; ``data/params/model_selection.json``).
 
 A parameter *file* is JSON: ``{"base": "uncalibrated", "values": {"fluid_density_kg_m3": 1000}}``.
 Unknown keys are an error (a typo must not silently leave the default in place).
@@ -280,11 +288,26 @@ def _load_file(path: Path, base_presets: dict) -> RobotParams:
         raise ValueError(f"parameter file {path}: {e}") from None
 
 
-if CALIBRATED_FILE.exists():  # written by bcfrepl.calibrate (make calibrate); the default set
+SELECTED_DIR = CALIBRATED_FILE.parent / "selected"
+SELECTION_FILE = CALIBRATED_FILE.parent / "model_selection.json"
+
+if CALIBRATED_FILE.exists():  # written by bcfrepl.calibrate: the two-coefficient quasi-steady fit
     PRESETS["calibrated"] = _load_file(CALIBRATED_FILE, PRESETS).replace(name="calibrated")
-    PRESETS["default"] = PRESETS["calibrated"].replace(name="default")
-else:  # before the first calibration
-    PRESETS["default"] = UNCALIBRATED.replace(name="default")
+for _f in sorted(SELECTED_DIR.glob("*.json")):  # written by bcfrepl.select (make calibrate), one per family and fit set
+    PRESETS[_f.stem] = _load_file(_f, PRESETS).replace(name=_f.stem)
+
+
+def default_name() -> str:
+    """The preset ``default`` stands for: the model chosen by bcfrepl.select (``model_selection.json``),
+    else the two-coefficient calibration, else ``uncalibrated``."""
+    if SELECTION_FILE.exists():
+        name = json.loads(SELECTION_FILE.read_text())["default"]["name"]
+        if name in PRESETS:
+            return name
+    return "calibrated" if "calibrated" in PRESETS else "uncalibrated"
+
+
+PRESETS["default"] = PRESETS[default_name()].replace(name="default")
 
 
 def load_params(spec: "str | Path | RobotParams | None" = None, **overrides) -> RobotParams:

@@ -109,6 +109,12 @@ def rows_for(s: dict) -> list[dict]:
                  "value": tw["anguilliform"] / tw["sub-carangiform"], "kind": "held out", "note": ""})
     rows.append({"quantity": "track wavelength ratio sub/car", "gait": "-", "paper": PAPER["sim_ratio_sub_car"],
                  "value": tw["sub-carangiform"] / tw["carangiform"], "kind": "held out", "note": ""})
+    rows.append({"quantity": "rig track wavelength ratio ang/sub", "gait": "-", "paper": PAPER["hw_ratio_ang_sub"],
+                 "value": tw["anguilliform"] / tw["sub-carangiform"], "kind": "held out",
+                 "note": "hardware fin tracks (Sec. 5.2) against the simulated ones"})
+    rows.append({"quantity": "rig track wavelength ratio sub/car", "gait": "-", "paper": PAPER["hw_ratio_sub_car"],
+                 "value": tw["sub-carangiform"] / tw["carangiform"], "kind": "held out",
+                 "note": "hardware fin tracks (Sec. 5.2) against the simulated ones"})
     for g in GAITS:
         rows.append({"quantity": "combined force F_c on the rig (N)", "gait": g,
                      "paper": PAPER["hw_mean_combined_force_N"][g], "value": s["one_hz"][g]["mean_force_N"],
@@ -159,20 +165,42 @@ def held_out_table(studies: dict) -> pd.DataFrame:
 
 # --- the replication table (notebook 07) ------------------------------------------------
 
+def selected_models() -> dict:
+    """The model-selection study's pick per fluid model family (bcfrepl.select: the family's
+    candidate by the same rule that chooses the default), by preset name; {} before the study."""
+    from .params import SELECTION_FILE
+    if not SELECTION_FILE.exists():
+        return {}
+    import json
+
+    from .select import choose_default
+    sel = json.loads(SELECTION_FILE.read_text())
+    out = {}
+    for fam in sel["config"]["families"]:
+        cands = [c for c in sel["candidates"] if c["family"] == fam]
+        if cands:
+            name = choose_default([{k: c[k] for k in ("name", "checks", "validation")} for c in cands])["name"]
+            out[name] = load_params(name)
+    return out
+
+
+def default_model() -> str:
+    """The column name of the default model in :func:`models` (the preset ``default`` stands for)."""
+    from .params import default_name
+    return default_name()
+
+
 def models(include_uncalibrated: bool = False) -> dict:
-    """Parameter sets compared in the results notebooks: the calibrated quasi-steady model and,
-    when bcfrepl.fluid exists, the elongated-body model (its own calibration file when present)."""
+    """Parameter sets compared in the results notebooks, by preset name: the model-selection
+    study's pick per fluid model family (the default among them), or, before that study, the
+    two-coefficient quasi-steady calibration."""
     out = {}
     if include_uncalibrated:
         out["uncalibrated"] = load_params("uncalibrated")
-    out["quasi-steady"] = load_params("calibrated")
-    try:
-        import bcfrepl.fluid  # noqa: F401
-        from pathlib import Path
-        f = Path(__file__).resolve().parents[1] / "data" / "params" / "calibrated_ebt.json"
-        out["elongated-body"] = (load_params(f) if f.exists() else load_params("calibrated", fluid_model="ebt"))
-    except ModuleNotFoundError:
-        pass
+    sel = selected_models()
+    if default_model() not in sel:
+        sel = {default_model(): load_params(default_model()), **sel}
+    out.update(sel)
     return out
 
 
@@ -191,38 +219,74 @@ def verdict(paper: float, ours: float, tol: float = 0.2) -> str:
     return "not"
 
 
-CAUSES = {  # measured causes (notebooks 04, 05.1, 06.4), keyed by a substring of the quantity
-    "F_a at the paper's posture": "quasi-steady: two fitted coefficients give F_a's shape over the lag within 7 %; "
-                                  "elongated-body: the fin's lateral added-mass reaction alone gives 4.4 - 5 N at "
-                                  "these lags, above the targets (notebook 06.4)",
-    "shared lag": "quasi-steady: 4.2 N needs psi = 0.12 rad, stiffer than the paper's posture; elongated-body: "
-                  "forces too high, the targets are met only at 1.0 - 1.4 rad",
-    "fin-track wavelength": "quasi-steady: the carangiform gait (psi = 0.12) swims backward, its mount thrust is "
-                            "negative; elongated-body: the trained gaits (psi 1.0 - 1.4) barely swim",
-    "ratio": "follows the fin-track wavelengths (a backward carangiform flips the sign)",
-    "mean thrust Fx": "quasi-steady: the fitted Kutta lift (2.8x MuJoCo's default) gives ~1 N of mount thrust",
-    "speed": "quasi-steady: the carangiform gait swims backward, the others near the paper's range; "
-             "elongated-body: the trained lags swim 0.2 - 6 cm/s (notebook 06.4)",
-    "CoT": "the declared power model draws 8 - 10 W against the paper's implied 15 - 35 W; speed errors on top",
-    "CoTu": "the declared power model (8 - 10 W) over the simulated turning rates",
-    "turning": "quasi-steady turns faster, elongated-body slower than the rig; same offsets D",
-    "backward": "elongated-body: the backward gait's lag (F_a = -1 N) barely swims",
-    "combined force": "by construction: each trained gait meets its F_d (the rig read ~0.1 N below its targets)",
-}
+def _list(vals, fmt="{:.1f}"):
+    return " / ".join(fmt.format(v) for v in vals)
+
+
+def _facts(s: dict) -> dict:
+    """The numbers of one study that explain its verdicts, as short phrases (computed, never typed)."""
+    v1 = [s["one_hz"][g]["speed_cm_s"] for g in GAITS]
+    lags = [s["psi_rad"][g] for g in GAITS]
+    unreached = [g for g in GAITS if not s["lags"][g]["reached"]]
+    power = [r["power_W"] for g in GAITS for r in s["by_gait"][g]["straight"]]
+    rates = [max(abs(r["yaw_rate_deg_s"]) for r in s["by_gait"][g]["turning"]) for g in GAITS]
+    swim = f"trained lags {_list(lags, '{:.2f}')} rad swim {_list(v1)} cm/s at 1 Hz"
+    return {
+        "F_a at the paper's posture": "F_a at the posture lags " + _list([s["posture"][g][1] for g in GAITS], "{:.2f}")
+                                      + " N",
+        "shared lag": f"trained lags {_list(lags, '{:.2f}')} rad"
+                      + (f" ({', '.join(unreached)}: F_d out of reach)" if unreached else ""),
+        "fin-track wavelength": swim,
+        "ratio": swim,
+        "speed": swim,
+        "mean thrust Fx": f"mean mount thrust {s['one_hz']['anguilliform']['mean_thrust_N']:.2f} N (anguilliform)",
+        "CoTu": f"power model draws {min(power):.1f} - {max(power):.1f} W; max turning rates {_list(rates)} deg/s",
+        "CoT": f"power model draws {min(power):.1f} - {max(power):.1f} W; speeds at 1 Hz {_list(v1)} cm/s",
+        "turning": f"max turning rates {_list(rates)} deg/s",
+        "backward": f"backward lag {s['backward']['psi_rad'][0]:.2f} rad swims {-s['backward']['speed_cm_s']:.1f} cm/s",
+    }
+
+
+def why_column(t: pd.DataFrame, studies: dict) -> list[str]:
+    """The "why" of each row: for every model whose verdict is not 'reproduced', the numbers of its
+    study behind that quantity (:func:`_facts`); by-construction rows say so."""
+    facts = {n: _facts(s) for n, s in studies.items()}
+    out = []
+    for _, row in t.iterrows():
+        q = row["quantity"]
+        if q.startswith("combined force"):
+            out.append("by construction: each trained gait meets its F_d on the mount")
+            continue
+        parts = []
+        for n in studies:
+            if row[f"verdict ({n})"] == "reproduced":
+                continue
+            key = next((k for k in facts[n] if q.startswith(k) or k in q), None)
+            if key is not None:
+                parts.append(f"{n}: {facts[n][key]}")
+        out.append("; ".join(parts))
+    return out
+
+
+def claim_set_of(quantity: str, kind: str, gait: str) -> str:
+    """:func:`bcfrepl.select.claim_set`, plus the Table 1 cell the power model is fitted to."""
+    from .select import POWER_FIT_CELL, claim_set
+    if quantity == f"CoT (J/m) at {POWER_FIT_CELL[1]} Hz" and gait == POWER_FIT_CELL[0]:
+        return "fitted"
+    return claim_set(quantity, kind)
 
 
 def replication_table(studies: dict, tol: float = 0.2) -> pd.DataFrame:
-    """One row per quantitative claim: paper, ours per model, verdict per model, why."""
+    """One row per quantitative claim: paper, ours per model, verdict per model, its set
+    (fitted / derived / by construction / validation / test), why."""
     t = held_out_table(studies)
     names = list(studies)
     for n in names:
         t[f"verdict ({n})"] = [verdict(p, v, tol) for p, v in zip(t["paper"], t[n])]
-    why = []
-    for q, *vs in zip(t["quantity"], *[t[f"verdict ({n})"] for n in names]):
-        cause = next((c for k, c in CAUSES.items() if k in q), "")
-        why.append(cause if (cause.startswith("by construction") or not all(v == "reproduced" for v in vs)) else "")
-    t["why (where known)"] = why
-    cols = ["quantity", "gait", "paper"] + names + [f"verdict ({n})" for n in names] + ["kind", "why (where known)"]
+    t["set"] = [claim_set_of(q, k, g) for q, k, g in zip(t["quantity"], t["kind"], t["gait"])]
+    t["why (where known)"] = why_column(t, studies)
+    cols = (["quantity", "gait", "paper"] + names + [f"verdict ({n})" for n in names]
+            + ["kind", "set", "why (where known)"])
     return t[cols]
 
 

@@ -14,10 +14,9 @@
 # # 05.1 Simulation results (Sec. 5.1, Fig. 5)
 #
 # The three gaits the training targets define (the shared lag whose mount force F_a equals
-# 1.8 / 3.0 / 4.2 N at 1 Hz, U = 0.3 rad, on the calibrated model), their postures on the
-# mount (Fig. 5a), the fin tracks they trace swimming freely (Fig. 5b), and the
-# wavelengths and ratios beside the paper's. With the elongated-body model available
-# (notebook 07) it is shown beside the quasi-steady one.
+# 1.8 / 3.0 / 4.2 N at 1 Hz, U = 0.3 rad), their postures on the mount (Fig. 5a, the default
+# model), the fin tracks they trace swimming freely (Fig. 5b), and the wavelengths and ratios
+# beside the paper's, for each fluid model family's selected set (notebook 04.2).
 
 # %% tags=["parameters"]
 profile = "quick"
@@ -39,21 +38,22 @@ from bcfrepl.analysis import kinematics as kin
 from bcfrepl.gaits import Gait, traces
 from bcfrepl.mapping import PAPER_TARGETS_N
 from bcfrepl.render import snapshots
-from bcfrepl.replication import GAITS, PAPER, results_context
+from bcfrepl.replication import GAITS, PAPER, default_model, results_context
 
 paths.ensure(paths.FIGURES)
 cfg, MODELS, studies = results_context(profile)
+DEFAULT = default_model()  # the model bcfrepl.select chose
 for name, s in studies.items():
     print(name, {g: round(v, 3) for g, v in s["psi_rad"].items()}, "rad")
 
 # %% [markdown]
-# ## Fig. 5a: postures on the mount (quasi-steady model)
+# ## Fig. 5a: postures on the mount (the default model)
 
 # %%
-s = studies["quasi-steady"]
+s = studies[DEFAULT]
 fig, axes = plt.subplots(1, 3, figsize=(15, 3.4))
 for ax, g in zip(axes, GAITS):
-    img = snapshots(MODELS["quasi-steady"], "thrust", psi_rad=s["psi_rad"][g], times_s=(3.25,), width=640, height=300)[0]
+    img = snapshots(MODELS[DEFAULT], "thrust", psi_rad=s["psi_rad"][g], times_s=(3.25,), width=640, height=300)[0]
     ax.imshow(img[40:260])
     ax.set_title(f"{g}: F_d = {PAPER_TARGETS_N[g]} N, psi = {s['psi_rad'][g]:.2f} rad")
     ax.axis("off")

@@ -41,19 +41,20 @@ from bcfrepl import paths
 from bcfrepl.cache import cached
 from bcfrepl.gaits import Gait, traces
 from bcfrepl.mapping import PAPER_TARGETS_N
-from bcfrepl.replication import GAITS, PAPER, results_context
+from bcfrepl.replication import GAITS, PAPER, default_model, results_context
 from bcfrepl.video.analyze import analyze_video, public
 from bcfrepl.video.synth import SynthConfig, synthesize
 
 paths.ensure(paths.FIGURES)
 cfg, MODELS, studies = results_context(profile)
+DEFAULT = default_model()  # the model bcfrepl.select chose
 
 # %% [markdown]
 # ## Force profiles on the mount at 1 Hz (Fig. 4 right, Fig. 6c, Fig. 7)
 
 # %%
-p = MODELS["quasi-steady"]
-st = studies["quasi-steady"]
+p = MODELS[DEFAULT]
+st = studies[DEFAULT]
 tr = traces([Gait.make(st["psi_rad"][g]) for g in GAITS], p, "thrust", cycles=4 if profile != "smoke" else 2, config=cfg)
 fig, axes = plt.subplots(2, 3, figsize=(16, 6.5), sharex=True)
 for j, (g, r) in enumerate(zip(GAITS, tr)):

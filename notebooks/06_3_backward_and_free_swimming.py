@@ -33,10 +33,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from bcfrepl import paths
-from bcfrepl.replication import GAIT_COLORS, GAITS, PAPER, results_context
+from bcfrepl.replication import GAIT_COLORS, GAITS, PAPER, default_model, results_context
 
 paths.ensure(paths.FIGURES)
 cfg, MODELS, studies = results_context(profile)
+DEFAULT = default_model()  # the model bcfrepl.select chose
 COLORS = GAIT_COLORS
 from bcfrepl.gaits import Gait, traces
 from bcfrepl.render import snapshots
@@ -71,12 +72,12 @@ fig.tight_layout()
 fig.savefig(paths.FIGURES / "fig09_backward.png", dpi=110)
 
 # %% [markdown]
-# ## Fig. 10: stills of free swimming at 1 Hz (quasi-steady model), three moments each
+# ## Fig. 10: stills of free swimming at 1 Hz (the default model), three moments each
 # The overhead camera follows the robot; the distance swum since the start is in each title.
 
 # %%
-p = MODELS["quasi-steady"]
-st = studies["quasi-steady"]
+p = MODELS[DEFAULT]
+st = studies[DEFAULT]
 modes = {g: (st["psi_rad"][g], None) for g in GAITS}
 modes["backward"] = (st["backward"]["psi_rad"][0], "small")
 times = (4.0, 6.25, 8.5) if profile != "smoke" else (1.0, 2.25)  # different phases of the beat

@@ -1,0 +1,635 @@
+"""Model selection: which fluid model and robot parameters reproduce the paper (Sec. 3.4, 4.1, 5.1, 6, Table 1).
+
+The paper gives no fluid model, fin size, head mass or coefficients. This module asks, for
+each fluid model family (:data:`FAMILIES`: MuJoCo's inertia-box model, its quasi-steady
+ellipsoid model, and the ellipsoid model plus elongated-body reactive forces), whether
+*some* parameter set inside declared, physically argued bounds reproduces the paper, and
+which family does best on claims that no fit ever saw.
+
+The protocol, declared before any result was looked at:
+
+1. **Free parameters** per family (:class:`Family`), each with bounds and the reason for
+   them (hardware or literature; never chosen to make a number look right). Everything else
+   stays as in ``uncalibrated`` (with Magnus lift 0, :mod:`bcfrepl.calibrate`).
+2. **Two fit sets** (:data:`FIT_SETS`): ``forces`` = F_a at the paper's three posture lags
+   (1.8 / 3.0 / 4.2 N at psi = 0.94 / 0.52 / 0.26 rad, 1 Hz, U = 0.3 rad); ``forces+speed`` =
+   those and the sub-carangiform's free speed at its posture lag, 1 Hz: 24.5 cm/s, the paper's
+   simulated fin-track wavelength at 1 Hz read as distance per tail beat (FACTS.md).
+3. **A global search** per family: NSGA-II (``pymoo``) on two objectives, the rms relative
+   force residual and the relative speed residual, from several seeds (multi-start); every
+   evaluated point is kept (the archive). Its non-dominated points are the **Pareto front**:
+   whether the paper's forces and its speed can both hold in a family is read off the front,
+   not asserted. The fit-set optima are archive points: ``forces`` minimises the force
+   residual, ``forces+speed`` the rms over all four residuals.
+4. **Held-out claims**, split once into a **validation set** (chooses the default: speeds,
+   fin-track wavelengths, their ratios) and a **test set** (never used for a choice: turning,
+   CoT, CoTu, backward speed, mean thrust, the rig's ratios); :func:`claim_set` declares it.
+5. **Physical checks** of the gaits a policy trains to (the lags where F_a = F_d): every gait
+   swims forward; speed order anguilliform < sub-carangiform < carangiform; speed continuous in
+   the lag (no jump between neighbouring lags of a gait map; bistable lags shown with the
+   initial conditions that select them); Strouhal number St = f A_pp / U in 0.2 - 0.4 (cruising
+   swimmers, Taylor, Nudds and Thomas 2003).
+6. **The rule** (:func:`choose_default`): the default is the candidate with the most validation
+   claims reproduced (within 20 %; ties: lower median relative error) among those passing every
+   physical check; if none passes, the one passing most checks, then by validation score, and
+   the README says that none passes.
+7. **The power model**: the electronics' constant draw is fitted to one Table 1 cell (the
+   sub-carangiform's CoT at 1.0 Hz) inside the Raspberry Pi 4B's measured range; the other 23
+   CoT cells and all of CoTu stay held out (:func:`fit_power`).
+
+``python -m bcfrepl.select`` (``make calibrate``) runs the study and writes
+``data/params/selected/*.json`` (one parameter set per family and fit set), the archive and
+``data/params/model_selection.json`` (fronts, scores, checks, the chosen default).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import paths
+from .calibrate import FreeParameter, calibrated_base, get_value, set_value
+from .gaits import EvalConfig, Gait, evaluate
+from .params import DM_CONTROL_SWIMMER_DENSITY_KG_M3, RobotParams, load_params, save_params
+
+SELECTED_DIR = paths.DATA / "params" / "selected"
+SELECTION_PATH = paths.DATA / "params" / "model_selection.json"
+ARCHIVE_PATH = paths.DATA / "params" / "model_selection_archive.csv.gz"
+
+FREQ_HZ = 1.0
+POSTURE_LAGS_RAD = {"anguilliform": 2 * np.pi * 0.45 / 3, "sub-carangiform": 2 * np.pi * 0.25 / 3,
+                    "carangiform": 2 * np.pi * 0.125 / 3}  # Sec. 5.1 wave fractions (bcfrepl.calibrate)
+FORCE_TARGETS_N = {"anguilliform": 1.8, "sub-carangiform": 3.0, "carangiform": 4.2}
+#: fit set (b)'s speed: the paper's simulated sub-carangiform fin track at 1 Hz (24.5 cm) is 24.5 cm/s
+SPEED_TARGET = ("sub-carangiform", 24.5)
+
+FIT_SETS = {
+    "forces": "F_a at the three posture lags (1.8 / 3.0 / 4.2 N)",
+    "forces+speed": "those forces and the sub-carangiform's free speed at 1 Hz (24.5 cm/s)",
+}
+#: held-out claims a fit set uses up: (b)'s speed is the same paper number as the sub-carangiform fin track
+ABSORBED = {"forces": (), "forces+speed": (("sim fin-track wavelength (cm), 1 Hz", "sub-carangiform"),)}
+
+# --- free parameters ------------------------------------------------------------------
+_COMMON = (
+    FreeParameter("fin_span_m", 0.05, 0.10,
+                  "fin height: from the body's depth (5 cm head) to twice it; BCF robots of this size carry "
+                  "6 - 10 cm caudal fins (Fig. 2 shows a fin about as tall as the head)"),
+    FreeParameter("fin_chord_m", 0.05, 0.09,
+                  "fin length along the body: 12 - 20 % of a 45 cm robot (Fig. 2), as in carangiform robots"),
+    FreeParameter("big_head_mass_kg", 0.15, 0.50,
+                  "Raspberry Pi 4B (46 g), a 2S LiPo (60 - 130 g), a 50 - 150 g shell and ballast, trimmed "
+                  "neutrally buoyant (Sec. 4.2, 6.3: 'a big and heavy head')"),
+    FreeParameter("head_yaw_inertia_rel", 0.5, 2.0,
+                  "head yaw inertia over a uniform ellipsoid's: Pi and battery near the centre (less) or a "
+                  "battery at the nose (more)"),
+)
+_ELLIPSOID = (
+    FreeParameter("fin_fluidcoef[0]", 0.25, 2.0,
+                  "fin blunt drag: MuJoCo's default 0.5; a flat plate normal to the flow has C_D ~ 1.2 - 2 "
+                  "(Hoerner), up to ~4x the default in MuJoCo's area convention"),
+    FreeParameter("all_fluidcoef[3]", 0.25, 3.0,
+                  "Kutta lift on every geom: MuJoCo's default 1.0; a slender plate's lift slope allows ~3x"),
+    FreeParameter("body_fluidcoef[0]", 0.1, 1.0,
+                  "head and link blunt drag: MuJoCo's default 0.5; streamlined bodies 0.1 - 0.3, bluff ones ~1 "
+                  "(Hoerner)"),
+)
+
+
+@dataclass(frozen=True)
+class Family:
+    """A fluid model family: its base parameter set and its declared free parameters."""
+
+    name: str
+    label: str
+    fluid_model: str
+    free: tuple
+    base_overrides: dict = field(default_factory=dict)
+
+    def base(self) -> RobotParams:
+        return calibrated_base().replace(fluid_model=self.fluid_model, **self.base_overrides)
+
+    def apply(self, x, base: RobotParams | None = None) -> RobotParams:
+        p = self.base() if base is None else base
+        for fp, v in zip(self.free, x):  # order matters: the head's mass before its relative inertia
+            p = set_value(p, fp.key, float(v))
+        return p
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.array([f.lower for f in self.free])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.array([f.upper for f in self.free])
+
+
+FAMILIES = {
+    "inertia": Family(
+        "inertia", "inertia-box", "inertia",
+        (FreeParameter("fluid_density_kg_m3", 1000.0, 5000.0,
+                       "the inertia-box model has no lift; water is 1000, dm_control's swimming tasks use it at an "
+                       f"effective {DM_CONTROL_SWIMMER_DENSITY_KG_M3:.0f} (swimmer) and 5000 (fish)"),) + _COMMON),
+    "quasisteady": Family("quasisteady", "quasi-steady", "quasisteady", _COMMON + _ELLIPSOID),
+    "ebt": Family(
+        "ebt", "elongated-body", "ebt",
+        _COMMON + _ELLIPSOID + (FreeParameter(
+            "ebt_added_mass_coef", 0.5, 1.0,
+            "beta: 1 = Lighthill's strip theory; a rectangular plate of aspect ratio ~1 has ~0.6 (Brennen 1982)"),)),
+}
+
+
+def preset_name(family: str, fit_set: str) -> str:
+    """The name a selected set is known by: ``calibrated-<family>`` or ``calibrated-<family>-speed``."""
+    return f"calibrated-{family}" + ("-speed" if fit_set == "forces+speed" else "")
+
+
+# --- the fit objectives -----------------------------------------------------------------
+FIT_CONFIG = EvalConfig(mount_cycles=3, swim_cycles=12, swim_window_cycles=4, nthread=1)
+
+
+PAPER_FIT_TARGETS = {"forces_N": FORCE_TARGETS_N, "speed_cm_s": SPEED_TARGET[1]}
+
+
+def fit_point(p: RobotParams, config: EvalConfig = FIT_CONFIG, targets: dict | None = None) -> dict:
+    """The fitted quantities of one parameter set: F_a at the posture lags, the sub-carangiform's
+    speed at its posture lag; residuals against ``targets`` (default: the paper's,
+    :data:`PAPER_FIT_TARGETS`) and the two objectives."""
+    targets = PAPER_FIT_TARGETS if targets is None else targets
+    gaits = [Gait.make(POSTURE_LAGS_RAD[g], FREQ_HZ) for g in FORCE_TARGETS_N]
+    mount = evaluate(gaits, p, config, swim=False)
+    sub = evaluate([Gait.make(POSTURE_LAGS_RAD[SPEED_TARGET[0]], FREQ_HZ)], p, config)[0]
+    forces = [r["mean_force_N"] for r in mount]
+    rel = [(f - targets["forces_N"][g]) / targets["forces_N"][g] for f, g in zip(forces, FORCE_TARGETS_N)]
+    v = sub["speed_cm_s"]
+    s_rel = (v - targets["speed_cm_s"]) / targets["speed_cm_s"]
+    ok = all(np.isfinite(rel)) and np.isfinite(s_rel)
+    out = {f"force_{g}_N": f for g, f in zip(FORCE_TARGETS_N, forces)}
+    out.update({"speed_sub_cm_s": v,
+                "force_residual": float(np.sqrt(np.mean(np.square(rel)))) if ok else 10.0,
+                "speed_residual": float(abs(s_rel)) if ok else 10.0})
+    out["all_residual"] = float(np.sqrt((3 * out["force_residual"] ** 2 + out["speed_residual"] ** 2) / 4))
+    return out
+
+
+def _worker_eval(args):
+    family, x, targets = (tuple(args) + (None,))[:3]
+    fam = FAMILIES[family] if isinstance(family, str) else family
+    try:
+        return fit_point(fam.apply(x), targets=targets)
+    except Exception as e:  # an invalid or unstable set scores worst, never silently best
+        return {"force_residual": 10.0, "speed_residual": 10.0, "all_residual": 10.0, "error": str(e)[:200]}
+
+
+class _Pool:
+    """A process pool of single-threaded evaluators (two cores: two MuJoCo models at a time)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.pool = None
+        if workers > 1:
+            import multiprocessing as mp
+            self.pool = mp.get_context("spawn").Pool(workers)
+
+    def map(self, fn, items):
+        return list(self.pool.map(fn, items, chunksize=1)) if self.pool else [fn(i) for i in items]
+
+    def close(self):
+        if self.pool:
+            self.pool.close()
+            self.pool.join()
+
+
+def search(family: "str | Family", seeds=(0, 1), pop_size: int = 32, generations: int = 14, workers: int = 2,
+           progress: bool = True, targets: dict | None = None) -> pd.DataFrame:
+    """NSGA-II over the family's free parameters (normalised to [0, 1]) on (force residual,
+    speed residual), one run per seed; returns the archive of every evaluated point.
+    ``targets``: as :func:`fit_point` (default: the paper's)."""
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.core.evaluator import Evaluator
+    from pymoo.core.problem import Problem
+    from pymoo.problems.static import StaticProblem
+
+    fam = FAMILIES[family] if isinstance(family, str) else family
+    lo, hi = fam.lower, fam.upper
+    problem = Problem(n_var=len(fam.free), n_obj=2, xl=0.0, xu=1.0)
+    pool = _Pool(workers)
+    rows = []
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=len(seeds) * pop_size * generations, desc=f"search {fam.name}", unit="set")
+    try:
+        for seed in seeds:
+            algo = NSGA2(pop_size=pop_size)
+            algo.setup(problem, seed=int(seed), termination=("n_gen", generations), verbose=False)
+            gen = 0
+            while algo.has_next():
+                pop = algo.ask()
+                U = pop.get("X")
+                X = lo + U * (hi - lo)
+                res = pool.map(_worker_eval, [(family, x, targets) for x in X])
+                F = np.array([[r["force_residual"], r["speed_residual"]] for r in res])
+                Evaluator().eval(StaticProblem(problem, F=F), pop)
+                algo.tell(infills=pop)
+                for x, r in zip(X, res):
+                    rows.append({"family": fam.name, "seed": int(seed), "generation": gen,
+                                 **{f.key: float(v) for f, v in zip(fam.free, x)}, **r})
+                gen += 1
+                if bar is not None:
+                    bar.update(len(X))
+    finally:
+        pool.close()
+        if bar is not None:
+            bar.close()
+    return pd.DataFrame(rows)
+
+
+OBJECTIVE = {"forces": "force_residual", "forces+speed": "all_residual"}  #: what each fit set minimises
+
+
+def polish(family: "str | Family", x0, fit_set: str, seed: int = 0, max_evals: int = 48, workers: int = 2,
+           targets: dict | None = None, sigma0: float = 0.1) -> pd.DataFrame:
+    """CMA-ES (``cma``) on one fit set's objective from ``x0`` (a search's optimum), in the
+    normalised box [0, 1]^n with sigma0 of the box: NSGA-II spreads its effort along the front,
+    a local evolution strategy then converges on one point of it. Returns its archive."""
+    import cma
+
+    fam = FAMILIES[family] if isinstance(family, str) else family
+    lo, hi = fam.lower, fam.upper
+    u0 = np.clip((np.asarray(x0, float) - lo) / (hi - lo), 1e-3, 1 - 1e-3)
+    es = cma.CMAEvolutionStrategy(u0.tolist(), sigma0, {"bounds": [0.0, 1.0], "popsize": 8, "seed": int(seed) + 1,
+                                                        "maxfevals": int(max_evals), "verbose": -9})
+    pool = _Pool(workers)
+    rows, it = [], 0
+    try:
+        while not es.stop() and len(rows) < max_evals:
+            U = np.clip(np.array(es.ask()), 0.0, 1.0)
+            X = lo + U * (hi - lo)
+            res = pool.map(_worker_eval, [(family, x, targets) for x in X])
+            es.tell(U.tolist(), [r[OBJECTIVE[fit_set]] for r in res])
+            for x, r in zip(X, res):
+                rows.append({"family": fam.name, "seed": int(seed), "generation": -1 - it, "polish": fit_set,
+                             **{f.key: float(v) for f, v in zip(fam.free, x)}, **r})
+            it += 1
+    finally:
+        pool.close()
+    return pd.DataFrame(rows)
+
+
+def pareto_front(df: pd.DataFrame, objectives=("force_residual", "speed_residual")) -> pd.DataFrame:
+    """The non-dominated rows of an archive (both objectives minimised), sorted by the first."""
+    F = df[list(objectives)].to_numpy()
+    keep = np.ones(len(F), bool)
+    for i in range(len(F)):
+        if keep[i]:
+            dominated = np.all(F[i] <= F, axis=1) & np.any(F[i] < F, axis=1)
+            keep &= ~dominated
+    return df[keep].sort_values(objectives[0]).drop_duplicates(subset=list(objectives))
+
+
+def fit_optimum(df: pd.DataFrame, fit_set: str) -> pd.Series:
+    """The archive point that fits ``fit_set`` best (ties: the first evaluated)."""
+    return df.loc[df[OBJECTIVE[fit_set]].idxmin()]
+
+
+def leave_one_out(df: pd.DataFrame, fit_set: str) -> list[dict]:
+    """For each fitted claim: the archive point fitting the *other* claims best, and its error on
+    the one left out (no new simulations: a check that the fit is not held up by one claim)."""
+    claims = [(g, f"force_{g}_N", t) for g, t in FORCE_TARGETS_N.items()]
+    if fit_set == "forces+speed":
+        claims.append((SPEED_TARGET[0] + " speed", "speed_sub_cm_s", SPEED_TARGET[1]))
+    rel = np.stack([(df[c].to_numpy() - t) / t for _, c, t in claims], 1)
+    out = []
+    for k, (name, _, _) in enumerate(claims):
+        others = np.delete(rel, k, axis=1)
+        score = np.sqrt(np.nanmean(others ** 2, axis=1))
+        i = int(np.nanargmin(score))
+        out.append({"left_out": name, "others_rms": float(score[i]), "left_out_rel_error": float(rel[i, k])})
+    return out
+
+
+# --- held-out claims --------------------------------------------------------------------
+VALIDATION = ("sim fin-track wavelength", "track wavelength ratio", "speed over")
+TEST = ("CoT", "max turning rate", "backward speed", "mean thrust", "rig track wavelength ratio")
+
+
+def claim_set(quantity: str, kind: str) -> str:
+    """Which set a row of the replication table belongs to (declared once, before any result)."""
+    if kind in ("fitted", "derived"):
+        return kind
+    if quantity.startswith("combined force"):
+        return "by construction"  # each trained gait meets its F_d: no test of the model
+    if quantity.startswith(TEST):
+        return "test"
+    if quantity.startswith(VALIDATION):
+        return "validation"
+    raise KeyError(f"claim {quantity!r} is in neither the validation nor the test set")
+
+
+def score(rows: pd.DataFrame, value_col: str, fit_set: str = "forces", tol: float = 0.2) -> dict:
+    """Median relative error and the count reproduced (within ``tol``, same sign) per held-out set."""
+    from .replication import verdict
+    out = {}
+    absorbed = set(ABSORBED[fit_set])
+    for s in ("validation", "test"):
+        sel = rows[[claim_set(q, k) == s and (q, g) not in absorbed
+                    for q, g, k in zip(rows["quantity"], rows["gait"], rows["kind"])]]
+        paper, ours = sel["paper"].to_numpy(float), sel[value_col].to_numpy(float)
+        rel = np.abs(ours - paper) / np.abs(paper)
+        rel = np.where(np.isfinite(rel), rel, np.inf)
+        out[s] = {"n": int(len(sel)), "median_rel_error": float(np.median(rel)) if len(rel) else float("nan"),
+                  "reproduced": int(sum(verdict(p, v, tol) == "reproduced" for p, v in zip(paper, ours)))}
+    return out
+
+
+# --- the power model ----------------------------------------------------------------------
+POWER_FIT_CELL = ("sub-carangiform", 1.0)  #: (gait, Hz) of the one Table 1 cell the power model is fitted to
+ELECTRONICS_POWER_BOUNDS_W = (2.7, 6.4)  #: Raspberry Pi 4B measured draw, idle to fully loaded
+
+
+def fit_power(study: dict, p: RobotParams) -> dict:
+    """The electronics' constant draw that makes CoT of :data:`POWER_FIT_CELL` equal Table 1's
+    (x100 reading), clipped to :data:`ELECTRONICS_POWER_BOUNDS_W`. The draw adds to every power
+    sample, so the fit is closed-form: P_e = CoT_paper v - (P_in - P_e_now)."""
+    from .replication import FREQS_HZ, PAPER
+    g, f = POWER_FIT_CELL
+    r = study["by_gait"][g]["straight"][FREQS_HZ.index(f)]
+    target = PAPER["cot_x100_J_per_m"][g][FREQS_HZ.index(f)] * 100.0
+    servo_W = r["power_W"] - p.electronics_power_W
+    need = target * abs(r["speed_cm_s"]) / 100.0 - servo_W
+    lo, hi = ELECTRONICS_POWER_BOUNDS_W
+    fitted = float(min(max(need, lo), hi))
+    return {"cell": list(POWER_FIT_CELL), "target_J_per_m": target, "needed_W": float(need), "fitted_W": fitted,
+            "at_bound": bool(need < lo or need > hi), "servo_W": float(servo_W),
+            "implied_total_W": float(target * abs(r["speed_cm_s"]) / 100.0)}
+
+
+def with_electronics_power(study: dict, old_W: float, new_W: float) -> dict:
+    """A study with the electronics' draw changed (power, CoT, CoTu of every result; the dynamics
+    do not depend on it). Tested equal to re-simulating with the new value."""
+    import copy
+
+    from .analysis.energetics import cost_of_transport_J_per_m, cost_of_turning_J_per_rad
+    s = copy.deepcopy(study)
+    results = [r for g in s["by_gait"].values() for k in ("straight", "turning") for r in g[k]]
+    results += [s["backward"]] + list(s["one_hz"].values())
+    seen = set()
+    for r in results:
+        if id(r) in seen:
+            continue
+        seen.add(id(r))
+        r["power_W"] = r["power_W"] - old_W + new_W
+        r["cot_J_per_m"] = cost_of_transport_J_per_m(r["power_W"], r["speed_cm_s"])
+        r["cotu_J_per_rad"] = cost_of_turning_J_per_rad(r["power_W"], r["yaw_rate_deg_s"])
+    return s
+
+
+# --- physical checks ------------------------------------------------------------------------
+STROUHAL_RANGE = (0.2, 0.4)
+CONTINUITY_LAGS_RAD = np.round(np.arange(0.0, 1.6001, 0.05), 4)  #: the gait map the continuity check reads
+JUMP_CM_S = 5.0  #: a speed change larger than this between neighbouring lags (0.05 rad apart) is a jump
+PUSH_M_S = 0.2  #: the pushed starts that reveal a bistable lag: +-20 cm/s along the body at t = 0
+
+
+def speed_map(p: RobotParams, lags=CONTINUITY_LAGS_RAD, push_m_s: float = 0.0, config: EvalConfig = EvalConfig()):
+    """Free speed (cm/s) at 1 Hz over shared lags, from rest or from a pushed start (surge velocity
+    ``push_m_s`` at t = 0, the CPG ramping in as usual)."""
+    from .analysis import kinematics as kin
+    from .sim import BatchSim
+
+    if push_m_s == 0.0:
+        return np.array([r["speed_cm_s"] for r in evaluate([Gait.make(x, FREQ_HZ) for x in lags], p, config)])
+    sim = BatchSim(p, "swim", nsim=len(lags), nthread=config.nthread, cpg_config=config.cpg)
+    sim.cpg.set(psi_rad=np.repeat(np.asarray(lags, float)[:, None], p.n_joints - 1, 1), freq_hz=FREQ_HZ,
+                amp_rad=0.3)
+    sim.reset()
+    sim.batch.bind("qvel")[:, 0] = push_m_s  # root_x: the robot points along +x at rest
+    n = int(round(config.swim_cycles / FREQ_HZ / sim.dt_s))
+    tr = sim.run(n)
+    w = tr.select(tr.time_s[-1] - config.swim_window_cycles / FREQ_HZ)
+    return np.array([kin.forward_speed_cm_s(tr.head_xy_m[j, w], tr.heading_rad[j, w], tr.time_s[w])
+                     if not tr.unstable[j] else np.nan for j in range(len(lags))])
+
+
+def physical_checks(study: dict, p: RobotParams, config: EvalConfig = EvalConfig()) -> dict:
+    """The four checks on the trained gaits of one study (see the module doc)."""
+    from .replication import GAITS
+    v = {g: study["one_hz"][g]["speed_cm_s"] for g in GAITS}
+    amp = {g: study["one_hz"][g]["amplitude_cm"] for g in GAITS}
+    st = {g: (FREQ_HZ * 2 * amp[g] / v[g]) if v[g] > 0 else float("inf") for g in GAITS}
+    rest = speed_map(p, config=config)
+    fwd = speed_map(p, push_m_s=PUSH_M_S, config=config)
+    back = speed_map(p, push_m_s=-PUSH_M_S, config=config)
+    jumps = [float(CONTINUITY_LAGS_RAD[i]) for i in range(len(rest) - 1)
+             if not abs(rest[i + 1] - rest[i]) <= JUMP_CM_S]
+    bistable = [float(x) for x, a, b, c in zip(CONTINUITY_LAGS_RAD, rest, fwd, back)
+                if not (max(a, b, c) - min(a, b, c) <= JUMP_CM_S)]
+    checks = {
+        "forward": all(v[g] > 0 for g in GAITS),
+        "order": bool(v["anguilliform"] < v["sub-carangiform"] < v["carangiform"]),
+        "continuous": not jumps,
+        "strouhal": all(STROUHAL_RANGE[0] <= st[g] <= STROUHAL_RANGE[1] for g in GAITS),
+    }
+    return {"checks": checks, "passed": int(sum(checks.values())), "speed_1hz_cm_s": v, "strouhal": st,
+            "lags_rad": {g: study["psi_rad"][g] for g in GAITS}, "jumps_at_rad": jumps, "bistable_at_rad": bistable,
+            "map": {"psi_rad": CONTINUITY_LAGS_RAD.tolist(), "from_rest_cm_s": rest.tolist(),
+                    f"pushed_+{PUSH_M_S:g}_m_s_cm_s": fwd.tolist(), f"pushed_-{PUSH_M_S:g}_m_s_cm_s": back.tolist()}}
+
+
+# --- the rule ---------------------------------------------------------------------------------
+def choose_default(candidates: list[dict]) -> dict:
+    """The default among candidates ``{"name", "checks": {...: bool}, "validation": {"reproduced",
+    "median_rel_error"}}``: most validation claims reproduced among those passing every check
+    (ties: lower median error, then name); if none passes every check, most checks passed first.
+    Returns ``{"name", "all_checks_passed", "reason"}``."""
+    if not candidates:
+        raise ValueError("no candidates to choose from")
+
+    def key(c):
+        med = c["validation"]["median_rel_error"]
+        return (-sum(bool(v) for v in c["checks"].values()), -c["validation"]["reproduced"],
+                med if math.isfinite(med) else math.inf, c["name"])
+    passing = [c for c in candidates if all(c["checks"].values())]
+    pool = passing or candidates
+    best = min(pool, key=key)
+    v = best["validation"]
+    if passing:
+        reason = (f"best validation score ({v['reproduced']} of {v['n']} within 20 %, median error "
+                  f"{v['median_rel_error']:.0%}) among the {len(passing)} candidate(s) passing every physical check")
+    else:
+        failed = [k for k, ok in best["checks"].items() if not ok]
+        reason = (f"no candidate passes every physical check; this one passes the most (fails: {', '.join(failed)}) "
+                  f"and has the best validation score among those ({v['reproduced']} of {v['n']} within 20 %)")
+    return {"name": best["name"], "all_checks_passed": bool(passing), "reason": reason}
+
+
+# --- the whole study --------------------------------------------------------------------------
+@dataclass
+class SelectionConfig:
+    """Search sizes (the defaults are ``make calibrate``'s); ``families`` limits the study."""
+
+    families: tuple = tuple(FAMILIES)
+    seeds: tuple = (0, 1)
+    pop_size: int = 32
+    generations: int = 14
+    polish_evals: int = 48  #: CMA-ES evaluations per fit set after the search
+    workers: int = 2
+
+
+def assess(p: RobotParams, fit_set: str, config: EvalConfig = EvalConfig()) -> dict:
+    """Held-out study, power fit, scores and physical checks of one candidate."""
+    from .replication import rows_for, study
+    s0 = study(p, config)
+    pw = fit_power(s0, p)
+    p_fit = p.replace(electronics_power_W=pw["fitted_W"])
+    s = with_electronics_power(s0, p.electronics_power_W, pw["fitted_W"])
+    rows = pd.DataFrame(rows_for(s))
+    mark = [(q, g) in set(ABSORBED[fit_set]) or (q.startswith("CoT (J/m) at 1.0") and g == POWER_FIT_CELL[0])
+            for q, g in zip(rows["quantity"], rows["gait"])]
+    rows.loc[mark, "kind"] = "fitted"
+    return {"params": p_fit, "power": pw, "rows": rows, "scores": score(rows, "value", fit_set),
+            "physical": physical_checks(s, p_fit, config)}
+
+
+def run(cfg: SelectionConfig = SelectionConfig(), progress: bool = True, write: bool = True) -> dict:
+    """Search every family, assess each fit set's optimum, choose the default; write the results."""
+    t0 = time.perf_counter()
+    archives, timings = [], {}
+    for fam in cfg.families:
+        t = time.perf_counter()
+        df = search(fam, cfg.seeds, cfg.pop_size, cfg.generations, cfg.workers, progress)
+        timings[f"search_{fam}_s"] = time.perf_counter() - t
+        t = time.perf_counter()
+        polished = [polish(fam, [fit_optimum(df, fs)[f.key] for f in FAMILIES[fam].free], fs, cfg.seeds[0],
+                           cfg.polish_evals, cfg.workers) for fs in FIT_SETS]
+        timings[f"polish_{fam}_s"] = time.perf_counter() - t
+        archives.append(pd.concat([df] + polished, ignore_index=True))
+    archive = pd.concat(archives, ignore_index=True)
+    candidates, summary = [], {}
+    for fam in cfg.families:
+        df = archive[archive["family"] == fam]
+        front = pareto_front(df)
+        searched = df[df["generation"] >= 0]
+        per_seed = {int(sd): {fs: float(fit_optimum(d, fs)[OBJECTIVE[fs]]) for fs in FIT_SETS}
+                    for sd, d in searched.groupby("seed")}
+        summary[fam] = {"label": FAMILIES[fam].label, "n_evaluated": int(len(df)),
+                        "front": front[["force_residual", "speed_residual", "speed_sub_cm_s"]].to_dict("list"),
+                        "best_per_seed": per_seed}
+        for fs in FIT_SETS:
+            t = time.perf_counter()
+            opt = fit_optimum(df, fs)
+            fam_ = FAMILIES[fam]
+            x = [float(opt[f.key]) for f in fam_.free]
+            p = fam_.apply(x).replace(name=preset_name(fam, fs))
+            a = assess(p, fs)
+            at_bound = [f.key for f, v in zip(fam_.free, x)
+                        if min(v - f.lower, f.upper - v) <= 0.01 * (f.upper - f.lower)]
+            cand = {"name": preset_name(fam, fs), "family": fam, "fit_set": fs,
+                    "fitted": {f.key: v for f, v in zip(fam_.free, x)}, "at_bound": at_bound,
+                    "bounds": {f.key: [f.lower, f.upper] for f in fam_.free},
+                    "fit": {k: float(opt[k]) for k in ("force_residual", "speed_residual", "all_residual",
+                                                       "speed_sub_cm_s") + tuple(f"force_{g}_N" for g in FORCE_TARGETS_N)},
+                    "leave_one_out": leave_one_out(df, fs), "power": a["power"],
+                    "validation": a["scores"]["validation"], "test": a["scores"]["test"],
+                    "checks": a["physical"]["checks"], "physical": a["physical"],
+                    "rows": a["rows"].to_dict("records")}
+            candidates.append(cand)
+            timings[f"assess_{cand['name']}_s"] = time.perf_counter() - t
+            if write:
+                save_params(a["params"], SELECTED_DIR / f"{cand['name']}.json",
+                            provenance={"by": "bcfrepl.select", "family": fam, "fit_set": fs,
+                                        "fitted": cand["fitted"], "electronics_power_W": a["power"],
+                                        "date": time.strftime("%Y-%m-%d")})
+    choice = choose_default([{k: c[k] for k in ("name", "checks", "validation")} for c in candidates])
+    timings["total_s"] = time.perf_counter() - t0
+    result = {"config": {"families": list(cfg.families), "seeds": list(cfg.seeds), "pop_size": cfg.pop_size,
+                         "generations": cfg.generations, "polish_evals": cfg.polish_evals, "workers": cfg.workers},
+              "fit_sets": FIT_SETS, "speed_target": list(SPEED_TARGET),
+              "free_parameters": {f: [{"key": fp.key, "lower": fp.lower, "upper": fp.upper, "reason": fp.reason}
+                                      for fp in FAMILIES[f].free] for f in cfg.families},
+              "validation_set": list(VALIDATION), "test_set": list(TEST), "strouhal_range": list(STROUHAL_RANGE),
+              "families": summary, "candidates": candidates, "default": choice, "timings_s": timings}
+    if write:
+        SELECTED_DIR.mkdir(parents=True, exist_ok=True)
+        archive.to_csv(ARCHIVE_PATH, index=False, float_format="%.6g")
+        SELECTION_PATH.write_text(json.dumps(result, indent=1, default=_json_default) + "\n")
+    return result
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.bool_):
+        return bool(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))
+
+
+def load_selection(path: Path = SELECTION_PATH) -> dict | None:
+    """The stored study (``make calibrate``), or None before the first run."""
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def load_archive(path: Path = ARCHIVE_PATH) -> pd.DataFrame:
+    return pd.read_csv(path)
+
+
+def candidate_table(sel: dict) -> pd.DataFrame:
+    """One row per family and fit set: fitted residuals, parameters on a bound, held-out scores, checks."""
+    rows = []
+    for c in sel["candidates"]:
+        rows.append({
+            "model": c["name"], "family": sel["families"][c["family"]]["label"], "fit set": c["fit_set"],
+            "force residual (rms)": c["fit"]["force_residual"], "speed residual": c["fit"]["speed_residual"],
+            "on a bound": ", ".join(c["at_bound"]) or "-",
+            "validation reproduced": f"{c['validation']['reproduced']} / {c['validation']['n']}",
+            "validation median error": c["validation"]["median_rel_error"],
+            "test reproduced": f"{c['test']['reproduced']} / {c['test']['n']}",
+            "test median error": c["test"]["median_rel_error"],
+            **{f"check: {k}": ("pass" if v else "FAIL") for k, v in c["checks"].items()},
+            "default": "yes" if c["name"] == sel["default"]["name"] else "",
+        })
+    return pd.DataFrame(rows)
+
+
+def main(argv=None) -> int:
+    """``python -m bcfrepl.select`` (``make calibrate``): the model-selection study."""
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m bcfrepl.select", description=main.__doc__)
+    ap.add_argument("--families", default=",".join(FAMILIES), help="comma-separated: " + ", ".join(FAMILIES))
+    ap.add_argument("--seeds", default="0,1", help="NSGA-II seeds (one run each), e.g. 0,1")
+    ap.add_argument("--pop", type=int, default=SelectionConfig.pop_size, help="population size")
+    ap.add_argument("--generations", type=int, default=SelectionConfig.generations)
+    ap.add_argument("--polish", type=int, default=SelectionConfig.polish_evals,
+                    help="CMA-ES evaluations per fit set after the search")
+    ap.add_argument("--workers", type=int, default=2, help="evaluator processes")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    fams = tuple(f.strip() for f in args.families.split(",") if f.strip())
+    bad = [f for f in fams if f not in FAMILIES]
+    if bad or not fams:
+        ap.error(f"--families: unknown {', '.join(bad) or '(none given)'}; choose from {', '.join(FAMILIES)}")
+    try:
+        seeds = tuple(int(s) for s in args.seeds.split(","))
+    except ValueError:
+        ap.error(f"--seeds: expected comma-separated integers, got {args.seeds!r}")
+    if args.pop < 4 or args.generations < 1 or args.workers < 1 or args.polish < 8:
+        ap.error("--pop must be >= 4, --polish >= 8, --generations and --workers >= 1")
+    res = run(SelectionConfig(fams, seeds, args.pop, args.generations, args.polish, args.workers),
+              progress=not args.no_progress)
+    print(candidate_table(res).to_string(index=False))
+    print(f"default: {res['default']['name']} ({res['default']['reason']})")
+    print(f"wrote {SELECTION_PATH}, {ARCHIVE_PATH} and {SELECTED_DIR}/ in {res['timings_s']['total_s']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

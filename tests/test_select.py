@@ -1,0 +1,176 @@
+"""Model selection (bcfrepl.select): the search recovers known parameters, the selection rule, the
+held-out split, the power fit, the physical checks, and the stored study."""
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bcfrepl import select as S
+from bcfrepl.calibrate import FreeParameter
+from bcfrepl.params import PRESETS, load_params
+from bcfrepl.replication import profile_config, rows_for, study
+
+
+# --- the search ---------------------------------------------------------------------------------
+def test_search_recovers_known_parameters_on_a_synthetic_target():
+    # two free parameters of the quasi-steady family (fin blunt drag, Kutta lift), the targets made by a
+    # known set inside the bounds: the search must find that set again (within 5 % of each range) and fit
+    # its targets within 1 %
+    fam = S.Family("synthetic", "synthetic", "quasisteady",
+                   (FreeParameter("fin_fluidcoef[0]", 0.25, 2.0, "test"),
+                    FreeParameter("all_fluidcoef[3]", 0.25, 3.0, "test")))
+    truth = np.array([0.9, 2.0])
+    made = S.fit_point(fam.apply(truth))
+    targets = {"forces_N": {g: made[f"force_{g}_N"] for g in S.FORCE_TARGETS_N},
+               "speed_cm_s": made["speed_sub_cm_s"]}
+    df = S.search(fam, seeds=(0,), pop_size=12, generations=5, workers=2, progress=False, targets=targets)
+    x0 = S.fit_optimum(df, "forces+speed")
+    pol = S.polish(fam, [x0[f.key] for f in fam.free], "forces+speed", max_evals=40, targets=targets)
+    best = S.fit_optimum(pd.concat([df, pol], ignore_index=True), "forces+speed")
+    assert best["all_residual"] < 0.01
+    span = fam.upper - fam.lower
+    np.testing.assert_array_less(np.abs(np.array([best[f.key] for f in fam.free]) - truth),
+                                 0.05 * span)
+    # the archive keeps every evaluated point, with its seed and generation
+    assert len(df) == 12 * 5 and set(df["seed"]) == {0} and df["generation"].max() == 4
+    assert len(pol) == 40 and (pol["generation"] < 0).all()
+
+
+def test_search_is_deterministic_for_a_seed():
+    fam = S.Family("synthetic", "synthetic", "inertia",
+                   (FreeParameter("fluid_density_kg_m3", 1000.0, 5000.0, "test"),))
+    a = S.search(fam, seeds=(3,), pop_size=4, generations=2, workers=1, progress=False)
+    b = S.search(fam, seeds=(3,), pop_size=4, generations=2, workers=2, progress=False)
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_pareto_front_and_fit_optima_on_a_known_archive():
+    df = pd.DataFrame({"force_residual": [0.0, 0.1, 0.2, 0.05, 0.3], "speed_residual": [0.9, 0.4, 0.1, 0.95, 0.5]})
+    df["all_residual"] = np.sqrt((3 * df.force_residual ** 2 + df.speed_residual ** 2) / 4)
+    front = S.pareto_front(df)
+    assert front.index.tolist() == [0, 1, 2]  # row 3 is dominated by row 0, row 4 by row 2
+    assert S.fit_optimum(df, "forces").name == 0 and S.fit_optimum(df, "forces+speed").name == 2
+
+
+def test_leave_one_out_uses_the_other_claims():
+    df = pd.DataFrame({"force_anguilliform_N": [1.8, 1.8], "force_sub-carangiform_N": [3.0, 3.3],
+                       "force_carangiform_N": [5.0, 4.2], "speed_sub_cm_s": [24.5, 24.5]})
+    loo = {r["left_out"]: r for r in S.leave_one_out(df, "forces")}
+    # leaving out the carangiform force, row 0 fits the rest exactly: its carangiform error is 0.8 / 4.2
+    assert loo["carangiform"]["left_out_rel_error"] == pytest.approx(0.8 / 4.2)
+    assert loo["carangiform"]["others_rms"] == pytest.approx(0.0)
+    assert len(S.leave_one_out(df, "forces+speed")) == 4
+
+
+# --- the held-out split, declared once ------------------------------------------------------------
+VALIDATION_CLAIMS = {"sim fin-track wavelength (cm), 1 Hz", "track wavelength ratio ang/sub",
+                     "track wavelength ratio sub/car", "speed over 0.7 - 1.6 Hz (cm/s), min",
+                     "speed over 0.7 - 1.6 Hz (cm/s), max"}
+
+
+@pytest.fixture(scope="module")
+def smoke_study():
+    return study("calibrated", profile_config("smoke"))
+
+
+def test_every_claim_is_in_exactly_one_set_and_the_split_is_frozen(smoke_study):
+    rows = pd.DataFrame(rows_for(smoke_study))
+    sets = [S.claim_set(q, k) for q, k in zip(rows["quantity"], rows["kind"])]
+    held = rows[[s in ("validation", "test") for s in sets]]
+    val = {q for q, s in zip(rows["quantity"], sets) if s == "validation"}
+    assert val == VALIDATION_CLAIMS  # moving a claim between the sets must fail this test
+    assert len(held) == 42 and sets.count("validation") == 11 and sets.count("by construction") == 3
+    with pytest.raises(KeyError, match="neither"):
+        S.claim_set("a new claim", "held out")
+
+
+def test_score_counts_reproduced_and_drops_absorbed_claims():
+    rows = pd.DataFrame({"quantity": ["sim fin-track wavelength (cm), 1 Hz"] * 2 + ["max turning rate (deg/s), x"],
+                         "gait": ["anguilliform", "sub-carangiform", "anguilliform"],
+                         "paper": [10.0, 20.0, 30.0], "value": [11.0, -20.0, 100.0], "kind": ["held out"] * 3})
+    a = S.score(rows, "value", "forces")
+    assert a["validation"] == {"n": 2, "median_rel_error": pytest.approx(1.05), "reproduced": 1}
+    assert a["test"]["reproduced"] == 0 and a["test"]["n"] == 1
+    b = S.score(rows, "value", "forces+speed")  # the sub-carangiform track is (b)'s fitted speed
+    assert b["validation"]["n"] == 1 and b["validation"]["reproduced"] == 1
+
+
+# --- the rule ----------------------------------------------------------------------------------------
+def _cand(name, checks, reproduced, med=0.3, n=11):
+    keys = ("forward", "order", "continuous", "strouhal")
+    return {"name": name, "checks": dict(zip(keys, checks)),
+            "validation": {"reproduced": reproduced, "median_rel_error": med, "n": n}}
+
+
+def test_choose_default_prefers_passing_candidates_then_validation_score():
+    c = [_cand("a", (1, 1, 1, 1), 3), _cand("b", (1, 1, 1, 0), 9), _cand("c", (1, 1, 1, 1), 5, 0.4),
+         _cand("d", (1, 1, 1, 1), 5, 0.2)]
+    d = S.choose_default(c)
+    assert d["name"] == "d" and d["all_checks_passed"]  # b scores best but fails a check
+    assert "5 of 11" in d["reason"]
+
+
+def test_choose_default_when_none_passes_says_so():
+    d = S.choose_default([_cand("a", (1, 0, 0, 0), 9), _cand("b", (1, 1, 0, 0), 1), _cand("c", (1, 1, 0, 0), 2)])
+    assert d["name"] == "c" and not d["all_checks_passed"]
+    assert "no candidate passes every physical check" in d["reason"] and "continuous, strouhal" in d["reason"]
+    with pytest.raises(ValueError):
+        S.choose_default([])
+
+
+# --- the power model ---------------------------------------------------------------------------------
+def test_electronics_power_change_equals_resimulating_and_fit_hits_its_cell(smoke_study):
+    p = load_params("calibrated")
+    cfg = profile_config("smoke")
+    s5 = study(p.replace(electronics_power_W=5.0), cfg)
+    adj = S.with_electronics_power(smoke_study, p.electronics_power_W, 5.0)
+    for g in ("anguilliform", "carangiform"):
+        for a, b in zip(adj["by_gait"][g]["straight"] + adj["by_gait"][g]["turning"],
+                        s5["by_gait"][g]["straight"] + s5["by_gait"][g]["turning"]):
+            for k in ("power_W", "cot_J_per_m", "cotu_J_per_rad"):
+                assert a[k] == pytest.approx(b[k], rel=1e-9)
+    pw = S.fit_power(smoke_study, p)
+    lo, hi = S.ELECTRONICS_POWER_BOUNDS_W
+    assert lo <= pw["fitted_W"] <= hi
+    fitted = S.with_electronics_power(smoke_study, p.electronics_power_W, pw["needed_W"])
+    r = fitted["by_gait"]["sub-carangiform"]["straight"][1]  # 1.0 Hz
+    assert r["cot_J_per_m"] == pytest.approx(pw["target_J_per_m"], rel=1e-9)
+
+
+# --- physical checks ---------------------------------------------------------------------------------
+def test_pushed_starts_change_the_initial_speed_but_not_a_stable_branch():
+    p = load_params("inertia-dmc-swimmer")
+    cfg = profile_config("smoke")
+    lags = np.array([0.5, 1.0])
+    rest = S.speed_map(p, lags, config=cfg)
+    fwd = S.speed_map(p, lags, push_m_s=0.2, config=cfg)
+    assert np.all(np.isfinite(fwd)) and np.all(rest > 0)
+    np.testing.assert_allclose(fwd, rest, atol=1.0)  # the inertia model's gaits have one branch here
+
+
+# --- the stored study --------------------------------------------------------------------------------
+def test_stored_selection_is_complete_and_its_presets_load():
+    sel = S.load_selection()
+    assert sel is not None, "data/params/model_selection.json missing: run make calibrate"
+    names = {c["name"] for c in sel["candidates"]}
+    assert names == {S.preset_name(f, fs) for f in sel["config"]["families"] for fs in S.FIT_SETS}
+    for n in names:
+        assert n in PRESETS and load_params(n).fluid_model == S.FAMILIES[n.split("-")[1]].fluid_model
+    assert sel["default"]["name"] in names
+    assert load_params("default").digest() == load_params(sel["default"]["name"]).replace(name="default").digest()
+    # the default follows the declared rule from the stored candidates
+    assert S.choose_default([{k: c[k] for k in ("name", "checks", "validation")}
+                             for c in sel["candidates"]])["name"] == sel["default"]["name"]
+    archive = S.load_archive()
+    assert set(archive["family"]) == set(sel["config"]["families"]) and len(archive) == sum(
+        f["n_evaluated"] for f in sel["families"].values())
+    json.dumps(sel)  # plain JSON
+
+
+def test_select_cli_rejects_bad_arguments(capsys):
+    with pytest.raises(SystemExit) as e:
+        S.main(["--families", "inertia,water"])
+    assert e.value.code == 2 and "water" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        S.main(["--seeds", "a"])
