@@ -10,11 +10,12 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: help venv test test-all figures notebooks bench lock native readme report clean distclean
+.PHONY: help venv test test-all figures notebooks bench lock native readme report calibrate clean distclean
 
 help:
 	@echo "make figures [PROFILE=quick|full]  run every notebook with papermill, write figures/"
 	@echo "make test                          install from environment.lock if needed, run the tests"
+	@echo "make calibrate                     the model-selection study (bcfrepl.select): data/params/selected/, model_selection.json"
 	@echo "make bench                         benchmarks (physics throughput, ...), printed side by side"
 	@echo "make lock                          re-resolve pyproject.toml into environment.lock (hashed)"
 	@echo "make native                        (re)build the C kernels in bcfrepl/native/"
@@ -48,6 +49,9 @@ figures: $(STAMP)
 
 notebooks: $(STAMP)
 	$(PY) -m bcfrepl.notebooks sync
+
+calibrate: $(STAMP)
+	$(PY) -m bcfrepl.select
 
 bench: $(STAMP)
 	$(PY) -m bcfrepl.bench

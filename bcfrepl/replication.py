@@ -231,7 +231,12 @@ def _facts(s: dict) -> dict:
     power = [r["power_W"] for g in GAITS for r in s["by_gait"][g]["straight"]]
     rates = [max(abs(r["yaw_rate_deg_s"]) for r in s["by_gait"][g]["turning"]) for g in GAITS]
     swim = f"trained lags {_list(lags, '{:.2f}')} rad swim {_list(v1)} cm/s at 1 Hz"
-    return {
+    return {  # most specific key first: a row takes the first key its quantity contains
+        "backward": f"backward lag {s['backward']['psi_rad'][0]:.2f} rad swims {-s['backward']['speed_cm_s']:.1f} cm/s",
+        "CoTu": f"power model draws {min(power):.1f} - {max(power):.1f} W; max turning rates {_list(rates)} deg/s",
+        "CoT": f"power model draws {min(power):.1f} - {max(power):.1f} W; speeds at 1 Hz {_list(v1)} cm/s",
+        "turning": f"max turning rates {_list(rates)} deg/s",
+        "mean thrust Fx": f"mean mount thrust {s['one_hz']['anguilliform']['mean_thrust_N']:.2f} N (anguilliform)",
         "F_a at the paper's posture": "F_a at the posture lags " + _list([s["posture"][g][1] for g in GAITS], "{:.2f}")
                                       + " N",
         "shared lag": f"trained lags {_list(lags, '{:.2f}')} rad"
@@ -239,11 +244,6 @@ def _facts(s: dict) -> dict:
         "fin-track wavelength": swim,
         "ratio": swim,
         "speed": swim,
-        "mean thrust Fx": f"mean mount thrust {s['one_hz']['anguilliform']['mean_thrust_N']:.2f} N (anguilliform)",
-        "CoTu": f"power model draws {min(power):.1f} - {max(power):.1f} W; max turning rates {_list(rates)} deg/s",
-        "CoT": f"power model draws {min(power):.1f} - {max(power):.1f} W; speeds at 1 Hz {_list(v1)} cm/s",
-        "turning": f"max turning rates {_list(rates)} deg/s",
-        "backward": f"backward lag {s['backward']['psi_rad'][0]:.2f} rad swims {-s['backward']['speed_cm_s']:.1f} cm/s",
     }
 
 
@@ -261,7 +261,7 @@ def why_column(t: pd.DataFrame, studies: dict) -> list[str]:
         for n in studies:
             if row[f"verdict ({n})"] == "reproduced":
                 continue
-            key = next((k for k in facts[n] if q.startswith(k) or k in q), None)
+            key = next((k for k in facts[n] if k in q), None)
             if key is not None:
                 parts.append(f"{n}: {facts[n][key]}")
         out.append("; ".join(parts))

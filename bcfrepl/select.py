@@ -33,9 +33,9 @@ The protocol, declared before any result was looked at:
    claims reproduced (within 20 %; ties: lower median relative error) among those passing every
    physical check; if none passes, the one passing most checks, then by validation score, and
    the README says that none passes.
-7. **The power model**: the electronics' constant draw is fitted to one Table 1 cell (the
-   sub-carangiform's CoT at 1.0 Hz) inside the Raspberry Pi 4B's measured range; the other 23
-   CoT cells and all of CoTu stay held out (:func:`fit_power`).
+7. **The power model**: the servos' idle (no-load running) current is fitted to one Table 1
+   cell (the sub-carangiform's CoT at 1.0 Hz) inside the range of hobby-servo datasheets; the
+   other 23 CoT cells and all of CoTu stay held out (:func:`fit_power`).
 
 ``python -m bcfrepl.select`` (``make calibrate``) runs the study and writes
 ``data/params/selected/*.json`` (one parameter set per family and fit set), the archive and
@@ -350,29 +350,38 @@ def score(rows: pd.DataFrame, value_col: str, fit_set: str = "forces", tol: floa
 
 # --- the power model ----------------------------------------------------------------------
 POWER_FIT_CELL = ("sub-carangiform", 1.0)  #: (gait, Hz) of the one Table 1 cell the power model is fitted to
-ELECTRONICS_POWER_BOUNDS_W = (2.7, 6.4)  #: Raspberry Pi 4B measured draw, idle to fully loaded
+POWER_PARAMETER = FreeParameter(
+    "servo_idle_current_A", 0.1, 0.5,
+    "each servo's current beyond its copper losses while it follows the CPG (motor no-load current, "
+    "driver electronics): hobby-servo datasheets give 0.1 - 0.5 A no-load running current at 6 V")
+
+
+def _constant_power_W(p: RobotParams) -> float:
+    """The part of the input power that does not depend on the motion (W): electronics and servo idle."""
+    return p.electronics_power_W + p.n_joints * p.servo_supply_V * p.servo_idle_current_A
 
 
 def fit_power(study: dict, p: RobotParams) -> dict:
-    """The electronics' constant draw that makes CoT of :data:`POWER_FIT_CELL` equal Table 1's
-    (x100 reading), clipped to :data:`ELECTRONICS_POWER_BOUNDS_W`. The draw adds to every power
-    sample, so the fit is closed-form: P_e = CoT_paper v - (P_in - P_e_now)."""
+    """The servo idle current (:data:`POWER_PARAMETER`) that makes the CoT of :data:`POWER_FIT_CELL`
+    equal Table 1's (x100 reading), clipped to its bounds. The idle draw adds a constant to every
+    power sample, so the fit is closed-form: I = (CoT_paper v - (P_in - P_const) - P_e) / (N V)."""
     from .replication import FREQS_HZ, PAPER
     g, f = POWER_FIT_CELL
     r = study["by_gait"][g]["straight"][FREQS_HZ.index(f)]
     target = PAPER["cot_x100_J_per_m"][g][FREQS_HZ.index(f)] * 100.0
-    servo_W = r["power_W"] - p.electronics_power_W
-    need = target * abs(r["speed_cm_s"]) / 100.0 - servo_W
-    lo, hi = ELECTRONICS_POWER_BOUNDS_W
+    implied = target * abs(r["speed_cm_s"]) / 100.0
+    motion_W = r["power_W"] - _constant_power_W(p)
+    need = (implied - motion_W - p.electronics_power_W) / (p.n_joints * p.servo_supply_V)
+    lo, hi = POWER_PARAMETER.lower, POWER_PARAMETER.upper
     fitted = float(min(max(need, lo), hi))
-    return {"cell": list(POWER_FIT_CELL), "target_J_per_m": target, "needed_W": float(need), "fitted_W": fitted,
-            "at_bound": bool(need < lo or need > hi), "servo_W": float(servo_W),
-            "implied_total_W": float(target * abs(r["speed_cm_s"]) / 100.0)}
+    return {"parameter": POWER_PARAMETER.key, "cell": list(POWER_FIT_CELL), "target_J_per_m": target,
+            "implied_power_W": float(implied), "model_power_before_W": float(r["power_W"]),
+            "needed": float(need), "fitted": fitted, "bounds": [lo, hi], "at_bound": bool(need < lo or need > hi)}
 
 
-def with_electronics_power(study: dict, old_W: float, new_W: float) -> dict:
-    """A study with the electronics' draw changed (power, CoT, CoTu of every result; the dynamics
-    do not depend on it). Tested equal to re-simulating with the new value."""
+def with_constant_power(study: dict, delta_W: float) -> dict:
+    """A study with ``delta_W`` added to the motion-independent power (power, CoT and CoTu of every
+    result; the dynamics do not depend on it). Tested equal to re-simulating."""
     import copy
 
     from .analysis.energetics import cost_of_transport_J_per_m, cost_of_turning_J_per_rad
@@ -384,7 +393,7 @@ def with_electronics_power(study: dict, old_W: float, new_W: float) -> dict:
         if id(r) in seen:
             continue
         seen.add(id(r))
-        r["power_W"] = r["power_W"] - old_W + new_W
+        r["power_W"] = r["power_W"] + delta_W
         r["cot_J_per_m"] = cost_of_transport_J_per_m(r["power_W"], r["speed_cm_s"])
         r["cotu_J_per_rad"] = cost_of_turning_J_per_rad(r["power_W"], r["yaw_rate_deg_s"])
     return s
@@ -487,8 +496,8 @@ def assess(p: RobotParams, fit_set: str, config: EvalConfig = EvalConfig()) -> d
     from .replication import rows_for, study
     s0 = study(p, config)
     pw = fit_power(s0, p)
-    p_fit = p.replace(electronics_power_W=pw["fitted_W"])
-    s = with_electronics_power(s0, p.electronics_power_W, pw["fitted_W"])
+    p_fit = p.replace(**{POWER_PARAMETER.key: pw["fitted"]})
+    s = with_constant_power(s0, _constant_power_W(p_fit) - _constant_power_W(p))
     rows = pd.DataFrame(rows_for(s))
     mark = [(q, g) in set(ABSORBED[fit_set]) or (q.startswith("CoT (J/m) at 1.0") and g == POWER_FIT_CELL[0])
             for q, g in zip(rows["quantity"], rows["gait"])]
@@ -497,11 +506,17 @@ def assess(p: RobotParams, fit_set: str, config: EvalConfig = EvalConfig()) -> d
             "physical": physical_checks(s, p_fit, config)}
 
 
-def run(cfg: SelectionConfig = SelectionConfig(), progress: bool = True, write: bool = True) -> dict:
-    """Search every family, assess each fit set's optimum, choose the default; write the results."""
+def run(cfg: SelectionConfig = SelectionConfig(), progress: bool = True, write: bool = True,
+        archive: pd.DataFrame | None = None) -> dict:
+    """Search every family, assess each fit set's optimum, choose the default; write the results.
+    With ``archive`` (a stored search), skip the search and assess its optima only."""
     t0 = time.perf_counter()
     archives, timings = [], {}
-    for fam in cfg.families:
+    if archive is not None:
+        prev = load_selection() or {}
+        timings = {k: v for k, v in prev.get("timings_s", {}).items() if k.startswith(("search_", "polish_"))}
+        archives = [archive[archive["family"] == f] for f in cfg.families]
+    for fam in (cfg.families if archive is None else ()):
         t = time.perf_counter()
         df = search(fam, cfg.seeds, cfg.pop_size, cfg.generations, cfg.workers, progress)
         timings[f"search_{fam}_s"] = time.perf_counter() - t
@@ -544,10 +559,11 @@ def run(cfg: SelectionConfig = SelectionConfig(), progress: bool = True, write: 
             if write:
                 save_params(a["params"], SELECTED_DIR / f"{cand['name']}.json",
                             provenance={"by": "bcfrepl.select", "family": fam, "fit_set": fs,
-                                        "fitted": cand["fitted"], "electronics_power_W": a["power"],
+                                        "fitted": cand["fitted"], "power_model": a["power"],
                                         "date": time.strftime("%Y-%m-%d")})
     choice = choose_default([{k: c[k] for k in ("name", "checks", "validation")} for c in candidates])
-    timings["total_s"] = time.perf_counter() - t0
+    timings["total_s"] = time.perf_counter() - t0 + sum(v for k, v in timings.items()
+                                                         if archive is not None and k != "total_s")
     result = {"config": {"families": list(cfg.families), "seeds": list(cfg.seeds), "pop_size": cfg.pop_size,
                          "generations": cfg.generations, "polish_evals": cfg.polish_evals, "workers": cfg.workers},
               "fit_sets": FIT_SETS, "speed_target": list(SPEED_TARGET),
@@ -559,6 +575,8 @@ def run(cfg: SelectionConfig = SelectionConfig(), progress: bool = True, write: 
         SELECTED_DIR.mkdir(parents=True, exist_ok=True)
         archive.to_csv(ARCHIVE_PATH, index=False, float_format="%.6g")
         SELECTION_PATH.write_text(json.dumps(result, indent=1, default=_json_default) + "\n")
+        if DOCS_PATH.exists():
+            write_docs(json.loads(SELECTION_PATH.read_text()))
     return result
 
 
@@ -599,6 +617,66 @@ def candidate_table(sel: dict) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+DOCS_PATH = paths.ROOT / "docs" / "model_selection.md"
+
+
+def markdown_blocks(sel: dict) -> dict:
+    """The generated blocks of docs/model_selection.md, from a stored study (nothing typed)."""
+    fams = sel["families"]
+    fronts = []
+    for f, s in fams.items():
+        fr = pd.DataFrame(s["front"])
+        both = fr.loc[np.sqrt((3 * fr["force_residual"] ** 2 + fr["speed_residual"] ** 2) / 4).idxmin()]
+        fronts.append({"family": s["label"], "sets evaluated": s["n_evaluated"], "front points": len(fr),
+                       "least force residual": f"{fr['force_residual'].min():.1%}",
+                       "its speed residual": f"{fr.loc[fr['force_residual'].idxmin(), 'speed_residual']:.0%}",
+                       "least speed residual": f"{fr['speed_residual'].min():.1%}",
+                       "best joint point (force, speed)": f"{both['force_residual']:.1%}, {both['speed_residual']:.0%}",
+                       "per seed, forces / forces+speed optimum": "; ".join(
+                           f"seed {sd}: {v['forces']:.1%} / {v['forces+speed']:.1%}"
+                           for sd, v in s["best_per_seed"].items())})
+    cand = candidate_table(sel).copy()
+    for c in ("force residual (rms)", "speed residual", "validation median error", "test median error"):
+        cand[c] = cand[c].map(lambda v: f"{v:.0%}" if np.isfinite(v) else "n/a")
+    free = pd.DataFrame([{"family": fams[f]["label"], "parameter": fp["key"],
+                          "bounds": f"{fp['lower']:g} - {fp['upper']:g}", "reason": fp["reason"]}
+                         for f, fps in sel["free_parameters"].items() for fp in fps])
+    fitted = pd.DataFrame([{"model": c["name"], **{k: f"{v:.3g}" for k, v in c["fitted"].items()},
+                            "servo idle current (A)": f"{c['power']['fitted']:.3f}" + (
+                                " (bound)" if c["power"]["at_bound"] else "")}
+                           for c in sel["candidates"]]).fillna("-")
+    d = sel["default"]
+    default = (f"**Default: `{d['name']}`.** Rule: {d['reason']}. "
+               + ("It passes every physical check." if d["all_checks_passed"] else
+                  "**No candidate passes every physical check**: the fronts and the table above are the evidence."))
+    t = sel["timings_s"]
+    timing = (f"Study time on this machine: {t['total_s'] / 60:.1f} min ("
+              + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.0f} s" for k, v in t.items() if k != "total_s") + ").")
+    return {"model-selection-free": free.to_markdown(index=False),
+            "model-selection-fronts": pd.DataFrame(fronts).to_markdown(index=False),
+            "model-selection-candidates": cand.to_markdown(index=False),
+            "model-selection-fitted": fitted.to_markdown(index=False),
+            "model-selection-default": default + "\n\n" + timing}
+
+
+def fill_blocks(text: str, blocks: dict) -> str:
+    """Replace each ``<!-- BEGIN name -->...<!-- END name -->`` block of ``text`` by ``blocks[name]``."""
+    import re
+    for name, body in blocks.items():
+        pat = re.compile(rf"(<!-- BEGIN {re.escape(name)} -->\n).*?(\n<!-- END {re.escape(name)} -->)", re.S)
+        if not pat.search(text):
+            raise KeyError(f"no block {name!r}")
+        text = pat.sub(lambda m: m.group(1) + body + m.group(2), text)
+    return text
+
+
+def write_docs(sel: dict | None = None, path: Path = DOCS_PATH) -> Path:
+    """Fill docs/model_selection.md's generated blocks from the stored study."""
+    sel = load_selection() if sel is None else sel
+    path.write_text(fill_blocks(path.read_text(), markdown_blocks(sel)))
+    return path
+
+
 def main(argv=None) -> int:
     """``python -m bcfrepl.select`` (``make calibrate``): the model-selection study."""
     import argparse
@@ -611,6 +689,8 @@ def main(argv=None) -> int:
                     help="CMA-ES evaluations per fit set after the search")
     ap.add_argument("--workers", type=int, default=2, help="evaluator processes")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--assess-only", action="store_true",
+                    help="reuse the stored search archive; rerun the held-out studies, checks and the choice")
     args = ap.parse_args(argv)
     fams = tuple(f.strip() for f in args.families.split(",") if f.strip())
     bad = [f for f in fams if f not in FAMILIES]
@@ -622,8 +702,16 @@ def main(argv=None) -> int:
         ap.error(f"--seeds: expected comma-separated integers, got {args.seeds!r}")
     if args.pop < 4 or args.generations < 1 or args.workers < 1 or args.polish < 8:
         ap.error("--pop must be >= 4, --polish >= 8, --generations and --workers >= 1")
+    archive = None
+    if args.assess_only:
+        if not ARCHIVE_PATH.exists():
+            ap.error(f"--assess-only: no stored archive {ARCHIVE_PATH}; run without it first")
+        archive = load_archive()
+        missing = [f for f in fams if f not in set(archive["family"])]
+        if missing:
+            ap.error(f"--assess-only: the stored archive has no {', '.join(missing)}")
     res = run(SelectionConfig(fams, seeds, args.pop, args.generations, args.polish, args.workers),
-              progress=not args.no_progress)
+              progress=not args.no_progress, archive=archive)
     print(candidate_table(res).to_string(index=False))
     print(f"default: {res['default']['name']} ({res['default']['reason']})")
     print(f"wrote {SELECTION_PATH}, {ARCHIVE_PATH} and {SELECTED_DIR}/ in {res['timings_s']['total_s']:.0f} s")

@@ -148,12 +148,12 @@ phys
 # %% [markdown]
 # ## The power model: one Table 1 cell fitted
 #
-# The electronics' constant draw is fitted to the sub-carangiform's CoT at 1.0 Hz (Table 1, x100
-# reading), inside the Raspberry Pi 4B's measured 2.7 - 6.4 W. `needed_W` beyond that range means the
-# paper's power cannot be reached with bounded parameters at our speed.
+# The servos' idle current is fitted to the sub-carangiform's CoT at 1.0 Hz (Table 1, x100 reading)
+# inside the 0.1 - 0.5 A of hobby-servo datasheets. `needed` beyond that range means the paper's
+# power cannot be reached with bounded parameters at our speed.
 
 # %%
-power = pd.DataFrame([{"model": c["name"], **{k: v for k, v in c["power"].items() if k != "cell"}}
+power = pd.DataFrame([{"model": c["name"], **{k: v for k, v in c["power"].items() if k not in ("cell", "bounds")}}
                       for c in sel["candidates"]])
 power.to_csv(paths.FIGURES / "table_model_selection_power.csv", index=False)
 power.round(2)

@@ -77,7 +77,7 @@ fig.savefig(paths.FIGURES / "fig_speed_limits_factors.png", dpi=120)
 
 # %%
 if profile != "smoke":
-    sweep_variants = {k: study.VARIANTS[k] for k in ("quasi-steady (default)", "EBT: full (beta 1)",
+    sweep_variants = {k: study.VARIANTS[k] for k in ("quasi-steady (calibrated)", "EBT: full (beta 1)",
                                                       "defensible: EBT beta 0.6 + head 0.35 kg")}
     sw = cached("fluid_speed_sweep", sweep_variants, lambda: study.speed_sweep(sweep_variants))
     paper = {"anguilliform": (12, 17), "sub-carangiform": (22.5, 36), "carangiform": (30, 45)}

@@ -36,14 +36,27 @@ def test_calibrated_file_matches_its_report_and_bounds():
         assert lo < x < hi and not np.isclose(x, lo) and not np.isclose(x, hi)
     assert max(abs(r) for r in report["best_rel_residuals"]) < 0.1  # the best fit is within 10 % of each target
     assert len(report["runs"]) >= 3 and max(report["spread_of_solutions"]) < 0.1  # restarts agree
-    assert load_params("default").digest() == load_params("calibrated").replace(name="default").digest()
+    from bcfrepl.params import default_name
+    assert load_params("default").digest() == load_params(default_name()).replace(name="default").digest()
 
 
-def test_default_set_reaches_the_three_targets_in_the_papers_order():
+def test_calibrated_set_reaches_the_three_targets_in_the_papers_order():
     cfg = EvalConfig()
-    lags = [shared_lag_root(f, "default", config=cfg) for f in (1.8, 3.0, 4.2)]
+    lags = [shared_lag_root(f, "calibrated", config=cfg) for f in (1.8, 3.0, 4.2)]
     assert all(r["reached"] for r in lags)
     assert lags[0]["psi_rad"] > lags[1]["psi_rad"] > lags[2]["psi_rad"] >= 0
+
+
+def test_default_set_orders_its_targets_and_reports_what_it_cannot_reach():
+    # the default (bcfrepl.select's choice) need not reach 4.2 N: where it does not, the closest
+    # force is below the target and sits at the stiff end of the lag range
+    cfg = EvalConfig()
+    lags = [shared_lag_root(f, "default", config=cfg) for f in (1.8, 3.0, 4.2)]
+    assert lags[0]["reached"] and lags[1]["reached"]
+    psi = [r["psi_rad"] if r["reached"] else r["closest_psi_rad"] for r in lags]
+    assert psi[0] > psi[1] > psi[2] >= 0
+    if not lags[2]["reached"]:
+        assert lags[2]["closest_force_N"] < 4.2 and lags[2]["closest_psi_rad"] <= 0.1
     unc = shared_lag_root(4.2, "uncalibrated", config=cfg)
     assert not unc["reached"]  # MuJoCo's defaults cannot reach the carangiform target
 
@@ -63,7 +76,7 @@ def test_plausibility_of_the_calibrated_set():
     """Forward swimming for tail-ward waves from 0.3 rad up; where it swims backward (small
     lags) the mount thrust is negative too, so the direction is explained by the thrust; and
     mount thrust and free speed are positively correlated over the map."""
-    df = gait_map(np.linspace(0.0, 1.6, 17), params="default", progress=False)
+    df = gait_map(np.linspace(0.0, 1.6, 17), params="calibrated", progress=False)
     fwd = df[df["psi1_rad"] >= 0.3]
     assert (fwd["speed_cm_s"] > 0).all()
     bwd = df[df["speed_cm_s"] < 0]

@@ -120,20 +120,22 @@ def test_choose_default_when_none_passes_says_so():
 
 
 # --- the power model ---------------------------------------------------------------------------------
-def test_electronics_power_change_equals_resimulating_and_fit_hits_its_cell(smoke_study):
+def test_constant_power_change_equals_resimulating_and_fit_hits_its_cell(smoke_study):
     p = load_params("calibrated")
     cfg = profile_config("smoke")
-    s5 = study(p.replace(electronics_power_W=5.0), cfg)
-    adj = S.with_electronics_power(smoke_study, p.electronics_power_W, 5.0)
+    s5 = study(p.replace(servo_idle_current_A=0.3), cfg)
+    adj = S.with_constant_power(smoke_study, S._constant_power_W(p.replace(servo_idle_current_A=0.3))
+                                - S._constant_power_W(p))
     for g in ("anguilliform", "carangiform"):
         for a, b in zip(adj["by_gait"][g]["straight"] + adj["by_gait"][g]["turning"],
                         s5["by_gait"][g]["straight"] + s5["by_gait"][g]["turning"]):
             for k in ("power_W", "cot_J_per_m", "cotu_J_per_rad"):
                 assert a[k] == pytest.approx(b[k], rel=1e-9)
     pw = S.fit_power(smoke_study, p)
-    lo, hi = S.ELECTRONICS_POWER_BOUNDS_W
-    assert lo <= pw["fitted_W"] <= hi
-    fitted = S.with_electronics_power(smoke_study, p.electronics_power_W, pw["needed_W"])
+    assert pw["bounds"][0] <= pw["fitted"] <= pw["bounds"][1]
+    assert pw["at_bound"] == (pw["fitted"] != pytest.approx(pw["needed"]))
+    need = p.replace(servo_idle_current_A=pw["needed"])
+    fitted = S.with_constant_power(smoke_study, S._constant_power_W(need) - S._constant_power_W(p))
     r = fitted["by_gait"]["sub-carangiform"]["straight"][1]  # 1.0 Hz
     assert r["cot_J_per_m"] == pytest.approx(pw["target_J_per_m"], rel=1e-9)
 
@@ -174,3 +176,26 @@ def test_select_cli_rejects_bad_arguments(capsys):
     assert e.value.code == 2 and "water" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         S.main(["--seeds", "a"])
+
+
+def test_docs_page_blocks_are_the_stored_study():
+    page = (S.DOCS_PATH).read_text()
+    assert S.fill_blocks(page, S.markdown_blocks(S.load_selection())) == page, "run: python -c 'from bcfrepl import select; select.write_docs()'"
+    with pytest.raises(KeyError, match="nope"):
+        S.fill_blocks(page, {"nope": "x"})
+
+
+def test_why_column_is_computed_from_the_study(smoke_study):
+    import bcfrepl.replication as R
+    assert not hasattr(R, "CAUSES")  # no hand-written causes with typed numbers
+    t = R.replication_table({"m": smoke_study})
+    assert set(t["set"]) <= {"fitted", "derived", "by construction", "validation", "test"}
+    back = t[t["quantity"].str.startswith("backward")].iloc[0]
+    lag = f"{smoke_study['backward']['psi_rad'][0]:.2f} rad"
+    assert (lag in back["why (where known)"]) == (back["verdict (m)"] != "reproduced")
+    for _, row in t.iterrows():
+        if row["verdict (m)"] == "reproduced" and not row["quantity"].startswith("combined force"):
+            assert row["why (where known)"] == ""
+    v1 = smoke_study["one_hz"]["carangiform"]["speed_cm_s"]
+    speed_rows = t[t["quantity"].str.startswith("speed over") & (t["verdict (m)"] != "reproduced")]
+    assert all(f"{v1:.1f}" in w for w in speed_rows["why (where known)"])

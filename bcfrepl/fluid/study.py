@@ -1,7 +1,7 @@
 """What limits the BCFbot's speed: each factor alone and combined (paper Sec. 4.1, 5.1, 6.1, 6.3).
 
 The three gaits are held at the quasi-steady model's trained lags (:data:`GAIT_LAGS_RAD`, the
-shared lags where the default model's F_a = 1.8 / 3.0 / 4.2 N), so a factor changes the robot
+shared lags where the two-coefficient calibration's F_a = 1.8 / 3.0 / 4.2 N), so a factor changes the robot
 and the fluid, not the command. Each variant of :data:`VARIANTS` is evaluated on the mount
 and swimming freely (:func:`bcfrepl.gaits.evaluate`), and the free-swimming midline is read by
 :mod:`bcfrepl.fluid.diagnostics` (recoil, fin-edge velocity, slip, Lighthill thrust, U0,
@@ -31,7 +31,7 @@ CALIBRATED_EBT_PATH = paths.DATA / "params" / "calibrated_ebt.json"
 DEFENSIBLE = {"fluid_model": "ebt", "ebt_added_mass_coef": 0.6, "big_head_mass_kg": 0.35}
 
 VARIANTS = {
-    "quasi-steady (default)": {},
+    "quasi-steady (calibrated)": {},
     "EBT: trailing edge only": {"fluid_model": "ebt", "ebt_section_coef": 0.0, "head_added_mass_coef": 0.0},
     "EBT: head added mass only": {"fluid_model": "ebt", "ebt_section_coef": 0.0, "ebt_trailing_edge_coef": 0.0},
     "EBT: added mass only (links, fin, head)": {"fluid_model": "ebt", "ebt_trailing_edge_coef": 0.0},
@@ -64,7 +64,7 @@ def _swim_midlines(p, psis, freq_hz, config: EvalConfig):
     return [kin.Midline(tr.time_s[w], tr.midline_xyz_m[j, w, :, :2], s, tr.head_xy_m[j, w]) for j in range(len(psis))], tr
 
 
-def variant_rows(name: str, overrides: dict, base="default", freq_hz: float = 1.0, lags=GAIT_LAGS_RAD,
+def variant_rows(name: str, overrides: dict, base="calibrated", freq_hz: float = 1.0, lags=GAIT_LAGS_RAD,
                  config: EvalConfig = EvalConfig()) -> list[dict]:
     """Metrics and speed diagnostics of the gaits ``lags`` under one variant."""
     import warnings
@@ -90,7 +90,7 @@ def variant_rows(name: str, overrides: dict, base="default", freq_hz: float = 1.
     return rows
 
 
-def factor_table(variants: dict = VARIANTS, base="default", freq_hz: float = 1.0, config: EvalConfig = EvalConfig(),
+def factor_table(variants: dict = VARIANTS, base="calibrated", freq_hz: float = 1.0, config: EvalConfig = EvalConfig(),
                  progress: bool = True) -> pd.DataFrame:
     """One row per (variant, gait): speed, mount forces, diagnostics; plus the speed's change
     against the first variant (the reference)."""
@@ -105,7 +105,7 @@ def factor_table(variants: dict = VARIANTS, base="default", freq_hz: float = 1.0
     return df
 
 
-def speed_sweep(variants: dict, base="default", freqs_hz=(0.7, 1.0, 1.3, 1.6), lags=GAIT_LAGS_RAD,
+def speed_sweep(variants: dict, base="calibrated", freqs_hz=(0.7, 1.0, 1.3, 1.6), lags=GAIT_LAGS_RAD,
                 config: EvalConfig = EvalConfig()) -> pd.DataFrame:
     """Free-swimming speed over frequency for each variant at the fixed gait lags."""
     import warnings
