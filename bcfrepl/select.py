@@ -646,9 +646,18 @@ def markdown_blocks(sel: dict) -> dict:
                                 " (bound)" if c["power"]["at_bound"] else "")}
                            for c in sel["candidates"]]).fillna("-")
     d = sel["default"]
+    dc = next(c for c in sel["candidates"] if c["name"] == d["name"])
+    held = dc["validation"]["n"] + dc["test"]["n"]
+    got = dc["validation"]["reproduced"] + dc["test"]["reproduced"]
+    unreached = [r["gait"] for r in dc["rows"] if r["quantity"].startswith("shared lag") and "unreachable" in r["note"]]
     default = (f"**Default: `{d['name']}`.** Rule: {d['reason']}. "
-               + ("It passes every physical check." if d["all_checks_passed"] else
-                  "**No candidate passes every physical check**: the fronts and the table above are the evidence."))
+               + ("It passes every physical check. " if d["all_checks_passed"] else
+                  "**No candidate passes every physical check**: the fronts and the table above are the evidence. ")
+               + f"It reproduces {got} of its {held} held-out claims within 20 % "
+               f"({dc['validation']['reproduced']} of {dc['validation']['n']} validation, "
+               f"{dc['test']['reproduced']} of {dc['test']['n']} test)"
+               + (f"; the {', '.join(unreached)} force target is out of its reach (the trained gait is the stiffest "
+                  "lag, whose force is the closest)" if unreached else "") + ".")
     t = sel["timings_s"]
     timing = (f"Study time on this machine: {t['total_s'] / 60:.1f} min ("
               + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.0f} s" for k, v in t.items() if k != "total_s") + ").")
