@@ -65,16 +65,18 @@ def test_cli_bad_input_one_line_before_simulating(args, word):
 def test_fluid_and_set_reach_every_simulating_command(tmp_path):
     """--fluid ebt and --set change the physics of `gait` and of the rig's twin, and the trial
     log records the resolved parameters."""
-    qs = json.loads(_cli("gait", "--psi", "0.9", "--json").stdout)
-    ebt = json.loads(_cli("gait", "--psi", "0.9", "--fluid", "ebt", "--json").stdout)
-    heavy = json.loads(_cli("gait", "--psi", "0.9", "--set", "big_head_mass_kg=0.45", "--json").stdout)
-    assert ebt["mean_force_N"] != qs["mean_force_N"] and heavy["speed_cm_s"] != qs["speed_cm_s"]
-    out = tmp_path / "t.mcap"
-    p = _cli("rig", "run", "thrust", "--gait", "anguilliform", "--seconds", "2", "--fluid", "ebt", "--quiet",
-             "--out", str(out))
-    assert p.returncode == 0, p.stderr
+    runs = {fm: json.loads(_cli("gait", "--psi", "0.9", "--fluid", fm, "--json").stdout)
+            for fm in ("quasisteady", "ebt", "inertia")}
+    assert len({r["mean_force_N"] for r in runs.values()}) == 3  # three different fluid models
+    base = json.loads(_cli("gait", "--psi", "0.9", "--json").stdout)
+    heavy = json.loads(_cli("gait", "--psi", "0.9", "--set", "big_head_mass_kg=0.3", "--json").stdout)
+    assert heavy["speed_cm_s"] != base["speed_cm_s"]
     from bcfrepl.logs import read_log
-    md = read_log(out).metadata
-    assert '"fluid_model": "ebt"' in json.dumps(md)
+    for fm in ("quasisteady", "inertia"):
+        out = tmp_path / f"t_{fm}.mcap"
+        p = _cli("rig", "run", "thrust", "--gait", "anguilliform", "--seconds", "2", "--fluid", fm, "--quiet",
+                 "--out", str(out))
+        assert p.returncode == 0, p.stderr
+        assert f'"fluid_model": "{fm}"' in json.dumps(read_log(out).metadata)
     bad = _cli("rig", "run", "thrust", "--gait", "anguilliform", "--seconds", "1", "--set", "nope=1", "--out", str(out))
     assert bad.returncode == 2 and "--set" in bad.stderr
