@@ -162,7 +162,8 @@ class RobotParams:
     # --- integration -------------------------------------------------------------------
     timestep_s: float = _p(
         0.002, "s", "assumption",
-        "Physics step; at 2 ms the results are within 1 % of a 4x smaller step (tests/test_tasks.py).")
+        "Physics step; at 2 ms the quasi-steady results are within 1 % of a 4x smaller step (tests/test_tasks.py); "
+        "with the reactive forces (ebt) F_a within 5 % and speeds within 2 % (tests/test_fluid.py).")
     integrator: str = _p(
         "implicit", "-", "assumption",
         "MuJoCo integrator. 'implicit' (velocity derivatives of the fluid forces included, asymmetric) "

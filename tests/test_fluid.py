@@ -163,14 +163,17 @@ def test_c_path_equals_numpy_reference(mount):
     assert np.abs(np.array(qq) - qc).max() > 1e-3
 
 
-def test_timestep_convergence_at_2ms():
+@pytest.mark.parametrize("params,force_rel", [("calibrated", 0.03), ("default", 0.05)])
+def test_timestep_convergence_at_2ms(params, force_rel):
+    # the reactive forces at 2 ms against a 4x smaller step: on the two-coefficient set within 3 %;
+    # on the selected default (smaller fin, beta 0.5) F_a runs up to ~4 % high at 2 ms, speeds within 2 %
     gaits = [Gait.make(x) for x in (0.93, 0.13)]
-    r2 = evaluate(gaits, load_params("default", fluid_model="ebt"))
-    r05 = evaluate(gaits, load_params("default", fluid_model="ebt", timestep_s=0.0005))
+    r2 = evaluate(gaits, load_params(params, fluid_model="ebt"))
+    r05 = evaluate(gaits, load_params(params, fluid_model="ebt", timestep_s=0.0005))
     for a, b in zip(r2, r05):
         assert not a["unstable"]
-        assert a["speed_cm_s"] == pytest.approx(b["speed_cm_s"], rel=0.03)
-        assert a["mean_force_N"] == pytest.approx(b["mean_force_N"], rel=0.03)
+        assert a["speed_cm_s"] == pytest.approx(b["speed_cm_s"], rel=0.02)
+        assert a["mean_force_N"] == pytest.approx(b["mean_force_N"], rel=force_rel)
 
 
 def test_explicit_coupling_diverges_where_implicit_is_stable():
@@ -194,8 +197,8 @@ def test_head_added_mass_is_lambs_and_matches_mujoco_virtual_mass():
     assert sphere["sway_kg"] == pytest.approx(0.5 * sphere["displaced_kg"], rel=1e-6)  # a sphere: half its volume
 
 
-def test_quasisteady_default_model_unchanged_by_the_new_fields():
-    p = load_params("default")
+def test_quasisteady_model_unchanged_by_the_new_fields():
+    p = load_params("calibrated")
     xml = make_mjcf(p, "swim")
     assert "plugin" not in xml and "<inertial" not in xml
     assert make_model(p.replace(big_head_yaw_inertia_kg_m2=3e-4), "swim").body_inertia[1, 2] == pytest.approx(3e-4)

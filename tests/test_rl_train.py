@@ -56,7 +56,9 @@ def test_resume_refuses_a_different_config(tmp_path):
 
 def test_training_moves_the_lag_toward_the_target(tmp_path):
     """A short run from psi ~ 0 (F_a ~ 4 N) toward 2.5 N: the lag grows and the error falls."""
-    cfg = TrainConfig.make(2.5, "quick", seed=0, n_envs=32, max_iterations=15, stop_patience=0)
+    # on the two-coefficient quasi-steady set, whose F_a falls steeply from psi = 0 (the learner, not the model)
+    cfg = TrainConfig.make(2.5, "quick", seed=0, n_envs=32, max_iterations=15, stop_patience=0,
+                           env_kw={"params": "calibrated"})
     train(cfg, tmp_path, progress=False)
     h = torch.load(tmp_path / CHECKPOINT, weights_only=False)["history"]
     assert h[0]["eval_force_N"][0] > 3.5  # it starts far above the target

@@ -141,10 +141,12 @@ def test_physics_accessors():
 
 
 def test_step_leaves_data_at_the_final_state():
-    """BCFPhysics.step relies on one-thread mujoco.rollout stepping its MjData in place."""
+    """BCFPhysics.step relies on one-thread mujoco.rollout stepping its MjData in place. (On the
+    quasi-steady set: the reactive-force plugin keeps its lagged forces in its own workspace, which a
+    second MjData set from the state alone does not share, so only the same MjData reproduces it.)"""
     import mujoco
     from mujoco import rollout as mj_rollout
-    env = tasks.load("thrust", task_kwargs={"random": 0, "initial_lag_rad": 0.7})
+    env = tasks.load("thrust", task_kwargs={"random": 0, "initial_lag_rad": 0.7}, params="calibrated")
     env.reset()
     ph = env.physics
     m, d = ph.model.ptr, ph.data.ptr

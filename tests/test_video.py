@@ -19,6 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from bcfrepl import paths  # noqa: E402
 from bcfrepl.cli import main  # noqa: E402
 from bcfrepl.gaits import Gait  # noqa: E402
+from bcfrepl.params import load_params  # noqa: E402
 from bcfrepl.video.analyze import analyze_video  # noqa: E402
 from bcfrepl.video.calib import Calibration  # noqa: E402
 from bcfrepl.video.synth import SynthConfig, project_px, synthesize  # noqa: E402
@@ -102,7 +103,9 @@ def test_silhouette_only_footage_without_markers_small_head(tmp_path):
     assert rel(r["track_wavelength_cm"], truth["track_wavelength_cm"]) < 0.05
     assert rel(r["body_wavelength_cm"], truth["body_wavelength_cm"]) < 0.10
     # the Midline holds the robot's stations: nose, the joints, the fin tip
-    np.testing.assert_allclose(r["midline"].arclength_m, [0, 0.08, 0.145, 0.21, 0.275, 0.41], atol=1e-9)
+    from bcfrepl.model import midline_arclength_m
+    np.testing.assert_allclose(r["midline"].arclength_m, midline_arclength_m(load_params("default", head="small")),
+                               atol=1e-9)
 
 
 def test_scale_only_is_worse_than_homography_but_close(hd_clips):
