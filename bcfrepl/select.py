@@ -661,7 +661,15 @@ def markdown_blocks(sel: dict) -> dict:
     t = sel["timings_s"]
     timing = (f"Study time on this machine: {t['total_s'] / 60:.1f} min ("
               + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.0f} s" for k, v in t.items() if k != "total_s") + ").")
-    return {"model-selection-free": free.to_markdown(index=False),
+    summary = pd.DataFrame([{
+        "model (`--params`)": f"`{c['name']}`" + (" (default)" if c["name"] == d["name"] else ""),
+        "fit set": c["fit_set"],
+        "validation reproduced": f"{c['validation']['reproduced']} / {c['validation']['n']}",
+        "test reproduced": f"{c['test']['reproduced']} / {c['test']['n']}",
+        "physical checks": ", ".join(k for k, v in c["checks"].items() if v) or "none",
+        "fails": ", ".join(k for k, v in c["checks"].items() if not v) or "-"} for c in sel["candidates"]])
+    return {"model-selection-summary": summary.to_markdown(index=False) + "\n\n" + default,
+            "model-selection-free": free.to_markdown(index=False),
             "model-selection-fronts": pd.DataFrame(fronts).to_markdown(index=False),
             "model-selection-candidates": cand.to_markdown(index=False),
             "model-selection-fitted": fitted.to_markdown(index=False),
