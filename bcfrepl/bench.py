@@ -8,6 +8,7 @@ the same model and commands; the gait evaluator's throughput against single-thre
 stepping; then whatever the other packages register (``bench()`` in
 ``bcfrepl.<pkg>.bench`` modules: rl, video, logs, fluid), when present.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -74,9 +75,14 @@ def bench_task_vs_raw(reps: int = 11, episodes: int = 5, episode_s: float = 4.0)
         raw_rate.append(episodes * n_phys / t_raw)
         ratios.append(task_rate[-1] / raw_rate[-1])
         cpu_ratios.append((steps * sub / c_task) / (episodes * n_phys / c_raw))
-    return {"task_steps_per_s": _median(task_rate), "raw_steps_per_s": _median(raw_rate),
-            "ratio": _median(ratios), "ratio_cpu_time": _median(cpu_ratios), "reps": reps,
-            "ratio_quartiles": [float(np.percentile(ratios, 25)), float(np.percentile(ratios, 75))]}
+    return {
+        "task_steps_per_s": _median(task_rate),
+        "raw_steps_per_s": _median(raw_rate),
+        "ratio": _median(ratios),
+        "ratio_cpu_time": _median(cpu_ratios),
+        "reps": reps,
+        "ratio_quartiles": [float(np.percentile(ratios, 25)), float(np.percentile(ratios, 75))],
+    }
 
 
 def bench_gait_map(n_gaits: int = 128, reps: int = 3) -> dict:
@@ -100,9 +106,14 @@ def bench_gait_map(n_gaits: int = 128, reps: int = 3) -> dict:
         t0 = time.perf_counter()
         mujoco.mj_step(m, d, 20000)
         raw.append(20000 / (time.perf_counter() - t0))
-    return {"gaits_per_min": _median(gpm), "steps_per_s_all_cores": _median(rates),
-            "raw_steps_per_s_one_thread": _median(raw), "ratio_vs_one_thread": _median(rates) / _median(raw),
-            "n_gaits": n_gaits, "nthread": os.cpu_count()}
+    return {
+        "gaits_per_min": _median(gpm),
+        "steps_per_s_all_cores": _median(rates),
+        "raw_steps_per_s_one_thread": _median(raw),
+        "ratio_vs_one_thread": _median(rates) / _median(raw),
+        "n_gaits": n_gaits,
+        "nthread": os.cpu_count(),
+    }
 
 
 PLUGINS = ("bcfrepl.rl.bench", "bcfrepl.video.bench", "bcfrepl.logs.bench", "bcfrepl.fluid.bench")
@@ -113,22 +124,28 @@ def rl_lines(record: dict) -> dict:
     out = {}
     tp = record.get("throughput")
     if tp:
-        out["rl collection"] = (f"Collector + ThrustEnv {tp['collector_steps_per_s'] / 1e3:.0f} k steps/s vs raw "
-                                f"mujoco.batch {tp['raw_batch_steps_per_s'] / 1e3:.0f} k steps/s: "
-                                f"{100 * tp['ratio']:.0f} % (target >= 70 %), {tp['n_envs']} robots")
+        out["rl collection"] = (
+            f"Collector + ThrustEnv {tp['collector_steps_per_s'] / 1e3:.0f} k steps/s vs raw "
+            f"mujoco.batch {tp['raw_batch_steps_per_s'] / 1e3:.0f} k steps/s: "
+            f"{100 * tp['ratio']:.0f} % (target >= 70 %), {tp['n_envs']} robots"
+        )
     for prof in ("quick", "full"):
         rows = record.get(f"gaits_{prof}")
         if rows:
             out[f"rl {prof} training"] = "; ".join(
                 f"{r['target_N']:g} N: {r['wall_s']:.1f} s ({r['iterations']} it, {100 * r['final_rel_error']:.1f} %)"
-                for r in rows)
+                for r in rows
+            )
     sb3 = record.get("sb3")
     if sb3:
         parts = []
         for row in sb3["summary"]:
             o, r = row["ours"], row["sb3-contrib"]
-            ret = (f"error {100 * o['median_rel_error']:.1f} % vs {100 * r['median_rel_error']:.1f} %"
-                   if "median_rel_error" in o else f"return {o['median_return']:.0f} vs {r['median_return']:.0f}")
+            ret = (
+                f"error {100 * o['median_rel_error']:.1f} % vs {100 * r['median_rel_error']:.1f} %"
+                if "median_rel_error" in o
+                else f"return {o['median_return']:.0f} vs {r['median_return']:.0f}"
+            )
             parts.append(f"{row['task']}: {ret}, wall {o['median_wall_s']:.1f} s vs {r['median_wall_s']:.1f} s")
         out[f"TRPO ours vs sb3-contrib (medians of {len(sb3['seeds'])} seeds)"] = "; ".join(parts)
     return out
@@ -138,20 +155,25 @@ def main(argv=None) -> int:
     import json
 
     from . import paths
-    print(f"bcfrepl bench on {os.cpu_count()} cores, mujoco {mujoco.__version__} (medians of repeated, interleaved runs)")
+
+    print(
+        f"bcfrepl bench on {os.cpu_count()} cores, mujoco {mujoco.__version__} (medians of repeated, interleaved runs)"
+    )
     lines, records = {}, {}
     r = bench_task_vs_raw()
     lines["thrust task through dm_control vs raw MuJoCo"] = (
         f"{r['task_steps_per_s']:,.0f} vs {r['raw_steps_per_s']:,.0f} physics steps/s (one native rollout of the "
         f"same model, commands and recorded sensors): ratio {r['ratio']:.2f} by wall clock (quartiles "
         f"{r['ratio_quartiles'][0]:.2f}-{r['ratio_quartiles'][1]:.2f}), {r['ratio_cpu_time']:.2f} by CPU time "
-        f"(target >= 0.9)")
+        f"(target >= 0.9)"
+    )
     g = bench_gait_map()
     lines["gait map"] = (
         f"{g['gaits_per_min']:,.0f} gaits/min (mount 3 cycles + free swim 12 cycles each): 1,000 gaits in "
         f"{1000 / g['gaits_per_min']:.1f} min (target <= 5); {g['steps_per_s_all_cores']:,.0f} physics steps/s on "
         f"{g['nthread']} cores vs {g['raw_steps_per_s_one_thread']:,.0f} raw single-thread mj_step "
-        f"(x{g['ratio_vs_one_thread']:.2f})")
+        f"(x{g['ratio_vs_one_thread']:.2f})"
+    )
     for k, v in lines.items():
         print(f"[{k}] {v}")
     for modname in PLUGINS:
@@ -164,17 +186,24 @@ def main(argv=None) -> int:
         print(f"\n[{modname}]", flush=True)
         out = mod.bench()
         if isinstance(out, dict):  # one compact line per package; nested records stay in "records"
-            flat = [f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in out.items()
-                    if isinstance(v, (int, float, str)) and not str(v).startswith("/")]
+            flat = [
+                f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                for k, v in out.items()
+                if isinstance(v, (int, float, str)) and not str(v).startswith("/")
+            ]
             if flat:
                 lines[modname] = ", ".join(flat)
             if modname == "bcfrepl.rl.bench":
                 lines.update(rl_lines(out))
             records[modname] = out
     paths.ensure(paths.BUILD)
-    (paths.BUILD / "bench.json").write_text(json.dumps(
-        {"date": time.strftime("%Y-%m-%d"), "cores": os.cpu_count(), "lines": lines, "records": records}, indent=1,
-        default=str))
+    (paths.BUILD / "bench.json").write_text(
+        json.dumps(
+            {"date": time.strftime("%Y-%m-%d"), "cores": os.cpu_count(), "lines": lines, "records": records},
+            indent=1,
+            default=str,
+        )
+    )
     return 0
 
 

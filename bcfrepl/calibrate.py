@@ -23,6 +23,7 @@ cylinder) and has no counterpart for yawing slender links and a plate; with it, 
 default model swims tail-first for tail-ward waves (FACTS.md). The calibrated set is
 written to ``data/params/calibrated.json`` with the fit report beside it.
 """
+
 from __future__ import annotations
 
 import json
@@ -55,12 +56,20 @@ class FreeParameter:
 
 
 FREE_PARAMETERS = (
-    FreeParameter("fin_fluidcoef[0]", 0.25, 2.0,
-                  "fin blunt (normal) drag: MuJoCo's default 0.5; a flat plate normal to the flow has "
-                  "C_D ~ 1.2 - 2 (Hoerner), i.e. up to ~4x the default once MuJoCo's area convention is allowed for"),
-    FreeParameter("all_fluidcoef[3]", 0.25, 3.0,
-                  "Kutta lift on every geom: MuJoCo's default 1.0; the term that makes thrust in the "
-                  "quasi-steady model (FACTS.md); a slender plate's lift slope allows up to ~3x"),
+    FreeParameter(
+        "fin_fluidcoef[0]",
+        0.25,
+        2.0,
+        "fin blunt (normal) drag: MuJoCo's default 0.5; a flat plate normal to the flow has "
+        "C_D ~ 1.2 - 2 (Hoerner), i.e. up to ~4x the default once MuJoCo's area convention is allowed for",
+    ),
+    FreeParameter(
+        "all_fluidcoef[3]",
+        0.25,
+        3.0,
+        "Kutta lift on every geom: MuJoCo's default 1.0; the term that makes thrust in the "
+        "quasi-steady model (FACTS.md); a slender plate's lift slope allows up to ~3x",
+    ),
 )
 
 #: (label, shared lag psi in rad, F_d in N): the training targets at the paper's postures
@@ -149,13 +158,15 @@ class Calibration:
         return p.replace(name=name)
 
 
-def fit(cal: Calibration = Calibration(), base: RobotParams | None = None, progress: bool = True,
-        targets_override=None) -> dict:
+def fit(
+    cal: Calibration | None = None, base: RobotParams | None = None, progress: bool = True, targets_override=None
+) -> dict:
     """Least-squares fit of ``cal.free`` to ``cal.targets`` (relative force residuals) from
     ``cal.restarts`` starting points (the bounds' centre, then uniform draws). Returns the
     best parameters, every restart's outcome (for convergence), and the residuals."""
     from scipy.optimize import least_squares
 
+    cal = Calibration() if cal is None else cal
     base = calibrated_base() if base is None else base
     if targets_override is not None:
         cal = Calibration(cal.free, targets_override, cal.restarts, cal.seed, cal.config)
@@ -167,33 +178,72 @@ def fit(cal: Calibration = Calibration(), base: RobotParams | None = None, progr
     iterator = starts
     if progress:
         from tqdm.auto import tqdm
+
         iterator = tqdm(starts, desc="calibration restarts")
     t0 = time.perf_counter()
     for x0 in iterator:
-        sol = least_squares(cal.residuals, x0, bounds=(lo, hi), args=(base,), x_scale=hi - lo, diff_step=1e-3,
-                            xtol=1e-8, ftol=1e-8, max_nfev=60)
-        runs.append({"x0": x0.tolist(), "x": sol.x.tolist(), "cost": float(sol.cost), "nfev": int(sol.nfev),
-                     "status": int(sol.status), "message": sol.message,
-                     "rel_residuals": sol.fun.tolist(),
-                     "at_bound": [bool(np.isclose(v, lo_, rtol=0, atol=1e-3 * (hi_ - lo_)) or
-                                       np.isclose(v, hi_, rtol=0, atol=1e-3 * (hi_ - lo_)))
-                                  for v, lo_, hi_ in zip(sol.x, lo, hi)]})
+        sol = least_squares(
+            cal.residuals,
+            x0,
+            bounds=(lo, hi),
+            args=(base,),
+            x_scale=hi - lo,
+            diff_step=1e-3,
+            xtol=1e-8,
+            ftol=1e-8,
+            max_nfev=60,
+        )
+        runs.append(
+            {
+                "x0": x0.tolist(),
+                "x": sol.x.tolist(),
+                "cost": float(sol.cost),
+                "nfev": int(sol.nfev),
+                "status": int(sol.status),
+                "message": sol.message,
+                "rel_residuals": sol.fun.tolist(),
+                "at_bound": [
+                    bool(
+                        np.isclose(v, lo_, rtol=0, atol=1e-3 * (hi_ - lo_))
+                        or np.isclose(v, hi_, rtol=0, atol=1e-3 * (hi_ - lo_))
+                    )
+                    for v, lo_, hi_ in zip(sol.x, lo, hi)
+                ],
+            }
+        )
     best = min(runs, key=lambda r: r["cost"])
     xs = np.array([r["x"] for r in runs])
-    return {"free": [f.key for f in cal.free], "bounds": [[f.lower, f.upper] for f in cal.free],
-            "reasons": [f.reason for f in cal.free], "targets": [list(t) for t in cal.targets],
-            "best_x": best["x"], "best_rel_residuals": best["rel_residuals"], "best_at_bound": best["at_bound"],
-            "runs": runs, "spread_of_solutions": (xs.max(0) - xs.min(0)).tolist(),
-            "wall_time_s": time.perf_counter() - t0, "base_overrides": CALIBRATED_BASE_OVERRIDES}
+    return {
+        "free": [f.key for f in cal.free],
+        "bounds": [[f.lower, f.upper] for f in cal.free],
+        "reasons": [f.reason for f in cal.free],
+        "targets": [list(t) for t in cal.targets],
+        "best_x": best["x"],
+        "best_rel_residuals": best["rel_residuals"],
+        "best_at_bound": best["at_bound"],
+        "runs": runs,
+        "spread_of_solutions": (xs.max(0) - xs.min(0)).tolist(),
+        "wall_time_s": time.perf_counter() - t0,
+        "base_overrides": CALIBRATED_BASE_OVERRIDES,
+    }
 
 
-def write_calibrated(result: dict, cal: Calibration = Calibration(), path: Path = CALIBRATED_PATH) -> RobotParams:
+def write_calibrated(result: dict, cal: Calibration | None = None, path: Path = CALIBRATED_PATH) -> RobotParams:
     """Write the fitted set as a parameter file (base uncalibrated + every changed value)."""
+    cal = Calibration() if cal is None else cal
     base = calibrated_base()
     p = cal.apply(result["best_x"], base)
-    save_params(p, path, provenance={"fitted": result["free"], "targets": result["targets"],
-                                     "declared": CALIBRATED_BASE_OVERRIDES, "by": "bcfrepl.calibrate.fit",
-                                     "date": time.strftime("%Y-%m-%d")})
+    save_params(
+        p,
+        path,
+        provenance={
+            "fitted": result["free"],
+            "targets": result["targets"],
+            "declared": CALIBRATED_BASE_OVERRIDES,
+            "by": "bcfrepl.calibrate.fit",
+            "date": time.strftime("%Y-%m-%d"),
+        },
+    )
     FIT_REPORT_PATH.write_text(json.dumps(result, indent=2, default=float) + "\n")
     return p
 
@@ -204,9 +254,18 @@ def sensitivity(params=None, keys=None, rel_step: float = 0.2, lags=(0.94, 0.52,
     Returns rows: parameter, output, gait lag, base value, changed value, relative change.
     """
     p0 = load_params(params)
-    keys = keys or ["fin_fluidcoef[0]", "fin_span_m", "all_fluidcoef[3]", "all_fluidcoef[4]", "link_fluidcoef[0]",
-                    "head_fluidcoef[0]", "big_head_mass_kg", "servo_kp_Nm_per_rad", "servo_torque_limit_Nm",
-                    "fluid_density_kg_m3"]
+    keys = keys or [
+        "fin_fluidcoef[0]",
+        "fin_span_m",
+        "all_fluidcoef[3]",
+        "all_fluidcoef[4]",
+        "link_fluidcoef[0]",
+        "head_fluidcoef[0]",
+        "big_head_mass_kg",
+        "servo_kp_Nm_per_rad",
+        "servo_torque_limit_Nm",
+        "fluid_density_kg_m3",
+    ]
     outputs = ("mean_force_N", "mean_thrust_N", "speed_cm_s", "track_wavelength_cm", "yaw_rate_deg_s", "power_W")
     gaits = [Gait.make(x) for x in lags]
     base_res = evaluate(gaits, p0)
@@ -218,19 +277,29 @@ def sensitivity(params=None, keys=None, rel_step: float = 0.2, lags=(0.94, 0.52,
         nv = v * (1 + rel_step) if v != 0 else rel_step
         variants.append((k, v, set_value(p0, k, nv)))
     rows = []
-    for k, v, pv in variants:
+    for k, _v, pv in variants:
         res = evaluate(gaits, pv)
         for g, r0, r1 in zip(lags, base_res, res):
             for o in outputs:
                 a, b = r0[o], r1[o]
-                rows.append({"parameter": k, "step": f"+{rel_step:.0%}", "output": o, "psi_rad": g, "base": a,
-                             "changed": b, "rel_change": (b - a) / abs(a) if a not in (0, float("inf")) else np.nan})
+                rows.append(
+                    {
+                        "parameter": k,
+                        "step": f"+{rel_step:.0%}",
+                        "output": o,
+                        "psi_rad": g,
+                        "base": a,
+                        "changed": b,
+                        "rel_change": (b - a) / abs(a) if a not in (0, float("inf")) else np.nan,
+                    }
+                )
     return rows
 
 
 def main(argv=None) -> int:
     """``python -m bcfrepl.calibrate``: fit, write data/params/calibrated.json and the report."""
     import argparse
+
     ap = argparse.ArgumentParser(prog="python -m bcfrepl.calibrate", description=main.__doc__)
     ap.add_argument("--restarts", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
@@ -238,12 +307,20 @@ def main(argv=None) -> int:
     cal = Calibration(restarts=args.restarts, seed=args.seed)
     result = fit(cal)
     p = write_calibrated(result, cal)
-    print(json.dumps({k: result[k] for k in ("free", "best_x", "best_rel_residuals", "best_at_bound",
-                                             "spread_of_solutions", "wall_time_s")}, indent=1))
+    print(
+        json.dumps(
+            {
+                k: result[k]
+                for k in ("free", "best_x", "best_rel_residuals", "best_at_bound", "spread_of_solutions", "wall_time_s")
+            },
+            indent=1,
+        )
+    )
     print(f"wrote {CALIBRATED_PATH} ({p.digest()})")
     return 0
 
 
 if __name__ == "__main__":
     import sys
+
     sys.exit(main())

@@ -3,6 +3,7 @@
 Every argument is checked before any simulation runs; a bad one ends the command with
 exit code 2 and one line naming it.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,6 +39,7 @@ def _params(spec: str, fluid: str | None = None, sets: list[str] | None = None):
     import json as _json
 
     from .params import FLUID_MODELS, load_params
+
     try:
         p = load_params(spec)
     except (ValueError, KeyError) as e:
@@ -71,20 +73,28 @@ def params_spec(args) -> str:
         return args.params
     from . import paths
     from .params import save_params
+
     p = _params(args.params, fluid, sets)
     return str(save_params(p, paths.CACHE / "params" / f"{p.name}-{p.digest()}.json"))
 
 
 def add_params_args(parser) -> None:
     """--params, --fluid and --set, shared by every command that simulates."""
-    parser.add_argument("--params", default="default", help="parameter set: default | calibrated | uncalibrated | FILE.json")
+    parser.add_argument(
+        "--params", default="default", help="parameter set: default | calibrated | uncalibrated | FILE.json"
+    )
     parser.add_argument("--fluid", default=None, help="fluid model: quasisteady | ebt | inertia (default: the set's)")
-    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
-                        help="override one parameter, e.g. --set big_head_mass_kg=0.45 (repeatable)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override one parameter, e.g. --set big_head_mass_kg=0.45 (repeatable)",
+    )
 
 
 def _gait_from_args(args, params):
     from .gaits import Gait
+
     psi = _floats(args.psi, "psi")
     n = params.n_joints
     if len(psi) not in (1, n - 1):
@@ -119,6 +129,7 @@ def emit(result: dict, as_json: bool, width: int = 28) -> None:
 
 def cmd_gait(args) -> int:
     from .gaits import EvalConfig, evaluate_one
+
     params = _params(args.params, args.fluid, args.set)
     gait = _gait_from_args(args, params)
     emit(evaluate_one(gait, params, EvalConfig()), args.json)
@@ -131,6 +142,7 @@ def cmd_params(args) -> int:
         print(json.dumps(p.to_dict()))
         return 0
     from .params import RobotParams
+
     rows = RobotParams.table()
     for r in rows:
         print(f"{r['name']:32s} {str(getattr(p, r['name'])):28s} {r['unit']:10s} {r['source']:15s} {r['doc']}")
@@ -139,6 +151,7 @@ def cmd_params(args) -> int:
 
 def cmd_tasks(args) -> int:
     from . import tasks
+
     for name in tasks.ALL_TASKS:
         print(name)
     return 0

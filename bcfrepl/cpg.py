@@ -30,6 +30,7 @@ with a line-for-line numpy reference (:meth:`CPG.rollout_numpy`) that the tests 
 The output for physics step k is computed from the state at its start, then the state
 advances by one step. The frequency and every set point can change between calls.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -76,8 +77,17 @@ class CPG:
     views of one (B, 5N) array.
     """
 
-    def __init__(self, n_robots: int, n_osc: int = 4, config: CPGConfig = CPGConfig(), *,
-                 freq_hz=1.0, psi_rad=0.0, amp_rad=0.3, offset_rad=0.0):
+    def __init__(
+        self,
+        n_robots: int,
+        n_osc: int = 4,
+        config: CPGConfig = CPGConfig(),
+        *,
+        freq_hz=1.0,
+        psi_rad=0.0,
+        amp_rad=0.3,
+        offset_rad=0.0,
+    ):
         self.B, self.N, self.config = int(n_robots), int(n_osc), config
         self.state = np.zeros((self.B, 5 * self.N))
         self.setpoints = np.zeros((self.B, 3 * self.N))
@@ -86,7 +96,7 @@ class CPG:
 
     # --- views --------------------------------------------------------------------
     def _view(self, arr, k):
-        return arr[:, k * self.N:(k + 1) * self.N]
+        return arr[:, k * self.N : (k + 1) * self.N]
 
     phase = property(lambda s: s._view(s.state, 0))
     amp = property(lambda s: s._view(s.state, 1))
@@ -94,9 +104,9 @@ class CPG:
     offset = property(lambda s: s._view(s.state, 3))
     offset_rate = property(lambda s: s._view(s.state, 4))
     freq_hz = property(lambda s: s.setpoints[:, 0])
-    psi_rad = property(lambda s: s.setpoints[:, 1:s.N])
-    amp_target_rad = property(lambda s: s.setpoints[:, s.N:2 * s.N])
-    offset_target_rad = property(lambda s: s.setpoints[:, 2 * s.N:])
+    psi_rad = property(lambda s: s.setpoints[:, 1 : s.N])
+    amp_target_rad = property(lambda s: s.setpoints[:, s.N : 2 * s.N])
+    offset_target_rad = property(lambda s: s.setpoints[:, 2 * s.N :])
 
     def set(self, *, freq_hz=None, psi_rad=None, amp_rad=None, offset_rad=None, robots=None):
         """Change set points (broadcast to the selected robots; None leaves a value as is)."""
@@ -108,11 +118,11 @@ class CPG:
                 raise ValueError("CPG frequency must be > 0 Hz")
             sp[idx, 0] = f
         if psi_rad is not None:
-            sp[idx, 1:self.N] = _per_robot(psi_rad, self.N - 1)
+            sp[idx, 1 : self.N] = _per_robot(psi_rad, self.N - 1)
         if amp_rad is not None:
-            sp[idx, self.N:2 * self.N] = _per_robot(amp_rad, self.N)
+            sp[idx, self.N : 2 * self.N] = _per_robot(amp_rad, self.N)
         if offset_rad is not None:
-            sp[idx, 2 * self.N:] = _per_robot(offset_rad, self.N)
+            sp[idx, 2 * self.N :] = _per_robot(offset_rad, self.N)
 
     def reset(self, robots=None, *, warm: bool = False):
         """Phases at the locked state of the current lags; amplitudes and offsets at rest.
@@ -122,13 +132,13 @@ class CPG:
         (``warm=True`` starts them at their targets, offsets too).
         """
         idx = slice(None) if robots is None else robots
-        lags = self.setpoints[idx, 1:self.N]
+        lags = self.setpoints[idx, 1 : self.N]
         st = self.state[idx]
-        st[:, :self.N] = -np.concatenate([np.zeros((lags.shape[0], 1)), np.cumsum(lags, axis=1)], axis=1)
-        st[:, self.N:] = 0.0
+        st[:, : self.N] = -np.concatenate([np.zeros((lags.shape[0], 1)), np.cumsum(lags, axis=1)], axis=1)
+        st[:, self.N :] = 0.0
         if warm:
-            st[:, self.N:2 * self.N] = self.setpoints[idx, self.N:2 * self.N]
-            st[:, 3 * self.N:4 * self.N] = self.setpoints[idx, 2 * self.N:]
+            st[:, self.N : 2 * self.N] = self.setpoints[idx, self.N : 2 * self.N]
+            st[:, 3 * self.N : 4 * self.N] = self.setpoints[idx, 2 * self.N :]
         self.state[idx] = st
 
     def output(self) -> np.ndarray:
@@ -142,8 +152,18 @@ class CPG:
             out = np.empty((self.B, nsteps, self.N))
         assert out.shape == (self.B, nsteps, self.N) and out.flags.c_contiguous and out.dtype == np.float64
         c = self.config
-        rc = _kernel()(self.B, self.N, int(nsteps), dt_s, c.c1_per_s, c.c2_per_s, c.coupling_per_s,
-                       self.state.ctypes.data, self.setpoints.ctypes.data, out.ctypes.data)
+        rc = _kernel()(
+            self.B,
+            self.N,
+            int(nsteps),
+            dt_s,
+            c.c1_per_s,
+            c.c2_per_s,
+            c.coupling_per_s,
+            self.state.ctypes.data,
+            self.setpoints.ctypes.data,
+            out.ctypes.data,
+        )
         if rc != 0:
             raise ValueError(f"CPG kernel rejected n_osc={self.N}")
         return out
@@ -151,7 +171,7 @@ class CPG:
     def derivative(self, state: np.ndarray) -> np.ndarray:
         """Right-hand side of eq. 9 for a (B, 5N) state (the numpy reference)."""
         N, c = self.N, self.config
-        ph, u, du, d, dd = (state[:, k * N:(k + 1) * N] for k in range(5))
+        ph, u, du, d, dd = (state[:, k * N : (k + 1) * N] for k in range(5))
         f, psi = self.setpoints[:, :1], self.psi_rad
         U, D = self.amp_target_rad, self.offset_target_rad
         dph = np.broadcast_to(2 * np.pi * f, ph.shape).copy()
@@ -166,13 +186,13 @@ class CPG:
         out = np.empty((self.B, nsteps, self.N))
         s = self.state
         for k in range(nsteps):
-            out[:, k] = s[:, self.N:2 * self.N] * np.sin(s[:, :self.N]) + s[:, 3 * self.N:4 * self.N]
+            out[:, k] = s[:, self.N : 2 * self.N] * np.sin(s[:, : self.N]) + s[:, 3 * self.N : 4 * self.N]
             k1 = self.derivative(s)
             k2 = self.derivative(s + 0.5 * dt_s * k1)
             k3 = self.derivative(s + 0.5 * dt_s * k2)
             k4 = self.derivative(s + dt_s * k3)
             s = s + dt_s / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-            ph = s[:, :self.N]
+            ph = s[:, : self.N]
             big = np.abs(ph) > 1e4
             ph[big] = np.fmod(ph[big], 2 * np.pi)
         self.state[...] = s
@@ -206,6 +226,11 @@ def record(cpg: CPG, duration_s: float, dt_s: float = 0.002, every: int = 5) -> 
         lags.append(locked_lags(cpg.phase))
         amp.append(cpg.amp.copy())
         off.append(cpg.offset.copy())
-    return {"time_s": dt_s * every * (np.arange(k) + 1), "time_fine_s": dt_s * np.arange(k * every),
-            "alpha_rad": np.concatenate(alpha, axis=1), "lags_rad": np.stack(lags, 1),
-            "amp_rad": np.stack(amp, 1), "offset_rad": np.stack(off, 1)}
+    return {
+        "time_s": dt_s * every * (np.arange(k) + 1),
+        "time_fine_s": dt_s * np.arange(k * every),
+        "alpha_rad": np.concatenate(alpha, axis=1),
+        "lags_rad": np.stack(lags, 1),
+        "amp_rad": np.stack(amp, 1),
+        "offset_rad": np.stack(off, 1),
+    }

@@ -15,6 +15,7 @@ natively by ``mujoco.batch`` on every core:
 ``bcfrepl gait`` is this function for one gait, so a gait map and a single run agree to
 the last digit.
 """
+
 from __future__ import annotations
 
 import math
@@ -44,8 +45,9 @@ class Gait:
     head: str | None = None  #: None: the parameter set's head
 
     @classmethod
-    def make(cls, psi, freq_hz=1.0, amp=0.3, offsets=0.0, head=None, n_joints=4) -> "Gait":
+    def make(cls, psi, freq_hz=1.0, amp=0.3, offsets=0.0, head=None, n_joints=4) -> Gait:
         """Build from scalars or sequences; a scalar lag/amplitude/offset is shared."""
+
         def vec(x, n, what):
             v = np.atleast_1d(np.asarray(x, float))
             if v.size == 1:
@@ -53,8 +55,14 @@ class Gait:
             if v.size != n:
                 raise ValueError(f"{what}: expected 1 or {n} values, got {v.size}")
             return tuple(float(a) for a in v)
-        return cls(vec(psi, n_joints - 1, "psi"), float(freq_hz), vec(amp, n_joints, "amp"),
-                   vec(offsets, n_joints, "offsets"), head)
+
+        return cls(
+            vec(psi, n_joints - 1, "psi"),
+            float(freq_hz),
+            vec(amp, n_joints, "amp"),
+            vec(offsets, n_joints, "offsets"),
+            head,
+        )
 
     def validate(self, params: RobotParams) -> None:
         """Raise ValueError naming the offending argument."""
@@ -71,8 +79,9 @@ class Gait:
             if a < 0 or not math.isfinite(a):
                 raise ValueError(f"amp: must be >= 0 rad, got {a}")
             if abs(a) + abs(d) > params.joint_range_rad:
-                raise ValueError(f"amp: amplitude {a} + offset {d} rad exceeds the joint range "
-                                 f"+-{params.joint_range_rad} rad")
+                raise ValueError(
+                    f"amp: amplitude {a} + offset {d} rad exceeds the joint range +-{params.joint_range_rad} rad"
+                )
         if self.head not in (None, "big", "small"):
             raise ValueError(f"head: must be 'big' or 'small', got {self.head!r}")
 
@@ -93,8 +102,13 @@ def _group_key(g: Gait, params: RobotParams):
     return (g.head or params.head, g.freq_hz)
 
 
-def evaluate(gaits, params: "RobotParams | str | None" = None, config: EvalConfig = EvalConfig(),
-             progress: bool = False, swim: bool = True) -> list[dict]:
+def evaluate(
+    gaits,
+    params: RobotParams | str | None = None,
+    config: EvalConfig = EvalConfig(),
+    progress: bool = False,
+    swim: bool = True,
+) -> list[dict]:
     """Evaluate gaits; one result dict per gait, in input order (see module doc)."""
     params = load_params(params)
     gaits = list(gaits)
@@ -107,10 +121,11 @@ def evaluate(gaits, params: "RobotParams | str | None" = None, config: EvalConfi
     jobs = []
     for key, idx in groups.items():
         for k in range(0, len(idx), config.batch_size):
-            jobs.append((key, idx[k:k + config.batch_size]))
+            jobs.append((key, idx[k : k + config.batch_size]))
     bar = None
     if progress:
         from tqdm.auto import tqdm
+
         bar = tqdm(total=len(gaits), desc="gaits", unit="gait")
     for (head, freq), idx in jobs:
         p = params.replace(head=head) if head != params.head else params
@@ -128,35 +143,70 @@ def evaluate(gaits, params: "RobotParams | str | None" = None, config: EvalConfi
 
 def _run(p: RobotParams, mount: str, batch: list[Gait], freq_hz: float, cycles: int, config: EvalConfig) -> Trace:
     sim = BatchSim(p, mount, nsim=len(batch), nthread=config.nthread, cpg_config=config.cpg)
-    sim.cpg.set(freq_hz=freq_hz, psi_rad=np.array([g.psi_rad for g in batch]),
-                amp_rad=np.array([g.amp_rad for g in batch]), offset_rad=np.array([g.offsets_rad for g in batch]))
+    sim.cpg.set(
+        freq_hz=freq_hz,
+        psi_rad=np.array([g.psi_rad for g in batch]),
+        amp_rad=np.array([g.amp_rad for g in batch]),
+        offset_rad=np.array([g.offsets_rad for g in batch]),
+    )
     sim.reset()
     nsteps = int(round(cycles / freq_hz / sim.dt_s))
     return sim.run(nsteps)
 
 
 def _midline(trace: Trace, j: int, p: RobotParams, mask) -> kin.Midline:
-    return kin.Midline(trace.time_s[mask], trace.midline_xyz_m[j, mask, :, :2], np.array(midline_arclength_m(p)),
-                       trace.head_xy_m[j, mask])
+    return kin.Midline(
+        trace.time_s[mask],
+        trace.midline_xyz_m[j, mask, :, :2],
+        np.array(midline_arclength_m(p)),
+        trace.head_xy_m[j, mask],
+    )
 
 
-NUMERIC_OUTPUTS = ("mean_force_N", "mean_thrust_N", "mean_lateral_N", "peak_force_N", "body_wavelength_mount_cm",
-                   "power_mount_W", "joint_lag_wavelength_cm", "speed_cm_s", "heading_deg", "yaw_rate_deg_s",
-                   "track_wavelength_cm", "track_wavelength_std_cm", "body_wavelength_cm", "tail_beat_hz",
-                   "amplitude_cm", "power_W", "mechanical_power_W", "cot_J_per_m", "cotu_J_per_rad")
+NUMERIC_OUTPUTS = (
+    "mean_force_N",
+    "mean_thrust_N",
+    "mean_lateral_N",
+    "peak_force_N",
+    "body_wavelength_mount_cm",
+    "power_mount_W",
+    "joint_lag_wavelength_cm",
+    "speed_cm_s",
+    "heading_deg",
+    "yaw_rate_deg_s",
+    "track_wavelength_cm",
+    "track_wavelength_std_cm",
+    "body_wavelength_cm",
+    "tail_beat_hz",
+    "amplitude_cm",
+    "power_W",
+    "mechanical_power_W",
+    "cot_J_per_m",
+    "cotu_J_per_rad",
+)
 
 
 def _metrics(g: Gait, p: RobotParams, mount: Trace, swim: Trace | None, j: int, config: EvalConfig) -> dict:
     T = 1.0 / g.freq_hz
-    out: dict = {"psi_rad": list(g.psi_rad), "freq_hz": g.freq_hz, "amp_rad": list(g.amp_rad),
-                 "offsets_rad": list(g.offsets_rad), "head": p.head, "params": p.name,
-                 "params_digest": p.digest()}
+    out: dict = {
+        "psi_rad": list(g.psi_rad),
+        "freq_hz": g.freq_hz,
+        "amp_rad": list(g.amp_rad),
+        "offsets_rad": list(g.offsets_rad),
+        "head": p.head,
+        "params": p.name,
+        "params_digest": p.digest(),
+    }
     unstable = bool(mount.unstable[j] or (swim is not None and swim.unstable[j]))
     out["unstable"] = unstable
     if unstable:  # MuJoCo stopped this simulation: report no numbers rather than wrong ones
         import warnings
-        warnings.warn(f"gait psi={g.psi_rad} f={g.freq_hz} offsets={g.offsets_rad}: the simulation became "
-                      f"unstable (MuJoCo warnings); its results are NaN. Try a smaller timestep_s.")
+
+        warnings.warn(
+            f"gait psi={g.psi_rad} f={g.freq_hz} offsets={g.offsets_rad}: the simulation became "
+            f"unstable (MuJoCo warnings); its results are NaN. Try a smaller timestep_s.",
+            stacklevel=2,
+        )
         for k in NUMERIC_OUTPUTS:
             out[k] = float("nan")
         out["measured_lags_rad"] = [float("nan")] * len(g.psi_rad)
@@ -164,10 +214,10 @@ def _metrics(g: Gait, p: RobotParams, mount: Trace, swim: Trace | None, j: int, 
     # --- mount ---
     m = mount.select(mount.time_s[-1] - T)
     F = mount.mount_force_N[j, m]
-    out["mean_force_N"] = float(np.sqrt((F ** 2).sum(-1)).mean())
+    out["mean_force_N"] = float(np.sqrt((F**2).sum(-1)).mean())
     out["mean_thrust_N"] = float(F[:, 0].mean())
     out["mean_lateral_N"] = float(F[:, 1].mean())
-    out["peak_force_N"] = float(np.sqrt((F ** 2).sum(-1)).max())
+    out["peak_force_N"] = float(np.sqrt((F**2).sum(-1)).max())
     ml = _midline(mount, j, p, m)
     out["body_wavelength_mount_cm"] = kin.body_wavelength(ml, g.freq_hz)["wavelength_cm"]
     out["power_mount_W"] = float(en.input_power_W(mount.servo_torque_Nm[j, m], mount.joint_vel_rad_s[j, m], p).mean())
@@ -191,7 +241,9 @@ def _metrics(g: Gait, p: RobotParams, mount: Trace, swim: Trace | None, j: int, 
     out["amplitude_cm"] = kin.tail_beat_amplitude_cm(ms)
     P = en.input_power_W(swim.servo_torque_Nm[j, w], swim.joint_vel_rad_s[j, w], p)
     out["power_W"] = float(P.mean())
-    out["mechanical_power_W"] = float(en.mechanical_power_W(swim.servo_torque_Nm[j, w], swim.joint_vel_rad_s[j, w]).mean())
+    out["mechanical_power_W"] = float(
+        en.mechanical_power_W(swim.servo_torque_Nm[j, w], swim.joint_vel_rad_s[j, w]).mean()
+    )
     out["cot_J_per_m"] = en.cost_of_transport_J_per_m(out["power_W"], out["speed_cm_s"])
     out["cotu_J_per_rad"] = en.cost_of_turning_J_per_rad(out["power_W"], out["yaw_rate_deg_s"])
     return out
@@ -205,8 +257,9 @@ def gait_asdict(g: Gait) -> dict:
     return asdict(g)
 
 
-def traces(gaits, params=None, mount: str = "swim", cycles: int | None = None,
-           config: EvalConfig = EvalConfig()) -> list[dict]:
+def traces(
+    gaits, params=None, mount: str = "swim", cycles: int | None = None, config: EvalConfig = EvalConfig()
+) -> list[dict]:
     """The time series behind :func:`evaluate` for plots: per gait, a dict with the Midline
     (world frame), heading, mount force (thrust mount) and time, from the same simulation."""
     p = load_params(params)
@@ -217,8 +270,13 @@ def traces(gaits, params=None, mount: str = "swim", cycles: int | None = None,
         n = cycles or (config.swim_cycles if mount == "swim" else config.mount_cycles)
         tr = _run(pg, mount, [g], g.freq_hz, n, config)
         all_t = np.ones_like(tr.time_s, bool)
-        d = {"time_s": tr.time_s, "midline": _midline(tr, 0, pg, all_t), "heading_rad": tr.heading_rad[0],
-             "joint_pos_rad": tr.joint_pos_rad[0], "unstable": bool(tr.unstable[0])}
+        d = {
+            "time_s": tr.time_s,
+            "midline": _midline(tr, 0, pg, all_t),
+            "heading_rad": tr.heading_rad[0],
+            "joint_pos_rad": tr.joint_pos_rad[0],
+            "unstable": bool(tr.unstable[0]),
+        }
         if mount == "thrust":
             d["mount_force_N"] = tr.mount_force_N[0]
         out.append(d)

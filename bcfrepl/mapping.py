@@ -7,6 +7,7 @@ pandas DataFrame, one row per gait with every input and output. :func:`iso_force
 finds the lags with F_a = F_d (a root along a shared-lag line, or the contour on a
 per-joint grid), the set a trained TRPO policy should land on.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -23,6 +24,7 @@ PAPER_TARGETS_N = {"anguilliform": 1.8, "sub-carangiform": 3.0, "carangiform": 4
 def parse_range(text: str, what: str = "psi") -> np.ndarray:
     """'START:STOP:N' -> linspace; 'a,b,c' -> those values; 'x' -> [x]."""
     from .errors import UsageError
+
     try:
         if ":" in text:
             parts = text.split(":")
@@ -56,8 +58,19 @@ def flatten(results: list[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def gait_map(psi, psi2=None, psi3=None, freq_hz=(1.0,), amp_rad=(0.3,), offsets_rad=0.0, head="big",
-             params=None, config: EvalConfig = EvalConfig(), progress: bool = True, swim: bool = True) -> pd.DataFrame:
+def gait_map(
+    psi,
+    psi2=None,
+    psi3=None,
+    freq_hz=(1.0,),
+    amp_rad=(0.3,),
+    offsets_rad=0.0,
+    head="big",
+    params=None,
+    config: EvalConfig = EvalConfig(),
+    progress: bool = True,
+    swim: bool = True,
+) -> pd.DataFrame:
     """Evaluate every gait of the grid. With only ``psi`` the lag is shared by all joints;
     with ``psi2``/``psi3`` the three neighbour lags span a grid."""
     p = load_params(params)
@@ -65,33 +78,56 @@ def gait_map(psi, psi2=None, psi3=None, freq_hz=(1.0,), amp_rad=(0.3,), offsets_
     if psi2 is None and psi3 is None:
         lag_sets = [(x, x, x) for x in psi]
     else:
-        lag_sets = list(itertools.product(psi, np.atleast_1d(psi2 if psi2 is not None else psi),
-                                          np.atleast_1d(psi3 if psi3 is not None else psi)))
-    gaits = [Gait.make(lags, f, a, offsets_rad, head, p.n_joints)
-             for f in np.atleast_1d(freq_hz) for a in np.atleast_1d(amp_rad) for lags in lag_sets]
+        lag_sets = list(
+            itertools.product(
+                psi, np.atleast_1d(psi2 if psi2 is not None else psi), np.atleast_1d(psi3 if psi3 is not None else psi)
+            )
+        )
+    gaits = [
+        Gait.make(lags, f, a, offsets_rad, head, p.n_joints)
+        for f in np.atleast_1d(freq_hz)
+        for a in np.atleast_1d(amp_rad)
+        for lags in lag_sets
+    ]
     return flatten(evaluate(gaits, p, config, progress=progress, swim=swim))
 
 
-def shared_lag_root(target_N: float, params=None, freq_hz: float = 1.0, amp_rad: float = 0.3, head="big",
-                    lo: float = 0.0, hi: float = 2.0, n_grid: int = 41, config: EvalConfig = EvalConfig()) -> dict:
+def shared_lag_root(
+    target_N: float,
+    params=None,
+    freq_hz: float = 1.0,
+    amp_rad: float = 0.3,
+    head="big",
+    lo: float = 0.0,
+    hi: float = 2.0,
+    n_grid: int = 41,
+    config: EvalConfig = EvalConfig(),
+) -> dict:
     """The shared lag psi in [lo, hi] with F_a(psi) = target on the mount (Brent's method on a
     bracket found on a grid). For a negative target, F_a is signed by the mean thrust.
     Returns psi_rad (nan if unreachable), the closest F_a, and whether it was reached."""
     from scipy.optimize import brentq
+
     p = load_params(params)
     grid = np.linspace(lo, hi, n_grid)
 
     def fa(lags):
-        res = evaluate([Gait.make(x, freq_hz, amp_rad, 0.0, head, p.n_joints) for x in np.atleast_1d(lags)], p,
-                       config, swim=False)
+        res = evaluate(
+            [Gait.make(x, freq_hz, amp_rad, 0.0, head, p.n_joints) for x in np.atleast_1d(lags)], p, config, swim=False
+        )
         out = np.array([r["mean_force_N"] * (np.sign(r["mean_thrust_N"]) if target_N < 0 else 1) for r in res])
         return out
+
     f = fa(grid) - target_N
     sign_change = np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0)[0]
     if len(sign_change) == 0:
         k = int(np.argmin(np.abs(f)))
-        return {"psi_rad": float("nan"), "closest_psi_rad": float(grid[k]), "closest_force_N": float(f[k] + target_N),
-                "reached": False}
+        return {
+            "psi_rad": float("nan"),
+            "closest_psi_rad": float(grid[k]),
+            "closest_force_N": float(f[k] + target_N),
+            "reached": False,
+        }
     # the first crossing from the smallest lag: larger force at smaller lag (the paper's order)
     k = int(sign_change[0])
     root = brentq(lambda x: float(fa(x)[0] - target_N), grid[k], grid[k + 1], xtol=1e-6)
@@ -110,16 +146,22 @@ def iso_force_lags(df: pd.DataFrame, target_N: float, tol_N: float | None = None
 def plot_map(df: pd.DataFrame, path, targets_N=PAPER_TARGETS_N, title: str = "") -> None:
     """F_a, thrust, speed, both wavelengths and CoT against the (shared) lag; paper targets marked."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     x = df[[c for c in df.columns if c.startswith("psi") and c.endswith("_rad")]].mean(axis=1)
     groups = df.groupby(["freq_hz", "amp1_rad"]) if "amp1_rad" in df else [((1.0, 0.3), df)]
     fig, ax = plt.subplots(2, 3, figsize=(15, 8))
-    panels = [("mean_force_N", "F_a on the mount (N)"), ("mean_thrust_N", "mean thrust Fx on the mount (N)"),
-              ("speed_cm_s", "free-swimming speed (cm/s)"), ("track_wavelength_cm", "fin-track wavelength (cm)"),
-              ("body_wavelength_cm", "body wavelength (cm)"), ("cot_J_per_m", "CoT (J/m)")]
-    for (key, g) in groups:
+    panels = [
+        ("mean_force_N", "F_a on the mount (N)"),
+        ("mean_thrust_N", "mean thrust Fx on the mount (N)"),
+        ("speed_cm_s", "free-swimming speed (cm/s)"),
+        ("track_wavelength_cm", "fin-track wavelength (cm)"),
+        ("body_wavelength_cm", "body wavelength (cm)"),
+        ("cot_J_per_m", "CoT (J/m)"),
+    ]
+    for key, g in groups:
         xs = x[g.index]
         order = np.argsort(xs.to_numpy())
         for a, (col, label) in zip(ax.flat, panels):

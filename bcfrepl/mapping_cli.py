@@ -1,4 +1,5 @@
 """`bcfrepl map`: the gait map on the command line (see bcfrepl.mapping)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,14 +9,18 @@ from .errors import UsageError
 
 def register(sub) -> None:
     m = sub.add_parser("map", help="evaluate a grid of open-loop CPG gaits (mount + free swimming)")
-    m.add_argument("--psi", required=True, help="lags START:STOP:N or a comma list (rad); shared by all joints "
-                                                 "unless --psi2/--psi3 are given")
+    m.add_argument(
+        "--psi",
+        required=True,
+        help="lags START:STOP:N or a comma list (rad); shared by all joints unless --psi2/--psi3 are given",
+    )
     m.add_argument("--psi2", help="second neighbour lag grid (per-joint map)")
     m.add_argument("--psi3", help="third neighbour lag grid (per-joint map)")
     m.add_argument("--freq", default="1.0", help="frequencies (Hz): START:STOP:N or list (default 1.0)")
     m.add_argument("--amp", default="0.3", help="amplitudes U (rad): START:STOP:N or list (default 0.3)")
     m.add_argument("--head", default="big", help="big | small")
     from .cli import add_params_args
+
     add_params_args(m)
     m.add_argument("--mount-only", action="store_true", help="skip free swimming (forces only, ~5x faster)")
     m.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
@@ -45,6 +50,7 @@ def cmd_map(args) -> int:
     if args.plot and not args.plot.endswith(".png"):
         raise UsageError(f"--plot: must end in .png, got {args.plot!r}")
     from .cli import _params
+
     params = _params(args.params, args.fluid, args.set)
     if np.any(np.abs(amp) > params.joint_range_rad):
         raise UsageError(f"--amp: amplitudes beyond the joint range +-{params.joint_range_rad} rad")

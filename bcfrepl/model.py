@@ -21,6 +21,7 @@ Actuators: the ``n_joints`` servos come first, so ``ctrl[:n_joints]`` are the jo
 commands alpha_i of eq. 9e; in the thrust mount the two load-cell actuators follow
 with set point 0.
 """
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -51,7 +52,7 @@ def midline_arclength_m(params: RobotParams) -> list[float]:
     return s
 
 
-def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") -> str:
+def make_mjcf(params: RobotParams | str | None = None, mount: str = "thrust") -> str:
     """MJCF XML of the BCFbot for ``mount`` ('thrust' or 'swim')."""
     p = load_params(params)
     if mount not in MOUNTS:
@@ -62,17 +63,18 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
     rng = p.joint_range_rad
     hc, lc, fc = (_fmt(*p.head_fluidcoef), _fmt(*p.link_fluidcoef), _fmt(*p.fin_fluidcoef))
 
-    root = ['<joint name="root_x" type="slide" axis="1 0 0"/>',
-            '<joint name="root_y" type="slide" axis="0 1 0"/>']
+    root = ['<joint name="root_x" type="slide" axis="1 0 0"/>', '<joint name="root_y" type="slide" axis="0 1 0"/>']
     if mount == "swim" or p.mount_yaw == "free":
         root.append('<joint name="root_yaw" type="hinge" axis="0 0 1"/>')
 
     # links, nested from the tail inwards
     lengths = [L] * (n - 1) + [p.last_link_length_m]
-    fin = (f'<geom name="fin" type="box" pos="{_fmt(-lengths[-1] - p.fin_chord_m / 2, 0, 0)}" '
-           f'size="{_fmt(p.fin_chord_m / 2, p.fin_thickness_m / 2, p.fin_span_m / 2)}" '
-           f'density="{p.fin_density_kg_m3:.9g}" fluidcoef="{fc}" rgba="0.15 0.15 0.15 1"/>\n'
-           f'<site name="fin_tip" pos="{_fmt(-lengths[-1] - p.fin_chord_m, 0, 0)}" size="0.004"/>')
+    fin = (
+        f'<geom name="fin" type="box" pos="{_fmt(-lengths[-1] - p.fin_chord_m / 2, 0, 0)}" '
+        f'size="{_fmt(p.fin_chord_m / 2, p.fin_thickness_m / 2, p.fin_span_m / 2)}" '
+        f'density="{p.fin_density_kg_m3:.9g}" fluidcoef="{fc}" rgba="0.15 0.15 0.15 1"/>\n'
+        f'<site name="fin_tip" pos="{_fmt(-lengths[-1] - p.fin_chord_m, 0, 0)}" size="0.004"/>'
+    )
     inner = fin
     for i in reversed(range(n)):
         li = lengths[i]
@@ -94,15 +96,19 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
         ixx, iyy = max(head_mass * (b * b + c * c) / 5, izz), max(head_mass * (a * a + c * c) / 5, izz)
         head_inertial = f'<inertial pos="0 0 0" mass="{head_mass:.9g}" diaginertia="{_fmt(ixx, iyy, izz)}"/>'
 
-    actuators = [f'<position name="servo{i + 1}" joint="joint{i + 1}" kp="{p.servo_kp_Nm_per_rad:.9g}" '
-                 f'kv="{p.servo_kv_Nms_per_rad:.9g}" ctrlrange="{_fmt(-rng, rng)}" '
-                 f'forcerange="{_fmt(-p.servo_torque_limit_Nm, p.servo_torque_limit_Nm)}"/>'
-                 for i in range(n)]
+    actuators = [
+        f'<position name="servo{i + 1}" joint="joint{i + 1}" kp="{p.servo_kp_Nm_per_rad:.9g}" '
+        f'kv="{p.servo_kv_Nms_per_rad:.9g}" ctrlrange="{_fmt(-rng, rng)}" '
+        f'forcerange="{_fmt(-p.servo_torque_limit_Nm, p.servo_torque_limit_Nm)}"/>'
+        for i in range(n)
+    ]
     sensors = []
     if mount == "thrust":
         for ax in "xy":
-            actuators.append(f'<position name="loadcell_{ax}" joint="root_{ax}" '
-                             f'kp="{p.mount_stiffness_N_per_m:.9g}" kv="{p.mount_damping_Ns_per_m:.9g}"/>')
+            actuators.append(
+                f'<position name="loadcell_{ax}" joint="root_{ax}" '
+                f'kp="{p.mount_stiffness_N_per_m:.9g}" kv="{p.mount_damping_Ns_per_m:.9g}"/>'
+            )
             sensors.append(f'<actuatorfrc name="loadcell_{ax}" actuator="loadcell_{ax}"/>')
     sensors += [f'<jointpos name="q{i + 1}" joint="joint{i + 1}"/>' for i in range(n)]
     sensors += [f'<jointvel name="qd{i + 1}" joint="joint{i + 1}"/>' for i in range(n)]
@@ -126,7 +132,8 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
   </default>
   <visual><global offwidth="1280" offheight="720"/><quality shadowsize="2048"/></visual>
   <asset>
-    <texture name="water" type="2d" builtin="checker" rgb1="0.12 0.35 0.55" rgb2="0.14 0.38 0.58" width="512" height="512"/>
+    <texture name="water" type="2d" builtin="checker" rgb1="0.12 0.35 0.55" rgb2="0.14 0.38 0.58"
+             width="512" height="512"/>
     <material name="water" texture="water" texrepeat="8 8"/>
   </asset>
   <worldbody>
@@ -136,7 +143,8 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
     <camera name="top_track" mode="trackcom" pos="-0.15 0 1.0" xyaxes="1 0 0 0 1 0" fovy="35"/>
     <body name="head" pos="0 0 0">
       {nl.join(root + ([head_inertial] if head_inertial else []))}
-      <geom name="head" type="ellipsoid" size="{_fmt(a, b, c)}" mass="{head_mass:.9g}" fluidcoef="{hc}" rgba="0.9 0.9 0.9 1"/>
+      <geom name="head" type="ellipsoid" size="{_fmt(a, b, c)}" mass="{head_mass:.9g}" fluidcoef="{hc}"
+            rgba="0.9 0.9 0.9 1"/>
       <site name="head" size="0.005"/>
       <site name="nose" pos="{_fmt(a, 0, 0)}" size="0.004"/>
       {inner}
@@ -152,6 +160,7 @@ def make_mjcf(params: "RobotParams | str | None" = None, mount: str = "thrust") 
 """
     if p.fluid_model == "ebt":  # Lighthill's reactive forces: bcfrepl.fluid patches the model
         from .fluid import patch_mjcf
+
         xml = patch_mjcf(xml, p, mount)
     return xml
 
@@ -161,7 +170,8 @@ def _compile(xml: str) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(xml)
 
 
-def make_model(params: "RobotParams | str | None" = None, mount: str = "thrust") -> mujoco.MjModel:
+def make_model(params: RobotParams | str | None = None, mount: str = "thrust") -> mujoco.MjModel:
     """Compiled MjModel (cached by XML; a fresh copy is returned so callers may edit it)."""
     import copy
+
     return copy.copy(_compile(make_mjcf(params, mount)))

@@ -26,6 +26,7 @@ A parameter set is a frozen dataclass, :class:`RobotParams`. Named sets:
 A parameter *file* is JSON: ``{"base": "uncalibrated", "values": {"fluid_density_kg_m3": 1000}}``.
 Unknown keys are an error (a typo must not silently leave the default in place).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -63,37 +64,54 @@ class RobotParams:
     n_joints: int = _p(4, "1", "paper", "Four 1-DoF yaw joints (Sec. 4.1).")
     joint_spacing_m: float = _p(0.065, "m", "paper", "Distance between consecutive joints (Sec. 4.1).")
     last_link_length_m: float = _p(
-        0.065, "m", "assumption",
+        0.065,
+        "m",
+        "assumption",
         "Length of the segment behind joint 4 that carries the fin; the paper gives only the "
-        "joint spacing, so the last segment is taken as long as the others.")
+        "joint spacing, so the last segment is taken as long as the others.",
+    )
     link_width_m: float = _p(0.02, "m", "assumption", "Lateral width of the rectangular link bars (servo housings).")
     link_height_m: float = _p(0.03, "m", "assumption", "Vertical height of the link bars.")
     body_density_kg_m3: float = _p(
-        1000.0, "kg/m^3", "assumption",
-        "Density of head and links: the robot is trimmed to neutral buoyancy (Sec. 4.2).")
+        1000.0,
+        "kg/m^3",
+        "assumption",
+        "Density of head and links: the robot is trimmed to neutral buoyancy (Sec. 4.2).",
+    )
 
     # --- head (Fig. 2: big head with Pi and battery, small head for backward swimming) -
     head: str = _p("big", "-", "paper", "Which head is fitted: 'big' (Sec. 4-6.2) or 'small' (Sec. 6.3).")
     big_head_semi_axes_m: tuple = _p(
-        (0.06, 0.03, 0.025), "m", "assumption",
+        (0.06, 0.03, 0.025),
+        "m",
+        "assumption",
         "Semi-axes (x forward, y lateral, z up) of the big ellipsoid head; 12 x 6 x 5 cm holds a "
-        "Raspberry Pi 4B (8.5 x 5.6 cm) and a battery.")
+        "Raspberry Pi 4B (8.5 x 5.6 cm) and a battery.",
+    )
     small_head_semi_axes_m: tuple = _p(
-        (0.04, 0.025, 0.02), "m", "assumption", "Semi-axes of the small head of Fig. 2 (right).")
+        (0.04, 0.025, 0.02), "m", "assumption", "Semi-axes of the small head of Fig. 2 (right)."
+    )
     big_head_mass_kg: float = _p(
-        0.0, "kg", "assumption",
+        0.0,
+        "kg",
+        "assumption",
         "Mass of the big head; 0 means 'from the ellipsoid volume at body density' (neutral buoyancy, "
         "0.19 kg for 12 x 6 x 5 cm). Hardware bound 0.15 - 0.5 kg: a Raspberry Pi 4B (46 g), a 2S LiPo "
         "(60 - 130 g), a machined plastic shell (50 - 150 g) and ballast, trimmed neutrally buoyant, so a "
-        "heavier head also displaces more water (Sec. 4.2, 6.3: 'a big and heavy head').")
+        "heavier head also displaces more water (Sec. 4.2, 6.3: 'a big and heavy head').",
+    )
     small_head_mass_kg: float = _p(0.0, "kg", "assumption", "Mass of the small head; 0 = from volume.")
     big_head_yaw_inertia_kg_m2: float = _p(
-        0.0, "kg m^2", "assumption",
+        0.0,
+        "kg m^2",
+        "assumption",
         "Yaw inertia of the big head about its centre; 0 = a uniform ellipsoid of the head's mass, "
         "m (a^2 + b^2) / 5 (1.7e-4 kg m^2 at 0.19 kg). Hardware bound 0.5 - 2x that: the Pi and battery "
-        "sit near the centre (less) or a battery at the nose end (more).")
+        "sit near the centre (less) or a battery at the nose end (more).",
+    )
     small_head_yaw_inertia_kg_m2: float = _p(
-        0.0, "kg m^2", "assumption", "Yaw inertia of the small head; 0 = uniform ellipsoid of its mass.")
+        0.0, "kg m^2", "assumption", "Yaw inertia of the small head; 0 = uniform ellipsoid of its mass."
+    )
 
     # --- caudal fin (Sec. 4.1: 0.7 mm carbon-fibre sheet) -----------------------------
     fin_thickness_m: float = _p(0.0007, "m", "paper", "Caudal fin sheet thickness (Sec. 4.1).")
@@ -104,80 +122,120 @@ class RobotParams:
     # --- servos (Sec. 4.1: position servos in every segment) --------------------------
     servo_kp_Nm_per_rad: float = _p(10.0, "N m/rad", "assumption", "Position-servo stiffness.")
     servo_kv_Nms_per_rad: float = _p(0.0, "N m s/rad", "assumption", "Position-servo velocity damping.")
-    servo_torque_limit_Nm: float = _p(
-        1.5, "N m", "assumption", "Servo torque limit (a 15 kg cm class servo).")
+    servo_torque_limit_Nm: float = _p(1.5, "N m", "assumption", "Servo torque limit (a 15 kg cm class servo).")
     joint_range_rad: float = _p(1.2, "rad", "assumption", "Mechanical joint limit, +- (servo travel ~ +-70 deg).")
     joint_armature_kg_m2: float = _p(
-        1e-4, "kg m^2", "assumption",
-        "Reflected rotor inertia of each servo; also keeps the light fin stable at 2 ms (FACTS).")
+        1e-4,
+        "kg m^2",
+        "assumption",
+        "Reflected rotor inertia of each servo; also keeps the light fin stable at 2 ms (FACTS).",
+    )
     joint_damping_Nms_per_rad: float = _p(0.0, "N m s/rad", "assumption", "Passive joint damping.")
 
     # --- fluid (MuJoCo's ellipsoid model) ----------------------------------------------
     fluid_density_kg_m3: float = _p(1000.0, "kg/m^3", "paper", "Water (the pool, Sec. 4.2).")
     fluid_viscosity_Pa_s: float = _p(0.0009, "Pa s", "assumption", "Water at ~25 C.")
-    head_fluidcoef: tuple = _p(MUJOCO_DEFAULT_FLUIDCOEF, "1", "mujoco-default",
-                               "Head: blunt drag, slender drag, angular drag, Kutta lift, Magnus lift.")
+    head_fluidcoef: tuple = _p(
+        MUJOCO_DEFAULT_FLUIDCOEF,
+        "1",
+        "mujoco-default",
+        "Head: blunt drag, slender drag, angular drag, Kutta lift, Magnus lift.",
+    )
     link_fluidcoef: tuple = _p(MUJOCO_DEFAULT_FLUIDCOEF, "1", "mujoco-default", "Links: as head_fluidcoef.")
     fin_fluidcoef: tuple = _p(MUJOCO_DEFAULT_FLUIDCOEF, "1", "mujoco-default", "Fin: as head_fluidcoef.")
 
     fluid_model: str = _p(
-        "quasisteady", "-", "assumption",
+        "quasisteady",
+        "-",
+        "assumption",
         "'quasisteady': MuJoCo's ellipsoid fluid model alone (the *_fluidcoef coefficients); 'ebt': plus "
         "Lighthill's elongated-body reactive forces (bcfrepl.fluid), the added-mass part MuJoCo leaves out "
         "(FACTS.md); 'inertia': MuJoCo's inertia-box model (quadratic and viscous drag on each body's "
         "equivalent inertia box, no lift; what dm_control's swimmer and fish use), set by the fluid density "
-        "and viscosity only (the *_fluidcoef are ignored).")
+        "and viscosity only (the *_fluidcoef are ignored).",
+    )
     ebt_added_mass_coef: float = _p(
-        1.0, "1", "assumption",
+        1.0,
+        "1",
+        "assumption",
         "beta: added mass per length of a section of depth d is beta rho pi d^2 / 4 (links: link_height_m, "
         "fin and trailing edge: fin_span_m). 1 = Lighthill's strip theory; a rectangular plate of aspect "
-        "ratio ~1 has ~0.6 of it (Brennen 1982), so 0.5 - 1 is the defensible range. Only with fluid_model 'ebt'.")
+        "ratio ~1 has ~0.6 of it (Brennen 1982), so 0.5 - 1 is the defensible range. Only with fluid_model 'ebt'.",
+    )
     ebt_trailing_edge_coef: float = _p(
-        1.0, "1", "assumption",
+        1.0,
+        "1",
+        "assumption",
         "Scale of the trailing-edge momentum flux of elongated-body theory (1 = Lighthill 1971, 0 = off; "
-        "the study switches it). Only with fluid_model 'ebt'.")
+        "the study switches it). Only with fluid_model 'ebt'.",
+    )
     ebt_section_coef: float = _p(
-        1.0, "1", "assumption",
-        "Scale of the links' and fin's added-mass (reactive) wrench (1 = strip theory, 0 = off). Only with 'ebt'.")
+        1.0,
+        "1",
+        "assumption",
+        "Scale of the links' and fin's added-mass (reactive) wrench (1 = strip theory, 0 = off). Only with 'ebt'.",
+    )
     head_added_mass_coef: float = _p(
-        1.0, "1", "assumption",
+        1.0,
+        "1",
+        "assumption",
         "Scale of the head's potential-flow added mass (Lamb's ellipsoid: surge, sway, yaw; anisotropic, "
-        "applied by bcfrepl.fluid, not as body mass). 1 = potential flow; 0 = off. Only with 'ebt'.")
+        "applied by bcfrepl.fluid, not as body mass). 1 = potential flow; 0 = off. Only with 'ebt'.",
+    )
     ebt_coupling: str = _p(
-        "implicit", "-", "assumption",
+        "implicit",
+        "-",
+        "assumption",
         "How the reactive forces are coupled to MuJoCo's step: 'implicit' (added mass solved with the "
         "dynamics, only the other forces lagged one step; stable at 2 ms) or 'explicit' (lagged accelerations; "
-        "diverges for the fin, kept to show it).")
+        "diverges for the fin, kept to show it).",
+    )
 
     # --- thrust mount (Sec. 3.4, Fig. 4-left) -------------------------------------------
     mount_yaw: str = _p(
-        "held", "-", "assumption",
+        "held",
+        "-",
+        "assumption",
         "'held': the mount holds yaw as well as x and y (the rig's rod turns only about "
-        "horizontal axes); 'free': yaw free on the mount (Sec. 3.4 literally locks only x, y).")
+        "horizontal axes); 'free': yaw free on the mount (Sec. 3.4 literally locks only x, y).",
+    )
     mount_stiffness_N_per_m: float = _p(
-        2.0e4, "N/m", "assumption",
-        "Stiffness of the simulated load cell holding the head in x and y (head moves < 0.3 mm at 5 N).")
+        2.0e4,
+        "N/m",
+        "assumption",
+        "Stiffness of the simulated load cell holding the head in x and y (head moves < 0.3 mm at 5 N).",
+    )
     mount_damping_Ns_per_m: float = _p(100.0, "N s/m", "assumption", "Damping of the simulated load cell.")
 
     # --- integration -------------------------------------------------------------------
     timestep_s: float = _p(
-        0.002, "s", "assumption",
+        0.002,
+        "s",
+        "assumption",
         "Physics step; at 2 ms the quasi-steady results are within 1 % of a 4x smaller step (tests/test_tasks.py); "
-        "with the reactive forces (ebt) F_a within 5 % and speeds within 2 % (tests/test_fluid.py).")
+        "with the reactive forces (ebt) F_a within 5 % and speeds within 2 % (tests/test_fluid.py).",
+    )
     integrator: str = _p(
-        "implicit", "-", "assumption",
+        "implicit",
+        "-",
+        "assumption",
         "MuJoCo integrator. 'implicit' (velocity derivatives of the fluid forces included, asymmetric) "
         "stays stable at 2 ms with the calibrated lift; 'implicitfast' (symmetric part only) failed there "
-        "for turning gaits at 1.3 - 1.6 Hz and costs ~25 % less per step.")
+        "for turning gaits at 1.3 - 1.6 Hz and costs ~25 % less per step.",
+    )
 
     # --- electrical power model (for CoT, eq. 11-12) ------------------------------------
     electronics_power_W: float = _p(
-        4.0, "W", "assumption",
-        "Raspberry Pi 4B and servo driver electronics, constant (Pi 4B: 2.7 W idle, 6.4 W loaded).")
+        4.0,
+        "W",
+        "assumption",
+        "Raspberry Pi 4B and servo driver electronics, constant (Pi 4B: 2.7 W idle, 6.4 W loaded).",
+    )
     servo_supply_V: float = _p(6.0, "V", "assumption", "Servo supply voltage.")
     servo_idle_current_A: float = _p(0.15, "A", "assumption", "Per-servo quiescent current.")
     servo_torque_constant_Nm_per_A: float = _p(
-        0.6, "N m/A", "assumption", "Output-shaft torque per ampere (stall 1.5 N m at 2.5 A).")
+        0.6, "N m/A", "assumption", "Output-shaft torque per ampere (stall 1.5 N m at 2.5 A)."
+    )
     servo_winding_resistance_ohm: float = _p(2.4, "ohm", "assumption", "Motor winding resistance (6 V / 2.5 A stall).")
     servo_gear_efficiency: float = _p(0.5, "1", "assumption", "Gearbox efficiency of a hobby servo.")
 
@@ -194,8 +252,14 @@ class RobotParams:
             errors.append(f"fluid_model must be one of {', '.join(FLUID_MODELS)}, got {self.fluid_model!r}")
         if self.ebt_coupling not in ("implicit", "explicit"):
             errors.append(f"ebt_coupling must be 'implicit' or 'explicit', got {self.ebt_coupling!r}")
-        for k in ("ebt_added_mass_coef", "ebt_trailing_edge_coef", "ebt_section_coef", "head_added_mass_coef",
-                  "big_head_yaw_inertia_kg_m2", "small_head_yaw_inertia_kg_m2"):
+        for k in (
+            "ebt_added_mass_coef",
+            "ebt_trailing_edge_coef",
+            "ebt_section_coef",
+            "head_added_mass_coef",
+            "big_head_yaw_inertia_kg_m2",
+            "small_head_yaw_inertia_kg_m2",
+        ):
             if not getattr(self, k) >= 0:
                 errors.append(f"{k} must be >= 0, got {getattr(self, k)}")
         if self.integrator not in ("implicitfast", "implicit", "Euler", "RK4"):
@@ -233,10 +297,14 @@ class RobotParams:
     @property
     def body_length_m(self) -> float:
         """Head length + links + fin chord: the robot's length."""
-        return (2 * self.head_semi_axes_m[0] + (self.n_joints - 1) * self.joint_spacing_m
-                + self.last_link_length_m + self.fin_chord_m)
+        return (
+            2 * self.head_semi_axes_m[0]
+            + (self.n_joints - 1) * self.joint_spacing_m
+            + self.last_link_length_m
+            + self.fin_chord_m
+        )
 
-    def replace(self, **changes) -> "RobotParams":
+    def replace(self, **changes) -> RobotParams:
         unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
         if unknown:
             raise KeyError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
@@ -244,8 +312,9 @@ class RobotParams:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
-        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
-                for f in dataclasses.fields(self)}
+        return {
+            f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v) for f in dataclasses.fields(self)
+        }
 
     def digest(self) -> str:
         """A short hash of every value: cache keys and provenance use it."""
@@ -266,10 +335,12 @@ PRESETS: dict[str, RobotParams] = {
     "uncalibrated": UNCALIBRATED,
     # MuJoCo's inertia-box model, nothing fitted: in water (the physical reading) and at dm_control's
     # swimmer density (the reading a dm_control-based model would start from)
-    "inertia-water": UNCALIBRATED.replace(name="inertia-water", fluid_model="inertia",
-                                          fluid_density_kg_m3=WATER_DENSITY_KG_M3),
-    "inertia-dmc-swimmer": UNCALIBRATED.replace(name="inertia-dmc-swimmer", fluid_model="inertia",
-                                                fluid_density_kg_m3=DM_CONTROL_SWIMMER_DENSITY_KG_M3),
+    "inertia-water": UNCALIBRATED.replace(
+        name="inertia-water", fluid_model="inertia", fluid_density_kg_m3=WATER_DENSITY_KG_M3
+    ),
+    "inertia-dmc-swimmer": UNCALIBRATED.replace(
+        name="inertia-dmc-swimmer", fluid_model="inertia", fluid_density_kg_m3=DM_CONTROL_SWIMMER_DENSITY_KG_M3
+    ),
 }
 
 
@@ -311,7 +382,7 @@ def default_name() -> str:
 PRESETS["default"] = PRESETS[default_name()].replace(name="default")
 
 
-def load_params(spec: "str | Path | RobotParams | None" = None, **overrides) -> RobotParams:
+def load_params(spec: str | Path | RobotParams | None = None, **overrides) -> RobotParams:
     """Resolve a parameter set: a preset name, a JSON file, or a RobotParams; then overrides.
 
     Raises ``ValueError`` with a one-line message for an unknown name or a bad file.
@@ -332,7 +403,7 @@ def load_params(spec: "str | Path | RobotParams | None" = None, **overrides) -> 
     return params
 
 
-def save_params(p: RobotParams, path: "str | Path", provenance: dict | None = None) -> Path:
+def save_params(p: RobotParams, path: str | Path, provenance: dict | None = None) -> Path:
     """Write ``p`` as a parameter file: base 'uncalibrated' plus every value that differs
     (and, when given, a ``provenance`` record: who made it, from what)."""
     ref = UNCALIBRATED.to_dict()

@@ -18,6 +18,7 @@ Readings decided here (and in the README):
   F_d = -1.0 N (the paper gives no value; the same rule as the rig's named backward gait,
   ``bcfrepl.rig.named_gaits``).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,17 +35,25 @@ BACKWARD_TARGET_N = -1.0
 
 PAPER = {
     "sim_track_wavelength_cm": {"anguilliform": 12.2, "sub-carangiform": 24.5, "carangiform": 38.0},
-    "sim_ratio_ang_sub": 0.5, "sim_ratio_sub_car": 0.6,
+    "sim_ratio_ang_sub": 0.5,
+    "sim_ratio_sub_car": 0.6,
     "hw_track_wavelength_cm": {"anguilliform": 13.0, "sub-carangiform": 24.0, "carangiform": 40.0},
-    "hw_ratio_ang_sub": 0.54, "hw_ratio_sub_car": 0.6,
+    "hw_ratio_ang_sub": 0.54,
+    "hw_ratio_sub_car": 0.6,
     "hw_mean_combined_force_N": {"anguilliform": 1.7, "sub-carangiform": 2.9, "carangiform": 4.1},
     "hw_mean_thrust_ang_N": 0.4,
     "speed_range_cm_s": {"anguilliform": (12.0, 17.0), "sub-carangiform": (22.5, 36.0), "carangiform": (30.0, 45.0)},
-    "cot_x100_J_per_m": {"anguilliform": (1.29, 1.16, 1.17, 1.23), "sub-carangiform": (0.88, 0.73, 0.71, 0.67),
-                         "carangiform": (1.15, 0.85, 0.82, 0.77)},
+    "cot_x100_J_per_m": {
+        "anguilliform": (1.29, 1.16, 1.17, 1.23),
+        "sub-carangiform": (0.88, 0.73, 0.71, 0.67),
+        "carangiform": (1.15, 0.85, 0.82, 0.77),
+    },
     "turn_max_deg_s": {"anguilliform": 25.0, "sub-carangiform": 57.0, "carangiform": 45.0},
-    "cotu_x100_J_per_rad": {"anguilliform": (0.61, 0.58, 0.53, 0.96), "sub-carangiform": (0.32, 0.30, 0.28, 0.32),
-                            "carangiform": (0.51, 0.47, 0.44, 0.46)},
+    "cotu_x100_J_per_rad": {
+        "anguilliform": (0.61, 0.58, 0.53, 0.96),
+        "sub-carangiform": (0.32, 0.30, 0.28, 0.32),
+        "carangiform": (0.51, 0.47, 0.44, 0.46),
+    },
     "backward_speed_cm_s": 8.0,
 }
 
@@ -70,16 +79,28 @@ def study(params=None, config: EvalConfig = EvalConfig(), progress: bool = False
     psi_back = back["psi_rad"] if back["reached"] else back["closest_psi_rad"]
     backward = [Gait.make(psi_back, 1.0, head="small")]
     from .calibrate import FITTED_TARGETS
+
     posture = evaluate([Gait.make(psi_q) for _, psi_q, _ in FITTED_TARGETS], p, config, swim=False)
     res = evaluate(straight + turning + backward, p, config, progress=progress)
     n = len(FREQS_HZ)
     by = {}
     for i, g in enumerate(GAITS):
-        by[g] = {"straight": res[i * n:(i + 1) * n], "turning": res[len(straight) + i * n:len(straight) + (i + 1) * n]}
+        by[g] = {
+            "straight": res[i * n : (i + 1) * n],
+            "turning": res[len(straight) + i * n : len(straight) + (i + 1) * n],
+        }
     one_hz = {g: by[g]["straight"][FREQS_HZ.index(1.0)] for g in GAITS}
-    out = {"params": p.name, "digest": p.digest(), "lags": lags, "psi_rad": psi, "by_gait": by,
-           "backward": res[-1], "backward_lag": back, "one_hz": one_hz,
-           "posture": {name: (psi_q, r["mean_force_N"]) for (name, psi_q, _), r in zip(FITTED_TARGETS, posture)}}
+    out = {
+        "params": p.name,
+        "digest": p.digest(),
+        "lags": lags,
+        "psi_rad": psi,
+        "by_gait": by,
+        "backward": res[-1],
+        "backward_lag": back,
+        "one_hz": one_hz,
+        "posture": {name: (psi_q, r["mean_force_N"]) for (name, psi_q, _), r in zip(FITTED_TARGETS, posture)},
+    }
     return out
 
 
@@ -92,59 +113,171 @@ def rows_for(s: dict) -> list[dict]:
     rows = []
     for g in GAITS:
         psi_q, fa = s["posture"][g]
-        rows.append({"quantity": "F_a at the paper's posture lag (N), 1 Hz", "gait": g, "paper": PAPER_TARGETS_N[g],
-                     "value": fa, "kind": "fitted", "note": f"psi_q = {psi_q:.3f} rad (Sec. 5.1 wave fraction)"})
+        rows.append(
+            {
+                "quantity": "F_a at the paper's posture lag (N), 1 Hz",
+                "gait": g,
+                "paper": PAPER_TARGETS_N[g],
+                "value": fa,
+                "kind": "fitted",
+                "note": f"psi_q = {psi_q:.3f} rad (Sec. 5.1 wave fraction)",
+            }
+        )
     for g in GAITS:
         lag = s["lags"][g]
-        rows.append({"quantity": "shared lag with F_a = F_d (rad)", "gait": g, "paper": s["posture"][g][0],
-                     "value": s["psi_rad"][g], "kind": "derived",
-                     "note": "paper: the posture lag" + ("" if lag["reached"] else
-                                                          f"; F_d unreachable, closest F_a {lag['closest_force_N']:.2f} N")})
+        rows.append(
+            {
+                "quantity": "shared lag with F_a = F_d (rad)",
+                "gait": g,
+                "paper": s["posture"][g][0],
+                "value": s["psi_rad"][g],
+                "kind": "derived",
+                "note": "paper: the posture lag"
+                + ("" if lag["reached"] else f"; F_d unreachable, closest F_a {lag['closest_force_N']:.2f} N"),
+            }
+        )
     for g in GAITS:
-        rows.append({"quantity": "sim fin-track wavelength (cm), 1 Hz", "gait": g,
-                     "paper": PAPER["sim_track_wavelength_cm"][g], "value": s["one_hz"][g]["track_wavelength_cm"],
-                     "kind": "held out", "note": f"body wavelength {s['one_hz'][g]['body_wavelength_cm']:.1f} cm"})
+        rows.append(
+            {
+                "quantity": "sim fin-track wavelength (cm), 1 Hz",
+                "gait": g,
+                "paper": PAPER["sim_track_wavelength_cm"][g],
+                "value": s["one_hz"][g]["track_wavelength_cm"],
+                "kind": "held out",
+                "note": f"body wavelength {s['one_hz'][g]['body_wavelength_cm']:.1f} cm",
+            }
+        )
     tw = {g: s["one_hz"][g]["track_wavelength_cm"] for g in GAITS}
-    rows.append({"quantity": "track wavelength ratio ang/sub", "gait": "-", "paper": PAPER["sim_ratio_ang_sub"],
-                 "value": tw["anguilliform"] / tw["sub-carangiform"], "kind": "held out", "note": ""})
-    rows.append({"quantity": "track wavelength ratio sub/car", "gait": "-", "paper": PAPER["sim_ratio_sub_car"],
-                 "value": tw["sub-carangiform"] / tw["carangiform"], "kind": "held out", "note": ""})
-    rows.append({"quantity": "rig track wavelength ratio ang/sub", "gait": "-", "paper": PAPER["hw_ratio_ang_sub"],
-                 "value": tw["anguilliform"] / tw["sub-carangiform"], "kind": "held out",
-                 "note": "hardware fin tracks (Sec. 5.2) against the simulated ones"})
-    rows.append({"quantity": "rig track wavelength ratio sub/car", "gait": "-", "paper": PAPER["hw_ratio_sub_car"],
-                 "value": tw["sub-carangiform"] / tw["carangiform"], "kind": "held out",
-                 "note": "hardware fin tracks (Sec. 5.2) against the simulated ones"})
+    rows.append(
+        {
+            "quantity": "track wavelength ratio ang/sub",
+            "gait": "-",
+            "paper": PAPER["sim_ratio_ang_sub"],
+            "value": tw["anguilliform"] / tw["sub-carangiform"],
+            "kind": "held out",
+            "note": "",
+        }
+    )
+    rows.append(
+        {
+            "quantity": "track wavelength ratio sub/car",
+            "gait": "-",
+            "paper": PAPER["sim_ratio_sub_car"],
+            "value": tw["sub-carangiform"] / tw["carangiform"],
+            "kind": "held out",
+            "note": "",
+        }
+    )
+    rows.append(
+        {
+            "quantity": "rig track wavelength ratio ang/sub",
+            "gait": "-",
+            "paper": PAPER["hw_ratio_ang_sub"],
+            "value": tw["anguilliform"] / tw["sub-carangiform"],
+            "kind": "held out",
+            "note": "hardware fin tracks (Sec. 5.2) against the simulated ones",
+        }
+    )
+    rows.append(
+        {
+            "quantity": "rig track wavelength ratio sub/car",
+            "gait": "-",
+            "paper": PAPER["hw_ratio_sub_car"],
+            "value": tw["sub-carangiform"] / tw["carangiform"],
+            "kind": "held out",
+            "note": "hardware fin tracks (Sec. 5.2) against the simulated ones",
+        }
+    )
     for g in GAITS:
-        rows.append({"quantity": "combined force F_c on the rig (N)", "gait": g,
-                     "paper": PAPER["hw_mean_combined_force_N"][g], "value": s["one_hz"][g]["mean_force_N"],
-                     "kind": "held out", "note": "hardware; sim mount"})
-    rows.append({"quantity": "mean thrust Fx on the mount (N), Fig. 4", "gait": "anguilliform",
-                 "paper": PAPER["hw_mean_thrust_ang_N"], "value": s["one_hz"]["anguilliform"]["mean_thrust_N"],
-                 "kind": "held out", "note": "hardware"})
+        rows.append(
+            {
+                "quantity": "combined force F_c on the rig (N)",
+                "gait": g,
+                "paper": PAPER["hw_mean_combined_force_N"][g],
+                "value": s["one_hz"][g]["mean_force_N"],
+                "kind": "held out",
+                "note": "hardware; sim mount",
+            }
+        )
+    rows.append(
+        {
+            "quantity": "mean thrust Fx on the mount (N), Fig. 4",
+            "gait": "anguilliform",
+            "paper": PAPER["hw_mean_thrust_ang_N"],
+            "value": s["one_hz"]["anguilliform"]["mean_thrust_N"],
+            "kind": "held out",
+            "note": "hardware",
+        }
+    )
     for g in GAITS:
         speeds = [r["speed_cm_s"] for r in s["by_gait"][g]["straight"]]
         lo, hi = PAPER["speed_range_cm_s"][g]
-        rows.append({"quantity": "speed over 0.7 - 1.6 Hz (cm/s), min", "gait": g, "paper": lo, "value": min(speeds),
-                     "kind": "held out", "note": "speeds " + ", ".join(f"{v:.1f}" for v in speeds)})
-        rows.append({"quantity": "speed over 0.7 - 1.6 Hz (cm/s), max", "gait": g, "paper": hi, "value": max(speeds),
-                     "kind": "held out", "note": ""})
+        rows.append(
+            {
+                "quantity": "speed over 0.7 - 1.6 Hz (cm/s), min",
+                "gait": g,
+                "paper": lo,
+                "value": min(speeds),
+                "kind": "held out",
+                "note": "speeds " + ", ".join(f"{v:.1f}" for v in speeds),
+            }
+        )
+        rows.append(
+            {
+                "quantity": "speed over 0.7 - 1.6 Hz (cm/s), max",
+                "gait": g,
+                "paper": hi,
+                "value": max(speeds),
+                "kind": "held out",
+                "note": "",
+            }
+        )
     for g in GAITS:
         for f, r, pv in zip(FREQS_HZ, s["by_gait"][g]["straight"], PAPER["cot_x100_J_per_m"][g]):
-            rows.append({"quantity": f"CoT (J/m) at {f} Hz", "gait": g, "paper": pv * 100, "value": r["cot_J_per_m"],
-                         "kind": "held out", "note": f"text's x1 reading: {pv} J/m"})
+            rows.append(
+                {
+                    "quantity": f"CoT (J/m) at {f} Hz",
+                    "gait": g,
+                    "paper": pv * 100,
+                    "value": r["cot_J_per_m"],
+                    "kind": "held out",
+                    "note": f"text's x1 reading: {pv} J/m",
+                }
+            )
     for g in GAITS:
         rates = [abs(r["yaw_rate_deg_s"]) for r in s["by_gait"][g]["turning"]]
-        rows.append({"quantity": "max turning rate (deg/s), D = [0,.3,.3,.3]", "gait": g,
-                     "paper": PAPER["turn_max_deg_s"][g], "value": max(rates), "kind": "held out",
-                     "note": "rates " + ", ".join(f"{v:.1f}" for v in rates)})
+        rows.append(
+            {
+                "quantity": "max turning rate (deg/s), D = [0,.3,.3,.3]",
+                "gait": g,
+                "paper": PAPER["turn_max_deg_s"][g],
+                "value": max(rates),
+                "kind": "held out",
+                "note": "rates " + ", ".join(f"{v:.1f}" for v in rates),
+            }
+        )
     for g in GAITS:
         for f, r, pv in zip(FREQS_HZ, s["by_gait"][g]["turning"], PAPER["cotu_x100_J_per_rad"][g]):
-            rows.append({"quantity": f"CoTu (J/rad) at {f} Hz", "gait": g, "paper": pv * 100,
-                         "value": r["cotu_J_per_rad"], "kind": "held out", "note": f"x1 reading: {pv} J/rad"})
-    rows.append({"quantity": "backward speed (cm/s), small head", "gait": "backward",
-                 "paper": PAPER["backward_speed_cm_s"], "value": -s["backward"]["speed_cm_s"], "kind": "held out",
-                 "note": f"psi = {s['backward']['psi_rad'][0]:.3f} rad, F_d = {BACKWARD_TARGET_N} N"})
+            rows.append(
+                {
+                    "quantity": f"CoTu (J/rad) at {f} Hz",
+                    "gait": g,
+                    "paper": pv * 100,
+                    "value": r["cotu_J_per_rad"],
+                    "kind": "held out",
+                    "note": f"x1 reading: {pv} J/rad",
+                }
+            )
+    rows.append(
+        {
+            "quantity": "backward speed (cm/s), small head",
+            "gait": "backward",
+            "paper": PAPER["backward_speed_cm_s"],
+            "value": -s["backward"]["speed_cm_s"],
+            "kind": "held out",
+            "note": f"psi = {s['backward']['psi_rad'][0]:.3f} rad, F_d = {BACKWARD_TARGET_N} N",
+        }
+    )
     return rows
 
 
@@ -159,21 +292,29 @@ def held_out_table(studies: dict) -> pd.DataFrame:
         out = out.merge(f, on=["quantity", "gait", "paper", "kind"], how="left", sort=False)
     last = list(studies)[-1]
     out["rel_residual"] = (out[last] - out["paper"]) / out["paper"].abs()
-    cols = ["quantity", "gait", "paper"] + list(studies) + ["rel_residual", "kind"] + [c for c in out if c.startswith("note")]
+    cols = (
+        ["quantity", "gait", "paper"]
+        + list(studies)
+        + ["rel_residual", "kind"]
+        + [c for c in out if c.startswith("note")]
+    )
     return out[cols]
 
 
 # --- the replication table (notebook 07) ------------------------------------------------
 
+
 def selected_models() -> dict:
     """The model-selection study's pick per fluid model family (bcfrepl.select: the family's
     candidate by the same rule that chooses the default), by preset name; {} before the study."""
     from .params import SELECTION_FILE
+
     if not SELECTION_FILE.exists():
         return {}
     import json
 
     from .select import choose_default
+
     sel = json.loads(SELECTION_FILE.read_text())
     out = {}
     for fam in sel["config"]["families"]:
@@ -187,6 +328,7 @@ def selected_models() -> dict:
 def default_model() -> str:
     """The column name of the default model in :func:`models` (the preset ``default`` stands for)."""
     from .params import default_name
+
     return default_name()
 
 
@@ -237,10 +379,11 @@ def _facts(s: dict) -> dict:
         "CoT": f"power model draws {min(power):.1f} - {max(power):.1f} W; speeds at 1 Hz {_list(v1)} cm/s",
         "turning": f"max turning rates {_list(rates)} deg/s",
         "mean thrust Fx": f"mean mount thrust {s['one_hz']['anguilliform']['mean_thrust_N']:.2f} N (anguilliform)",
-        "F_a at the paper's posture": "F_a at the posture lags " + _list([s["posture"][g][1] for g in GAITS], "{:.2f}")
-                                      + " N",
+        "F_a at the paper's posture": "F_a at the posture lags "
+        + _list([s["posture"][g][1] for g in GAITS], "{:.2f}")
+        + " N",
         "shared lag": f"trained lags {_list(lags, '{:.2f}')} rad"
-                      + (f" ({', '.join(unreached)}: F_d out of reach)" if unreached else ""),
+        + (f" ({', '.join(unreached)}: F_d out of reach)" if unreached else ""),
         "fin-track wavelength": swim,
         "ratio": swim,
         "speed": swim,
@@ -271,6 +414,7 @@ def why_column(t: pd.DataFrame, studies: dict) -> list[str]:
 def claim_set_of(quantity: str, kind: str, gait: str) -> str:
     """:func:`bcfrepl.select.claim_set`, plus the Table 1 cell the power model is fitted to."""
     from .select import POWER_FIT_CELL, claim_set
+
     if quantity == f"CoT (J/m) at {POWER_FIT_CELL[1]} Hz" and gait == POWER_FIT_CELL[0]:
         return "fitted"
     return claim_set(quantity, kind)
@@ -285,8 +429,9 @@ def replication_table(studies: dict, tol: float = 0.2) -> pd.DataFrame:
         t[f"verdict ({n})"] = [verdict(p, v, tol) for p, v in zip(t["paper"], t[n])]
     t["set"] = [claim_set_of(q, k, g) for q, k, g in zip(t["quantity"], t["kind"], t["gait"])]
     t["why (where known)"] = why_column(t, studies)
-    cols = (["quantity", "gait", "paper"] + names + [f"verdict ({n})" for n in names]
-            + ["kind", "set", "why (where known)"])
+    cols = (
+        ["quantity", "gait", "paper"] + names + [f"verdict ({n})" for n in names] + ["kind", "set", "why (where known)"]
+    )
     return t[cols]
 
 
@@ -300,10 +445,12 @@ def profile_config(profile: str) -> EvalConfig:
 def cached_study(params, profile: str = "quick") -> dict:
     """:func:`study` through the input-hash cache (parameters, profile, code)."""
     from .cache import cached
+
     p = load_params(params)
     cfg = profile_config(profile)
-    return cached("replication_study", {"params": p.digest(), "config": repr(cfg)},
-                  lambda: study(p, cfg), verbose=False)
+    return cached(
+        "replication_study", {"params": p.digest(), "config": repr(cfg)}, lambda: study(p, cfg), verbose=False
+    )
 
 
 GAIT_COLORS = {"anguilliform": "C0", "sub-carangiform": "C5", "carangiform": "C2"}  # blue, brown, green (Fig. 8)

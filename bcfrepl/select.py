@@ -41,6 +41,7 @@ The protocol, declared before any result was looked at:
 ``data/params/selected/*.json`` (one parameter set per family and fit set), the archive and
 ``data/params/model_selection.json`` (fronts, scores, checks, the chosen default).
 """
+
 from __future__ import annotations
 
 import json
@@ -53,17 +54,20 @@ import numpy as np
 import pandas as pd
 
 from . import paths
-from .calibrate import FreeParameter, calibrated_base, get_value, set_value
+from .calibrate import FreeParameter, calibrated_base, set_value
 from .gaits import EvalConfig, Gait, evaluate
-from .params import DM_CONTROL_SWIMMER_DENSITY_KG_M3, RobotParams, load_params, save_params
+from .params import DM_CONTROL_SWIMMER_DENSITY_KG_M3, RobotParams, save_params
 
 SELECTED_DIR = paths.DATA / "params" / "selected"
 SELECTION_PATH = paths.DATA / "params" / "model_selection.json"
 ARCHIVE_PATH = paths.DATA / "params" / "model_selection_archive.csv.gz"
 
 FREQ_HZ = 1.0
-POSTURE_LAGS_RAD = {"anguilliform": 2 * np.pi * 0.45 / 3, "sub-carangiform": 2 * np.pi * 0.25 / 3,
-                    "carangiform": 2 * np.pi * 0.125 / 3}  # Sec. 5.1 wave fractions (bcfrepl.calibrate)
+POSTURE_LAGS_RAD = {
+    "anguilliform": 2 * np.pi * 0.45 / 3,
+    "sub-carangiform": 2 * np.pi * 0.25 / 3,
+    "carangiform": 2 * np.pi * 0.125 / 3,
+}  # Sec. 5.1 wave fractions (bcfrepl.calibrate)
 FORCE_TARGETS_N = {"anguilliform": 1.8, "sub-carangiform": 3.0, "carangiform": 4.2}
 #: fit set (b)'s speed: the paper's simulated sub-carangiform fin track at 1 Hz (24.5 cm) is 24.5 cm/s
 SPEED_TARGET = ("sub-carangiform", 24.5)
@@ -77,27 +81,54 @@ ABSORBED = {"forces": (), "forces+speed": (("sim fin-track wavelength (cm), 1 Hz
 
 # --- free parameters ------------------------------------------------------------------
 _COMMON = (
-    FreeParameter("fin_span_m", 0.05, 0.10,
-                  "fin height: from the body's depth (5 cm head) to twice it; BCF robots of this size carry "
-                  "6 - 10 cm caudal fins (Fig. 2 shows a fin about as tall as the head)"),
-    FreeParameter("fin_chord_m", 0.05, 0.09,
-                  "fin length along the body: 12 - 20 % of a 45 cm robot (Fig. 2), as in carangiform robots"),
-    FreeParameter("big_head_mass_kg", 0.15, 0.50,
-                  "Raspberry Pi 4B (46 g), a 2S LiPo (60 - 130 g), a 50 - 150 g shell and ballast, trimmed "
-                  "neutrally buoyant (Sec. 4.2, 6.3: 'a big and heavy head')"),
-    FreeParameter("head_yaw_inertia_rel", 0.5, 2.0,
-                  "head yaw inertia over a uniform ellipsoid's: Pi and battery near the centre (less) or a "
-                  "battery at the nose (more)"),
+    FreeParameter(
+        "fin_span_m",
+        0.05,
+        0.10,
+        "fin height: from the body's depth (5 cm head) to twice it; BCF robots of this size carry "
+        "6 - 10 cm caudal fins (Fig. 2 shows a fin about as tall as the head)",
+    ),
+    FreeParameter(
+        "fin_chord_m",
+        0.05,
+        0.09,
+        "fin length along the body: 12 - 20 % of a 45 cm robot (Fig. 2), as in carangiform robots",
+    ),
+    FreeParameter(
+        "big_head_mass_kg",
+        0.15,
+        0.50,
+        "Raspberry Pi 4B (46 g), a 2S LiPo (60 - 130 g), a 50 - 150 g shell and ballast, trimmed "
+        "neutrally buoyant (Sec. 4.2, 6.3: 'a big and heavy head')",
+    ),
+    FreeParameter(
+        "head_yaw_inertia_rel",
+        0.5,
+        2.0,
+        "head yaw inertia over a uniform ellipsoid's: Pi and battery near the centre (less) or a "
+        "battery at the nose (more)",
+    ),
 )
 _ELLIPSOID = (
-    FreeParameter("fin_fluidcoef[0]", 0.25, 2.0,
-                  "fin blunt drag: MuJoCo's default 0.5; a flat plate normal to the flow has C_D ~ 1.2 - 2 "
-                  "(Hoerner), up to ~4x the default in MuJoCo's area convention"),
-    FreeParameter("all_fluidcoef[3]", 0.25, 3.0,
-                  "Kutta lift on every geom: MuJoCo's default 1.0; a slender plate's lift slope allows ~3x"),
-    FreeParameter("body_fluidcoef[0]", 0.1, 1.0,
-                  "head and link blunt drag: MuJoCo's default 0.5; streamlined bodies 0.1 - 0.3, bluff ones ~1 "
-                  "(Hoerner)"),
+    FreeParameter(
+        "fin_fluidcoef[0]",
+        0.25,
+        2.0,
+        "fin blunt drag: MuJoCo's default 0.5; a flat plate normal to the flow has C_D ~ 1.2 - 2 "
+        "(Hoerner), up to ~4x the default in MuJoCo's area convention",
+    ),
+    FreeParameter(
+        "all_fluidcoef[3]",
+        0.25,
+        3.0,
+        "Kutta lift on every geom: MuJoCo's default 1.0; a slender plate's lift slope allows ~3x",
+    ),
+    FreeParameter(
+        "body_fluidcoef[0]",
+        0.1,
+        1.0,
+        "head and link blunt drag: MuJoCo's default 0.5; streamlined bodies 0.1 - 0.3, bluff ones ~1 (Hoerner)",
+    ),
 )
 
 
@@ -131,16 +162,36 @@ class Family:
 
 FAMILIES = {
     "inertia": Family(
-        "inertia", "inertia-box", "inertia",
-        (FreeParameter("fluid_density_kg_m3", 1000.0, 5000.0,
-                       "the inertia-box model has no lift; water is 1000, dm_control's swimming tasks use it at an "
-                       f"effective {DM_CONTROL_SWIMMER_DENSITY_KG_M3:.0f} (swimmer) and 5000 (fish)"),) + _COMMON),
+        "inertia",
+        "inertia-box",
+        "inertia",
+        (
+            FreeParameter(
+                "fluid_density_kg_m3",
+                1000.0,
+                5000.0,
+                "the inertia-box model has no lift; water is 1000, dm_control's swimming tasks use it at an "
+                f"effective {DM_CONTROL_SWIMMER_DENSITY_KG_M3:.0f} (swimmer) and 5000 (fish)",
+            ),
+        )
+        + _COMMON,
+    ),
     "quasisteady": Family("quasisteady", "quasi-steady", "quasisteady", _COMMON + _ELLIPSOID),
     "ebt": Family(
-        "ebt", "elongated-body", "ebt",
-        _COMMON + _ELLIPSOID + (FreeParameter(
-            "ebt_added_mass_coef", 0.5, 1.0,
-            "beta: 1 = Lighthill's strip theory; a rectangular plate of aspect ratio ~1 has ~0.6 (Brennen 1982)"),)),
+        "ebt",
+        "elongated-body",
+        "ebt",
+        _COMMON
+        + _ELLIPSOID
+        + (
+            FreeParameter(
+                "ebt_added_mass_coef",
+                0.5,
+                1.0,
+                "beta: 1 = Lighthill's strip theory; a rectangular plate of aspect ratio ~1 has ~0.6 (Brennen 1982)",
+            ),
+        ),
+    ),
 }
 
 
@@ -170,9 +221,13 @@ def fit_point(p: RobotParams, config: EvalConfig = FIT_CONFIG, targets: dict | N
     s_rel = (v - targets["speed_cm_s"]) / targets["speed_cm_s"]
     ok = all(np.isfinite(rel)) and np.isfinite(s_rel)
     out = {f"force_{g}_N": f for g, f in zip(FORCE_TARGETS_N, forces)}
-    out.update({"speed_sub_cm_s": v,
-                "force_residual": float(np.sqrt(np.mean(np.square(rel)))) if ok else 10.0,
-                "speed_residual": float(abs(s_rel)) if ok else 10.0})
+    out.update(
+        {
+            "speed_sub_cm_s": v,
+            "force_residual": float(np.sqrt(np.mean(np.square(rel)))) if ok else 10.0,
+            "speed_residual": float(abs(s_rel)) if ok else 10.0,
+        }
+    )
     out["all_residual"] = float(np.sqrt((3 * out["force_residual"] ** 2 + out["speed_residual"] ** 2) / 4))
     return out
 
@@ -194,6 +249,7 @@ class _Pool:
         self.pool = None
         if workers > 1:
             import multiprocessing as mp
+
             self.pool = mp.get_context("spawn").Pool(workers)
 
     def map(self, fn, items):
@@ -205,8 +261,15 @@ class _Pool:
             self.pool.join()
 
 
-def search(family: "str | Family", seeds=(0, 1), pop_size: int = 32, generations: int = 14, workers: int = 2,
-           progress: bool = True, targets: dict | None = None) -> pd.DataFrame:
+def search(
+    family: str | Family,
+    seeds=(0, 1),
+    pop_size: int = 32,
+    generations: int = 14,
+    workers: int = 2,
+    progress: bool = True,
+    targets: dict | None = None,
+) -> pd.DataFrame:
     """NSGA-II over the family's free parameters (normalised to [0, 1]) on (force residual,
     speed residual), one run per seed; returns the archive of every evaluated point.
     ``targets``: as :func:`fit_point` (default: the paper's)."""
@@ -223,6 +286,7 @@ def search(family: "str | Family", seeds=(0, 1), pop_size: int = 32, generations
     bar = None
     if progress:
         from tqdm.auto import tqdm
+
         bar = tqdm(total=len(seeds) * pop_size * generations, desc=f"search {fam.name}", unit="set")
     try:
         for seed in seeds:
@@ -238,8 +302,15 @@ def search(family: "str | Family", seeds=(0, 1), pop_size: int = 32, generations
                 Evaluator().eval(StaticProblem(problem, F=F), pop)
                 algo.tell(infills=pop)
                 for x, r in zip(X, res):
-                    rows.append({"family": fam.name, "seed": int(seed), "generation": gen,
-                                 **{f.key: float(v) for f, v in zip(fam.free, x)}, **r})
+                    rows.append(
+                        {
+                            "family": fam.name,
+                            "seed": int(seed),
+                            "generation": gen,
+                            **{f.key: float(v) for f, v in zip(fam.free, x)},
+                            **r,
+                        }
+                    )
                 gen += 1
                 if bar is not None:
                     bar.update(len(X))
@@ -253,8 +324,16 @@ def search(family: "str | Family", seeds=(0, 1), pop_size: int = 32, generations
 OBJECTIVE = {"forces": "force_residual", "forces+speed": "all_residual"}  #: what each fit set minimises
 
 
-def polish(family: "str | Family", x0, fit_set: str, seed: int = 0, max_evals: int = 48, workers: int = 2,
-           targets: dict | None = None, sigma0: float = 0.1) -> pd.DataFrame:
+def polish(
+    family: str | Family,
+    x0,
+    fit_set: str,
+    seed: int = 0,
+    max_evals: int = 48,
+    workers: int = 2,
+    targets: dict | None = None,
+    sigma0: float = 0.1,
+) -> pd.DataFrame:
     """CMA-ES (``cma``) on one fit set's objective from ``x0`` (a search's optimum), in the
     normalised box [0, 1]^n with sigma0 of the box: NSGA-II spreads its effort along the front,
     a local evolution strategy then converges on one point of it. Returns its archive."""
@@ -263,8 +342,11 @@ def polish(family: "str | Family", x0, fit_set: str, seed: int = 0, max_evals: i
     fam = FAMILIES[family] if isinstance(family, str) else family
     lo, hi = fam.lower, fam.upper
     u0 = np.clip((np.asarray(x0, float) - lo) / (hi - lo), 1e-3, 1 - 1e-3)
-    es = cma.CMAEvolutionStrategy(u0.tolist(), sigma0, {"bounds": [0.0, 1.0], "popsize": 8, "seed": int(seed) + 1,
-                                                        "maxfevals": int(max_evals), "verbose": -9})
+    es = cma.CMAEvolutionStrategy(
+        u0.tolist(),
+        sigma0,
+        {"bounds": [0.0, 1.0], "popsize": 8, "seed": int(seed) + 1, "maxfevals": int(max_evals), "verbose": -9},
+    )
     pool = _Pool(workers)
     rows, it = [], 0
     try:
@@ -274,8 +356,16 @@ def polish(family: "str | Family", x0, fit_set: str, seed: int = 0, max_evals: i
             res = pool.map(_worker_eval, [(family, x, targets) for x in X])
             es.tell(U.tolist(), [r[OBJECTIVE[fit_set]] for r in res])
             for x, r in zip(X, res):
-                rows.append({"family": fam.name, "seed": int(seed), "generation": -1 - it, "polish": fit_set,
-                             **{f.key: float(v) for f, v in zip(fam.free, x)}, **r})
+                rows.append(
+                    {
+                        "family": fam.name,
+                        "seed": int(seed),
+                        "generation": -1 - it,
+                        "polish": fit_set,
+                        **{f.key: float(v) for f, v in zip(fam.free, x)},
+                        **r,
+                    }
+                )
             it += 1
     finally:
         pool.close()
@@ -308,7 +398,7 @@ def leave_one_out(df: pd.DataFrame, fit_set: str) -> list[dict]:
     out = []
     for k, (name, _, _) in enumerate(claims):
         others = np.delete(rel, k, axis=1)
-        score = np.sqrt(np.nanmean(others ** 2, axis=1))
+        score = np.sqrt(np.nanmean(others**2, axis=1))
         i = int(np.nanargmin(score))
         out.append({"left_out": name, "others_rms": float(score[i]), "left_out_rel_error": float(rel[i, k])})
     return out
@@ -335,25 +425,36 @@ def claim_set(quantity: str, kind: str) -> str:
 def score(rows: pd.DataFrame, value_col: str, fit_set: str = "forces", tol: float = 0.2) -> dict:
     """Median relative error and the count reproduced (within ``tol``, same sign) per held-out set."""
     from .replication import verdict
+
     out = {}
     absorbed = set(ABSORBED[fit_set])
     for s in ("validation", "test"):
-        sel = rows[[claim_set(q, k) == s and (q, g) not in absorbed
-                    for q, g, k in zip(rows["quantity"], rows["gait"], rows["kind"])]]
+        sel = rows[
+            [
+                claim_set(q, k) == s and (q, g) not in absorbed
+                for q, g, k in zip(rows["quantity"], rows["gait"], rows["kind"])
+            ]
+        ]
         paper, ours = sel["paper"].to_numpy(float), sel[value_col].to_numpy(float)
         rel = np.abs(ours - paper) / np.abs(paper)
         rel = np.where(np.isfinite(rel), rel, np.inf)
-        out[s] = {"n": int(len(sel)), "median_rel_error": float(np.median(rel)) if len(rel) else float("nan"),
-                  "reproduced": int(sum(verdict(p, v, tol) == "reproduced" for p, v in zip(paper, ours)))}
+        out[s] = {
+            "n": int(len(sel)),
+            "median_rel_error": float(np.median(rel)) if len(rel) else float("nan"),
+            "reproduced": int(sum(verdict(p, v, tol) == "reproduced" for p, v in zip(paper, ours))),
+        }
     return out
 
 
 # --- the power model ----------------------------------------------------------------------
 POWER_FIT_CELL = ("sub-carangiform", 1.0)  #: (gait, Hz) of the one Table 1 cell the power model is fitted to
 POWER_PARAMETER = FreeParameter(
-    "servo_idle_current_A", 0.1, 0.5,
+    "servo_idle_current_A",
+    0.1,
+    0.5,
     "each servo's current beyond its copper losses while it follows the CPG (motor no-load current, "
-    "driver electronics): hobby-servo datasheets give 0.1 - 0.5 A no-load running current at 6 V")
+    "driver electronics): hobby-servo datasheets give 0.1 - 0.5 A no-load running current at 6 V",
+)
 
 
 def _constant_power_W(p: RobotParams) -> float:
@@ -366,6 +467,7 @@ def fit_power(study: dict, p: RobotParams) -> dict:
     equal Table 1's (x100 reading), clipped to its bounds. The idle draw adds a constant to every
     power sample, so the fit is closed-form: I = (CoT_paper v - (P_in - P_const) - P_e) / (N V)."""
     from .replication import FREQS_HZ, PAPER
+
     g, f = POWER_FIT_CELL
     r = study["by_gait"][g]["straight"][FREQS_HZ.index(f)]
     target = PAPER["cot_x100_J_per_m"][g][FREQS_HZ.index(f)] * 100.0
@@ -374,9 +476,17 @@ def fit_power(study: dict, p: RobotParams) -> dict:
     need = (implied - motion_W - p.electronics_power_W) / (p.n_joints * p.servo_supply_V)
     lo, hi = POWER_PARAMETER.lower, POWER_PARAMETER.upper
     fitted = float(min(max(need, lo), hi))
-    return {"parameter": POWER_PARAMETER.key, "cell": list(POWER_FIT_CELL), "target_J_per_m": target,
-            "implied_power_W": float(implied), "model_power_before_W": float(r["power_W"]),
-            "needed": float(need), "fitted": fitted, "bounds": [lo, hi], "at_bound": bool(need < lo or need > hi)}
+    return {
+        "parameter": POWER_PARAMETER.key,
+        "cell": list(POWER_FIT_CELL),
+        "target_J_per_m": target,
+        "implied_power_W": float(implied),
+        "model_power_before_W": float(r["power_W"]),
+        "needed": float(need),
+        "fitted": fitted,
+        "bounds": [lo, hi],
+        "at_bound": bool(need < lo or need > hi),
+    }
 
 
 def with_constant_power(study: dict, delta_W: float) -> dict:
@@ -385,6 +495,7 @@ def with_constant_power(study: dict, delta_W: float) -> dict:
     import copy
 
     from .analysis.energetics import cost_of_transport_J_per_m, cost_of_turning_J_per_rad
+
     s = copy.deepcopy(study)
     results = [r for g in s["by_gait"].values() for k in ("straight", "turning") for r in g[k]]
     results += [s["backward"]] + list(s["one_hz"].values())
@@ -415,40 +526,59 @@ def speed_map(p: RobotParams, lags=CONTINUITY_LAGS_RAD, push_m_s: float = 0.0, c
     if push_m_s == 0.0:
         return np.array([r["speed_cm_s"] for r in evaluate([Gait.make(x, FREQ_HZ) for x in lags], p, config)])
     sim = BatchSim(p, "swim", nsim=len(lags), nthread=config.nthread, cpg_config=config.cpg)
-    sim.cpg.set(psi_rad=np.repeat(np.asarray(lags, float)[:, None], p.n_joints - 1, 1), freq_hz=FREQ_HZ,
-                amp_rad=0.3)
+    sim.cpg.set(psi_rad=np.repeat(np.asarray(lags, float)[:, None], p.n_joints - 1, 1), freq_hz=FREQ_HZ, amp_rad=0.3)
     sim.reset()
     sim.batch.bind("qvel")[:, 0] = push_m_s  # root_x: the robot points along +x at rest
     n = int(round(config.swim_cycles / FREQ_HZ / sim.dt_s))
     tr = sim.run(n)
     w = tr.select(tr.time_s[-1] - config.swim_window_cycles / FREQ_HZ)
-    return np.array([kin.forward_speed_cm_s(tr.head_xy_m[j, w], tr.heading_rad[j, w], tr.time_s[w])
-                     if not tr.unstable[j] else np.nan for j in range(len(lags))])
+    return np.array(
+        [
+            kin.forward_speed_cm_s(tr.head_xy_m[j, w], tr.heading_rad[j, w], tr.time_s[w])
+            if not tr.unstable[j]
+            else np.nan
+            for j in range(len(lags))
+        ]
+    )
 
 
 def physical_checks(study: dict, p: RobotParams, config: EvalConfig = EvalConfig()) -> dict:
     """The four checks on the trained gaits of one study (see the module doc)."""
     from .replication import GAITS
+
     v = {g: study["one_hz"][g]["speed_cm_s"] for g in GAITS}
     amp = {g: study["one_hz"][g]["amplitude_cm"] for g in GAITS}
     st = {g: (FREQ_HZ * 2 * amp[g] / v[g]) if v[g] > 0 else float("inf") for g in GAITS}
     rest = speed_map(p, config=config)
     fwd = speed_map(p, push_m_s=PUSH_M_S, config=config)
     back = speed_map(p, push_m_s=-PUSH_M_S, config=config)
-    jumps = [float(CONTINUITY_LAGS_RAD[i]) for i in range(len(rest) - 1)
-             if not abs(rest[i + 1] - rest[i]) <= JUMP_CM_S]
-    bistable = [float(x) for x, a, b, c in zip(CONTINUITY_LAGS_RAD, rest, fwd, back)
-                if not (max(a, b, c) - min(a, b, c) <= JUMP_CM_S)]
+    jumps = [float(CONTINUITY_LAGS_RAD[i]) for i in range(len(rest) - 1) if not abs(rest[i + 1] - rest[i]) <= JUMP_CM_S]
+    bistable = [
+        float(x)
+        for x, a, b, c in zip(CONTINUITY_LAGS_RAD, rest, fwd, back)
+        if not (max(a, b, c) - min(a, b, c) <= JUMP_CM_S)
+    ]
     checks = {
         "forward": all(v[g] > 0 for g in GAITS),
         "order": bool(v["anguilliform"] < v["sub-carangiform"] < v["carangiform"]),
         "continuous": not jumps,
         "strouhal": all(STROUHAL_RANGE[0] <= st[g] <= STROUHAL_RANGE[1] for g in GAITS),
     }
-    return {"checks": checks, "passed": int(sum(checks.values())), "speed_1hz_cm_s": v, "strouhal": st,
-            "lags_rad": {g: study["psi_rad"][g] for g in GAITS}, "jumps_at_rad": jumps, "bistable_at_rad": bistable,
-            "map": {"psi_rad": CONTINUITY_LAGS_RAD.tolist(), "from_rest_cm_s": rest.tolist(),
-                    f"pushed_+{PUSH_M_S:g}_m_s_cm_s": fwd.tolist(), f"pushed_-{PUSH_M_S:g}_m_s_cm_s": back.tolist()}}
+    return {
+        "checks": checks,
+        "passed": int(sum(checks.values())),
+        "speed_1hz_cm_s": v,
+        "strouhal": st,
+        "lags_rad": {g: study["psi_rad"][g] for g in GAITS},
+        "jumps_at_rad": jumps,
+        "bistable_at_rad": bistable,
+        "map": {
+            "psi_rad": CONTINUITY_LAGS_RAD.tolist(),
+            "from_rest_cm_s": rest.tolist(),
+            f"pushed_+{PUSH_M_S:g}_m_s_cm_s": fwd.tolist(),
+            f"pushed_-{PUSH_M_S:g}_m_s_cm_s": back.tolist(),
+        },
+    }
 
 
 # --- the rule ---------------------------------------------------------------------------------
@@ -462,19 +592,28 @@ def choose_default(candidates: list[dict]) -> dict:
 
     def key(c):
         med = c["validation"]["median_rel_error"]
-        return (-sum(bool(v) for v in c["checks"].values()), -c["validation"]["reproduced"],
-                med if math.isfinite(med) else math.inf, c["name"])
+        return (
+            -sum(bool(v) for v in c["checks"].values()),
+            -c["validation"]["reproduced"],
+            med if math.isfinite(med) else math.inf,
+            c["name"],
+        )
+
     passing = [c for c in candidates if all(c["checks"].values())]
     pool = passing or candidates
     best = min(pool, key=key)
     v = best["validation"]
     if passing:
-        reason = (f"best validation score ({v['reproduced']} of {v['n']} within 20 %, median error "
-                  f"{v['median_rel_error']:.0%}) among the {len(passing)} candidate(s) passing every physical check")
+        reason = (
+            f"best validation score ({v['reproduced']} of {v['n']} within 20 %, median error "
+            f"{v['median_rel_error']:.0%}) among the {len(passing)} candidate(s) passing every physical check"
+        )
     else:
         failed = [k for k, ok in best["checks"].items() if not ok]
-        reason = (f"no candidate passes every physical check; this one passes the most (fails: {', '.join(failed)}) "
-                  f"and has the best validation score among those ({v['reproduced']} of {v['n']} within 20 %)")
+        reason = (
+            f"no candidate passes every physical check; this one passes the most (fails: {', '.join(failed)}) "
+            f"and has the best validation score among those ({v['reproduced']} of {v['n']} within 20 %)"
+        )
     return {"name": best["name"], "all_checks_passed": bool(passing), "reason": reason}
 
 
@@ -494,35 +633,57 @@ class SelectionConfig:
 def assess(p: RobotParams, fit_set: str, config: EvalConfig = EvalConfig()) -> dict:
     """Held-out study, power fit, scores and physical checks of one candidate."""
     from .replication import rows_for, study
+
     s0 = study(p, config)
     pw = fit_power(s0, p)
     p_fit = p.replace(**{POWER_PARAMETER.key: pw["fitted"]})
     s = with_constant_power(s0, _constant_power_W(p_fit) - _constant_power_W(p))
     rows = pd.DataFrame(rows_for(s))
-    mark = [(q, g) in set(ABSORBED[fit_set]) or (q.startswith("CoT (J/m) at 1.0") and g == POWER_FIT_CELL[0])
-            for q, g in zip(rows["quantity"], rows["gait"])]
+    mark = [
+        (q, g) in set(ABSORBED[fit_set]) or (q.startswith("CoT (J/m) at 1.0") and g == POWER_FIT_CELL[0])
+        for q, g in zip(rows["quantity"], rows["gait"])
+    ]
     rows.loc[mark, "kind"] = "fitted"
-    return {"params": p_fit, "power": pw, "rows": rows, "scores": score(rows, "value", fit_set),
-            "physical": physical_checks(s, p_fit, config)}
+    return {
+        "params": p_fit,
+        "power": pw,
+        "rows": rows,
+        "scores": score(rows, "value", fit_set),
+        "physical": physical_checks(s, p_fit, config),
+    }
 
 
-def run(cfg: SelectionConfig = SelectionConfig(), progress: bool = True, write: bool = True,
-        archive: pd.DataFrame | None = None) -> dict:
+def run(
+    cfg: SelectionConfig | None = None,
+    progress: bool = True,
+    write: bool = True,
+    archive: pd.DataFrame | None = None,
+) -> dict:
     """Search every family, assess each fit set's optimum, choose the default; write the results.
     With ``archive`` (a stored search), skip the search and assess its optima only."""
+    cfg = SelectionConfig() if cfg is None else cfg
     t0 = time.perf_counter()
     archives, timings = [], {}
     if archive is not None:
         prev = load_selection() or {}
         timings = {k: v for k, v in prev.get("timings_s", {}).items() if k.startswith(("search_", "polish_"))}
         archives = [archive[archive["family"] == f] for f in cfg.families]
-    for fam in (cfg.families if archive is None else ()):
+    for fam in cfg.families if archive is None else ():
         t = time.perf_counter()
         df = search(fam, cfg.seeds, cfg.pop_size, cfg.generations, cfg.workers, progress)
         timings[f"search_{fam}_s"] = time.perf_counter() - t
         t = time.perf_counter()
-        polished = [polish(fam, [fit_optimum(df, fs)[f.key] for f in FAMILIES[fam].free], fs, cfg.seeds[0],
-                           cfg.polish_evals, cfg.workers) for fs in FIT_SETS]
+        polished = [
+            polish(
+                fam,
+                [fit_optimum(df, fs)[f.key] for f in FAMILIES[fam].free],
+                fs,
+                cfg.seeds[0],
+                cfg.polish_evals,
+                cfg.workers,
+            )
+            for fs in FIT_SETS
+        ]
         timings[f"polish_{fam}_s"] = time.perf_counter() - t
         archives.append(pd.concat([df] + polished, ignore_index=True))
     archive = pd.concat(archives, ignore_index=True)
@@ -531,11 +692,16 @@ def run(cfg: SelectionConfig = SelectionConfig(), progress: bool = True, write: 
         df = archive[archive["family"] == fam]
         front = pareto_front(df)
         searched = df[df["generation"] >= 0]
-        per_seed = {int(sd): {fs: float(fit_optimum(d, fs)[OBJECTIVE[fs]]) for fs in FIT_SETS}
-                    for sd, d in searched.groupby("seed")}
-        summary[fam] = {"label": FAMILIES[fam].label, "n_evaluated": int(len(df)),
-                        "front": front[["force_residual", "speed_residual", "speed_sub_cm_s"]].to_dict("list"),
-                        "best_per_seed": per_seed}
+        per_seed = {
+            int(sd): {fs: float(fit_optimum(d, fs)[OBJECTIVE[fs]]) for fs in FIT_SETS}
+            for sd, d in searched.groupby("seed")
+        }
+        summary[fam] = {
+            "label": FAMILIES[fam].label,
+            "n_evaluated": int(len(df)),
+            "front": front[["force_residual", "speed_residual", "speed_sub_cm_s"]].to_dict("list"),
+            "best_per_seed": per_seed,
+        }
         for fs in FIT_SETS:
             t = time.perf_counter()
             opt = fit_optimum(df, fs)
@@ -543,34 +709,71 @@ def run(cfg: SelectionConfig = SelectionConfig(), progress: bool = True, write: 
             x = [float(opt[f.key]) for f in fam_.free]
             p = fam_.apply(x).replace(name=preset_name(fam, fs))
             a = assess(p, fs)
-            at_bound = [f.key for f, v in zip(fam_.free, x)
-                        if min(v - f.lower, f.upper - v) <= 0.01 * (f.upper - f.lower)]
-            cand = {"name": preset_name(fam, fs), "family": fam, "fit_set": fs,
-                    "fitted": {f.key: v for f, v in zip(fam_.free, x)}, "at_bound": at_bound,
-                    "bounds": {f.key: [f.lower, f.upper] for f in fam_.free},
-                    "fit": {k: float(opt[k]) for k in ("force_residual", "speed_residual", "all_residual",
-                                                       "speed_sub_cm_s") + tuple(f"force_{g}_N" for g in FORCE_TARGETS_N)},
-                    "leave_one_out": leave_one_out(df, fs), "power": a["power"],
-                    "validation": a["scores"]["validation"], "test": a["scores"]["test"],
-                    "checks": a["physical"]["checks"], "physical": a["physical"],
-                    "rows": a["rows"].to_dict("records")}
+            at_bound = [
+                f.key for f, v in zip(fam_.free, x) if min(v - f.lower, f.upper - v) <= 0.01 * (f.upper - f.lower)
+            ]
+            cand = {
+                "name": preset_name(fam, fs),
+                "family": fam,
+                "fit_set": fs,
+                "fitted": {f.key: v for f, v in zip(fam_.free, x)},
+                "at_bound": at_bound,
+                "bounds": {f.key: [f.lower, f.upper] for f in fam_.free},
+                "fit": {
+                    k: float(opt[k])
+                    for k in ("force_residual", "speed_residual", "all_residual", "speed_sub_cm_s")
+                    + tuple(f"force_{g}_N" for g in FORCE_TARGETS_N)
+                },
+                "leave_one_out": leave_one_out(df, fs),
+                "power": a["power"],
+                "validation": a["scores"]["validation"],
+                "test": a["scores"]["test"],
+                "checks": a["physical"]["checks"],
+                "physical": a["physical"],
+                "rows": a["rows"].to_dict("records"),
+            }
             candidates.append(cand)
             timings[f"assess_{cand['name']}_s"] = time.perf_counter() - t
             if write:
-                save_params(a["params"], SELECTED_DIR / f"{cand['name']}.json",
-                            provenance={"by": "bcfrepl.select", "family": fam, "fit_set": fs,
-                                        "fitted": cand["fitted"], "power_model": a["power"],
-                                        "date": time.strftime("%Y-%m-%d")})
+                save_params(
+                    a["params"],
+                    SELECTED_DIR / f"{cand['name']}.json",
+                    provenance={
+                        "by": "bcfrepl.select",
+                        "family": fam,
+                        "fit_set": fs,
+                        "fitted": cand["fitted"],
+                        "power_model": a["power"],
+                        "date": time.strftime("%Y-%m-%d"),
+                    },
+                )
     choice = choose_default([{k: c[k] for k in ("name", "checks", "validation")} for c in candidates])
-    timings["total_s"] = time.perf_counter() - t0 + sum(v for k, v in timings.items()
-                                                         if archive is not None and k != "total_s")
-    result = {"config": {"families": list(cfg.families), "seeds": list(cfg.seeds), "pop_size": cfg.pop_size,
-                         "generations": cfg.generations, "polish_evals": cfg.polish_evals, "workers": cfg.workers},
-              "fit_sets": FIT_SETS, "speed_target": list(SPEED_TARGET),
-              "free_parameters": {f: [{"key": fp.key, "lower": fp.lower, "upper": fp.upper, "reason": fp.reason}
-                                      for fp in FAMILIES[f].free] for f in cfg.families},
-              "validation_set": list(VALIDATION), "test_set": list(TEST), "strouhal_range": list(STROUHAL_RANGE),
-              "families": summary, "candidates": candidates, "default": choice, "timings_s": timings}
+    timings["total_s"] = (
+        time.perf_counter() - t0 + sum(v for k, v in timings.items() if archive is not None and k != "total_s")
+    )
+    result = {
+        "config": {
+            "families": list(cfg.families),
+            "seeds": list(cfg.seeds),
+            "pop_size": cfg.pop_size,
+            "generations": cfg.generations,
+            "polish_evals": cfg.polish_evals,
+            "workers": cfg.workers,
+        },
+        "fit_sets": FIT_SETS,
+        "speed_target": list(SPEED_TARGET),
+        "free_parameters": {
+            f: [{"key": fp.key, "lower": fp.lower, "upper": fp.upper, "reason": fp.reason} for fp in FAMILIES[f].free]
+            for f in cfg.families
+        },
+        "validation_set": list(VALIDATION),
+        "test_set": list(TEST),
+        "strouhal_range": list(STROUHAL_RANGE),
+        "families": summary,
+        "candidates": candidates,
+        "default": choice,
+        "timings_s": timings,
+    }
     if write:
         SELECTED_DIR.mkdir(parents=True, exist_ok=True)
         archive.to_csv(ARCHIVE_PATH, index=False, float_format="%.6g")
@@ -603,17 +806,22 @@ def candidate_table(sel: dict) -> pd.DataFrame:
     """One row per family and fit set: fitted residuals, parameters on a bound, held-out scores, checks."""
     rows = []
     for c in sel["candidates"]:
-        rows.append({
-            "model": c["name"], "family": sel["families"][c["family"]]["label"], "fit set": c["fit_set"],
-            "force residual (rms)": c["fit"]["force_residual"], "speed residual": c["fit"]["speed_residual"],
-            "on a bound": ", ".join(c["at_bound"]) or "-",
-            "validation reproduced": f"{c['validation']['reproduced']} / {c['validation']['n']}",
-            "validation median error": c["validation"]["median_rel_error"],
-            "test reproduced": f"{c['test']['reproduced']} / {c['test']['n']}",
-            "test median error": c["test"]["median_rel_error"],
-            **{f"check: {k}": ("pass" if v else "FAIL") for k, v in c["checks"].items()},
-            "default": "yes" if c["name"] == sel["default"]["name"] else "",
-        })
+        rows.append(
+            {
+                "model": c["name"],
+                "family": sel["families"][c["family"]]["label"],
+                "fit set": c["fit_set"],
+                "force residual (rms)": c["fit"]["force_residual"],
+                "speed residual": c["fit"]["speed_residual"],
+                "on a bound": ", ".join(c["at_bound"]) or "-",
+                "validation reproduced": f"{c['validation']['reproduced']} / {c['validation']['n']}",
+                "validation median error": c["validation"]["median_rel_error"],
+                "test reproduced": f"{c['test']['reproduced']} / {c['test']['n']}",
+                "test median error": c["test"]["median_rel_error"],
+                **{f"check: {k}": ("pass" if v else "FAIL") for k, v in c["checks"].items()},
+                "default": "yes" if c["name"] == sel["default"]["name"] else "",
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -624,66 +832,110 @@ def markdown_blocks(sel: dict) -> dict:
     """The generated blocks of docs/model_selection.md, from a stored study (nothing typed)."""
     fams = sel["families"]
     fronts = []
-    for f, s in fams.items():
+    for s in fams.values():
         fr = pd.DataFrame(s["front"])
         both = fr.loc[np.sqrt((3 * fr["force_residual"] ** 2 + fr["speed_residual"] ** 2) / 4).idxmin()]
-        fronts.append({"family": s["label"], "sets evaluated": s["n_evaluated"], "front points": len(fr),
-                       "least force residual": f"{fr['force_residual'].min():.1%}",
-                       "its speed residual": f"{fr.loc[fr['force_residual'].idxmin(), 'speed_residual']:.0%}",
-                       "least speed residual": f"{fr['speed_residual'].min():.1%}",
-                       "best joint point (force, speed)": f"{both['force_residual']:.1%}, {both['speed_residual']:.0%}",
-                       "per seed, forces / forces+speed optimum": "; ".join(
-                           f"seed {sd}: {v['forces']:.1%} / {v['forces+speed']:.1%}"
-                           for sd, v in s["best_per_seed"].items())})
+        fronts.append(
+            {
+                "family": s["label"],
+                "sets evaluated": s["n_evaluated"],
+                "front points": len(fr),
+                "least force residual": f"{fr['force_residual'].min():.1%}",
+                "its speed residual": f"{fr.loc[fr['force_residual'].idxmin(), 'speed_residual']:.0%}",
+                "least speed residual": f"{fr['speed_residual'].min():.1%}",
+                "best joint point (force, speed)": f"{both['force_residual']:.1%}, {both['speed_residual']:.0%}",
+                "per seed, forces / forces+speed optimum": "; ".join(
+                    f"seed {sd}: {v['forces']:.1%} / {v['forces+speed']:.1%}" for sd, v in s["best_per_seed"].items()
+                ),
+            }
+        )
     cand = candidate_table(sel).copy()
     for c in ("force residual (rms)", "speed residual", "validation median error", "test median error"):
         cand[c] = cand[c].map(lambda v: f"{v:.0%}" if np.isfinite(v) else "n/a")
-    free = pd.DataFrame([{"family": fams[f]["label"], "parameter": fp["key"],
-                          "bounds": f"{fp['lower']:g} - {fp['upper']:g}", "reason": fp["reason"]}
-                         for f, fps in sel["free_parameters"].items() for fp in fps])
-    fitted = pd.DataFrame([{"model": c["name"], **{k: f"{v:.3g}" for k, v in c["fitted"].items()},
-                            "servo idle current (A)": f"{c['power']['fitted']:.3f}" + (
-                                " (bound)" if c["power"]["at_bound"] else "")}
-                           for c in sel["candidates"]]).fillna("-")
+    free = pd.DataFrame(
+        [
+            {
+                "family": fams[f]["label"],
+                "parameter": fp["key"],
+                "bounds": f"{fp['lower']:g} - {fp['upper']:g}",
+                "reason": fp["reason"],
+            }
+            for f, fps in sel["free_parameters"].items()
+            for fp in fps
+        ]
+    )
+    fitted = pd.DataFrame(
+        [
+            {
+                "model": c["name"],
+                **{k: f"{v:.3g}" for k, v in c["fitted"].items()},
+                "servo idle current (A)": f"{c['power']['fitted']:.3f}"
+                + (" (bound)" if c["power"]["at_bound"] else ""),
+            }
+            for c in sel["candidates"]
+        ]
+    ).fillna("-")
     d = sel["default"]
     dc = next(c for c in sel["candidates"] if c["name"] == d["name"])
     held = dc["validation"]["n"] + dc["test"]["n"]
     got = dc["validation"]["reproduced"] + dc["test"]["reproduced"]
     unreached = [r["gait"] for r in dc["rows"] if r["quantity"].startswith("shared lag") and "unreachable" in r["note"]]
-    default = (f"**Default: `{d['name']}`.** Rule: {d['reason']}. "
-               + ("It passes every physical check. " if d["all_checks_passed"] else
-                  "**No candidate passes every physical check**: the fronts and the table above are the evidence. ")
-               + f"It reproduces {got} of its {held} held-out claims within 20 % "
-               f"({dc['validation']['reproduced']} of {dc['validation']['n']} validation, "
-               f"{dc['test']['reproduced']} of {dc['test']['n']} test)"
-               + (f"; the {', '.join(unreached)} force target is out of its reach (the trained gait is the stiffest "
-                  "lag, whose force is the closest)" if unreached else "") + ".")
+    default = (
+        f"**Default: `{d['name']}`.** Rule: {d['reason']}. "
+        + (
+            "It passes every physical check. "
+            if d["all_checks_passed"]
+            else "**No candidate passes every physical check**: the fronts and the table above are the evidence. "
+        )
+        + f"It reproduces {got} of its {held} held-out claims within 20 % "
+        f"({dc['validation']['reproduced']} of {dc['validation']['n']} validation, "
+        f"{dc['test']['reproduced']} of {dc['test']['n']} test)"
+        + (
+            f"; the {', '.join(unreached)} force target is out of its reach (the trained gait is the stiffest "
+            "lag, whose force is the closest)"
+            if unreached
+            else ""
+        )
+        + "."
+    )
     t = sel["timings_s"]
-    timing = (f"Study time on this machine: {t['total_s'] / 60:.1f} min ("
-              + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.0f} s" for k, v in t.items() if k != "total_s") + ").")
-    summary = pd.DataFrame([{
-        "model (`--params`)": f"`{c['name']}`" + (" (default)" if c["name"] == d["name"] else ""),
-        "fit set": c["fit_set"],
-        "validation reproduced": f"{c['validation']['reproduced']} / {c['validation']['n']}",
-        "test reproduced": f"{c['test']['reproduced']} / {c['test']['n']}",
-        "physical checks": ", ".join(k for k, v in c["checks"].items() if v) or "none",
-        "fails": ", ".join(k for k, v in c["checks"].items() if not v) or "-"} for c in sel["candidates"]])
-    return {"model-selection-summary": summary.to_markdown(index=False) + "\n\n" + default,
-            "model-selection-free": free.to_markdown(index=False),
-            "model-selection-fronts": pd.DataFrame(fronts).to_markdown(index=False),
-            "model-selection-candidates": cand.to_markdown(index=False),
-            "model-selection-fitted": fitted.to_markdown(index=False),
-            "model-selection-default": default + "\n\n" + timing}
+    timing = (
+        f"Study time on this machine: {t['total_s'] / 60:.1f} min ("
+        + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.0f} s" for k, v in t.items() if k != "total_s")
+        + ")."
+    )
+    summary = pd.DataFrame(
+        [
+            {
+                "model (`--params`)": f"`{c['name']}`" + (" (default)" if c["name"] == d["name"] else ""),
+                "fit set": c["fit_set"],
+                "validation reproduced": f"{c['validation']['reproduced']} / {c['validation']['n']}",
+                "test reproduced": f"{c['test']['reproduced']} / {c['test']['n']}",
+                "physical checks": ", ".join(k for k, v in c["checks"].items() if v) or "none",
+                "fails": ", ".join(k for k, v in c["checks"].items() if not v) or "-",
+            }
+            for c in sel["candidates"]
+        ]
+    )
+    return {
+        "model-selection-summary": summary.to_markdown(index=False) + "\n\n" + default,
+        "model-selection-free": free.to_markdown(index=False),
+        "model-selection-fronts": pd.DataFrame(fronts).to_markdown(index=False),
+        "model-selection-candidates": cand.to_markdown(index=False),
+        "model-selection-fitted": fitted.to_markdown(index=False),
+        "model-selection-default": default + "\n\n" + timing,
+    }
 
 
 def fill_blocks(text: str, blocks: dict) -> str:
     """Replace each ``<!-- BEGIN name -->...<!-- END name -->`` block of ``text`` by ``blocks[name]``."""
     import re
+
     for name, body in blocks.items():
         pat = re.compile(rf"(<!-- BEGIN {re.escape(name)} -->\n).*?(\n<!-- END {re.escape(name)} -->)", re.S)
         if not pat.search(text):
             raise KeyError(f"no block {name!r}")
-        text = pat.sub(lambda m: m.group(1) + body + m.group(2), text)
+        text = pat.sub(lambda m, body=body: m.group(1) + body + m.group(2), text)
     return text
 
 
@@ -697,17 +949,25 @@ def write_docs(sel: dict | None = None, path: Path = DOCS_PATH) -> Path:
 def main(argv=None) -> int:
     """``python -m bcfrepl.select`` (``make calibrate``): the model-selection study."""
     import argparse
+
     ap = argparse.ArgumentParser(prog="python -m bcfrepl.select", description=main.__doc__)
     ap.add_argument("--families", default=",".join(FAMILIES), help="comma-separated: " + ", ".join(FAMILIES))
     ap.add_argument("--seeds", default="0,1", help="NSGA-II seeds (one run each), e.g. 0,1")
     ap.add_argument("--pop", type=int, default=SelectionConfig.pop_size, help="population size")
     ap.add_argument("--generations", type=int, default=SelectionConfig.generations)
-    ap.add_argument("--polish", type=int, default=SelectionConfig.polish_evals,
-                    help="CMA-ES evaluations per fit set after the search")
+    ap.add_argument(
+        "--polish",
+        type=int,
+        default=SelectionConfig.polish_evals,
+        help="CMA-ES evaluations per fit set after the search",
+    )
     ap.add_argument("--workers", type=int, default=2, help="evaluator processes")
     ap.add_argument("--no-progress", action="store_true")
-    ap.add_argument("--assess-only", action="store_true",
-                    help="reuse the stored search archive; rerun the held-out studies, checks and the choice")
+    ap.add_argument(
+        "--assess-only",
+        action="store_true",
+        help="reuse the stored search archive; rerun the held-out studies, checks and the choice",
+    )
     args = ap.parse_args(argv)
     fams = tuple(f.strip() for f in args.families.split(",") if f.strip())
     bad = [f for f in fams if f not in FAMILIES]
@@ -727,8 +987,11 @@ def main(argv=None) -> int:
         missing = [f for f in fams if f not in set(archive["family"])]
         if missing:
             ap.error(f"--assess-only: the stored archive has no {', '.join(missing)}")
-    res = run(SelectionConfig(fams, seeds, args.pop, args.generations, args.polish, args.workers),
-              progress=not args.no_progress, archive=archive)
+    res = run(
+        SelectionConfig(fams, seeds, args.pop, args.generations, args.polish, args.workers),
+        progress=not args.no_progress,
+        archive=archive,
+    )
     print(candidate_table(res).to_string(index=False))
     print(f"default: {res['default']['name']} ({res['default']['reason']})")
     print(f"wrote {SELECTION_PATH}, {ARCHIVE_PATH} and {SELECTED_DIR}/ in {res['timings_s']['total_s']:.0f} s")
@@ -737,4 +1000,5 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     import sys
+
     sys.exit(main())

@@ -10,6 +10,7 @@ and for any chunking of the same total (tests/test_sim.py).
 Everything that simulates (the gait evaluator, the dm_control tasks' physics, the
 TorchRL environment, the rig's simulated twin) goes through this one path.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ class SensorLayout:
     slices: dict
 
     @classmethod
-    def of(cls, model: mujoco.MjModel) -> "SensorLayout":
+    def of(cls, model: mujoco.MjModel) -> SensorLayout:
         sl = {}
         for i in range(model.nsensor):
             adr, dim = int(model.sensor_adr[i]), int(model.sensor_dim[i])
@@ -49,8 +50,15 @@ class SensorLayout:
 class Trace:
     """Per-physics-step signals of one run, decoded from sensordata; arrays are (B, T, ...)."""
 
-    def __init__(self, sensordata: np.ndarray, layout: SensorLayout, params: RobotParams,
-                 t0_s: float, dt_s: float, commands: np.ndarray):
+    def __init__(
+        self,
+        sensordata: np.ndarray,
+        layout: SensorLayout,
+        params: RobotParams,
+        t0_s: float,
+        dt_s: float,
+        commands: np.ndarray,
+    ):
         self.sensordata, self.layout, self.params = sensordata, layout, params
         T = sensordata.shape[1]
         self.time_s = t0_s + dt_s * (np.arange(T) + 1)  # sensors are read after each step
@@ -97,8 +105,9 @@ class Trace:
         """
         if "loadcell_x" not in self.layout.slices:
             raise AttributeError("no mount in this model (mount='swim')")
-        return -np.concatenate([self.layout.get(self.sensordata, "loadcell_x"),
-                                self.layout.get(self.sensordata, "loadcell_y")], axis=-1)
+        return -np.concatenate(
+            [self.layout.get(self.sensordata, "loadcell_x"), self.layout.get(self.sensordata, "loadcell_y")], axis=-1
+        )
 
     @cached_property
     def heading_rad(self) -> np.ndarray:
@@ -122,8 +131,14 @@ class BatchSim:
         trace.mount_force_N.shape   # (8, 1500, 2)
     """
 
-    def __init__(self, params: "RobotParams | str | None" = None, mount: str = "thrust", nsim: int = 1,
-                 nthread: int = 0, cpg_config: CPGConfig = CPGConfig()):
+    def __init__(
+        self,
+        params: RobotParams | str | None = None,
+        mount: str = "thrust",
+        nsim: int = 1,
+        nthread: int = 0,
+        cpg_config: CPGConfig = CPGConfig(),
+    ):
         self.params = load_params(params)
         self.mount = mount
         self.model = make_model(self.params, mount)
@@ -158,7 +173,7 @@ class BatchSim:
             if cmds.shape != (self.nsim, nsteps, self.n_joints):
                 raise ValueError(f"commands must be {(self.nsim, nsteps, self.n_joints)}, got {cmds.shape}")
         ctrl = np.zeros((self.nsim, nsteps, self.model.nu))
-        ctrl[..., :self.n_joints] = cmds
+        ctrl[..., : self.n_joints] = cmds
         warn0 = np.array(self.batch.warning, copy=True)
         rec = self.batch.rollout(nsteps, ctrl, record=("sensordata",))
         trace = Trace(rec["sensordata"], self.layout, self.params, self.time_s, self.dt_s, cmds)

@@ -44,8 +44,11 @@ p = load_params("calibrated")
 n = {"smoke": 9, "quick": 33, "full": 81}[profile]
 psis = np.linspace(-1.6, 1.6, n)
 cfg = profile_config(profile)
-df = cached("gait_map_bcf_spectrum", {"params": p.digest(), "psi": psis.tolist(), "cfg": repr(cfg)},
-            lambda: gait_map(psis, params=p, config=cfg, progress=False))
+df = cached(
+    "gait_map_bcf_spectrum",
+    {"params": p.digest(), "psi": psis.tolist(), "cfg": repr(cfg)},
+    lambda: gait_map(psis, params=p, config=cfg, progress=False),
+)
 st = cached_study(p, profile)
 
 # %%

@@ -24,6 +24,7 @@ targets_N = [1.8, 3.0, 4.2]
 
 # %%
 import matplotlib
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import pandas as pd
@@ -43,12 +44,15 @@ def run(target):
     """Train one gait (quick: until 5 %), evaluate it; cached by config and code."""
     cfg = config_for(target, profile, seed)
     out = paths.CACHE / f"rl_run_{target:g}N_{profile}_{seed}"
+
     def compute():
         s = train(cfg, out, progress=False)
         s.pop("actor")
         hist = torch.load(out / CHECKPOINT, weights_only=False)["history"]
         return {"summary": s, "history": hist, "eval": eval_run(out, target)}
+
     return cached("rl_train_gait", {"config": cfg.to_dict()}, compute)
+
 
 results = {t: run(t) for t in targets_N}
 iso = {t: iso_force_lag(t) for t in targets_N}
@@ -57,14 +61,17 @@ iso = {t: iso_force_lag(t) for t in targets_N}
 fig, ax = plt.subplots(1, 2, figsize=(11, 4))
 for t, r in results.items():
     it = [h["iteration"] for h in r["history"]]
-    l, = ax[0].plot(it, [h["eval_force_N"][0] for h in r["history"]], label=f"F_d = {t} N")
-    ax[0].axhline(t, ls="--", color=l.get_color(), lw=0.8)
-    ax[1].plot(it, [h["eval_action"][0][0] for h in r["history"]], color=l.get_color(), label=f"learned, F_d = {t} N")
+    (line,) = ax[0].plot(it, [h["eval_force_N"][0] for h in r["history"]], label=f"F_d = {t} N")
+    ax[0].axhline(t, ls="--", color=line.get_color(), lw=0.8)
+    ax[1].plot(
+        it, [h["eval_action"][0][0] for h in r["history"]], color=line.get_color(), label=f"learned, F_d = {t} N"
+    )
     if iso[t]["reachable"]:
-        ax[1].axhline(iso[t]["psi_rad"], ls="--", color=l.get_color(), lw=0.8)
+        ax[1].axhline(iso[t]["psi_rad"], ls="--", color=line.get_color(), lw=0.8)
 ax[0].set(xlabel="TRPO iteration", ylabel="F_a of the mean policy (N)", title="force (dashed: target F_d)")
 ax[1].set(xlabel="TRPO iteration", ylabel="neighbour lag psi (rad)", title="lag (dashed: iso-force lag psi*)")
-ax[0].legend(); ax[1].legend()
+ax[0].legend()
+ax[1].legend()
 fig.tight_layout()
 fig.savefig(paths.FIGURES / "sec5_1_trpo_convergence.png", dpi=120)
 
@@ -72,13 +79,22 @@ fig.savefig(paths.FIGURES / "sec5_1_trpo_convergence.png", dpi=120)
 rows = []
 for t, r in results.items():
     e, s = r["eval"], r["summary"]
-    rows.append({"F_d (N)": t, "F_a ours (N)": e["mean_force_N"], "rel. error": e["rel_error"],
-                 "psi learned (rad)": e["psi"][0], "psi* iso-force (rad)": iso[t]["psi_rad"],
-                 "fin-track wavelength ours (cm)": e["track_wavelength_cm"],
-                 "fin-track wavelength paper (cm)": PAPER_TRACK_CM.get(t),
-                 "body wavelength ours (cm)": e["body_wavelength_cm"], "speed ours (cm/s)": e["speed_cm_s"],
-                 "iterations": s["iterations"], "train wall (s)": s["wall_s"], "5 % reached at (s)":
-                 (s["reached_5pct"] or {}).get("wall_s")})
+    rows.append(
+        {
+            "F_d (N)": t,
+            "F_a ours (N)": e["mean_force_N"],
+            "rel. error": e["rel_error"],
+            "psi learned (rad)": e["psi"][0],
+            "psi* iso-force (rad)": iso[t]["psi_rad"],
+            "fin-track wavelength ours (cm)": e["track_wavelength_cm"],
+            "fin-track wavelength paper (cm)": PAPER_TRACK_CM.get(t),
+            "body wavelength ours (cm)": e["body_wavelength_cm"],
+            "speed ours (cm/s)": e["speed_cm_s"],
+            "iterations": s["iterations"],
+            "train wall (s)": s["wall_s"],
+            "5 % reached at (s)": (s["reached_5pct"] or {}).get("wall_s"),
+        }
+    )
 table = pd.DataFrame(rows)
 table.to_csv(paths.FIGURES / "sec5_1_trpo_gaits.csv", index=False)
 table
@@ -93,11 +109,23 @@ from bcfrepl.rl.compare_sb3 import compare
 
 seeds = {"smoke": (0,), "quick": (0,), "full": (0, 1, 2)}[profile]
 budget = {"smoke": {"Pendulum-v1": 4096}, "quick": None, "full": None}[profile]
-cmp = cached("trpo_vs_sb3", {"seeds": seeds, "budget": budget},
-             lambda: compare(tasks=("Pendulum-v1",), seeds=seeds, budget_steps=budget, progress=False))
-sb3_table = pd.DataFrame([{"task": s["task"], "env steps": s["ours"]["env_steps"],
-                           "return ours": s["ours"]["median_return"], "return sb3-contrib": s["sb3-contrib"]["median_return"],
-                           "wall ours (s)": s["ours"]["median_wall_s"], "wall sb3-contrib (s)": s["sb3-contrib"]["median_wall_s"]}
-                          for s in cmp["summary"]])
+cmp = cached(
+    "trpo_vs_sb3",
+    {"seeds": seeds, "budget": budget},
+    lambda: compare(tasks=("Pendulum-v1",), seeds=seeds, budget_steps=budget, progress=False),
+)
+sb3_table = pd.DataFrame(
+    [
+        {
+            "task": s["task"],
+            "env steps": s["ours"]["env_steps"],
+            "return ours": s["ours"]["median_return"],
+            "return sb3-contrib": s["sb3-contrib"]["median_return"],
+            "wall ours (s)": s["ours"]["median_wall_s"],
+            "wall sb3-contrib (s)": s["sb3-contrib"]["median_wall_s"],
+        }
+        for s in cmp["summary"]
+    ]
+)
 (paths.FIGURES / "table_trpo_vs_sb3.md").write_text(sb3_table.round(3).to_markdown(index=False))
 sb3_table

@@ -26,6 +26,7 @@ baseline_targets_N = [1.8, 3.0]
 
 # %%
 import matplotlib
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import pandas as pd
@@ -47,6 +48,7 @@ def train_goal():
     s = train(cfg, run_dir, progress=False)
     s.pop("actor")
     return {"summary": s, "history": torch.load(run_dir / CHECKPOINT, weights_only=False)["history"]}
+
 
 goal = cached("rl_train_goal", {"config": cfg.to_dict()}, train_goal)
 goal["summary"]
@@ -72,23 +74,41 @@ rows = []
 for t in eval_targets_N:
     for f in freqs_hz:
         e = eval_run(run_dir, t, f, iso_force=False)
-        rows.append({"F_d (N)": t, "f (Hz)": f, "psi (rad)": e["psi"][0], "F_a (N)": e["mean_force_N"],
-                     "speed (cm/s)": e["speed_cm_s"], "fin-track wavelength (cm)": e["track_wavelength_cm"],
-                     "tail-beat (Hz)": e["tail_beat_hz"]})
+        rows.append(
+            {
+                "F_d (N)": t,
+                "f (Hz)": f,
+                "psi (rad)": e["psi"][0],
+                "F_a (N)": e["mean_force_N"],
+                "speed (cm/s)": e["speed_cm_s"],
+                "fin-track wavelength (cm)": e["track_wavelength_cm"],
+                "tail-beat (Hz)": e["tail_beat_hz"],
+            }
+        )
 freq_table = pd.DataFrame(rows)
 freq_table.to_csv(paths.FIGURES / "sec6_1_frequency_after_training.csv", index=False)
 freq_table
 
 # %%
-base = cached("rl_baseline", {"targets": baseline_targets_N, "profile": profile, "seed": seed},
-              lambda: run_baseline(baseline_targets_N, profile=profile, seed=seed,
-                                   out_dir=paths.CACHE / "rl_baseline", progress=False))
+base = cached(
+    "rl_baseline",
+    {"targets": baseline_targets_N, "profile": profile, "seed": seed},
+    lambda: run_baseline(
+        baseline_targets_N, profile=profile, seed=seed, out_dir=paths.CACHE / "rl_baseline", progress=False
+    ),
+)
 brows = []
 for r in base["per_target"]:
     for fc in r["frequency_change"]:
-        brows.append({"F_d (N)": r["target_N"], "policy clock x": fc["policy_clock_x"],
-                      "tail-beat (Hz)": fc["tail_beat_hz"], "F_a (N)": fc["force_N"],
-                      "train wall (s)": r["train_wall_s"]})
+        brows.append(
+            {
+                "F_d (N)": r["target_N"],
+                "policy clock x": fc["policy_clock_x"],
+                "tail-beat (Hz)": fc["tail_beat_hz"],
+                "F_a (N)": fc["force_N"],
+                "train wall (s)": r["train_wall_s"],
+            }
+        )
 baseline_table = pd.DataFrame(brows)
 baseline_table.to_csv(paths.FIGURES / "sec1_3_drl_only_baseline.csv", index=False)
 baseline_table

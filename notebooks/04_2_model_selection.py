@@ -65,16 +65,28 @@ fams = list(sel["families"])
 fig, axes = plt.subplots(1, len(fams), figsize=(5 * len(fams), 4.2), sharey=True)
 for ax, fam in zip(np.atleast_1d(axes), fams):
     d = archive[archive["family"] == fam]
-    ax.scatter(d["force_residual"].clip(upper=1.5), d["speed_residual"].clip(upper=1.5), s=4, c="0.75",
-               label="evaluated")
+    ax.scatter(
+        d["force_residual"].clip(upper=1.5), d["speed_residual"].clip(upper=1.5), s=4, c="0.75", label="evaluated"
+    )
     fr = sel_mod.pareto_front(d)
     ax.step(fr["force_residual"], fr["speed_residual"], where="post", color="C3", label="Pareto front")
     for c, m in zip([c for c in sel["candidates"] if c["family"] == fam], ("o", "s")):
-        ax.plot(c["fit"]["force_residual"], c["fit"]["speed_residual"], m, mfc="none", mec="k", ms=9,
-                label=f"optimum: {c['fit_set']}")
+        ax.plot(
+            c["fit"]["force_residual"],
+            c["fit"]["speed_residual"],
+            m,
+            mfc="none",
+            mec="k",
+            ms=9,
+            label=f"optimum: {c['fit_set']}",
+        )
     ax.plot(0, 0, "*", color="C1", ms=12, label="paper")
-    ax.set(title=sel["families"][fam]["label"], xlabel="force residual (rms, relative)", xlim=(-0.02, 1.0),
-           ylim=(-0.02, 1.05))
+    ax.set(
+        title=sel["families"][fam]["label"],
+        xlabel="force residual (rms, relative)",
+        xlim=(-0.02, 1.0),
+        ylim=(-0.02, 1.05),
+    )
     ax.grid(alpha=0.3)
 np.atleast_1d(axes)[0].set_ylabel("speed residual (relative)")
 np.atleast_1d(axes)[0].legend(fontsize=8)
@@ -94,8 +106,9 @@ table.to_csv(paths.FIGURES / "table_model_selection.csv", index=False)
 table.round(3)
 
 # %%
-params = pd.DataFrame([{"model": c["name"], **{k: round(v, 4) for k, v in c["fitted"].items()}}
-                       for c in sel["candidates"]]).set_index("model")
+params = pd.DataFrame(
+    [{"model": c["name"], **{k: round(v, 4) for k, v in c["fitted"].items()}} for c in sel["candidates"]]
+).set_index("model")
 params.to_csv(paths.FIGURES / "table_model_selection_parameters.csv")
 params
 
@@ -137,11 +150,18 @@ fig.tight_layout()
 fig.savefig(paths.FIGURES / "fig_model_selection_speed_maps.png", dpi=110)
 
 # %%
-phys = pd.DataFrame([{"model": c["name"],
-                      **{f"v_1Hz {g} (cm/s)": round(v, 1) for g, v in c["physical"]["speed_1hz_cm_s"].items()},
-                      **{f"St {g}": round(v, 2) for g, v in c["physical"]["strouhal"].items()},
-                      "jumps at psi (rad)": c["physical"]["jumps_at_rad"],
-                      "bistable at psi (rad)": c["physical"]["bistable_at_rad"]} for c in sel["candidates"]])
+phys = pd.DataFrame(
+    [
+        {
+            "model": c["name"],
+            **{f"v_1Hz {g} (cm/s)": round(v, 1) for g, v in c["physical"]["speed_1hz_cm_s"].items()},
+            **{f"St {g}": round(v, 2) for g, v in c["physical"]["strouhal"].items()},
+            "jumps at psi (rad)": c["physical"]["jumps_at_rad"],
+            "bistable at psi (rad)": c["physical"]["bistable_at_rad"],
+        }
+        for c in sel["candidates"]
+    ]
+)
 phys.to_csv(paths.FIGURES / "table_model_selection_physical.csv", index=False)
 phys
 
@@ -153,8 +173,12 @@ phys
 # power cannot be reached with bounded parameters at our speed.
 
 # %%
-power = pd.DataFrame([{"model": c["name"], **{k: v for k, v in c["power"].items() if k not in ("cell", "bounds")}}
-                      for c in sel["candidates"]])
+power = pd.DataFrame(
+    [
+        {"model": c["name"], **{k: v for k, v in c["power"].items() if k not in ("cell", "bounds")}}
+        for c in sel["candidates"]
+    ]
+)
 power.to_csv(paths.FIGURES / "table_model_selection_power.csv", index=False)
 power.round(2)
 

@@ -55,23 +55,45 @@ n_map = {"smoke": 9, "quick": 33, "full": 81}[profile]
 cal = calibrate.Calibration(restarts=restarts, seed=seed)
 fit = cached("calibration_fit", {"restarts": restarts, "seed": seed}, lambda: calibrate.fit(cal, progress=False))
 committed = json.loads(calibrate.FIT_REPORT_PATH.read_text())
-free = pd.DataFrame({"parameter": fit["free"], "lower": [b[0] for b in fit["bounds"]],
-                     "upper": [b[1] for b in fit["bounds"]], "fitted (this run)": fit["best_x"],
-                     "committed (data/params)": committed["best_x"], "on a bound": fit["best_at_bound"],
-                     "reason for the bounds": fit["reasons"]})
+free = pd.DataFrame(
+    {
+        "parameter": fit["free"],
+        "lower": [b[0] for b in fit["bounds"]],
+        "upper": [b[1] for b in fit["bounds"]],
+        "fitted (this run)": fit["best_x"],
+        "committed (data/params)": committed["best_x"],
+        "on a bound": fit["best_at_bound"],
+        "reason for the bounds": fit["reasons"],
+    }
+)
 free
 
 # %%
-runs = pd.DataFrame([{"start": np.round(r["x0"], 3), "solution": np.round(r["x"], 4), "cost": r["cost"],
-                      "evaluations": r["nfev"], "status": r["message"]} for r in fit["runs"]])
-print(f"{len(runs)} restarts, spread of the solutions {np.round(fit['spread_of_solutions'], 4)}, "
-      f"{fit['wall_time_s']:.1f} s")
+runs = pd.DataFrame(
+    [
+        {
+            "start": np.round(r["x0"], 3),
+            "solution": np.round(r["x"], 4),
+            "cost": r["cost"],
+            "evaluations": r["nfev"],
+            "status": r["message"],
+        }
+        for r in fit["runs"]
+    ]
+)
+print(
+    f"{len(runs)} restarts, spread of the solutions {np.round(fit['spread_of_solutions'], 4)}, "
+    f"{fit['wall_time_s']:.1f} s"
+)
 runs
 
 # %%
-targets = pd.DataFrame([{"gait": n, "lag psi (rad)": psi, "F_d (N)": fd,
-                         "F_a fitted (N)": fd * (1 + r), "residual": f"{r:+.1%}"}
-                        for (n, psi, fd), r in zip(fit["targets"], fit["best_rel_residuals"])])
+targets = pd.DataFrame(
+    [
+        {"gait": n, "lag psi (rad)": psi, "F_d (N)": fd, "F_a fitted (N)": fd * (1 + r), "residual": f"{r:+.1%}"}
+        for (n, psi, fd), r in zip(fit["targets"], fit["best_rel_residuals"])
+    ]
+)
 targets
 
 # %% [markdown]
@@ -81,9 +103,14 @@ targets
 
 # %%
 psis = np.linspace(0.0, 1.6, n_map)
-maps = {name: cached("gait_map_shared_lag", {"params": load_params(name).digest(), "psi": psis.tolist()},
-                     lambda name=name: gait_map(psis, params=name, progress=False))
-        for name in ("uncalibrated", "calibrated")}
+maps = {
+    name: cached(
+        "gait_map_shared_lag",
+        {"params": load_params(name).digest(), "psi": psis.tolist()},
+        lambda name=name: gait_map(psis, params=name, progress=False),
+    )
+    for name in ("uncalibrated", "calibrated")
+}
 fig, ax = plt.subplots(1, 3, figsize=(16, 4.5))
 for name, df in maps.items():
     ax[0].plot(df["psi1_rad"], df["mean_force_N"], ".-", label=name)
@@ -118,8 +145,11 @@ fig.savefig(paths.FIGURES / "fig_calibration_force_speed_vs_lag.png", dpi=120)
 ng = {"smoke": 5, "quick": 13, "full": 25}[profile]
 grid = np.linspace(0.0, 1.6, ng)
 lag_sets = [(a, b, b) for a in grid for b in grid]
-pj = cached("gait_map_per_joint", {"params": load_params("calibrated").digest(), "grid": grid.tolist()},
-            lambda: flatten(evaluate([Gait.make(l) for l in lag_sets], "calibrated", swim=False)))
+pj = cached(
+    "gait_map_per_joint",
+    {"params": load_params("calibrated").digest(), "grid": grid.tolist()},
+    lambda: flatten(evaluate([Gait.make(lags) for lags in lag_sets], "calibrated", swim=False)),
+)
 Z = pj.pivot_table(index="psi2_rad", columns="psi1_rad", values="mean_force_N")
 fig, ax = plt.subplots(figsize=(6.5, 5))
 cs = ax.contourf(Z.columns, Z.index, Z.values, levels=20, cmap="viridis")
@@ -141,8 +171,10 @@ fig.savefig(paths.FIGURES / "fig_iso_force_contours.png", dpi=120)
 cm = maps["calibrated"]
 backward = cm[cm["speed_cm_s"] < 0]
 r_corr = np.corrcoef(cm["mean_thrust_N"], cm["speed_cm_s"])[0, 1]
-print(f"backward for psi in {backward['psi1_rad'].round(2).tolist()} rad; mean thrust there "
-      f"{backward['mean_thrust_N'].round(2).tolist()} N (all negative: {bool((backward['mean_thrust_N'] < 0).all())})")
+print(
+    f"backward for psi in {backward['psi1_rad'].round(2).tolist()} rad; mean thrust there "
+    f"{backward['mean_thrust_N'].round(2).tolist()} N (all negative: {bool((backward['mean_thrust_N'] < 0).all())})"
+)
 print(f"correlation of mount thrust and free speed over the map: r = {r_corr:.2f}")
 
 # %% [markdown]
@@ -150,8 +182,11 @@ print(f"correlation of mount thrust and free speed over the map: r = {r_corr:.2f
 
 # %%
 keys = None if profile != "smoke" else ["fin_fluidcoef[0]", "all_fluidcoef[3]"]
-sens = cached("sensitivity", {"params": load_params("calibrated").digest(), "keys": keys},
-              lambda: calibrate.sensitivity("calibrated", keys=keys))
+sens = cached(
+    "sensitivity",
+    {"params": load_params("calibrated").digest(), "keys": keys},
+    lambda: calibrate.sensitivity("calibrated", keys=keys),
+)
 sdf = pd.DataFrame(sens)
 pivot = sdf.pivot_table(index="parameter", columns=["output", "psi_rad"], values="rel_change").round(3)
 (paths.FIGURES / "table_sensitivity.md").write_text(pivot.to_markdown())

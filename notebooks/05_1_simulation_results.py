@@ -74,7 +74,9 @@ for row, (name, p) in enumerate(MODELS.items()):
         m = tr["midline"].window(tr["time_s"][-1] - cfg.swim_window_cycles * 1.0)
         e, n = kin.path_frame(m)
         tip = m.fin_tip_xy_m - m.fin_tip_xy_m[0]
-        ax.plot(100 * (tip @ e), 100 * (tip @ n), lw=1.5, label=f"ours: {st['one_hz'][g]['track_wavelength_cm']:.1f} cm")
+        ax.plot(
+            100 * (tip @ e), 100 * (tip @ n), lw=1.5, label=f"ours: {st['one_hz'][g]['track_wavelength_cm']:.1f} cm"
+        )
         lam = PAPER["sim_track_wavelength_cm"][g]
         ax.plot(lam * np.arange(5), np.zeros(5), "|", color="grey", ms=14, label=f"paper: {lam} cm")
         ax.set(title=f"{name}: {g}", xlabel="along the path (cm)", ylabel="across (cm)")
@@ -92,17 +94,27 @@ rows = []
 for name, st in studies.items():
     for g in GAITS:
         r = st["one_hz"][g]
-        rows.append({"model": name, "gait": g, "psi (rad)": st["psi_rad"][g],
-                     "paper wavelength (cm)": PAPER["sim_track_wavelength_cm"][g],
-                     "fin-track wavelength (cm)": r["track_wavelength_cm"], "body wavelength (cm)": r["body_wavelength_cm"],
-                     "2 pi d / psi (cm)": r["joint_lag_wavelength_cm"], "speed (cm/s)": r["speed_cm_s"]})
+        rows.append(
+            {
+                "model": name,
+                "gait": g,
+                "psi (rad)": st["psi_rad"][g],
+                "paper wavelength (cm)": PAPER["sim_track_wavelength_cm"][g],
+                "fin-track wavelength (cm)": r["track_wavelength_cm"],
+                "body wavelength (cm)": r["body_wavelength_cm"],
+                "2 pi d / psi (cm)": r["joint_lag_wavelength_cm"],
+                "speed (cm/s)": r["speed_cm_s"],
+            }
+        )
 wl = pd.DataFrame(rows)
 for name, st in studies.items():
     tw = {g: st["one_hz"][g]["track_wavelength_cm"] for g in GAITS}
     bw = {g: st["one_hz"][g]["body_wavelength_cm"] for g in GAITS}
-    print(f"{name}: fin-track ratios ang/sub {tw['anguilliform'] / tw['sub-carangiform']:.2f} (paper 0.5), "
-          f"sub/car {tw['sub-carangiform'] / tw['carangiform']:.2f} (paper 0.6); body-wavelength ratios "
-          f"{bw['anguilliform'] / bw['sub-carangiform']:.2f}, {bw['sub-carangiform'] / bw['carangiform']:.2f}")
+    print(
+        f"{name}: fin-track ratios ang/sub {tw['anguilliform'] / tw['sub-carangiform']:.2f} (paper 0.5), "
+        f"sub/car {tw['sub-carangiform'] / tw['carangiform']:.2f} (paper 0.6); body-wavelength ratios "
+        f"{bw['anguilliform'] / bw['sub-carangiform']:.2f}, {bw['sub-carangiform'] / bw['carangiform']:.2f}"
+    )
 (paths.FIGURES / "table_sec5_1_wavelengths.md").write_text(wl.round(2).to_markdown(index=False))
 wl.round(2)
 

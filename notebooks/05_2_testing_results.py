@@ -55,7 +55,9 @@ DEFAULT = default_model()  # the model bcfrepl.select chose
 # %%
 p = MODELS[DEFAULT]
 st = studies[DEFAULT]
-tr = traces([Gait.make(st["psi_rad"][g]) for g in GAITS], p, "thrust", cycles=4 if profile != "smoke" else 2, config=cfg)
+tr = traces(
+    [Gait.make(st["psi_rad"][g]) for g in GAITS], p, "thrust", cycles=4 if profile != "smoke" else 2, config=cfg
+)
 fig, axes = plt.subplots(2, 3, figsize=(16, 6.5), sharex=True)
 for j, (g, r) in enumerate(zip(GAITS, tr)):
     t, F = r["time_s"], r["mount_force_N"]
@@ -68,8 +70,12 @@ for j, (g, r) in enumerate(zip(GAITS, tr)):
     axes[0, j].set(title=f"{g} (psi = {st['psi_rad'][g]:.2f} rad)", ylabel="force (N)")
     axes[1, j].plot(t, Fc, "k-", label="F_c = sqrt(Fx^2 + Fy^2)")
     axes[1, j].axhline(Fc[last].mean(), color="k", ls="--", label=f"ours: mean {Fc[last].mean():.2f} N")
-    axes[1, j].axhline(PAPER["hw_mean_combined_force_N"][g], color="r", ls=":",
-                       label=f"paper rig: {PAPER['hw_mean_combined_force_N'][g]} N (target {PAPER_TARGETS_N[g]} N)")
+    axes[1, j].axhline(
+        PAPER["hw_mean_combined_force_N"][g],
+        color="r",
+        ls=":",
+        label=f"paper rig: {PAPER['hw_mean_combined_force_N'][g]} N (target {PAPER_TARGETS_N[g]} N)",
+    )
     axes[1, j].set(xlabel="time (s)", ylabel="combined force (N)")
     for a in axes[:, j]:
         a.grid(alpha=0.3)
@@ -81,9 +87,11 @@ fig.savefig(paths.FIGURES / "fig06c_fig07_mount_forces.png", dpi=110)
 # ## Fin tracks from overhead footage (Fig. 6b) and the wavelength ratios of Sec. 5.2
 
 # %%
-vcfg = {"smoke": SynthConfig(width_px=320, height_px=180, duration_s=2.0, settle_s=2.0, seed=seed),
-        "quick": SynthConfig(width_px=640, height_px=360, duration_s=3.0, settle_s=4.0, seed=seed),
-        "full": SynthConfig(width_px=1280, height_px=720, duration_s=4.0, settle_s=4.0, seed=seed)}[profile]
+vcfg = {
+    "smoke": SynthConfig(width_px=320, height_px=180, duration_s=2.0, settle_s=2.0, seed=seed),
+    "quick": SynthConfig(width_px=640, height_px=360, duration_s=3.0, settle_s=4.0, seed=seed),
+    "full": SynthConfig(width_px=1280, height_px=720, duration_s=4.0, settle_s=4.0, seed=seed),
+}[profile]
 
 
 def clip_result(g):
@@ -91,19 +99,32 @@ def clip_result(g):
         out = Path(d) / f"{g}.mp4"
         doc = synthesize(Gait.make(st["psi_rad"][g]), p, vcfg, out=out, progress=False)
         res = analyze_video(out, progress=False)
-        return {"video": public(res), "truth": doc["truth"],
-                "fin_track_cm": (100 * res["midline"].fin_tip_xy_m).tolist()}
+        return {
+            "video": public(res),
+            "truth": doc["truth"],
+            "fin_track_cm": (100 * res["midline"].fin_tip_xy_m).tolist(),
+        }
 
 
-clips = {g: cached("video_fin_track", {"params": p.digest(), "psi": st["psi_rad"][g], "cfg": repr(vcfg)},
-                   lambda g=g: clip_result(g)) for g in GAITS}
+clips = {
+    g: cached(
+        "video_fin_track",
+        {"params": p.digest(), "psi": st["psi_rad"][g], "cfg": repr(vcfg)},
+        lambda g=g: clip_result(g),
+    )
+    for g in GAITS
+}
 fig, axes = plt.subplots(1, 3, figsize=(16, 3.6))
 for ax, g in zip(axes, GAITS):
     xy = np.array(clips[g]["fin_track_cm"])
     ax.plot(xy[:, 0] - xy[0, 0], xy[:, 1] - xy[0, 1], "-", lw=1.2)
     v, tru = clips[g]["video"], clips[g]["truth"]
-    ax.set(title=f"{g}: video {v['track_wavelength_cm']:.1f} cm, simulation {tru['track_wavelength_cm']:.1f} cm, "
-                 f"paper hw {PAPER['hw_track_wavelength_cm'][g]:.0f} cm", xlabel="pool x (cm)", ylabel="pool y (cm)")
+    ax.set(
+        title=f"{g}: video {v['track_wavelength_cm']:.1f} cm, simulation {tru['track_wavelength_cm']:.1f} cm, "
+        f"paper hw {PAPER['hw_track_wavelength_cm'][g]:.0f} cm",
+        xlabel="pool x (cm)",
+        ylabel="pool y (cm)",
+    )
     ax.title.set_fontsize(8)
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
@@ -113,12 +134,23 @@ fig.savefig(paths.FIGURES / "fig06b_fin_tracks_video.png", dpi=110)
 # %%
 lam = {g: clips[g]["video"]["track_wavelength_cm"] for g in GAITS}
 lam_true = {g: clips[g]["truth"]["track_wavelength_cm"] for g in GAITS}
-ratios = pd.DataFrame([
-    {"ratio": "lambda_1 / lambda_2 (ang/sub)", "video": lam["anguilliform"] / lam["sub-carangiform"],
-     "simulation truth": lam_true["anguilliform"] / lam_true["sub-carangiform"], "paper hw": PAPER["hw_ratio_ang_sub"],
-     "paper sim": PAPER["sim_ratio_ang_sub"]},
-    {"ratio": "lambda_2 / lambda_3 (sub/car)", "video": lam["sub-carangiform"] / lam["carangiform"],
-     "simulation truth": lam_true["sub-carangiform"] / lam_true["carangiform"], "paper hw": PAPER["hw_ratio_sub_car"],
-     "paper sim": PAPER["sim_ratio_sub_car"]}])
+ratios = pd.DataFrame(
+    [
+        {
+            "ratio": "lambda_1 / lambda_2 (ang/sub)",
+            "video": lam["anguilliform"] / lam["sub-carangiform"],
+            "simulation truth": lam_true["anguilliform"] / lam_true["sub-carangiform"],
+            "paper hw": PAPER["hw_ratio_ang_sub"],
+            "paper sim": PAPER["sim_ratio_ang_sub"],
+        },
+        {
+            "ratio": "lambda_2 / lambda_3 (sub/car)",
+            "video": lam["sub-carangiform"] / lam["carangiform"],
+            "simulation truth": lam_true["sub-carangiform"] / lam_true["carangiform"],
+            "paper hw": PAPER["hw_ratio_sub_car"],
+            "paper sim": PAPER["sim_ratio_sub_car"],
+        },
+    ]
+)
 (paths.FIGURES / "table_sec5_2_wavelength_ratios.md").write_text(ratios.round(3).to_markdown(index=False))
 ratios.round(3)

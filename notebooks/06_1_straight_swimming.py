@@ -40,8 +40,11 @@ COLORS = GAIT_COLORS
 
 # %%
 fig, axes = plt.subplots(1, len(MODELS), figsize=(6.5 * len(MODELS), 4.5), squeeze=False)
-paper_pts = {"anguilliform": [(0.7, 12.0), (1.6, 17.0)], "sub-carangiform": [(0.7, 22.5), (1.6, 36.0)],
-             "carangiform": [(0.7, 30.0), (1.6, 45.0)]}
+paper_pts = {
+    "anguilliform": [(0.7, 12.0), (1.6, 17.0)],
+    "sub-carangiform": [(0.7, 22.5), (1.6, 36.0)],
+    "carangiform": [(0.7, 30.0), (1.6, 45.0)],
+}
 for ax, (name, st) in zip(axes[0], studies.items()):
     for g in GAITS:
         v = [r["speed_cm_s"] for r in st["by_gait"][g]["straight"]]
@@ -68,7 +71,8 @@ for name, st in studies.items():
 cot = pd.DataFrame(rows)
 (paths.FIGURES / "table1_cot.md").write_text(
     "CoT (J/m): ours beside Table 1 read x100 (the text's x1 reading is the paper column / 100)\n\n"
-    + cot.round(1).to_markdown(index=False))
+    + cot.round(1).to_markdown(index=False)
+)
 cot.round(1)
 
 # %% [markdown]

@@ -63,11 +63,14 @@ for name, st in studies.items():
         rows.append(row)
 cotu = pd.DataFrame(rows)
 (paths.FIGURES / "table1_cotu.md").write_text(
-    "CoTu (J/rad): ours beside Table 1 read x100\n\n" + cotu.round(1).to_markdown(index=False))
+    "CoTu (J/rad): ours beside Table 1 read x100\n\n" + cotu.round(1).to_markdown(index=False)
+)
 cotu.round(1)
 
 # %%
 for name, st in studies.items():
-    best = {g: max(FREQS_HZ, key=lambda f: abs(st["by_gait"][g]["turning"][FREQS_HZ.index(f)]["yaw_rate_deg_s"]))
-            for g in GAITS}
+    best = {
+        g: max(FREQS_HZ, key=lambda f: abs(st["by_gait"][g]["turning"][FREQS_HZ.index(f)]["yaw_rate_deg_s"]))
+        for g in GAITS
+    }
     print(f"{name}: frequency of the fastest turn per gait {best} (paper: sub-carangiform peaks at 1.3 Hz)")

@@ -52,8 +52,11 @@ for row, (name, p) in enumerate(MODELS.items()):
     t, F = mount["time_s"], mount["mount_force_N"]
     axes[row, 0].plot(t, F[:, 0], "b-", label=f"Fx (mean {F[t > t[-1] - 1, 0].mean():.2f} N)")
     axes[row, 0].plot(t, F[:, 1], "g--", label="Fy")
-    axes[row, 0].set(xlabel="time (s)", ylabel="force on the mount (N)",
-                     title=f"Fig. 9 left, {name}: backward gait psi = {psi_b:.2f} rad, small head")
+    axes[row, 0].set(
+        xlabel="time (s)",
+        ylabel="force on the mount (N)",
+        title=f"Fig. 9 left, {name}: backward gait psi = {psi_b:.2f} rad, small head",
+    )
     free = traces([g], p, "swim", config=cfg)[0]
     hx = free["midline"].head_xy_m
     tt = free["time_s"]
@@ -63,8 +66,11 @@ for row, (name, p) in enumerate(MODELS.items()):
     axes[row, 1].plot(tt, smooth[:, 0], "b-", label="Vx (world)")
     axes[row, 1].plot(tt, smooth[:, 1], "g--", label="Vy (world)")
     axes[row, 1].axhline(-PAPER["backward_speed_cm_s"], color="grey", ls=":", label="paper: ~8 cm/s backward")
-    axes[row, 1].set(xlabel="time (s)", ylabel="velocity (cm/s, 0.1 s mean)",
-                     title=f"Fig. 9 right: free swimming, mean speed {st['backward']['speed_cm_s']:.1f} cm/s")
+    axes[row, 1].set(
+        xlabel="time (s)",
+        ylabel="velocity (cm/s, 0.1 s mean)",
+        title=f"Fig. 9 right: free swimming, mean speed {st['backward']['speed_cm_s']:.1f} cm/s",
+    )
     for a in axes[row]:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
@@ -88,8 +94,11 @@ for ax, (mode, (psi, head)) in zip(axes, modes.items()):
     tr = traces([Gait.make(psi, 1.0, head=head)], p, "swim", cycles=int(max(times)) + 1, config=cfg)[0]
     x = [100 * np.interp(t, tr["time_s"], tr["midline"].head_xy_m[:, 0]) for t in times]
     ax.imshow(np.concatenate(ims, axis=1))
-    ax.set_title(f"{mode}: psi = {psi:.2f} rad; " + "; ".join(f"t = {t:g} s: head at x = {xi:+.0f} cm"
-                                                             for t, xi in zip(times, x)) + " (camera follows)")
+    ax.set_title(
+        f"{mode}: psi = {psi:.2f} rad; "
+        + "; ".join(f"t = {t:g} s: head at x = {xi:+.0f} cm" for t, xi in zip(times, x))
+        + " (camera follows)"
+    )
     ax.axis("off")
 fig.tight_layout()
 fig.savefig(paths.FIGURES / "fig10_free_swimming_stills.png", dpi=100)

@@ -43,11 +43,28 @@ variants = study.VARIANTS if profile != "smoke" else {k: study.VARIANTS[k] for k
 pd.set_option("display.width", 200)
 
 # %%
-df = cached("fluid_factor_table", {"variants": variants, "profile": profile},
-            lambda: study.factor_table(variants, progress=False))
-df[["variant", "gait", "speed_cm_s", "paper_speed_1hz_cm_s", "speed_vs_ref", "mean_force_N", "mean_thrust_N",
-    "head_yaw_amp_deg", "fin_lateral_velocity_rms_cm_s", "slip", "lighthill_thrust_N", "zero_thrust_speed_cm_s",
-    "balance_speed_cm_s"]].round(3)
+df = cached(
+    "fluid_factor_table",
+    {"variants": variants, "profile": profile},
+    lambda: study.factor_table(variants, progress=False),
+)
+df[
+    [
+        "variant",
+        "gait",
+        "speed_cm_s",
+        "paper_speed_1hz_cm_s",
+        "speed_vs_ref",
+        "mean_force_N",
+        "mean_thrust_N",
+        "head_yaw_amp_deg",
+        "fin_lateral_velocity_rms_cm_s",
+        "slip",
+        "lighthill_thrust_N",
+        "zero_thrust_speed_cm_s",
+        "balance_speed_cm_s",
+    ]
+].round(3)
 
 # %% [markdown]
 # ## Speed and mount force per factor (1 Hz), the paper's speed beside ours
@@ -64,7 +81,11 @@ for k, g in enumerate(study.GAIT_LAGS_RAD):
 axs[0].set_yticks(range(len(names)), names)
 axs[0].set_xlabel("free-swimming speed (cm/s); negative = backward")
 axs[1].set_xlabel("mean mount force F_a (N)")
-axs[1].axvline(1.8, color="C0", ls=":"), axs[1].axvline(3.0, color="C1", ls=":"), axs[1].axvline(4.2, color="C2", ls=":")
+(
+    axs[1].axvline(1.8, color="C0", ls=":"),
+    axs[1].axvline(3.0, color="C1", ls=":"),
+    axs[1].axvline(4.2, color="C2", ls=":"),
+)
 axs[0].legend(fontsize=7, loc="lower right")
 axs[1].legend(fontsize=7)
 axs[0].invert_yaxis()
@@ -77,8 +98,10 @@ fig.savefig(paths.FIGURES / "fig_speed_limits_factors.png", dpi=120)
 
 # %%
 if profile != "smoke":
-    sweep_variants = {k: study.VARIANTS[k] for k in ("quasi-steady (calibrated)", "EBT: full (beta 1)",
-                                                      "defensible: EBT beta 0.6 + head 0.35 kg")}
+    sweep_variants = {
+        k: study.VARIANTS[k]
+        for k in ("quasi-steady (calibrated)", "EBT: full (beta 1)", "defensible: EBT beta 0.6 + head 0.35 kg")
+    }
     sw = cached("fluid_speed_sweep", sweep_variants, lambda: study.speed_sweep(sweep_variants))
     paper = {"anguilliform": (12, 17), "sub-carangiform": (22.5, 36), "carangiform": (30, 45)}
     fig, axs = plt.subplots(1, 3, figsize=(14, 4), sharey=True)

@@ -1,4 +1,5 @@
 """Kinematics and energetics on signals whose answers are known in closed form."""
+
 import numpy as np
 import pytest
 
@@ -7,8 +8,17 @@ from bcfrepl.analysis import kinematics as kin
 from bcfrepl.params import load_params
 
 
-def travelling_wave_midline(wavelength_m=0.3, freq_hz=1.2, speed_m_s=0.2, amp_m=0.02, heading_rad=0.4, n=12,
-                            length_m=0.4, duration_s=5.0, fps=200.0):
+def travelling_wave_midline(
+    wavelength_m=0.3,
+    freq_hz=1.2,
+    speed_m_s=0.2,
+    amp_m=0.02,
+    heading_rad=0.4,
+    n=12,
+    length_m=0.4,
+    duration_s=5.0,
+    fps=200.0,
+):
     """A body of ``n`` points swimming at constant speed with y = a sin(k s - w t) along it."""
     t = np.arange(0, duration_s, 1 / fps)
     s = np.linspace(0, length_m, n)
@@ -67,8 +77,9 @@ def test_power_model_and_cot():
     np.testing.assert_allclose(en.input_power_W(tau, w, p), idle)
     tau[:] = 0.3
     w[:] = -2.0
-    expect = idle + 4 * ((0.3 / p.servo_torque_constant_Nm_per_A) ** 2 * p.servo_winding_resistance_ohm
-                         + 0.6 / p.servo_gear_efficiency)
+    expect = idle + 4 * (
+        (0.3 / p.servo_torque_constant_Nm_per_A) ** 2 * p.servo_winding_resistance_ohm + 0.6 / p.servo_gear_efficiency
+    )
     np.testing.assert_allclose(en.input_power_W(tau, w, p), expect)
     assert en.cost_of_transport_J_per_m(20.0, 25.0) == pytest.approx(80.0)
     assert en.cost_of_turning_J_per_rad(20.0, np.degrees(0.5)) == pytest.approx(40.0)

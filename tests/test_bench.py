@@ -1,5 +1,6 @@
 """`make bench`'s measurement of the dm_control task against raw MuJoCo runs and is well formed
 (the figures themselves are benchmarks, not tests)."""
+
 import math
 
 from bcfrepl.bench import bench_task_vs_raw

@@ -1,5 +1,6 @@
 """Gait map and calibration: recovery of known parameters, targets reachable, map = single runs,
 plausibility of the calibrated set, the map CLI."""
+
 import json
 import subprocess
 import sys
@@ -37,6 +38,7 @@ def test_calibrated_file_matches_its_report_and_bounds():
     assert max(abs(r) for r in report["best_rel_residuals"]) < 0.1  # the best fit is within 10 % of each target
     assert len(report["runs"]) >= 3 and max(report["spread_of_solutions"]) < 0.1  # restarts agree
     from bcfrepl.params import default_name
+
     assert load_params("default").digest() == load_params(default_name()).replace(name="default").digest()
 
 
@@ -63,12 +65,24 @@ def test_default_set_orders_its_targets_and_reports_what_it_cannot_reach():
 
 def test_map_rows_equal_the_gait_command():
     df = gait_map([0.5, 0.9], params="default", progress=False)
-    out = subprocess.run([sys.executable, "-m", "bcfrepl.cli", "gait", "--psi", "0.9", "--json"], capture_output=True,
-                         text=True, timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-m", "bcfrepl.cli", "gait", "--psi", "0.9", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     single = json.loads(out.stdout)
     row = df[np.isclose(df["psi1_rad"], 0.9)].iloc[0]
-    for k in ("mean_force_N", "mean_thrust_N", "speed_cm_s", "track_wavelength_cm", "body_wavelength_cm", "power_W",
-              "cot_J_per_m", "yaw_rate_deg_s"):
+    for k in (
+        "mean_force_N",
+        "mean_thrust_N",
+        "speed_cm_s",
+        "track_wavelength_cm",
+        "body_wavelength_cm",
+        "power_W",
+        "cot_J_per_m",
+        "yaw_rate_deg_s",
+    ):
         assert row[k] == single[k], k  # to the last digit
 
 
@@ -86,21 +100,61 @@ def test_plausibility_of_the_calibrated_set():
 
 def test_map_cli_writes_csv_parquet_and_plot(tmp_path):
     csv, pq, png = tmp_path / "m.csv", tmp_path / "m.parquet", tmp_path / "m.png"
-    p = subprocess.run([sys.executable, "-m", "bcfrepl.cli", "map", "--psi", "0.2:1.2:3", "--out", str(csv), "--plot",
-                        str(png), "--mount-only"], capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bcfrepl.cli",
+            "map",
+            "--psi",
+            "0.2:1.2:3",
+            "--out",
+            str(csv),
+            "--plot",
+            str(png),
+            "--mount-only",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
     df = pd.read_csv(csv)
     assert len(df) == 3 and {"psi1_rad", "psi2_rad", "psi3_rad", "freq_hz", "mean_force_N"} <= set(df.columns)
     assert png.stat().st_size > 10_000
-    p2 = subprocess.run([sys.executable, "-m", "bcfrepl.cli", "map", "--psi", "0.2:1.2:2", "--psi2", "0.5,1.0",
-                         "--psi3", "0.7", "--out", str(pq), "--mount-only"], capture_output=True, text=True, timeout=300)
+    p2 = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bcfrepl.cli",
+            "map",
+            "--psi",
+            "0.2:1.2:2",
+            "--psi2",
+            "0.5,1.0",
+            "--psi3",
+            "0.7",
+            "--out",
+            str(pq),
+            "--mount-only",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p2.returncode == 0, p2.stderr
     assert len(pd.read_parquet(pq)) == 4
 
 
-@pytest.mark.parametrize("args,word", [(["--psi", "0:1"], "--psi"), (["--psi", "1", "--out", "x.txt"], "--out"),
-                                       (["--psi", "1", "--freq", "0"], "--freq"),
-                                       (["--psi", "1", "--out", "/no/dir/x.csv"], "--out")])
+@pytest.mark.parametrize(
+    "args,word",
+    [
+        (["--psi", "0:1"], "--psi"),
+        (["--psi", "1", "--out", "x.txt"], "--out"),
+        (["--psi", "1", "--freq", "0"], "--freq"),
+        (["--psi", "1", "--out", "/no/dir/x.csv"], "--out"),
+    ],
+)
 def test_map_cli_bad_input(args, word):
     if "--out" not in args:
         args = args + ["--out", "x.csv"]

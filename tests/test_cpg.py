@@ -1,4 +1,5 @@
 """The CPG of eq. 9: C kernel = numpy reference; locking, transients, frequency."""
+
 import numpy as np
 import pytest
 
@@ -10,8 +11,13 @@ DT = 0.002
 
 def test_c_kernel_equals_numpy_reference():
     rng = np.random.default_rng(0)
-    a = CPG(5, psi_rad=rng.uniform(-2, 2, (5, 3)), amp_rad=rng.uniform(0, 0.5, (5, 4)),
-            offset_rad=rng.uniform(-0.3, 0.3, (5, 4)), freq_hz=rng.uniform(0.5, 2, 5))
+    a = CPG(
+        5,
+        psi_rad=rng.uniform(-2, 2, (5, 3)),
+        amp_rad=rng.uniform(0, 0.5, (5, 4)),
+        offset_rad=rng.uniform(-0.3, 0.3, (5, 4)),
+        freq_hz=rng.uniform(0.5, 2, 5),
+    )
     a.state[:] = rng.normal(size=a.state.shape)
     b = CPG(5)
     b.setpoints[:] = a.setpoints

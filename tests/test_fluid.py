@@ -1,4 +1,5 @@
 """The elongated-body reactive forces (bcfrepl.fluid): closed form, glide, work, timestep, C = numpy."""
+
 import json
 import subprocess
 import sys
@@ -32,7 +33,7 @@ def test_travelling_wave_thrust_equals_lighthill_closed_form(U):
     # (U > 0: the large-amplitude edge term needs flow leaving the edge; at U = 0 it is gated off)
     m, w, k = _wave_midline(U=U)
     mte = 5.0
-    closed = 0.25 * mte * 0.005 ** 2 * w ** 2 * (1 - (U * k / w) ** 2)
+    closed = 0.25 * mte * 0.005**2 * w**2 * (1 - (U * k / w) ** 2)
     lt = dg.lighthill_thrust(m, mte)
     assert lt["thrust_large_amp_N"] == pytest.approx(closed, rel=0.02)
     assert lt["thrust_small_amp_N"] == pytest.approx(closed, rel=0.02)
@@ -46,8 +47,9 @@ def _plugin_force(m, d):
 
 def test_c_plugin_trailing_edge_force_equals_the_formula():
     """The plugin's edge force at a given state = 1/2 m w^2 t - u w n, from numpy (no sections)."""
-    p = load_params("default", fluid_model="ebt", ebt_section_coef=0.0, head_added_mass_coef=0.0,
-                    ebt_coupling="explicit")
+    p = load_params(
+        "default", fluid_model="ebt", ebt_section_coef=0.0, head_added_mass_coef=0.0, ebt_coupling="explicit"
+    )
     m = make_model(p, "swim")
     d = mujoco.MjData(m)
     rng = np.random.default_rng(0)
@@ -98,12 +100,12 @@ def test_oscillating_in_still_fluid_gains_no_net_work():
     # vanishes, up to the time discretisation (4 % at 2 ms, 0.6 % at 0.5 ms). The quasi-steady
     # drag stays on so that the motion settles to a periodic one (without any drag the
     # servo/added-mass mode rings and the motion is not periodic).
-    W, Wabs = _work_last_cycle(load_params("default", fluid_model="ebt", ebt_trailing_edge_coef=0.0,
-                                           timestep_s=0.0005))
+    W, Wabs = _work_last_cycle(load_params("default", fluid_model="ebt", ebt_trailing_edge_coef=0.0, timestep_s=0.0005))
     assert Wabs > 0.1 and abs(W) < 0.02 * Wabs
     # the trailing edge only ever takes energy out (shed into the wake): never a net gain
-    W, Wabs = _work_last_cycle(load_params("default", fluid_model="ebt", ebt_section_coef=0.0,
-                                           head_added_mass_coef=0.0))
+    W, Wabs = _work_last_cycle(
+        load_params("default", fluid_model="ebt", ebt_section_coef=0.0, head_added_mass_coef=0.0)
+    )
     assert Wabs > 1e-3 and W <= 0
 
 
@@ -208,26 +210,48 @@ def test_towed_drag_is_quadratic_and_balance_speed_finite():
     td = dg.towed_drag("default")
     U, D = np.array(td["speeds_m_s"]), np.array(td["drag_N"])
     assert np.all(D > 0)
-    np.testing.assert_allclose(D, td["k_D_N_s2_m2"] * U ** 2, rtol=0.05)
+    np.testing.assert_allclose(D, td["k_D_N_s2_m2"] * U**2, rtol=0.05)
     m, _, _ = _wave_midline(U=0.2, a=0.03)
     ub = dg.balance_speed_cm_s(m, 5.0, td["k_D_N_s2_m2"])
     assert 0 < ub < dg.zero_thrust_speed_cm_s(m)
 
 
 def test_gait_cli_with_ebt_and_head_parameters():
-    out = subprocess.run([sys.executable, "-m", "bcfrepl.cli", "gait", "--psi", "0.6", "--fluid", "ebt",
-                          "--set", "big_head_mass_kg=0.35", "--set", "head_added_mass_coef=0.5", "--json"],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bcfrepl.cli",
+            "gait",
+            "--psi",
+            "0.6",
+            "--fluid",
+            "ebt",
+            "--set",
+            "big_head_mass_kg=0.35",
+            "--set",
+            "head_added_mass_coef=0.5",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)
     assert np.isfinite(r["speed_cm_s"]) and r["speed_cm_s"] > 5
-    bad = subprocess.run([sys.executable, "-m", "bcfrepl.cli", "gait", "--psi", "0.6", "--set", "ebt_coupling=semi"],
-                         capture_output=True, text=True, timeout=60)
+    bad = subprocess.run(
+        [sys.executable, "-m", "bcfrepl.cli", "gait", "--psi", "0.6", "--set", "ebt_coupling=semi"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode == 2 and "ebt_coupling" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
 
 
 def test_bench_runs_and_reports_both_clocks():
     from bcfrepl.fluid.bench import bench
+
     out = bench(reps=1, nsteps=50, nsim=2)
     for mount in ("thrust", "swim"):
         assert out[f"{mount}_us_per_step_quasisteady_cpu"] > 0 and out[f"{mount}_us_per_step_ebt_cpu"] > 0

@@ -6,6 +6,7 @@ is f_i = -2 rho r_j r_k |v_i| v_i - 6 beta pi r_eq v_i with r_eq = (r_x + r_y + 
 tests tow bodies at a fixed velocity and compare MuJoCo's ``qfrc_fluid`` with that formula,
 written here from the docs (not from the code under test).
 """
+
 import json
 import subprocess
 import sys
@@ -87,12 +88,31 @@ def test_inertia_model_drag_scales_with_density():
 
 
 def test_gait_cli_takes_fluid_inertia_and_rejects_an_unknown_model():
-    out = subprocess.run([sys.executable, "-m", "bcfrepl.cli", "gait", "--psi", "0.5", "--fluid", "inertia",
-                          "--set", f"fluid_density_kg_m3={DM_CONTROL_SWIMMER_DENSITY_KG_M3}", "--json"],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bcfrepl.cli",
+            "gait",
+            "--psi",
+            "0.5",
+            "--fluid",
+            "inertia",
+            "--set",
+            f"fluid_density_kg_m3={DM_CONTROL_SWIMMER_DENSITY_KG_M3}",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)
     assert np.isfinite(r["mean_force_N"]) and r["mean_force_N"] > 0.5 and np.isfinite(r["speed_cm_s"])
-    bad = subprocess.run([sys.executable, "-m", "bcfrepl.cli", "gait", "--psi", "0.5", "--fluid", "box"],
-                         capture_output=True, text=True, timeout=60)
+    bad = subprocess.run(
+        [sys.executable, "-m", "bcfrepl.cli", "gait", "--psi", "0.5", "--fluid", "box"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode == 2 and "inertia" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1

@@ -1,4 +1,5 @@
 """The gait evaluator and `bcfrepl gait`: batch = single run to the last digit; CLI contract."""
+
 import json
 import subprocess
 import sys
@@ -8,8 +9,16 @@ import pytest
 
 from bcfrepl.gaits import EvalConfig, Gait, evaluate, evaluate_one
 
-KEYS = {"mean_force_N", "mean_thrust_N", "speed_cm_s", "yaw_rate_deg_s", "body_wavelength_cm",
-        "track_wavelength_cm", "power_W", "cot_J_per_m"}
+KEYS = {
+    "mean_force_N",
+    "mean_thrust_N",
+    "speed_cm_s",
+    "yaw_rate_deg_s",
+    "body_wavelength_cm",
+    "track_wavelength_cm",
+    "power_W",
+    "cot_J_per_m",
+}
 
 
 def test_batch_equals_single_runs_bit_for_bit():
@@ -43,15 +52,26 @@ def test_cli_gait_json():
     out = json.loads(p.stdout)
     assert KEYS <= set(out)
     assert out["speed_cm_s"] > 0
-    p3 = _cli("gait", "--psi", "0.9,1.0,1.1", "--freq", "1.3", "--head", "small", "--offsets", "0,0.1,0.1,0.1", "--json")
+    p3 = _cli(
+        "gait", "--psi", "0.9,1.0,1.1", "--freq", "1.3", "--head", "small", "--offsets", "0,0.1,0.1,0.1", "--json"
+    )
     assert p3.returncode == 0 and json.loads(p3.stdout)["psi_rad"] == [0.9, 1.0, 1.1]
 
 
-@pytest.mark.parametrize("args,word", [
-    (["--psi", "abc"], "--psi"), (["--psi", "1,2"], "--psi"), (["--psi", "1", "--freq", "0"], "--freq"),
-    (["--psi", "1", "--freq", "-1"], "--freq"), (["--psi", "1", "--amp", "1.5"], "--amp"),
-    (["--psi", "1", "--head", "huge"], "--head"), (["--psi", "1", "--params", "/no/such.json"], "--params"),
-    (["--psi", "nan"], "--psi"), (["--psi", "1", "--offsets", "1,1"], "--offsets")])
+@pytest.mark.parametrize(
+    "args,word",
+    [
+        (["--psi", "abc"], "--psi"),
+        (["--psi", "1,2"], "--psi"),
+        (["--psi", "1", "--freq", "0"], "--freq"),
+        (["--psi", "1", "--freq", "-1"], "--freq"),
+        (["--psi", "1", "--amp", "1.5"], "--amp"),
+        (["--psi", "1", "--head", "huge"], "--head"),
+        (["--psi", "1", "--params", "/no/such.json"], "--params"),
+        (["--psi", "nan"], "--psi"),
+        (["--psi", "1", "--offsets", "1,1"], "--offsets"),
+    ],
+)
 def test_cli_bad_input_one_line_before_simulating(args, word):
     t0 = time.perf_counter()
     p = _cli("gait", *args)
@@ -65,17 +85,32 @@ def test_cli_bad_input_one_line_before_simulating(args, word):
 def test_fluid_and_set_reach_every_simulating_command(tmp_path):
     """--fluid ebt and --set change the physics of `gait` and of the rig's twin, and the trial
     log records the resolved parameters."""
-    runs = {fm: json.loads(_cli("gait", "--psi", "0.9", "--fluid", fm, "--json").stdout)
-            for fm in ("quasisteady", "ebt", "inertia")}
+    runs = {
+        fm: json.loads(_cli("gait", "--psi", "0.9", "--fluid", fm, "--json").stdout)
+        for fm in ("quasisteady", "ebt", "inertia")
+    }
     assert len({r["mean_force_N"] for r in runs.values()}) == 3  # three different fluid models
     base = json.loads(_cli("gait", "--psi", "0.9", "--json").stdout)
     heavy = json.loads(_cli("gait", "--psi", "0.9", "--set", "big_head_mass_kg=0.3", "--json").stdout)
     assert heavy["speed_cm_s"] != base["speed_cm_s"]
     from bcfrepl.logs import read_log
+
     for fm in ("quasisteady", "inertia"):
         out = tmp_path / f"t_{fm}.mcap"
-        p = _cli("rig", "run", "thrust", "--gait", "anguilliform", "--seconds", "2", "--fluid", fm, "--quiet",
-                 "--out", str(out))
+        p = _cli(
+            "rig",
+            "run",
+            "thrust",
+            "--gait",
+            "anguilliform",
+            "--seconds",
+            "2",
+            "--fluid",
+            fm,
+            "--quiet",
+            "--out",
+            str(out),
+        )
         assert p.returncode == 0, p.stderr
         assert f'"fluid_model": "{fm}"' in json.dumps(read_log(out).metadata)
     bad = _cli("rig", "run", "thrust", "--gait", "anguilliform", "--seconds", "1", "--set", "nope=1", "--out", str(out))

@@ -1,4 +1,5 @@
 """Trial logs: round trip, schemas, readers, CLI `bcfrepl log info|export`, standard readers (issue 4)."""
+
 from __future__ import annotations
 
 import json
@@ -8,10 +9,10 @@ import sys
 import numpy as np
 import pytest
 
+from bcfrepl import paths
 from bcfrepl.cli import main
 from bcfrepl.logs import LogError, TrialWriter, read_log
 from bcfrepl.logs import schemas as S
-from bcfrepl import paths
 
 SAMPLES = sorted((paths.DATA / "logs").glob("*.mcap"))
 
@@ -22,8 +23,18 @@ def _write(path, n=200, gap_at=None):
             t = i * 0.002 + (0.5 if gap_at is not None and i >= gap_at else 0.0)
             w.write("/mount/force", {"frame_id": "mount", "force_N": {"x": 0.01 * i, "y": -1.0, "z": 0.0}}, t)
             if i % 5 == 0:
-                w.write("/mocap/head", {"frame_id": "pool", "pose": {"position": {"x": 1.0, "y": 2.0, "z": 0.0},
-                        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}}, t, log_time_s=t + 0.015)
+                w.write(
+                    "/mocap/head",
+                    {
+                        "frame_id": "pool",
+                        "pose": {
+                            "position": {"x": 1.0, "y": 2.0, "z": 0.0},
+                            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+                        },
+                    },
+                    t,
+                    log_time_s=t + 0.015,
+                )
                 w.write("/servo/joints", {"command_rad": [0.1, 0.2, 0.3, 0.4], "measured_rad": [0.0, 0.1, 0.2, 0.3]}, t)
         w.log("INFO", "trial start", 0.0)
         w.log("ERROR", "fault: test", n * 0.002)
@@ -40,7 +51,7 @@ def test_round_trip_arrays_frames_events(tmp_path):
     m = log.arrays("/mocap/head")
     assert np.allclose(m["log_time_s"] - m["time_s"], 0.015, atol=1e-9)  # latency kept
     j = log.arrays("/servo/joints")
-    assert j["command_rad"].shape == (40, 4) and np.allclose(j["measured_rad"][0], [0, .1, .2, .3])
+    assert j["command_rad"].shape == (40, 4) and np.allclose(j["measured_rad"][0], [0, 0.1, 0.2, 0.3])
     df = log.frame("/servo/joints")
     assert {"command_rad.0", "command_rad.3", "measured_rad.3", "time_s"} <= set(df.columns)
     assert [e[1:] for e in log.events()] == [("INFO", "trial start"), ("ERROR", "fault: test")]
@@ -65,6 +76,7 @@ def test_schema_names_are_foxglove_well_known():
 
 def _raw_mcap(path, schema_name, data: bytes, topic="/weird"):
     from mcap.writer import Writer
+
     with open(path, "wb") as f:
         w = Writer(f)
         w.start()
@@ -87,9 +99,12 @@ def test_unknown_schema_names_the_topic(tmp_path, capsys):
 
 
 def test_malformed_message_names_topic_and_field(tmp_path, capsys):
-    p = _raw_mcap(tmp_path / "m.mcap", "bcfrepl.Force",
-                  json.dumps({"timestamp": {"sec": 1, "nsec": 0}, "frame_id": "mount", "force_N": {"x": 1.0}}).encode(),
-                  topic="/mount/force")
+    p = _raw_mcap(
+        tmp_path / "m.mcap",
+        "bcfrepl.Force",
+        json.dumps({"timestamp": {"sec": 1, "nsec": 0}, "frame_id": "mount", "force_N": {"x": 1.0}}).encode(),
+        topic="/mount/force",
+    )
     with pytest.raises(LogError, match=r"'/mount/force'.*force_N.y: missing"):
         read_log(p).arrays("/mount/force")
     p2 = _raw_mcap(tmp_path / "j.mcap", "bcfrepl.Force", b"{not json", topic="/mount/force")
@@ -131,6 +146,7 @@ def test_info_counts_rates_and_gaps(tmp_path, capsys):
 
 def test_export_csv(tmp_path):
     import pandas as pd
+
     p = _write(tmp_path / "e.mcap")
     out = tmp_path / "csv"
     assert main(["log", "export", str(p), "--csv", str(out)]) == 0
@@ -142,7 +158,7 @@ def test_export_csv(tmp_path):
 
 def test_sample_logs_ship_and_are_small():
     assert len(SAMPLES) >= 4, "data/logs/ should hold the sample trial logs"
-    assert sum(p.stat().st_size for p in SAMPLES) < 4 * 2 ** 20
+    assert sum(p.stat().st_size for p in SAMPLES) < 4 * 2**20
 
 
 def test_sample_log_opens_with_the_plain_mcap_reader_without_our_code():

@@ -5,6 +5,7 @@ prints each second how far it got; the parent kills it ~2.6 s in and reads the f
 Measured side by side: MCAP's default chunked writer + its seeking reader (recovers
 nothing), and our TrialWriter + read_log (everything older than ~1 s must be there).
 """
+
 from __future__ import annotations
 
 import os
@@ -23,7 +24,8 @@ CHILD = textwrap.dedent("""
     if kind == "ours":
         from bcfrepl.logs import TrialWriter
         w = TrialWriter(path, {"what": "crash test"}, epoch_s=0.0)
-        put = lambda i, t: w.write("/mount/force", {"frame_id": "mount", "force_N": {"x": float(i), "y": 0.0, "z": 0.0}}, stamp_s=t)
+        put = lambda i, t: w.write("/mount/force", {"frame_id": "mount",
+                                                    "force_N": {"x": float(i), "y": 0.0, "z": 0.0}}, stamp_s=t)
     else:
         from mcap.writer import Writer
         f = open(path, "wb"); w = Writer(f); w.start()
@@ -56,11 +58,13 @@ def _record_and_kill(kind: str, path, run_s: float = 2.6):
 def test_default_mcap_writer_loses_the_open_chunk(tmp_path):
     """The baseline the issue describes: the seeking reader recovers nothing."""
     from mcap.reader import make_reader
+
     from bcfrepl.logs import LogError, read_log
+
     path = tmp_path / "default.mcap"
     _record_and_kill("default", path)
     with open(path, "rb") as f:
-        with pytest.raises(Exception):
+        with pytest.raises(Exception):  # noqa: B017 (whatever the seeking reader raises on a cut file)
             list(make_reader(f).iter_messages())
     # and our streaming reader finds no message either: ~2.6 s of data (~1300 messages,
     # well under the 1 MiB chunk) sat in the writer's memory; not even the header (held in
@@ -77,6 +81,7 @@ def test_default_mcap_writer_loses_the_open_chunk(tmp_path):
 
 def test_trial_writer_keeps_everything_older_than_one_second(tmp_path):
     from bcfrepl.logs import read_log
+
     path = tmp_path / "ours.mcap"
     t_kill = _record_and_kill("ours", path)
     log = read_log(path)
@@ -88,6 +93,8 @@ def test_trial_writer_keeps_everything_older_than_one_second(tmp_path):
     assert n > 500
     assert (a["force_N.x"] == range(n)).all()
     lost_s = t_kill - a["time_s"][-1]
-    print(f"\nSIGKILL after {a['time_s'][-1] - a['time_s'][0]:.2f} s of recording: {n} messages recovered, "
-          f"last one {lost_s:.3f} s before the kill")
+    print(
+        f"\nSIGKILL after {a['time_s'][-1] - a['time_s'][0]:.2f} s of recording: {n} messages recovered, "
+        f"last one {lost_s:.3f} s before the kill"
+    )
     assert lost_s < 1.0

@@ -1,4 +1,5 @@
 """Every parameter of the set reaches the model (or the power model); files are checked."""
+
 import dataclasses
 import json
 
@@ -10,11 +11,31 @@ from bcfrepl.analysis import energetics
 from bcfrepl.model import make_model
 from bcfrepl.params import RobotParams, load_params
 
-_MODEL_ARRAYS = ["geom_size", "geom_pos", "body_mass", "body_inertia", "body_pos", "geom_fluid", "actuator_gainprm",
-                 "actuator_biasprm", "actuator_forcerange", "actuator_ctrlrange", "jnt_range", "dof_armature",
-                 "dof_damping", "body_ipos", "plugin_attr"]
-_POWER_FIELDS = {"electronics_power_W", "servo_supply_V", "servo_idle_current_A", "servo_torque_constant_Nm_per_A",
-                 "servo_winding_resistance_ohm", "servo_gear_efficiency"}
+_MODEL_ARRAYS = [
+    "geom_size",
+    "geom_pos",
+    "body_mass",
+    "body_inertia",
+    "body_pos",
+    "geom_fluid",
+    "actuator_gainprm",
+    "actuator_biasprm",
+    "actuator_forcerange",
+    "actuator_ctrlrange",
+    "jnt_range",
+    "dof_armature",
+    "dof_damping",
+    "body_ipos",
+    "plugin_attr",
+]
+_POWER_FIELDS = {
+    "electronics_power_W",
+    "servo_supply_V",
+    "servo_idle_current_A",
+    "servo_torque_constant_Nm_per_A",
+    "servo_winding_resistance_ohm",
+    "servo_gear_efficiency",
+}
 
 
 def _snapshot(p, mount):
@@ -39,14 +60,27 @@ def _perturbed(p, f):
         return v * 1.1 if v != 0 else 0.5
     if isinstance(v, tuple):
         return tuple(x * 1.1 + 0.01 for x in v)
-    return {"head": "small", "mount_yaw": "free", "integrator": "RK4", "fluid_model": "ebt",
-            "ebt_coupling": "explicit"}.get(f.name)
+    return {
+        "head": "small",
+        "mount_yaw": "free",
+        "integrator": "RK4",
+        "fluid_model": "ebt",
+        "ebt_coupling": "explicit",
+    }.get(f.name)
 
 
-_EBT_ONLY = {"ebt_added_mass_coef", "ebt_trailing_edge_coef", "ebt_section_coef", "head_added_mass_coef", "ebt_coupling"}
+_EBT_ONLY = {
+    "ebt_added_mass_coef",
+    "ebt_trailing_edge_coef",
+    "ebt_section_coef",
+    "head_added_mass_coef",
+    "ebt_coupling",
+}
 
 
-@pytest.mark.parametrize("field", [f for f in dataclasses.fields(RobotParams) if f.name != "name"], ids=lambda f: f.name)
+@pytest.mark.parametrize(
+    "field", [f for f in dataclasses.fields(RobotParams) if f.name != "name"], ids=lambda f: f.name
+)
 def test_every_parameter_reaches_the_model(field):
     base = load_params("uncalibrated")
     new_value = _perturbed(base, field)

@@ -1,4 +1,5 @@
 """The DRL-only baseline's servo model (bcfrepl.rl.env mode="direct"): rate-limited joint commands."""
+
 import numpy as np
 import torch
 
@@ -50,5 +51,6 @@ def test_random_direct_policies_stay_physical():
 def test_unlimited_speed_holds_the_target_as_the_command():
     env = ThrustEnv(EnvConfig(n_envs=1, servo_speed_rad_s=0.0, **DIRECT), seed=0)
     out = _step(env, env.reset(), [[0.4, -0.2, 0.0, 0.1]])
-    np.testing.assert_allclose(out["joint_cmd_rad"][0].double().numpy(),
-                               np.tile([0.4, -0.2, 0.0, 0.1], (25, 1)), atol=1e-6)
+    np.testing.assert_allclose(
+        out["joint_cmd_rad"][0].double().numpy(), np.tile([0.4, -0.2, 0.0, 0.1], (25, 1)), atol=1e-6
+    )

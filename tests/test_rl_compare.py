@@ -1,4 +1,5 @@
 """Pieces of the sb3-contrib comparison (bcfrepl.rl.compare_sb3); the comparison itself is a benchmark."""
+
 import numpy as np
 import pytest
 import torch
@@ -9,10 +10,16 @@ from bcfrepl.rl.trpo import TRPOConfig
 
 def test_gym_batch_env_collects_truncated_pendulum_episodes():
     from torchrl.collectors import Collector
+
     env = C.GymBatchEnv("Pendulum-v1", 2, seed=3)
     assert env.batch_size == torch.Size([2])
-    col = Collector(env, lambda td: td.set("action", torch.zeros(2, 1)), frames_per_batch=2 * 210,
-                    total_frames=-1, auto_register_policy_transforms=False)
+    col = Collector(
+        env,
+        lambda td: td.set("action", torch.zeros(2, 1)),
+        frames_per_batch=2 * 210,
+        total_frames=-1,
+        auto_register_policy_transforms=False,
+    )
     b = col.rollout()
     col.shutdown()
     assert b.shape == torch.Size([2, 210])
@@ -23,6 +30,7 @@ def test_gym_batch_env_collects_truncated_pendulum_episodes():
     assert not torch.allclose(b["observation"][:, 200], b["next", "observation"][:, 199])
     # seeded: env i starts from the seed + i reset of gymnasium
     import gymnasium as gym
+
     o, _ = gym.make("Pendulum-v1").reset(seed=4)
     np.testing.assert_allclose(b["observation"][1, 0].numpy(), o, atol=1e-6)
 
@@ -30,6 +38,7 @@ def test_gym_batch_env_collects_truncated_pendulum_episodes():
 def test_sb3_hyperparameters_are_ours():
     pytest.importorskip("sb3_contrib")
     from sb3_contrib import TRPO
+
     cfg = TRPOConfig(max_kl=0.002, gamma=0.97, cg_iters=7, backtrack_coeff=0.7, max_backtracks=6, vf_epochs=3)
     venv = C.ThrustVecEnv(C._trpo_env_config(n_envs=4), seed=0)
     m = TRPO("MlpPolicy", venv, seed=0, device="cpu", **C.sb3_kwargs(cfg, n_envs=4, n_steps=1))
@@ -46,6 +55,7 @@ def test_sb3_vec_env_is_the_batched_thrust_env():
     from tensordict import TensorDict
 
     from bcfrepl.rl.env import ThrustEnv
+
     ec = C._trpo_env_config(n_envs=3)
     venv, env = C.ThrustVecEnv(ec, seed=5), ThrustEnv(ec, seed=5)
     o_v, td = venv.reset(), env.reset()

@@ -1,4 +1,5 @@
 """The batched TorchRL thrust environment (bcfrepl.rl.env) against the dm_control task."""
+
 import collections.abc  # noqa: F401  (dm_control.utils.containers needs it imported)
 
 import numpy as np
@@ -7,19 +8,30 @@ import torch
 
 from bcfrepl.rl.env import EnvConfig, ThrustEnv
 
-DM_LIKE = dict(target_force_N=(1.8, 1.8), n_lags=3, control_timestep_s=0.25, episode_steps=16, warmup_s=0.0,
-               initial_lag_range_rad=(0.5, 0.5), lag_bounds_rad=(-np.pi, np.pi), lock_first_action=False)
+DM_LIKE = dict(
+    target_force_N=(1.8, 1.8),
+    n_lags=3,
+    control_timestep_s=0.25,
+    episode_steps=16,
+    warmup_s=0.0,
+    initial_lag_range_rad=(0.5, 0.5),
+    lag_bounds_rad=(-np.pi, np.pi),
+    lock_first_action=False,
+)
 
 
 def test_batched_env_agrees_with_dm_control_task_step_by_step():
     from bcfrepl import tasks
+
     env = ThrustEnv(EnvConfig(n_envs=3, **DM_LIKE))
-    dm = tasks.load("thrust", task_kwargs=dict(initial_lag_rad=0.5, n_lags=3, control_timestep_s=0.25,
-                                                time_limit_s=4.0))
+    dm = tasks.load(
+        "thrust", task_kwargs=dict(initial_lag_rad=0.5, n_lags=3, control_timestep_s=0.25, time_limit_s=4.0)
+    )
     ts = dm.reset()
     td = env.reset()
-    np.testing.assert_allclose(td["observation"][1].numpy(),
-                               np.r_[ts.observation["joint_lags"], ts.observation["target_force"]], atol=1e-6)
+    np.testing.assert_allclose(
+        td["observation"][1].numpy(), np.r_[ts.observation["joint_lags"], ts.observation["target_force"]], atol=1e-6
+    )
     rng = np.random.default_rng(0)
     rewards = []
     for k in range(16):
@@ -31,8 +43,11 @@ def test_batched_env_agrees_with_dm_control_task_step_by_step():
         out = env.step(td)["next"]
         rewards.append(ts.reward)
         assert abs(out["reward"][0, 0].item() - ts.reward) <= 1e-5 * max(1.0, abs(ts.reward)), k
-        np.testing.assert_allclose(out["observation"][0].numpy(),
-                                   np.r_[ts.observation["joint_lags"], ts.observation["target_force"]], atol=2e-5)
+        np.testing.assert_allclose(
+            out["observation"][0].numpy(),
+            np.r_[ts.observation["joint_lags"], ts.observation["target_force"]],
+            atol=2e-5,
+        )
         np.testing.assert_array_equal(out["reward"][0].numpy(), out["reward"][2].numpy())
         assert bool(out["done"][0]) == ts.last()
         td = out.clone()
@@ -43,6 +58,7 @@ def test_batched_env_agrees_with_dm_control_task_step_by_step():
 
 def test_action_is_policy_output_and_joint_commands_are_logged():
     from torchrl.envs.utils import check_env_specs
+
     env = ThrustEnv(EnvConfig(n_envs=2, control_timestep_s=0.5, episode_steps=2))
     check_env_specs(env)
     td = env.reset()
@@ -59,9 +75,14 @@ def test_action_is_policy_output_and_joint_commands_are_logged():
 def test_first_decision_at_rest_reads_steady_state_force():
     """lock_first_action + 3 cycles: F_a within 0.5 % of the gait evaluator's steady state."""
     from bcfrepl.gaits import EvalConfig, Gait, evaluate
+
     psis = np.array([0.2, 0.9, 1.5])
-    ref = np.array([r["mean_force_N"] for r in evaluate([Gait.make(p) for p in psis], None,
-                                                         EvalConfig(mount_cycles=6), swim=False)])
+    ref = np.array(
+        [
+            r["mean_force_N"]
+            for r in evaluate([Gait.make(p) for p in psis], None, EvalConfig(mount_cycles=6), swim=False)
+        ]
+    )
     env = ThrustEnv(EnvConfig(n_envs=3, log_joint_cmd=False))
     env.reset()
     td = env.reset()
@@ -72,14 +93,23 @@ def test_first_decision_at_rest_reads_steady_state_force():
 
 
 def test_goal_mode_redraws_target_for_second_decision():
-    env = ThrustEnv(EnvConfig(n_envs=8, target_force_N=(1.0, 4.0), episode_steps=2, control_timestep_s=1.0,
-                              retarget_each_step=True, log_joint_cmd=False), seed=3)
+    env = ThrustEnv(
+        EnvConfig(
+            n_envs=8,
+            target_force_N=(1.0, 4.0),
+            episode_steps=2,
+            control_timestep_s=1.0,
+            retarget_each_step=True,
+            log_joint_cmd=False,
+        ),
+        seed=3,
+    )
     td = env.reset()
     fd0 = td["observation"][:, -1].clone()
     assert float(fd0.min()) >= 1.0 and float(fd0.max()) <= 4.0 and float(fd0.std()) > 0.1
     td["action"] = torch.full((8, 1), 0.8)
     out = env.step(td)["next"]
-    r_expected = -(fd0.double() - out["force_N"][:, 0].double()) ** 2
+    r_expected = -((fd0.double() - out["force_N"][:, 0].double()) ** 2)
     np.testing.assert_allclose(out["reward"][:, 0].numpy(), r_expected.numpy(), rtol=1e-5)
     assert not torch.allclose(out["observation"][:, -1], fd0)  # the next decision sees a new F_d
 

@@ -1,11 +1,18 @@
 """The distance to the iso-force set in the 3-lag space (bcfrepl.rl.evaluate), on cases with known answers."""
+
 import time
 
 import numpy as np
 import pytest
 
-from bcfrepl.rl.evaluate import (distance_to_iso_force, eval_run, iso_force_lag, lag_force_map, mount_force_N,
-                                 nearest_iso_force_point)
+from bcfrepl.rl.evaluate import (
+    distance_to_iso_force,
+    eval_run,
+    iso_force_lag,
+    lag_force_map,
+    mount_force_N,
+    nearest_iso_force_point,
+)
 
 TARGET_N = 1.8
 N_MAP = 5  # a coarser map than the default 7: the simulator steps make the answer the same (to ~1e-4 rad)
@@ -81,6 +88,7 @@ def test_unreachable_target():
 
 def test_eval_run_reports_the_surface_for_three_lags(tmp_path):
     from bcfrepl.rl.train import config_for, train
+
     run = tmp_path / "run"
     train(config_for(TARGET_N, "smoke", seed=0, n_lags=3), run, progress=False)
     e = eval_run(run, TARGET_N)

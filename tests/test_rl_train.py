@@ -1,4 +1,5 @@
 """Training loop (bcfrepl.rl.train): determinism, resume, checkpoints; the CLI entry points."""
+
 import json
 import os
 import subprocess
@@ -57,8 +58,9 @@ def test_resume_refuses_a_different_config(tmp_path):
 def test_training_moves_the_lag_toward_the_target(tmp_path):
     """A short run from psi ~ 0 (F_a ~ 4 N) toward 2.5 N: the lag grows and the error falls."""
     # on the two-coefficient quasi-steady set, whose F_a falls steeply from psi = 0 (the learner, not the model)
-    cfg = TrainConfig.make(2.5, "quick", seed=0, n_envs=32, max_iterations=15, stop_patience=0,
-                           env_kw={"params": "calibrated"})
+    cfg = TrainConfig.make(
+        2.5, "quick", seed=0, n_envs=32, max_iterations=15, stop_patience=0, env_kw={"params": "calibrated"}
+    )
     train(cfg, tmp_path, progress=False)
     h = torch.load(tmp_path / CHECKPOINT, weights_only=False)["history"]
     assert h[0]["eval_force_N"][0] > 3.5  # it starts far above the target
@@ -69,17 +71,21 @@ def test_training_moves_the_lag_toward_the_target(tmp_path):
 
 def _cli(*args, timeout=300):
     env = dict(os.environ, MUJOCO_GL="egl")
-    return subprocess.run([sys.executable, "-m", "bcfrepl.cli", *args], capture_output=True, text=True,
-                          timeout=timeout, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "bcfrepl.cli", *args], capture_output=True, text=True, timeout=timeout, env=env
+    )
 
 
-@pytest.mark.parametrize("args,msg", [
-    (["train", "--target", "abc"], "--target"),
-    (["train", "--target=-1:2"], "--target"),
-    (["train", "--target", "2", "--profile", "huge"], "--profile"),
-    (["eval", "/nonexistent/run"], "DIR"),
-    (["sweep", "--freqs", "0"], "--freqs"),
-])
+@pytest.mark.parametrize(
+    "args,msg",
+    [
+        (["train", "--target", "abc"], "--target"),
+        (["train", "--target=-1:2"], "--target"),
+        (["train", "--target", "2", "--profile", "huge"], "--profile"),
+        (["eval", "/nonexistent/run"], "DIR"),
+        (["sweep", "--freqs", "0"], "--freqs"),
+    ],
+)
 def test_cli_rejects_bad_input_with_one_line(args, msg):
     r = _cli(*args)
     assert r.returncode == 2, r.stderr
@@ -95,8 +101,15 @@ def test_cli_train_then_eval_json(tmp_path):
     r = _cli("eval", str(run), "--freq", "1.3", "--json", "--no-iso-force")
     assert r.returncode == 0, r.stderr
     e = json.loads(r.stdout)
-    for k in ("target_N", "mean_force_N", "rel_error", "psi", "body_wavelength_cm", "track_wavelength_cm",
-              "speed_cm_s"):
+    for k in (
+        "target_N",
+        "mean_force_N",
+        "rel_error",
+        "psi",
+        "body_wavelength_cm",
+        "track_wavelength_cm",
+        "speed_cm_s",
+    ):
         assert k in e
     assert e["freq_hz"] == 1.3 and len(e["psi"]) == 3 and e["target_N"] == 2.5
     assert np.isfinite(e["mean_force_N"]) and e["mean_force_N"] > 0
@@ -106,6 +119,7 @@ def test_goal_mode_networks_see_the_target_scaled_to_its_range():
     from tensordict import TensorDict
 
     from bcfrepl.rl.train import build, config_for
+
     goal = config_for((1.5, 4.3), "smoke", seed=0, n_envs=2)
     env, actor, value, _ = build(goal)
     net = actor.module[0].module

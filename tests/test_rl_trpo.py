@@ -1,4 +1,5 @@
 """TRPO pieces (bcfrepl.rl.trpo): CG, Fisher-vector products, line search, learning a tiny problem."""
+
 import numpy as np
 import pytest
 import torch
@@ -28,14 +29,23 @@ def _tiny(obs_dim=2, act_dim=2, n=64, seed=0):
     obs = torch.randn(n, obs_dim)
     with torch.no_grad():
         d = actor.module[0](TensorDict({"observation": obs}, [n]))
-    td = TensorDict({"observation": obs, "action": d["loc"] + 0.5 * torch.randn(n, act_dim),
-                     "advantage": torch.randn(n, 1), "old_loc": d["loc"], "old_scale": d["scale"]}, [n])
+    td = TensorDict(
+        {
+            "observation": obs,
+            "action": d["loc"] + 0.5 * torch.randn(n, act_dim),
+            "advantage": torch.randn(n, 1),
+            "old_loc": d["loc"],
+            "old_scale": d["scale"],
+        },
+        [n],
+    )
     return trpo, td
 
 
 def test_fisher_vector_product_equals_hessian_of_kl():
     from torch.distributions import Independent, Normal, kl_divergence
     from torch.func import functional_call, hessian
+
     trpo, td = _tiny()
     net = trpo.actor.module[0].module  # the plain nn.Module obs -> (loc, scale)
     named = [(n, p) for n, p in net.named_parameters()]
@@ -46,7 +56,7 @@ def test_fisher_vector_product_equals_hessian_of_kl():
     def kl(vec):  # mean KL(pi_old || pi_theta), written independently of TRPOLoss
         params, i = {}, 0
         for n, p in named:
-            params[n] = vec[i:i + p.numel()].view_as(p)
+            params[n] = vec[i : i + p.numel()].view_as(p)
             i += p.numel()
         loc, scale = functional_call(net, params, (td["observation"],))
         return kl_divergence(old, Independent(Normal(loc, scale), 1)).mean()
@@ -94,10 +104,11 @@ def test_line_search_rescales_a_step_slightly_outside_the_trust_region():
         theta0 = _flat([p.detach() for p in trpo.params]).clone()
         d = g / g.norm()
 
-        def kl_at(t):
+        def kl_at(t, trpo=trpo, theta0=theta0, d=d, td=td):
             _set_flat(trpo.params, theta0 + t * d)
             with torch.no_grad():
                 return float(trpo.loss(td)["kl"])
+
         lo, hi = 0.0, 1.0
         while kl_at(hi) < 1.2 * trpo.config.max_kl:
             hi *= 2
@@ -149,15 +160,25 @@ def test_trpo_learns_a_tiny_bandit_quickly():
         def _reset(self, td=None, **kw):
             n = self.batch_size[0]
             z = torch.zeros(n, 1, dtype=torch.bool)
-            return TensorDict({"observation": torch.ones(n, 1), "done": z, "terminated": z.clone(),
-                               "truncated": z.clone()}, self.batch_size)
+            return TensorDict(
+                {"observation": torch.ones(n, 1), "done": z, "terminated": z.clone(), "truncated": z.clone()},
+                self.batch_size,
+            )
 
         def _step(self, td):
             n = self.batch_size[0]
             o = torch.ones(n, 1, dtype=torch.bool)
-            r = -(td["action"] - 1.5) ** 2
-            return TensorDict({"observation": torch.ones(n, 1), "reward": r, "done": o, "terminated": o.clone(),
-                               "truncated": torch.zeros_like(o)}, self.batch_size)
+            r = -((td["action"] - 1.5) ** 2)
+            return TensorDict(
+                {
+                    "observation": torch.ones(n, 1),
+                    "reward": r,
+                    "done": o,
+                    "terminated": o.clone(),
+                    "truncated": torch.zeros_like(o),
+                },
+                self.batch_size,
+            )
 
         def _set_seed(self, seed):
             pass

@@ -1,5 +1,6 @@
 """Model selection (bcfrepl.select): the search recovers known parameters, the selection rule, the
 held-out split, the power fit, the physical checks, and the stored study."""
+
 import json
 
 import numpy as np
@@ -17,29 +18,29 @@ def test_search_recovers_known_parameters_on_a_synthetic_target():
     # two free parameters of the quasi-steady family (fin blunt drag, Kutta lift), the targets made by a
     # known set inside the bounds: the search must find that set again (within 5 % of each range) and fit
     # its targets within 1 %
-    fam = S.Family("synthetic", "synthetic", "quasisteady",
-                   (FreeParameter("fin_fluidcoef[0]", 0.25, 2.0, "test"),
-                    FreeParameter("all_fluidcoef[3]", 0.25, 3.0, "test")))
+    fam = S.Family(
+        "synthetic",
+        "synthetic",
+        "quasisteady",
+        (FreeParameter("fin_fluidcoef[0]", 0.25, 2.0, "test"), FreeParameter("all_fluidcoef[3]", 0.25, 3.0, "test")),
+    )
     truth = np.array([0.9, 2.0])
     made = S.fit_point(fam.apply(truth))
-    targets = {"forces_N": {g: made[f"force_{g}_N"] for g in S.FORCE_TARGETS_N},
-               "speed_cm_s": made["speed_sub_cm_s"]}
+    targets = {"forces_N": {g: made[f"force_{g}_N"] for g in S.FORCE_TARGETS_N}, "speed_cm_s": made["speed_sub_cm_s"]}
     df = S.search(fam, seeds=(0,), pop_size=12, generations=5, workers=2, progress=False, targets=targets)
     x0 = S.fit_optimum(df, "forces+speed")
     pol = S.polish(fam, [x0[f.key] for f in fam.free], "forces+speed", max_evals=40, targets=targets)
     best = S.fit_optimum(pd.concat([df, pol], ignore_index=True), "forces+speed")
     assert best["all_residual"] < 0.01
     span = fam.upper - fam.lower
-    np.testing.assert_array_less(np.abs(np.array([best[f.key] for f in fam.free]) - truth),
-                                 0.05 * span)
+    np.testing.assert_array_less(np.abs(np.array([best[f.key] for f in fam.free]) - truth), 0.05 * span)
     # the archive keeps every evaluated point, with its seed and generation
     assert len(df) == 12 * 5 and set(df["seed"]) == {0} and df["generation"].max() == 4
     assert len(pol) == 40 and (pol["generation"] < 0).all()
 
 
 def test_search_is_deterministic_for_a_seed():
-    fam = S.Family("synthetic", "synthetic", "inertia",
-                   (FreeParameter("fluid_density_kg_m3", 1000.0, 5000.0, "test"),))
+    fam = S.Family("synthetic", "synthetic", "inertia", (FreeParameter("fluid_density_kg_m3", 1000.0, 5000.0, "test"),))
     a = S.search(fam, seeds=(3,), pop_size=4, generations=2, workers=1, progress=False)
     b = S.search(fam, seeds=(3,), pop_size=4, generations=2, workers=2, progress=False)
     pd.testing.assert_frame_equal(a, b)
@@ -47,15 +48,21 @@ def test_search_is_deterministic_for_a_seed():
 
 def test_pareto_front_and_fit_optima_on_a_known_archive():
     df = pd.DataFrame({"force_residual": [0.0, 0.1, 0.2, 0.05, 0.3], "speed_residual": [0.9, 0.4, 0.1, 0.95, 0.5]})
-    df["all_residual"] = np.sqrt((3 * df.force_residual ** 2 + df.speed_residual ** 2) / 4)
+    df["all_residual"] = np.sqrt((3 * df.force_residual**2 + df.speed_residual**2) / 4)
     front = S.pareto_front(df)
     assert front.index.tolist() == [0, 1, 2]  # row 3 is dominated by row 0, row 4 by row 2
     assert S.fit_optimum(df, "forces").name == 0 and S.fit_optimum(df, "forces+speed").name == 2
 
 
 def test_leave_one_out_uses_the_other_claims():
-    df = pd.DataFrame({"force_anguilliform_N": [1.8, 1.8], "force_sub-carangiform_N": [3.0, 3.3],
-                       "force_carangiform_N": [5.0, 4.2], "speed_sub_cm_s": [24.5, 24.5]})
+    df = pd.DataFrame(
+        {
+            "force_anguilliform_N": [1.8, 1.8],
+            "force_sub-carangiform_N": [3.0, 3.3],
+            "force_carangiform_N": [5.0, 4.2],
+            "speed_sub_cm_s": [24.5, 24.5],
+        }
+    )
     loo = {r["left_out"]: r for r in S.leave_one_out(df, "forces")}
     # leaving out the carangiform force, row 0 fits the rest exactly: its carangiform error is 0.8 / 4.2
     assert loo["carangiform"]["left_out_rel_error"] == pytest.approx(0.8 / 4.2)
@@ -64,9 +71,13 @@ def test_leave_one_out_uses_the_other_claims():
 
 
 # --- the held-out split, declared once ------------------------------------------------------------
-VALIDATION_CLAIMS = {"sim fin-track wavelength (cm), 1 Hz", "track wavelength ratio ang/sub",
-                     "track wavelength ratio sub/car", "speed over 0.7 - 1.6 Hz (cm/s), min",
-                     "speed over 0.7 - 1.6 Hz (cm/s), max"}
+VALIDATION_CLAIMS = {
+    "sim fin-track wavelength (cm), 1 Hz",
+    "track wavelength ratio ang/sub",
+    "track wavelength ratio sub/car",
+    "speed over 0.7 - 1.6 Hz (cm/s), min",
+    "speed over 0.7 - 1.6 Hz (cm/s), max",
+}
 
 
 @pytest.fixture(scope="module")
@@ -86,9 +97,15 @@ def test_every_claim_is_in_exactly_one_set_and_the_split_is_frozen(smoke_study):
 
 
 def test_score_counts_reproduced_and_drops_absorbed_claims():
-    rows = pd.DataFrame({"quantity": ["sim fin-track wavelength (cm), 1 Hz"] * 2 + ["max turning rate (deg/s), x"],
-                         "gait": ["anguilliform", "sub-carangiform", "anguilliform"],
-                         "paper": [10.0, 20.0, 30.0], "value": [11.0, -20.0, 100.0], "kind": ["held out"] * 3})
+    rows = pd.DataFrame(
+        {
+            "quantity": ["sim fin-track wavelength (cm), 1 Hz"] * 2 + ["max turning rate (deg/s), x"],
+            "gait": ["anguilliform", "sub-carangiform", "anguilliform"],
+            "paper": [10.0, 20.0, 30.0],
+            "value": [11.0, -20.0, 100.0],
+            "kind": ["held out"] * 3,
+        }
+    )
     a = S.score(rows, "value", "forces")
     assert a["validation"] == {"n": 2, "median_rel_error": pytest.approx(1.05), "reproduced": 1}
     assert a["test"]["reproduced"] == 0 and a["test"]["n"] == 1
@@ -99,13 +116,20 @@ def test_score_counts_reproduced_and_drops_absorbed_claims():
 # --- the rule ----------------------------------------------------------------------------------------
 def _cand(name, checks, reproduced, med=0.3, n=11):
     keys = ("forward", "order", "continuous", "strouhal")
-    return {"name": name, "checks": dict(zip(keys, checks)),
-            "validation": {"reproduced": reproduced, "median_rel_error": med, "n": n}}
+    return {
+        "name": name,
+        "checks": dict(zip(keys, checks)),
+        "validation": {"reproduced": reproduced, "median_rel_error": med, "n": n},
+    }
 
 
 def test_choose_default_prefers_passing_candidates_then_validation_score():
-    c = [_cand("a", (1, 1, 1, 1), 3), _cand("b", (1, 1, 1, 0), 9), _cand("c", (1, 1, 1, 1), 5, 0.4),
-         _cand("d", (1, 1, 1, 1), 5, 0.2)]
+    c = [
+        _cand("a", (1, 1, 1, 1), 3),
+        _cand("b", (1, 1, 1, 0), 9),
+        _cand("c", (1, 1, 1, 1), 5, 0.4),
+        _cand("d", (1, 1, 1, 1), 5, 0.2),
+    ]
     d = S.choose_default(c)
     assert d["name"] == "d" and d["all_checks_passed"]  # b scores best but fails a check
     assert "5 of 11" in d["reason"]
@@ -124,11 +148,14 @@ def test_constant_power_change_equals_resimulating_and_fit_hits_its_cell(smoke_s
     p = load_params("calibrated")
     cfg = profile_config("smoke")
     s5 = study(p.replace(servo_idle_current_A=0.3), cfg)
-    adj = S.with_constant_power(smoke_study, S._constant_power_W(p.replace(servo_idle_current_A=0.3))
-                                - S._constant_power_W(p))
+    adj = S.with_constant_power(
+        smoke_study, S._constant_power_W(p.replace(servo_idle_current_A=0.3)) - S._constant_power_W(p)
+    )
     for g in ("anguilliform", "carangiform"):
-        for a, b in zip(adj["by_gait"][g]["straight"] + adj["by_gait"][g]["turning"],
-                        s5["by_gait"][g]["straight"] + s5["by_gait"][g]["turning"]):
+        for a, b in zip(
+            adj["by_gait"][g]["straight"] + adj["by_gait"][g]["turning"],
+            s5["by_gait"][g]["straight"] + s5["by_gait"][g]["turning"],
+        ):
             for k in ("power_W", "cot_J_per_m", "cotu_J_per_rad"):
                 assert a[k] == pytest.approx(b[k], rel=1e-9)
     pw = S.fit_power(smoke_study, p)
@@ -162,11 +189,14 @@ def test_stored_selection_is_complete_and_its_presets_load():
     assert sel["default"]["name"] in names
     assert load_params("default").digest() == load_params(sel["default"]["name"]).replace(name="default").digest()
     # the default follows the declared rule from the stored candidates
-    assert S.choose_default([{k: c[k] for k in ("name", "checks", "validation")}
-                             for c in sel["candidates"]])["name"] == sel["default"]["name"]
+    assert (
+        S.choose_default([{k: c[k] for k in ("name", "checks", "validation")} for c in sel["candidates"]])["name"]
+        == sel["default"]["name"]
+    )
     archive = S.load_archive()
     assert set(archive["family"]) == set(sel["config"]["families"]) and len(archive) == sum(
-        f["n_evaluated"] for f in sel["families"].values())
+        f["n_evaluated"] for f in sel["families"].values()
+    )
     json.dumps(sel)  # plain JSON
 
 
@@ -180,13 +210,16 @@ def test_select_cli_rejects_bad_arguments(capsys):
 
 def test_docs_page_blocks_are_the_stored_study():
     page = (S.DOCS_PATH).read_text()
-    assert S.fill_blocks(page, S.markdown_blocks(S.load_selection())) == page, "run: python -c 'from bcfrepl import select; select.write_docs()'"
+    assert S.fill_blocks(page, S.markdown_blocks(S.load_selection())) == page, (
+        "run: python -c 'from bcfrepl import select; select.write_docs()'"
+    )
     with pytest.raises(KeyError, match="nope"):
         S.fill_blocks(page, {"nope": "x"})
 
 
 def test_why_column_is_computed_from_the_study(smoke_study):
     import bcfrepl.replication as R
+
     assert not hasattr(R, "CAUSES")  # no hand-written causes with typed numbers
     t = R.replication_table({"m": smoke_study})
     assert set(t["set"]) <= {"fitted", "derived", "by construction", "validation", "test"}

@@ -1,5 +1,6 @@
 """dm_control tasks: spec conformance and determinism over every registered task, the mount,
 the force sign, agreement with the batch physics core, timestep convergence."""
+
 import numpy as np
 import pytest
 
@@ -48,6 +49,7 @@ def test_determinism(name):
         rng = np.random.default_rng(seed)
         obs, rewards, _ = _rollout(env, 4, lambda k: rng.uniform(-1, 1, 3))
         return np.concatenate([np.concatenate([v.ravel() for v in o.values()]) for o in obs]), np.array(rewards)
+
     a, b, c = run(5), run(5), run(6)
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
@@ -108,7 +110,7 @@ def test_timestep_converged():
     for the three calibrated gaits and a turning gait at 1.6 Hz. (The uncalibrated set is
     bistable near psi = 0.9: from rest it can settle forward or backward, a physical
     bifurcation rather than a timestep error, so it is not used here.)"""
-    gaits = [Gait.make(0.13), Gait.make(0.58), Gait.make(0.93), Gait.make(0.58, 1.6, offsets=[0, .3, .3, .3])]
+    gaits = [Gait.make(0.13), Gait.make(0.58), Gait.make(0.93), Gait.make(0.58, 1.6, offsets=[0, 0.3, 0.3, 0.3])]
     coarse = evaluate(gaits, "calibrated")
     fine = evaluate(gaits, load_params("calibrated", timestep_s=0.0005))
     for c, f in zip(coarse, fine):
@@ -120,7 +122,7 @@ def test_timestep_converged():
 
 def test_unstable_simulation_is_flagged_not_reported():
     """implicitfast at 2 ms diverges for this turning gait: the result is NaN and flagged."""
-    g = Gait.make(0.58, 1.6, offsets=[0, .3, .3, .3])
+    g = Gait.make(0.58, 1.6, offsets=[0, 0.3, 0.3, 0.3])
     with pytest.warns(UserWarning, match="unstable"):
         r = evaluate([g], load_params("calibrated", integrator="implicitfast"))[0]
     assert r["unstable"] and np.isnan(r["speed_cm_s"]) and np.isnan(r["mean_force_N"])
@@ -146,6 +148,7 @@ def test_step_leaves_data_at_the_final_state():
     second MjData set from the state alone does not share, so only the same MjData reproduces it.)"""
     import mujoco
     from mujoco import rollout as mj_rollout
+
     env = tasks.load("thrust", task_kwargs={"random": 0, "initial_lag_rad": 0.7}, params="calibrated")
     env.reset()
     ph = env.physics
@@ -172,8 +175,11 @@ def test_last_cycle_quantities_equal_the_reference_functions(control_s, target):
     """The fused last-cycle F_a and lags equal tasks.reward's reference functions on the history,
     whether the cycle is one chunk (control step = 1 beat) or spans chunks."""
     from bcfrepl.tasks import reward
-    env = tasks.load("thrust", task_kwargs={"random": 0, "target_force_N": target, "control_timestep_s": control_s,
-                                            "time_limit_s": 10.0})
+
+    env = tasks.load(
+        "thrust",
+        task_kwargs={"random": 0, "target_force_N": target, "control_timestep_s": control_s, "time_limit_s": 10.0},
+    )
     env.reset()
     rng = np.random.default_rng(1)
     ph = env.physics

@@ -5,6 +5,7 @@ fin-track wavelength and tail-beat frequency within 5 % of the truth, body wavel
 within 10 %, wavelength ratios between gaits within 5 %. Then calibration, bad input, the
 mount, the CLI.
 """
+
 from __future__ import annotations
 
 import json
@@ -39,8 +40,9 @@ def hd_clips(tmp_path_factory):
     out = []
     for psi in LAGS:
         f = d / f"psi{psi}.mp4"
-        doc = synthesize(Gait.make(psi), "default", SynthConfig(duration_s=3.0, settle_s=3.0, seed=1), out=f,
-                         progress=False)
+        doc = synthesize(
+            Gait.make(psi), "default", SynthConfig(duration_s=3.0, settle_s=3.0, seed=1), out=f, progress=False
+        )
         out.append((f, doc["truth"]))
     return out
 
@@ -94,8 +96,13 @@ def test_silhouette_only(hd_clips):
 def test_silhouette_only_footage_without_markers_small_head(tmp_path):
     """Footage with no markers at all, the small head: body wavelength within 10 %."""
     f = tmp_path / "bare.mp4"
-    doc = synthesize(Gait.make(0.45, head="small"), "default",
-                     SynthConfig(duration_s=2.0, settle_s=2.0, seed=3, markers=False), out=f, progress=False)
+    doc = synthesize(
+        Gait.make(0.45, head="small"),
+        "default",
+        SynthConfig(duration_s=2.0, settle_s=2.0, seed=3, markers=False),
+        out=f,
+        progress=False,
+    )
     truth = doc["truth"]
     r = analyze_video(f, head_length_cm=8.0, progress=False)
     assert r["head_marker_frames"] == 0 and r["fin_marker_frames"] == 0
@@ -104,8 +111,10 @@ def test_silhouette_only_footage_without_markers_small_head(tmp_path):
     assert rel(r["body_wavelength_cm"], truth["body_wavelength_cm"]) < 0.10
     # the Midline holds the robot's stations: nose, the joints, the fin tip
     from bcfrepl.model import midline_arclength_m
-    np.testing.assert_allclose(r["midline"].arclength_m, midline_arclength_m(load_params("default", head="small")),
-                               atol=1e-9)
+
+    np.testing.assert_allclose(
+        r["midline"].arclength_m, midline_arclength_m(load_params("default", head="small")), atol=1e-9
+    )
 
 
 def test_scale_only_is_worse_than_homography_but_close(hd_clips):
@@ -143,12 +152,13 @@ def test_scale_calibration_axes():
 
 def test_checkerboard_calibration_recovers_the_mapping():
     import cv2
+
     sq_px, nx, ny = 30, 7, 5  # inner corners
     board = np.full(((ny + 3) * sq_px, (nx + 3) * sq_px), 255, np.uint8)
     for i in range(ny + 1):
         for j in range(nx + 1):
             if (i + j) % 2 == 0:
-                board[(i + 1) * sq_px:(i + 2) * sq_px, (j + 1) * sq_px:(j + 2) * sq_px] = 0
+                board[(i + 1) * sq_px : (i + 2) * sq_px, (j + 1) * sq_px : (j + 2) * sq_px] = 0
     Hwarp = np.array([[1.1, 0.05, 200], [-0.04, 1.05, 120], [2e-5, 1e-5, 1]])
     img = cv2.warpPerspective(board, Hwarp, (640, 480), borderValue=255)
     frame = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
@@ -166,8 +176,13 @@ def test_checkerboard_calibration_recovers_the_mapping():
 # --- the mount, bad input, the CLI ---------------------------------------------------------
 def test_thrust_mount_footage(tmp_path):
     f = tmp_path / "mount.mp4"
-    doc = synthesize(Gait.make(1.0), "default", SynthConfig(width_px=640, height_px=360, duration_s=2.5, settle_s=2.0,
-                                                            mount="thrust"), out=f, progress=False)
+    doc = synthesize(
+        Gait.make(1.0),
+        "default",
+        SynthConfig(width_px=640, height_px=360, duration_s=2.5, settle_s=2.0, mount="thrust"),
+        out=f,
+        progress=False,
+    )
     t = doc["truth"]
     r = analyze_video(f, progress=False)
     assert r["on_mount"] and t["on_mount"]
@@ -185,6 +200,7 @@ def _run(argv, capsys):
 
 def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     import cv2
+
     text = tmp_path / "notes.mp4"
     text.write_text("this is not a video\n" * 20)
     empty = tmp_path / "empty.avi"
@@ -205,13 +221,15 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
         fr[:, (i * 3) % 160] = (200, 160, 120)  # a moving ripple line
         w.write(fr)
     w.release()
-    cases = [([str(text), "--scale", "0.1"], "not a video"),
-             ([str(empty), "--scale", "0.1"], "empty file"),
-             ([str(cut), "--scale", "0.1"], "truncated mp4/mov without its index"),
-             ([str(water), "--scale", "0.1"], "no robot found"),
-             ([str(tmp_path / "missing.mp4"), "--scale", "0.1"], "no such file"),
-             ([str(SAMPLE), "--scale", "-2"], "--scale"),
-             ([str(SAMPLE), "--calib", str(text)], "not valid JSON")]
+    cases = [
+        ([str(text), "--scale", "0.1"], "not a video"),
+        ([str(empty), "--scale", "0.1"], "empty file"),
+        ([str(cut), "--scale", "0.1"], "truncated mp4/mov without its index"),
+        ([str(water), "--scale", "0.1"], "no robot found"),
+        ([str(tmp_path / "missing.mp4"), "--scale", "0.1"], "no such file"),
+        ([str(SAMPLE), "--scale", "-2"], "--scale"),
+        ([str(SAMPLE), "--calib", str(text)], "not valid JSON"),
+    ]
     for argv, msg in cases:
         code, out, err = _run(["video", "analyze", *argv], capsys)
         assert code == 2, (argv, err)
@@ -222,6 +240,7 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
 def _remux(src, dst, movflags):
     """Copy a clip's packets into another container (no re-encoding)."""
     import av
+
     with av.open(str(src)) as i, av.open(str(dst), "w", options={"movflags": movflags} if movflags else {}) as o:
         s = o.add_stream_from_template(i.streams.video[0])
         for pk in i.demux(i.streams.video[0]):
@@ -234,9 +253,15 @@ def _remux(src, dst, movflags):
 def test_truncated_mp4_mov_are_analysed_up_to_the_cut(tmp_path, capsys):
     """Our writer's fragmented MP4 / MOV, and a faststart MP4 (index first), cut at 60 %."""
     from bcfrepl.video.io import container_cut, iso_boxes
+
     f = tmp_path / "clip.mp4"
-    doc = synthesize(Gait.make(0.6), "default", SynthConfig(width_px=480, height_px=270, duration_s=3.0, settle_s=2.0),
-                     out=f, progress=False)
+    doc = synthesize(
+        Gait.make(0.6),
+        "default",
+        SynthConfig(width_px=480, height_px=270, duration_s=3.0, settle_s=2.0),
+        out=f,
+        progress=False,
+    )
     kinds = [k for k, _, _ in iso_boxes(f)]
     assert kinds[:2] == ["ftyp", "moov"] and "moof" in kinds  # fragmented: index first, then fragments
     fast = tmp_path / "fast.mp4"
@@ -272,8 +297,13 @@ def test_truncated_mp4_mov_are_analysed_up_to_the_cut(tmp_path, capsys):
 
 def test_truncated_avi_is_analysed_up_to_the_cut(tmp_path, capsys):
     f = tmp_path / "clip.avi"
-    synthesize(Gait.make(0.3), "default", SynthConfig(width_px=480, height_px=270, duration_s=3.0, settle_s=2.0),
-               out=f, progress=False)
+    synthesize(
+        Gait.make(0.3),
+        "default",
+        SynthConfig(width_px=480, height_px=270, duration_s=3.0, settle_s=2.0),
+        out=f,
+        progress=False,
+    )
     full = analyze_video(f, progress=False)
     data = f.read_bytes()
     cut = tmp_path / "cut.avi"
@@ -288,12 +318,22 @@ def test_truncated_avi_is_analysed_up_to_the_cut(tmp_path, capsys):
 
 def test_cli_analyze_json_overlay_and_compare(tmp_path, capsys):
     import cv2
+
     ov = tmp_path / "overlay.mp4"
     code, out, err = _run(["video", "analyze", str(SAMPLE), "--json", "--overlay", str(ov)], capsys)
     assert code == 0, err
     res = json.loads(out)
-    for k in ("tail_beat_hz", "speed_cm_s", "heading_deg", "track_wavelength_cm", "body_wavelength_cm",
-              "amplitude_cm", "frames_used", "track_wavelength_cm_std", "body_wavelength_cm_std"):
+    for k in (
+        "tail_beat_hz",
+        "speed_cm_s",
+        "heading_deg",
+        "track_wavelength_cm",
+        "body_wavelength_cm",
+        "amplitude_cm",
+        "frames_used",
+        "track_wavelength_cm_std",
+        "body_wavelength_cm_std",
+    ):
         assert k in res
     cap = cv2.VideoCapture(str(ov))
     assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == res["frames_read"]
@@ -313,14 +353,20 @@ def test_cli_analyze_json_overlay_and_compare(tmp_path, capsys):
 
 def test_cli_synth_writes_clip_and_truth(tmp_path, capsys):
     f = tmp_path / "s.mp4"
-    code, out, err = _run(["video", "synth", "--gait", "0.8", "--out", str(f), "--size", "320x180", "--duration", "1",
-                           "--settle", "0.5"], capsys)
+    code, out, err = _run(
+        ["video", "synth", "--gait", "0.8", "--out", str(f), "--size", "320x180", "--duration", "1", "--settle", "0.5"],
+        capsys,
+    )
     assert code == 0, err
     doc = json.loads(f.with_suffix(".json").read_text())
     assert doc["n_frames"] == 30 and doc["gait"]["psi_rad"] == [0.8, 0.8, 0.8]
     assert set(doc["calibration"]) >= {"image_px", "pool_cm"}
-    for bad, msg in ((["--size", "big"], "--size"), (["--gait", "x"], "--gait"), (["--mount", "wall"], "--mount"),
-                     (["--size", "321x181"], "even width and height")):
+    for bad, msg in (
+        (["--size", "big"], "--size"),
+        (["--gait", "x"], "--gait"),
+        (["--mount", "wall"], "--mount"),
+        (["--size", "321x181"], "even width and height"),
+    ):
         code, out, err = _run(["video", "synth", "--gait", "0.8", "--out", str(f), *bad], capsys)
         assert code == 2 and msg in err
 

@@ -12,6 +12,7 @@ explicit *electrical model*, declared in the parameter set (``bcfrepl.params``):
 that the output torque needs, and the mechanical power through a gearbox of efficiency eta;
 negative work is not recovered). ``table1_readings`` reports the paper's value both ways.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -27,8 +28,11 @@ def mechanical_power_W(torque_Nm: np.ndarray, joint_vel_rad_s: np.ndarray) -> np
 def input_power_W(torque_Nm: np.ndarray, joint_vel_rad_s: np.ndarray, p: RobotParams) -> np.ndarray:
     """Electrical input power of the robot at each sample (W); inputs (..., N)."""
     current = np.abs(torque_Nm) / p.servo_torque_constant_Nm_per_A
-    per_servo = (p.servo_supply_V * p.servo_idle_current_A + current ** 2 * p.servo_winding_resistance_ohm
-                 + np.abs(torque_Nm * joint_vel_rad_s) / p.servo_gear_efficiency)
+    per_servo = (
+        p.servo_supply_V * p.servo_idle_current_A
+        + current**2 * p.servo_winding_resistance_ohm
+        + np.abs(torque_Nm * joint_vel_rad_s) / p.servo_gear_efficiency
+    )
     return p.electronics_power_W + per_servo.sum(axis=-1)
 
 

@@ -7,4 +7,5 @@ from any midline time series, what limits the speed: head recoil, the fin edge's
 velocity and slope, slip, Lighthill's mean thrust, the zero-thrust speed and the
 thrust-drag balance. :mod:`bcfrepl.fluid.study` runs the factor study of notebook 07.
 """
+
 from .ebt import config_for, load_plugin, patch_mjcf, plugin_library  # noqa: F401

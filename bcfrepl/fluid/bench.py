@@ -7,6 +7,7 @@ twice: by the thread's CPU time (``time.thread_time``: what a step costs, withou
 thread waits while other processes hold the cores) and by wall clock. The figures are medians
 over the reps x gaits pairs of the ratio ebt / quasisteady, and median us per step.
 """
+
 from __future__ import annotations
 
 import statistics
@@ -24,6 +25,7 @@ def bench(reps: int = 7, nsteps: int = 5000, nsim: int = 4) -> dict:
     from ..cpg import CPG
     from ..model import make_model
     from ..params import load_params
+
     if reps < 1 or nsteps < 1 or nsim < 1:
         raise ValueError(f"bench: reps, nsteps and nsim must be >= 1, got {reps}, {nsteps}, {nsim}")
     out = {}
@@ -48,19 +50,28 @@ def bench(reps: int = 7, nsteps: int = 5000, nsim: int = 4) -> dict:
         # pairs as short as one gait (nsteps steps), so that both sides of a ratio see the same load
         for r in range(reps):
             for g in range(nsim):
-                for fm in (("quasisteady", "ebt") if (r * nsim + g) % 2 == 0 else ("ebt", "quasisteady")):
+                for fm in ("quasisteady", "ebt") if (r * nsim + g) % 2 == 0 else ("ebt", "quasisteady"):
                     m, d, s0, ctrl = setup[fm]
                     c0, w0 = time.thread_time(), time.perf_counter()
-                    roll.rollout([m], [d], s0, ctrl[g:g + 1])
+                    roll.rollout([m], [d], s0, ctrl[g : g + 1])
                     cpu[fm].append((time.thread_time() - c0) / nsteps * 1e6)
                     wall[fm].append((time.perf_counter() - w0) / nsteps * 1e6)
         rc = statistics.median(e / q for e, q in zip(cpu["ebt"], cpu["quasisteady"]))
         rw = statistics.median(e / q for e, q in zip(wall["ebt"], wall["quasisteady"]))
         qs_us, ebt_us = statistics.median(cpu["quasisteady"]), statistics.median(cpu["ebt"])
-        out.update({f"{mount}_us_per_step_quasisteady_cpu": qs_us, f"{mount}_us_per_step_ebt_cpu": ebt_us,
-                    f"{mount}_ratio_cpu": rc, f"{mount}_ratio_wall": rw})
-        print(f"  {mount:6s}: quasisteady {qs_us:.2f} us/step, ebt {ebt_us:.2f} us/step (CPU time): "
-              f"ratio {rc:.2f}x by CPU time, {rw:.2f}x by wall clock (target <= {TARGET_RATIO}x)", flush=True)
+        out.update(
+            {
+                f"{mount}_us_per_step_quasisteady_cpu": qs_us,
+                f"{mount}_us_per_step_ebt_cpu": ebt_us,
+                f"{mount}_ratio_cpu": rc,
+                f"{mount}_ratio_wall": rw,
+            }
+        )
+        print(
+            f"  {mount:6s}: quasisteady {qs_us:.2f} us/step, ebt {ebt_us:.2f} us/step (CPU time): "
+            f"ratio {rc:.2f}x by CPU time, {rw:.2f}x by wall clock (target <= {TARGET_RATIO}x)",
+            flush=True,
+        )
     out["target_ratio"] = TARGET_RATIO
     out["met"] = "yes" if all(out[f"{mt}_ratio_cpu"] <= TARGET_RATIO for mt in ("thrust", "swim")) else "no"
     return out

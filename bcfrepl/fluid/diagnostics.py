@@ -12,6 +12,7 @@ video alike) and the tail-beat frequency, and reads from the motion alone:
 * the zero-thrust speed U0 = V_lat,rms / slope_rms (where that T vanishes) and the speed at
   which T(U) balances a towed-drag curve D = k_D U^2 (:func:`towed_drag`, measured in MuJoCo).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -33,8 +34,10 @@ def head_recoil(m: kin.Midline, freq_hz: float) -> dict:
     axis = m.points_xy_m[:, 0] - m.points_xy_m[:, 1]
     yaw = np.unwrap(np.arctan2(axis[:, 1], axis[:, 0]))
     yaw = yaw - np.polyval(np.polyfit(m.time_s, yaw, 1), m.time_s)
-    return {"head_lateral_amp_cm": float(np.abs(kin.first_harmonic(lat, m.time_s, freq_hz)) * 100),
-            "head_yaw_amp_deg": float(np.degrees(np.abs(kin.first_harmonic(yaw, m.time_s, freq_hz))))}
+    return {
+        "head_lateral_amp_cm": float(np.abs(kin.first_harmonic(lat, m.time_s, freq_hz)) * 100),
+        "head_yaw_amp_deg": float(np.degrees(np.abs(kin.first_harmonic(yaw, m.time_s, freq_hz)))),
+    }
 
 
 def fin_edge(m: kin.Midline) -> dict:
@@ -45,8 +48,10 @@ def fin_edge(m: kin.Midline) -> dict:
     v = np.gradient(lat, m.time_s)
     d = m.points_xy_m[:, -2] - m.points_xy_m[:, -1]  # tip -> root: points forward
     slope = (d @ n) / (d @ e)
-    return {"fin_lateral_velocity_rms_cm_s": float(np.sqrt(np.mean(v ** 2)) * 100),
-            "fin_slope_rms": float(np.sqrt(np.mean(slope ** 2)))}
+    return {
+        "fin_lateral_velocity_rms_cm_s": float(np.sqrt(np.mean(v**2)) * 100),
+        "fin_slope_rms": float(np.sqrt(np.mean(slope**2))),
+    }
 
 
 def slip(speed_cm_s: float, body_wavelength_cm: float, freq_hz: float) -> float:
@@ -71,9 +76,14 @@ def lighthill_thrust(m: kin.Midline, m_te_kg_m: float, u_gate_m_s: float = 0.01)
     U = float(np.mean(V @ e))
     ht = np.gradient(_detrended_across(tip, m, n), t_s)
     hx = (d @ n) / (d @ e)  # slope dh/dx of the fin, x along the path (forward)
-    small = 0.5 * m_te_kg_m * (np.mean(ht ** 2) - U ** 2 * np.mean(hx ** 2))
-    return {"thrust_large_amp_N": float(np.mean(F @ e)), "thrust_small_amp_N": float(small),
-            "speed_from_tip_m_s": U, "ht2_m2_s2": float(np.mean(ht ** 2)), "hx2": float(np.mean(hx ** 2))}
+    small = 0.5 * m_te_kg_m * (np.mean(ht**2) - U**2 * np.mean(hx**2))
+    return {
+        "thrust_large_amp_N": float(np.mean(F @ e)),
+        "thrust_small_amp_N": float(small),
+        "speed_from_tip_m_s": U,
+        "ht2_m2_s2": float(np.mean(ht**2)),
+        "hx2": float(np.mean(hx**2)),
+    }
 
 
 def zero_thrust_speed_cm_s(m: kin.Midline) -> float:
@@ -98,6 +108,7 @@ def towed_drag(params=None, speeds_m_s=(0.05, 0.1, 0.2, 0.3, 0.4)) -> dict:
 
     from ..model import make_model
     from ..params import load_params
+
     p = load_params(params).replace(fluid_model="quasisteady")
     model = make_model(p, "swim")
     d = mujoco.MjData(model)
@@ -109,7 +120,7 @@ def towed_drag(params=None, speeds_m_s=(0.05, 0.1, 0.2, 0.3, 0.4)) -> dict:
         drags.append(-float(d.qfrc_fluid[0]))
     U = np.asarray(speeds_m_s, float)
     D = np.asarray(drags)
-    k = float((D * U ** 2).sum() / (U ** 4).sum())
+    k = float((D * U**2).sum() / (U**4).sum())
     return {"speeds_m_s": U.tolist(), "drag_N": D.tolist(), "k_D_N_s2_m2": k}
 
 
@@ -117,15 +128,23 @@ def diagnose(m: kin.Midline, freq_hz: float, speed_cm_s: float, params=None, dra
     """Every diagnostic of one steady trial in one flat dict (for tables)."""
     from ..params import load_params
     from .ebt import added_mass_per_length_kg_m
+
     p = load_params(params)
     m_te = added_mass_per_length_kg_m(p.fin_span_m, p)
     drag = drag or towed_drag(p)
     bw = kin.body_wavelength(m, freq_hz)["wavelength_cm"]
     out = {**head_recoil(m, freq_hz), **fin_edge(m)}
     lt = lighthill_thrust(m, m_te)
-    out.update({"body_wavelength_cm": bw, "wave_speed_cm_s": freq_hz * bw, "slip": slip(speed_cm_s, bw, freq_hz),
-                "lighthill_thrust_N": lt["thrust_large_amp_N"], "lighthill_thrust_small_amp_N": lt["thrust_small_amp_N"],
-                "zero_thrust_speed_cm_s": zero_thrust_speed_cm_s(m),
-                "balance_speed_cm_s": balance_speed_cm_s(m, m_te, drag["k_D_N_s2_m2"]),
-                "towed_drag_k_N_s2_m2": drag["k_D_N_s2_m2"]})
+    out.update(
+        {
+            "body_wavelength_cm": bw,
+            "wave_speed_cm_s": freq_hz * bw,
+            "slip": slip(speed_cm_s, bw, freq_hz),
+            "lighthill_thrust_N": lt["thrust_large_amp_N"],
+            "lighthill_thrust_small_amp_N": lt["thrust_small_amp_N"],
+            "zero_thrust_speed_cm_s": zero_thrust_speed_cm_s(m),
+            "balance_speed_cm_s": balance_speed_cm_s(m, m_te, drag["k_D_N_s2_m2"]),
+            "towed_drag_k_N_s2_m2": drag["k_D_N_s2_m2"],
+        }
+    )
     return out

@@ -27,6 +27,7 @@ accelerations) is kept to show that the fin's added mass, ~50x its own, diverges
 :func:`reference_step` is a slow numpy implementation of the same forces (a Python
 ``mjcb_passive`` on one ``MjData``), the test oracle of the C path.
 """
+
 from __future__ import annotations
 
 import re
@@ -50,6 +51,7 @@ _LOADED: list = []
 def plugin_library(force: bool = False) -> Path:
     """Build (if stale) ``libbcfrepl_ebt.so`` beside this file; return its path."""
     from ..native import build_ext, mujoco_flags
+
     return build_ext(HERE / "ebt_plugin.c", HERE / "libbcfrepl_ebt.so", mujoco_flags(), force=force)
 
 
@@ -58,6 +60,7 @@ def load_plugin() -> None:
     if _LOADED:
         return
     import mujoco
+
     lib = plugin_library()
     mujoco.mj_loadPluginLibrary(str(lib))
     _LOADED.append(lib)
@@ -72,6 +75,7 @@ def lamb_coefficients(a: float, b: float, c: float) -> tuple[float, float, float
     def integ(s2):
         f = lambda lam: a * b * c / ((s2 + lam) * np.sqrt((a * a + lam) * (b * b + lam) * (c * c + lam)))
         return quad(f, 0, np.inf, limit=200)[0]
+
     return integ(a * a), integ(b * b), integ(c * c)
 
 
@@ -88,13 +92,17 @@ def ellipsoid_added_mass(semi_axes_m, fluid_density_kg_m3: float) -> dict:
         iz = 0.0
     else:
         iz = rho_v / 5 * (a * a - b * b) ** 2 * (be - al) / (2 * (a * a - b * b) + (a * a + b * b) * (al - be))
-    return {"surge_kg": al / (2 - al) * rho_v, "sway_kg": be / (2 - be) * rho_v, "yaw_kg_m2": float(iz),
-            "displaced_kg": rho_v}
+    return {
+        "surge_kg": al / (2 - al) * rho_v,
+        "sway_kg": be / (2 - be) * rho_v,
+        "yaw_kg_m2": float(iz),
+        "displaced_kg": rho_v,
+    }
 
 
 def added_mass_per_length_kg_m(depth_m: float, p: RobotParams) -> float:
     """Strip theory: beta rho pi d^2 / 4 for a section of depth d."""
-    return p.ebt_added_mass_coef * p.fluid_density_kg_m3 * np.pi * depth_m ** 2 / 4
+    return p.ebt_added_mass_coef * p.fluid_density_kg_m3 * np.pi * depth_m**2 / 4
 
 
 @dataclass(frozen=True)
@@ -118,11 +126,17 @@ class EbtConfig:
     implicit: bool
 
     def attributes(self) -> dict:
-        sec = " ".join(f"{s.body} {s.centre_m[0]:.12g} {s.centre_m[1]:.12g} {s.surge_kg:.12g} {s.sway_kg:.12g} "
-                       f"{s.yaw_kg_m2:.12g} 0" for s in self.sections
-                       if s.surge_kg > 0 or s.sway_kg > 0 or s.yaw_kg_m2 > 0)
-        te = (f"{self.te_body} {self.te_pos_m[0]:.12g} {self.te_pos_m[1]:.12g} {self.te_mass_kg:.12g}"
-              if self.te_mass_kg > 0 else "")
+        sec = " ".join(
+            f"{s.body} {s.centre_m[0]:.12g} {s.centre_m[1]:.12g} {s.surge_kg:.12g} {s.sway_kg:.12g} "
+            f"{s.yaw_kg_m2:.12g} 0"
+            for s in self.sections
+            if s.surge_kg > 0 or s.sway_kg > 0 or s.yaw_kg_m2 > 0
+        )
+        te = (
+            f"{self.te_body} {self.te_pos_m[0]:.12g} {self.te_pos_m[1]:.12g} {self.te_mass_kg:.12g}"
+            if self.te_mass_kg > 0
+            else ""
+        )
         return {"sections": sec, "te": te, "coupling": "implicit" if self.implicit else "explicit"}
 
 
@@ -136,19 +150,30 @@ def config_for(p: RobotParams) -> EbtConfig:
     secs = [Section("head", 1, (0.0, 0.0), k * head["surge_kg"], k * head["sway_kg"], k * head["yaw_kg_m2"])]
     ml = added_mass_per_length_kg_m(p.link_height_m, p) * p.ebt_section_coef
     for i, L in enumerate(lengths):
-        secs.append(Section(f"link{i + 1}", 2 + i, (-L / 2, 0.0), 0.0, ml * L, ml * L ** 3 / 12))
+        secs.append(Section(f"link{i + 1}", 2 + i, (-L / 2, 0.0), 0.0, ml * L, ml * L**3 / 12))
     mf = added_mass_per_length_kg_m(p.fin_span_m, p)
     ch = p.fin_chord_m
-    secs.append(Section("fin", 1 + n, (-lengths[-1] - ch / 2, 0.0), 0.0, mf * ch * p.ebt_section_coef,
-                        mf * ch ** 3 / 12 * p.ebt_section_coef))
-    return EbtConfig(tuple(secs), 1 + n, (-lengths[-1] - ch, 0.0), mf * p.ebt_trailing_edge_coef,
-                     p.ebt_coupling == "implicit")
+    secs.append(
+        Section(
+            "fin",
+            1 + n,
+            (-lengths[-1] - ch / 2, 0.0),
+            0.0,
+            mf * ch * p.ebt_section_coef,
+            mf * ch**3 / 12 * p.ebt_section_coef,
+        )
+    )
+    return EbtConfig(
+        tuple(secs), 1 + n, (-lengths[-1] - ch, 0.0), mf * p.ebt_trailing_edge_coef, p.ebt_coupling == "implicit"
+    )
 
 
 def plugin_xml(cfg: EbtConfig) -> str:
     attrs = "".join(f'<config key="{k}" value="{v}"/>' for k, v in cfg.attributes().items())
-    return (f'  <extension>\n    <plugin plugin="{PLUGIN_NAME}">\n      <instance name="ebt">{attrs}</instance>\n'
-            f'    </plugin>\n  </extension>\n')
+    return (
+        f'  <extension>\n    <plugin plugin="{PLUGIN_NAME}">\n      <instance name="ebt">{attrs}</instance>\n'
+        f"    </plugin>\n  </extension>\n"
+    )
 
 
 def patch_mjcf(xml: str, params: RobotParams, mount: str, plugin: bool = True) -> str:
@@ -161,7 +186,7 @@ def patch_mjcf(xml: str, params: RobotParams, mount: str, plugin: bool = True) -
     m = re.search(r"<compiler[^>]*/>\n", xml)
     if m is None:
         raise ValueError("patch_mjcf: no <compiler .../> element in the model")
-    return xml[:m.end()] + plugin_xml(cfg) + xml[m.end():]
+    return xml[: m.end()] + plugin_xml(cfg) + xml[m.end() :]
 
 
 # --------------------------------------------------------------------------------------
@@ -176,6 +201,7 @@ def _frame(d, body, c):
 def reactive_qfrc(m, d, cfg: EbtConfig, lam_prev: np.ndarray, qacc_prev: np.ndarray):
     """Generalized reactive force (nv,) and the new multipliers, computed as ebt_plugin.c does."""
     import mujoco
+
     nv = m.nv
     q = np.zeros(nv)
     rows, gdot, masses = [], [], []
@@ -192,7 +218,11 @@ def reactive_qfrc(m, d, cfg: EbtConfig, lam_prev: np.ndarray, qacc_prev: np.ndar
         dm = s.sway_kg - s.surge_kg
         F = dm * W * (w * t + u * n)
         q += jp[:2].T @ F + jr[2] * (-dm * u * w)
-        for mass, g, gd in ((s.surge_kg, t @ jp[:2], t @ ad), (s.sway_kg, n @ jp[:2], n @ ad), (s.yaw_kg_m2, jr[2], aw)):
+        for mass, g, gd in (
+            (s.surge_kg, t @ jp[:2], t @ ad),
+            (s.sway_kg, n @ jp[:2], n @ ad),
+            (s.yaw_kg_m2, jr[2], aw),
+        ):
             if mass > 0:
                 rows.append(g), gdot.append(gd), masses.append(mass)
     lam = np.zeros(0)
@@ -235,6 +265,7 @@ def reference_step(model, data, cfg: EbtConfig, nsteps: int, ctrl: np.ndarray, r
     """Step ``data`` (a model *without* the plugin) ``nsteps`` times with the reactive forces
     computed in numpy through ``mjcb_passive``; ``ctrl`` is (nsteps, nu); ``record(d)`` after each step."""
     import mujoco
+
     state = {"lam": np.zeros(sum((s.surge_kg > 0) + (s.sway_kg > 0) + (s.yaw_kg_m2 > 0) for s in cfg.sections))}
 
     def cb(m, d):

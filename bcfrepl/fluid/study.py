@@ -9,6 +9,7 @@ balance speed). :func:`factor_table` returns one row per (variant, gait); :func:
 the speeds over 0.7 - 1.6 Hz; :func:`calibrate_ebt` refits the calibration under the
 physically defensible EBT combination (:data:`DEFENSIBLE`) into ``data/params/calibrated_ebt.json``.
 """
+
 from __future__ import annotations
 
 import json
@@ -45,8 +46,10 @@ VARIANTS = {
     "servo torque limit 3 N m": {"servo_torque_limit_Nm": 3.0},
     "defensible: EBT beta 0.6 + head 0.35 kg": DEFENSIBLE,
     "defensible + kp 30, 3 N m": {**DEFENSIBLE, "servo_kp_Nm_per_rad": 30.0, "servo_torque_limit_Nm": 3.0},
-    "bound: very heavy head (5 kg, 0.05 kg m^2; not physical)": {"big_head_mass_kg": 5.0,
-                                                                "big_head_yaw_inertia_kg_m2": 0.05},
+    "bound: very heavy head (5 kg, 0.05 kg m^2; not physical)": {
+        "big_head_mass_kg": 5.0,
+        "big_head_yaw_inertia_kg_m2": 0.05,
+    },
 }
 
 
@@ -55,21 +58,31 @@ def _swim_midlines(p, psis, freq_hz, config: EvalConfig):
     from ..analysis import kinematics as kin
     from ..model import midline_arclength_m
     from ..sim import BatchSim
+
     sim = BatchSim(p, "swim", nsim=len(psis), nthread=config.nthread, cpg_config=config.cpg)
     sim.cpg.set(freq_hz=freq_hz, psi_rad=np.array([[x] * (p.n_joints - 1) for x in psis]))
     sim.reset()
     tr = sim.run(int(round(config.swim_cycles / freq_hz / sim.dt_s)))
     w = tr.select(tr.time_s[-1] - config.swim_window_cycles / freq_hz)
     s = np.array(midline_arclength_m(p))
-    return [kin.Midline(tr.time_s[w], tr.midline_xyz_m[j, w, :, :2], s, tr.head_xy_m[j, w]) for j in range(len(psis))], tr
+    return [
+        kin.Midline(tr.time_s[w], tr.midline_xyz_m[j, w, :, :2], s, tr.head_xy_m[j, w]) for j in range(len(psis))
+    ], tr
 
 
-def variant_rows(name: str, overrides: dict, base="calibrated", freq_hz: float = 1.0, lags=GAIT_LAGS_RAD,
-                 config: EvalConfig = EvalConfig()) -> list[dict]:
+def variant_rows(
+    name: str,
+    overrides: dict,
+    base="calibrated",
+    freq_hz: float = 1.0,
+    lags=GAIT_LAGS_RAD,
+    config: EvalConfig = EvalConfig(),
+) -> list[dict]:
     """Metrics and speed diagnostics of the gaits ``lags`` under one variant."""
     import warnings
 
     from .diagnostics import diagnose, towed_drag
+
     p = load_params(base, **overrides).replace(name=name[:40])
     gaits = list(lags)
     with warnings.catch_warnings():
@@ -79,24 +92,39 @@ def variant_rows(name: str, overrides: dict, base="calibrated", freq_hz: float =
     drag = towed_drag(p)
     rows = []
     for g, r, m, bad in zip(gaits, res, mids, tr.unstable):
-        row = {"variant": name, "gait": g, "psi_rad": lags[g], "freq_hz": freq_hz,
-               "speed_cm_s": r["speed_cm_s"], "mean_force_N": r["mean_force_N"], "mean_thrust_N": r["mean_thrust_N"],
-               "amplitude_cm": r["amplitude_cm"], "track_wavelength_cm": r["track_wavelength_cm"],
-               "power_W": r["power_W"], "unstable": bool(r["unstable"] or bad),
-               "paper_speed_1hz_cm_s": PAPER_SPEED_1HZ_CM_S[g]}
+        row = {
+            "variant": name,
+            "gait": g,
+            "psi_rad": lags[g],
+            "freq_hz": freq_hz,
+            "speed_cm_s": r["speed_cm_s"],
+            "mean_force_N": r["mean_force_N"],
+            "mean_thrust_N": r["mean_thrust_N"],
+            "amplitude_cm": r["amplitude_cm"],
+            "track_wavelength_cm": r["track_wavelength_cm"],
+            "power_W": r["power_W"],
+            "unstable": bool(r["unstable"] or bad),
+            "paper_speed_1hz_cm_s": PAPER_SPEED_1HZ_CM_S[g],
+        }
         if not row["unstable"]:
             row.update(diagnose(m, freq_hz, r["speed_cm_s"], p, drag))
         rows.append(row)
     return rows
 
 
-def factor_table(variants: dict = VARIANTS, base="calibrated", freq_hz: float = 1.0, config: EvalConfig = EvalConfig(),
-                 progress: bool = True) -> pd.DataFrame:
+def factor_table(
+    variants: dict = VARIANTS,
+    base="calibrated",
+    freq_hz: float = 1.0,
+    config: EvalConfig = EvalConfig(),
+    progress: bool = True,
+) -> pd.DataFrame:
     """One row per (variant, gait): speed, mount forces, diagnostics; plus the speed's change
     against the first variant (the reference)."""
     items = list(variants.items())
     if progress:
         from tqdm.auto import tqdm
+
         items = tqdm(items, desc="variants")
     rows = [r for name, ov in items for r in variant_rows(name, ov, base, freq_hz, config=config)]
     df = pd.DataFrame(rows)
@@ -105,10 +133,16 @@ def factor_table(variants: dict = VARIANTS, base="calibrated", freq_hz: float = 
     return df
 
 
-def speed_sweep(variants: dict, base="calibrated", freqs_hz=(0.7, 1.0, 1.3, 1.6), lags=GAIT_LAGS_RAD,
-                config: EvalConfig = EvalConfig()) -> pd.DataFrame:
+def speed_sweep(
+    variants: dict,
+    base="calibrated",
+    freqs_hz=(0.7, 1.0, 1.3, 1.6),
+    lags=GAIT_LAGS_RAD,
+    config: EvalConfig = EvalConfig(),
+) -> pd.DataFrame:
     """Free-swimming speed over frequency for each variant at the fixed gait lags."""
     import warnings
+
     rows = []
     for name, ov in variants.items():
         p = load_params(base, **ov)
@@ -118,8 +152,15 @@ def speed_sweep(variants: dict, base="calibrated", freqs_hz=(0.7, 1.0, 1.3, 1.6)
             res = evaluate(gaits, p, config)
         for gt, r in zip(gaits, res):
             g = next(k for k in lags if abs(lags[k] - gt.psi_rad[0]) < 1e-12)
-            rows.append({"variant": name, "gait": g, "freq_hz": gt.freq_hz, "speed_cm_s": r["speed_cm_s"],
-                         "mean_force_N": r["mean_force_N"]})
+            rows.append(
+                {
+                    "variant": name,
+                    "gait": g,
+                    "freq_hz": gt.freq_hz,
+                    "speed_cm_s": r["speed_cm_s"],
+                    "mean_force_N": r["mean_force_N"],
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -128,6 +169,7 @@ def calibrate_ebt(restarts: int = 4, seed: int = 0, write: bool = True, progress
     targets under :data:`DEFENSIBLE`; write ``data/params/calibrated_ebt.json`` (the default
     calibration file is left alone)."""
     from ..calibrate import CALIBRATED_BASE_OVERRIDES, Calibration, calibrated_base, fit
+
     cal = Calibration(restarts=restarts, seed=seed)
     base = calibrated_base().replace(**DEFENSIBLE)
     result = fit(cal, base=base, progress=progress)
@@ -135,12 +177,20 @@ def calibrate_ebt(restarts: int = 4, seed: int = 0, write: bool = True, progress
     if write:
         ref = load_params("uncalibrated").to_dict()
         values = {k: v for k, v in p.to_dict().items() if v != ref[k] and k != "name"}
-        doc = {"base": "uncalibrated", "name": "calibrated_ebt",
-               "provenance": {"fitted": result["free"], "targets": result["targets"],
-                              "declared": {**CALIBRATED_BASE_OVERRIDES, **DEFENSIBLE},
-                              "best_rel_residuals": result["best_rel_residuals"], "best_at_bound": result["best_at_bound"],
-                              "by": "bcfrepl.fluid.study.calibrate_ebt", "date": time.strftime("%Y-%m-%d")},
-               "values": values}
+        doc = {
+            "base": "uncalibrated",
+            "name": "calibrated_ebt",
+            "provenance": {
+                "fitted": result["free"],
+                "targets": result["targets"],
+                "declared": {**CALIBRATED_BASE_OVERRIDES, **DEFENSIBLE},
+                "best_rel_residuals": result["best_rel_residuals"],
+                "best_at_bound": result["best_at_bound"],
+                "by": "bcfrepl.fluid.study.calibrate_ebt",
+                "date": time.strftime("%Y-%m-%d"),
+            },
+            "values": values,
+        }
         CALIBRATED_EBT_PATH.parent.mkdir(parents=True, exist_ok=True)
         CALIBRATED_EBT_PATH.write_text(json.dumps(doc, indent=2) + "\n")
     return {"params": p, "fit": result}

@@ -5,6 +5,7 @@
 - reader throughput of :func:`bcfrepl.logs.read_log` + arrays;
 - the simulated twin: trial seconds per wall second with logging (``bcfrepl.rig.trials.bench``).
 """
+
 from __future__ import annotations
 
 import json
@@ -22,6 +23,7 @@ def bench(n: int = 20000, reps: int = 5) -> dict:
     from mcap.writer import Writer
 
     from .mcap_io import TrialWriter, read_log
+
     msgs = _msgs(n)
     ours, default, read = [], [], []
     with tempfile.TemporaryDirectory() as d:
@@ -41,18 +43,26 @@ def bench(n: int = 20000, reps: int = 5) -> dict:
             with open(p2, "wb") as f:
                 w2 = Writer(f)
                 w2.start()
-                cid = w2.register_channel("/mount/force", "json", w2.register_schema("bcfrepl.Force", "jsonschema", b"{}"))
+                cid = w2.register_channel(
+                    "/mount/force", "json", w2.register_schema("bcfrepl.Force", "jsonschema", b"{}")
+                )
                 for i, m in enumerate(msgs):
                     body = {"timestamp": {"sec": 0, "nsec": i}, **m}
-                    w2.add_message(cid, log_time=i, publish_time=i, data=json.dumps(body, separators=(",", ":")).encode())
+                    w2.add_message(
+                        cid, log_time=i, publish_time=i, data=json.dumps(body, separators=(",", ":")).encode()
+                    )
                 w2.finish()
             default.append(n / (time.perf_counter() - t0))
-    out = {"trialwriter_msgs_per_s": statistics.median(ours), "default_mcap_writer_msgs_per_s": statistics.median(default),
-           "read_log_arrays_msgs_per_s": statistics.median(read)}
+    out = {
+        "trialwriter_msgs_per_s": statistics.median(ours),
+        "default_mcap_writer_msgs_per_s": statistics.median(default),
+        "read_log_arrays_msgs_per_s": statistics.median(read),
+    }
     out["trialwriter_vs_default_ratio"] = out["trialwriter_msgs_per_s"] / out["default_mcap_writer_msgs_per_s"]
     for k, v in out.items():
         print(f"  {k:36s} {v:12.3g}")
     from ..rig.trials import bench as rig_bench
+
     out.update(rig_bench())
     return out
 

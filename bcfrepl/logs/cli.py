@@ -1,4 +1,5 @@
 """``bcfrepl log info FILE`` and ``bcfrepl log export FILE --csv DIR``: trial logs from the shell."""
+
 from __future__ import annotations
 
 import json
@@ -11,6 +12,7 @@ from ..errors import UsageError
 
 def cmd_info(args) -> int:
     from .mcap_io import read_log
+
     log = read_log(args.file)
     info = log.info()
     problems = log.problems()
@@ -18,22 +20,34 @@ def cmd_info(args) -> int:
         info["problems"] = problems
         print(json.dumps(info, allow_nan=True))
     else:
-        state = "complete" if info["complete"] else f"INCOMPLETE (recovered up to the cut: {info['truncation'] or 'no footer'})"
+        state = (
+            "complete"
+            if info["complete"]
+            else f"INCOMPLETE (recovered up to the cut: {info['truncation'] or 'no footer'})"
+        )
         print(f"file      {info['file']}  ({info['size_bytes'] / 1024:.1f} KiB, {state})")
-        print(f"messages  {info['messages']} over {info['duration_s']:.3f} s; metadata: {', '.join(info['metadata']) or 'none'}")
+        meta = ", ".join(info["metadata"]) or "none"
+        print(f"messages  {info['messages']} over {info['duration_s']:.3f} s; metadata: {meta}")
         md = log.metadata.get("trial", {})
         if md:
             g = md.get("gait") or {}
-            print(f"trial     {md.get('kind')} on {md.get('backend')}, gait {g.get('name')} psi {g.get('psi_rad')}, "
-                  f"f {md.get('freq_hz')} Hz, commit {md.get('commit')}")
+            print(
+                f"trial     {md.get('kind')} on {md.get('backend')}, gait {g.get('name')} psi {g.get('psi_rad')}, "
+                f"f {md.get('freq_hz')} Hz, commit {md.get('commit')}"
+            )
         end = log.metadata.get("end")
         if end:
             print(f"stop      {end.get('stop_reason')} after {end.get('duration_s', float('nan')):.2f} s")
-        print(f"{'topic':16s} {'schema':22s} {'count':>7s} {'start s':>9s} {'end s':>9s} {'rate Hz':>9s} {'max gap s':>10s} {'gaps':>5s}")
+        print(
+            f"{'topic':16s} {'schema':22s} {'count':>7s} {'start s':>9s} {'end s':>9s} {'rate Hz':>9s} "
+            f"{'max gap s':>10s} {'gaps':>5s}"
+        )
         for r in info["topics"]:
-            f = lambda k: r.get(k, math.nan)  # noqa: E731
-            print(f"{r['topic']:16s} {r['schema']:22s} {r['count']:7d} {f('start_s'):9.3f} {f('end_s'):9.3f} "
-                  f"{f('rate_hz'):9.2f} {f('max_gap_s'):10.4f} {r.get('gaps', 0):5d}")
+            f = lambda k, r=r: r.get(k, math.nan)  # noqa: E731
+            print(
+                f"{r['topic']:16s} {r['schema']:22s} {r['count']:7d} {f('start_s'):9.3f} {f('end_s'):9.3f} "
+                f"{f('rate_hz'):9.2f} {f('max_gap_s'):10.4f} {r.get('gaps', 0):5d}"
+            )
         print("gaps: intervals longer than 3x the topic's median interval")
     if problems:
         raise UsageError(problems[0] + (f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""))
@@ -42,6 +56,7 @@ def cmd_info(args) -> int:
 
 def cmd_export(args) -> int:
     from .mcap_io import read_log
+
     if not args.csv:
         raise UsageError("--csv DIR is required")
     log = read_log(args.file)

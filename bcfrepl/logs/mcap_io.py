@@ -21,6 +21,7 @@ footer was there). The files stay standard MCAP (zstd-compressed chunks, with ch
 message indexes and a summary when finished): the plain ``mcap`` reader and Foxglove open
 them without this module.
 """
+
 from __future__ import annotations
 
 import json
@@ -58,10 +59,20 @@ class TrialWriter:
     (default: the measurement time). Topics must be in :data:`schemas.TOPICS`.
     """
 
-    def __init__(self, path, metadata: dict | None = None, *, epoch_s: float | None = None,
-                 chunk_size_bytes: int = 64 * 1024, max_chunk_age_s: float = 0.25,
-                 compression: str = "zstd", fsync: bool = True, validate: bool = False):
+    def __init__(
+        self,
+        path,
+        metadata: dict | None = None,
+        *,
+        epoch_s: float | None = None,
+        chunk_size_bytes: int = 64 * 1024,
+        max_chunk_age_s: float = 0.25,
+        compression: str = "zstd",
+        fsync: bool = True,
+        validate: bool = False,
+    ):
         from mcap.writer import CompressionType, Writer
+
         self.path = Path(path)
         # integer nanoseconds: a float epoch of ~1.7e9 s would blur sub-microsecond times
         self.epoch_ns = int(round((time.time() if epoch_s is None else float(epoch_s)) * 1e6)) * 1000
@@ -73,7 +84,7 @@ class TrialWriter:
         self._w = Writer(self._f, chunk_size=chunk_size_bytes, compression=comp)
         # mcap's Writer closes chunks only by size; we also close them by age (private API,
         # pinned by the lock; tests/test_logs_crash.py fails if it goes away).
-        self._finalize = getattr(self._w, "_Writer__finalize_chunk")
+        self._finalize = self._w._Writer__finalize_chunk
         self._w.start(profile="", library="bcfrepl.logs")
         self._channels: dict[str, int] = {}
         self._last_flush = time.monotonic()
@@ -104,16 +115,18 @@ class TrialWriter:
                 raise ValueError(f"topic {topic}: {err}")
         lt = self.epoch_ns + int(round((stamp_s if log_time_s is None else log_time_s) * 1e9))
         n = self.counts.get(topic, 0)
-        self._w.add_message(cid, log_time=lt, publish_time=lt, sequence=n,
-                            data=json.dumps(body, separators=(",", ":")).encode())
+        self._w.add_message(
+            cid, log_time=lt, publish_time=lt, sequence=n, data=json.dumps(body, separators=(",", ":")).encode()
+        )
         self.counts[topic] = n + 1
         if time.monotonic() - self._last_flush >= self.max_chunk_age_s:
             self.flush()
 
     def log(self, level: str, message: str, stamp_s: float, name: str = "bcfrepl.rig") -> None:
         """An event on ``/events`` (foxglove.Log): level DEBUG | INFO | WARNING | ERROR | FATAL."""
-        self.write("/events", {"level": S.LOG_LEVELS[level], "message": message, "name": name,
-                               "file": "", "line": 0}, stamp_s)
+        self.write(
+            "/events", {"level": S.LOG_LEVELS[level], "message": message, "name": name, "file": "", "line": 0}, stamp_s
+        )
 
     def add_metadata(self, name: str, data: dict) -> None:
         """A metadata record; values are JSON-encoded (MCAP metadata maps strings to strings)."""
@@ -216,8 +229,9 @@ class TrialLog:
                 raise LogError(f"{self.path.name}: topic {topic!r}: message {i} is not valid JSON ({e.msg})") from None
             err = S.check(msg, schema)
             if err:
-                raise LogError(f"{self.path.name}: topic {topic!r}: message {i} does not match "
-                               f"{t.schema_name}: {err}") from None
+                raise LogError(
+                    f"{self.path.name}: topic {topic!r}: message {i} does not match {t.schema_name}: {err}"
+                ) from None
             out.append(msg)
         return out
 
@@ -226,8 +240,10 @@ class TrialLog:
         and every field flattened with dots (``force_N.x``); numeric lists become (n, k) arrays."""
         msgs = self.messages(topic)
         ep = self.epoch_ns
-        cols: dict[str, list] = {"time_s": [(stamp_ns(m["timestamp"]) - ep) * 1e-9 for m in msgs],
-                                 "log_time_s": [(x - ep) * 1e-9 for x in self.topics[topic].log_time_ns]}
+        cols: dict[str, list] = {
+            "time_s": [(stamp_ns(m["timestamp"]) - ep) * 1e-9 for m in msgs],
+            "log_time_s": [(x - ep) * 1e-9 for x in self.topics[topic].log_time_ns],
+        }
         for m in msgs:
             for k, v in _flatten(m):
                 if k.startswith("timestamp."):
@@ -240,12 +256,15 @@ class TrialLog:
             try:
                 out[k] = np.asarray(v, float) if k.endswith("_s") or _numeric(v) else np.asarray(v, object)
             except ValueError:
-                raise LogError(f"{self.path.name}: topic {topic!r}: field {k!r} changes length between messages") from None
+                raise LogError(
+                    f"{self.path.name}: topic {topic!r}: field {k!r} changes length between messages"
+                ) from None
         return out
 
     def frame(self, topic: str):
         """A pandas DataFrame of ``topic`` (list fields expanded into ``field.0``, ``field.1`` ...)."""
         import pandas as pd
+
         cols = {}
         for k, v in self.arrays(topic).items():
             if v.ndim == 2:
@@ -261,7 +280,10 @@ class TrialLog:
             return []
         names = {v: k for k, v in S.LOG_LEVELS.items()}
         ep = self.epoch_ns
-        return [((stamp_ns(m["timestamp"]) - ep) * 1e-9, names.get(m["level"], "?"), m["message"]) for m in self.messages("/events")]
+        return [
+            ((stamp_ns(m["timestamp"]) - ep) * 1e-9, names.get(m["level"], "?"), m["message"])
+            for m in self.messages("/events")
+        ]
 
     def problems(self) -> list[str]:
         """One line per topic the readers cannot decode (unknown schema, malformed message)."""
@@ -285,17 +307,29 @@ class TrialLog:
             if len(lt) >= 2:
                 dt = np.diff(np.sort(lt))
                 med = float(np.median(dt))
-                row.update(start_s=float(lt.min()), end_s=float(lt.max()),
-                           rate_hz=float((len(lt) - 1) / (lt.max() - lt.min())) if lt.max() > lt.min() else float("nan"),
-                           max_gap_s=float(dt.max()), gaps=int((dt > 3 * med).sum()) if med > 0 else 0)
+                row.update(
+                    start_s=float(lt.min()),
+                    end_s=float(lt.max()),
+                    rate_hz=float((len(lt) - 1) / (lt.max() - lt.min())) if lt.max() > lt.min() else float("nan"),
+                    max_gap_s=float(dt.max()),
+                    gaps=int((dt > 3 * med).sum()) if med > 0 else 0,
+                )
             elif len(lt) == 1:
-                row.update(start_s=float(lt[0]), end_s=float(lt[0]), rate_hz=float("nan"), max_gap_s=float("nan"), gaps=0)
+                row.update(
+                    start_s=float(lt[0]), end_s=float(lt[0]), rate_hz=float("nan"), max_gap_s=float("nan"), gaps=0
+                )
             rows.append(row)
         cat = np.concatenate(all_t) if all_t else np.zeros(0)
-        return {"file": str(self.path), "size_bytes": self.size_bytes, "complete": self.complete,
-                "truncation": self.truncation,
-                "duration_s": float(cat.max() - cat.min()) if cat.size else 0.0,
-                "messages": int(cat.size), "topics": rows, "metadata": sorted(self.metadata)}
+        return {
+            "file": str(self.path),
+            "size_bytes": self.size_bytes,
+            "complete": self.complete,
+            "truncation": self.truncation,
+            "duration_s": float(cat.max() - cat.min()) if cat.size else 0.0,
+            "messages": int(cat.size),
+            "topics": rows,
+            "metadata": sorted(self.metadata),
+        }
 
 
 def _numeric(v: list) -> bool:
@@ -356,8 +390,9 @@ def read_log(path) -> TrialLog:
                             sdict = json.loads(sc.data)
                         except ValueError:
                             sdict = None
-                    topics[rec.topic] = Topic(rec.topic, sc.name if sc else "", sc.encoding if sc else "",
-                                              rec.message_encoding, sdict)
+                    topics[rec.topic] = Topic(
+                        rec.topic, sc.name if sc else "", sc.encoding if sc else "", rec.message_encoding, sdict
+                    )
             elif isinstance(rec, Message):
                 ch = channels.get(rec.channel_id)
                 if ch is not None:

@@ -25,22 +25,31 @@ give every field its unit in its name.
 types (a small structural check, enough to name a malformed topic; not a full JSON
 Schema validator).
 """
+
 from __future__ import annotations
 
 import json
 
 _TIME = {
-    "type": "object", "title": "time",
+    "type": "object",
+    "title": "time",
     "description": "Measurement time (trial clock): seconds and nanoseconds",
-    "properties": {"sec": {"type": "integer", "minimum": 0},
-                   "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}},
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+    },
     "required": ["sec", "nsec"],
 }
 
 
 def _vec3(title: str, desc: str, names=("x", "y", "z")) -> dict:
-    return {"title": title, "description": desc, "type": "object",
-            "properties": {n: {"type": "number"} for n in names}, "required": list(names)}
+    return {
+        "title": title,
+        "description": desc,
+        "type": "object",
+        "properties": {n: {"type": "number"} for n in names},
+        "required": list(names),
+    }
 
 
 def _num_array(desc: str) -> dict:
@@ -55,7 +64,9 @@ POSE_IN_FRAME = {
         "timestamp": _TIME,
         "frame_id": {"type": "string", "description": "Frame of the pose"},
         "pose": {
-            "title": "foxglove.Pose", "type": "object", "description": "Position (m) and orientation",
+            "title": "foxglove.Pose",
+            "type": "object",
+            "description": "Position (m) and orientation",
             "properties": {
                 "position": _vec3("foxglove.Vector3", "Position in metres"),
                 "orientation": _vec3("foxglove.Quaternion", "Unit quaternion", ("x", "y", "z", "w")),
@@ -74,8 +85,11 @@ LOG = {
     "type": "object",
     "properties": {
         "timestamp": _TIME,
-        "level": {"title": "foxglove.LogLevel", "description": "Log level",
-                  "oneOf": [{"title": k, "const": v} for k, v in LOG_LEVELS.items()]},
+        "level": {
+            "title": "foxglove.LogLevel",
+            "description": "Log level",
+            "oneOf": [{"title": k, "const": v} for k, v in LOG_LEVELS.items()],
+        },
         "message": {"type": "string"},
         "name": {"type": "string", "description": "Process or node name"},
         "file": {"type": "string"},
@@ -86,9 +100,11 @@ LOG = {
 
 FORCE = {
     "title": "bcfrepl.Force",
-    "description": ("Force the robot exerts on the thrust mount, measured by the load cell (N). "
-                    "Frame 'mount': x forward along the robot's resting axis (positive = thrust), "
-                    "y to the robot's left, z up. Custom schema: Foxglove has no force/wrench type."),
+    "description": (
+        "Force the robot exerts on the thrust mount, measured by the load cell (N). "
+        "Frame 'mount': x forward along the robot's resting axis (positive = thrust), "
+        "y to the robot's left, z up. Custom schema: Foxglove has no force/wrench type."
+    ),
     "type": "object",
     "properties": {
         "timestamp": _TIME,
@@ -100,8 +116,10 @@ FORCE = {
 
 JOINT_STATE = {
     "title": "bcfrepl.JointState",
-    "description": ("One control tick of the servo bus: the commands sent (rad) and the angles "
-                    "read back (rad), head to tail. Joint i is the i-th yaw joint behind the head."),
+    "description": (
+        "One control tick of the servo bus: the commands sent (rad) and the angles "
+        "read back (rad), head to tail. Joint i is the i-th yaw joint behind the head."
+    ),
     "type": "object",
     "properties": {
         "timestamp": _TIME,
@@ -114,9 +132,11 @@ JOINT_STATE = {
 
 CPG_STATE = {
     "title": "bcfrepl.CPGState",
-    "description": ("State and set points of the central pattern generator (paper eq. 9) at one "
-                    "control tick: per-oscillator phase, amplitude and offset; frequency, neighbour "
-                    "lags psi (psi > 0: head-to-tail wave), amplitude and offset targets."),
+    "description": (
+        "State and set points of the central pattern generator (paper eq. 9) at one "
+        "control tick: per-oscillator phase, amplitude and offset; frequency, neighbour "
+        "lags psi (psi > 0: head-to-tail wave), amplitude and offset targets."
+    ),
     "type": "object",
     "properties": {
         "timestamp": _TIME,

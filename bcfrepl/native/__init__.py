@@ -5,6 +5,7 @@ folder the first time it is needed (or by ``make native``) and loaded with ctype
 build is atomic (compile to a temporary name, then rename), so concurrent processes are
 safe, and it is redone whenever the source is newer than the library.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -53,6 +54,7 @@ def build_ext(src: Path, lib: Path, extra_flags: tuple = (), force: bool = False
 def mujoco_flags() -> tuple:
     """Include path and link flags for code built against the mujoco wheel's headers and library."""
     import mujoco
+
     base = Path(mujoco.__file__).resolve().parent
     libs = sorted(base.glob("libmujoco.so*"))
     if not libs:

@@ -11,6 +11,7 @@ the currency the simulation and the video tracker also produce, so
 the same way for all three. Speed, yaw rate and CoT use the mocap head pose and the power
 sensor, as on the rig.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -37,8 +38,7 @@ def start_s(log: TrialLog) -> float:
     return float(log.metadata.get("start", {}).get("start_s", 0.0))
 
 
-def body_points_xy_m(head_xy_m: np.ndarray, yaw_rad: np.ndarray, joints_rad: np.ndarray,
-                     p: RobotParams) -> np.ndarray:
+def body_points_xy_m(head_xy_m: np.ndarray, yaw_rad: np.ndarray, joints_rad: np.ndarray, p: RobotParams) -> np.ndarray:
     """Forward kinematics: nose, joints 1..N, fin tip, (T, N + 2, 2), from the head centre,
     its yaw and the joint angles (the model's body plan, bcfrepl.model)."""
     e = lambda th: np.stack([np.cos(th), np.sin(th)], -1)  # noqa: E731
@@ -52,8 +52,13 @@ def body_points_xy_m(head_xy_m: np.ndarray, yaw_rad: np.ndarray, joints_rad: np.
     return np.stack(pts, axis=1)
 
 
-def midline_from_log(log: TrialLog, params: RobotParams | None = None, t_from_s: float = -np.inf,
-                     t_to_s: float = np.inf, smooth_s: float = 0.11) -> kin.Midline:
+def midline_from_log(
+    log: TrialLog,
+    params: RobotParams | None = None,
+    t_from_s: float = -np.inf,
+    t_to_s: float = np.inf,
+    smooth_s: float = 0.11,
+) -> kin.Midline:
     """The body's midline at the mocap frames (trial clock), from head pose + servo angles.
 
     ``smooth_s``: a Savitzky-Golay filter (order 2, zero phase) over that window smooths
@@ -74,6 +79,7 @@ def midline_from_log(log: TrialLog, params: RobotParams | None = None, t_from_s:
     ang = np.stack([np.interp(t, j["time_s"], j["measured_rad"][:, i]) for i in range(p.n_joints)], -1)
     if len(t) > 3 and smooth_s > 0:
         from scipy.signal import savgol_filter
+
         dt = float(np.median(np.diff(t)))
         win = int(round(smooth_s / dt)) | 1
         if win >= 5 and win < len(t):
@@ -102,14 +108,21 @@ def summarize(log_or_path, window_cycles: int | None = None) -> dict:
     if nwin < 1:
         raise ValueError(f"{log.path.name}: trial too short ({t_end - t0:.2f} s) for a whole analysed cycle")
     lo = t_end - nwin * T
-    out = {"file": log.path.name, "kind": md.get("kind"), "backend": md.get("backend"),
-           "gait": (md.get("gait") or {}).get("name"), "freq_hz": f, "window_s": [lo, t_end], "cycles": nwin,
-           "complete": log.complete}
+    out = {
+        "file": log.path.name,
+        "kind": md.get("kind"),
+        "backend": md.get("backend"),
+        "gait": (md.get("gait") or {}).get("name"),
+        "freq_hz": f,
+        "window_s": [lo, t_end],
+        "cycles": nwin,
+        "complete": log.complete,
+    }
     if "/mount/force" in log.topics:
         a = log.arrays("/mount/force")
         s = (a["time_s"] > lo) & (a["time_s"] <= t_end)
         Fx, Fy = a["force_N.x"][s], a["force_N.y"][s]
-        out["mean_force_N"] = float(np.sqrt(Fx ** 2 + Fy ** 2).mean())  # F_a (eq. 10b) / F_c (Sec. 5.2)
+        out["mean_force_N"] = float(np.sqrt(Fx**2 + Fy**2).mean())  # F_a (eq. 10b) / F_c (Sec. 5.2)
         out["mean_thrust_N"] = float(Fx.mean())
         out["mean_lateral_N"] = float(Fy.mean())
     if "/power" in log.topics:
@@ -146,4 +159,4 @@ def force_series(log: TrialLog, seconds: float | None = None) -> dict:
     if seconds is not None:
         s &= t <= seconds
     Fx, Fy = a["force_N.x"][s], a["force_N.y"][s]
-    return {"time_s": t[s], "Fx_N": Fx, "Fy_N": Fy, "F_N": np.sqrt(Fx ** 2 + Fy ** 2)}
+    return {"time_s": t[s], "Fx_N": Fx, "Fy_N": Fy, "F_N": np.sqrt(Fx**2 + Fy**2)}

@@ -19,6 +19,7 @@ A gait *file* (``--gait FILE``) has the same layout; a trained policy exports it
 point into one (``psi_rad``, ``freq_hz``, ``amp_rad``, ``offsets_rad``, ``head``,
 ``provenance``).
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -46,24 +47,37 @@ class NamedGait:
 
     def to_json(self) -> dict:
         g = self.gait
-        return {"name": self.name, "psi_rad": list(g.psi_rad), "freq_hz": g.freq_hz, "amp_rad": list(g.amp_rad),
-                "offsets_rad": list(g.offsets_rad), "head": g.head, "provenance": self.provenance}
+        return {
+            "name": self.name,
+            "psi_rad": list(g.psi_rad),
+            "freq_hz": g.freq_hz,
+            "amp_rad": list(g.amp_rad),
+            "offsets_rad": list(g.offsets_rad),
+            "head": g.head,
+            "provenance": self.provenance,
+        }
 
 
 def git_commit(root: Path = paths.ROOT) -> str:
     """HEAD's commit, with '+dirty' when tracked files differ ('unknown' outside git)."""
     try:
-        c = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                           timeout=10).stdout.strip()
-        d = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True, timeout=10).stdout.strip()
+        c = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        d = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
         return (c + ("+dirty" if d else "")) if c else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
 
-def regenerate(params="default", grid_step_rad: float = 0.02, out_dir: Path | None = None,
-               progress: bool = True) -> dict[str, NamedGait]:
+def regenerate(
+    params="default", grid_step_rad: float = 0.02, out_dir: Path | None = None, progress: bool = True
+) -> dict[str, NamedGait]:
     """Search the lag grid, write data/gaits/NAME.json for the four named gaits; return them."""
     from ..gaits import evaluate
     from ..params import load_params
@@ -73,32 +87,50 @@ def regenerate(params="default", grid_step_rad: float = 0.02, out_dir: Path | No
     out_dir.mkdir(parents=True, exist_ok=True)
     pos = np.round(np.arange(0.0, np.pi + 1e-9, grid_step_rad), 6)
     neg = -pos[1:][::-1]
-    common = {"params": p.name, "params_digest": p.digest(), "freq_hz": 1.0, "amp_rad": 0.3,
-              "method": "gait-map search, bcfrepl.gaits.evaluate (mount only, EvalConfig defaults)",
-              "date": _dt.date.today().isoformat(), "commit": git_commit(),
-              "generator": "bcfrepl.rig.named_gaits.regenerate"}
+    common = {
+        "params": p.name,
+        "params_digest": p.digest(),
+        "freq_hz": 1.0,
+        "amp_rad": 0.3,
+        "method": "gait-map search, bcfrepl.gaits.evaluate (mount only, EvalConfig defaults)",
+        "date": _dt.date.today().isoformat(),
+        "commit": git_commit(),
+        "generator": "bcfrepl.rig.named_gaits.regenerate",
+    }
     res = evaluate([Gait.make(x, 1.0, 0.3, 0.0, "big") for x in pos], p, progress=progress, swim=False)
     fa = np.array([r["mean_force_N"] for r in res])
     out = {}
     for name, target in TARGETS_N.items():
         i = int(np.argmin(np.abs(fa - target)))
-        prov = {**common, "head": "big", "target_force_N": target,
-                "criterion": "shared lag whose mount F_a (mean |F| over the last cycle) is closest to the target",
-                "grid_psi_rad": [float(pos[0]), float(pos[-1]), grid_step_rad],
-                "reached_force_N": float(fa[i]), "reached_thrust_N": float(res[i]["mean_thrust_N"]),
-                "within_5_percent": bool(abs(fa[i] - target) <= 0.05 * target),
-                "grid_force_range_N": [float(fa.min()), float(fa.max())]}
+        prov = {
+            **common,
+            "head": "big",
+            "target_force_N": target,
+            "criterion": "shared lag whose mount F_a (mean |F| over the last cycle) is closest to the target",
+            "grid_psi_rad": [float(pos[0]), float(pos[-1]), grid_step_rad],
+            "reached_force_N": float(fa[i]),
+            "reached_thrust_N": float(res[i]["mean_thrust_N"]),
+            "within_5_percent": bool(abs(fa[i] - target) <= 0.05 * target),
+            "grid_force_range_N": [float(fa.min()), float(fa.max())],
+        }
         out[name] = NamedGait(name, Gait.make(float(pos[i]), 1.0, 0.3, 0.0, "big"), prov)
     res_b = evaluate([Gait.make(x, 1.0, 0.3, 0.0, "small") for x in neg], p, progress=progress, swim=False)
     signed = np.array([r["mean_force_N"] * (1.0 if r["mean_thrust_N"] >= 0 else -1.0) for r in res_b])
     i = int(np.argmin(np.abs(signed - BACKWARD_TARGET_N)))
-    prov = {**common, "head": "small", "target_force_N": BACKWARD_TARGET_N,
-            "criterion": ("negative shared lag whose signed mount F_a (|F| signed by the mean thrust, as the "
-                          "thrust_backward task) is closest to the target"),
-            "grid_psi_rad": [float(neg[0]), float(neg[-1]), grid_step_rad],
-            "reached_force_N": float(signed[i]), "reached_thrust_N": float(res_b[i]["mean_thrust_N"]),
-            "within_5_percent": bool(abs(signed[i] - BACKWARD_TARGET_N) <= 0.05 * abs(BACKWARD_TARGET_N)),
-            "grid_force_range_N": [float(signed.min()), float(signed.max())]}
+    prov = {
+        **common,
+        "head": "small",
+        "target_force_N": BACKWARD_TARGET_N,
+        "criterion": (
+            "negative shared lag whose signed mount F_a (|F| signed by the mean thrust, as the "
+            "thrust_backward task) is closest to the target"
+        ),
+        "grid_psi_rad": [float(neg[0]), float(neg[-1]), grid_step_rad],
+        "reached_force_N": float(signed[i]),
+        "reached_thrust_N": float(res_b[i]["mean_thrust_N"]),
+        "within_5_percent": bool(abs(signed[i] - BACKWARD_TARGET_N) <= 0.05 * abs(BACKWARD_TARGET_N)),
+        "grid_force_range_N": [float(signed.min()), float(signed.max())],
+    }
     out["backward"] = NamedGait("backward", Gait.make(float(neg[i]), 1.0, 0.3, 0.0, "small"), prov)
     for name, ng in out.items():
         (out_dir / f"{name}.json").write_text(json.dumps(ng.to_json(), indent=2) + "\n")
@@ -126,8 +158,13 @@ def load_gait(spec: str, directory: Path | None = None) -> NamedGait:
     if not isinstance(doc, dict) or "psi_rad" not in doc:
         raise ValueError(f"gait file {path}: expected an object with at least 'psi_rad'")
     try:
-        g = Gait.make(doc["psi_rad"], doc.get("freq_hz", 1.0), doc.get("amp_rad", 0.3),
-                      doc.get("offsets_rad", 0.0), doc.get("head"))
+        g = Gait.make(
+            doc["psi_rad"],
+            doc.get("freq_hz", 1.0),
+            doc.get("amp_rad", 0.3),
+            doc.get("offsets_rad", 0.0),
+            doc.get("head"),
+        )
     except (ValueError, TypeError) as e:
         raise ValueError(f"gait file {path}: {e}") from None
     return NamedGait(doc.get("name", path.stem), g, dict(doc.get("provenance", {"file": str(path)})))

@@ -26,6 +26,7 @@ value is an assumption, declared in :class:`TwinConfig` and written into each lo
 
 Every random draw comes from one ``seed``.
 """
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
@@ -35,8 +36,7 @@ import numpy as np
 from ..analysis import energetics as en
 from ..params import RobotParams, load_params
 from ..sim import BatchSim, Trace
-from .devices import (Clock, DeviceFault, LoadCell, MotionCapture, PowerSensor, Rig, Samples, ServoBus,
-                      yaw_to_quat_xyzw)
+from .devices import Clock, DeviceFault, LoadCell, MotionCapture, PowerSensor, Rig, Samples, ServoBus, yaw_to_quat_xyzw
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ class TwinConfig:
 
 
 class SimClock(Clock):
-    def __init__(self, twin: "SimTwin"):
+    def __init__(self, twin: SimTwin):
         self.twin = twin
 
     def now_s(self) -> float:
@@ -81,8 +81,13 @@ class SimClock(Clock):
 class SimTwin:
     """One simulated BCFbot on the mount ('thrust') or swimming ('swim'), with its devices."""
 
-    def __init__(self, params: "RobotParams | str | None" = None, mount: str = "thrust", seed: int = 0,
-                 config: TwinConfig = TwinConfig()):
+    def __init__(
+        self,
+        params: RobotParams | str | None = None,
+        mount: str = "thrust",
+        seed: int = 0,
+        config: TwinConfig = TwinConfig(),
+    ):
         self.params = load_params(params)
         self.mount, self.config = mount, config
         self.sim = BatchSim(self.params, mount, nsim=1, nthread=1)
@@ -117,6 +122,7 @@ class SimTwin:
         tau = self.config.servo_response_s
         if tau > 0:  # y_k = y_{k-1} + a (u_k - y_{k-1}), continued across chunks
             from scipy.signal import lfilter
+
             a = 1.0 - np.exp(-self.dt_s / tau)
             cmds, self._filt = lfilter([a], [1.0, a - 1.0], cmds, axis=0, zi=self._filt)
         t0 = self.sim.time_s
@@ -138,8 +144,10 @@ class SimTwin:
             q = np.concatenate([self._prev[0][None], q])
             xy = np.concatenate([self._prev[1][None], xy])
         self._prev = (q[-1].copy(), xy[-1].copy())
-        return bool(len(q) > 1 and (np.abs(np.diff(q, axis=0)).max() > 0.25
-                                    or np.linalg.norm(np.diff(xy, axis=0), axis=-1).max() > 0.02))
+        return bool(
+            len(q) > 1
+            and (np.abs(np.diff(q, axis=0)).max() > 0.25 or np.linalg.norm(np.diff(xy, axis=0), axis=-1).max() > 0.02)
+        )
 
     def _every(self, idx: np.ndarray, rate_hz: float) -> np.ndarray:
         k = max(1, int(round(1.0 / (rate_hz * self.dt_s))))
@@ -162,9 +170,13 @@ class SimTwin:
             pos = np.concatenate([xy, np.full((len(keep), 1), c.marker_height_m)], axis=1)
             pos += self.rng_mocap.normal(0, c.mocap_noise_m, pos.shape)
             yaw = tr.heading_rad[0, keep] + self.rng_mocap.normal(0, c.mocap_yaw_noise_rad, len(keep))
-            self.buffers["mocap"].append(Samples(t[keep], t[keep] + c.mocap_latency_s,
-                                                 {"position_m": pos, "quat_xyzw": yaw_to_quat_xyzw(yaw),
-                                                  "yaw_rad": yaw}))
+            self.buffers["mocap"].append(
+                Samples(
+                    t[keep],
+                    t[keep] + c.mocap_latency_s,
+                    {"position_m": pos, "quat_xyzw": yaw_to_quat_xyzw(yaw), "yaw_rad": yaw},
+                )
+            )
         P = en.input_power_W(tr.servo_torque_Nm[0], tr.joint_vel_rad_s[0], self.params)
         sel, k = self._every(idx, c.power_rate_hz)
         if len(sel):
@@ -174,10 +186,12 @@ class SimTwin:
             Pm = (cs[sel + 1] - cs[lo]) / (sel + 1 - lo)
             R, V0 = c.battery_resistance_ohm, c.battery_V
             # P = V I with V = V0 - R I  ->  I = (V0 - sqrt(V0^2 - 4 R P)) / (2 R)
-            I = (V0 - np.sqrt(np.maximum(V0 ** 2 - 4 * R * Pm, 0))) / (2 * R)
-            V = V0 - R * I + self.rng_power.normal(0, c.power_noise_V, len(sel))
-            I = I + self.rng_power.normal(0, c.power_noise_A, len(sel))
-            self.buffers["power"].append(Samples(t[sel], t[sel], {"voltage_V": V, "current_A": I, "power_W": V * I}))
+            I_A = (V0 - np.sqrt(np.maximum(V0**2 - 4 * R * Pm, 0))) / (2 * R)
+            V = V0 - R * I_A + self.rng_power.normal(0, c.power_noise_V, len(sel))
+            I_A = I_A + self.rng_power.normal(0, c.power_noise_A, len(sel))
+            self.buffers["power"].append(
+                Samples(t[sel], t[sel], {"voltage_V": V, "current_A": I_A, "power_W": V * I_A})
+            )
 
     def drain(self, name: str) -> Samples:
         """Samples of one device that have arrived by now, oldest first."""
@@ -194,8 +208,11 @@ class SimTwin:
         self.buffers[name] = keep
         if not out:
             return Samples(np.zeros(0), np.zeros(0), {})
-        return Samples(np.concatenate([s.t_s for s in out]), np.concatenate([s.arrival_s for s in out]),
-                       {k: np.concatenate([s.values[k] for s in out]) for k in out[0].values})
+        return Samples(
+            np.concatenate([s.t_s for s in out]),
+            np.concatenate([s.arrival_s for s in out]),
+            {k: np.concatenate([s.values[k] for s in out]) for k in out[0].values},
+        )
 
     def reset_bias(self) -> None:
         self._cell_bias = np.zeros(3)
@@ -262,16 +279,28 @@ class SimPower(PowerSensor):
         return self.twin.drain("power")
 
 
-def make_sim_rig(mount: str, params: "RobotParams | str | None" = None, seed: int = 0,
-                 config: TwinConfig = TwinConfig()) -> Rig:
+def make_sim_rig(
+    mount: str, params: RobotParams | str | None = None, seed: int = 0, config: TwinConfig = TwinConfig()
+) -> Rig:
     """The twin's devices for one trial ('thrust': on the mount, 'swim': in the pool)."""
     twin = SimTwin(params, mount, seed, config)
     twin.reset_bias()
-    rig = Rig(backend="sim", clock=SimClock(twin), servos=SimServoBus(twin),
-              load_cell=SimLoadCell(twin) if mount == "thrust" else None, mocap=SimMocap(twin),
-              power=SimPower(twin),
-              config={"backend": "sim", "mount": mount, "twin": asdict(config), "seed": seed,
-                      "physics_step_s": twin.dt_s, "params": twin.params.name,
-                      "params_digest": twin.params.digest()})
+    rig = Rig(
+        backend="sim",
+        clock=SimClock(twin),
+        servos=SimServoBus(twin),
+        load_cell=SimLoadCell(twin) if mount == "thrust" else None,
+        mocap=SimMocap(twin),
+        power=SimPower(twin),
+        config={
+            "backend": "sim",
+            "mount": mount,
+            "twin": asdict(config),
+            "seed": seed,
+            "physics_step_s": twin.dt_s,
+            "params": twin.params.name,
+            "params_digest": twin.params.digest(),
+        },
+    )
     rig.twin = twin  # type: ignore[attr-defined]
     return rig

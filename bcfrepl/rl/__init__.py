@@ -6,4 +6,5 @@ importing ``bcfrepl.rl`` itself stays light (the CLI loads it for ``--help``).""
 def bench(full: bool = False):
     """Benchmarks of the DRL side (see :mod:`bcfrepl.rl.bench`)."""
     from .bench import bench as _bench
+
     return _bench(full=full)

@@ -39,6 +39,7 @@ an irregular fin motion. Changing its clock after training (control step x 1/0.7
 frequency is one parameter and the learned lag is kept (``bcfrepl eval --freq``).
 The full profile (300 iterations) was not run here.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -58,10 +59,17 @@ EPISODE_STEPS = 60
 def baseline_config(target_N: float, profile: str = "quick", seed: int = 0) -> TrainConfig:
     """TRPO on the direct-joint env; quick: 60 iterations, full: 300 (no early stop)."""
     iters = {"smoke": 2, "quick": 60, "full": 300}[profile]
-    return TrainConfig.make(target_N, profile, seed, n_envs=16 if profile == "smoke" else 32, max_iterations=iters,
-                            stop_patience=0,
-                            env_kw=dict(mode="direct", control_timestep_s=CONTROL_TIMESTEP_S,
-                                        episode_steps=EPISODE_STEPS, log_joint_cmd=False))
+    return TrainConfig.make(
+        target_N,
+        profile,
+        seed,
+        n_envs=16 if profile == "smoke" else 32,
+        max_iterations=iters,
+        stop_patience=0,
+        env_kw=dict(
+            mode="direct", control_timestep_s=CONTROL_TIMESTEP_S, episode_steps=EPISODE_STEPS, log_joint_cmd=False
+        ),
+    )
 
 
 @torch.no_grad()
@@ -71,7 +79,7 @@ def rollout_direct(actor, config: TrainConfig, target_N: float, seconds: float =
     c = config.env
     dt_ctrl = c.control_timestep_s * time_scale
     n = int(round(seconds / dt_ctrl))
-    env = ThrustEnv(c.with_(n_envs=1, episode_steps=10 ** 6, control_timestep_s=dt_ctrl, log_joint_cmd=True), seed=0)
+    env = ThrustEnv(c.with_(n_envs=1, episode_steps=10**6, control_timestep_s=dt_ctrl, log_joint_cmd=True), seed=0)
     env.fixed_targets = np.array([target_N])
     td = env.reset()
     mids, heads, forces, cmds, qs = [], [], [], [], []
@@ -92,21 +100,30 @@ def rollout_direct(actor, config: TrainConfig, target_N: float, seconds: float =
     F = np.concatenate(forces)
     t = env.dt_s * (np.arange(len(F)) + 1)
     last = t > seconds - 2.0  # the last 2 s
-    ml = kin.Midline(t[last], mid[last], np.array(midline_arclength_m(env.params)),
-                      np.concatenate(heads)[last])
+    ml = kin.Midline(t[last], mid[last], np.array(midline_arclength_m(env.params)), np.concatenate(heads)[last])
     q = np.concatenate(cmds)[last]
     qpos = np.concatenate(qs)[last]
     fhz = float(kin.tail_beat_frequency(ml))
     lags = kin.phase_lags(qpos, t[last], fhz).tolist() if np.isfinite(fhz) and fhz > 0 else None
-    return {"target_N": float(target_N), "time_scale": time_scale,
-            "force_N": float(np.sqrt((F[t > seconds - 1.0] ** 2).sum(-1)).mean()),
-            "tail_beat_hz": fhz, "lags_rad": lags,
-            "joint_cmd_std_rad": np.std(q, axis=0).tolist(),
-            "joint_amp_rad": (0.5 * (qpos.max(0) - qpos.min(0))).tolist()}
+    return {
+        "target_N": float(target_N),
+        "time_scale": time_scale,
+        "force_N": float(np.sqrt((F[t > seconds - 1.0] ** 2).sum(-1)).mean()),
+        "tail_beat_hz": fhz,
+        "lags_rad": lags,
+        "joint_cmd_std_rad": np.std(q, axis=0).tolist(),
+        "joint_amp_rad": (0.5 * (qpos.max(0) - qpos.min(0))).tolist(),
+    }
 
 
-def run_baseline(targets=(1.8, 2.5), profile: str = "quick", seed: int = 0, out_dir="runs/baseline",
-                 progress: bool = True, time_scales=(1 / 0.7, 1.0, 1 / 1.3, 1 / 1.6)) -> dict:
+def run_baseline(
+    targets=(1.8, 2.5),
+    profile: str = "quick",
+    seed: int = 0,
+    out_dir="runs/baseline",
+    progress: bool = True,
+    time_scales=(1 / 0.7, 1.0, 1 / 1.3, 1 / 1.6),
+) -> dict:
     """Train the DRL-only policy for each target and measure what it learned (module doc)."""
     out = {"targets_N": list(targets), "profile": profile, "seed": seed, "per_target": []}
     for t in targets:
@@ -116,12 +133,22 @@ def run_baseline(targets=(1.8, 2.5), profile: str = "quick", seed: int = 0, out_
         actor = s.pop("actor")
         rows = [rollout_direct(actor, cfg, float(t), time_scale=k) for k in time_scales]
         base = rows[list(time_scales).index(1.0)] if 1.0 in time_scales else rows[0]
-        out["per_target"].append({
-            "target_N": float(t), "train_wall_s": s["wall_s"], "iterations": s["iterations"],
-            "train_eval_force_N": s.get("eval_force_N"), "force_N": base["force_N"],
-            "rel_error": abs(base["force_N"] - t) / abs(t), "tail_beat_hz": base["tail_beat_hz"],
-            "joint_cmd_std_rad": base["joint_cmd_std_rad"], "joint_amp_rad": base["joint_amp_rad"],
-            "lags_rad": base["lags_rad"],
-            "frequency_change": [{"policy_clock_x": 1 / r["time_scale"], "tail_beat_hz": r["tail_beat_hz"],
-                                  "force_N": r["force_N"]} for r in rows]})
+        out["per_target"].append(
+            {
+                "target_N": float(t),
+                "train_wall_s": s["wall_s"],
+                "iterations": s["iterations"],
+                "train_eval_force_N": s.get("eval_force_N"),
+                "force_N": base["force_N"],
+                "rel_error": abs(base["force_N"] - t) / abs(t),
+                "tail_beat_hz": base["tail_beat_hz"],
+                "joint_cmd_std_rad": base["joint_cmd_std_rad"],
+                "joint_amp_rad": base["joint_amp_rad"],
+                "lags_rad": base["lags_rad"],
+                "frequency_change": [
+                    {"policy_clock_x": 1 / r["time_scale"], "tail_beat_hz": r["tail_beat_hz"], "force_N": r["force_N"]}
+                    for r in rows
+                ],
+            }
+        )
     return out

@@ -14,6 +14,7 @@ sides of a ratio are measured interleaved in one process.
    ``bench``, in environment.lock): same budget and hyperparameters on Pendulum-v1 and
    the thrust task, five seeds, medians (:func:`bench_sb3`, :mod:`bcfrepl.rl.compare_sb3`).
 """
+
 from __future__ import annotations
 
 import time
@@ -62,13 +63,23 @@ def bench_gaits(targets=(1.8, 3.0, 4.2), profile: str = "quick", seed: int = 0) 
     """Wall time and final error of one training run per target."""
     from .cli import _train_config
     from .train import train
+
     rows = []
     for t in targets:
         s = train(_train_config((t, t), profile, seed, 1, "default"), None, progress=False)
-        rows.append({"target_N": t, "profile": profile, "iterations": s["iterations"], "wall_s": s["wall_s"],
-                     "reached_5pct": s["reached_5pct"], "reached_1pct": s["reached_1pct"],
-                     "final_force_N": s["eval_force_N"][0], "final_rel_error": s["final_max_rel_error"],
-                     "final_psi_rad": s["eval_action"][0]})
+        rows.append(
+            {
+                "target_N": t,
+                "profile": profile,
+                "iterations": s["iterations"],
+                "wall_s": s["wall_s"],
+                "reached_5pct": s["reached_5pct"],
+                "reached_1pct": s["reached_1pct"],
+                "final_force_N": s["eval_force_N"][0],
+                "final_rel_error": s["final_max_rel_error"],
+                "final_psi_rad": s["eval_action"][0],
+            }
+        )
     return rows
 
 
@@ -76,15 +87,19 @@ def bench(full: bool = False) -> dict:
     """Run and print every benchmark of this module."""
     out = {"throughput": bench_throughput()}
     tp = out["throughput"]
-    print(f"[rl] collection: Collector+ThrustEnv {tp['collector_steps_per_s'] / 1e3:.0f} k steps/s, raw "
-          f"mujoco.batch {tp['raw_batch_steps_per_s'] / 1e3:.0f} k steps/s: {100 * tp['ratio']:.0f} % "
-          f"(target >= 70 %), n_envs {tp['n_envs']}")
-    for prof in (("quick", "full") if full else ("quick",)):
+    print(
+        f"[rl] collection: Collector+ThrustEnv {tp['collector_steps_per_s'] / 1e3:.0f} k steps/s, raw "
+        f"mujoco.batch {tp['raw_batch_steps_per_s'] / 1e3:.0f} k steps/s: {100 * tp['ratio']:.0f} % "
+        f"(target >= 70 %), n_envs {tp['n_envs']}"
+    )
+    for prof in ("quick", "full") if full else ("quick",):
         rows = bench_gaits(profile=prof)
         out[f"gaits_{prof}"] = rows
         for r in rows:
-            print(f"[rl] {prof:5s} F_d {r['target_N']:.1f} N: {r['wall_s']:6.1f} s, {r['iterations']} it, "
-                  f"F_a {r['final_force_N']:.3f} N ({100 * r['final_rel_error']:.1f} %), 5 % at {r['reached_5pct']}")
+            print(
+                f"[rl] {prof:5s} F_d {r['target_N']:.1f} N: {r['wall_s']:6.1f} s, {r['iterations']} it, "
+                f"F_a {r['final_force_N']:.3f} N ({100 * r['final_rel_error']:.1f} %), 5 % at {r['reached_5pct']}"
+            )
     try:
         import sb3_contrib  # noqa: F401
     except ModuleNotFoundError:
@@ -99,6 +114,7 @@ def bench_sb3(tasks=("Pendulum-v1", "Pendulum-v1/8envs", "thrust"), seeds=(0, 1,
     ~7 min on 2 quiet cores with the default budgets, 12 min under load); prints the side-by-side
     table."""
     from .compare_sb3 import compare
+
     r = compare(tasks=tasks, seeds=seeds, progress=False)
     return {"seeds": r["seeds"], "summary": r["summary"]}
 

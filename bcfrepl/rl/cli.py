@@ -3,6 +3,7 @@
 Every argument is checked before anything is built; a bad one is one line and exit code 2.
 torch and TorchRL are imported inside the handlers, so ``bcfrepl --help`` stays fast.
 """
+
 from __future__ import annotations
 
 import json
@@ -42,6 +43,7 @@ def _list(text: str, what: str, conv=float) -> list:
 
 def _train_config(target, profile, seed, n_lags, params, extra=None):
     from .train import config_for
+
     return config_for(target, profile, seed, n_lags, params, **(extra or {}))
 
 
@@ -51,6 +53,7 @@ def cmd_train(args) -> int:
     if args.n_lags not in (1, 3):
         raise UsageError(f"--n-lags: 1 (shared lag) or 3, got {args.n_lags}")
     from .train import CHECKPOINT, TrainConfig, train
+
     if args.resume:
         run = Path(args.resume)
         if not (run / CHECKPOINT).exists():
@@ -63,7 +66,11 @@ def cmd_train(args) -> int:
         target = _target(args.target)
         config = _train_config(target, args.profile, args.seed, args.n_lags, params_spec(args))
         tag = f"{target[0]:g}" if target[0] == target[1] else f"{target[0]:g}-{target[1]:g}"
-        out = Path(args.out) if args.out else Path("runs") / f"thrust__{tag}N__{args.profile}__seed{args.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+        out = (
+            Path(args.out)
+            if args.out
+            else Path("runs") / f"thrust__{tag}N__{args.profile}__seed{args.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+        )
         if (out / CHECKPOINT).exists():
             raise UsageError(f"--out: {out} already holds a run; use --resume {out} or another --out")
         s = train(config, out, progress=not args.no_progress)
@@ -76,6 +83,7 @@ def cmd_train(args) -> int:
 
 def cmd_eval(args) -> int:
     from .train import CHECKPOINT
+
     run = Path(args.run_dir)
     if not (run / CHECKPOINT).exists():
         raise UsageError(f"DIR: no {CHECKPOINT} in {run} (train first: bcfrepl train --target F_N --out DIR)")
@@ -83,6 +91,7 @@ def cmd_eval(args) -> int:
     if args.freq is not None and not (args.freq > 0 and math.isfinite(args.freq)):
         raise UsageError(f"--freq: must be > 0 Hz, got {args.freq}")
     from .evaluate import eval_run
+
     res = eval_run(run, target, args.freq, iso_force=not args.no_iso_force)
     print(json.dumps(res, allow_nan=True) if args.json else "\n".join(f"{k:24s} {v}" for k, v in res.items()))
     return 0
@@ -99,8 +108,18 @@ def cmd_sweep(args) -> int:
     if args.profile not in ("smoke", "quick", "full"):
         raise UsageError(f"--profile: one of smoke|quick|full, got {args.profile!r}")
     from .sweep import sweep
-    rows = sweep(targets, seeds, freqs, profile=args.profile, out_dir=args.out, address=args.address,
-                 n_lags=args.n_lags, progress=not args.no_progress, cpus_per_job=args.cpus_per_job)
+
+    rows = sweep(
+        targets,
+        seeds,
+        freqs,
+        profile=args.profile,
+        out_dir=args.out,
+        address=args.address,
+        n_lags=args.n_lags,
+        progress=not args.no_progress,
+        cpus_per_job=args.cpus_per_job,
+    )
     if args.json:
         print(json.dumps(rows, allow_nan=True))
     else:
@@ -116,9 +135,11 @@ def cmd_baseline(args) -> int:
         raise UsageError(f"--profile: one of smoke|quick|full, got {args.profile!r}")
     targets = _list(args.targets, "targets")
     from .baseline import run_baseline
+
     res = run_baseline(targets, profile=args.profile, seed=args.seed, out_dir=args.out, progress=not args.no_progress)
-    print(json.dumps(res, allow_nan=True, default=str) if args.json else
-          "\n".join(f"{k:24s} {v}" for k, v in res.items()))
+    print(
+        json.dumps(res, allow_nan=True, default=str) if args.json else "\n".join(f"{k:24s} {v}" for k, v in res.items())
+    )
     return 0
 
 

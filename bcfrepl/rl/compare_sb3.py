@@ -70,6 +70,7 @@ loaded run: -359 vs -520, 10.5 s vs 8.3 s) is slower on our side: TorchRL's Coll
 costs ~0.9 ms per step against sb3's DummyVecEnv loop, and the layout takes four times the
 steps per sample.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -91,12 +92,14 @@ EVAL_SEEDS = tuple(range(10_000, 10_010))  #: Pendulum evaluation episodes (fixe
 
 def _trpo_config(task: str, **overrides):
     from .trpo import TRPOConfig
+
     return TRPOConfig(**{**TASKS[task]["trpo"], **overrides})
 
 
 def _thrust_train_config(seed: int = 0, n_envs: int | None = None, trpo=None):
     """The thrust task's TrainConfig in the comparison (``bcfrepl train``'s for F_d = 1.8 N)."""
     from .train import config_for
+
     spec = TASKS["thrust"]
     n = n_envs or spec["n_envs"]
     tc = config_for(spec["target_N"], "quick", seed)
@@ -114,15 +117,26 @@ def _trpo_env_config(n_envs: int | None = None):
 def sb3_kwargs(cfg, n_envs: int, n_steps: int) -> dict:
     """sb3-contrib ``TRPO`` keyword arguments equal to our :class:`TRPOConfig` (module doc)."""
     from torch import nn
+
     act = {"tanh": nn.Tanh, "relu": nn.ReLU}[cfg.activation]
     batch = n_envs * n_steps
-    return dict(n_steps=n_steps, batch_size=max(1, batch // cfg.vf_minibatches), gamma=cfg.gamma,
-                gae_lambda=cfg.gae_lambda, target_kl=cfg.max_kl, cg_max_steps=cfg.cg_iters,
-                cg_damping=cfg.cg_damping, line_search_shrinking_factor=cfg.backtrack_coeff,
-                line_search_max_iter=cfg.max_backtracks, n_critic_updates=cfg.vf_epochs,
-                learning_rate=cfg.vf_lr, normalize_advantage=cfg.normalize_advantage,
-                policy_kwargs=dict(net_arch=dict(pi=list(cfg.hidden), vf=list(cfg.hidden)), activation_fn=act,
-                                   log_std_init=cfg.init_log_std))
+    return dict(
+        n_steps=n_steps,
+        batch_size=max(1, batch // cfg.vf_minibatches),
+        gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        target_kl=cfg.max_kl,
+        cg_max_steps=cfg.cg_iters,
+        cg_damping=cfg.cg_damping,
+        line_search_shrinking_factor=cfg.backtrack_coeff,
+        line_search_max_iter=cfg.max_backtracks,
+        n_critic_updates=cfg.vf_epochs,
+        learning_rate=cfg.vf_lr,
+        normalize_advantage=cfg.normalize_advantage,
+        policy_kwargs=dict(
+            net_arch=dict(pi=list(cfg.hidden), vf=list(cfg.hidden)), activation_fn=act, log_std_init=cfg.init_log_std
+        ),
+    )
 
 
 # --- a thin batched TorchRL env over gymnasium envs ------------------------------------------
@@ -144,13 +158,18 @@ def GymBatchEnv(env_id: str, n_envs: int, seed: int = 0):
             osp, asp = self.envs[0].observation_space, self.envs[0].action_space
             B, f32 = n_envs, torch.float32
             self.obs_dim, self.action_dim = int(np.prod(osp.shape)), int(np.prod(asp.shape))
-            self.action_spec = Bounded(low=torch.tensor(asp.low, dtype=f32).expand(B, -1).clone(),
-                                       high=torch.tensor(asp.high, dtype=f32).expand(B, -1).clone(),
-                                       shape=(B, self.action_dim), dtype=f32)
+            self.action_spec = Bounded(
+                low=torch.tensor(asp.low, dtype=f32).expand(B, -1).clone(),
+                high=torch.tensor(asp.high, dtype=f32).expand(B, -1).clone(),
+                shape=(B, self.action_dim),
+                dtype=f32,
+            )
             self.observation_spec = Composite(observation=Unbounded((B, self.obs_dim), dtype=f32), shape=(B,))
             self.reward_spec = Unbounded((B, 1), dtype=f32)
-            self.done_spec = Composite({k: Categorical(2, shape=(B, 1), dtype=torch.bool)
-                                        for k in ("done", "terminated", "truncated")}, shape=(B,))
+            self.done_spec = Composite(
+                {k: Categorical(2, shape=(B, 1), dtype=torch.bool) for k in ("done", "terminated", "truncated")},
+                shape=(B,),
+            )
             self._obs = np.zeros((B, self.obs_dim), np.float32)
             self._seed = seed
 
@@ -169,8 +188,15 @@ def GymBatchEnv(env_id: str, n_envs: int, seed: int = 0):
                 self._obs[i] = o
             self._seed = None
             z = torch.zeros(n_envs, 1, dtype=torch.bool)
-            return TensorDict({"observation": torch.as_tensor(self._obs.copy()), "done": z, "terminated": z.clone(),
-                               "truncated": z.clone()}, [n_envs])
+            return TensorDict(
+                {
+                    "observation": torch.as_tensor(self._obs.copy()),
+                    "done": z,
+                    "terminated": z.clone(),
+                    "truncated": z.clone(),
+                },
+                [n_envs],
+            )
 
         def _step(self, td):
             a = td["action"].numpy()
@@ -180,8 +206,16 @@ def GymBatchEnv(env_id: str, n_envs: int, seed: int = 0):
                 o, r[i], term[i], trunc[i], _ = e.step(a[i])
                 self._obs[i] = o
             t, u = torch.as_tensor(term)[:, None], torch.as_tensor(trunc)[:, None]
-            return TensorDict({"observation": torch.as_tensor(self._obs.copy()), "reward": torch.as_tensor(r)[:, None],
-                               "done": t | u, "terminated": t, "truncated": u}, [n_envs])
+            return TensorDict(
+                {
+                    "observation": torch.as_tensor(self._obs.copy()),
+                    "reward": torch.as_tensor(r)[:, None],
+                    "done": t | u,
+                    "terminated": t,
+                    "truncated": u,
+                },
+                [n_envs],
+            )
 
     return _GymBatchEnv()
 
@@ -252,6 +286,7 @@ def ThrustVecEnv(env_config, seed: int = 0):
 def eval_pendulum(policy, env_id: str = "Pendulum-v1", seeds=EVAL_SEEDS) -> float:
     """Mean undiscounted return of the deterministic ``policy`` over fixed-seed episodes."""
     import gymnasium as gym
+
     env = gym.make(env_id)
     lo, hi = env.action_space.low, env.action_space.high
     rets = []
@@ -273,12 +308,13 @@ def eval_thrust(policy, train_config) -> dict:
     from tensordict import TensorDict
 
     from .train import make_eval_env
+
     env = make_eval_env(train_config)
     td = env.reset()
     a = np.asarray(policy(td["observation"].numpy()), np.float32)
     nxt = env.step(TensorDict({**td.to_dict(), "action": torch.as_tensor(a)}, td.batch_size))["next"]
     fa, fd = float(nxt["force_N"][0, 0]), float(env.target[0])
-    return {"return": -(fd - fa) ** 2, "force_N": fa, "target_N": fd, "rel_error": abs(fa - fd) / abs(fd)}
+    return {"return": -((fd - fa) ** 2), "force_N": fa, "target_N": fd, "rel_error": abs(fa - fd) / abs(fd)}
 
 
 def _mean_policy(actor):
@@ -289,6 +325,7 @@ def _mean_policy(actor):
         with torch.no_grad():
             o = torch.as_tensor(obs, dtype=torch.float32)
             return actor.module[0](TensorDict({"observation": o}, [o.shape[0]]))["loc"].numpy()
+
     return f
 
 
@@ -299,6 +336,7 @@ def run_ours(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
     from torchrl.collectors import Collector
 
     from .trpo import TRPO, make_actor, make_value
+
     spec = TASKS[task]
     cfg = _trpo_config(task, **trpo_overrides)
     n_envs, n_steps = spec["n_envs"], spec["n_steps"]
@@ -307,6 +345,7 @@ def run_ours(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
     t0 = time.perf_counter()
     if task == "thrust":
         from .env import ThrustEnv
+
         tc = _thrust_train_config(seed, n_envs, cfg)
         env = ThrustEnv(tc.env, seed=seed)
     else:
@@ -314,24 +353,42 @@ def run_ours(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
     torch.manual_seed(seed)
     actor = make_actor(env.obs_dim, env.action_dim, cfg, spec=env.action_spec)
     trpo = TRPO(actor, make_value(env.obs_dim, cfg), cfg)
-    col = Collector(env, actor, frames_per_batch=n_envs * n_steps, total_frames=-1, reset_at_each_iter=False,
-                    auto_register_policy_transforms=False, device="cpu")
+    col = Collector(
+        env,
+        actor,
+        frames_per_batch=n_envs * n_steps,
+        total_frames=-1,
+        reset_at_each_iter=False,
+        auto_register_policy_transforms=False,
+        device="cpu",
+    )
     for _ in range(iters):
         trpo.update(col.rollout())
         col.update_policy_weights_()
     col.shutdown()
     wall = time.perf_counter() - t0
     physics_s = env.physics_s if task == "thrust" else None
-    ev = eval_thrust(_mean_policy(actor), tc) if task == "thrust" else {
-        "return": eval_pendulum(_mean_policy(actor), spec["gym_id"])}
-    return {"impl": "ours", "task": task, "seed": seed, "env_steps": iters * n_envs * n_steps, "wall_s": wall,
-            "physics_s": physics_s, **ev}
+    ev = (
+        eval_thrust(_mean_policy(actor), tc)
+        if task == "thrust"
+        else {"return": eval_pendulum(_mean_policy(actor), spec["gym_id"])}
+    )
+    return {
+        "impl": "ours",
+        "task": task,
+        "seed": seed,
+        "env_steps": iters * n_envs * n_steps,
+        "wall_s": wall,
+        "physics_s": physics_s,
+        **ev,
+    }
 
 
 def run_sb3(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
     """Train sb3-contrib's TRPO with the same budget and hyperparameters (module doc)."""
     import torch
     from sb3_contrib import TRPO as SB3TRPO
+
     spec = TASKS[task]
     cfg = _trpo_config(task, **trpo_overrides)
     n_envs, n_steps = spec["n_envs"], spec["n_steps"]
@@ -345,6 +402,7 @@ def run_sb3(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
         venv = ThrustVecEnv(tc.env, seed=seed)
     else:
         from stable_baselines3.common.env_util import make_vec_env
+
         venv = make_vec_env(spec["gym_id"], n_envs=n_envs, seed=seed)
     model = SB3TRPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **kw)
     model.learn(total_timesteps=steps)
@@ -353,13 +411,22 @@ def run_sb3(task: str, seed: int, budget_steps: int, **trpo_overrides) -> dict:
 
     def pol(obs):
         return model.predict(obs, deterministic=True)[0]
+
     ev = eval_thrust(pol, tc) if task == "thrust" else {"return": eval_pendulum(pol, spec["gym_id"])}
-    return {"impl": "sb3-contrib", "task": task, "seed": seed, "env_steps": steps, "wall_s": wall,
-            "physics_s": physics_s, **ev}
+    return {
+        "impl": "sb3-contrib",
+        "task": task,
+        "seed": seed,
+        "env_steps": steps,
+        "wall_s": wall,
+        "physics_s": physics_s,
+        **ev,
+    }
 
 
-def compare(tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2, 3, 4), budget_steps=None, progress: bool = True,
-            **trpo_overrides) -> dict:
+def compare(
+    tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2, 3, 4), budget_steps=None, progress: bool = True, **trpo_overrides
+) -> dict:
     """Both TRPOs on every task and seed, interleaved (ours, sb3, ours, ...) so machine load hits both
     alike; returns the runs and the per-task medians over seeds, and prints the side-by-side table.
 
@@ -373,6 +440,7 @@ def compare(tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2, 3, 4), budget_steps
     bar = None
     if progress:
         from tqdm.auto import tqdm
+
         bar = tqdm(total=len(todo), desc="TRPO vs sb3-contrib", unit="run")
     warm = set()
     for task, seed, impl in todo:
@@ -394,10 +462,12 @@ def compare(tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2, 3, 4), budget_steps
         row = {"task": task}
         for impl in ("ours", "sb3-contrib"):
             rs = [r for r in runs if r["task"] == task and r["impl"] == impl]
-            row[impl] = {"median_return": float(np.median([r["return"] for r in rs])),
-                         "returns": [r["return"] for r in rs],
-                         "median_wall_s": float(np.median([r["wall_s"] for r in rs])),
-                         "env_steps": rs[0]["env_steps"]}
+            row[impl] = {
+                "median_return": float(np.median([r["return"] for r in rs])),
+                "returns": [r["return"] for r in rs],
+                "median_wall_s": float(np.median([r["wall_s"] for r in rs])),
+                "env_steps": rs[0]["env_steps"],
+            }
             row[impl]["walls_s"] = [r["wall_s"] for r in rs]
             if task == "thrust":
                 row[impl]["median_rel_error"] = float(np.median([r["rel_error"] for r in rs]))
@@ -412,22 +482,30 @@ def compare(tasks=("Pendulum-v1", "thrust"), seeds=(0, 1, 2, 3, 4), budget_steps
 
 
 def format_table(summary: list[dict], seeds) -> str:
-    lines = [f"[rl] TRPO ours vs sb3-contrib, same budget and hyperparameters, median over seeds {tuple(seeds)}",
-             f"  {'task':18s} {'steps':>7s} {'return ours':>12s} {'return sb3':>12s} {'wall ours':>10s} "
-             f"{'wall sb3':>10s} {'sb3/ours':>8s}"]
+    lines = [
+        f"[rl] TRPO ours vs sb3-contrib, same budget and hyperparameters, median over seeds {tuple(seeds)}",
+        f"  {'task':18s} {'steps':>7s} {'return ours':>12s} {'return sb3':>12s} {'wall ours':>10s} "
+        f"{'wall sb3':>10s} {'sb3/ours':>8s}",
+    ]
     for r in summary:
         o, s = r["ours"], r["sb3-contrib"]
-        lines.append(f"  {r['task']:18s} {o['env_steps']:7d} {o['median_return']:12.4g} {s['median_return']:12.4g} "
-                     f"{o['median_wall_s']:9.1f}s {s['median_wall_s']:9.1f}s {r['wall_ratio_sb3_over_ours']:8.2f}")
+        lines.append(
+            f"  {r['task']:18s} {o['env_steps']:7d} {o['median_return']:12.4g} {s['median_return']:12.4g} "
+            f"{o['median_wall_s']:9.1f}s {s['median_wall_s']:9.1f}s {r['wall_ratio_sb3_over_ours']:8.2f}"
+        )
         if "median_rel_error" in o:
-            lines.append(f"  {'':18s} {'':7s} |F_a-F_d|/F_d ours {100 * o['median_rel_error']:.1f} %, "
-                         f"sb3 {100 * s['median_rel_error']:.1f} %; time outside physics ours "
-                         f"{o['median_nonphysics_s']:.2f} s, sb3 {s['median_nonphysics_s']:.2f} s")
+            lines.append(
+                f"  {'':18s} {'':7s} |F_a-F_d|/F_d ours {100 * o['median_rel_error']:.1f} %, "
+                f"sb3 {100 * s['median_rel_error']:.1f} %; time outside physics ours "
+                f"{o['median_nonphysics_s']:.2f} s, sb3 {s['median_nonphysics_s']:.2f} s"
+            )
     lines.append("  per seed (return ours / sb3, wall ours / sb3):")
     for r in summary:
         o, s = r["ours"], r["sb3-contrib"]
-        cells = [f"{a:.4g}/{b:.4g} {c:.1f}/{d:.1f}s" for a, b, c, d in zip(o["returns"], s["returns"],
-                                                                          o["walls_s"], s["walls_s"])]
+        cells = [
+            f"{a:.4g}/{b:.4g} {c:.1f}/{d:.1f}s"
+            for a, b, c, d in zip(o["returns"], s["returns"], o["walls_s"], s["walls_s"])
+        ]
         lines.append(f"    {r['task']:18s} " + "; ".join(cells))
     return "\n".join(lines)
 

@@ -28,9 +28,9 @@ Reward and observation are those of the dm_control ``thrust`` task, computed by 
 shared functions of :mod:`bcfrepl.tasks.reward` from the last tail-beat cycle of physics
 steps: r = -(F_d - F_a)^2, obs = [neighbour lags measured from the joint angles, F_d]
 (``direct`` mode prepends the joint angles, velocities and the servo commands - the
-rate limiter's state: without a CPG the policy needs the state of the body to oscillate). With ``warmup_s = 0``, ``episode_steps = 16``
-and ``control_timestep_s = 0.25`` the env reproduces ``bcfrepl.tasks.load('thrust')``
-step by step (tests/test_rl_env.py).
+rate limiter's state: without a CPG the policy needs the state of the body to oscillate). With
+``warmup_s = 0``, ``episode_steps = 16`` and ``control_timestep_s = 0.25`` the env reproduces
+``bcfrepl.tasks.load('thrust')`` step by step (tests/test_rl_env.py).
 
 Episodes (an assumption, FACTS.md "TRPO probe"): training uses short episodes, by
 default one decision taken at rest (observation: lags 0 - nothing measured yet - and F_d,
@@ -46,6 +46,7 @@ second decision with a new F_d from the running gait (``retarget_each_step``). T
 limit ends the episode as a *termination* (the return is a finite-horizon sum), so GAE
 does not bootstrap past it.
 """
+
 from __future__ import annotations
 
 import time
@@ -98,7 +99,7 @@ class EnvConfig:
     #: 15 kg cm hobby servo turns 60 deg in ~0.17 s at no load (~6 rad/s); 0 = no limit
     servo_speed_rad_s: float = 6.0
 
-    def with_(self, **kw) -> "EnvConfig":
+    def with_(self, **kw) -> EnvConfig:
         d = asdict(self)
         d.update(kw)
         return EnvConfig(**d)
@@ -185,19 +186,25 @@ class ThrustEnv(EnvBase):
         B, c = self.config.n_envs, self.config
         lo, hi = self.action_bounds()
         f32 = torch.float32
-        self.action_spec = Bounded(low=torch.tensor(lo, dtype=f32).expand(B, -1).clone(),
-                                   high=torch.tensor(hi, dtype=f32).expand(B, -1).clone(),
-                                   shape=(B, len(lo)), dtype=f32)
-        obs = {"observation": Unbounded((B, self.obs_dim), dtype=f32),
-               "force_N": Unbounded((B, 1), dtype=f32),
-               "target_force_N": Unbounded((B, 1), dtype=f32),
-               "lags_rad": Unbounded((B, self.N - 1), dtype=f32)}
+        self.action_spec = Bounded(
+            low=torch.tensor(lo, dtype=f32).expand(B, -1).clone(),
+            high=torch.tensor(hi, dtype=f32).expand(B, -1).clone(),
+            shape=(B, len(lo)),
+            dtype=f32,
+        )
+        obs = {
+            "observation": Unbounded((B, self.obs_dim), dtype=f32),
+            "force_N": Unbounded((B, 1), dtype=f32),
+            "target_force_N": Unbounded((B, 1), dtype=f32),
+            "lags_rad": Unbounded((B, self.N - 1), dtype=f32),
+        }
         if c.log_joint_cmd:
             obs["joint_cmd_rad"] = Unbounded((B, self.substeps, self.N), dtype=f32)
         self.observation_spec = Composite(obs, shape=(B,))
         self.reward_spec = Unbounded((B, 1), dtype=f32)
-        self.done_spec = Composite({k: Categorical(2, shape=(B, 1), dtype=torch.bool)
-                                    for k in ("done", "terminated", "truncated")}, shape=(B,))
+        self.done_spec = Composite(
+            {k: Categorical(2, shape=(B, 1), dtype=torch.bool) for k in ("done", "terminated", "truncated")}, shape=(B,)
+        )
 
     # --- seeding -------------------------------------------------------------------------
     def _set_seed(self, seed):
@@ -216,7 +223,7 @@ class ThrustEnv(EnvBase):
         k = c.n_lags
         psi = np.repeat(a[:, :1], N - 1, axis=1) if k == 1 else a[:, :k]
         if c.control == "psi+amp+offset":
-            amp, off = a[:, k:k + N], a[:, k + N:]
+            amp, off = a[:, k : k + N], a[:, k + N :]
             off = np.clip(off, -(self.params.joint_range_rad - amp), self.params.joint_range_rad - amp)
             self.sim.cpg.set(psi_rad=psi, amp_rad=amp, offset_rad=off, robots=idx)
         else:
@@ -238,10 +245,10 @@ class ThrustEnv(EnvBase):
             return tr, tr.joint_cmd_rad
         sim = self.sim
         ctrl = np.zeros((sim.nsim, nsteps, sim.model.nu))
-        ctrl[..., :self.N] = self.servo_commands(nsteps)
-        self._servo_cmd = ctrl[:, -1, :self.N].copy()
+        ctrl[..., : self.N] = self.servo_commands(nsteps)
+        self._servo_cmd = ctrl[:, -1, : self.N].copy()
         rec = sim.batch.rollout(nsteps, ctrl, record=("sensordata",))
-        cmds = ctrl[..., :self.N]
+        cmds = ctrl[..., : self.N]
         tr = Trace(rec["sensordata"], sim.layout, self.params, sim.time_s, self.dt_s, cmds)
         sim.time_s += nsteps * self.dt_s
         return tr, cmds
@@ -282,10 +289,10 @@ class ThrustEnv(EnvBase):
             sel = self._hn == n
             if n == 0:
                 continue
-            F = self._hF[sel, L - n:]
+            F = self._hF[sel, L - n :]
             fa[sel] = rw.cycle_mean_force_N(F, signed=self.target[sel] < 0)
             t = self.dt_s * np.arange(n)
-            lags[sel] = rw.joint_lags_rad(self._hq[sel, L - n:], t, self.config.freq_hz, self.dt_s)
+            lags[sel] = rw.joint_lags_rad(self._hq[sel, L - n :], t, self.config.freq_hz, self.dt_s)
         return fa, lags
 
     def _observation(self, lags: np.ndarray) -> np.ndarray:
@@ -297,10 +304,12 @@ class ThrustEnv(EnvBase):
 
     def _out(self, fa, lags, cmds, reward=None, done=None) -> TensorDict:
         B, f32 = self.config.n_envs, torch.float32
-        d = {"observation": torch.as_tensor(self._observation(lags), dtype=f32),
-             "force_N": torch.as_tensor(fa, dtype=f32)[:, None],
-             "target_force_N": torch.as_tensor(self.target, dtype=f32)[:, None],
-             "lags_rad": torch.as_tensor(lags, dtype=f32)}
+        d = {
+            "observation": torch.as_tensor(self._observation(lags), dtype=f32),
+            "force_N": torch.as_tensor(fa, dtype=f32)[:, None],
+            "target_force_N": torch.as_tensor(self.target, dtype=f32)[:, None],
+            "lags_rad": torch.as_tensor(lags, dtype=f32),
+        }
         if self.config.log_joint_cmd:
             d["joint_cmd_rad"] = torch.as_tensor(cmds, dtype=f32)
         if reward is not None:

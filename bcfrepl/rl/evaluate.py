@@ -18,6 +18,7 @@
 - :func:`switching_transient`: one goal-conditioned policy in closed loop, F_d changed
   in steps; the CPG's smooth convergence and the time until F_a is within 5 %.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -32,8 +33,15 @@ from .env import ThrustEnv
 from .train import TrainConfig, deterministic_action, load_run
 
 
-def mount_force_N(lags, params="default", freq_hz: float = 1.0, amp_rad: float = 0.3, signed: bool = False,
-                  mount_cycles: int = 3, offsets_rad: float = 0.0) -> np.ndarray:
+def mount_force_N(
+    lags,
+    params="default",
+    freq_hz: float = 1.0,
+    amp_rad: float = 0.3,
+    signed: bool = False,
+    mount_cycles: int = 3,
+    offsets_rad: float = 0.0,
+) -> np.ndarray:
     """F_a on the mount for each row of lags (one shared lag or N-1 lags per row)."""
     p = load_params(params)
     rows = np.atleast_2d(np.asarray(lags, float))
@@ -47,8 +55,9 @@ def mount_force_N(lags, params="default", freq_hz: float = 1.0, amp_rad: float =
     return fa
 
 
-def iso_force_lag(target_N: float, params="default", freq_hz: float = 1.0, amp_rad: float = 0.3,
-                  n_grid: int = 33, refine: int = 3) -> dict:
+def iso_force_lag(
+    target_N: float, params="default", freq_hz: float = 1.0, amp_rad: float = 0.3, n_grid: int = 33, refine: int = 3
+) -> dict:
     """The shared neighbour lag psi* with F_a(psi*) = F_d (first crossing from psi = 0 on).
 
     Forward targets search psi in [0, pi], negative targets psi in [-pi, 0] with the force
@@ -60,8 +69,13 @@ def iso_force_lag(target_N: float, params="default", freq_hz: float = 1.0, amp_r
     grid = sgn * np.linspace(0.0, np.pi, n_grid)
     F = mount_force_N(grid[:, None], params, freq_hz, amp_rad, signed=signed)
     d = F - target_N
-    out = {"target_N": float(target_N), "max_force_N": float(F.max()), "min_force_N": float(F.min()),
-           "grid_rad": grid.tolist(), "grid_force_N": F.tolist()}
+    out = {
+        "target_N": float(target_N),
+        "max_force_N": float(F.max()),
+        "min_force_N": float(F.min()),
+        "grid_rad": grid.tolist(),
+        "grid_force_N": F.tolist(),
+    }
     idx = np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))
     if len(idx) == 0:
         out.update(psi_rad=float("nan"), force_N=float("nan"), reachable=False)
@@ -77,14 +91,24 @@ def iso_force_lag(target_N: float, params="default", freq_hz: float = 1.0, amp_r
             break
         a, b, fa_, fb_ = sub[j[0]], sub[j[0] + 1], Fs[j[0]], Fs[j[0] + 1]
     psi = a + (target_N - fa_) * (b - a) / (fb_ - fa_)  # linear interpolation inside the bracket
-    out.update(psi_rad=float(psi), force_N=float(mount_force_N([[psi]], params, freq_hz, amp_rad, signed=signed)[0]),
-               reachable=True)
+    out.update(
+        psi_rad=float(psi),
+        force_N=float(mount_force_N([[psi]], params, freq_hz, amp_rad, signed=signed)[0]),
+        reachable=True,
+    )
     return out
 
 
-def lag_force_map(params="default", freq_hz: float = 1.0, amp_rad: float = 0.3, offsets_rad: float = 0.0,
-                  bounds_rad=(0.0, np.pi), n_per_axis: int = 7, mount_cycles: int = 3,
-                  progress: bool = False) -> dict:
+def lag_force_map(
+    params="default",
+    freq_hz: float = 1.0,
+    amp_rad: float = 0.3,
+    offsets_rad: float = 0.0,
+    bounds_rad=(0.0, np.pi),
+    n_per_axis: int = 7,
+    mount_cycles: int = 3,
+    progress: bool = False,
+) -> dict:
     """The coarse 3-D gait map F_a(psi1, psi2, psi3) on the mount, cached (``bcfrepl.cache``).
 
     ``n_per_axis`` lags per axis over ``bounds_rad`` (7: 343 gaits, ~8 s on 2 loaded cores,
@@ -93,28 +117,51 @@ def lag_force_map(params="default", freq_hz: float = 1.0, amp_rad: float = 0.3, 
     """
     from ..cache import cached
     from ..mapping import gait_map
+
     p = load_params(params)
     if p.n_joints != 4:
         raise ValueError(f"lag_force_map: a 3-lag map needs 4 joints, the parameter set has {p.n_joints}")
     if int(n_per_axis) < 4:
         raise ValueError(f"lag_force_map: n_per_axis must be >= 4 (a cubic interpolant), got {n_per_axis}")
     axis = np.linspace(float(bounds_rad[0]), float(bounds_rad[1]), int(n_per_axis))
-    inputs = {"params": p.digest(), "head": p.head, "freq_hz": float(freq_hz), "amp_rad": np.atleast_1d(amp_rad).tolist(),
-              "offsets_rad": np.atleast_1d(offsets_rad).tolist(), "axis_rad": axis.tolist(), "mount_cycles": int(mount_cycles)}
+    inputs = {
+        "params": p.digest(),
+        "head": p.head,
+        "freq_hz": float(freq_hz),
+        "amp_rad": np.atleast_1d(amp_rad).tolist(),
+        "offsets_rad": np.atleast_1d(offsets_rad).tolist(),
+        "axis_rad": axis.tolist(),
+        "mount_cycles": int(mount_cycles),
+    }
 
     def compute():
-        df = gait_map(axis, axis, axis, freq_hz=(float(freq_hz),), amp_rad=(amp_rad,), offsets_rad=offsets_rad,
-                      head=p.head, params=p, config=EvalConfig(mount_cycles=int(mount_cycles)), progress=progress,
-                      swim=False)
+        df = gait_map(
+            axis,
+            axis,
+            axis,
+            freq_hz=(float(freq_hz),),
+            amp_rad=(amp_rad,),
+            offsets_rad=offsets_rad,
+            head=p.head,
+            params=p,
+            config=EvalConfig(mount_cycles=int(mount_cycles)),
+            progress=progress,
+            swim=False,
+        )
         n = len(axis)
-        return {"axis_rad": axis, "force_N": df["mean_force_N"].to_numpy().reshape(n, n, n),
-                "thrust_N": df["mean_thrust_N"].to_numpy().reshape(n, n, n)}
+        return {
+            "axis_rad": axis,
+            "force_N": df["mean_force_N"].to_numpy().reshape(n, n, n),
+            "thrust_N": df["mean_thrust_N"].to_numpy().reshape(n, n, n),
+        }
+
     return cached("iso_force_lag_map3", inputs, compute, verbose=False)
 
 
 def _surface_points(axis, G, level, n_fine: int = 25):
     """Points of {G = level} on the edges of a fine grid of the cubic interpolant of G."""
     from scipy.interpolate import RegularGridInterpolator
+
     f = RegularGridInterpolator((axis, axis, axis), G, method="cubic")
     fine = np.linspace(axis[0], axis[-1], n_fine)
     X = np.stack(np.meshgrid(fine, fine, fine, indexing="ij"), -1)
@@ -129,10 +176,20 @@ def _surface_points(axis, G, level, n_fine: int = 25):
     return f, np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
-def nearest_iso_force_point(lags, target_N: float, params="default", freq_hz: float = 1.0, amp_rad: float = 0.3,
-                            offsets_rad: float = 0.0, bounds_rad=(0.0, np.pi), n_per_axis: int = 7,
-                            newton_iterations: int = 6, fd_step_rad: float = 0.01, diagonal_tol_rad: float = 0.05,
-                            progress: bool = False) -> dict:
+def nearest_iso_force_point(
+    lags,
+    target_N: float,
+    params="default",
+    freq_hz: float = 1.0,
+    amp_rad: float = 0.3,
+    offsets_rad: float = 0.0,
+    bounds_rad=(0.0, np.pi),
+    n_per_axis: int = 7,
+    newton_iterations: int = 6,
+    fd_step_rad: float = 0.01,
+    diagonal_tol_rad: float = 0.05,
+    progress: bool = False,
+) -> dict:
     """The point of the 2-D iso-force surface {F_a(psi1, psi2, psi3) = F_d} nearest to 3 lags.
 
     1. the coarse 3-D map (:func:`lag_force_map`, cached), its cubic interpolant, and the
@@ -150,6 +207,7 @@ def nearest_iso_force_point(lags, target_N: float, params="default", freq_hz: fl
     A negative target signs F_a by the mean thrust (backward gaits, bounds [-pi, 0]).
     """
     from scipy.optimize import minimize
+
     x0 = np.asarray(lags, float).reshape(-1)
     if x0.size != 3:
         raise ValueError(f"nearest_iso_force_point: expected 3 lags, got {x0.size}")
@@ -158,15 +216,26 @@ def nearest_iso_force_point(lags, target_N: float, params="default", freq_hz: fl
     G = m["force_N"] * (np.sign(m["thrust_N"]) if signed else 1.0)
     axis = m["axis_rad"]
     f, cloud = _surface_points(axis, G, target_N)
-    out = {"target_N": float(target_N), "lags_rad": x0.tolist(), "map_points_per_axis": int(n_per_axis),
-           "map_force_range_N": [float(G.min()), float(G.max())], "reachable": bool(len(cloud))}
+    out = {
+        "target_N": float(target_N),
+        "lags_rad": x0.tolist(),
+        "map_points_per_axis": int(n_per_axis),
+        "map_force_range_N": [float(G.min()), float(G.max())],
+        "reachable": bool(len(cloud)),
+    }
     if not len(cloud):
         return out
     lo, hi = float(axis[0]), float(axis[-1])
     y = cloud[np.argmin(((cloud - x0) ** 2).sum(1))]
-    res = minimize(lambda x: float(((x - x0) ** 2).sum()), y, jac=lambda x: 2 * (x - x0), method="SLSQP",
-                   bounds=[(lo, hi)] * 3, constraints=[{"type": "eq", "fun": lambda x: float(f(x[None])[0]) - target_N}],
-                   options={"ftol": 1e-12, "maxiter": 100})
+    res = minimize(
+        lambda x: float(((x - x0) ** 2).sum()),
+        y,
+        jac=lambda x: 2 * (x - x0),
+        method="SLSQP",
+        bounds=[(lo, hi)] * 3,
+        constraints=[{"type": "eq", "fun": lambda x: float(f(x[None])[0]) - target_N}],
+        options={"ftol": 1e-12, "maxiter": 100},
+    )
     if res.success and abs(float(f(res.x[None])[0]) - target_N) < 1e-6:
         y = res.x
     out["map_nearest_lags_rad"] = y.tolist()
@@ -188,16 +257,30 @@ def nearest_iso_force_point(lags, target_N: float, params="default", freq_hz: fl
     mean = float(y.mean())
     off = float(np.linalg.norm(y - mean))
     cm = cloud.mean(1)
-    out.update(distance_rad=float(np.linalg.norm(y - x0)), nearest_lags_rad=y.tolist(), nearest_force_N=Fy,
-               nearest_rel_residual=float(abs(Fy - target_N) / abs(target_N)),
-               nearest_mean_lag_rad=mean, nearest_off_diagonal_rad=off, near_diagonal=bool(off <= diagonal_tol_rad),
-               surface_mean_lag_range_rad=[float(cm.min()), float(cm.max())],
-               surface_max_off_diagonal_rad=float(np.linalg.norm(cloud - cm[:, None], axis=1).max()))
+    out.update(
+        distance_rad=float(np.linalg.norm(y - x0)),
+        nearest_lags_rad=y.tolist(),
+        nearest_force_N=Fy,
+        nearest_rel_residual=float(abs(Fy - target_N) / abs(target_N)),
+        nearest_mean_lag_rad=mean,
+        nearest_off_diagonal_rad=off,
+        near_diagonal=bool(off <= diagonal_tol_rad),
+        surface_mean_lag_range_rad=[float(cm.min()), float(cm.max())],
+        surface_max_off_diagonal_rad=float(np.linalg.norm(cloud - cm[:, None], axis=1).max()),
+    )
     return out
 
 
-def distance_to_iso_force(lags, target_N: float, params="default", freq_hz: float = 1.0, amp_rad: float = 0.3,
-                          offsets_rad: float = 0.0, bounds_rad=None, n_per_axis: int = 7) -> dict:
+def distance_to_iso_force(
+    lags,
+    target_N: float,
+    params="default",
+    freq_hz: float = 1.0,
+    amp_rad: float = 0.3,
+    offsets_rad: float = 0.0,
+    bounds_rad=None,
+    n_per_axis: int = 7,
+) -> dict:
     """How far learned lags are from the iso-force set, and where on it they land.
 
     One lag (the policy moves along the diagonal): the set is the point psi* of
@@ -225,8 +308,10 @@ def distance_to_iso_force(lags, target_N: float, params="default", freq_hz: floa
     s_grid = np.unique(np.r_[np.linspace(lo - lags.min(), hi - lags.max(), 25), 0.0])
 
     def fa(s):
-        return mount_force_N(lags[None, :] + s[:, None], params, freq_hz, amp_rad, signed=signed,
-                             offsets_rad=offsets_rad)
+        return mount_force_N(
+            lags[None, :] + s[:, None], params, freq_hz, amp_rad, signed=signed, offsets_rad=offsets_rad
+        )
+
     F = fa(s_grid)
     d = F - target_N
     j = np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))
@@ -255,12 +340,17 @@ def learned_setpoint(actor, config: TrainConfig, target_N: float) -> np.ndarray:
     obs[0, -1] = float(target_N)
     a = deterministic_action(actor, TensorDict({"observation": obs}, [1]))[0].double().numpy()
     lo, hi = env_c.lag_bounds_rad
-    psi = np.clip(a[:env_c.n_lags], lo, hi)
+    psi = np.clip(a[: env_c.n_lags], lo, hi)
     return np.repeat(psi, n - 1) if env_c.n_lags == 1 else psi
 
 
-def eval_run(run_dir: "str | Path", target_N: float | None = None, freq_hz: float | None = None,
-             iso_force: bool = True, nthread: int = 0) -> dict:
+def eval_run(
+    run_dir: str | Path,
+    target_N: float | None = None,
+    freq_hz: float | None = None,
+    iso_force: bool = True,
+    nthread: int = 0,
+) -> dict:
     """The learned gait for ``target_N`` held at ``freq_hz`` (defaults: the training target and
     frequency), evaluated on the mount and swimming freely (see the module doc). ``nthread``:
     MuJoCo threads (0: every core; the result does not depend on it)."""
@@ -276,20 +366,39 @@ def eval_run(run_dir: "str | Path", target_N: float | None = None, freq_hz: floa
     g = Gait.make(psi, f, env_c.amp_rad, env_c.offsets_rad, n_joints=p.n_joints)
     r = evaluate([g], p, EvalConfig(nthread=int(nthread)))[0]
     fa = r["mean_force_N"] * (np.sign(r["mean_thrust_N"]) if target < 0 else 1.0)
-    out = {"target_N": target, "freq_hz": f, "trained_freq_hz": env_c.freq_hz,
-           "trained_target_range_N": [lo, hi], "mean_force_N": float(fa),
-           "rel_error": float(abs(fa - target) / abs(target)), "psi": [float(x) for x in psi],
-           "body_wavelength_cm": r["body_wavelength_cm"], "track_wavelength_cm": r["track_wavelength_cm"],
-           "speed_cm_s": r["speed_cm_s"], "mean_thrust_N": r["mean_thrust_N"], "tail_beat_hz": r["tail_beat_hz"],
-           "power_W": r["power_W"], "cot_J_per_m": r["cot_J_per_m"], "params": p.name}
+    out = {
+        "target_N": target,
+        "freq_hz": f,
+        "trained_freq_hz": env_c.freq_hz,
+        "trained_target_range_N": [lo, hi],
+        "mean_force_N": float(fa),
+        "rel_error": float(abs(fa - target) / abs(target)),
+        "psi": [float(x) for x in psi],
+        "body_wavelength_cm": r["body_wavelength_cm"],
+        "track_wavelength_cm": r["track_wavelength_cm"],
+        "speed_cm_s": r["speed_cm_s"],
+        "mean_thrust_N": r["mean_thrust_N"],
+        "tail_beat_hz": r["tail_beat_hz"],
+        "power_W": r["power_W"],
+        "cot_J_per_m": r["cot_J_per_m"],
+        "params": p.name,
+    }
     if iso_force:
-        out["iso_force"] = distance_to_iso_force(psi[:1] if env_c.n_lags == 1 else psi, target, p, f, env_c.amp_rad,
-                                                 env_c.offsets_rad, tuple(env_c.lag_bounds_rad))
+        out["iso_force"] = distance_to_iso_force(
+            psi[:1] if env_c.n_lags == 1 else psi,
+            target,
+            p,
+            f,
+            env_c.amp_rad,
+            env_c.offsets_rad,
+            tuple(env_c.lag_bounds_rad),
+        )
     return out
 
 
-def switching_transient(run_dir: "str | Path", targets_N=(1.8, 3.0, 2.4), hold_s: float = 6.0,
-                        tolerance: float = 0.05) -> dict:
+def switching_transient(
+    run_dir: str | Path, targets_N=(1.8, 3.0, 2.4), hold_s: float = 6.0, tolerance: float = 0.05
+) -> dict:
     """Closed loop, one decision per tail beat, F_d stepped through ``targets_N``.
 
     Returns per-physics-step ``time_s``, ``force_N`` (|F|), ``cycle_force_N`` (the running
@@ -301,15 +410,19 @@ def switching_transient(run_dir: "str | Path", targets_N=(1.8, 3.0, 2.4), hold_s
     c = config.env
     cycle_s = 1.0 / c.freq_hz
     n_dec = int(round(hold_s / cycle_s))
-    env = ThrustEnv(c.with_(n_envs=1, episode_steps=10 ** 6, control_timestep_s=cycle_s, log_joint_cmd=True,
-                            retarget_each_step=False), seed=config.seed)
+    env = ThrustEnv(
+        c.with_(
+            n_envs=1, episode_steps=10**6, control_timestep_s=cycle_s, log_joint_cmd=True, retarget_each_step=False
+        ),
+        seed=config.seed,
+    )
     env.fixed_targets = np.array([targets_N[0]])
     env.fixed_initial_lags = np.zeros((1, c.n_lags))
     td = env.reset()
     steps = env.substeps
     forces, tgt, psis, lags, tdec, cmds = [], [], [], [], [], []
     t = 0.0
-    for k, fd in enumerate(targets_N):
+    for fd in targets_N:
         env.set_target(fd)
         td["observation"] = torch.as_tensor(env._observation(env.measured()[1]), dtype=torch.float32)
         for _ in range(n_dec):
@@ -317,11 +430,11 @@ def switching_transient(run_dir: "str | Path", targets_N=(1.8, 3.0, 2.4), hold_s
             td["action"] = a
             nxt = env.step(td)["next"]
             F = env._hF[0, -steps:]
-            forces.append(np.sqrt((F ** 2).sum(-1)))
+            forces.append(np.sqrt((F**2).sum(-1)))
             cmds.append(nxt["joint_cmd_rad"][0].numpy())
             tgt.append(np.full(steps, fd))
             lo, hi = env.action_bounds()
-            psis.append(np.clip(a[0].double().numpy(), lo, hi)[:c.n_lags].tolist())
+            psis.append(np.clip(a[0].double().numpy(), lo, hi)[: c.n_lags].tolist())
             lags.append(nxt["lags_rad"][0].numpy().tolist())
             tdec.append(t)
             t += steps * env.dt_s
@@ -332,7 +445,7 @@ def switching_transient(run_dir: "str | Path", targets_N=(1.8, 3.0, 2.4), hold_s
     L = env.cycle_steps
     cs = np.cumsum(np.r_[0.0, force])
     cyc = np.full(len(force), np.nan)
-    cyc[L - 1:] = (cs[L:] - cs[:-L]) / L
+    cyc[L - 1 :] = (cs[L:] - cs[:-L]) / L
     settle = []
     for k, fd in enumerate(targets_N):
         t0, t1 = k * hold_s, (k + 1) * hold_s
@@ -345,8 +458,16 @@ def switching_transient(run_dir: "str | Path", targets_N=(1.8, 3.0, 2.4), hold_s
             s = float(time_s[m][bad[-1] + 1] - t0)
         else:
             s = float("nan")
-        settle.append({"target_N": float(fd), "switch_s": t0, "settle_s": s,
-                       "final_cycle_force_N": float(cyc[m][-1])})
-    return {"time_s": time_s, "force_N": force, "cycle_force_N": cyc, "target_N": target,
-            "decision_time_s": np.array(tdec), "psi_rad": np.array(psis), "lags_rad": np.array(lags),
-            "joint_cmd_rad": np.concatenate(cmds), "switches": settle, "tolerance": tolerance}
+        settle.append({"target_N": float(fd), "switch_s": t0, "settle_s": s, "final_cycle_force_N": float(cyc[m][-1])})
+    return {
+        "time_s": time_s,
+        "force_N": force,
+        "cycle_force_N": cyc,
+        "target_N": target,
+        "decision_time_s": np.array(tdec),
+        "psi_rad": np.array(psis),
+        "lags_rad": np.array(lags),
+        "joint_cmd_rad": np.concatenate(cmds),
+        "switches": settle,
+        "tolerance": tolerance,
+    }

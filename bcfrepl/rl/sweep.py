@@ -19,6 +19,7 @@ to the last digit except the wall times and run directories (tests/test_rl_sweep
 Rows come back in job order whatever order the jobs finish in; the progress bar counts
 jobs as they finish (``ray.wait``). Ray is imported only when ``address`` is given.
 """
+
 from __future__ import annotations
 
 import json
@@ -35,8 +36,16 @@ from ..errors import UsageError
 MACHINE_FIELDS = ("run_dir", "train_wall_s", "job_wall_s")
 
 
-def run_job(target_N: float, seed: int, freqs: list, profile: str, out_dir: str, n_lags: int = 1,
-            nthread: int = 0, params: str = "default") -> list[dict]:
+def run_job(
+    target_N: float,
+    seed: int,
+    freqs: list,
+    profile: str,
+    out_dir: str,
+    n_lags: int = 1,
+    nthread: int = 0,
+    params: str = "default",
+) -> list[dict]:
     """Train one gait, evaluate it at every frequency; the sweep table's rows for this job.
 
     ``nthread``: MuJoCo threads for training and evaluation (0: every core); results do
@@ -45,6 +54,7 @@ def run_job(target_N: float, seed: int, freqs: list, profile: str, out_dir: str,
     from .cli import _train_config
     from .evaluate import eval_run
     from .train import train
+
     t0 = time.perf_counter()
     config = _train_config((target_N, target_N), profile, seed, n_lags, params, {"nthread": int(nthread)})
     run = Path(out_dir) / f"thrust__{target_N:g}N__{profile}__seed{seed}"
@@ -52,8 +62,13 @@ def run_job(target_N: float, seed: int, freqs: list, profile: str, out_dir: str,
     rows = []
     for f in freqs:
         r = eval_run(run, target_N, f, iso_force=False, nthread=nthread)
-        r.update(seed=seed, run_dir=str(run), train_wall_s=s["wall_s"], train_iterations=s["iterations"],
-                 train_reached_5pct=s["reached_5pct"])
+        r.update(
+            seed=seed,
+            run_dir=str(run),
+            train_wall_s=s["wall_s"],
+            train_iterations=s["iterations"],
+            train_reached_5pct=s["reached_5pct"],
+        )
         rows.append(r)
     wall = time.perf_counter() - t0
     for r in rows:
@@ -72,10 +87,13 @@ def _check_reachable(address: str, timeout_s: float = 3.0) -> str:
     """HOST:PORT of a cluster address ('auto' resolved the way Ray does), or UsageError
     when nothing answers there."""
     if address.startswith("ray://"):
-        raise UsageError(f"--address {address}: Ray Client (ray://) needs ray[client], which is not installed; "
-                         "give the head node's HOST:PORT (the GCS port, 6379 by default)")
+        raise UsageError(
+            f"--address {address}: Ray Client (ray://) needs ray[client], which is not installed; "
+            "give the head node's HOST:PORT (the GCS port, 6379 by default)"
+        )
     if address == "auto":
         from ray._private import services
+
         try:
             address = services.canonicalize_bootstrap_address("auto")
         except (ConnectionError, ValueError) as e:
@@ -97,8 +115,9 @@ def _import_ray():
     try:
         import ray
     except ModuleNotFoundError:
-        raise UsageError("--address: Ray is not installed (pip install ray); run without --address "
-                         "to sweep locally") from None
+        raise UsageError(
+            "--address: Ray is not installed (pip install ray); run without --address to sweep locally"
+        ) from None
     return ray
 
 
@@ -114,8 +133,14 @@ def _sweep_ray(jobs, freqs, profile, out, n_lags, params, address, cpus_per_job,
             ncpu = int(ray_num_cpus or _available_cpus())
             if cpus_per_job > ncpu:
                 raise UsageError(f"--cpus-per-job {cpus_per_job}: the local Ray instance has only {ncpu} CPUs")
-            ray.init(num_cpus=ncpu, include_dashboard=False, _temp_dir=tmp, log_to_driver=False,
-                     logging_level="ERROR", object_store_memory=100 * 1024 ** 2)
+            ray.init(
+                num_cpus=ncpu,
+                include_dashboard=False,
+                _temp_dir=tmp,
+                log_to_driver=False,
+                logging_level="ERROR",
+                object_store_memory=100 * 1024**2,
+            )
         else:
             # a port that answers but is not Ray's GCS: give up after ~5 s, not Ray's 20
             saved = os.environ.get("RAY_gcs_server_port_wait_time_s")
@@ -123,15 +148,18 @@ def _sweep_ray(jobs, freqs, profile, out, n_lags, params, address, cpus_per_job,
             try:
                 ray.init(address=address, log_to_driver=False, logging_level="ERROR")
             except (ConnectionError, RuntimeError) as e:
-                raise UsageError(f"--address {address}: not a Ray cluster, or it did not answer "
-                                 f"({str(e).splitlines()[0][:120]})") from None
+                raise UsageError(
+                    f"--address {address}: not a Ray cluster, or it did not answer ({str(e).splitlines()[0][:120]})"
+                ) from None
             finally:
                 if saved is None:
                     os.environ.pop("RAY_gcs_server_port_wait_time_s", None)
     try:
         task = ray.remote(num_cpus=cpus_per_job, max_retries=0)(run_job)
-        futures = {task.remote(t, s, list(freqs), profile, str(out), n_lags, cpus_per_job, params): i
-                   for i, (t, s) in enumerate(jobs)}
+        futures = {
+            task.remote(t, s, list(freqs), profile, str(out), n_lags, cpus_per_job, params): i
+            for i, (t, s) in enumerate(jobs)
+        }
         results: list = [None] * len(jobs)
         pending = list(futures)
         while pending:
@@ -153,9 +181,19 @@ def _sweep_ray(jobs, freqs, profile, out, n_lags, params, address, cpus_per_job,
             shutil.rmtree(tmp, ignore_errors=True)
 
 
-def sweep(targets, seeds, freqs, profile: str = "quick", out_dir="runs/sweep", address: str | None = None,
-          n_lags: int = 1, progress: bool = True, cpus_per_job: int = 1, ray_num_cpus: int | None = None,
-          params: str = "default") -> list[dict]:
+def sweep(
+    targets,
+    seeds,
+    freqs,
+    profile: str = "quick",
+    out_dir="runs/sweep",
+    address: str | None = None,
+    n_lags: int = 1,
+    progress: bool = True,
+    cpus_per_job: int = 1,
+    ray_num_cpus: int | None = None,
+    params: str = "default",
+) -> list[dict]:
     """All (target, seed) jobs, each evaluated at every frequency; also written to out_dir/sweep.json.
 
     ``address``: None runs locally (one job after the other, MuJoCo on every core); else
@@ -172,11 +210,13 @@ def sweep(targets, seeds, freqs, profile: str = "quick", out_dir="runs/sweep", a
     bar = None
     if progress:
         from tqdm.auto import tqdm
+
         bar = tqdm(total=len(jobs), desc="sweep" + (f" (ray {address})" if address else ""), unit="job")
     try:
         if address:
-            per_job = _sweep_ray(jobs, freqs, profile, out, n_lags, params, address, int(cpus_per_job),
-                                 ray_num_cpus, bar)
+            per_job = _sweep_ray(
+                jobs, freqs, profile, out, n_lags, params, address, int(cpus_per_job), ray_num_cpus, bar
+            )
         else:
             per_job = []
             for t, s in jobs:
@@ -194,8 +234,12 @@ def sweep(targets, seeds, freqs, profile: str = "quick", out_dir="runs/sweep", a
 def comparable(rows: list[dict]) -> list[dict]:
     """The rows without the fields that depend on where and when a job ran (also the
     ``wall_s`` inside ``train_reached_5pct``)."""
+
     def strip(v):
-        return {k: strip(x) for k, x in v.items() if k not in MACHINE_FIELDS + ("wall_s",)} if isinstance(v, dict) else v
+        return (
+            {k: strip(x) for k, x in v.items() if k not in MACHINE_FIELDS + ("wall_s",)} if isinstance(v, dict) else v
+        )
+
     return [strip(r) for r in rows]
 
 
@@ -203,12 +247,14 @@ def _noop() -> int:
     return 0
 
 
-def bench_ray(targets=(1.8, 3.0), seeds=(0, 1), freqs=(1.0,), profile: str = "smoke", repeats: int = 2,
-              out_dir: str | None = None) -> dict:
+def bench_ray(
+    targets=(1.8, 3.0), seeds=(0, 1), freqs=(1.0,), profile: str = "smoke", repeats: int = 2, out_dir: str | None = None
+) -> dict:
     """Wall time of the same sweep locally and on a local Ray instance, interleaved in one
     process (imports warm for the local path; Ray's workers start fresh each time, part of
     its cost), plus Ray's bare start-up (init, one empty task, shutdown). Medians."""
     import statistics
+
     ray = _import_ray()
     own_out = out_dir is None
     out = Path(out_dir or tempfile.mkdtemp(prefix="bcfsweep-"))
@@ -217,8 +263,14 @@ def bench_ray(targets=(1.8, 3.0), seeds=(0, 1), freqs=(1.0,), profile: str = "sm
         t0 = time.perf_counter()
         tmp = tempfile.mkdtemp(prefix="bcfray-")
         try:
-            ray.init(num_cpus=_available_cpus(), include_dashboard=False, _temp_dir=tmp, log_to_driver=False,
-                     logging_level="ERROR", object_store_memory=100 * 1024 ** 2)
+            ray.init(
+                num_cpus=_available_cpus(),
+                include_dashboard=False,
+                _temp_dir=tmp,
+                log_to_driver=False,
+                logging_level="ERROR",
+                object_store_memory=100 * 1024**2,
+            )
             t1 = time.perf_counter()
             ray.get(ray.remote(num_cpus=1)(_noop).remote())
             t2 = time.perf_counter()
@@ -239,8 +291,18 @@ def bench_ray(targets=(1.8, 3.0), seeds=(0, 1), freqs=(1.0,), profile: str = "sm
     if own_out:
         shutil.rmtree(out, ignore_errors=True)
     med = statistics.median
-    return {"jobs": len(targets) * len(seeds), "profile": profile, "cpus": _available_cpus(), "repeats": repeats,
-            "ray_init_s": med(s[0] for s in startup), "ray_first_task_s": med(s[1] for s in startup),
-            "ray_shutdown_s": med(s[2] for s in startup), "local_sweep_s": med(local), "ray_sweep_s": med(on_ray),
-            "ray_over_local": med(on_ray) / med(local), "local_all_s": local, "ray_all_s": on_ray,
-            "rows_identical": bool(same)}
+    return {
+        "jobs": len(targets) * len(seeds),
+        "profile": profile,
+        "cpus": _available_cpus(),
+        "repeats": repeats,
+        "ray_init_s": med(s[0] for s in startup),
+        "ray_first_task_s": med(s[1] for s in startup),
+        "ray_shutdown_s": med(s[2] for s in startup),
+        "local_sweep_s": med(local),
+        "ray_sweep_s": med(on_ray),
+        "ray_over_local": med(on_ray) / med(local),
+        "local_all_s": local,
+        "ray_all_s": on_ray,
+        "rows_identical": bool(same),
+    }

@@ -32,6 +32,7 @@ scale_goal_obs      goal mode: the networks see F_d scaled to [-1, 1]          T
 env.*               see :class:`EnvConfig`                                     --
 ================== ========================================================== ==========
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -77,15 +78,17 @@ class TrainConfig:
     scale_goal_obs: bool = True
 
     @classmethod
-    def make(cls, target_force_N=1.8, profile: str = "quick", seed: int = 0, **kw) -> "TrainConfig":
+    def make(cls, target_force_N=1.8, profile: str = "quick", seed: int = 0, **kw) -> TrainConfig:
         """A config from a target (number or (low, high)) and a profile; ``kw`` overrides fields,
         ``env_kw`` / ``trpo_kw`` override the sub-configs."""
         if profile not in PROFILES:
             raise ValueError(f"profile must be one of {PROFILES}, got {profile!r}")
         t = (float(target_force_N),) * 2 if np.ndim(target_force_N) == 0 else tuple(float(x) for x in target_force_N)
-        base = {"smoke": dict(n_envs=16, max_iterations=3, stop_patience=0, checkpoint_every=2),
-                "quick": dict(max_iterations=300, stop_rel_error=0.05),
-                "full": dict(max_iterations=600, stop_rel_error=0.01)}[profile]
+        base = {
+            "smoke": dict(n_envs=16, max_iterations=3, stop_patience=0, checkpoint_every=2),
+            "quick": dict(max_iterations=300, stop_rel_error=0.05),
+            "full": dict(max_iterations=600, stop_rel_error=0.01),
+        }[profile]
         env_kw = dict(kw.pop("env_kw", {}) or {})
         trpo_kw = dict(kw.pop("trpo_kw", {}) or {})
         base.update(kw)
@@ -107,7 +110,7 @@ class TrainConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TrainConfig":
+    def from_dict(cls, d: dict) -> TrainConfig:
         d = dict(d)
         d["env"] = EnvConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["env"].items()})
         trpo = {"kl_rescale_margin": 0.0, "init": "pytorch", **d["trpo"]}  # runs saved before these fields
@@ -118,13 +121,14 @@ class TrainConfig:
         return cls(**d)
 
 
-def config_for(target_N, profile: str = "quick", seed: int = 0, n_lags: int = 1, params: str = "default",
-               **env_kw) -> TrainConfig:
+def config_for(
+    target_N, profile: str = "quick", seed: int = 0, n_lags: int = 1, params: str = "default", **env_kw
+) -> TrainConfig:
     """The config ``bcfrepl train`` uses for a target (number, or (low, high) for one
     goal-conditioned policy). A negative target is the backward mode (Sec. 6.3): head-ward
     waves (lags in [-pi, 0]) and the small head. A range adds a second decision per episode
     with a new F_d drawn from the running gait, so the policy learns to switch."""
-    lo, hi = ((float(target_N),) * 2 if np.ndim(target_N) == 0 else tuple(float(x) for x in target_N))
+    lo, hi = (float(target_N),) * 2 if np.ndim(target_N) == 0 else tuple(float(x) for x in target_N)
     kw = {"n_lags": n_lags, "params": params}
     if lo < 0:
         kw.update(lag_bounds_rad=(-np.pi, 0.0), initial_lag_range_rad=(-np.pi / 2, 0.0), head="small")
@@ -193,9 +197,12 @@ def evaluate_policy(actor, env: ThrustEnv) -> dict:
     nxt = env.step(td)["next"]
     fa = nxt["force_N"][:, 0].double().numpy()
     fd = env.target.copy()
-    return {"target_N": fd.tolist(), "force_N": fa.tolist(),
-            "rel_error": (np.abs(fa - fd) / np.abs(fd)).tolist(),
-            "action": np.clip(a.double().numpy(), lo, hi).tolist()}
+    return {
+        "target_N": fd.tolist(),
+        "force_N": fa.tolist(),
+        "rel_error": (np.abs(fa - fd) / np.abs(fd)).tolist(),
+        "action": np.clip(a.double().numpy(), lo, hi).tolist(),
+    }
 
 
 def _save(path: Path, obj) -> None:
@@ -204,8 +211,14 @@ def _save(path: Path, obj) -> None:
     os.replace(tmp, path)
 
 
-def train(config: TrainConfig, out_dir: "str | Path | None" = None, *, resume: bool = False,
-          progress: bool = True, stop_after: int | None = None) -> dict:
+def train(
+    config: TrainConfig,
+    out_dir: str | Path | None = None,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    stop_after: int | None = None,
+) -> dict:
     """Train; returns the summary (also written to ``out_dir/summary.json``).
 
     ``stop_after``: end (with a checkpoint) after that many iterations of this call, as if
@@ -235,17 +248,24 @@ def train(config: TrainConfig, out_dir: "str | Path | None" = None, *, resume: b
     episode_len = config.env.episode_steps
     frames = config.n_envs * episode_len * config.episodes_per_iter
     env.set_seed(_iter_seed(config.seed, start_it - 1), static_seed=True)
-    collector = Collector(env, actor, frames_per_batch=frames, total_frames=-1, reset_at_each_iter=False,
-                          auto_register_policy_transforms=False, device="cpu")
-    phys_steps_per_iter = config.n_envs * config.episodes_per_iter * (
-        env.warmup_steps + episode_len * env.substeps)
+    collector = Collector(
+        env,
+        actor,
+        frames_per_batch=frames,
+        total_frames=-1,
+        reset_at_each_iter=False,
+        auto_register_policy_transforms=False,
+        device="cpu",
+    )
+    phys_steps_per_iter = config.n_envs * config.episodes_per_iter * (env.warmup_steps + episode_len * env.substeps)
     bar = None
     if progress:
         from tqdm.auto import tqdm
+
         bar = tqdm(total=config.max_iterations, initial=start_it, desc="TRPO", unit="it")
     t0 = time.perf_counter() - elapsed0
     streak = 0
-    for h in history[-config.stop_patience:] if config.stop_patience else []:
+    for h in history[-config.stop_patience :] if config.stop_patience else []:
         streak = streak + 1 if h["max_rel_error"] <= config.stop_rel_error else 0
     it = start_it
     done_reason = "max_iterations"
@@ -266,23 +286,33 @@ def train(config: TrainConfig, out_dir: "str | Path | None" = None, *, resume: b
         stats = trpo.update(batch)
         collector.update_policy_weights_()
         ev = evaluate_policy(actor, eval_env)
-        rec = {"iteration": it + 1, "mean_return": float(batch["next", "reward"].sum(-2).mean()),
-               "mean_force_N": float(batch["next", "force_N"][..., -1, 0].mean()),
-               **{k: float(v) for k, v in stats.items()},
-               "eval_target_N": ev["target_N"], "eval_force_N": ev["force_N"], "eval_action": ev["action"],
-               "max_rel_error": float(max(ev["rel_error"])),
-               "collect_s": t_collect, "iter_s": time.perf_counter() - ti,
-               "physics_steps_per_s": phys_steps_per_iter / max(t_collect, 1e-9),
-               "wall_s": time.perf_counter() - t0}
+        rec = {
+            "iteration": it + 1,
+            "mean_return": float(batch["next", "reward"].sum(-2).mean()),
+            "mean_force_N": float(batch["next", "force_N"][..., -1, 0].mean()),
+            **{k: float(v) for k, v in stats.items()},
+            "eval_target_N": ev["target_N"],
+            "eval_force_N": ev["force_N"],
+            "eval_action": ev["action"],
+            "max_rel_error": float(max(ev["rel_error"])),
+            "collect_s": t_collect,
+            "iter_s": time.perf_counter() - ti,
+            "physics_steps_per_s": phys_steps_per_iter / max(t_collect, 1e-9),
+            "wall_s": time.perf_counter() - t0,
+        }
         history.append(rec)
         streak = streak + 1 if rec["max_rel_error"] <= config.stop_rel_error else 0
         it += 1
         n_this_call += 1
         if bar is not None:
             bar.update(1)
-            bar.set_postfix(ret=f"{rec['mean_return']:.3f}", F_a=",".join(f"{f:.2f}" for f in ev["force_N"]),
-                            err=f"{rec['max_rel_error']:.3f}", kl=f"{rec['kl']:.1e}",
-                            sps=f"{rec['physics_steps_per_s'] / 1e3:.0f}k")
+            bar.set_postfix(
+                ret=f"{rec['mean_return']:.3f}",
+                F_a=",".join(f"{f:.2f}" for f in ev["force_N"]),
+                err=f"{rec['max_rel_error']:.3f}",
+                kl=f"{rec['kl']:.1e}",
+                sps=f"{rec['physics_steps_per_s'] / 1e3:.0f}k",
+            )
         if out is not None and (it % config.checkpoint_every == 0):
             _checkpoint(out, config, trpo, history, it, time.perf_counter() - t0)
     else:
@@ -302,27 +332,48 @@ def train(config: TrainConfig, out_dir: "str | Path | None" = None, *, resume: b
 
 
 def _checkpoint(out: Path, config, trpo, history, it, elapsed):
-    _save(out / CHECKPOINT, {"config": config.to_dict(), "trpo": trpo.state_dict(), "history": history,
-                             "iteration": it, "elapsed_s": elapsed})
+    _save(
+        out / CHECKPOINT,
+        {
+            "config": config.to_dict(),
+            "trpo": trpo.state_dict(),
+            "history": history,
+            "iteration": it,
+            "elapsed_s": elapsed,
+        },
+    )
 
 
 def summarize(config: TrainConfig, history: list[dict], reason: str, elapsed_s: float) -> dict:
     """Final errors and the wall time (and physics steps) to reach 5 % and 1 %."""
+
     def first(tol):
         for h in history:
             if h["max_rel_error"] <= tol:
                 return {"iteration": h["iteration"], "wall_s": h["wall_s"]}
         return None
+
     last = history[-1] if history else {}
-    return {"target_force_N": list(config.target_force_N), "seed": config.seed, "profile": config.profile,
-            "iterations": len(history), "stop_reason": reason, "wall_s": elapsed_s,
-            "eval_target_N": last.get("eval_target_N"), "eval_force_N": last.get("eval_force_N"),
-            "eval_action": last.get("eval_action"), "final_max_rel_error": last.get("max_rel_error"),
-            "reached_5pct": first(0.05), "reached_1pct": first(0.01),
-            "median_physics_steps_per_s": float(np.median([h["physics_steps_per_s"] for h in history])) if history else None}
+    return {
+        "target_force_N": list(config.target_force_N),
+        "seed": config.seed,
+        "profile": config.profile,
+        "iterations": len(history),
+        "stop_reason": reason,
+        "wall_s": elapsed_s,
+        "eval_target_N": last.get("eval_target_N"),
+        "eval_force_N": last.get("eval_force_N"),
+        "eval_action": last.get("eval_action"),
+        "final_max_rel_error": last.get("max_rel_error"),
+        "reached_5pct": first(0.05),
+        "reached_1pct": first(0.01),
+        "median_physics_steps_per_s": float(np.median([h["physics_steps_per_s"] for h in history]))
+        if history
+        else None,
+    }
 
 
-def load_run(run_dir: "str | Path"):
+def load_run(run_dir: str | Path):
     """(config, actor, checkpoint dict) of a run directory."""
     run_dir = Path(run_dir)
     ck = torch.load(run_dir / CHECKPOINT, weights_only=False)

@@ -20,6 +20,7 @@ collected batch (TensorDict in, TensorDict of statistics out):
 
 Every hyperparameter is a field of :class:`TRPOConfig` with its meaning and value.
 """
+
 from __future__ import annotations
 
 import math
@@ -90,7 +91,7 @@ def _init_mlp(mlp: nn.Module, config: TRPOConfig, last_gain: float) -> None:
         for i, lin in enumerate(lins):
             last = i == len(lins) - 1
             if config.init == "orthogonal":
-                nn.init.orthogonal_(lin.weight, gain=last_gain if last else 2 ** 0.5)
+                nn.init.orthogonal_(lin.weight, gain=last_gain if last else 2**0.5)
                 lin.bias.zero_()
             elif last:
                 lin.weight.mul_(last_gain)
@@ -120,8 +121,12 @@ class GaussianPolicyNet(nn.Module):
 
     def __init__(self, obs_dim: int, act_dim: int, config: TRPOConfig, obs_loc=None, obs_scale=None):
         super().__init__()
-        self.mlp = MLP(in_features=obs_dim, out_features=act_dim, num_cells=list(config.hidden),
-                       activation_class=_ACT[config.activation])
+        self.mlp = MLP(
+            in_features=obs_dim,
+            out_features=act_dim,
+            num_cells=list(config.hidden),
+            activation_class=_ACT[config.activation],
+        )
         _init_mlp(self.mlp, config, config.init_last_layer_scale)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(config.init_log_std)))
         self.obs_scaling = ObsScaling(obs_dim, obs_loc, obs_scale)
@@ -131,20 +136,31 @@ class GaussianPolicyNet(nn.Module):
         return loc, self.log_std.exp().expand_as(loc)
 
 
-def make_actor(obs_dim: int, act_dim: int, config: TRPOConfig, spec=None, obs_loc=None,
-               obs_scale=None) -> ProbabilisticActor:
+def make_actor(
+    obs_dim: int, act_dim: int, config: TRPOConfig, spec=None, obs_loc=None, obs_scale=None
+) -> ProbabilisticActor:
     """The stochastic policy pi_theta(a|s) as a TorchRL ProbabilisticActor (``obs_loc`` /
     ``obs_scale``: a fixed input scaling, :class:`ObsScaling`)."""
-    net = TensorDictModule(GaussianPolicyNet(obs_dim, act_dim, config, obs_loc, obs_scale),
-                           in_keys=["observation"], out_keys=["loc", "scale"])
-    return ProbabilisticActor(net, in_keys=["loc", "scale"], distribution_class=IndependentNormal,
-                              spec=spec, safe=False, return_log_prob=False)
+    net = TensorDictModule(
+        GaussianPolicyNet(obs_dim, act_dim, config, obs_loc, obs_scale),
+        in_keys=["observation"],
+        out_keys=["loc", "scale"],
+    )
+    return ProbabilisticActor(
+        net,
+        in_keys=["loc", "scale"],
+        distribution_class=IndependentNormal,
+        spec=spec,
+        safe=False,
+        return_log_prob=False,
+    )
 
 
 def make_value(obs_dim: int, config: TRPOConfig, obs_loc=None, obs_scale=None) -> ValueOperator:
     """The state-value function V_phi(s) (the same input scaling as the policy)."""
-    mlp = MLP(in_features=obs_dim, out_features=1, num_cells=list(config.hidden),
-              activation_class=_ACT[config.activation])
+    mlp = MLP(
+        in_features=obs_dim, out_features=1, num_cells=list(config.hidden), activation_class=_ACT[config.activation]
+    )
     if config.init == "orthogonal":
         _init_mlp(mlp, config, 1.0)
     scaling = ObsScaling(obs_dim, obs_loc, obs_scale)
@@ -179,7 +195,7 @@ def _set_flat(params, vec: torch.Tensor) -> None:
     with torch.no_grad():
         for p in params:
             n = p.numel()
-            p.copy_(vec[i:i + n].view_as(p))
+            p.copy_(vec[i : i + n].view_as(p))
             i += n
 
 
@@ -217,8 +233,9 @@ class TRPO:
         self.params = [p for p in actor.parameters() if p.requires_grad]
         # deactivate_vmap: V(s) and V(s') in two plain calls (vmap's setup costs more than the
         # 2 x 64 network at these batch sizes; the same values)
-        self.gae = GAE(gamma=config.gamma, lmbda=config.gae_lambda, value_network=value, average_gae=False,
-                       deactivate_vmap=True)
+        self.gae = GAE(
+            gamma=config.gamma, lmbda=config.gae_lambda, value_network=value, average_gae=False, deactivate_vmap=True
+        )
         # fused: one kernel per Adam step over all tensors; PyTorch's default on CPU loops over
         # the tensors in Python, the value regression's main cost at these sizes (measured:
         # TRPO update on the thrust batch 21 -> 15 ms)
@@ -241,6 +258,7 @@ class TRPO:
         def fvp(v: torch.Tensor) -> torch.Tensor:
             hv = torch.autograd.grad(g @ v, self.params, retain_graph=True)
             return _flat(hv) + damping * v
+
         return fvp
 
     def line_search(self, td: TensorDictBase, full_step: torch.Tensor, surr_old: float) -> dict:
@@ -254,8 +272,13 @@ class TRPO:
                 out = self.loss(td)
             surr, kl = -float(out["loss_objective"]), float(out["kl"])
             if kl <= c.max_kl and surr > surr_old:
-                return {"accepted": True, "step_frac": frac, "kl": kl, "surrogate_gain": surr - surr_old,
-                        "backtracks": k}
+                return {
+                    "accepted": True,
+                    "step_frac": frac,
+                    "kl": kl,
+                    "surrogate_gain": surr - surr_old,
+                    "backtracks": k,
+                }
             shrink = c.backtrack_coeff
             if c.kl_rescale_margin > 0 and kl > c.max_kl and math.isfinite(kl):
                 # KL too large (not the surrogate): aim at margin x delta, but shrink at least 2 %
@@ -312,7 +335,7 @@ class TRPO:
             perm = torch.randperm(n, generator=g)
             tot = 0.0
             for i in range(0, n, mb):
-                idx = perm[i:i + mb]
+                idx = perm[i : i + mb]
                 pred = self.value.module(obs[idx])
                 loss = ((pred - target[idx]) ** 2).mean()
                 self.vf_optim.zero_grad()
@@ -324,7 +347,11 @@ class TRPO:
 
     # --- state ------------------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {"actor": self.actor.state_dict(), "value": self.value.state_dict(), "vf_optim": self.vf_optim.state_dict()}
+        return {
+            "actor": self.actor.state_dict(),
+            "value": self.value.state_dict(),
+            "vf_optim": self.vf_optim.state_dict(),
+        }
 
     def load_state_dict(self, sd: dict) -> None:
         self.actor.load_state_dict(sd["actor"])

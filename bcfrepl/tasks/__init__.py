@@ -11,6 +11,7 @@
 ``turn``            free swimming with offsets D = [0, .3, .3, .3] rad, reward = yaw rate (Sec. 6.2)
 ==================  =========================================================================
 """
+
 from __future__ import annotations
 
 import collections.abc  # noqa: F401  (dm_control.utils.containers uses it without importing it)
@@ -39,6 +40,7 @@ def thrust_goal(params=None, random=None, environment_kwargs=None, **task_kwargs
 @SUITE.add("mount", "backward")
 def thrust_backward(params=None, random=None, environment_kwargs=None, **task_kwargs):
     from ..params import load_params
+
     task_kwargs.setdefault("target_force_N", -1.0)
     p = load_params(params).replace(head="small")
     return _thrust.make_thrust_env(params=p, random=random, environment_kwargs=environment_kwargs, **task_kwargs)

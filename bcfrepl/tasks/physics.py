@@ -8,6 +8,7 @@ command): :meth:`BCFPhysics.step` integrates the CPG for the control step's subs
 sensor after every substep into a history buffer, so cycle averages (F_a of eq. 10b)
 use every physics step while no Python runs per substep.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -18,13 +19,13 @@ import numpy as np
 from dm_control.mujoco import engine
 from mujoco import rollout as mj_rollout
 
-from . import reward
 from .. import native
 from ..analysis import kinematics as kin
 from ..cpg import CPG, CPGConfig
 from ..model import make_mjcf, midline_site_names
 from ..params import RobotParams, load_params
 from ..sim import SensorLayout
+from . import reward
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _CTRL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL)
@@ -34,8 +35,17 @@ _MAX_FREE_CHUNKS = 4  # sensor buffers kept for reuse (the 3 s history holds at 
 @functools.lru_cache(maxsize=1)
 def _cycle_kernel():
     fn = native.load("cycle").bcf_cycle_stats
-    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_int,
-                   ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    fn.argtypes = [
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.c_void_p,
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+    ]
     fn.restype = ctypes.c_int
     return fn
 
@@ -44,8 +54,13 @@ class BCFPhysics(engine.Physics):
     """Physics with BCFbot-specific features. Build with :meth:`make`."""
 
     @classmethod
-    def make(cls, params: "RobotParams | str | None" = None, mount: str = "thrust",
-             cpg_config: CPGConfig = CPGConfig(), history_s: float = 3.0) -> "BCFPhysics":
+    def make(
+        cls,
+        params: RobotParams | str | None = None,
+        mount: str = "thrust",
+        cpg_config: CPGConfig = CPGConfig(),
+        history_s: float = 3.0,
+    ) -> BCFPhysics:
         p = load_params(params)
         physics = cls.from_xml_string(make_mjcf(p, mount))
         physics._bcf_setup(p, mount, cpg_config, history_s)
@@ -91,8 +106,9 @@ class BCFPhysics(engine.Physics):
         mujoco.mj_getState(m, d, state0[0], _STATE_SPEC)
         sens = self._sensor_buffer(nstep)
         with self.check_invalid_state():
-            self._roll.rollout([m], [d], state0, ctrl, control_spec=_CTRL_SPEC, skip_checks=True, nstep=nstep,
-                               sensordata=sens[None])
+            self._roll.rollout(
+                [m], [d], state0, ctrl, control_spec=_CTRL_SPEC, skip_checks=True, nstep=nstep, sensordata=sens[None]
+            )
             mujoco.mj_forward(m, d)  # derived quantities (site poses, sensors) of the final state
         self._push(sens)
 
@@ -146,7 +162,7 @@ class BCFPhysics(engine.Physics):
             return np.zeros((0, self.model.ptr.nsensordata))
         last = self._chunks[-1]
         if len(last) >= want:
-            return last[len(last) - want:]
+            return last[len(last) - want :]
         parts, n = [], 0
         for sens in reversed(self._chunks):
             if n >= want:
@@ -211,9 +227,18 @@ class BCFPhysics(engine.Physics):
         sd = np.ascontiguousarray(sd)  # a no-op for a chunk's rows (the usual case)
         out = self._cycle_out
         fx, fy = (-1, -1) if self._force_cols is None else self._force_cols
-        _cycle_kernel()(T, sd.shape[1], sd.ctypes.data, fx, fy, N, self._q_cols.ctypes.data,
-                        None if P is None else P.ctypes.data, out.ctypes.data)
-        c = (float(out[0]), float(out[1]), out[2:2 + N - 1].copy())
+        _cycle_kernel()(
+            T,
+            sd.shape[1],
+            sd.ctypes.data,
+            fx,
+            fy,
+            N,
+            self._q_cols.ctypes.data,
+            None if P is None else P.ctypes.data,
+            out.ctypes.data,
+        )
+        c = (float(out[0]), float(out[1]), out[2 : 2 + N - 1].copy())
         self._cycle_cache["cycle"] = c
         return c
 
@@ -235,13 +260,15 @@ class BCFPhysics(engine.Physics):
     def head_velocity_local(self) -> np.ndarray:
         """Head velocity in its own frame (m/s): (forward, left). Zero on a held mount."""
         vel = np.zeros(6)
-        mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE,
-                                 self.model.name2id("head", "site"), vel, 1)
+        mujoco.mj_objectVelocity(
+            self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE, self.model.name2id("head", "site"), vel, 1
+        )
         return vel[3:5].copy()
 
     def yaw_rate(self) -> float:
         """Head yaw rate (rad/s)."""
         vel = np.zeros(6)
-        mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE,
-                                 self.model.name2id("head", "site"), vel, 0)
+        mujoco.mj_objectVelocity(
+            self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE, self.model.name2id("head", "site"), vel, 0
+        )
         return float(vel[2])

@@ -15,6 +15,7 @@ These functions reproduce ``BCFPhysics.cycle_mean_force`` / ``joint_lags`` and
 ``Thrust.get_reward`` / ``get_observation`` exactly (tests/test_rl_env.py checks the two
 step by step); every argument is batched over leading axes.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -30,14 +31,14 @@ def cycle_mean_force_N(force_xy_N: np.ndarray, signed=False) -> np.ndarray:
     F = np.asarray(force_xy_N, float)
     if F.shape[-2] == 0:
         return np.zeros(F.shape[:-2])
-    fa = np.sqrt((F ** 2).sum(-1)).mean(-1)
+    fa = np.sqrt((F**2).sum(-1)).mean(-1)
     sign = np.where(F[..., 0].mean(-1) >= 0, 1.0, -1.0)
     return np.where(signed, fa * sign, fa)
 
 
 def thrust_reward(target_force_N, measured_force_N) -> np.ndarray:
     """Eq. 10a: r = -(F_d - F_a)^2 (N^2)."""
-    return -(np.asarray(target_force_N, float) - np.asarray(measured_force_N, float)) ** 2
+    return -((np.asarray(target_force_N, float) - np.asarray(measured_force_N, float)) ** 2)
 
 
 def min_lag_samples(freq_hz: float, dt_s: float) -> int:

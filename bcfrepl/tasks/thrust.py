@@ -15,6 +15,7 @@ Decisions written down:
 - Initial lags: uniform in [0, pi/2] from the task's random state; the CPG starts
   phase-locked at them with amplitudes ramping in from 0 (eq. 9c).
 """
+
 from __future__ import annotations
 
 import collections
@@ -43,11 +44,20 @@ class Thrust(CPGTask):
       random: seed or numpy RandomState.
     """
 
-    def __init__(self, target_force_N=1.8, n_lags: int = 3, freq_hz: float = 1.0, amp_rad: float = 0.3,
-                 offsets_rad=0.0, initial_lag_rad=None, random=None):
+    def __init__(
+        self,
+        target_force_N=1.8,
+        n_lags: int = 3,
+        freq_hz: float = 1.0,
+        amp_rad: float = 0.3,
+        offsets_rad=0.0,
+        initial_lag_rad=None,
+        random=None,
+    ):
         super().__init__(n_lags, freq_hz, amp_rad, offsets_rad, initial_lag_rad, random)
-        self.target_range = (tuple(float(x) for x in target_force_N) if np.ndim(target_force_N)
-                             else (float(target_force_N),) * 2)
+        self.target_range = (
+            tuple(float(x) for x in target_force_N) if np.ndim(target_force_N) else (float(target_force_N),) * 2
+        )
         self.target_force_N = self.target_range[0]
 
     def initialize_episode(self, physics):
@@ -69,8 +79,15 @@ class Thrust(CPGTask):
         return float(reward.thrust_reward(self.target_force_N, self.measured_force(physics)))
 
 
-def make_thrust_env(target_force_N=1.8, params=None, time_limit_s=None, control_timestep_s=None, random=None,
-                    environment_kwargs=None, **task_kwargs):
+def make_thrust_env(
+    target_force_N=1.8,
+    params=None,
+    time_limit_s=None,
+    control_timestep_s=None,
+    random=None,
+    environment_kwargs=None,
+    **task_kwargs,
+):
     """A dm_control Environment of the thrust task; by default one control step per tail beat
     (1 / freq_hz) and 4 tail beats per episode."""
     freq = float(task_kwargs.get("freq_hz", 1.0))
@@ -78,5 +95,6 @@ def make_thrust_env(target_force_N=1.8, params=None, time_limit_s=None, control_
     time_limit_s = time_limit_s or _DEFAULT_CYCLES / freq
     physics = BCFPhysics.make(params, "thrust")
     task = Thrust(target_force_N=target_force_N, random=random, **task_kwargs)
-    return control.Environment(physics, task, time_limit=time_limit_s, control_timestep=control_timestep_s,
-                               **(environment_kwargs or {}))
+    return control.Environment(
+        physics, task, time_limit=time_limit_s, control_timestep=control_timestep_s, **(environment_kwargs or {})
+    )

@@ -24,6 +24,7 @@ A calibration file is JSON with one of the keys ``cm_per_px``, ``image_px`` + ``
 ``"calibration"`` (so the ground-truth file written by ``bcfrepl video synth`` is itself a
 calibration file).
 """
+
 from __future__ import annotations
 
 import json
@@ -50,15 +51,16 @@ class Calibration:
 
     # --- constructors -----------------------------------------------------------------
     @classmethod
-    def from_scale(cls, cm_per_px: float) -> "Calibration":
+    def from_scale(cls, cm_per_px: float) -> Calibration:
         if not (np.isfinite(cm_per_px) and cm_per_px > 0):
             raise UsageError(f"--scale: must be a number of cm per pixel > 0, got {cm_per_px}")
         s = float(cm_per_px)
         return cls(np.array([[s, 0, 0], [0, -s, 0], [0, 0, 1.0]]), f"scale {s:g} cm/px")
 
     @classmethod
-    def from_points(cls, image_px, pool_cm, source: str = "points") -> "Calibration":
+    def from_points(cls, image_px, pool_cm, source: str = "points") -> Calibration:
         import cv2
+
         src = np.asarray(image_px, np.float64).reshape(-1, 2)
         dst = np.asarray(pool_cm, np.float64).reshape(-1, 2)
         if len(src) < 4 or len(src) != len(dst):
@@ -69,25 +71,28 @@ class Calibration:
         return cls(H, f"{source} ({len(src)} points)")
 
     @classmethod
-    def from_checkerboard(cls, frames, inner_corners, square_cm: float) -> "Calibration":
+    def from_checkerboard(cls, frames, inner_corners, square_cm: float) -> Calibration:
         """Find a checkerboard with ``inner_corners`` = (nx, ny) in the first of ``frames``."""
         import cv2
+
         nx, ny = (int(v) for v in inner_corners)
         for frame in frames:
             gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
             ok, corners = cv2.findChessboardCorners(gray, (nx, ny), cv2.CALIB_CB_ADAPTIVE_THRESH)
             if not ok:
                 continue
-            corners = cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1),
-                                       (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3))
+            corners = cv2.cornerSubPix(
+                gray, corners, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)
+            )
             gx, gy = np.meshgrid(np.arange(nx), np.arange(ny))
             pool = np.stack([gx.ravel(), -gy.ravel()], 1) * float(square_cm)
             return cls.from_points(corners.reshape(-1, 2), pool, source=f"checkerboard {nx}x{ny}")
         raise UsageError(f"calibration: no {nx}x{ny} checkerboard found in the first {len(frames)} frames")
 
     @classmethod
-    def from_aruco(cls, frames, dictionary: str, marker_cm: float) -> "Calibration":
+    def from_aruco(cls, frames, dictionary: str, marker_cm: float) -> Calibration:
         import cv2
+
         if not hasattr(cv2.aruco, dictionary):
             raise UsageError(f"calibration: unknown ArUco dictionary {dictionary!r}")
         det = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary)))
@@ -101,7 +106,7 @@ class Calibration:
         raise UsageError(f"calibration: no ArUco marker ({dictionary}) found in the first {len(frames)} frames")
 
     @classmethod
-    def from_dict(cls, doc: dict, frames=None, where: str = "calibration") -> "Calibration":
+    def from_dict(cls, doc: dict, frames=None, where: str = "calibration") -> Calibration:
         doc = doc.get("calibration", doc) if isinstance(doc, dict) else doc
         if not isinstance(doc, dict):
             raise UsageError(f"{where}: expected a JSON object")
@@ -122,7 +127,7 @@ class Calibration:
         raise UsageError(f"{where}: needs one of cm_per_px, image_px+pool_cm, checkerboard, aruco")
 
     @classmethod
-    def load(cls, path, frames=None) -> "Calibration":
+    def load(cls, path, frames=None) -> Calibration:
         p = Path(path)
         if not p.is_file():
             raise UsageError(f"--calib: no such file {str(p)!r}")

@@ -18,6 +18,7 @@ where, from the container's own structure (ISO-BMFF box sizes, the RIFF size of 
 so the warning does not depend on a frame count the container may not declare (a
 fragmented MP4 declares only the fragments that are there).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -37,8 +38,10 @@ class ClipWriter:
     """BGR uint8 frames -> a clip that survives truncation (see the module doc)."""
 
     def __init__(self, path, fps: float, size_wh: tuple[int, int], crf: int = 20, gop_frames: int | None = None):
-        import av
         from fractions import Fraction
+
+        import av
+
         self.path = Path(path)
         ext = self.path.suffix.lower()
         if ext not in CODECS:
@@ -53,9 +56,11 @@ class ClipWriter:
         except Exception as e:  # noqa: BLE001 - PyAV raises OSError subclasses with FFmpeg's text
             raise UsageError(f"{self.path}: cannot write ({e})") from None
         rate = Fraction(fps).limit_denominator(1001)
-        s = self.c.add_stream(codec, rate=rate,
-                              options={"crf": str(crf), "preset": "veryfast", "tune": "fastdecode"}
-                              if codec == "libx264" else {})
+        s = self.c.add_stream(
+            codec,
+            rate=rate,
+            options={"crf": str(crf), "preset": "veryfast", "tune": "fastdecode"} if codec == "libx264" else {},
+        )
         s.width, s.height = w, h
         s.pix_fmt = "yuv420p" if codec == "libx264" else "yuvj420p"
         if codec == "mjpeg":
@@ -67,6 +72,7 @@ class ClipWriter:
 
     def write(self, bgr: np.ndarray) -> None:
         import av
+
         fr = av.VideoFrame.from_ndarray(np.ascontiguousarray(bgr), format="bgr24")
         for pk in self.s.encode(fr):
             self.c.mux(pk)

@@ -23,6 +23,7 @@ of the clip's time span): the same function the video analysis feeds, so the num
 compare one for one. The truth file also holds the exact calibration (the homography of
 the water plane at ``water_plane_z_m``), so ``--calib TRUTH.json`` works.
 """
+
 from __future__ import annotations
 
 import json
@@ -37,7 +38,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from ..errors import UsageError  # noqa: E402
-
 from .io import CODECS, ClipWriter  # noqa: E402
 
 
@@ -92,34 +92,53 @@ def render_mjcf(params, mount: str, cam: dict, config: SynthConfig) -> str:
     joint layout is the physics model's and a recorded pose can be replayed into it.
     """
     from ..model import make_mjcf
+
     p = params
     xml = make_mjcf(p, mount)
     W, H = config.width_px, config.height_px
-    xml = re.sub(r"<visual>.*?</visual>",
-                 f'<visual><global offwidth="{max(W, 640)}" offheight="{max(H, 480)}"/>'
-                 '<quality shadowsize="0" offsamples="4"/><headlight ambient="0.35 0.35 0.35" '
-                 'diffuse="0.4 0.4 0.4" specular="0.1 0.1 0.1"/></visual>', xml, flags=re.S)
+    xml = re.sub(
+        r"<visual>.*?</visual>",
+        f'<visual><global offwidth="{max(W, 640)}" offheight="{max(H, 480)}"/>'
+        '<quality shadowsize="0" offsamples="4"/><headlight ambient="0.35 0.35 0.35" '
+        'diffuse="0.4 0.4 0.4" specular="0.1 0.1 0.1"/></visual>',
+        xml,
+        flags=re.S,
+    )
     # tiled pool floor: light grout lines on blue tiles, 12.5 cm tiles
-    xml = re.sub(r'<texture name="water".*?/>',
-                 '<texture name="water" type="2d" builtin="flat" rgb1="0.16 0.42 0.62" mark="edge" '
-                 'markrgb="0.45 0.65 0.78" width="256" height="256"/>', xml, flags=re.S)
-    xml = re.sub(r'<material name="water".*?/>',
-                 '<material name="water" texture="water" texrepeat="48 48" specular="0.1"/>', xml)
+    xml = re.sub(
+        r'<texture name="water".*?/>',
+        '<texture name="water" type="2d" builtin="flat" rgb1="0.16 0.42 0.62" mark="edge" '
+        'markrgb="0.45 0.65 0.78" width="256" height="256"/>',
+        xml,
+        flags=re.S,
+    )
+    xml = re.sub(
+        r'<material name="water".*?/>', '<material name="water" texture="water" texrepeat="48 48" specular="0.1"/>', xml
+    )
     xml = xml.replace('size="3 3 0.01"', 'size="3 3 0.01"')
     vis = 'contype="0" conaffinity="0" mass="0" fluidshape="none" group="2"'
     a, _, c = p.head_semi_axes_m
     if config.markers:
-        head_marker = (f'<geom name="marker_head" type="cylinder" size="0.011 0.0008" pos="0 0 {c + 0.0008:.6g}" '
-                       f'rgba="0.85 0.05 0.05 1" {vis}/>')
+        head_marker = (
+            f'<geom name="marker_head" type="cylinder" size="0.011 0.0008" pos="0 0 {c + 0.0008:.6g}" '
+            f'rgba="0.85 0.05 0.05 1" {vis}/>'
+        )
         xml = xml.replace('<site name="head" size="0.005"/>', '<site name="head" size="0.005"/>\n      ' + head_marker)
         tip_x = -(p.last_link_length_m + p.fin_chord_m)
-        fin_marker = (f'<geom name="marker_fin" type="cylinder" size="0.008 0.0008" '
-                      f'pos="{tip_x:.6g} 0 {p.fin_span_m / 2 + 0.0008:.6g}" rgba="0.1 0.8 0.15 1" {vis}/>')
+        fin_marker = (
+            f'<geom name="marker_fin" type="cylinder" size="0.008 0.0008" '
+            f'pos="{tip_x:.6g} 0 {p.fin_span_m / 2 + 0.0008:.6g}" rgba="0.1 0.8 0.15 1" {vis}/>'
+        )
         xml = re.sub(r'(<site name="fin_tip"[^>]*/>)', r"\1\n" + fin_marker, xml)
-    camera = (f'<camera name="synth" pos="{cam["pos"][0]:.9g} {cam["pos"][1]:.9g} {cam["pos"][2]:.9g}" '
-              f'xyaxes="{" ".join(f"{v:.9g}" for v in cam["xaxis"])} {" ".join(f"{v:.9g}" for v in cam["yaxis"])}" '
-              f'fovy="{cam["fovy_deg"]:.9g}"/>')
-    light = '<light pos="0.3 -0.4 3" dir="-0.1 0.13 -1" directional="true" diffuse="0.55 0.55 0.55" specular="0.3 0.3 0.3"/>'
+    camera = (
+        f'<camera name="synth" pos="{cam["pos"][0]:.9g} {cam["pos"][1]:.9g} {cam["pos"][2]:.9g}" '
+        f'xyaxes="{" ".join(f"{v:.9g}" for v in cam["xaxis"])} {" ".join(f"{v:.9g}" for v in cam["yaxis"])}" '
+        f'fovy="{cam["fovy_deg"]:.9g}"/>'
+    )
+    light = (
+        '<light pos="0.3 -0.4 3" dir="-0.1 0.13 -1" directional="true" diffuse="0.55 0.55 0.55" '
+        'specular="0.3 0.3 0.3"/>'
+    )
     xml = xml.replace('<light pos="0 0 3" dir="0 0 -1" directional="true"/>', light + "\n    " + camera)
     return xml
 
@@ -171,7 +190,7 @@ class Pool:
         W, H = config.width_px, config.height_px
         self.W, self.H = W, H
         self.lw, self.lh = max(W // 8, 8), max(H // 8, 8)  # the smooth fields are made small, then upscaled
-        ly, lx = np.mgrid[0:self.lh, 0:self.lw].astype(np.float32)
+        ly, lx = np.mgrid[0 : self.lh, 0 : self.lw].astype(np.float32)
         self.lx, self.ly = lx * (W / self.lw) / px_per_m, ly * (H / self.lh) / px_per_m  # metres
         K = 7
         ang = self.rng.uniform(0, 2 * np.pi, K)
@@ -179,7 +198,7 @@ class Pool:
         self.k = np.stack([np.cos(ang), np.sin(ang)], 1) * (2 * np.pi / lam_m)[:, None]
         # capillary-gravity waves: c^2 = g/k + sigma k / rho
         kk = 2 * np.pi / lam_m
-        self.w = np.sqrt(9.81 * kk + 0.072 * kk ** 3 / 1000.0)
+        self.w = np.sqrt(9.81 * kk + 0.072 * kk**3 / 1000.0)
         self.ph = self.rng.uniform(0, 2 * np.pi, K)
         self.amp = self.rng.uniform(0.5, 1.0, K)
         # uneven light: a tilted gradient and a vignette, fixed for the clip
@@ -191,10 +210,11 @@ class Pool:
         self.gain = (gain / gain.mean()).astype(np.float32)
         self.noise = np.zeros((H, W, 3), np.float32)
         import cv2
+
         cv2.setRNGSeed(int(config.seed))
         self.grid_x, self.grid_y = xx, yy
         s = np.arange(-7, 8, dtype=np.float32)
-        self.sprite = np.exp(-(s[:, None] ** 2 + s[None] ** 2) / (2 * 2.0 ** 2)).astype(np.float32)
+        self.sprite = np.exp(-(s[:, None] ** 2 + s[None] ** 2) / (2 * 2.0**2)).astype(np.float32)
         self.live: list[list[float]] = []  # [u, v, frames_left, intensity, du, dv]
 
     def _height(self, t: float):
@@ -215,6 +235,7 @@ class Pool:
     def apply(self, rgb: np.ndarray, t: float) -> np.ndarray:
         """Frame (H, W, 3) float32 0..255 RGB -> uint8 BGR with every nuisance."""
         import cv2
+
         c = self.c
         img = rgb
         h, hx, hy = self._height(t)
@@ -238,15 +259,22 @@ class Pool:
 
     def _glints(self, img: np.ndarray) -> None:
         while len(self.live) < self.c.glints:
-            self.live.append([self.rng.uniform(8, self.W - 8), self.rng.uniform(8, self.H - 8),
-                              float(self.rng.integers(2, 7)), self.rng.uniform(120, 320),
-                              self.rng.normal(0, 2), self.rng.normal(0, 2)])
+            self.live.append(
+                [
+                    self.rng.uniform(8, self.W - 8),
+                    self.rng.uniform(8, self.H - 8),
+                    float(self.rng.integers(2, 7)),
+                    self.rng.uniform(120, 320),
+                    self.rng.normal(0, 2),
+                    self.rng.normal(0, 2),
+                ]
+            )
         r = self.sprite.shape[0] // 2
         keep = []
         for g in self.live:
             u, v = int(g[0]), int(g[1])
             if r <= u < self.W - r and r <= v < self.H - r:
-                img[v - r:v + r + 1, u - r:u + r + 1] += (g[3] * self.sprite)[..., None]
+                img[v - r : v + r + 1, u - r : u + r + 1] += (g[3] * self.sprite)[..., None]
             g[0] += g[4]
             g[1] += g[5]
             g[2] -= 1
@@ -261,6 +289,7 @@ class Pool:
 def _pose_qpos(model, trace, i: int, mount: str) -> np.ndarray:
     """qpos of the render model at physics step i, from the recorded sensors."""
     import mujoco
+
     q = np.zeros(model.nq)
     hx, hy = trace.head_xy_m[0, i]
     vals = {"root_x": hx, "root_y": hy, "root_yaw": trace.heading_rad[0, i]}
@@ -276,9 +305,14 @@ def _pose_qpos(model, trace, i: int, mount: str) -> np.ndarray:
 def simulate(gait, params, config: SynthConfig):
     """The physics run behind a clip: (trace, index of the first frame's step)."""
     from ..sim import BatchSim
+
     sim = BatchSim(params, config.mount, nsim=1, nthread=1)
-    sim.cpg.set(freq_hz=gait.freq_hz, psi_rad=np.array([gait.psi_rad]), amp_rad=np.array([gait.amp_rad]),
-                offset_rad=np.array([gait.offsets_rad]))
+    sim.cpg.set(
+        freq_hz=gait.freq_hz,
+        psi_rad=np.array([gait.psi_rad]),
+        amp_rad=np.array([gait.amp_rad]),
+        offset_rad=np.array([gait.offsets_rad]),
+    )
     sim.reset()
     nsteps = int(round((config.settle_s + config.duration_s) / sim.dt_s)) + 2
     return sim.run(nsteps)
@@ -288,9 +322,11 @@ def truth_midline(trace, params, t_from_s: float, t_to_s: float):
     """The simulation's own Midline (nose, joints, fin tip) over t_from < t <= t_to, in metres."""
     from ..analysis.kinematics import Midline
     from ..model import midline_arclength_m
+
     m = trace.select(t_from_s, t_to_s)
-    ml = Midline(trace.time_s[m], trace.midline_xyz_m[0, m, :, :2], np.array(midline_arclength_m(params)),
-                 trace.head_xy_m[0, m])
+    ml = Midline(
+        trace.time_s[m], trace.midline_xyz_m[0, m, :, :2], np.array(midline_arclength_m(params)), trace.head_xy_m[0, m]
+    )
     return ml, trace.heading_rad[0, m]
 
 
@@ -307,6 +343,7 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
 
     from ..params import load_params
     from .analyze import midline_metrics
+
     config.validate()
     params = load_params(params)
     if gait.head and gait.head != params.head:
@@ -316,8 +353,9 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
     if out is not None and out.suffix.lower() not in CODECS:
         raise UsageError(f"--out: unsupported container {out.suffix!r}; use one of {sorted(CODECS)}")
     if out is not None and CODECS[out.suffix.lower()] == "libx264" and (config.width_px % 2 or config.height_px % 2):
-        raise UsageError(f"--size: H.264 ({out.suffix}) needs an even width and height, "
-                         f"got {config.width_px}x{config.height_px}")
+        raise UsageError(
+            f"--size: H.264 ({out.suffix}) needs an even width and height, got {config.width_px}x{config.height_px}"
+        )
 
     trace = simulate(gait, params, config)
     dt = trace.dt_s
@@ -343,8 +381,11 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
     lo, hi = pts.min(0) - config.margin_m / 2, pts.max(0) + config.margin_m / 2
     corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
     img_px = project_px(cam, np.c_[corners, np.full(4, config.water_plane_z_m)], W, Hh)
-    calibration = {"image_px": img_px.round(3).tolist(), "pool_cm": (corners * 100).round(4).tolist(),
-                   "source": "synthetic camera, exact (water plane)"}
+    calibration = {
+        "image_px": img_px.round(3).tolist(),
+        "pool_cm": (corners * 100).round(4).tolist(),
+        "source": "synthetic camera, exact (water plane)",
+    }
 
     writer = None
     if out is not None:
@@ -358,12 +399,13 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
     bar = None
     if progress:
         from tqdm.auto import tqdm
+
         bar = tqdm(total=n_frames, desc="render", unit="frame")
     frames_px = []
     try:
         with mujoco.Renderer(model, Hh, W) as r:
             renders: dict = {}  # physics step -> image: a blur subframe on the previous frame's time is reused
-            for k, tk in enumerate(frame_t):
+            for tk in frame_t:
                 acc = np.zeros((Hh, W, 3), np.float32)
                 nsub = config.blur_subframes
                 steps = [step_of(tk - (exposure_s * j / (nsub - 1) if nsub > 1 else 0.0)) for j in range(nsub)]
@@ -393,12 +435,20 @@ def synthesize(gait, params=None, config: SynthConfig = SynthConfig(), out=None,
     # truth over the clip's span: (first frame - one frame period, last frame]
     ml, heading = truth_midline(trace, params, t0 - 1.0 / config.fps, t_last)
     truth = midline_metrics(ml, heading, head_length_cm=200 * params.head_semi_axes_m[0])
-    doc = {"what": "bcfrepl synthetic overhead footage, ground truth",
-           "video": out.name if out is not None else None,
-           "gait": asdict(gait), "params": params.name, "params_digest": params.digest(),
-           "config": asdict(config), "camera": cam, "px_per_cm_nominal": px_per_m / 100,
-           "n_frames": n_frames, "frame0_time_s": t0,
-           "calibration": calibration, "truth": truth}
+    doc = {
+        "what": "bcfrepl synthetic overhead footage, ground truth",
+        "video": out.name if out is not None else None,
+        "gait": asdict(gait),
+        "params": params.name,
+        "params_digest": params.digest(),
+        "config": asdict(config),
+        "camera": cam,
+        "px_per_cm_nominal": px_per_m / 100,
+        "n_frames": n_frames,
+        "frame0_time_s": t0,
+        "calibration": calibration,
+        "truth": truth,
+    }
     if out is not None:
         out.with_suffix(".json").write_text(json.dumps(doc, indent=1, allow_nan=True))
     else:
