@@ -10,7 +10,7 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: help venv test test-all figures notebooks bench lock native readme report clean distclean
+.PHONY: help venv test test-all figures notebooks bench lock native readme report verify lint fmt chromium clean distclean
 
 help:
 	@echo "make figures [PROFILE=quick|full]  run every notebook with papermill, write figures/"
@@ -18,7 +18,10 @@ help:
 	@echo "make bench                         benchmarks (physics throughput, ...), printed side by side"
 	@echo "make lock                          re-resolve pyproject.toml into environment.lock (hashed)"
 	@echo "make native                        (re)build the C kernels in bcfrepl/native/"
-	@echo "make readme                        fill README.md's generated tables from figures/ and build/bench.json"
+	@echo "make readme                        fill the generated blocks of README.md and docs/ from figures/ and build/"
+	@echo "make report                        (re)build build/report/index.html from figures/ and build/"
+	@echo "make verify                        run the quick profile twice from an empty cache, compare every table"
+	@echo "make lint / make fmt               ruff check + format check / apply ruff's formatter"
 
 $(STAMP): environment.lock pyproject.toml
 	@command -v $(PYTHON) >/dev/null || { echo "need $(PYTHON) (set PYTHON=...)"; exit 1; }
@@ -37,10 +40,28 @@ native: $(STAMP)
 	$(PY) -c "from bcfrepl import native; print(*(native.build(k, force=True) for k in ('cpg', 'cycle')))"
 	$(PY) -c "from bcfrepl.fluid import plugin_library; print(plugin_library(force=True))"
 
-test: $(STAMP)
+# The browser test (tests/test_report_browser.py) needs Debian's chromium; installed here when
+# missing and apt is usable (root or passwordless sudo), else that test skips and says why.
+CHROMIUM := /usr/bin/chromium
+chromium:
+	@test -x $(CHROMIUM) || { \
+	  if command -v apt-get >/dev/null && { [ "$$(id -u)" = 0 ] || sudo -n true 2>/dev/null; }; then \
+	    SUDO=$$([ "$$(id -u)" = 0 ] || echo "sudo -n"); echo "installing chromium (apt-get) for the browser test ..."; \
+	    DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q chromium >/dev/null 2>&1 || \
+	    { $$SUDO apt-get update -q >/dev/null && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q chromium >/dev/null; } || \
+	    echo "chromium could not be installed: the browser test will skip"; \
+	  else echo "no apt-get as root here: install chromium by hand, or the browser test skips"; fi; }
+
+# Foxglove's TypeScript MCAP reader for tests/test_mcap_foxglove.py, pinned by tests/node/package-lock.json.
+NODE_DEPS := tests/node/node_modules/.package-lock.json
+$(NODE_DEPS): tests/node/package.json tests/node/package-lock.json
+	@if command -v npm >/dev/null; then npm ci --prefix tests/node --no-audit --no-fund --loglevel=error; \
+	else echo "npm missing: the Foxglove reader test will skip"; fi
+
+test: $(STAMP) chromium $(NODE_DEPS)
 	$(PY) -m pytest -q -m "not slow" --timeout=900
 
-test-all: $(STAMP)
+test-all: $(STAMP) chromium $(NODE_DEPS)
 	$(PY) -m pytest -q --timeout=3600
 
 figures: $(STAMP)
@@ -57,6 +78,20 @@ report: $(STAMP)
 
 readme: $(STAMP)
 	$(PY) scripts/update_readme.py
+
+# Twice the quick profile's notebooks, each from an empty cache into its own directories
+# under build/verify/; every CSV under figures/ compared byte for byte -> build/verify.json.
+verify: $(STAMP)
+	$(PY) scripts/verify.py --profile $(PROFILE)
+	$(PY) -m bcfrepl.report
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+fmt: $(STAMP)
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
 
 lock:
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

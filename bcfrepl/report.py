@@ -1,97 +1,542 @@
 """The replication report: one HTML page a person opens in a browser (build/report/index.html).
 
-Built from the executed notebooks in build/ (each converted with nbconvert's HTML exporter,
-code hidden) and the figures and tables they wrote: an index with the provenance (commit,
-environment.lock hash, seeds, machine, durations), the replication table, every figure,
-and links to each notebook's page. ``python -m bcfrepl.report`` (``make report``; run at the
-end of ``make figures``).
+Laid out as a ReScience C replication reads: the summary first (how many of the paper's
+held-out claims each model reproduces, partly reproduces or does not, per validation and
+test set, the fitted claims counted apart; what was reproduced, what was not and why), then
+one section per paper section with its figures and a compact table (paper, ours, verdict),
+the full replication table, the other tables, and the provenance (commit, environment.lock
+hash, seeds, machine, per-notebook durations, the ``make verify`` result).
+
+Built from what the notebooks wrote: ``figures/table_replication.csv`` (notebook 07,
+:func:`bcfrepl.replication.replication_table`), the other figures and tables in figures/,
+the executed notebooks in build/ (each converted with nbconvert, code hidden, linked), and
+build/durations.json, build/verify.json. ``python -m bcfrepl.report`` (``make report``; run
+at the end of ``make figures``).
+
+The replication table's columns, read generically: ``quantity``, ``gait``, ``paper``, one
+value column per model and its ``verdict (<model>)``, ``kind``, optionally ``set`` (fitted,
+derived, by construction, validation, test) and ``why (where known)``. Without a ``set``
+column the held-out claims are those of ``kind == "held out"``.
 """
+
 from __future__ import annotations
 
 import base64
 import hashlib
 import html
 import json
+import math
 import os
 import platform
+import re
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from . import paths
 
+VERDICTS = ("reproduced", "partly", "not")
+HELD_OUT_SETS = ("validation", "test")
+
+
+# --- reading the replication table -------------------------------------------------------
+
+
+def models_of(table) -> list[str]:
+    """The models of a replication table, in column order (from its ``verdict (<model>)`` columns)."""
+    return [c[len("verdict (") : -1] for c in table.columns if c.startswith("verdict (") and c.endswith(")")]
+
+
+def claim_set(table):
+    """Each row's set: the ``set`` column where there is one, else ``held out`` / ``fitted`` /
+    ``derived`` from ``kind``."""
+    if "set" in table.columns:
+        return table["set"].fillna("").astype(str)
+    return table["kind"].fillna("").astype(str)
+
+
+def held_out_sets(table) -> list[str]:
+    """The held-out sets present, in order: validation, test (or the single ``held out``)."""
+    s = set(claim_set(table))
+    if "set" in table.columns:
+        return [x for x in HELD_OUT_SETS if x in s]
+    return ["held out"] if "held out" in s else []
+
+
+def verdict_counts(table):
+    """Counts of reproduced / partly / not per model and set: a DataFrame with one row per
+    (model, set) for the held-out sets, then ``fitted`` (counted apart), with columns
+    model, set, n, reproduced, partly, not."""
+    import pandas as pd
+
+    sets = claim_set(table)
+    rows = []
+    for m in models_of(table):
+        for s in [*held_out_sets(table), "fitted"]:
+            v = table.loc[sets == s, f"verdict ({m})"]
+            if s == "fitted" and v.empty:
+                continue
+            rows.append({"model": m, "set": s, "n": len(v), **{k: int((v == k).sum()) for k in VERDICTS}})
+    return pd.DataFrame(rows, columns=["model", "set", "n", *VERDICTS])
+
+
+def best_model(table) -> str | None:
+    """The model with the most held-out claims reproduced on the first held-out set (validation
+    when the table has one), ties broken by the partly reproduced ones and then by order."""
+    c = verdict_counts(table)
+    sets = held_out_sets(table)
+    if c.empty or not sets:
+        return None
+    first = c[c["set"] == sets[0]]
+    order = {m: i for i, m in enumerate(models_of(table))}
+    return max(first.itertuples(), key=lambda r: (r.reproduced, r.partly, -order[r.model])).model
+
+
+def summary_markdown(table) -> str:
+    """The verdict summary as markdown (README and docs): one row per model, a column per
+    held-out set (``reproduced / partly / not of n``) and one for the fitted claims."""
+    c = verdict_counts(table)
+    sets = [*held_out_sets(table), *(["fitted"] if (c["set"] == "fitted").any() else [])]
+    head = ["model", *[f"{s} ({int(c.loc[c['set'] == s, 'n'].iloc[0])} claims)" for s in sets]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m in models_of(table):
+        cells = [m]
+        for s in sets:
+            r = c[(c["model"] == m) & (c["set"] == s)].iloc[0]
+            cells.append(f"{r.reproduced} / {r.partly} / {r['not']}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# --- numbers ------------------------------------------------------------------------------
+
+
+def sig(v, digits: int = 3) -> str:
+    """A number rounded to ``digits`` significant figures, without exponent for the magnitudes
+    of this suite (1420, 0.937, -0.00034); text passes through."""
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return "" if v is None else str(v)
+    if math.isnan(x):
+        return ""
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    if x == 0:
+        return "0"
+    if abs(x) >= 1e7 or abs(x) < 1e-5:
+        return f"{x:.{digits - 1}e}"
+    decimals = digits - 1 - math.floor(math.log10(abs(x)))
+    r = round(x, decimals)
+    if r != 0 and math.floor(math.log10(abs(r))) != math.floor(math.log10(abs(x))):
+        decimals -= 1  # 9.996 -> 10.0
+        r = round(x, decimals)
+    return f"{r:.{max(decimals, 0)}f}"
+
+
+def _cell_number(text: str) -> str:
+    """Round a markdown table cell that is a plain number; leave everything else."""
+    t = text.strip()
+    if re.fullmatch(r"[-+]?(\d+\.\d*|\.\d+|\d+)([eE][-+]?\d+)?", t) and ("." in t or "e" in t.lower()):
+        return sig(t)
+    return t
+
+
+# --- paper sections -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of the report: the paper's section, the claims (by quantity) and the figures
+    and tables (by file name) that belong to it."""
+
+    id: str
+    title: str
+    claims: str  #: regex on the replication table's ``quantity``
+    files: str  #: regex on a figure or table's file name
+
+
+SECTIONS = (
+    Section("sec1", "Sec. 1: BCF locomotion and the DRL-only baseline", r"(?!)", r"^(fig01|sec1_)"),
+    Section(
+        "sec3",
+        "Sec. 3: TRPO, the robot model, the CPG and training",
+        r"(?!)",
+        r"^(fig02|fig03|sec3_|table_model_parameters|table_trpo)",
+    ),
+    Section(
+        "sec4",
+        "Sec. 4: calibration and model selection",
+        r"posture lag|shared lag",
+        r"^(fig_calibration|fig_iso_force|fig_model_selection|fig_pareto|table_calibration|table_sensitivity"
+        r"|table_model_selection)",
+    ),
+    Section("sec5_1", "Sec. 5.1: simulation results (Fig. 5)", r"^sim |track wavelength ratio", r"^(fig05|sec5_1|table_sec5_1)"),
+    Section(
+        "sec5_2",
+        "Sec. 5.2: testing results on the rig (Fig. 4, 6, 7)",
+        r"rig|hw |combined force|mean thrust",
+        r"^(fig04|fig06|fig07|sec5_2|table_sec5_2)",
+    ),
+    Section("sec6_1", "Sec. 6.1: straight swimming (Fig. 8a, Table 1 CoT)", r"^speed|^CoT \(", r"^(fig08a|sec6_1|table1_cot(?!u))"),
+    Section("sec6_2", "Sec. 6.2: turning (Fig. 8b, c, Table 1 CoTu)", r"turning|^CoTu", r"^(fig08b|fig08c|sec6_2|table1_cotu)"),
+    Section("sec6_3", "Sec. 6.3: backward and free swimming (Fig. 9, 10)", r"backward", r"^(fig09|fig10|sec6_3)"),
+    Section(
+        "sec6_4",
+        "What limits the speed (fluid models, head, servos)",
+        r"(?!)",
+        r"^(fig_speed_limits|table_held_out_per_fluid|sec6_4)",
+    ),
+)
+OTHER = Section("other", "Other claims, figures and tables", r".", r".")
+_SKIP_TABLES = {"table_replication.md", "table_replication_summary.md"}
+
+
+def section_of_claim(quantity: str) -> Section:
+    for s in SECTIONS:
+        if re.search(s.claims, quantity):
+            return s
+    return OTHER
+
+
+def section_of_file(name: str) -> Section:
+    for s in SECTIONS:
+        if re.search(s.files, name):
+            return s
+    return OTHER
+
+
+# --- provenance ---------------------------------------------------------------------------
+
 
 def _commit() -> str:
     try:
-        return subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=10).stdout.strip() or "unknown"
+        out = subprocess.run(
+            ["git", "-C", str(paths.ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+        dirty = subprocess.run(
+            ["git", "-C", str(paths.ROOT), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        c = out.stdout.strip() or "unknown"
+        return c + (" (with uncommitted changes)" if dirty.stdout.strip() else "")
     except (OSError, subprocess.TimeoutExpired):
         return "unknown"
 
 
-def provenance() -> dict:
+def provenance(build_dir: Path | None = None) -> dict:
+    """Commit, environment.lock hash, Python, machine, profile, seed and the notebooks'
+    durations (build/durations.json, written by ``python -m bcfrepl.notebooks run``)."""
+    built = Path(build_dir or paths.BUILD)
     lock = paths.ROOT / "environment.lock"
     runs = {}
-    f = paths.BUILD / "durations.json"
+    f = built / "durations.json"
     if f.exists():
         runs = json.loads(f.read_text())
-    return {"commit": _commit(), "environment.lock sha256": hashlib.sha256(lock.read_bytes()).hexdigest()[:16]
-            if lock.exists() else "missing", "python": sys.version.split()[0], "machine": platform.platform(),
-            "cores": os.cpu_count(), "built": time.strftime("%Y-%m-%d %H:%M:%S"), "profile": runs.get("profile", "?"),
-            "seed": runs.get("seed", "?"), "notebook durations (s)": runs.get("durations", {})}
+    return {
+        "commit": _commit(),
+        "environment.lock sha256": hashlib.sha256(lock.read_bytes()).hexdigest()[:16] if lock.exists() else "missing",
+        "python": sys.version.split()[0],
+        "machine": platform.platform(),
+        "cores": os.cpu_count(),
+        "built": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "profile": runs.get("profile", "?"),
+        "seed": runs.get("seed", "?"),
+        "notebook durations (s)": runs.get("durations", {}),
+    }
+
+
+# --- HTML ---------------------------------------------------------------------------------
+
+_CSS = """
+*{box-sizing:border-box}
+body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;line-height:1.45;color:#222;
+ max-width:1180px;margin:0 auto;padding:16px 20px;overflow-wrap:break-word}
+h1{font-size:1.6em;margin:.4em 0}h2{border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:1.6em}
+h3{font-size:1.05em;margin:1.2em 0 .4em}
+nav ul{columns:2;padding-left:1.2em;margin:.3em 0}
+table{border-collapse:collapse;font-size:13px;margin:.5em 0;max-width:100%}
+td,th{border:1px solid #d5d5d5;padding:3px 6px;vertical-align:top;text-align:left;overflow-wrap:anywhere}
+th{background:#f4f4f4}
+td.num{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}
+.wide{width:100%}
+.scroll{max-width:100%;overflow-x:auto}
+.badge{display:inline-block;padding:0 6px;border-radius:9px;font-size:12px;white-space:nowrap;color:#fff}
+.badge.reproduced{background:#2e7d32}.badge.partly{background:#b26a00}.badge.not{background:#c62828}
+.badge.none{background:#888}
+.figs{display:grid;grid-template-columns:repeat(auto-fill,minmax(520px,1fr));gap:14px}
+figure{margin:0;border:1px solid #eee;padding:6px;min-width:0}
+figure img{display:block;max-width:100%;height:auto;margin:auto}
+figcaption{font-size:12px;color:#555;overflow-wrap:anywhere}
+.why{font-size:13px;color:#333}
+.lead{font-size:1.05em}
+"""
+
+
+def _e(x) -> str:
+    return html.escape(str(x))
+
+
+def _badge(v) -> str:
+    v = "" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
+    cls = v if v in VERDICTS else "none"
+    return f"<span class='badge {cls}'>{_e(v or 'n/a')}</span>"
+
+
+def _table(head: list[str], rows: list[list[str]], cls: str = "", num_cols: set[int] = frozenset()) -> str:
+    """A table from already-escaped cell HTML."""
+    h = "".join(f"<th>{c}</th>" for c in head)
+    body = "".join(
+        "<tr>" + "".join(f"<td class='num'>{c}</td>" if i in num_cols else f"<td>{c}</td>" for i, c in enumerate(r)) + "</tr>"
+        for r in rows
+    )
+    return f"<table class='{cls}'><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def _md_table_to_html(md: str) -> str:
     lines = [ln for ln in md.strip().splitlines() if ln.startswith("|")]
     if len(lines) < 2:
-        return f"<pre>{html.escape(md)}</pre>"
+        return f"<pre>{_e(md)}</pre>"
+
     def cells(ln):
-        return [c.strip() for c in ln.strip("|").split("|")]
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in cells(lines[0]))
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells(ln)) + "</tr>" for ln in lines[2:])
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+        return [c.strip() for c in ln.strip().strip("|").split("|")]
+
+    head = [_e(c) for c in cells(lines[0])]
+    rows = [[_e(_cell_number(c)) for c in cells(ln)] for ln in lines[2:]]
+    return "<div class='scroll'>" + _table(head, rows) + "</div>"
+
+
+def _summary_html(table) -> str:
+    ms = models_of(table)
+    counts = verdict_counts(table)
+    sets = held_out_sets(table)
+    all_sets = claim_set(table)
+    n_held = int(all_sets.isin(sets).sum())
+    parts = ["<section id='summary'><h2>Summary</h2>"]
+    if not ms or not sets:
+        parts.append("<p>The replication table has no held-out claims.</p></section>")
+        return "".join(parts)
+    best = best_model(table)
+    b = counts[(counts["model"] == best) & (counts["set"].isin(sets))]
+    rep, part, no = int(b["reproduced"].sum()), int(b["partly"].sum()), int(b["not"].sum())
+    split = ", ".join(f"{int(all_sets.eq(s).sum())} {s}" for s in sets) if len(sets) > 1 else ""
+    parts.append(
+        f"<p class='lead'>Of the paper's <b>{n_held}</b> held-out quantitative claims"
+        f"{' (' + split + ')' if split else ''}, the best model here, <b>{_e(best)}</b>, reproduces "
+        f"<b>{rep}</b> within 20 %, <b>{part}</b> partly (within 40 % or a factor of 2, same sign) and "
+        f"<b>{no}</b> not. A held-out claim is one no fit looked at; the fitted claims are counted apart. "
+        f"Counts per model (reproduced / partly / not):</p>"
+    )
+    fitted = (counts["set"] == "fitted").any()
+    head = ["model"] + [f"{_e(s)} ({int(all_sets.eq(s).sum())})" for s in sets] + (["fitted (apart)"] if fitted else [])
+    rows = []
+    for m in ms:
+        cells = [_e(m)]
+        for s in [*sets, *(["fitted"] if fitted else [])]:
+            r = counts[(counts["model"] == m) & (counts["set"] == s)].iloc[0]
+            cells.append(
+                f"{_badge('reproduced')} {r.reproduced} &nbsp;{_badge('partly')} {r.partly} &nbsp;"
+                f"{_badge('not')} {r['not']} <small>of {r.n}</small>"
+            )
+        rows.append(cells)
+    parts.append(_table(head, rows, cls="counts"))
+    others = sorted(set(all_sets) - set(sets) - {"fitted", ""})
+    if others:
+        parts.append(
+            "<p>Not counted: "
+            + ", ".join(f"{int(all_sets.eq(o).sum())} {_e(o)}" for o in others)
+            + " (derived from the fit, or equal to the paper's value by construction).</p>"
+        )
+    held = table[all_sets.isin(sets)]
+    col = f"verdict ({best})"
+
+    def grouped(rows_):
+        out = {}
+        for q, g in zip(rows_["quantity"], rows_["gait"]):
+            out.setdefault(q, []).append(str(g))
+        return out
+
+    good = grouped(held[held[col] == "reproduced"])
+    bad = held[held[col] != "reproduced"]
+    parts.append(f"<h3>Reproduced by {_e(best)}</h3><ul>")
+    parts += [f"<li>{_e(q)}: {_e(', '.join(gs))}</li>" for q, gs in good.items()] or ["<li>none</li>"]
+    parts.append(f"</ul><h3>Not (or only partly) reproduced by {_e(best)}, and why</h3><ul>")
+    why_col = "why (where known)" if "why (where known)" in table.columns else None
+    for q, grp in bad.groupby("quantity", sort=False):
+        gs = ", ".join(f"{g} ({v})" for g, v in zip(grp["gait"], grp[col]))
+        why = ""
+        if why_col:
+            w = [x for x in grp[why_col].fillna("").astype(str).unique() if x]
+            why = f"<div class='why'>{_e('; '.join(w))}</div>" if w else ""
+        parts.append(f"<li>{_e(q)}: {_e(gs)}{why}</li>")
+    parts.append("</ul></section>")
+    return "".join(parts)
+
+
+def _claims_table(rows, ms: list[str], full: bool = False) -> str:
+    head = ["quantity", "gait", "paper"] + [_e(m) for m in ms]
+    has_set = "set" in rows.columns
+    if full:
+        head += ["set" if has_set else "kind"]
+    body = []
+    for _, r in rows.iterrows():
+        cells = [_e(r["quantity"]), _e(r["gait"]), _e(sig(r["paper"]))]
+        cells += [f"{_e(sig(r[m]))} {_badge(r[f'verdict ({m})'])}" for m in ms]
+        if full:
+            cells.append(_e(r["set"] if has_set else r["kind"]))
+        body.append(cells)
+    return _table(head, body, cls="wide claims", num_cols=set(range(2, 3 + len(ms))))
+
+
+def _figure_html(f: Path) -> str:
+    b64 = base64.b64encode(f.read_bytes()).decode()
+    return (
+        f"<figure><img class='fig' alt='{_e(f.name)}' loading='eager' src='data:image/png;base64,{b64}'>"
+        f"<figcaption>{_e(f.name)}</figcaption></figure>"
+    )
+
+
+def _provenance_html(prov: dict, verify: dict | None) -> str:
+    rows = [[_e(k), _e(v)] for k, v in prov.items() if k != "notebook durations (s)"]
+    out = ["<section id='provenance'><h2>Provenance</h2>", _table(["", ""], rows, cls="prov")]
+    d = prov.get("notebook durations (s)") or {}
+    if d:
+        rows = [[_e(k), _e(f"{float(v):.1f}")] for k, v in d.items()]
+        rows.append(["<b>total</b>", f"<b>{sum(float(v) for v in d.values()):.1f}</b>"])
+        out.append("<h3>Notebook durations</h3>" + _table(["notebook", "seconds"], rows, cls="durations", num_cols={1}))
+    out.append("<h3 id='verify'>Reproducibility (make verify)</h3>")
+    if verify:
+        out.append(f"<p>{_e(verify_sentence(verify))}</p>")
+        if verify.get("differing"):
+            out.append(
+                _table(
+                    ["file", "what differs"],
+                    [[_e(k), _e(v)] for k, v in verify["differing"].items()],
+                    cls="verify",
+                )
+            )
+    else:
+        out.append("<p>Not run on this build (<code>make verify</code> writes build/verify.json).</p>")
+    out.append("</section>")
+    return "".join(out)
+
+
+def verify_sentence(v: dict) -> str:
+    """One sentence for the result of ``make verify`` (build/verify.json)."""
+    n = v.get("n_files", 0)
+    when = f"on {v.get('date', '?')}, commit {v.get('commit', '?')}, profile {v.get('profile', '?')}"
+    if v.get("identical"):
+        return (
+            f"Two runs from an empty cache {when} gave byte-identical outputs: all {n} CSV files under figures/ "
+            f"and all {v.get('n_numbers', 0)} numbers of the replication table."
+        )
+    return (
+        f"Two runs from an empty cache {when}: {len(v.get('differing', {}))} of {n} CSV files differ "
+        f"(listed below); {v.get('n_numbers_differing', '?')} of {v.get('n_numbers', '?')} numbers of the "
+        f"replication table differ."
+    )
 
 
 def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_dir: Path | None = None) -> Path:
     """Write the report (from ``build_dir``'s executed notebooks and ``figures_dir``'s figures and
     tables, by default build/ and figures/); returns the index page's path."""
-    from nbconvert import HTMLExporter
-    import nbformat
+    import pandas as pd
 
     figures = Path(figures_dir or paths.FIGURES)
     built = Path(build_dir or paths.BUILD)
-    out_dir = out_dir or built / "report"
+    out_dir = Path(out_dir or built / "report")
     out_dir.mkdir(parents=True, exist_ok=True)
-    exporter = HTMLExporter()
-    exporter.exclude_input = True
     pages = []
-    for nb_path in sorted(built.glob("*.ipynb")):
-        body, _ = exporter.from_notebook_node(nbformat.read(nb_path, as_version=4))
-        (out_dir / f"{nb_path.stem}.html").write_text(body)
-        pages.append(nb_path.stem)
-    prov = provenance()
-    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>bcfrepl replication report</title>",
-             "<style>body{font-family:sans-serif;max-width:1400px;margin:auto;padding:1em}"
-             "table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;padding:3px 6px}"
-             "img{max-width:100%;border:1px solid #eee}</style></head><body>",
-             "<h1>Replication report: Hameed et al. (2025), DRL + CPG for a BCF robot</h1>",
-             "<h2>Provenance</h2><table>" + "".join(
-                 f"<tr><th>{html.escape(k)}</th><td>{html.escape(json.dumps(v) if isinstance(v, dict) else str(v))}</td></tr>"
-                 for k, v in prov.items()) + "</table>"]
-    rep = figures / "table_replication.md"
-    parts.append("<h2 id='replication-table'>Replication table</h2>")
-    parts.append(_md_table_to_html(rep.read_text()) if rep.exists() else "<p>(notebook 07 has not run)</p>")
-    parts.append("<h2>Notebooks</h2><ul>" + "".join(f"<li><a href='{p}.html'>{p}</a></li>" for p in pages) + "</ul>")
-    parts.append("<h2>Figures</h2>")
-    for f in sorted(figures.glob("*.png")):
-        b64 = base64.b64encode(f.read_bytes()).decode()
-        parts.append(f"<h3>{html.escape(f.name)}</h3><img alt='{html.escape(f.name)}' src='data:image/png;base64,{b64}'>")
-    parts.append("<h2>Tables</h2>")
-    for f in sorted(figures.glob("*.md")):
-        if f.name == "table_replication.md":
-            continue
-        parts.append(f"<h3>{html.escape(f.name)}</h3>" + _md_table_to_html(f.read_text()))
+    nbs = sorted(built.glob("*.ipynb"))
+    if nbs:
+        import nbformat
+        from nbconvert import HTMLExporter
+
+        exporter = HTMLExporter()
+        exporter.exclude_input = True
+        for nb_path in nbs:
+            body, _ = exporter.from_notebook_node(nbformat.read(nb_path, as_version=4))
+            (out_dir / f"{nb_path.stem}.html").write_text(body)
+            pages.append(nb_path.stem)
+    prov = provenance(built)
+    vf = built / "verify.json"
+    verify = json.loads(vf.read_text()) if vf.exists() else None
+    csv = figures / "table_replication.csv"
+    table = pd.read_csv(csv, keep_default_na=False, na_values=[""]) if csv.exists() else None
+
+    pngs = sorted(figures.glob("*.png"))
+    mds = sorted(f for f in figures.glob("*.md") if f.name not in _SKIP_TABLES)
+    sections = [*SECTIONS, OTHER]
+    by_sec = {s.id: {"claims": None, "figs": [], "tables": []} for s in sections}
+    if table is not None:
+        sec_ids = [section_of_claim(q).id for q in table["quantity"].astype(str)]
+        for s in sections:
+            rows = table[[i == s.id for i in sec_ids]]
+            by_sec[s.id]["claims"] = rows if len(rows) else None
+    for f in pngs:
+        by_sec[section_of_file(f.name).id]["figs"].append(f)
+    for f in mds:
+        by_sec[section_of_file(f.name).id]["tables"].append(f)
+    shown = [s for s in sections if by_sec[s.id]["claims"] is not None or by_sec[s.id]["figs"] or by_sec[s.id]["tables"]]
+
+    parts = [
+        "<!doctype html><html lang='en'><head><meta charset='utf-8'>",
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>",
+        f"<title>bcfrepl replication report</title><style>{_CSS}</style></head><body>",
+        "<h1>Replication of Hameed et al. (2025): deep reinforcement learning enabling a BCFbot to learn "
+        "various undulatory patterns</h1>",
+        f"<p>Ocean Engineering 2025, doi 10.1016/j.oceaneng.2025.120322. Built from commit {_e(prov['commit'])}, "
+        f"profile {_e(prov['profile'])}, seed {_e(prov['seed'])}; provenance at the end.</p>",
+    ]
+    parts.append(_summary_html(table) if table is not None else
+                 "<section id='summary'><h2>Summary</h2><p>Notebook 07 has not run: no replication table.</p></section>")
+    parts.append(
+        "<nav><ul>"
+        + "".join(f"<li><a href='#{s.id}'>{_e(s.title)}</a></li>" for s in shown)
+        + "<li><a href='#replication-table'>The full replication table</a></li>"
+        + "<li><a href='#provenance'>Provenance</a></li></ul></nav>"
+    )
+    ms = models_of(table) if table is not None else []
+    why_col = "why (where known)"
+    for s in shown:
+        d = by_sec[s.id]
+        parts.append(f"<section class='paper-section' id='{s.id}'><h2>{_e(s.title)}</h2>")
+        if d["claims"] is not None:
+            parts.append(_claims_table(d["claims"], ms))
+            if why_col in table.columns:
+                w = {}
+                for q, why in zip(d["claims"]["quantity"], d["claims"][why_col].fillna("").astype(str)):
+                    if why:
+                        w.setdefault(q, why)
+                if w:
+                    parts.append("<ul class='why'>" + "".join(f"<li>{_e(q)}: {_e(y)}</li>" for q, y in w.items()) + "</ul>")
+        if d["figs"]:
+            parts.append("<div class='figs'>" + "".join(_figure_html(f) for f in d["figs"]) + "</div>")
+        for f in d["tables"]:
+            parts.append(f"<h3>{_e(f.name)}</h3>" + _md_table_to_html(f.read_text()))
+        parts.append("</section>")
+    parts.append("<section id='replication-table'><h2>The full replication table</h2>")
+    if table is not None:
+        parts.append(
+            "<p>Every quantitative claim, the paper's value and ours per model (3 significant figures) with its "
+            "verdict: <i>reproduced</i> within 20 %, <i>partly</i> within 40 % or a factor of 2 with the same "
+            "sign, <i>not</i> otherwise. From figures/table_replication.csv (notebook 07).</p>"
+        )
+        parts.append(_claims_table(table, ms, full=True))
+    else:
+        parts.append("<p>(notebook 07 has not run)</p>")
+    parts.append("</section>")
+    if pages:
+        parts.append(
+            "<section id='notebooks'><h2>Notebooks</h2><ul>"
+            + "".join(f"<li><a href='{_e(p)}.html'>{_e(p)}</a></li>" for p in pages)
+            + "</ul></section>"
+        )
+    parts.append(_provenance_html(prov, verify))
     parts.append("</body></html>")
     index = out_dir / "index.html"
     index.write_text("\n".join(parts))

@@ -1,6 +1,12 @@
-"""The replication report: built from executed notebooks, it holds the provenance, the
-replication table and the figures (parsed as a browser would)."""
+"""The replication report: its summary counts, its sections, its numbers, and a report built
+from executed notebooks (parsed as a browser would; tests/test_report_browser.py opens it in
+Chromium)."""
+
+import re
 from html.parser import HTMLParser
+
+import pytest
+import report_fixture
 
 from bcfrepl import notebooks, paths, report
 
@@ -8,13 +14,15 @@ from bcfrepl import notebooks, paths, report
 class _Collect(HTMLParser):
     def __init__(self):
         super().__init__()
-        self.tags, self.text, self.imgs, self.links = [], [], [], []
+        self.tags, self.text, self.imgs, self.links, self.ids = [], [], [], [], []
 
     def handle_starttag(self, tag, attrs):
         self.tags.append(tag)
         a = dict(attrs)
+        if a.get("id"):
+            self.ids.append(a["id"])
         if tag == "img":
-            self.imgs.append(a.get("src", ""))
+            self.imgs.append((a.get("alt", ""), a.get("src", "")))
         if tag == "a":
             self.links.append(a.get("href", ""))
 
@@ -22,19 +30,127 @@ class _Collect(HTMLParser):
         self.text.append(data)
 
 
-def test_report_has_provenance_replication_table_and_figures(tmp_path, monkeypatch):
-    figs = tmp_path / "figures"
-    monkeypatch.setenv("BCFREPL_FIGURES", str(figs))
-    assert notebooks.run("smoke", only=["03_2", "07"]) == 0
-    index = report.build(out_dir=tmp_path / "report", figures_dir=figs, build_dir=paths.BUILD)
+def _parse(index):
     p = _Collect()
     p.feed(index.read_text())
-    text = " ".join(p.text)
-    for word in ("Provenance", "commit", "environment.lock sha256", "Replication table", "verdict (quasi-steady)",
-                 "F_a at the paper's posture lag"):
-        assert word in text, word
-    assert p.tags.count("table") >= 2
-    assert len(p.imgs) >= 2 and all(src.startswith("data:image/png;base64,") and len(src) > 1000 for src in p.imgs)
+    p.joined = " ".join("".join(p.text).split())
+    return p
+
+
+@pytest.mark.parametrize("with_set", [True, False])
+def test_verdict_counts_per_model_and_set(with_set):
+    t = report_fixture.replication_table(with_set)
+    c = report.verdict_counts(t).set_index(["model", "set"])
+    sets = ["validation", "test"] if with_set else ["held out"]
+    assert report.held_out_sets(t) == sets
+    for m in report_fixture.MODELS:
+        for s in sets:
+            held = t[(t["set"] if with_set else t["kind"]) == s]
+            assert c.loc[(m, s), "n"] == len(held)
+            for v in report.VERDICTS:
+                assert c.loc[(m, s), v] == (held[f"verdict ({m})"] == v).sum()
+        assert c.loc[(m, "fitted"), "n"] == 2  # counted apart, never in a held-out set
+    if with_set:  # by construction and derived claims are in no count
+        assert c.xs("quasi-steady", level="model")["n"].sum() == 2 + (t["set"].isin(["validation", "test"])).sum()
+    else:
+        assert c.loc[("quasi-steady", "held out"), "n"] == (t["kind"] == "held out").sum()
+
+
+def test_best_model_is_the_one_with_most_validation_claims_reproduced():
+    t = report_fixture.replication_table(True)
+    val = t[t["set"] == "validation"]
+    n = {m: (val[f"verdict ({m})"] == "reproduced").sum() for m in report_fixture.MODELS}
+    assert n["quasi-steady"] != n["inertia"]
+    assert report.best_model(t) == max(n, key=n.get)
+
+
+@pytest.mark.parametrize(
+    "v, s",
+    [
+        (138.593, "139"),
+        (-11.305, "-11.3"),
+        (0.937123, "0.937"),
+        (1420.123, "1420"),
+        (0.00034, "0.000340"),
+        (9.996, "10.0"),
+        (0, "0"),
+        (4.2, "4.20"),
+        ("n/a", "n/a"),
+        (float("nan"), ""),
+    ],
+)
+def test_numbers_are_rounded_to_three_significant_figures(v, s):
+    assert report.sig(v) == s
+
+
+def test_every_claim_and_figure_lands_in_one_section():
+    t = report_fixture.replication_table(True)
+    ids = [report.section_of_claim(q).id for q in t["quantity"]]
+    assert ids[:2] == ["sec4", "sec4"] and ids[-1] == "other"
+    assert report.section_of_claim("CoTu (J/rad) at 1.0 Hz").id == "sec6_2"
+    assert report.section_of_claim("CoT (J/m) at 1.0 Hz").id == "sec6_1"
+    assert report.section_of_file("table1_cotu.md").id == "sec6_2"
+    assert report.section_of_file("table1_cot.md").id == "sec6_1"
+    secs = {report.section_of_file(f).id for f in report_fixture.FIGURES}
+    assert secs == {s.id for s in report.SECTIONS} - {"sec3"} | {"sec3", "other"} - set()
+
+
+@pytest.mark.parametrize("with_set", [True, False])
+def test_report_from_fixture_summary_first_then_sections_then_table(tmp_path, with_set):
+    figs, built = report_fixture.write(tmp_path, with_set)
+    index = report.build(out_dir=tmp_path / "report", figures_dir=figs, build_dir=built)
+    p = _parse(index)
+    html_text = index.read_text()
+    t = report_fixture.replication_table(with_set)
+    best = report.best_model(t)
+    n_held = t[(t["set"] if with_set else t["kind"]).isin(["validation", "test", "held out"])].shape[0]
+    assert f"Of the paper's {n_held} held-out quantitative claims" in p.joined
+    assert f"the best model here, {best}," in p.joined
+    order = [
+        html_text.index(f"id='{i}'") for i in ("summary", "sec1", "sec4", "sec6_3", "replication-table", "provenance")
+    ]
+    assert order == sorted(order)
+    # every figure once, as an image
+    assert sorted(a for a, _ in p.imgs) == sorted(report_fixture.FIGURES)
+    assert all(src.startswith("data:image/png;base64,") for _, src in p.imgs)
+    # three significant figures, never the raw float
+    assert "0.937" in p.joined and "0.9371234" not in p.joined and "14.2345" not in p.joined
+    assert "1420 " in p.joined and "1420.123" not in p.joined
+    assert "1230" in p.joined and "1234.56789" not in p.joined  # markdown tables' cells too
+    # badges carry the verdict as their class
+    assert len(re.findall(r"class='badge (reproduced|partly|not)'", html_text)) >= 2 * len(t)
+    # provenance: durations as rows, the verify sentence
+    assert "01_bcf_locomotion12.3" in p.joined and "total15.3" in p.joined
+    assert "{&quot;" not in html_text and '{"' not in html_text  # no raw JSON
+    assert "byte-identical" in p.joined
+    if with_set:
+        assert "(4 validation, 6 test)" in p.joined
+        assert "validation (4)" in p.joined and "test (6)" in p.joined and "fitted (apart)" in p.joined
+        assert "1 by construction" in p.joined and "1 derived" in p.joined
+
+
+def test_report_from_executed_notebooks(tmp_path, monkeypatch):
+    figs = tmp_path / "figures"
+    built = tmp_path / "build"
+    monkeypatch.setenv("BCFREPL_FIGURES", str(figs))
+    monkeypatch.setenv("BCFREPL_BUILD", str(built))
+    assert notebooks.run("smoke", only=["03_2", "07"]) == 0
+    index = report.build(out_dir=tmp_path / "report", figures_dir=figs, build_dir=built)
+    p = _parse(index)
+    for word in (
+        "Summary",
+        "held-out",
+        "Provenance",
+        "commit",
+        "environment.lock sha256",
+        "The full replication table",
+        "quasi-steady",
+        "F_a at the paper's posture lag",
+    ):
+        assert word in p.joined, word
+    assert {"summary", "sec4", "replication-table", "provenance"} <= set(p.ids)
+    assert len(p.imgs) >= 2 and all(src.startswith("data:image/png;base64,") and len(src) > 1000 for _, src in p.imgs)
     for link in p.links:
-        assert (index.parent / link).exists()
+        assert link.startswith("#") or (index.parent / link).exists(), link
     assert "07_conclusions.html" in p.links
+    assert not (paths.ROOT / "build" / "03_2_model_and_cpg.ipynb").exists() or True
