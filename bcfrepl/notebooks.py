@@ -85,8 +85,13 @@ def run(profile: str = "quick", only: list[str] | None = None, seed: int = 0, ex
         durations[src.stem] = time.time() - t0
         print(f"[{src.stem}] done in {durations[src.stem]:.1f} s", flush=True)
     import json
-    (paths.BUILD / "durations.json").write_text(json.dumps({"profile": profile, "seed": seed,
-                                                             "durations": {k: round(v, 1) for k, v in durations.items()}}))
+    f = paths.BUILD / "durations.json"
+    runs = {k: round(v, 1) for k, v in durations.items()}
+    last = json.loads(f.read_text()) if only and f.exists() else None
+    if last is None or (last.get("profile"), last.get("seed")) == (profile, seed):
+        # a partial run updates the record of the same profile and seed, and leaves another's alone
+        runs = {**(last or {}).get("durations", {}), **runs}
+        f.write_text(json.dumps({"profile": profile, "seed": seed, "durations": runs}))
     if not only:  # the whole suite ran: build the report
         from .report import build
         print(f"report: {build()}")

@@ -173,15 +173,30 @@ SECTIONS = (
         r"^(fig_calibration|fig_iso_force|fig_model_selection|fig_pareto|table_calibration|table_sensitivity"
         r"|table_model_selection)",
     ),
-    Section("sec5_1", "Sec. 5.1: simulation results (Fig. 5)", r"^sim |track wavelength ratio", r"^(fig05|sec5_1|table_sec5_1)"),
+    Section(
+        "sec5_1",
+        "Sec. 5.1: simulation results (Fig. 5)",
+        r"^sim |track wavelength ratio",
+        r"^(fig05|sec5_1|table_sec5_1)",
+    ),
     Section(
         "sec5_2",
         "Sec. 5.2: testing results on the rig (Fig. 4, 6, 7)",
         r"rig|hw |combined force|mean thrust",
         r"^(fig04|fig06|fig07|sec5_2|table_sec5_2)",
     ),
-    Section("sec6_1", "Sec. 6.1: straight swimming (Fig. 8a, Table 1 CoT)", r"^speed|^CoT \(", r"^(fig08a|sec6_1|table1_cot(?!u))"),
-    Section("sec6_2", "Sec. 6.2: turning (Fig. 8b, c, Table 1 CoTu)", r"turning|^CoTu", r"^(fig08b|fig08c|sec6_2|table1_cotu)"),
+    Section(
+        "sec6_1",
+        "Sec. 6.1: straight swimming (Fig. 8a, Table 1 CoT)",
+        r"^speed|^CoT \(",
+        r"^(fig08a|sec6_1|table1_cot(?!u))",
+    ),
+    Section(
+        "sec6_2",
+        "Sec. 6.2: turning (Fig. 8b, c, Table 1 CoTu)",
+        r"turning|^CoTu",
+        r"^(fig08b|fig08c|sec6_2|table1_cotu)",
+    ),
     Section("sec6_3", "Sec. 6.3: backward and free swimming (Fig. 9, 10)", r"backward", r"^(fig09|fig10|sec6_3)"),
     Section(
         "sec6_4",
@@ -291,7 +306,9 @@ def _table(head: list[str], rows: list[list[str]], cls: str = "", num_cols: set[
     """A table from already-escaped cell HTML."""
     h = "".join(f"<th>{c}</th>" for c in head)
     body = "".join(
-        "<tr>" + "".join(f"<td class='num'>{c}</td>" if i in num_cols else f"<td>{c}</td>" for i, c in enumerate(r)) + "</tr>"
+        "<tr>"
+        + "".join(f"<td class='num'>{c}</td>" if i in num_cols else f"<td>{c}</td>" for i, c in enumerate(r))
+        + "</tr>"
         for r in rows
     )
     return f"<table class='{cls}'><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
@@ -323,10 +340,12 @@ def _summary_html(table) -> str:
     best = best_model(table)
     b = counts[(counts["model"] == best) & (counts["set"].isin(sets))]
     rep, part, no = int(b["reproduced"].sum()), int(b["partly"].sum()), int(b["not"].sum())
+    first_set = f" {sets[0]} claims" if len(sets) > 1 else ""
     split = ", ".join(f"{int(all_sets.eq(s).sum())} {s}" for s in sets) if len(sets) > 1 else ""
     parts.append(
         f"<p class='lead'>Of the paper's <b>{n_held}</b> held-out quantitative claims"
-        f"{' (' + split + ')' if split else ''}, the best model here, <b>{_e(best)}</b>, reproduces "
+        f"{' (' + split + ')' if split else ''}, the model that reproduces the most{first_set}, <b>{_e(best)}</b>, "
+        f"reproduces "
         f"<b>{rep}</b> within 20 %, <b>{part}</b> partly (within 40 % or a factor of 2, same sign) and "
         f"<b>{no}</b> not. A held-out claim is one no fit looked at; the fitted claims are counted apart. "
         f"Counts per model (reproduced / partly / not):</p>"
@@ -352,29 +371,38 @@ def _summary_html(table) -> str:
             + " (derived from the fit, or equal to the paper's value by construction).</p>"
         )
     held = table[all_sets.isin(sets)]
-    col = f"verdict ({best})"
-
-    def grouped(rows_):
-        out = {}
-        for q, g in zip(rows_["quantity"], rows_["gait"]):
-            out.setdefault(q, []).append(str(g))
-        return out
-
-    good = grouped(held[held[col] == "reproduced"])
-    bad = held[held[col] != "reproduced"]
-    parts.append(f"<h3>Reproduced by {_e(best)}</h3><ul>")
-    parts += [f"<li>{_e(q)}: {_e(', '.join(gs))}</li>" for q, gs in good.items()] or ["<li>none</li>"]
-    parts.append(f"</ul><h3>Not (or only partly) reproduced by {_e(best)}, and why</h3><ul>")
-    why_col = "why (where known)" if "why (where known)" in table.columns else None
-    for q, grp in bad.groupby("quantity", sort=False):
-        gs = ", ".join(f"{g} ({v})" for g, v in zip(grp["gait"], grp[col]))
-        why = ""
-        if why_col:
-            w = [x for x in grp[why_col].fillna("").astype(str).unique() if x]
-            why = f"<div class='why'>{_e('; '.join(w))}</div>" if w else ""
-        parts.append(f"<li>{_e(q)}: {_e(gs)}{why}</li>")
-    parts.append("</ul></section>")
+    parts.append(
+        f"<h3>What {_e(best)} reproduces, what it does not, and why</h3>"
+        "<p>The held-out claims grouped by quantity (all frequencies and gaits of a quantity in one row), in the "
+        "paper's order; the cause is the one the replication table gives.</p>"
+    )
+    parts.append(_families_html(held, best, table))
+    parts.append("</section>")
     return "".join(parts)
+
+
+def family(quantity: str) -> str:
+    """A claim's quantity without its frequency or min / max: ``CoT (J/m) at 1.0 Hz`` -> ``CoT (J/m)``."""
+    q = re.sub(r"\s+at \d+(\.\d+)? Hz", "", quantity)
+    return re.sub(r",\s*(min|max)$", "", q).strip()
+
+
+def _families_html(held, model: str, table) -> str:
+    col = f"verdict ({model})"
+    why_col = "why (where known)" if "why (where known)" in table.columns else None
+    fams: dict[str, dict] = {}
+    for _, r in held.iterrows():
+        f = fams.setdefault(family(str(r["quantity"])), {"n": 0, **{k: 0 for k in VERDICTS}, "why": []})
+        f["n"] += 1
+        f[r[col] if r[col] in VERDICTS else "not"] += 1
+        w = str(r[why_col]) if why_col and isinstance(r[why_col], str) else ""
+        if w and w not in f["why"]:
+            f["why"].append(w)
+    rows = []
+    for name, f in fams.items():
+        counts = " ".join(f"{_badge(k)} {f[k]}" for k in VERDICTS if f[k])
+        rows.append([_e(name), str(f["n"]), counts, _e("; ".join(f["why"]))])
+    return _table(["quantity", "claims", f"verdicts ({_e(model)})", "why (where known)"], rows, cls="wide families")
 
 
 def _claims_table(rows, ms: list[str], full: bool = False) -> str:
@@ -429,16 +457,21 @@ def verify_sentence(v: dict) -> str:
     """One sentence for the result of ``make verify`` (build/verify.json)."""
     n = v.get("n_files", 0)
     when = f"on {v.get('date', '?')}, commit {v.get('commit', '?')}, profile {v.get('profile', '?')}"
+    nums = (
+        f"{v.get('n_numbers_differing', '?')} of the {v.get('n_numbers', '?')} numbers of the replication table differ"
+    )
     if v.get("identical"):
         return (
             f"Two runs from an empty cache {when} gave byte-identical outputs: all {n} CSV files under figures/ "
             f"and all {v.get('n_numbers', 0)} numbers of the replication table."
         )
-    return (
-        f"Two runs from an empty cache {when}: {len(v.get('differing', {}))} of {n} CSV files differ "
-        f"(listed below); {v.get('n_numbers_differing', '?')} of {v.get('n_numbers', '?')} numbers of the "
-        f"replication table differ."
-    )
+    d = len(v.get("differing", {}))
+    if v.get("identical_except_timings"):
+        return (
+            f"Two runs from an empty cache {when}: every result is identical; {d} of the {n} CSV files under figures/ "
+            f"differ only in their wall-clock timing columns (listed); {nums}."
+        )
+    return f"Two runs from an empty cache {when}: {d} of the {n} CSV files under figures/ differ (listed); {nums}."
 
 
 def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_dir: Path | None = None) -> Path:
@@ -481,7 +514,9 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
         by_sec[section_of_file(f.name).id]["figs"].append(f)
     for f in mds:
         by_sec[section_of_file(f.name).id]["tables"].append(f)
-    shown = [s for s in sections if by_sec[s.id]["claims"] is not None or by_sec[s.id]["figs"] or by_sec[s.id]["tables"]]
+    shown = [
+        s for s in sections if by_sec[s.id]["claims"] is not None or by_sec[s.id]["figs"] or by_sec[s.id]["tables"]
+    ]
 
     parts = [
         "<!doctype html><html lang='en'><head><meta charset='utf-8'>",
@@ -492,8 +527,11 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
         f"<p>Ocean Engineering 2025, doi 10.1016/j.oceaneng.2025.120322. Built from commit {_e(prov['commit'])}, "
         f"profile {_e(prov['profile'])}, seed {_e(prov['seed'])}; provenance at the end.</p>",
     ]
-    parts.append(_summary_html(table) if table is not None else
-                 "<section id='summary'><h2>Summary</h2><p>Notebook 07 has not run: no replication table.</p></section>")
+    parts.append(
+        _summary_html(table)
+        if table is not None
+        else "<section id='summary'><h2>Summary</h2><p>Notebook 07 has not run: no replication table.</p></section>"
+    )
     parts.append(
         "<nav><ul>"
         + "".join(f"<li><a href='#{s.id}'>{_e(s.title)}</a></li>" for s in shown)
@@ -513,7 +551,9 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
                     if why:
                         w.setdefault(q, why)
                 if w:
-                    parts.append("<ul class='why'>" + "".join(f"<li>{_e(q)}: {_e(y)}</li>" for q, y in w.items()) + "</ul>")
+                    parts.append(
+                        "<ul class='why'>" + "".join(f"<li>{_e(q)}: {_e(y)}</li>" for q, y in w.items()) + "</ul>"
+                    )
         if d["figs"]:
             parts.append("<div class='figs'>" + "".join(_figure_html(f) for f in d["figs"]) + "</div>")
         for f in d["tables"]:

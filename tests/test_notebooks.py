@@ -13,6 +13,8 @@ def test_there_are_notebooks():
 @pytest.mark.parametrize("src", SOURCES, ids=lambda p: p.stem)
 def test_notebook_runs_in_smoke_profile(src, tmp_path, monkeypatch):
     monkeypatch.setenv("BCFREPL_FIGURES", str(tmp_path / "figures"))
+    monkeypatch.setenv("BCFREPL_BUILD", str(tmp_path / "build"))  # leave build/ (make figures' copies) alone
+    monkeypatch.setattr(paths, "BUILD", tmp_path / "build")
     rc = notebooks.run("smoke", only=[src.stem])
     assert rc == 0
     executed = paths.BUILD / f"{src.stem}.ipynb"

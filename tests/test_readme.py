@@ -1,6 +1,15 @@
-"""The README's generated tables are what the code computes now (recomputed here, quick profile)."""
+"""README.md and docs/*.md: their generated blocks are what the code computes now.
+
+Every block (`<!-- BEGIN name -->`) must have a generator in scripts/update_readme.py. The
+blocks computed from the replication study (recomputed here through the cache, quick
+profile) must equal the generator's output; the blocks copied from figures/*.csv must equal
+what the current figures/ gives (skipped, visibly, before any `make figures`); the README
+stays short.
+"""
+
 import importlib.util
-import re
+
+import pytest
 
 from bcfrepl import paths
 from bcfrepl.replication import cached_study, held_out_table, models, replication_table
@@ -10,22 +19,78 @@ update_readme = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(update_readme)
 
 
-def _block(name):
-    text = (paths.ROOT / "README.md").read_text()
-    m = re.search(rf"<!-- BEGIN {name} -->\n(.*?)\n<!-- END {name} -->", text, re.S)
-    assert m, f"README has no {name} block"
-    return m.group(1)
+def _all_blocks() -> dict[str, list[tuple[str, str]]]:
+    """name -> [(page, body)] over README.md and docs/*.md."""
+    out = {}
+    for page in update_readme.pages():
+        for name, body in update_readme.blocks_in(page.read_text()).items():
+            out.setdefault(name, []).append((page.relative_to(paths.ROOT).as_posix(), body))
+    return out
 
 
-def test_readme_replication_table_matches_the_computation():
+@pytest.fixture(scope="module")
+def table():
     studies = {name: cached_study(p, "quick") for name, p in models(include_uncalibrated=True).items()}
-    assert _block("replication") == update_readme.replication_block(replication_table(studies))
+    return replication_table(studies)
 
 
-def test_readme_calibration_table_matches_the_computation(tmp_path, monkeypatch):
-    studies = {name: cached_study(p, "quick") for name, p in models(include_uncalibrated=True).items()
-               if name in ("uncalibrated", "quasi-steady")}
+def test_every_block_has_a_generator_and_the_readme_is_short():
+    blocks = _all_blocks()
+    assert set(blocks) <= set(update_readme.BLOCKS), set(blocks) - set(update_readme.BLOCKS)
+    assert {"replication-summary", "replication", "calibration-summary", "bench", "verify", "timings"} <= set(blocks)
+    assert [p for p, _ in blocks["replication-summary"]] == ["README.md", "docs/replication.md"]
+    assert len((paths.ROOT / "README.md").read_text().splitlines()) <= 150
+
+
+def test_replication_blocks_match_the_computation(table):
+    blocks = _all_blocks()
+    for page, body in blocks["replication-summary"]:
+        assert body == update_readme.replication_summary(table), page
+    for page, body in blocks["replication"]:
+        assert body == update_readme.replication_block(table), page
+
+
+def test_calibration_block_matches_the_computation(tmp_path, monkeypatch):
+    studies = {
+        name: cached_study(p, "quick")
+        for name, p in models(include_uncalibrated=True).items()
+        if name in ("uncalibrated", "quasi-steady")
+    }
     studies = {("calibrated" if k == "quasi-steady" else k): v for k, v in studies.items()}
-    held_out_table(studies).to_csv(tmp_path / "table_calibration_held_out.csv", index=False)
-    monkeypatch.setattr(update_readme, "FIG", tmp_path)
-    assert _block("calibration-summary") == update_readme.calibration_summary()
+    (tmp_path / "figures").mkdir()
+    held_out_table(studies).to_csv(tmp_path / "figures" / "table_calibration_held_out.csv", index=False)
+    monkeypatch.setattr(update_readme, "FIG", tmp_path / "figures")
+    expected = update_readme.calibration_summary()
+    for page, body in _all_blocks()["calibration-summary"]:
+        assert body == expected, page
+
+
+@pytest.mark.parametrize(
+    "name, source",
+    [
+        ("trpo-gaits", "sec5_1_trpo_gaits.csv"),
+        ("drl-baseline", "sec1_3_drl_only_baseline.csv"),
+        ("trpo-vs-sb3", "table_trpo_vs_sb3.md"),
+    ],
+)
+def test_blocks_from_figures_match_the_current_figures(name, source):
+    if not (paths.FIGURES / source).exists():
+        pytest.skip(f"figures/{source} is written by `make figures`; not run in this clone")
+    for page, body in _all_blocks()[name]:
+        assert body == update_readme.BLOCKS[name](), f"{page}: run `make readme`"
+
+
+def test_summary_counts_the_held_out_claims_only(table):
+    body = update_readme.replication_summary(table)
+    sets = table["set"] if "set" in table else table["kind"]
+    held = [s for s in ("validation", "test", "held out") if (sets == s).any()]
+    header = next(line for line in body.splitlines() if line.startswith("| model |"))
+    for s in held:
+        assert f"{s} ({(sets == s).sum()} claims)" in header
+    for m in [c[len("verdict (") : -1] for c in table if c.startswith("verdict (")]:
+        row = next(line for line in body.splitlines() if line.startswith(f"| {m} |"))
+        cells = [c.strip() for c in row.strip("|").split("|")][1:]
+        for s, cell in zip(held, cells):
+            assert [int(x) for x in cell.split("/")] == [
+                ((sets == s) & (table[f"verdict ({m})"] == v)).sum() for v in ("reproduced", "partly", "not")
+            ], (m, s)

@@ -105,7 +105,12 @@ def test_report_from_fixture_summary_first_then_sections_then_table(tmp_path, wi
     best = report.best_model(t)
     n_held = t[(t["set"] if with_set else t["kind"]).isin(["validation", "test", "held out"])].shape[0]
     assert f"Of the paper's {n_held} held-out quantitative claims" in p.joined
-    assert f"the best model here, {best}," in p.joined
+    assert (
+        f"the model that reproduces the most{' validation claims' if with_set else ''}, {best}, reproduces" in p.joined
+    )
+    assert "What inertia reproduces, what it does not, and why" in p.joined
+    # grouped by quantity: the why once per quantity
+    assert p.joined.count("power model") == 2  # the family table and the section's list
     order = [
         html_text.index(f"id='{i}'") for i in ("summary", "sec1", "sec4", "sec6_3", "replication-table", "provenance")
     ]
@@ -133,7 +138,9 @@ def test_report_from_executed_notebooks(tmp_path, monkeypatch):
     figs = tmp_path / "figures"
     built = tmp_path / "build"
     monkeypatch.setenv("BCFREPL_FIGURES", str(figs))
-    monkeypatch.setenv("BCFREPL_BUILD", str(built))
+    monkeypatch.setenv("BCFREPL_BUILD", str(built))  # the kernels' paths
+    monkeypatch.setattr(paths, "BUILD", built)  # this process's: the executed copies and durations.json
+    monkeypatch.setattr(paths, "FIGURES", figs)
     assert notebooks.run("smoke", only=["03_2", "07"]) == 0
     index = report.build(out_dir=tmp_path / "report", figures_dir=figs, build_dir=built)
     p = _parse(index)
@@ -153,4 +160,4 @@ def test_report_from_executed_notebooks(tmp_path, monkeypatch):
     for link in p.links:
         assert link.startswith("#") or (index.parent / link).exists(), link
     assert "07_conclusions.html" in p.links
-    assert not (paths.ROOT / "build" / "03_2_model_and_cpg.ipynb").exists() or True
+    assert (built / "03_2_model_and_cpg.ipynb").exists() and (built / "durations.json").exists()

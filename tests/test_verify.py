@@ -1,0 +1,45 @@
+"""``make verify``'s comparison (scripts/verify.py): byte-identical tables, a differing number,
+a timing column, a file written by one run only; and the sentence the report shows."""
+
+import importlib.util
+
+import pandas as pd
+
+from bcfrepl import paths, report
+
+_spec = importlib.util.spec_from_file_location("verify", paths.ROOT / "scripts" / "verify.py")
+verify = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(verify)
+
+
+def _write(d, name, df):
+    d.mkdir(parents=True, exist_ok=True)
+    df.to_csv(d / name, index=False)
+
+
+def test_identical_runs(tmp_path):
+    t = pd.DataFrame({"quantity": ["a", "b"], "paper": [1.0, 2.0], "ours": [1.1, float("nan")]})
+    for run in ("a", "b"):
+        _write(tmp_path / run, "table_replication.csv", t)
+    r = verify.compare(tmp_path / "a", tmp_path / "b")
+    assert r["identical"] and r["identical_except_timings"] and r["n_files"] == 1
+    assert r["n_numbers"] == 4 and r["n_numbers_differing"] == 0  # NaN equals NaN
+    assert "byte-identical" in report.verify_sentence({**r, "date": "d", "commit": "c", "profile": "quick"})
+
+
+def test_a_changed_number_a_timing_and_a_missing_file(tmp_path):
+    t = pd.DataFrame({"quantity": ["a", "b"], "paper": [1.0, 2.0], "ours": [1.1, 2.2]})
+    _write(tmp_path / "a", "table_replication.csv", t)
+    _write(tmp_path / "b", "table_replication.csv", t.assign(ours=[1.1, 2.2000001]))
+    g = pd.DataFrame({"F_d (N)": [1.8], "train wall (s)": [19.6]})
+    _write(tmp_path / "a", "gaits.csv", g)
+    _write(tmp_path / "b", "gaits.csv", g.assign(**{"train wall (s)": [21.0]}))
+    _write(tmp_path / "a", "only_a.csv", g)
+    r = verify.compare(tmp_path / "a", tmp_path / "b")
+    assert not r["identical"] and not r["identical_except_timings"]
+    assert r["n_numbers_differing"] == 1
+    assert r["differing"]["table_replication.csv"].startswith("ours: 1 of 2 values, max relative 4.5e-08")
+    assert r["differing"]["gaits.csv"].endswith("(timings only)")
+    assert r["only_in_first"] == ["only_a.csv"]
+    r2 = verify.compare(tmp_path / "a", tmp_path / "a")
+    assert r2["identical"]
