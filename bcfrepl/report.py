@@ -137,11 +137,14 @@ def sig(v, digits: int = 3) -> str:
 
 
 def _cell_number(text: str) -> str:
-    """Round a markdown table cell that is a plain number; leave everything else."""
+    """Round a markdown table cell that is a plain decimal number to 3 significant figures when
+    it has more; one written with fewer (0.003) keeps what it carries."""
     t = text.strip()
-    if re.fullmatch(r"[-+]?(\d+\.\d*|\.\d+|\d+)([eE][-+]?\d+)?", t) and ("." in t or "e" in t.lower()):
-        return sig(t)
-    return t
+    m = re.fullmatch(r"[-+]?(\d+\.\d*|\.\d+|\d+)([eE][-+]?\d+)?", t)
+    if not m or not ("." in t or "e" in t.lower()):
+        return t
+    digits = m.group(1).replace(".", "").lstrip("0")
+    return sig(t) if len(digits) > 3 else t
 
 
 # --- paper sections -----------------------------------------------------------------------
@@ -275,16 +278,19 @@ h1{font-size:1.6em;margin:.4em 0}h2{border-bottom:1px solid #ddd;padding-bottom:
 h3{font-size:1.05em;margin:1.2em 0 .4em}
 nav ul{columns:2;padding-left:1.2em;margin:.3em 0}
 table{border-collapse:collapse;font-size:13px;margin:.5em 0;max-width:100%}
-td,th{border:1px solid #d5d5d5;padding:3px 6px;vertical-align:top;text-align:left;overflow-wrap:anywhere}
-th{background:#f4f4f4}
+td,th{border:1px solid #d5d5d5;padding:3px 6px;vertical-align:top;text-align:left;overflow-wrap:break-word}
+th{background:#f4f4f4;overflow-wrap:anywhere}
 td.num{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}
 .wide{width:100%}
 .scroll{max-width:100%;overflow-x:auto}
+.scroll table{font-size:12px}.scroll td,.scroll th{padding:2px 4px}.scroll th{word-break:break-all}
+table.many{font-size:11px}
 .badge{display:inline-block;padding:0 6px;border-radius:9px;font-size:12px;white-space:nowrap;color:#fff}
 .badge.reproduced{background:#2e7d32}.badge.partly{background:#b26a00}.badge.not{background:#c62828}
 .badge.none{background:#888}
 .figs{display:grid;grid-template-columns:repeat(auto-fill,minmax(520px,1fr));gap:14px}
 figure{margin:0;border:1px solid #eee;padding:6px;min-width:0}
+figure.wide-fig{grid-column:1/-1}
 figure img{display:block;max-width:100%;height:auto;margin:auto}
 figcaption{font-size:12px;color:#555;overflow-wrap:anywhere}
 .why{font-size:13px;color:#333}
@@ -322,9 +328,12 @@ def _md_table_to_html(md: str) -> str:
     def cells(ln):
         return [c.strip() for c in ln.strip().strip("|").split("|")]
 
-    head = [_e(c) for c in cells(lines[0])]
-    rows = [[_e(_cell_number(c)) for c in cells(ln)] for ln in lines[2:]]
-    return "<div class='scroll'>" + _table(head, rows) + "</div>"
+    def brk(t: str) -> str:  # identifiers (servo_winding_resistance_ohm) may wrap after an underscore
+        return _e(t).replace("_", "_<wbr>")
+
+    head = [brk(c) for c in cells(lines[0])]
+    rows = [[brk(_cell_number(c)) for c in cells(ln)] for ln in lines[2:]]
+    return "<div class='scroll'>" + _table(head, rows, cls="many" if len(head) > 14 else "") + "</div>"
 
 
 def _summary_html(table) -> str:
@@ -420,10 +429,20 @@ def _claims_table(rows, ms: list[str], full: bool = False) -> str:
     return _table(head, body, cls="wide claims", num_cols=set(range(2, 3 + len(ms))))
 
 
+def png_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) in pixels from a PNG's header, or None if it is not a PNG."""
+    if data[:8] != b"\x89PNG\r\n\x1a\n" or len(data) < 24:
+        return None
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
 def _figure_html(f: Path) -> str:
-    b64 = base64.b64encode(f.read_bytes()).decode()
+    data = f.read_bytes()
+    b64 = base64.b64encode(data).decode()
+    size = png_size(data)
+    wide = size is not None and size[0] > 1.6 * size[1]  # multi-panel strips get the whole row
     return (
-        f"<figure><img class='fig' alt='{_e(f.name)}' loading='eager' src='data:image/png;base64,{b64}'>"
+        f"<figure{' class=wide-fig' if wide else ''}><img class='fig' alt='{_e(f.name)}' loading='eager' src='data:image/png;base64,{b64}'>"
         f"<figcaption>{_e(f.name)}</figcaption></figure>"
     )
 

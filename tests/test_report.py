@@ -161,3 +161,20 @@ def test_report_from_executed_notebooks(tmp_path, monkeypatch):
         assert link.startswith("#") or (index.parent / link).exists(), link
     assert "07_conclusions.html" in p.links
     assert (built / "03_2_model_and_cpg.ipynb").exists() and (built / "durations.json").exists()
+
+
+@pytest.mark.parametrize(
+    "cell, out",
+    [
+        ("0.003", "0.003"),
+        ("-0.533", "-0.533"),
+        ("2.368", "2.37"),
+        ("1234.56789", "1230"),
+        ("138.593", "139"),
+        ("65536", "65536"),
+        ("abc", "abc"),
+        ("0.0650", "0.0650"),
+    ],
+)
+def test_markdown_cells_keep_what_they_carry(cell, out):
+    assert report._cell_number(cell) == out

@@ -61,3 +61,19 @@ def test_screenshot_written(rendered):
     r, shot = rendered
     assert r["screenshot"] == str(shot.resolve()) and shot.stat().st_size > 10_000
     print(f"\nchromium {r['chromium']}: two page loads in {r['seconds']} s; screenshot {shot}")
+
+
+def test_report_of_make_figures_fits_1280_px(tmp_path):
+    """The same checks on a report built from what `make figures` wrote (figures/, build/)."""
+    if browser_check.find_chromium() is None:
+        pytest.skip("no chromium on this machine (make test installs Debian's when apt-get can run as root)")
+    if not (paths.FIGURES / "table_replication.csv").exists():
+        pytest.skip("figures/ holds no replication table: `make figures` has not run in this clone")
+    index = report.build(out_dir=tmp_path / "report", figures_dir=paths.FIGURES, build_dir=tmp_path)
+    r = browser_check.check(index, screenshot=paths.BUILD / "report" / "screenshot_1280.png")
+    assert r["scrollWidth"] <= r["innerWidth"] == 1280 and r["n_overflowing"] == 0, r["overflowing"]
+    assert r["inner_scroll"] == [], r["inner_scroll"]
+    figures = sorted(f.name for f in paths.FIGURES.glob("*.png"))
+    assert sorted(i["alt"] for i in r["images"]) == figures
+    assert all(i["complete"] and i["naturalWidth"] > 0 for i in r["images"])
+    assert r["sections"][0]["id"] == "summary" and "held-out quantitative claims" in r["summary_text"]
