@@ -55,7 +55,8 @@ chromium:
 # Foxglove's TypeScript MCAP reader for tests/test_mcap_foxglove.py, pinned by tests/node/package-lock.json.
 NODE_DEPS := tests/node/node_modules/.package-lock.json
 $(NODE_DEPS): tests/node/package.json tests/node/package-lock.json
-	@if command -v npm >/dev/null; then npm ci --prefix tests/node --no-audit --no-fund --loglevel=error; \
+	@if command -v npm >/dev/null; then npm ci --prefix tests/node --no-audit --no-fund --loglevel=error || \
+	  echo "npm ci failed: the Foxglove reader test will skip"; \
 	else echo "npm missing: the Foxglove reader test will skip"; fi
 
 test: $(STAMP) chromium $(NODE_DEPS)
@@ -82,8 +83,7 @@ readme: $(STAMP)
 # Twice the quick profile's notebooks, each from an empty cache into its own directories
 # under build/verify/; every CSV under figures/ compared byte for byte -> build/verify.json.
 verify: $(STAMP)
-	$(PY) scripts/verify.py --profile $(PROFILE)
-	$(PY) -m bcfrepl.report
+	$(PY) scripts/verify.py --profile $(PROFILE); rc=$$?; $(PY) -m bcfrepl.report >/dev/null; exit $$rc
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

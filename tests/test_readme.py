@@ -94,3 +94,22 @@ def test_summary_counts_the_held_out_claims_only(table):
             assert [int(x) for x in cell.split("/")] == [
                 ((sets == s) & (table[f"verdict ({m})"] == v)).sum() for v in ("reproduced", "partly", "not")
             ], (m, s)
+
+
+def test_blocks_read_a_table_with_validation_and_test_sets():
+    """The contract with the model-selection tables: a `set` column (fitted, derived, by
+    construction, validation, test) splits the counts; without it `kind` decides."""
+    import sys
+
+    sys.path.insert(0, str(paths.ROOT / "tests"))
+    import report_fixture
+
+    t = report_fixture.replication_table(with_set=True)
+    body = update_readme.replication_summary(t)
+    assert "| model | validation (4 claims) | test (6 claims) | fitted (2 claims) |" in body
+    assert "| inertia | 3 / 0 / 1 |" in body
+    full = update_readme.replication_block(t)
+    assert "| set " in full.splitlines()[2] or " set " in full.splitlines()[2]
+    assert "by construction" in full
+    body = update_readme.replication_summary(report_fixture.replication_table(with_set=False))
+    assert "| model | held out (11 claims) | fitted (2 claims) |" in body
