@@ -32,6 +32,19 @@ def _order(p: Path):
     return (hw, nums, name)
 
 
+def _commit() -> str:
+    """The commit the notebooks ran at (short hash, marked when the work tree differs)."""
+    import subprocess
+    try:
+        c = subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
+                           text=True, timeout=10).stdout.strip()
+        d = subprocess.run(["git", "-C", str(paths.ROOT), "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    return (c or "unknown") + (" (with uncommitted changes)" if d else "")
+
+
 def sources(only: list[str] | None = None) -> list[Path]:
     files = sorted((f for f in paths.NOTEBOOKS.glob("*.py") if re.match(r"^(\d|hw_)", f.name)), key=_order)
     if only:
@@ -91,7 +104,8 @@ def run(profile: str = "quick", only: list[str] | None = None, seed: int = 0, ex
     if last is None or (last.get("profile"), last.get("seed")) == (profile, seed):
         # a partial run updates the record of the same profile and seed, and leaves another's alone
         runs = {**(last or {}).get("durations", {}), **runs}
-        f.write_text(json.dumps({"profile": profile, "seed": seed, "durations": runs}))
+        f.write_text(json.dumps({"profile": profile, "seed": seed, "durations": runs, "commit": _commit(),
+                                 "finished": time.strftime("%Y-%m-%d %H:%M:%S")}))
     if not only:  # the whole suite ran: build the report
         from .report import build
         print(f"report: {build()}")

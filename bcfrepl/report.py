@@ -256,7 +256,9 @@ def provenance(build_dir: Path | None = None) -> dict:
     if f.exists():
         runs = json.loads(f.read_text())
     return {
-        "commit": _commit(),
+        "commit of the results (notebooks run)": runs.get("commit", "not recorded"),
+        "notebooks finished": runs.get("finished", "not recorded"),
+        "commit of the report": _commit(),
         "environment.lock sha256": hashlib.sha256(lock.read_bytes()).hexdigest()[:16] if lock.exists() else "missing",
         "python": sys.version.split()[0],
         "machine": platform.platform(),
@@ -277,6 +279,7 @@ body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;line-heigh
 h1{font-size:1.6em;margin:.4em 0}h2{border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:1.6em}
 h3{font-size:1.05em;margin:1.2em 0 .4em}
 nav ul{columns:2;padding-left:1.2em;margin:.3em 0}
+ul.cols{columns:3}
 table{border-collapse:collapse;font-size:13px;margin:.5em 0;max-width:100%}
 td,th{border:1px solid #d5d5d5;padding:3px 6px;vertical-align:top;text-align:left;overflow-wrap:break-word}
 th{background:#f4f4f4;overflow-wrap:anywhere}
@@ -442,14 +445,15 @@ def _figure_html(f: Path) -> str:
     size = png_size(data)
     wide = size is not None and size[0] > 1.6 * size[1]  # multi-panel strips get the whole row
     return (
-        f"<figure{' class=wide-fig' if wide else ''}><img class='fig' alt='{_e(f.name)}' loading='eager' src='data:image/png;base64,{b64}'>"
+        f"<figure{' class=wide-fig' if wide else ''}><img class='fig' alt='{_e(f.name)}' loading='eager' "
+        f"src='data:image/png;base64,{b64}'>"
         f"<figcaption>{_e(f.name)}</figcaption></figure>"
     )
 
 
 def _provenance_html(prov: dict, verify: dict | None) -> str:
     rows = [[_e(k), _e(v)] for k, v in prov.items() if k != "notebook durations (s)"]
-    out = ["<section id='provenance'><h2>Provenance</h2>", _table(["", ""], rows, cls="prov")]
+    out = ["<section id='provenance'><h2>Provenance</h2>", _table(["what", "value"], rows, cls="prov")]
     d = prov.get("notebook durations (s)") or {}
     if d:
         rows = [[_e(k), _e(f"{float(v):.1f}")] for k, v in d.items()]
@@ -479,18 +483,19 @@ def verify_sentence(v: dict) -> str:
     nums = (
         f"{v.get('n_numbers_differing', '?')} of the {v.get('n_numbers', '?')} numbers of the replication table differ"
     )
+    pngs = f" {v['png_identical']} of the {v['n_png']} figures (PNG) are byte-identical too." if "n_png" in v else ""
     if v.get("identical"):
         return (
-            f"Two runs from an empty cache {when} gave byte-identical outputs: all {n} CSV files under figures/ "
-            f"and all {v.get('n_numbers', 0)} numbers of the replication table."
+            f"Two runs from an empty cache {when} gave byte-identical outputs: all {n} tables under figures/ "
+            f"(CSV and markdown) and all {v.get('n_numbers', 0)} numbers of the replication table.{pngs}"
         )
     d = len(v.get("differing", {}))
     if v.get("identical_except_timings"):
         return (
-            f"Two runs from an empty cache {when}: every result is identical; {d} of the {n} CSV files under figures/ "
-            f"differ only in their wall-clock timing columns (listed); {nums}."
+            f"Two runs from an empty cache {when}: every result is identical; {d} of the {n} tables under figures/ "
+            f"differ, only in their wall-clock timing columns (listed); {nums}.{pngs}"
         )
-    return f"Two runs from an empty cache {when}: {d} of the {n} CSV files under figures/ differ (listed); {nums}."
+    return f"Two runs from an empty cache {when}: {d} of the {n} tables under figures/ differ (listed); {nums}.{pngs}"
 
 
 def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_dir: Path | None = None) -> Path:
@@ -543,7 +548,8 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
         f"<title>bcfrepl replication report</title><style>{_CSS}</style></head><body>",
         "<h1>Replication of Hameed et al. (2025): deep reinforcement learning enabling a BCFbot to learn "
         "various undulatory patterns</h1>",
-        f"<p>Ocean Engineering 2025, doi 10.1016/j.oceaneng.2025.120322. Built from commit {_e(prov['commit'])}, "
+        f"<p>Ocean Engineering 2025, doi 10.1016/j.oceaneng.2025.120322. Results of commit "
+        f"{_e(prov['commit of the results (notebooks run)'])}, "
         f"profile {_e(prov['profile'])}, seed {_e(prov['seed'])}; provenance at the end.</p>",
     ]
     parts.append(
@@ -591,7 +597,8 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
     parts.append("</section>")
     if pages:
         parts.append(
-            "<section id='notebooks'><h2>Notebooks</h2><ul>"
+            "<section id='notebooks'><h2>Notebooks</h2><p>Each executed notebook as a page (code hidden):</p>"
+            "<ul class='cols'>"
             + "".join(f"<li><a href='{_e(p)}.html'>{_e(p)}</a></li>" for p in pages)
             + "</ul></section>"
         )

@@ -4,10 +4,11 @@ Runs the notebook suite twice (``python -m bcfrepl.notebooks run --profile quick
 a fresh process from an empty cache, writing its cache, figures and executed notebooks into
 its own directories under build/verify/ (``BCFREPL_CACHE``, ``BCFREPL_FIGURES``,
 ``BCFREPL_BUILD``), so neither sees the other's results nor the user's data/cache and
-figures/. Then compares every CSV under the two figures directories byte for byte and
-every number of the two replication tables, and writes build/verify.json:
+figures/. Then compares every table under the two figures directories (CSV and markdown) byte for
+byte and every number of the two replication tables (the PNG figures are counted apart), and writes build/verify.json:
 
-- ``identical``: every CSV byte-identical (and the same set of files);
+- ``identical``: every table byte-identical (and the same set of files);
+- ``identical_except_timings``: the same, but for columns of wall-clock timings;
 - ``differing``: per differing file, which columns differ and by how much;
 - ``n_numbers`` / ``n_numbers_differing``: the replication table's numeric cells.
 
@@ -64,11 +65,25 @@ def run_once(name: str, profile: str, seed: int) -> tuple[Path, float]:
     return dirs["figures"], dt
 
 
+def read_table(path: Path) -> pd.DataFrame:
+    """A CSV file, or a markdown table (figures/*.md) with its numeric columns as numbers."""
+    if path.suffix != ".md":
+        return pd.read_csv(path)
+    lines = [ln for ln in path.read_text().splitlines() if ln.startswith("|")]
+    rows = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in lines]
+    df = pd.DataFrame(rows[2:], columns=rows[0])
+    for c in df.columns:
+        num = pd.to_numeric(df[c], errors="coerce")
+        if num.notna().all():
+            df[c] = num
+    return df
+
+
 def describe_difference(a: Path, b: Path) -> tuple[str, bool]:
-    """Which columns of two CSV files differ, and by how much; and whether only timing
-    columns (:data:`TIMING_COLUMN`) differ."""
+    """Which columns of two tables (CSV or markdown) differ, and by how much; and whether only
+    timing columns (:data:`TIMING_COLUMN`) differ."""
     try:
-        da, db = pd.read_csv(a), pd.read_csv(b)
+        da, db = read_table(a), read_table(b)
     except Exception as e:  # not a table pandas reads
         return f"bytes differ ({e.__class__.__name__} reading as a table)", False
     if list(da.columns) != list(db.columns) or da.shape != db.shape:
@@ -101,8 +116,10 @@ def numbers(df: pd.DataFrame) -> np.ndarray:
 
 
 def compare(fa: Path, fb: Path) -> dict:
-    a = {p.relative_to(fa).as_posix() for p in fa.rglob("*.csv")}
-    b = {p.relative_to(fb).as_posix() for p in fb.rglob("*.csv")}
+    """Every table (CSV and markdown) of two figures directories compared byte for byte, the
+    replication table number by number; the figures (PNG) are counted apart."""
+    a = {p.relative_to(fa).as_posix() for ext in ("*.csv", "*.md") for p in fa.rglob(ext)}
+    b = {p.relative_to(fb).as_posix() for ext in ("*.csv", "*.md") for p in fb.rglob(ext)}
     diffs = {f: describe_difference(fa / f, fb / f) for f in sorted(a & b) if not filecmp.cmp(fa / f, fb / f, False)}
     differing = {f: d for f, (d, _) in diffs.items()}
     out = {
@@ -118,10 +135,21 @@ def compare(fa: Path, fb: Path) -> dict:
         same = (x == y) | (np.isnan(x) & np.isnan(y)) if x.shape == y.shape else np.zeros(max(len(x), len(y)), bool)
         out["n_numbers"] = int(len(x))
         out["n_numbers_differing"] = int((~same).sum())
+    pa = {p.relative_to(fa).as_posix() for p in fa.rglob("*.png")}
+    pb = {p.relative_to(fb).as_posix() for p in fb.rglob("*.png")}
+    out["n_csv"] = sum(f.endswith(".csv") for f in a | b)
+    out["n_png"] = len(pa | pb)
+    out["png_identical"] = sum(filecmp.cmp(fa / f, fb / f, False) for f in pa & pb)
     same_files = not out["only_in_first"] and not out["only_in_second"]
     out["identical"] = not differing and same_files
     out["identical_except_timings"] = same_files and all(ok for _, ok in diffs.values())
     return out
+
+
+def _suite_seconds(log: Path) -> float | None:
+    """The notebook runner's own total ("16 notebooks in 503.2 s") from a run's log."""
+    m = re.findall(r"(\d+) notebooks in ([\d.]+) s", log.read_text()) if log.exists() else []
+    return float(m[-1][1]) if m else None
 
 
 def _commit() -> str:
@@ -129,7 +157,8 @@ def _commit() -> str:
     d = subprocess.run(
         ["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True
     )
-    return r.stdout.strip() + (" (with uncommitted changes)" if d.stdout.strip() else "")
+    changed = [ln[3:] for ln in d.stdout.splitlines() if ln.strip()]
+    return r.stdout.strip() + (f" (with uncommitted changes to {', '.join(changed)})" if changed else "")
 
 
 def main(argv=None) -> int:
@@ -153,14 +182,19 @@ def main(argv=None) -> int:
             "machine": platform.platform(),
             "cores": os.cpu_count(),
             "run_seconds": [round(t) for t in (ta, tb) if t is not None],
+            "notebook_seconds": [_suite_seconds(OUT / r / "log.txt") for r in ("a", "b")],
         }
     )
+    previous = ROOT / "build" / "verify.json"
+    if args.compare_only and previous.exists():  # keep the provenance of the runs themselves
+        last = json.loads(previous.read_text())
+        result.update({k: last[k] for k in ("date", "commit", "machine", "cores", "run_seconds") if k in last})
     (ROOT / "build").mkdir(exist_ok=True)
     (ROOT / "build" / "verify.json").write_text(json.dumps(result, indent=1))
     if result["identical"]:
-        print(f"[verify] identical: {result['n_files']} CSV files, {result.get('n_numbers', 0)} replication numbers")
+        print(f"[verify] identical: {result['n_files']} tables, {result.get('n_numbers', 0)} replication numbers")
     else:
-        print(f"[verify] {len(result['differing'])} of {result['n_files']} CSV files differ:")
+        print(f"[verify] {len(result['differing'])} of {result['n_files']} tables differ:")
         for f, why in result["differing"].items():
             print(f"  {f}: {why}")
         for f in result["only_in_first"] + result["only_in_second"]:
