@@ -184,7 +184,22 @@ def timings_block() -> str | None:
     return "\n".join(lines)
 
 
+def _model_selection(name: str):
+    """A block of bcfrepl.select's stored study (data/params/model_selection.json, `make calibrate`)."""
+
+    def block() -> str | None:
+        from bcfrepl import select
+
+        sel = select.load_selection()
+        return None if sel is None else select.markdown_blocks(sel)[name]
+
+    return block
+
+
+MODEL_SELECTION_BLOCKS = ("summary", "free", "fronts", "candidates", "fitted", "default")
+
 BLOCKS = {
+    **{f"model-selection-{n}": _model_selection(f"model-selection-{n}") for n in MODEL_SELECTION_BLOCKS},
     "replication-summary": replication_summary,
     "replication": replication_block,
     "calibration-summary": calibration_summary,
