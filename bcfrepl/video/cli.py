@@ -102,14 +102,10 @@ def cmd_compare(args) -> int:
 
 
 def cmd_synth(args) -> int:
-    from ..cli import _floats
+    from ..cli import _floats, _params
     from ..gaits import Gait
-    from ..params import load_params
     from .synth import SynthConfig, synthesize
-    try:
-        params = load_params(args.params)
-    except (ValueError, KeyError) as e:
-        raise UsageError(f"--params: {e}") from None
+    params = _params(args.params, args.fluid, args.set)  # UsageError naming --params, --fluid or --set
     psi = _floats(args.gait, "gait")
     n = params.n_joints
     if len(psi) not in (1, n - 1):
@@ -168,7 +164,8 @@ def register(sub) -> None:
     s.add_argument("--freq", default="1.0", help="tail-beat frequency in Hz (default 1.0)")
     s.add_argument("--amp", default="0.3", help="CPG amplitude U in rad (default 0.3)")
     s.add_argument("--offsets", default="0", help="CPG offsets D in rad (default 0)")
-    s.add_argument("--params", default="default", help="parameter set: default | uncalibrated | FILE.json")
+    from ..cli import add_params_args
+    add_params_args(s)
     s.add_argument("--out", required=True, help="clip.mp4 | clip.avi | clip.mov (truth: clip.json)")
     s.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT in pixels (default 1280x720)")
     s.add_argument("--fps", type=float, default=30.0, help="frame rate (default 30)")
