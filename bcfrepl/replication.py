@@ -428,9 +428,22 @@ def replication_table(studies: dict, tol: float = 0.2) -> pd.DataFrame:
     for n in names:
         t[f"verdict ({n})"] = [verdict(p, v, tol) for p, v in zip(t["paper"], t[n])]
     t["set"] = [claim_set_of(q, k, g) for q, k, g in zip(t["quantity"], t["kind"], t["gait"])]
+    from .select import ABSORBED, fit_set_of
+
+    own = []  # a model fitted to a held-out claim's paper number counts that claim as fitted
+    for n in names:
+        absorbed = set(ABSORBED.get(fit_set_of(n), ()))
+        if absorbed:
+            t[f"set ({n})"] = [
+                "fitted" if (q, g) in absorbed else s for q, g, s in zip(t["quantity"], t["gait"], t["set"])
+            ]
+            own.append(f"set ({n})")
     t["why (where known)"] = why_column(t, studies)
     cols = (
-        ["quantity", "gait", "paper"] + names + [f"verdict ({n})" for n in names] + ["kind", "set", "why (where known)"]
+        ["quantity", "gait", "paper"]
+        + names
+        + [f"verdict ({n})" for n in names]
+        + ["kind", "set", *own, "why (where known)"]
     )
     return t[cols]
 

@@ -49,9 +49,12 @@ def models_of(table) -> list[str]:
     return [c[len("verdict (") : -1] for c in table.columns if c.startswith("verdict (") and c.endswith(")")]
 
 
-def claim_set(table):
-    """Each row's set: the ``set`` column where there is one, else ``held out`` / ``fitted`` /
-    ``derived`` from ``kind``."""
+def claim_set(table, model: str | None = None):
+    """Each row's set: for ``model``, its ``set (<model>)`` column where there is one (a claim one
+    model's fit used up), else the ``set`` column where there is one, else ``held out`` /
+    ``fitted`` / ``derived`` from ``kind``."""
+    if model is not None and f"set ({model})" in table.columns:
+        return table[f"set ({model})"].fillna("").astype(str)
     if "set" in table.columns:
         return table["set"].fillna("").astype(str)
     return table["kind"].fillna("").astype(str)
@@ -71,9 +74,9 @@ def verdict_counts(table):
     model, set, n, reproduced, partly, not."""
     import pandas as pd
 
-    sets = claim_set(table)
     rows = []
     for m in models_of(table):
+        sets = claim_set(table, m)
         for s in [*held_out_sets(table), "fitted"]:
             v = table.loc[sets == s, f"verdict ({m})"]
             if s == "fitted" and v.empty:
@@ -99,13 +102,14 @@ def summary_markdown(table) -> str:
     held-out set (``reproduced / partly / not of n``) and one for the fitted claims."""
     c = verdict_counts(table)
     sets = [*held_out_sets(table), *(["fitted"] if (c["set"] == "fitted").any() else [])]
-    head = ["model", *[f"{s} ({int(c.loc[c['set'] == s, 'n'].iloc[0])} claims)" for s in sets]]
+    same_n = {s: c.loc[c["set"] == s, "n"].nunique() == 1 for s in sets}
+    head = ["model", *[f"{s} ({int(c.loc[c['set'] == s, 'n'].iloc[0])} claims)" if same_n[s] else s for s in sets]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in models_of(table):
         cells = [m]
         for s in sets:
             r = c[(c["model"] == m) & (c["set"] == s)].iloc[0]
-            cells.append(f"{r.reproduced} / {r.partly} / {r['not']}")
+            cells.append(f"{r.reproduced} / {r.partly} / {r['not']}" + ("" if same_n[s] else f" of {r.n}"))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -352,6 +356,7 @@ def _summary_html(table) -> str:
     best = best_model(table)
     b = counts[(counts["model"] == best) & (counts["set"].isin(sets))]
     rep, part, no = int(b["reproduced"].sum()), int(b["partly"].sum()), int(b["not"].sum())
+    n_held = int(b["n"].sum())  # the best model's own held-out claims (a fit may use one up)
     first_set = f" {sets[0]} claims" if len(sets) > 1 else ""
     split = ", ".join(f"{int(all_sets.eq(s).sum())} {s}" for s in sets) if len(sets) > 1 else ""
     parts.append(
@@ -363,7 +368,11 @@ def _summary_html(table) -> str:
         f"Counts per model (reproduced / partly / not):</p>"
     )
     fitted = (counts["set"] == "fitted").any()
-    head = ["model"] + [f"{_e(s)} ({int(all_sets.eq(s).sum())})" for s in sets] + (["fitted (apart)"] if fitted else [])
+    def _n(s):  # the claims of a set, when every model has the same number of them
+        ns = counts.loc[counts["set"] == s, "n"].unique()
+        return f" ({int(ns[0])})" if len(ns) == 1 else ""
+
+    head = ["model"] + [f"{_e(s)}{_n(s)}" for s in sets] + (["fitted (apart)"] if fitted else [])
     rows = []
     for m in ms:
         cells = [_e(m)]

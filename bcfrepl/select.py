@@ -200,6 +200,15 @@ def preset_name(family: str, fit_set: str) -> str:
     return f"calibrated-{family}" + ("-speed" if fit_set == "forces+speed" else "")
 
 
+def fit_set_of(name: str) -> str | None:
+    """The fit set behind a preset name of :func:`preset_name` (None for any other set)."""
+    for fam in FAMILIES:
+        for fs in FIT_SETS:
+            if name == preset_name(fam, fs):
+                return fs
+    return None
+
+
 # --- the fit objectives -----------------------------------------------------------------
 FIT_CONFIG = EvalConfig(mount_cycles=3, swim_cycles=12, swim_window_cycles=4, nthread=1)
 
@@ -918,6 +927,7 @@ def markdown_blocks(sel: dict) -> dict:
         ]
     )
     return {
+        "model-selection-verdict": default,
         "model-selection-summary": summary.to_markdown(index=False) + "\n\n" + default,
         "model-selection-free": free.to_markdown(index=False),
         "model-selection-fronts": pd.DataFrame(fronts).to_markdown(index=False),
@@ -939,10 +949,16 @@ def fill_blocks(text: str, blocks: dict) -> str:
     return text
 
 
+def present_blocks(text: str, blocks: dict) -> dict:
+    """The blocks of ``blocks`` that ``text`` has a place for."""
+    return {k: v for k, v in blocks.items() if f"<!-- BEGIN {k} -->" in text}
+
+
 def write_docs(sel: dict | None = None, path: Path = DOCS_PATH) -> Path:
     """Fill docs/model_selection.md's generated blocks from the stored study."""
     sel = load_selection() if sel is None else sel
-    path.write_text(fill_blocks(path.read_text(), markdown_blocks(sel)))
+    text = path.read_text()
+    path.write_text(fill_blocks(text, present_blocks(text, markdown_blocks(sel))))
     return path
 
 

@@ -196,7 +196,7 @@ def _model_selection(name: str):
     return block
 
 
-MODEL_SELECTION_BLOCKS = ("summary", "free", "fronts", "candidates", "fitted", "default")
+MODEL_SELECTION_BLOCKS = ("verdict", "summary", "free", "fronts", "candidates", "fitted", "default")
 
 BLOCKS = {
     **{f"model-selection-{n}": _model_selection(f"model-selection-{n}") for n in MODEL_SELECTION_BLOCKS},

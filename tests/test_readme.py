@@ -51,12 +51,7 @@ def test_replication_blocks_match_the_computation(table):
 
 
 def test_calibration_block_matches_the_computation(tmp_path, monkeypatch):
-    studies = {
-        name: cached_study(p, "quick")
-        for name, p in models(include_uncalibrated=True).items()
-        if name in ("uncalibrated", "quasi-steady")
-    }
-    studies = {("calibrated" if k == "quasi-steady" else k): v for k, v in studies.items()}
+    studies = {name: cached_study(name, "quick") for name in ("uncalibrated", "calibrated")}  # as notebook 04
     (tmp_path / "figures").mkdir()
     held_out_table(studies).to_csv(tmp_path / "figures" / "table_calibration_held_out.csv", index=False)
     monkeypatch.setattr(update_readme, "FIG", tmp_path / "figures")
@@ -81,19 +76,25 @@ def test_blocks_from_figures_match_the_current_figures(name, source):
 
 
 def test_summary_counts_the_held_out_claims_only(table):
+    from bcfrepl.report import claim_set
+
     body = update_readme.replication_summary(table)
-    sets = table["set"] if "set" in table else table["kind"]
-    held = [s for s in ("validation", "test", "held out") if (sets == s).any()]
+    ms = [c[len("verdict (") : -1] for c in table if c.startswith("verdict (")]
+    held = [s for s in ("validation", "test", "held out") if any((claim_set(table, m) == s).any() for m in ms)]
     header = next(line for line in body.splitlines() if line.startswith("| model |"))
     for s in held:
-        assert f"{s} ({(sets == s).sum()} claims)" in header
-    for m in [c[len("verdict (") : -1] for c in table if c.startswith("verdict (")]:
+        ns = {int((claim_set(table, m) == s).sum()) for m in ms}
+        assert (f"{s} ({ns.pop()} claims)" if len(ns) == 1 else f"| {s} |") in header
+    for m in ms:
+        sets = claim_set(table, m)  # a model's own sets: a fit may have used a held-out claim up
         row = next(line for line in body.splitlines() if line.startswith(f"| {m} |"))
         cells = [c.strip() for c in row.strip("|").split("|")][1:]
         for s, cell in zip(held, cells):
-            assert [int(x) for x in cell.split("/")] == [
+            counts, _, n = cell.partition(" of ")
+            assert [int(x) for x in counts.split("/")] == [
                 ((sets == s) & (table[f"verdict ({m})"] == v)).sum() for v in ("reproduced", "partly", "not")
             ], (m, s)
+            assert not n or int(n) == (sets == s).sum()
 
 
 def test_blocks_read_a_table_with_validation_and_test_sets():

@@ -210,7 +210,8 @@ def test_select_cli_rejects_bad_arguments(capsys):
 
 def test_docs_page_blocks_are_the_stored_study():
     page = (S.DOCS_PATH).read_text()
-    assert S.fill_blocks(page, S.markdown_blocks(S.load_selection())) == page, (
+    blocks = S.present_blocks(page, S.markdown_blocks(S.load_selection()))
+    assert len(blocks) >= 6 and S.fill_blocks(page, blocks) == page, (
         "run: python -c 'from bcfrepl import select; select.write_docs()'"
     )
     with pytest.raises(KeyError, match="nope"):
@@ -232,3 +233,14 @@ def test_why_column_is_computed_from_the_study(smoke_study):
     v1 = smoke_study["one_hz"]["carangiform"]["speed_cm_s"]
     speed_rows = t[t["quantity"].str.startswith("speed over") & (t["verdict (m)"] != "reproduced")]
     assert all(f"{v1:.1f}" in w for w in speed_rows["why (where known)"])
+
+
+def test_a_speed_fit_counts_its_fin_track_as_fitted_in_the_replication_summary(smoke_study):
+    from bcfrepl.replication import replication_table
+    from bcfrepl.report import summary_markdown, verdict_counts
+    t = replication_table({"calibrated-ebt-speed": smoke_study, "calibrated-ebt": smoke_study})
+    assert "set (calibrated-ebt-speed)" in t.columns and "set (calibrated-ebt)" not in t.columns
+    c = verdict_counts(t).set_index(["model", "set"])["n"]
+    assert c[("calibrated-ebt-speed", "validation")] == c[("calibrated-ebt", "validation")] - 1
+    assert c[("calibrated-ebt-speed", "fitted")] == c[("calibrated-ebt", "fitted")] + 1
+    assert "of 10" in summary_markdown(t) and "of 11" in summary_markdown(t)
