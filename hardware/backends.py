@@ -1,55 +1,444 @@
-"""Physical device backends of the rig (paper Sec. 4): NOT IMPLEMENTED YET (the next issue).
+"""The physical rig behind the device interfaces of ``bcfrepl.rig.devices`` (paper Sec. 4.1 - 4.2).
 
-``bcfrepl rig run ... --backend hardware`` loads this file and calls :func:`make_rig`.
-Each class below is the place for one real device behind the interfaces of
-``bcfrepl.rig.devices``; today each raises ``HardwareNotImplemented`` naming what the
-implementation needs. Nothing here talks to hardware, and nothing here is done.
+``bcfrepl rig run KIND --backend hardware --config RIG.toml`` calls :func:`make_rig`, which
+reads the laptop's configuration (``hardware/rig.example.toml`` documents every key):
+
+- ``[link]``: the robot daemon (``bcfrepl-robotd`` on the Pi) over ZeroMQ with CURVE
+  (endpoint, the daemon's public key, the laptop's key pair). The daemon carries the
+  **servos** (:class:`RemoteServoBus`), the **power sensor** on the servo rail
+  (:class:`RemotePower`) and, when the HX711s sit on the Pi, the **load cell**;
+- ``[load_cell]``: ``serial`` (a data recorder, :class:`hardware.sensors.SerialLogger`),
+  ``daqmx`` (NI-DAQmx), ``robotd`` (HX711 on the Pi) or ``none``; with a calibration TOML
+  (``bcfrepl rig calibrate load-cell``);
+- ``[mocap]``: ``natnet`` (OptiTrack, :mod:`hardware.natnet`) or ``none``; the rigid body
+  of the head markers, Motive's up axis and the pool origin;
+- ``[emulate]``: ``site = true`` starts :class:`hardware.emulators.EmulatedSite` (every
+  device emulated, the daemon as a subprocess) and uses its configuration instead
+  (``hardware/EMULATED.toml``).
+
+Times: the rig's clock is the laptop's ``time.monotonic`` minus the trial's origin; every
+stream's device times are mapped onto it (:mod:`hardware.clock`: round trip for the
+daemon, lower envelope for the load cell and the cameras) and the alignment with its
+residual goes into the log's ``rig.clock_alignment``. Faults (a servo error or the
+watchdog reported by the daemon, no feedback for ``link_timeout_s``, no mocap frame for
+``timeout_s``, a refused command) raise :class:`bcfrepl.rig.devices.DeviceFault`: the
+trial then stops, logs the fault and closes its MCAP file.
 """
 from __future__ import annotations
 
-from bcfrepl.rig.devices import (HardwareNotImplemented, LoadCell, MotionCapture, PowerSensor,  # noqa: F401
-                                 Rig, ServoBus)
+import atexit
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
 
-NEEDS = {
-    "servo bus": ("the servo model and protocol (PWM via a PCA9685-type driver, or a serial bus such as "
-                  "Dynamixel / LX-16A), port and baud rate, servo IDs head to tail, zero offsets and "
-                  "direction of each joint, angle resolution, read-back support"),
-    "load cell": ("the data recorder's interface (USB DAQ / serial / file export), sampling rate, channel "
-                  "map to Fx Fy Fz, calibration N per volt per axis, axis orientation relative to the robot"),
-    "motion capture": ("the camera system's streaming protocol (e.g. NatNet / VRPN / vendor SDK), host and "
-                       "port, rigid-body name of the head markers, the pool frame (origin, axes), latency"),
-    "power sensor": ("the sensor (e.g. an INA219/INA226 on the Pi's I2C bus), address, shunt resistance, "
-                     "sampling rate, and where it sits (battery or servo rail)"),
-    "clock": "a monotonic clock shared by the Pi and the logger, and how device timestamps map onto it",
-}
+import numpy as np
 
+from bcfrepl.rig.devices import (Clock, DeviceFault, LoadCell, MotionCapture, PowerSensor, Rig, Samples, ServoBus)
 
-def _missing(device: str):
-    raise HardwareNotImplemented(f"the physical {device} backend is not written yet (next issue); "
-                                 f"it needs {NEEDS[device]} -- see hardware/README.md")
+from . import protocol as P
+from .clock import EnvelopeAligner, RoundTripAligner
+from .config import ConfigError, Section, read_toml
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent / "EMULATED.toml"
 
 
-class HardwareServoBus:  # to implement bcfrepl.rig.devices.ServoBus
-    def __init__(self, *args, **kw):
-        _missing("servo bus")
+def _empty(*keys_shapes) -> Samples:
+    return Samples(np.zeros(0), np.zeros(0), {k: np.zeros((0, *s)) for k, s in keys_shapes})
 
 
-class HardwareLoadCell:  # to implement LoadCell
-    def __init__(self, *args, **kw):
-        _missing("load cell")
+class HardwareClock(Clock):
+    """The laptop's monotonic clock, zero at the rig's creation."""
+
+    def __init__(self):
+        self.t0 = time.monotonic()
+
+    def now_s(self) -> float:
+        return time.monotonic() - self.t0
+
+    def local(self, mono_s):
+        return np.asarray(mono_s, float) - self.t0
+
+    def wait_until(self, t_s: float) -> None:
+        d = t_s - self.now_s()
+        if d > 0:
+            time.sleep(d)
 
 
-class HardwareMocap:  # to implement MotionCapture
-    def __init__(self, *args, **kw):
-        _missing("motion capture")
+class RobotLink:
+    """The laptop's end of the link: a CURVE DEALER socket; single-threaded (drained on every call)."""
+
+    def __init__(self, endpoint: str, server_public: bytes, client_public: bytes, client_secret: bytes,
+                 timeout_s: float = 2.0, link_timeout_s: float = 0.3):
+        import zmq
+        self.zmq = zmq
+        self.ctx = zmq.Context()
+        s = self.ctx.socket(zmq.DEALER)
+        s.curve_serverkey, s.curve_publickey, s.curve_secretkey = server_public, client_public, client_secret
+        s.setsockopt(zmq.LINGER, 0)
+        s.connect(endpoint)
+        self.sock, self.endpoint = s, endpoint
+        self.seq = int(time.time() * 1e6)  # see hardware.protocol: strictly increasing across restarts
+        self.link_timeout_s = float(link_timeout_s)
+        self.queues: dict = {}  # fb entry -> [(value, arrival)] for each consumer registered
+        self.events: list = []
+        self.errors: list = []
+        self.last = None  # the newest fb
+        self.last_fb_arrival = None
+        self.replies: dict = {}
+        self.align = RoundTripAligner("robot")
+        self.hello = self.request("hello", timeout_s=timeout_s)
+        if not self.hello.get("ok"):
+            raise DeviceFault(f"robot refused the session: {self.hello.get('error')}")
+        self.config = self.hello["config"]
+        for _ in range(16):
+            t0 = time.monotonic()
+            r = self.request("ping", timeout_s=timeout_s)
+            self.align.add(t0, r["t_robot_s"], r["_arrival_s"])
+
+    def send(self, kind: str, **fields) -> int:
+        self.seq += 1
+        self.sock.send(P.encode({"v": P.VERSION, "type": kind, "seq": self.seq, "t_s": time.monotonic(), **fields}))
+        return self.seq
+
+    def drain(self, timeout_ms: int = 0) -> None:
+        zmq = self.zmq
+        while self.sock.poll(timeout_ms, zmq.POLLIN):
+            timeout_ms = 0
+            data = self.sock.recv()
+            now = time.monotonic()
+            try:
+                m = P.decode(data, P.ROBOT_TYPES, max_bytes=1 << 20)
+            except P.ProtocolError:
+                continue
+            m["_arrival_s"] = now
+            if m["type"] == "fb":
+                self.last, self.last_fb_arrival = m, now
+                for key, q in self.queues.items():  # fan out to the consumers (power, load cell)
+                    if m.get(key):
+                        q.append((m[key], now))
+            elif m["type"] == "event":
+                self.events.append(m)
+            else:
+                if m.get("ref") is not None:
+                    self.replies[m["ref"]] = m
+                if not m.get("ok"):
+                    self.errors.append(m)
+
+    def request(self, kind: str, timeout_s: float = 2.0, **fields) -> dict:
+        seq = self.send(kind, **fields)
+        t_end = time.monotonic() + timeout_s
+        while seq not in self.replies:
+            left = t_end - time.monotonic()
+            if left <= 0:
+                raise DeviceFault(f"robot at {self.endpoint}: no reply to {kind!r} within {timeout_s} s "
+                                  f"(daemon down, wrong keys, or not on the allowlist)")
+            self.drain(int(left * 1000) + 1)
+        return self.replies.pop(seq)
+
+    def check(self) -> None:
+        """DeviceFault for a lost link, a refused command, or a robot-side fault or watchdog."""
+        self.drain()
+        now = time.monotonic()
+        if self.errors:
+            e = self.errors.pop(0)
+            raise DeviceFault(f"robot refused a message: {e.get('error')}")
+        for ev in self.events:
+            if ev.get("what") in ("watchdog", "fault", "estop"):
+                raise DeviceFault(f"robot: {ev['what']}" + (f": {ev.get('error')}" if ev.get("error") else
+                                                            f" after {ev.get('silence_s', 0) * 1000:.0f} ms of silence"
+                                                            if ev["what"] == "watchdog" else ""))
+        if self.last_fb_arrival is not None and now - self.last_fb_arrival > self.link_timeout_s:
+            raise DeviceFault(f"link lost: no feedback from the robot for {now - self.last_fb_arrival:.2f} s")
+        if self.last is not None and self.last.get("state") in ("fault", "estop"):
+            raise DeviceFault(f"robot in {self.last['state']}: {self.last.get('fault') or ''}".rstrip(": "))
+
+    def subscribe(self, key: str) -> None:
+        self.queues.setdefault(key, [])
+
+    def take(self, key: str) -> list:
+        self.drain()
+        out, self.queues[key] = self.queues[key], []
+        return out
+
+    def close(self) -> None:
+        try:
+            self.send("bye")
+            self.drain(50)
+        except Exception:
+            pass
+        self.sock.close(0)
+        self.ctx.term()
 
 
-class HardwarePowerSensor:  # to implement PowerSensor
-    def __init__(self, *args, **kw):
-        _missing("power sensor")
+class RemoteServoBus(ServoBus):
+    """The servos through the daemon: targets out as ``cmd``, angles from the newest ``fb``."""
+
+    def __init__(self, link: RobotLink, clock: HardwareClock, joint_range_rad: float):
+        self.link, self.clock = link, clock
+        self.n_joints = int(link.config["n_joints"])
+        lim = min(min(-a for a in link.config["min_rad"]), min(link.config["max_rad"]))
+        self.joint_range_rad = float(min(joint_range_rad, lim))
+        self._first = True
+
+    def set_targets(self, angles_rad) -> None:
+        a = np.clip(np.asarray(angles_rad, float).reshape(self.n_joints), -self.joint_range_rad, self.joint_range_rad)
+        if not np.all(np.isfinite(a)):
+            raise DeviceFault(f"servo targets not finite: {a.tolist()}")
+        self.link.send("cmd", targets_rad=[float(x) for x in a])
+
+    def read_angles(self):
+        if self._first:  # wait for the first feedback
+            t_end = time.monotonic() + 2.0
+            while self.link.last is None and time.monotonic() < t_end:
+                self.link.drain(20)
+            if self.link.last is None:
+                raise DeviceFault("robot sends no feedback")
+            self._first = False
+        self.link.check()
+        fb = self.link.last
+        if fb.get("angles_rad") is None:
+            raise DeviceFault(f"robot reports no servo state ({fb.get('fault')})")
+        t = float(self.clock.local(self.link.align.to_local(fb["t_read_s"])))
+        return t, np.array(fb["angles_rad"], float)
+
+    def safe_pose(self) -> None:
+        self.set_targets(np.zeros(self.n_joints))
 
 
-def make_rig(mount: str, params, seed: int) -> Rig:
-    """The physical rig's devices for one trial (raises until the next issue implements them)."""
-    servos = HardwareServoBus()  # raises HardwareNotImplemented
-    raise AssertionError("unreachable", servos)
+class RemotePower(PowerSensor):
+    """The INA219/INA226 on the servo rail, one sample per daemon tick."""
+
+    def __init__(self, link: RobotLink, clock: HardwareClock, rate_hz: float):
+        self.link, self.clock, self.rate_hz = link, clock, rate_hz
+        link.subscribe("power")
+
+    def read(self) -> Samples:
+        rows = self.link.take("power")
+        if not rows:
+            return _empty(("voltage_V", ()), ("current_A", ()), ("power_W", ()))
+        al = self.link.align
+        t = self.clock.local(al.to_local([r[0]["t_s"] for r in rows]))
+        arr = self.clock.local([r[1] for r in rows])
+        v = np.array([r[0]["voltage_V"] for r in rows])
+        i = np.array([r[0]["current_A"] for r in rows])
+        return Samples(t, arr, {"voltage_V": v, "current_A": i, "power_W": v * i})
+
+
+class _LoadCellBase(LoadCell):
+    def __init__(self, cal, clock: HardwareClock, rate_hz: float, name: str, timeout_s: float = 0.5):
+        self.cal, self.clock, self.rate_hz, self.name = cal, clock, float(rate_hz), name
+        self.align = EnvelopeAligner(f"load cell ({name})")
+        self.timeout_s = timeout_s
+        self._last_arrival = None
+
+    def _raw(self):  # -> (device t, arrival mono, raw (n, 2))
+        raise NotImplementedError
+
+    def _block(self):
+        dev, arr, raw = self._raw()
+        now = time.monotonic()
+        if len(arr):
+            self._last_arrival = arr[-1]
+            self.align.update(dev, arr)
+        elif self._last_arrival is not None and now - self._last_arrival > self.timeout_s:
+            raise DeviceFault(f"load cell ({self.name}): no sample for {now - self._last_arrival:.2f} s")
+        return dev, arr, raw
+
+    def tare(self, seconds: float = 0.5) -> np.ndarray:
+        self._block()
+        t_end = time.monotonic() + seconds
+        raws = []
+        while time.monotonic() < t_end:
+            time.sleep(0.02)
+            raws.append(self._block()[2])
+        raw = np.concatenate(raws) if raws else np.zeros((0, 2))
+        if not len(raw):
+            raise DeviceFault(f"load cell ({self.name}): no sample during the {seconds} s tare")
+        before = np.asarray(self.cal.zero_raw, float).copy()
+        self.cal.zero_raw = raw.mean(axis=0).tolist()
+        off = np.zeros(3)
+        off[:2] = (np.asarray(self.cal.zero_raw) - before) * np.asarray(self.cal.n_per_unit)
+        return off
+
+    def read(self) -> Samples:
+        dev, arr, raw = self._block()
+        if not len(arr):
+            return _empty(("force_N", (3,)))
+        return Samples(self.clock.local(self.align.to_local(dev)), self.clock.local(arr), {"force_N": self.cal.force_N(raw)})
+
+
+class StreamLoadCell(_LoadCellBase):
+    """A serial or NI-DAQmx reader on the laptop."""
+
+    def __init__(self, reader, cal, clock, name):
+        super().__init__(cal, clock, reader.rate_hz, name)
+        self.reader = reader
+
+    def _raw(self):
+        b = self.reader.take()
+        return b.device_t_s, b.arrival_s, b.raw
+
+    def close(self):
+        self.reader.close()
+
+
+class RemoteLoadCell(_LoadCellBase):
+    """HX711s on the Pi: raw samples ride in the daemon's fb (device time = the Pi's clock)."""
+
+    def __init__(self, link: RobotLink, cal, clock, rate_hz):
+        super().__init__(cal, clock, rate_hz, "hx711 on the robot")
+        self.link = link
+        link.subscribe("force_raw")
+
+    def _raw(self):
+        rows = [(r, a) for rr, a in self.link.take("force_raw") for r in rr]
+        if not rows:
+            return np.zeros(0), np.zeros(0), np.zeros((0, 2))
+        al = self.link.align
+        t = al.to_local([r[0] for r, _ in rows])  # robot clock -> laptop monotonic
+        return t, np.array([a for _, a in rows]), np.array([r[1:] for r, _ in rows], float)
+
+
+class NatNetMocap(MotionCapture):
+    """The head's rigid body from Motive (NatNet), in the pool frame (x, y on the water, z up)."""
+
+    def __init__(self, client, clock: HardwareClock, rate_hz: float, up_axis: str = "y", origin_m=(0.0, 0.0, 0.0),
+                 timeout_s: float = 0.5):
+        self.client, self.clock, self.rate_hz = client, clock, float(rate_hz)
+        self.up_axis, self.origin = up_axis, np.asarray(origin_m, float)
+        self.timeout_s = timeout_s
+        self.align = EnvelopeAligner("mocap (natnet)")
+        self._last = None
+
+    def _to_pool(self, p, q):
+        if self.up_axis == "y":  # Motive's default: (x, y up, z) -> pool (x, -z, y); q rotated alike
+            p = np.stack([p[:, 0], -p[:, 2], p[:, 1]], 1)
+            q = np.stack([q[:, 0], -q[:, 2], q[:, 1], q[:, 3]], 1)
+        return p - self.origin, q
+
+    def read(self) -> Samples:
+        ts, arr, p, q = self.client.take()
+        now = time.monotonic()
+        if not len(ts):
+            if self._last is not None and now - self._last > self.timeout_s:
+                raise DeviceFault(f"motion capture lost: no frame of the head for {now - self._last:.2f} s")
+            return _empty(("position_m", (3,)), ("quat_xyzw", (4,)), ("yaw_rad", ()))
+        self._last = arr[-1]
+        self.align.update(ts, arr)
+        p, q = self._to_pool(p, q)
+        from bcfrepl.rig.devices import quat_xyzw_to_yaw
+        return Samples(self.clock.local(self.align.to_local(ts)), self.clock.local(arr),
+                       {"position_m": p, "quat_xyzw": q, "yaw_rad": quat_xyzw_to_yaw(q)})
+
+    def close(self):
+        self.client.close()
+
+
+def _load_key(path: Path, secret: bool):
+    import zmq.auth
+    try:
+        pub, sec = zmq.auth.load_certificate(str(path))
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"key file {path}: {e}") from None
+    if secret and sec is None:
+        raise ConfigError(f"key file {path}: holds no secret key")
+    return pub, sec
+
+
+class HardwareRig(Rig):
+    """A Rig that also shuts the link and (for an emulated site) the emulators on close."""
+
+    def close(self) -> None:
+        try:
+            super().close()
+        finally:
+            for f in getattr(self, "_closers", []):
+                try:
+                    f()
+                except Exception:
+                    pass
+
+
+def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = None) -> Rig:
+    """The physical rig (or the emulated one) from a laptop configuration file."""
+    path = Path(config) if config else DEFAULT_CONFIG
+    doc = read_toml(path)
+    closers = []
+    report = {"config_file": str(path.resolve())}
+    emu = Section(doc, "emulate")
+    if emu.bool("site", False):
+        from .emulators import EmulatedSite
+        work = Path(tempfile.mkdtemp(prefix="bcfrepl-emulated-"))
+        site = EmulatedSite(work, mount=mount, seed=seed, loop_hz=emu.num("loop_hz", 100.0, 10, 1000),
+                            in_process=False)
+        inner = site.start()
+        closers.append(site.stop)
+        atexit.register(site.stop)
+        doc = read_toml(inner)
+        report["emulated"] = {"workdir": str(work), "devices": "hardware.emulators (Dynamixel pty bus, NatNet UDP, "
+                                                               "serial logger pty, INA219 fake; ToyWorld signals)"}
+    clock = HardwareClock()
+    try:
+        link_s = Section(doc, "link")
+        spub, _ = _load_key(link_s.path("server_public_key"), False)
+        cpub, csec = _load_key(link_s.path("client_secret_key"), True)
+        link = RobotLink(link_s.str("endpoint"), spub, cpub, csec, link_s.num("timeout_s", 2.0, 0.1, 60),
+                         link_s.num("link_timeout_s", 0.3, 0.05, 10))
+        closers.insert(0, link.close)
+        servos = RemoteServoBus(link, clock, params.joint_range_rad)
+        hz = float(link.config["loop_hz"])
+        power = RemotePower(link, clock, hz) if link.config.get("power") else None
+        load_cell = None
+        lc = Section(doc, "load_cell")
+        kind = lc.str("kind", "none", ("none", "serial", "daqmx", "robotd"))
+        if mount == "thrust" and kind != "none":
+            from .sensors import LoadCellCalibration, load_load_cell_calibration
+            cal = load_load_cell_calibration(lc.path("calibration")) if lc.has("calibration") else LoadCellCalibration()
+            if kind == "serial":
+                from .sensors import SerialLogger
+                load_cell = StreamLoadCell(SerialLogger(lc.str("port"), int(lc.num("baud", 115200, 1200, 4e6)),
+                                                        lc.num("rate_hz", 500.0, 1, 1e5)), cal, clock, "serial")
+            elif kind == "daqmx":
+                from .sensors import DaqmxReader
+                load_cell = StreamLoadCell(DaqmxReader(lc.str("channels", "Dev1/ai0:1"),
+                                                       lc.num("rate_hz", 1000.0, 1, 1e6)), cal, clock, "daqmx")
+            else:
+                if link.config.get("load_cell") != "hx711":
+                    raise ConfigError(f"{doc['_path']}: [load_cell] kind = 'robotd' but the daemon has no HX711")
+                load_cell = RemoteLoadCell(link, cal, clock, lc.num("rate_hz", 80.0, 1, 100))
+            report["load_cell"] = {"kind": kind, "calibration": {k: v for k, v in vars(cal).items()}}
+        mocap = None
+        mc = Section(doc, "mocap")
+        if mc.str("kind", "none", ("none", "natnet")) == "natnet":
+            from .natnet import NatNetClient
+            try:
+                client = NatNetClient(mc.str("server", "127.0.0.1"), int(mc.num("command_port", 1510, 1, 65535)),
+                                      int(mc.num("data_port", 1511, 1, 65535)), int(mc.num("rigid_body_id", 1, 0, 1e6)),
+                                      mc.str("multicast", ""), mc.str("local_ip", "0.0.0.0"))
+            except (ConnectionError, OSError) as e:
+                raise DeviceFault(f"motion capture: {e}") from None
+            mocap = NatNetMocap(client, clock, mc.num("rate_hz", 100.0, 1, 1000), mc.str("up_axis", "y", ("y", "z")),
+                                mc.list("origin_m", [0.0, 0.0, 0.0], n=3), mc.num("timeout_s", 0.5, 0.05, 10))
+            report["mocap"] = {"kind": "natnet", "server_app": client.app, "natnet_version": list(client.version)}
+    except BaseException:
+        for f in closers:
+            f()
+        raise
+    report.update({"backend": "hardware", "mount": mount, "seed": seed, "robot": link.config,
+                   "endpoint": link.endpoint})
+    rig = HardwareRig(backend="hardware", clock=clock, servos=servos, load_cell=load_cell, mocap=mocap, power=power,
+                      config=report)
+    rig._closers = closers  # type: ignore[attr-defined]
+    rig.link = link  # type: ignore[attr-defined]
+
+    def alignment() -> dict:
+        out = {"robot": link.align.report()}
+        if load_cell is not None:
+            out["load_cell"] = load_cell.align.report()
+        if mocap is not None:
+            out["mocap"] = mocap.align.report()
+        return out
+    rig.clock_alignment = alignment  # type: ignore[attr-defined]
+    return rig

@@ -1,4 +1,8 @@
-"""``bcfrepl rig run | gaits | analyze``: the paper's hardware experiments (Sec. 5.2, 6) on a backend."""
+"""``bcfrepl rig run | gaits | analyze | keys | calibrate | estop | emulate``: the paper's hardware
+experiments (Sec. 5.2, 6) on a backend, and the physical rig's set-up (Sec. 4.1 - 4.2, hardware/).
+
+The hardware commands import the sibling ``hardware`` package inside their handlers only.
+"""
 from __future__ import annotations
 
 import math
@@ -14,14 +18,16 @@ def cmd_run(args) -> int:
     spec = TrialSpec(kind=args.kind, gait=args.gait or "", freq_hz=args.freq, seconds=args.seconds,
                      control_hz=args.control_hz, seed=args.seed, params=params_spec(args),
                      switch_to=args.switch_to or "", switch_at_s=args.switch_at if args.switch_at is not None else math.inf,
-                     realtime=args.realtime)
+                     realtime=args.realtime, hardware_config=args.config or "")
+    if args.config and args.backend != "hardware":
+        raise UsageError("--config: only for --backend hardware")
     if args.switch_to and args.switch_at is None:
         raise UsageError("--switch-to needs --switch-at SECONDS")
     out = args.out or str(default_out(spec))
     try:
         res = run_trial(spec, out, backend=args.backend, progress=not args.quiet)
     except HardwareNotImplemented as e:
-        raise UsageError(f"--backend {args.backend}: not implemented yet: {e}") from None
+        raise UsageError(f"--backend {args.backend}: unavailable: {e}") from None
     except ValueError as e:
         raise UsageError(str(e)) from None
     print(f"{res.path}: {res.stop_reason}, {res.duration_s:.2f} s of trial in {res.wall_s:.2f} s, "
@@ -29,6 +35,70 @@ def cmd_run(args) -> int:
     if res.stop_reason == "interrupted":
         return 130
     return 0 if res.ok else 1
+
+
+def _hardware(module: str):
+    import importlib
+    from .. import paths
+    if str(paths.ROOT) not in sys.path:
+        sys.path.insert(0, str(paths.ROOT))
+    return importlib.import_module(f"hardware.{module}")
+
+
+def cmd_keys(args) -> int:
+    out = _hardware("keys").generate_keys(args.dir, force=args.force, client_name=args.name)
+    print(f"daemon: server_secret_key = {out['server_secret']}, authorized_keys = {out['authorized']}\n"
+          f"laptop: server_public_key = {out['server_public']}, client_secret_key = {out['client_secret']}")
+    return 0
+
+
+def cmd_calibrate_servos(args) -> int:
+    cal = _hardware("calibrate")
+    try:
+        path = cal.calibrate_servos(args.config, args.out, args.limit)
+    except (ValueError, RuntimeError) as e:
+        raise UsageError(f"calibrate servos: {e}") from None
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_calibrate_load_cell(args) -> int:
+    from ..cli import _floats
+    cal = _hardware("calibrate")
+    w = _floats(args.weights, "weights")
+    try:
+        path = cal.calibrate_load_cell(args.config, args.out, w, args.seconds)
+    except (ValueError, RuntimeError) as e:
+        raise UsageError(f"calibrate load-cell: {e}") from None
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_estop(args) -> int:
+    cal = _hardware("calibrate")
+    try:
+        r = cal.send_estop(args.config, release=args.release)
+    except (ValueError, RuntimeError) as e:
+        raise UsageError(f"estop: {e}") from None
+    print(("released" if args.release else "e-stop sent") + f": {'ok' if r.get('ok') else r.get('error')}")
+    return 0 if r.get("ok") else 1
+
+
+def cmd_emulate(args) -> int:
+    import time
+    emu = _hardware("emulators")
+    site = emu.EmulatedSite(args.dir, mount=args.mount)
+    cfg = site.start()
+    print(f"emulated rig running; use: bcfrepl rig run {args.mount} --backend hardware --config {cfg}", flush=True)
+    try:
+        t_end = time.monotonic() + args.seconds
+        while time.monotonic() < t_end:
+            time.sleep(min(0.5, max(0.0, t_end - time.monotonic())))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        site.stop()
+    return 0
 
 
 def cmd_gaits(args) -> int:
@@ -65,7 +135,7 @@ def register(sub) -> None:
     s = p.add_subparsers(dest="rig_cmd", required=True)
     r = s.add_parser("run", help="run one trial and write its MCAP log")
     r.add_argument("kind", choices=("thrust", "swim", "turn", "backward"))
-    r.add_argument("--backend", default="sim", help="sim (the MuJoCo twin) | hardware (the physical rig)")
+    r.add_argument("--backend", default="sim", help="sim (the MuJoCo twin) | hardware (the physical rig, see --config)")
     r.add_argument("--gait", default=None,
                    help="anguilliform | sub-carangiform | carangiform | backward | FILE.json "
                         "(default: sub-carangiform; backward for 'backward')")
@@ -79,7 +149,36 @@ def register(sub) -> None:
     r.add_argument("--realtime", action="store_true", help="pace the twin at wall-clock speed")
     r.add_argument("--out", default=None, help="output .mcap (default KIND_GAIT_FREQhz_seedN.mcap)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--config", default=None,
+                   help="hardware backend: the laptop's rig TOML (default hardware/EMULATED.toml: every device emulated)")
     r.set_defaults(func=cmd_run)
+    k = s.add_parser("keys", help="generate the CURVE key pairs of the laptop <-> robot link")
+    k.add_argument("--dir", default="keys", help="output directory (default ./keys)")
+    k.add_argument("--name", default="client", help="the client's key name (default client)")
+    k.add_argument("--force", action="store_true", help="replace existing keys")
+    k.set_defaults(func=cmd_keys)
+    c = s.add_parser("calibrate", help="guided calibration: servo zero offsets and directions, load cell from known weights")
+    cs = c.add_subparsers(dest="what", required=True)
+    c1 = cs.add_parser("servos", help="per joint: straight pose, direction, limits -> a calibration TOML (run on the Pi)")
+    c1.add_argument("--config", required=True, help="the daemon's TOML (its [servos] table; stop the daemon first)")
+    c1.add_argument("--out", required=True, help="calibration TOML to write")
+    c1.add_argument("--limit", type=float, default=0.6, help="joint limit in rad, both sides (default 0.6)")
+    c1.set_defaults(func=cmd_calibrate_servos)
+    c2 = cs.add_parser("load-cell", help="zero and N per unit per axis from known weights -> a calibration TOML")
+    c2.add_argument("--config", required=True, help="the laptop's rig TOML (its [load_cell] table)")
+    c2.add_argument("--out", required=True, help="calibration TOML to write")
+    c2.add_argument("--weights", required=True, help="known masses in kg, comma separated (e.g. 0,0.1,0.2,0.5)")
+    c2.add_argument("--seconds", type=float, default=2.0, help="averaging per weight in s (default 2)")
+    c2.set_defaults(func=cmd_calibrate_load_cell)
+    e = s.add_parser("estop", help="send the emergency stop to the robot daemon (latched until --release)")
+    e.add_argument("--config", required=True, help="the laptop's rig TOML ([link])")
+    e.add_argument("--release", action="store_true", help="clear a latched e-stop or fault instead")
+    e.set_defaults(func=cmd_estop)
+    m = s.add_parser("emulate", help="start every emulated device and the daemon; prints the rig TOML to use")
+    m.add_argument("--dir", required=True, help="working directory (keys, configs)")
+    m.add_argument("--mount", default="thrust", choices=("thrust", "swim"))
+    m.add_argument("--seconds", type=float, default=math.inf, help="stop after this long (default: Ctrl-C)")
+    m.set_defaults(func=cmd_emulate)
     g = s.add_parser("gaits", help="the named gaits' set points and provenance (data/gaits/)")
     g.add_argument("--regenerate", action="store_true", help="redo the gait-map search and rewrite data/gaits/")
     g.add_argument("--params", default="default")

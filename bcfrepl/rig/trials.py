@@ -2,7 +2,7 @@
 
 One controller for every experiment and every backend. :func:`run_trial` builds the rig
 (``backend='sim'``: the MuJoCo twin of :mod:`bcfrepl.rig.sim_twin`; ``'hardware'``: the
-physical devices of ``hardware/``, not implemented yet), runs the CPG of eq. 9 at a fixed
+physical devices of ``hardware/``, configured by a TOML file), runs the CPG of eq. 9 at a fixed
 control rate on the controller's side (as the Raspberry Pi does), sends its output to the
 servo bus, and writes everything the devices report into one MCAP log
 (:mod:`bcfrepl.logs`).
@@ -27,7 +27,9 @@ event, the file finished.
 """
 from __future__ import annotations
 
+import importlib
 import importlib.util
+import sys
 import math
 import os
 import platform
@@ -73,6 +75,8 @@ class TrialSpec:
     switch_at_s: float = math.inf  #: ... at this trial time (s after start)
     safe_pose_s: float = 0.5  #: the end: targets ramp to 0 over 80 % of this, then hold
     realtime: bool = False  #: pace the twin at wall-clock speed (hardware always is)
+    #: the hardware backend's laptop configuration (TOML, hardware/README.md); '' = hardware/EMULATED.toml
+    hardware_config: str = ""
     cpg: dict = field(default_factory=lambda: asdict(CPGConfig()))
 
     def validate(self) -> None:
@@ -104,19 +108,25 @@ def resolve_gait(spec: TrialSpec, which: str | None = None) -> NamedGait:
     return NamedGait(ng.name, g, ng.provenance)
 
 
-def make_rig(backend: str, mount: str, params, seed: int) -> Rig:
-    """The devices of one trial on ``backend`` ('sim' or 'hardware')."""
+def make_rig(backend: str, mount: str, params, seed: int, hardware_config: str = "") -> Rig:
+    """The devices of one trial on ``backend`` ('sim' or 'hardware', configured by ``hardware_config``)."""
     if backend == "sim":
         from .sim_twin import make_sim_rig
         return make_sim_rig(mount, params, seed)
     if backend == "hardware":
-        path = paths.ROOT / "hardware" / "backends.py"
-        if not path.is_file():
-            raise HardwareNotImplemented(f"{path} is missing")
-        specm = importlib.util.spec_from_file_location("bcfrepl_hardware_backends", path)
-        mod = importlib.util.module_from_spec(specm)
-        specm.loader.exec_module(mod)
-        return mod.make_rig(mount, params, seed)
+        # hardware/ is a sibling package (the Pi's daemon and the device drivers); imported here
+        # only, so nothing in bcfrepl depends on it at import time
+        if str(paths.ROOT) not in sys.path and importlib.util.find_spec("hardware") is None:
+            sys.path.insert(0, str(paths.ROOT))
+        try:
+            backends = importlib.import_module("hardware.backends")
+            config_error = importlib.import_module("hardware.config").ConfigError
+        except ImportError as e:
+            raise HardwareNotImplemented(f"the hardware package does not import ({e})") from None
+        try:
+            return backends.make_rig(mount, params, seed, hardware_config or None)
+        except config_error as e:
+            raise UsageError(f"--config: {e}") from None
     raise UsageError(f"--backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
 
 
@@ -181,7 +191,7 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
     base_digest, base_name = params.digest(), params.name
     params = params.replace(head=g.head)
     mount = "thrust" if spec.kind == "thrust" else "swim"
-    rig = make_rig(backend, mount, params, spec.seed)
+    rig = make_rig(backend, mount, params, spec.seed, spec.hardware_config)
     out = Path(out)
     if out.parent and not out.parent.exists():
         raise UsageError(f"--out: directory {out.parent} does not exist")
@@ -281,6 +291,12 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
                     clock.wait_until(now + (k + 1) * period)
         except (KeyboardInterrupt, DeviceFault):
             pass
+        align = getattr(rig, "clock_alignment", None)
+        if align is not None:
+            try:
+                w.add_metadata("clock_alignment", align())
+            except Exception as e:  # the alignment report must never keep the log from closing
+                w.add_metadata("clock_alignment", {"error": f"{type(e).__name__}: {e}"})
         w.add_metadata("end", {"stop_reason": stop, "duration_s": t_run, "wall_s": time.time() - wall0,
                                "counts": dict(w.counts)})
         w.close()

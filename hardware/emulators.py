@@ -1,0 +1,719 @@
+"""Emulated devices of the rig, for tests and for trying the suite without a robot (paper Sec. 4).
+
+Each emulator speaks the real device's protocol, so the real drivers run unchanged:
+
+- :class:`DynamixelBusEmulator`: Dynamixel Protocol 2.0 servos on a pseudo-terminal:
+  packets with header, byte stuffing and CRC-16, status replies, PING / READ / WRITE /
+  SYNC READ / SYNC WRITE / REBOOT, the X-series control-table addresses
+  :mod:`hardware.servos` uses; each servo's position follows its goal as a first-order
+  system (time constant ``tau_s``) with a speed limit. ``dynamixel-sdk`` opens the pty's
+  device name like a USB adapter;
+- :class:`NatNetServerEmulator`: a NatNet 3.1 server on loopback UDP streaming the head's
+  rigid body (in Motive's y-up frame);
+- :class:`SerialLoggerEmulator`: a load-cell data recorder on a pty writing ``t_ms,raw_x,raw_y``;
+- :class:`FakeSMBus` (INA219 / INA226 / PCA9685 register maps) and :class:`FakeHX711Pins`
+  (two HX711 chips at the pin level) behind the interfaces the real drivers use;
+- :class:`ToyWorld`: what the emulated load cell and cameras measure, a kinematic toy
+  driven by the emulated servo angles (not physics: lateral force in phase with the tail's
+  angular velocity, thrust from its square, swimming speed from the tail's activity, the
+  wave direction from the phase of joints 1 and 2, yaw rate from the mean joint angle);
+- :class:`EmulatedSite`: all of the above plus ``bcfrepl-robotd`` as a subprocess, and the
+  laptop configuration that points at them.
+"""
+from __future__ import annotations
+
+import math
+import os
+import select
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+import tty
+from pathlib import Path
+
+import numpy as np
+
+from . import natnet
+from .servos import ADDR, CENTER_TICK, CURRENT_A_PER_UNIT, RAD_PER_TICK, VELOCITY_RAD_S_PER_UNIT
+
+# ---------------------------------------------------------------- Protocol 2.0 framing
+_CRC_TABLE = []
+for _i in range(256):
+    _c = _i << 8
+    for _ in range(8):
+        _c = ((_c << 1) ^ 0x8005) if _c & 0x8000 else (_c << 1)
+    _CRC_TABLE.append(_c & 0xFFFF)
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16 (polynomial 0x8005, init 0, no reflection) of Dynamixel Protocol 2.0."""
+    crc = 0
+    for b in data:
+        crc = ((crc << 8) ^ _CRC_TABLE[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
+    return crc
+
+
+def stuff(body: bytes) -> bytes:
+    """Insert 0xFD after every FF FF FD in the instruction/parameter field."""
+    out = bytearray()
+    for b in body:
+        out.append(b)
+        if len(out) >= 3 and out[-3:] == b"\xff\xff\xfd":
+            out.append(0xFD)
+    return bytes(out)
+
+
+def unstuff(body: bytes) -> bytes:
+    out = bytearray()
+    i = 0
+    while i < len(body):
+        out.append(body[i])
+        if len(out) >= 3 and out[-3:] == b"\xff\xff\xfd" and i + 1 < len(body) and body[i + 1] == 0xFD:
+            i += 1
+        i += 1
+    return bytes(out)
+
+
+def make_packet(dxl_id: int, instr: int, params: bytes, error: int | None = None) -> bytes:
+    body = bytes([instr]) + (bytes([error]) if error is not None else b"") + params
+    body = stuff(body)
+    head = b"\xff\xff\xfd\x00" + bytes([dxl_id]) + struct.pack("<H", len(body) + 2)
+    pkt = head + body
+    return pkt + struct.pack("<H", crc16(pkt))
+
+
+class _Servo:
+    def __init__(self, dxl_id, model=1060, voltage_V=12.0):
+        self.id = dxl_id
+        self.table = bytearray(256)
+        self.table[0:2] = struct.pack("<H", model)
+        self.table[2] = 52  # firmware
+        self.table[11] = 3  # position control
+        self.pos_rad = 0.0  # servo frame, from the centre
+        self.vel_rad_s = 0.0
+        self.voltage_V = voltage_V
+        self.set_u("Goal_Position", CENTER_TICK)
+        self.sync_table()
+
+    def u(self, key):
+        a, n = ADDR[key]
+        return int.from_bytes(self.table[a:a + n], "little")
+
+    def set_u(self, key, v):
+        a, n = ADDR[key]
+        self.table[a:a + n] = int(v % (1 << (8 * n))).to_bytes(n, "little")
+
+    def sync_table(self):
+        self.set_u("Present_Position", int(round(CENTER_TICK + self.pos_rad / RAD_PER_TICK)))
+        self.set_u("Present_Velocity", int(round(self.vel_rad_s / VELOCITY_RAD_S_PER_UNIT)))
+        cur = 0.05 + 0.15 * abs(self.vel_rad_s)  # A: holding + speed-dependent draw (a toy)
+        self.set_u("Present_Current", int(round(cur / CURRENT_A_PER_UNIT)))
+        self.set_u("Present_Input_Voltage", int(round(self.voltage_V * 10)))
+        self.table[ADDR["Present_Temperature"][0]] = 31
+
+
+class DynamixelBusEmulator:
+    """Dynamixel X-series servos on a pty (see module doc). ``port`` is the device to open."""
+
+    def __init__(self, ids=(1, 2, 3, 4), tau_s: float = 0.02, max_speed_rad_s: float = 6.0,
+                 voltage_V: float = 12.0, record: bool = True):
+        self.servos = {i: _Servo(i, voltage_V=voltage_V) for i in ids}
+        self.tau_s, self.max_speed_rad_s = float(tau_s), float(max_speed_rad_s)
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.port = os.ttyname(self.slave)
+        self.lock = threading.Lock()
+        self.packets = {"ok": 0, "crc_error": 0}
+        self.record = record
+        self.history: list = []  # (t, positions rad (servo frame) by id order, goals rad)
+        self._t = time.monotonic()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="dxl-emulator")
+        self._thread.start()
+
+    # --- the servo model -----------------------------------------------------------
+    def _advance(self, now: float) -> None:
+        dt = now - self._t
+        if dt <= 0:
+            return
+        self._t = now
+        a = math.exp(-dt / self.tau_s)
+        for s in self.servos.values():
+            if s.table[ADDR["Torque_Enable"][0]]:
+                goal = (s.u("Goal_Position") - CENTER_TICK) * RAD_PER_TICK
+                new = goal + (s.pos_rad - goal) * a
+                lim = self.max_speed_rad_s * dt
+                new = s.pos_rad + max(-lim, min(lim, new - s.pos_rad))
+                s.vel_rad_s = (new - s.pos_rad) / dt
+                s.pos_rad = new
+            else:
+                s.vel_rad_s = 0.0
+            s.sync_table()
+        if self.record:
+            self.history.append((now, [s.pos_rad for s in self.servos.values()],
+                                 [(s.u("Goal_Position") - CENTER_TICK) * RAD_PER_TICK for s in self.servos.values()]))
+            if len(self.history) > 200_000:
+                del self.history[:100_000]
+
+    def positions_rad(self) -> np.ndarray:
+        with self.lock:
+            self._advance(time.monotonic())
+            return np.array([s.pos_rad for s in self.servos.values()])
+
+    def set_position_rad(self, dxl_id: int, servo_rad: float) -> None:
+        """Move a servo by hand (torque off), as the calibration asks the user to."""
+        with self.lock:
+            self.servos[dxl_id].pos_rad = float(servo_rad)
+            self.servos[dxl_id].sync_table()
+
+    def inject_error(self, dxl_id: int, bit: int = 5) -> None:
+        """Set a Hardware_Error_Status bit (5 = overload) on one servo."""
+        with self.lock:
+            self.servos[dxl_id].table[ADDR["Hardware_Error_Status"][0]] |= 1 << bit
+
+    # --- the wire ------------------------------------------------------------------
+    def _run(self):
+        buf = b""
+        while not self._stop.is_set():
+            r, _, _ = select.select([self.master], [], [], 0.05)
+            if not r:
+                continue
+            try:
+                buf += os.read(self.master, 4096)
+            except OSError:
+                time.sleep(0.01)
+                continue
+            while True:
+                i = buf.find(b"\xff\xff\xfd\x00")
+                if i < 0:
+                    buf = buf[-3:]
+                    break
+                buf = buf[i:]
+                if len(buf) < 7:
+                    break
+                n = struct.unpack_from("<H", buf, 5)[0]
+                if len(buf) < 7 + n:
+                    break
+                pkt, buf = buf[:7 + n], buf[7 + n:]
+                if crc16(pkt[:-2]) != struct.unpack_from("<H", pkt, len(pkt) - 2)[0]:
+                    self.packets["crc_error"] += 1
+                    continue
+                self.packets["ok"] += 1
+                body = unstuff(pkt[7:-2])
+                with self.lock:
+                    self._advance(time.monotonic())
+                    out = self._handle(pkt[4], body[0], body[1:])
+                if out:
+                    os.write(self.master, out)
+
+    def _status(self, s: _Servo, params: bytes = b"") -> bytes:
+        err = 0x80 if s.table[ADDR["Hardware_Error_Status"][0]] else 0
+        return make_packet(s.id, 0x55, params, err)
+
+    def _handle(self, dxl_id: int, instr: int, p: bytes) -> bytes:
+        out = b""
+        if instr == 0x82 and dxl_id == 0xFE:  # sync read
+            a, n = struct.unpack_from("<HH", p)
+            for i in p[4:]:
+                if i in self.servos:
+                    out += self._status(self.servos[i], bytes(self.servos[i].table[a:a + n]))
+            return out
+        if instr == 0x83 and dxl_id == 0xFE:  # sync write
+            a, n = struct.unpack_from("<HH", p)
+            k = 4
+            while k + 1 + n <= len(p):
+                i = p[k]
+                if i in self.servos:
+                    self.servos[i].table[a:a + n] = p[k + 1:k + 1 + n]
+                k += 1 + n
+            return b""
+        s = self.servos.get(dxl_id)
+        if s is None:
+            return b""
+        if instr == 0x01:  # ping
+            return self._status(s, bytes(s.table[0:3]))
+        if instr == 0x02:  # read
+            a, n = struct.unpack_from("<HH", p)
+            return self._status(s, bytes(s.table[a:a + n]))
+        if instr == 0x03:  # write
+            a, = struct.unpack_from("<H", p)
+            s.table[a:a + len(p) - 2] = p[2:]
+            return self._status(s)
+        if instr == 0x08:  # reboot: clears the hardware error
+            s.table[ADDR["Hardware_Error_Status"][0]] = 0
+            return self._status(s)
+        return make_packet(s.id, 0x55, b"", 0x02)  # instruction error
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(timeout=1)
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+# ---------------------------------------------------------------- the toy world
+class ToyWorld:
+    """Force on the mount and head pose from the emulated servo angles (a kinematic toy, no physics)."""
+
+    def __init__(self, bus: DynamixelBusEmulator, mount: str = "thrust", start_xy_m=(0.5, 1.25),
+                 speed_gain_m_per_rad: float = 0.1, yaw_gain_per_s: float = 1.5, seed: int = 0):
+        self.bus, self.mount = bus, mount
+        self.start_xy = np.array(start_xy_m, float)
+        self.kv, self.kyaw = speed_gain_m_per_rad, yaw_gain_per_s
+        self.rng = np.random.default_rng(seed)
+        self.lock = threading.Lock()
+        self._t = None
+        self._q = None
+        self.xy = self.start_xy.copy()
+        self.yaw = 0.0
+        self.act = self.dirn = self.mean_q = 0.0
+        self.force_N = np.zeros(2)
+
+    def step(self, now: float) -> None:
+        with self.lock:
+            q = self.bus.positions_rad()
+            if self._t is None:
+                self._t, self._q = now, q
+                return
+            dt = now - self._t
+            if dt <= 1e-4:
+                return
+            w = (q - self._q) / dt
+            self._t, self._q = now, q
+            a = min(1.0, dt / 0.5)  # 0.5 s low-pass of the tail's activity and wave direction
+            self.act += a * (abs(w[-1]) - self.act)
+            self.dirn += a * (q[0] * w[1] - q[1] * w[0] - self.dirn)
+            self.mean_q += a * (q.mean() - self.mean_q)
+            self.force_N = np.array([0.15 * w[-1] ** 2, 1.0 * w[-1]]) + self.rng.normal(0, 0.01, 2)
+            if self.mount != "thrust":
+                v = self.kv * self.act * np.tanh(self.dirn / 0.05)
+                self.yaw += self.kyaw * self.mean_q * dt
+                self.xy = self.xy + v * dt * np.array([math.cos(self.yaw), math.sin(self.yaw)])
+
+    def pose(self):
+        with self.lock:
+            return np.array([self.xy[0], self.xy[1], 0.03]), self.yaw
+
+
+# ---------------------------------------------------------------- NatNet server
+def _yup(pos_pool, yaw):
+    """Pool frame (z up) -> Motive's default y-up frame: (x, y, z)_pool = (x, -z, y)_motive."""
+    x, y, z = pos_pool
+    p = (x, z, -y)
+    # a yaw about pool z is a rotation about Motive's +y: q = (0, sin(yaw/2), 0, cos(yaw/2))
+    return p, (0.0, math.sin(yaw / 2), 0.0, math.cos(yaw / 2))
+
+
+class NatNetServerEmulator:
+    """Answers NAT_CONNECT on a loopback UDP port and streams frames to the client at ``rate_hz``."""
+
+    def __init__(self, world: ToyWorld, rate_hz: float = 100.0, rigid_body_id: int = 1, host: str = "127.0.0.1",
+                 version=(3, 1), latency_s: float = 0.004):
+        self.world, self.rate_hz, self.rb = world, float(rate_hz), int(rigid_body_id)
+        self.version, self.latency_s = version, latency_s
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, 0))
+        self.sock.settimeout(0.05)
+        self.port = self.sock.getsockname()[1]
+        self.clients: set = set()
+        self.frames = 0
+        self.paused = threading.Event()  # set: stream nothing (tracking lost)
+        self._t0 = time.monotonic()
+        self._stop = threading.Event()
+        self._threads = [threading.Thread(target=self._listen, daemon=True, name="natnet-cmd"),
+                         threading.Thread(target=self._stream, daemon=True, name="natnet-data")]
+        for t in self._threads:
+            t.start()
+
+    def _listen(self):
+        while not self._stop.is_set():
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except (socket.timeout, OSError):
+                continue
+            if len(data) >= 4 and struct.unpack_from("<H", data)[0] == natnet.NAT_CONNECT:
+                self.clients.add(addr)
+                self.sock.sendto(natnet.pack_server_info((*self.version, 0, 0)), addr)
+
+    def _stream(self):
+        k = 0
+        t_next = time.monotonic()
+        while not self._stop.is_set():
+            t_next += 1.0 / self.rate_hz
+            time.sleep(max(0.0, t_next - time.monotonic()))
+            now = time.monotonic()
+            self.world.step(now)
+            k += 1
+            if self.paused.is_set() or not self.clients:
+                continue
+            p, q = _yup(*self.world.pose())
+            ts = now - self._t0 - self.latency_s  # Motive's timestamp: s since its start, at exposure
+            pkt = natnet.pack_frame(k, [(self.rb, p, q, True)], ts, self.version)
+            for c in list(self.clients):
+                try:
+                    self.sock.sendto(pkt, c)
+                except OSError:
+                    pass
+            self.frames += 1
+
+    def close(self):
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=1)
+        self.sock.close()
+
+
+# ---------------------------------------------------------------- serial logger
+class SerialLoggerEmulator:
+    """A load-cell recorder on a pty: ``t_ms,raw_x,raw_y`` lines at ``rate_hz`` (raw = zero + F / slope)."""
+
+    def __init__(self, world: ToyWorld, rate_hz: float = 500.0, n_per_unit=(1e-4, 1e-4), zero_raw=(8000, -5000)):
+        self.world, self.rate_hz = world, float(rate_hz)
+        self.n_per_unit, self.zero_raw = np.array(n_per_unit), np.array(zero_raw, float)
+        self.extra_N = np.zeros(2)  #: a known load hung on the cell (calibration tests)
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        os.set_blocking(self.master, False)
+        self.port = os.ttyname(self.slave)
+        self.lines = 0
+        self._t0 = time.monotonic()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="serial-logger-emulator")
+        self._thread.start()
+
+    def _run(self):
+        t_next = time.monotonic()
+        batch = max(1, int(self.rate_hz / 100))  # lines per write (a recorder sends in bursts)
+        while not self._stop.is_set():
+            t_next += batch / self.rate_hz
+            time.sleep(max(0.0, t_next - time.monotonic()))
+            now = time.monotonic()
+            self.world.step(now)
+            out = []
+            for j in range(batch):
+                t = now - (batch - 1 - j) / self.rate_hz
+                F = self.world.force_N + self.extra_N
+                raw = np.round(self.zero_raw + F / self.n_per_unit)
+                out.append(f"{(t - self._t0) * 1000:.1f},{raw[0]:.0f},{raw[1]:.0f}\n")
+            try:
+                os.write(self.master, "".join(out).encode())
+                self.lines += batch
+            except (BlockingIOError, OSError):
+                pass  # nobody reading: the recorder's buffer overflows, samples are lost
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(timeout=1)
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+# ---------------------------------------------------------------- I2C and GPIO fakes
+class FakeSMBus:
+    """An smbus2.SMBus stand-in holding one device's registers (INA219 / INA226 / PCA9685)."""
+
+    def __init__(self, kind: str, current_fn=None, battery_V: float = 7.4, shunt_ohm: float = 0.1):
+        self.kind = kind
+        self.regs: dict = {}
+        self.writes: list = []
+        self.current_fn = current_fn or (lambda: 0.6)
+        self.battery_V, self.shunt_ohm = battery_V, shunt_ohm
+        self.fail = False  #: set: every access raises OSError (a lost bus)
+
+    @classmethod
+    def for_device(cls, kind, driver=None):
+        if kind in ("ina219", "ina226"):
+            def current():  # the Pi and the servos' own reported draw (electronics 0.6 A, a toy)
+                st = getattr(driver, "last_state", None)
+                return 0.6 + (float(np.nansum(np.abs(st.current_A))) if st is not None else 0.0)
+            return cls(kind, current, shunt_ohm=0.1 if kind == "ina219" else 0.01)
+        return cls(kind)
+
+    @staticmethod
+    def _be(v):
+        return ((v & 0xFF) << 8) | ((v >> 8) & 0xFF)
+
+    def write_word_data(self, addr, reg, value):
+        if self.fail:
+            raise OSError(121, "Remote I/O error")
+        self.regs[reg] = self._be(value)
+
+    def read_word_data(self, addr, reg):
+        if self.fail:
+            raise OSError(121, "Remote I/O error")
+        i = self.current_fn()
+        if self.kind == "ina219":
+            if reg == 0x01:
+                return self._be(int(round(i * self.shunt_ohm / 10e-6)) & 0xFFFF)
+            if reg == 0x02:
+                return self._be((int(round((self.battery_V - 0.05 * i) / 4e-3)) << 3) & 0xFFFF)
+        if self.kind == "ina226":
+            if reg == 0x01:
+                return self._be(int(round(i * self.shunt_ohm / 2.5e-6)) & 0xFFFF)
+            if reg == 0x02:
+                return self._be(int(round((self.battery_V - 0.05 * i) / 1.25e-3)) & 0xFFFF)
+            if reg == 0xFE:
+                return self._be(0x5449)
+        return self._be(self.regs.get(reg, 0))
+
+    def write_byte_data(self, addr, reg, value):
+        if self.fail:
+            raise OSError(121, "Remote I/O error")
+        self.regs[reg] = value
+        self.writes.append((reg, [value]))
+
+    def write_i2c_block_data(self, addr, reg, data):
+        if self.fail:
+            raise OSError(121, "Remote I/O error")
+        for k, b in enumerate(data):
+            self.regs[reg + k] = b
+        self.writes.append((reg, list(data)))
+
+    def pca9685_pulse_us(self, channel: int, pwm_hz: float = 50.0) -> float:
+        r = 0x06 + 4 * channel
+        off = self.regs.get(r + 2, 0) | (self.regs.get(r + 3, 0) & 0x0F) << 8
+        return off / 4096 / pwm_hz * 1e6
+
+    def close(self):
+        pass
+
+
+class FakeHX711Pins:
+    """Two HX711 chips at the pin level: DOUT low when a conversion is ready, bits on SCK pulses."""
+
+    def __init__(self, sck: int, dout, rate_hz: float = 80.0, value_fn=None, seed: int = 0):
+        self.sck, self.dout = sck, list(dout)
+        self.period_s = 1.0 / rate_hz
+        rng = np.random.default_rng(seed)
+        self.value_fn = value_fn or (lambda t: (int(120_000 + rng.normal(0, 30)), int(-40_000 + rng.normal(0, 30))))
+        self._level = 0
+        self._pulses = 0
+        self._word = None
+        self._bits = [1, 1]
+        self._ready_at = time.monotonic() + self.period_s
+        self.samples = 0
+
+    def write(self, pin: int, level: int) -> None:
+        if pin != self.sck:
+            return
+        rising = level and not self._level
+        self._level = level
+        if not rising:
+            return
+        if self._word is None:
+            if time.monotonic() < self._ready_at:
+                return
+            self._word = [v & 0xFFFFFF for v in self.value_fn(time.monotonic())]
+            self._pulses = 0
+        if self._pulses < 24:
+            self._bits = [(w >> (23 - self._pulses)) & 1 for w in self._word]
+        else:
+            self._bits = [1, 1]
+        self._pulses += 1
+        if self._pulses >= 25:  # gain 128: one extra pulse ends the transfer
+            self._word = None
+            self._ready_at = time.monotonic() + self.period_s
+            self.samples += 1
+
+    def read(self, pin: int) -> int:
+        i = self.dout.index(pin)
+        if self._word is not None:
+            return self._bits[i]
+        return 0 if time.monotonic() >= self._ready_at else 1
+
+    def close(self):
+        pass
+
+
+# ---------------------------------------------------------------- the whole site
+class EmulatedSite:
+    """Emulators + ``bcfrepl-robotd`` (subprocess) + the laptop's config, in ``workdir``.
+
+    ``start()`` returns the path of the laptop configuration (``rig.toml``) a trial uses
+    (``bcfrepl rig run ... --backend hardware --config workdir/rig.toml``); ``stop()`` ends it all.
+    """
+
+    def __init__(self, workdir, mount: str = "thrust", loop_hz: float = 100.0, load_cell: str = "serial",
+                 seed: int = 0, watchdog_s: float = 0.2, in_process: bool = True):
+        self.dir = Path(workdir)
+        self.mount, self.loop_hz, self.load_cell, self.seed = mount, loop_hz, load_cell, seed
+        self.watchdog_s = watchdog_s
+        self.proc = None
+        self.daemon_log: list = []
+        self.bus = self.world = self.natnet = self.logger = None
+        self.in_process = in_process
+        self.host = None
+
+    def start(self, timeout_s: float = 30.0) -> Path:
+        if not self.in_process:  # the emulators in their own process (no GIL shared with the caller)
+            return self._start_host(timeout_s)
+        from .keys import generate_keys
+        self.dir.mkdir(parents=True, exist_ok=True)
+        keys = generate_keys(self.dir / "keys", quiet=True)
+        self.bus = DynamixelBusEmulator()
+        self.world = ToyWorld(self.bus, self.mount, seed=self.seed)
+        self.natnet = NatNetServerEmulator(self.world)
+        if self.load_cell == "serial":
+            self.logger = SerialLoggerEmulator(self.world)
+        with socket.socket() as s:  # a free loopback port for the daemon
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        self.endpoint = f"tcp://127.0.0.1:{port}"
+        dcfg = self.dir / "robotd.toml"
+        dcfg.write_text(f"""# generated by hardware.emulators.EmulatedSite
+[daemon]
+bind = "{self.endpoint}"
+loop_hz = {self.loop_hz}
+watchdog_s = {self.watchdog_s}
+server_secret_key = "{keys['server_secret']}"
+authorized_keys = "{keys['authorized']}"
+
+fault_after_bus_errors = 5
+
+[servos]
+kind = "dynamixel"
+port = "{self.bus.port}"
+baud = 1000000
+latency_timer_ms = 40  # the emulator is a Python thread on a shared machine, not an FTDI chip
+
+[power]
+kind = "ina219"
+i2c_bus = "emulated"
+""")
+        lc = ""
+        if self.load_cell == "serial":
+            (self.dir / "load_cell_calibration.toml").write_text(
+                f"n_per_unit = [{self.logger.n_per_unit[0]}, {self.logger.n_per_unit[1]}]\n"
+                f"zero_raw = [{self.logger.zero_raw[0]}, {self.logger.zero_raw[1]}]\nsource = \"emulator\"\n")
+            lc = f"""
+[load_cell]
+kind = "serial"
+port = "{self.logger.port}"
+baud = 115200
+rate_hz = {self.logger.rate_hz}
+calibration = "load_cell_calibration.toml"
+"""
+        rcfg = self.dir / "rig.toml"
+        rcfg.write_text(f"""# generated by hardware.emulators.EmulatedSite: the laptop side, pointing at the emulators
+[link]
+endpoint = "{self.endpoint}"
+server_public_key = "{keys['server_public']}"
+client_secret_key = "{keys['client_secret']}"
+{lc}
+[mocap]
+kind = "natnet"
+server = "127.0.0.1"
+command_port = {self.natnet.port}
+rigid_body_id = 1
+up_axis = "y"
+rate_hz = {self.natnet.rate_hz}
+""")
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parent.parent)
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        self.proc = subprocess.Popen([sys.executable, "-m", "hardware.robotd", "--config", str(dcfg)],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=root)
+        t_end = time.monotonic() + timeout_s
+        while True:
+            line = self.proc.stdout.readline()
+            if line:
+                self.daemon_log.append(line.rstrip())
+            if line.startswith("READY"):
+                break
+            if (not line and self.proc.poll() is not None) or time.monotonic() > t_end:
+                self.stop()
+                raise RuntimeError("emulated robotd did not start: " + " | ".join(self.daemon_log[-5:]))
+        threading.Thread(target=self._pump, daemon=True, name="robotd-log").start()
+        return rcfg
+
+    def _start_host(self, timeout_s):
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parent.parent)
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        self.host = subprocess.Popen([sys.executable, "-m", "hardware.emulators", "--dir", str(self.dir),
+                                      "--mount", self.mount, "--loop-hz", str(self.loop_hz), "--seed", str(self.seed)],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=root)
+        t_end = time.monotonic() + timeout_s
+        lines = []
+        while True:
+            line = self.host.stdout.readline()
+            if line.startswith("SITE "):
+                break
+            lines.append(line.rstrip())
+            if (not line and self.host.poll() is not None) or time.monotonic() > t_end:
+                self.stop()
+                raise RuntimeError("emulated site did not start: " + " | ".join(lines[-5:]))
+        self.proc = None
+        threading.Thread(target=lambda: [self.daemon_log.append(x.rstrip()) for x in self.host.stdout],
+                         daemon=True).start()
+        return Path(line.split(" ", 1)[1].strip())
+
+    def _pump(self):
+        for line in self.proc.stdout:
+            self.daemon_log.append(line.rstrip())
+
+    def stop(self) -> None:
+        if self.host is not None and self.host.poll() is None:
+            self.host.terminate()
+            try:
+                self.host.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.host.kill()
+                self.host.wait()
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        for d in (self.natnet, self.logger, self.bus):
+            if d is not None:
+                d.close()
+        self.natnet = self.logger = self.bus = None
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+def main(argv=None) -> int:
+    """``python -m hardware.emulators --dir D``: host an EmulatedSite until SIGTERM; prints ``SITE <rig.toml>``."""
+    import argparse
+    import signal
+    ap = argparse.ArgumentParser(prog="python -m hardware.emulators")
+    ap.add_argument("--dir", required=True)
+    ap.add_argument("--mount", default="thrust", choices=("thrust", "swim"))
+    ap.add_argument("--loop-hz", type=float, default=100.0)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    site = EmulatedSite(a.dir, a.mount, a.loop_hz, seed=a.seed)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    cfg = site.start()
+    print(f"SITE {cfg}", flush=True)
+    try:
+        while not stop.wait(0.2):
+            if site.proc.poll() is not None:
+                print("robotd exited: " + " | ".join(site.daemon_log[-3:]), flush=True)
+                return 1
+    finally:
+        site.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

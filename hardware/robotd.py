@@ -1,0 +1,415 @@
+"""``bcfrepl-robotd``: the daemon on the robot's Raspberry Pi 4B (paper Sec. 4.1).
+
+Receives joint targets from the laptop over the wired link, runs the servo loop at a fixed
+rate (``loop_hz``, default 100 Hz: the trial's control rate), and streams joint feedback,
+power and (optionally) HX711 load-cell samples back. One ZeroMQ ROUTER socket bound to
+one configured interface (never a wildcard unless asked), CURVE encryption and
+authentication with a ZAP allowlist of client public keys (``bcfrepl rig keys``); messages
+follow :mod:`hardware.protocol`.
+
+Each tick (period 1 / loop_hz):
+
+1. the pending messages are handled: a ``cmd`` becomes the target after its checks (schema,
+   sequence, finite, within the joint limits plus ``reject_margin_rad``: else an error reply);
+2. the **watchdog**: while the joints are commanded away from the safe pose, no valid ``cmd``
+   for ``watchdog_s`` (200 ms) sends the joints to the safe pose (straight body, 0 rad) and an
+   ``event`` to the client; a later valid ``cmd`` resumes;
+3. the goal moves toward the target (or the safe pose), clamped to each joint's limits and
+   slew limited to ``max_slew_rad_s``; it is written to the servos (one Sync Write) and their
+   state read back (one Sync Read);
+4. a ``fb`` message goes to the client.
+
+``estop`` is obeyed whatever its sequence number: safe pose, latched until ``release``. A
+servo or sensor fault puts the daemon in ``fault`` (safe pose attempted, reported in every
+``fb``) until ``release``. Malformed, oversized, unknown or stale messages are dropped and
+counted (``status`` returns the counters); none stops the daemon.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import protocol as P
+from .config import ConfigError, Section, check_bind, read_toml
+from .sensors import SensorFault
+from .servos import ServoFault, default_calibration, load_calibration
+
+
+@dataclass
+class DaemonConfig:
+    bind: str = "tcp://127.0.0.1:5555"
+    loop_hz: float = 100.0  #: servo-loop rate (Hz)
+    watchdog_s: float = 0.2  #: no valid command for this long -> safe pose
+    max_slew_rad_s: float = 10.0  #: goal speed limit per joint (rad/s)
+    reject_margin_rad: float = 0.2  #: targets beyond limit + margin are refused (within it: clamped)
+    server_secret_key: str = ""  #: zmq.auth secret-key file of the daemon
+    authorized_keys: str = ""  #: directory of allowed client public-key files
+    allow_ips: list = field(default_factory=list)  #: optional ZAP address allowlist as well
+    fault_after_bus_errors: int = 3  #: consecutive failed bus transactions that make a fault
+    path: str = ""
+    doc: dict = field(default_factory=dict)
+
+
+def load_daemon_config(path) -> DaemonConfig:
+    doc = read_toml(path)
+    d = Section(doc, "daemon")
+    cfg = DaemonConfig(path=doc["_path"], doc=doc)
+    cfg.bind = check_bind(d.str("bind", cfg.bind), d.bool("allow_any_interface", False), f"{path}: [daemon] bind")
+    cfg.loop_hz = d.num("loop_hz", 100.0, 10.0, 1000.0)
+    cfg.watchdog_s = d.num("watchdog_s", 0.2, 0.02, 5.0)
+    cfg.max_slew_rad_s = d.num("max_slew_rad_s", 10.0, 0.1, 100.0)
+    cfg.reject_margin_rad = d.num("reject_margin_rad", 0.2, 0.0, math.pi)
+    cfg.server_secret_key = str(d.path("server_secret_key"))
+    cfg.authorized_keys = str(d.path("authorized_keys"))
+    cfg.allow_ips = d.list("allow_ips", [])
+    cfg.fault_after_bus_errors = int(d.num("fault_after_bus_errors", 3, 1, 1000, integer=True))
+    return cfg
+
+
+def make_devices(cfg: DaemonConfig):
+    """(servo driver, power sensor or None, HX711 pair or None) from the config's tables."""
+    doc = cfg.doc
+    s = Section(doc, "servos")
+    kind = s.str("kind", "dynamixel", ("dynamixel", "pca9685"))
+    cal = (load_calibration(s.path("calibration")) if s.has("calibration")
+           else default_calibration(kind, int(s.num("n_joints", 4, 1, 16, integer=True))))
+    if cal.kind != kind:
+        raise ConfigError(f"{cfg.path}: [servos] kind {kind!r} but the calibration file is for {cal.kind!r}")
+    if kind == "dynamixel":
+        from .servos import DynamixelDriver
+        driver = DynamixelDriver(s.str("port"), int(s.num("baud", 1_000_000, 9600, 4_500_000, integer=True)), cal,
+                                 int(s.num("error_check_every", 10, 1, 1000, integer=True)),
+                                 s.num("latency_timer_ms", 16.0, 0.5, 1000))
+    else:
+        from .servos import PCA9685Driver
+        bus = _i2c(s.t.get("i2c_bus", 1), None)
+        driver = PCA9685Driver(bus, int(s.num("address", 0x40, 0, 127, integer=True)), cal,
+                               s.num("pwm_hz", 50.0, 24, 1526))
+    power = None
+    pw = Section(doc, "power")
+    pkind = pw.str("kind", "none", ("none", "ina219", "ina226"))
+    if pkind != "none":
+        from .sensors import INA219, INA226
+        bus = _i2c(pw.t.get("i2c_bus", 1), pkind, driver)
+        cls = INA219 if pkind == "ina219" else INA226
+        power = cls(bus, int(pw.num("address", 0x40, 0, 127, integer=True)),
+                    pw.num("shunt_ohm", 0.1 if pkind == "ina219" else 0.01, 1e-5, 100))
+    hx = None
+    lc = Section(doc, "load_cell")
+    if lc.str("kind", "none", ("none", "hx711")) == "hx711":
+        from .sensors import GpiodPins, HX711Pair
+        sck = int(lc.num("sck", 5, 0, 63, integer=True))
+        dout = [int(x) for x in lc.list("dout", [6, 13], n=2)]
+        rate = lc.num("rate_hz", 80.0, 1, 100)
+        if lc.str("chip", "/dev/gpiochip0") == "emulated":
+            from .emulators import FakeHX711Pins
+            pins = FakeHX711Pins(sck, dout, rate_hz=rate)
+        else:
+            pins = GpiodPins(lc.str("chip", "/dev/gpiochip0"), [sck], dout)
+        hx = HX711Pair(pins, sck, tuple(dout), int(lc.num("gain", 128, 32, 128, integer=True)), rate)
+    return driver, power, hx
+
+
+def _i2c(bus, kind, driver=None):
+    if bus == "emulated":
+        from .emulators import FakeSMBus
+        return FakeSMBus.for_device(kind, driver)
+    from .sensors import open_smbus
+    return open_smbus(int(bus))
+
+
+class Daemon:
+    """The servo loop and the link; :meth:`serve_forever` until :meth:`stop`."""
+
+    def __init__(self, cfg: DaemonConfig, driver, power=None, hx711=None, log=print):
+        import zmq
+        import zmq.auth
+        from zmq.auth.thread import ThreadAuthenticator
+        self.cfg, self.driver, self.power, self.hx = cfg, driver, power, hx711
+        self.log = log
+        self.n = driver.n_joints
+        self.lo, self.hi = driver.cal.min_rad, driver.cal.max_rad
+        self.period_s = 1.0 / cfg.loop_hz
+        self.ctx = zmq.Context()
+        self.auth = ThreadAuthenticator(self.ctx, log=None)
+        self.auth.start()
+        if cfg.allow_ips:
+            self.auth.allow(*cfg.allow_ips)
+        self.auth.configure_curve(domain="*", location=cfg.authorized_keys)
+        if not self.auth.certs.get("*"):
+            self.auth.stop()
+            raise ConfigError(f"{cfg.path}: [daemon] authorized_keys: no client public key in {cfg.authorized_keys}")
+        pub, sec = zmq.auth.load_certificate(cfg.server_secret_key)
+        if sec is None:
+            raise ConfigError(f"{cfg.path}: [daemon] server_secret_key: {cfg.server_secret_key} holds no secret key")
+        s = self.ctx.socket(zmq.ROUTER)
+        s.curve_secretkey, s.curve_publickey, s.curve_server = sec, pub, True
+        s.setsockopt(zmq.MAXMSGSIZE, 65536)  # beyond this libzmq drops the connection itself
+        s.setsockopt(zmq.LINGER, 0)
+        s.setsockopt(zmq.SNDHWM, 200)
+        s.setsockopt(zmq.ROUTER_MANDATORY, 0)
+        try:
+            s.bind(cfg.bind)
+        except zmq.ZMQError as e:
+            self.auth.stop()
+            raise ConfigError(f"{cfg.path}: [daemon] bind {cfg.bind}: {e}") from None
+        self.sock, self.zmq = s, zmq
+        self.endpoint = s.getsockopt(zmq.LAST_ENDPOINT).decode()
+        self.counters = {k: 0 for k in ("received", "accepted", "malformed", "oversized", "replayed", "rejected",
+                                        "estops", "watchdog_trips", "faults", "fb_sent")}
+        self.last_seq: dict = {}
+        self.client = None  # ROUTER identity of the client that gets the feedback
+        self.state = "idle"  # idle | running | watchdog | estop | fault
+        self.fault = None
+        self.target = np.zeros(self.n)
+        self.goal = np.zeros(self.n)
+        self.last_cmd_s = None
+        self.cmd_seq = None
+        self.watchdog_latency_s: list = []
+        self._stop = threading.Event()
+        self._fb_seq = int(time.time() * 1e6)
+        self._hx_rows: list = []
+        self._hx_lock = threading.Lock()
+        self._state = None
+        if self.hx is not None:
+            threading.Thread(target=self._hx_loop, daemon=True, name="hx711").start()
+
+    # --- helpers --------------------------------------------------------------------
+    def _send(self, ident, msg: dict) -> None:
+        self._fb_seq += 1
+        msg = {"v": P.VERSION, "seq": self._fb_seq, "t_s": time.monotonic(), **msg}
+        try:
+            self.sock.send_multipart([ident, P.encode(msg)], flags=self.zmq.NOBLOCK)
+        except self.zmq.ZMQError:
+            pass  # the peer is gone or its queue is full: feedback is best effort
+
+    def _reply(self, ident, ref, ok: bool, error: str | None = None, **extra) -> None:
+        self._send(ident, {"type": "reply", "ref": ref, "ok": ok, "error": error, **extra})
+
+    def _event(self, what: str, **extra) -> None:
+        self.log(f"robotd: {what} {json.dumps(extra)}")
+        if self.client is not None:
+            self._send(self.client, {"type": "event", "what": what, **extra})
+
+    def _hx_loop(self):
+        while not self._stop.is_set():
+            try:
+                x, y = self.hx.read_raw()
+            except SensorFault as e:
+                self._set_fault(f"load cell: {e}")
+                time.sleep(0.1)
+                continue
+            with self._hx_lock:
+                self._hx_rows.append([time.monotonic(), x, y])
+
+    def _set_fault(self, text: str) -> None:
+        if self.state != "fault":
+            self.counters["faults"] += 1
+            self.state, self.fault = "fault", text
+            self._event("fault", error=text)
+
+    # --- messages -------------------------------------------------------------------
+    def handle(self, frames, now: float) -> None:
+        self.counters["received"] += 1
+        ident = frames[0].bytes if len(frames) else b""
+        if len(frames) != 2:
+            self.counters["malformed"] += 1
+            if ident:
+                self._reply(ident, None, False, f"malformed: {len(frames) - 1} frames, expected 1")
+            return
+        user = frames[1].get("User-Id") or "?"
+        data = frames[1].bytes
+        try:
+            msg = P.decode(data)
+        except P.ProtocolError as e:
+            self.counters["oversized" if str(e).startswith("oversized") else "malformed"] += 1
+            self._reply(ident, None, False, f"malformed: {e}")
+            return
+        kind, seq = msg["type"], msg["seq"]
+        if kind == "estop":  # always obeyed (an authenticated peer; a replay only makes things safer)
+            self.counters["estops"] += 1
+            self.state, self.target = "estop", np.zeros(self.n)
+            self.last_seq[user] = max(seq, self.last_seq.get(user, -1))
+            self._event("estop", by=user[:8])
+            self._reply(ident, seq, True)
+            return
+        last = self.last_seq.get(user)
+        if last is not None and seq <= last:
+            self.counters["replayed"] += 1  # replayed or out of order: dropped without effect
+            return
+        self.last_seq[user] = seq
+        if kind == "hello":
+            self.client = ident
+            self._reply(ident, seq, True, config={
+                "n_joints": self.n, "loop_hz": self.cfg.loop_hz, "watchdog_s": self.cfg.watchdog_s,
+                "max_slew_rad_s": self.cfg.max_slew_rad_s, "min_rad": self.lo.tolist(), "max_rad": self.hi.tolist(),
+                "reject_margin_rad": self.cfg.reject_margin_rad, "feedback": self.driver.feedback,
+                "servo_kind": self.driver.cal.kind, "power": type(self.power).__name__ if self.power else None,
+                "load_cell": "hx711" if self.hx else None, "state": self.state, "version": P.VERSION},
+                t_robot_s=now)
+        elif kind == "ping":
+            self._reply(ident, seq, True, t_robot_s=time.monotonic())
+        elif kind == "status":
+            self._reply(ident, seq, True, counters=dict(self.counters), state=self.state, fault=self.fault,
+                        watchdog_latency_s=self.watchdog_latency_s[-20:], endpoint=self.endpoint)
+        elif kind == "release":
+            if self.state in ("estop", "fault"):
+                self._event("release", previous=self.state)
+                self.state, self.fault = "idle", None
+            self._reply(ident, seq, True)
+        elif kind == "bye":
+            self.state, self.target = "idle", np.zeros(self.n)
+            self.client = None if self.client == ident else self.client
+            self.last_cmd_s = None
+            self._reply(ident, seq, True)
+        elif kind == "cmd":
+            try:
+                x = np.array(P.check_targets(msg, self.n))
+            except P.ProtocolError as e:
+                self.counters["rejected"] += 1
+                self._reply(ident, seq, False, f"rejected: {e}")
+                return
+            m = self.cfg.reject_margin_rad
+            bad = np.nonzero((x < self.lo - m) | (x > self.hi + m))[0]
+            if len(bad):
+                self.counters["rejected"] += 1
+                self._reply(ident, seq, False, f"rejected: joint {int(bad[0]) + 1} target {x[bad[0]]:+.3f} rad is "
+                                               f"outside [{self.lo[bad[0]] - m:+.3f}, {self.hi[bad[0]] + m:+.3f}]")
+                return
+            if self.state in ("estop", "fault"):
+                self.counters["rejected"] += 1
+                self._reply(ident, seq, False, f"rejected: {self.state} latched ({self.fault or 'send release'})")
+                return
+            self.counters["accepted"] += 1
+            self.client = ident
+            if self.state == "watchdog":
+                self._event("resume")
+            self.state, self.target, self.last_cmd_s, self.cmd_seq = "running", x, now, seq
+
+    # --- the loop -------------------------------------------------------------------
+    def tick(self, now: float) -> None:
+        if self.state == "running" and now - self.last_cmd_s > self.cfg.watchdog_s and np.any(self.target != 0):
+            self.counters["watchdog_trips"] += 1
+            lat = now - self.last_cmd_s
+            self.watchdog_latency_s.append(lat)
+            self.state, self.target = "watchdog", np.zeros(self.n)
+            self._event("watchdog", silence_s=lat, last_cmd_s=self.last_cmd_s, t_trip_s=now)
+        aim = self.target if self.state == "running" else np.zeros(self.n)
+        aim = np.clip(aim, self.lo, self.hi)
+        step = self.cfg.max_slew_rad_s * self.period_s
+        self.goal = self.goal + np.clip(aim - self.goal, -step, step)
+        st = None
+        try:
+            self.driver.write_goal_rad(self.goal)
+            st = self.driver.read_state()
+            self._state, self._bus_errors = st, 0
+        except ServoFault as e:  # a hardware error bit: at once; a lost packet: after a few in a row
+            self._bus_errors = getattr(self, "_bus_errors", 0) + 1
+            self.counters["bus_errors"] = self.counters.get("bus_errors", 0) + 1
+            if "hardware error" in str(e) or self._bus_errors >= self.cfg.fault_after_bus_errors:
+                self._set_fault(f"servo: {e}")
+        pw = None
+        if self.power is not None:
+            try:
+                v, i = self.power.read()
+                pw = {"t_s": time.monotonic(), "voltage_V": v, "current_A": i}
+            except SensorFault as e:
+                self._set_fault(f"power: {e}")
+        rows = []
+        if self.hx is not None:
+            with self._hx_lock:
+                rows, self._hx_rows = self._hx_rows, []
+        if self.client is not None:
+            st = st or self._state
+            f = (lambda a: [float(v) if np.isfinite(v) else None for v in a])  # noqa: E731
+            self.counters["fb_sent"] += 1
+            self._send(self.client, {
+                "type": "fb", "state": self.state, "fault": self.fault, "cmd_seq": self.cmd_seq, "t_read_s": now,
+                "goal_rad": f(self.goal), "angles_rad": f(st.angles_rad) if st else None,
+                "velocity_rad_s": f(st.velocity_rad_s) if st else None, "current_A": f(st.current_A) if st else None,
+                "servo_voltage_V": f(st.voltage_V) if st else None, "power": pw, "force_raw": rows})
+
+    def serve_forever(self) -> None:
+        zmq = self.zmq
+        poller = zmq.Poller()
+        poller.register(self.sock, zmq.POLLIN)
+        try:
+            self.driver.torque(True)
+        except ServoFault as e:
+            self._set_fault(f"servo: {e}")
+        self.log(f"robotd: serving on {self.endpoint}, servo loop {self.cfg.loop_hz:g} Hz, "
+                 f"watchdog {self.cfg.watchdog_s * 1000:.0f} ms", )
+        t_next = time.monotonic()
+        while not self._stop.is_set():
+            t_next += self.period_s
+            while True:
+                wait = t_next - time.monotonic()
+                if wait <= 0:
+                    break
+                if poller.poll(timeout=wait * 1000):
+                    for _ in range(64):  # bounded per tick: a flood cannot starve the loop
+                        try:
+                            frames = self.sock.recv_multipart(flags=zmq.NOBLOCK, copy=False)
+                        except zmq.Again:
+                            break
+                        try:
+                            self.handle(frames, time.monotonic())
+                        except Exception as e:  # never let one message stop the loop
+                            self.counters["malformed"] += 1
+                            self.log(f"robotd: message handler error: {type(e).__name__}: {e}")
+            now = time.monotonic()
+            if now - t_next > 5 * self.period_s:  # fell far behind (a stall): do not burst to catch up
+                t_next = now
+            self.tick(now)
+        self.shutdown()
+
+    def stop(self, *_):
+        self._stop.set()
+
+    def shutdown(self):
+        try:
+            for _ in range(int(0.5 / self.period_s)):  # ramp to the safe pose
+                self.state = "idle"
+                self.tick(time.monotonic())
+                time.sleep(self.period_s)
+                if np.abs(self.goal).max() < 1e-3:
+                    break
+        except Exception:
+            pass
+        self.driver.close()
+        self.sock.close(0)
+        self.auth.stop()
+        self.ctx.term()
+        self.log(f"robotd: stopped; counters {json.dumps(self.counters)}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="bcfrepl-robotd", description="the BCFbot's servo daemon (runs on the Pi)")
+    ap.add_argument("--config", required=True, help="daemon TOML (see hardware/robotd.example.toml)")
+    args = ap.parse_args(argv)
+    log = lambda s: print(s, flush=True)  # noqa: E731  (journald keeps stdout)
+    try:
+        cfg = load_daemon_config(args.config)
+        driver, power, hx = make_devices(cfg)
+        d = Daemon(cfg, driver, power, hx, log=log)
+    except (ConfigError, ValueError, ServoFault, SensorFault) as e:
+        print(f"bcfrepl-robotd: {e}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGTERM, d.stop)
+    signal.signal(signal.SIGINT, d.stop)
+    print(f"READY {d.endpoint}", flush=True)
+    d.serve_forever()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
