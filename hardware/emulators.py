@@ -388,22 +388,20 @@ class SerialLoggerEmulator:
         self._thread.start()
 
     def _run(self):
-        t_next = time.monotonic()
-        batch = max(1, int(self.rate_hz / 100))  # lines per write (a recorder sends in bursts)
+        k = 0  # the recorder's sample clock: sample k is taken at k / rate_hz
         while not self._stop.is_set():
-            t_next += batch / self.rate_hz
-            time.sleep(max(0.0, t_next - time.monotonic()))
+            time.sleep(0.01)  # a recorder sends in bursts
             now = time.monotonic()
             self.world.step(now)
             out = []
-            for j in range(batch):
-                t = now - (batch - 1 - j) / self.rate_hz
+            while (k + 1) / self.rate_hz <= now - self._t0:
                 F = self.world.force_N + self.extra_N
                 raw = np.round(self.zero_raw + F / self.n_per_unit)
-                out.append(f"{(t - self._t0) * 1000:.1f},{raw[0]:.0f},{raw[1]:.0f}\n")
+                out.append(f"{k * 1000 / self.rate_hz:.1f},{raw[0]:.0f},{raw[1]:.0f}\n")
+                k += 1
             try:
                 os.write(self.master, "".join(out).encode())
-                self.lines += batch
+                self.lines += len(out)
             except (BlockingIOError, OSError):
                 pass  # nobody reading: the recorder's buffer overflows, samples are lost
 

@@ -158,6 +158,7 @@ class SerialLogger(_Buffered):
         import serial
         try:
             self.ser = serial.Serial(port, int(baud), timeout=0.05)
+            self.ser.reset_input_buffer()  # old lines in the recorder's buffer are not this trial's
         except (serial.SerialException, OSError, ValueError) as e:
             raise SensorFault(f"load cell: cannot open serial port {port}: {e}") from None
         self.rate_hz = float(rate_hz)
@@ -166,10 +167,10 @@ class SerialLogger(_Buffered):
         self._thread.start()
 
     def _run(self):
-        buf = b""
+        buf, synced = b"", False
         while not self._stop.is_set():
             try:
-                chunk = self.ser.read(4096)
+                chunk = self.ser.read(max(1, self.ser.in_waiting))  # what is there (or wait for 1 byte)
             except Exception:
                 self.errors += 1
                 time.sleep(0.05)
@@ -178,6 +179,8 @@ class SerialLogger(_Buffered):
                 continue
             buf += chunk
             *lines, buf = buf.split(b"\n")
+            if lines and not synced:  # the port was opened mid-line: the first fragment is not a sample
+                lines, synced = lines[1:], True
             if len(buf) > 256:  # no newline in a long stretch: garbage
                 buf, self.errors = b"", self.errors + 1
             for ln in lines:
