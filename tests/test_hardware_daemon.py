@@ -1,0 +1,292 @@
+"""bcfrepl-robotd's safety and security (issue 13), the daemon in a thread against the emulated bus:
+CURVE + ZAP allowlist, sequence numbers, malformed / oversized / NaN / out-of-range messages,
+clamp and slew limit, the 200 ms watchdog, the e-stop, a fuzz run that leaves it serving."""
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+import zmq
+import zmq.auth
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from hardware import protocol as P
+from hardware.emulators import DynamixelBusEmulator, FakeSMBus
+from hardware.keys import generate_keys
+from hardware.robotd import Daemon, DaemonConfig, load_daemon_config
+from hardware.sensors import INA219
+from hardware.servos import DynamixelDriver, default_calibration
+from hardware.config import ConfigError
+
+
+def _port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Client:
+    """A test client: a CURVE DEALER with the given key pair (or none)."""
+
+    def __init__(self, endpoint, server_pub, keyfile=None, curve=True):
+        self.ctx = zmq.Context.instance()
+        self.s = self.ctx.socket(zmq.DEALER)
+        self.s.setsockopt(zmq.LINGER, 0)
+        if curve:
+            pub, sec = zmq.auth.load_certificate(str(keyfile)) if keyfile else zmq.curve_keypair()
+            self.s.curve_serverkey, self.s.curve_publickey, self.s.curve_secretkey = server_pub, pub, sec
+        self.s.connect(endpoint)
+        self.seq = int(time.time() * 1e6)
+
+    def send(self, kind, seq=None, raw=None, **f):
+        if raw is not None:
+            self.s.send(raw)
+            return None
+        if seq is None:
+            self.seq += 1
+            seq = self.seq
+        self.s.send(json.dumps({"v": 1, "type": kind, "seq": seq, "t_s": time.monotonic(), **f}).encode())
+        return seq
+
+    def recv(self, timeout_s=1.0, types=("reply",)):
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            if self.s.poll(max(1, int((t_end - time.monotonic()) * 1000))):
+                m = json.loads(self.s.recv())
+                if m["type"] in types:
+                    return m
+        return None
+
+    def ask(self, kind, **f):
+        seq = self.send(kind, **f)
+        while True:
+            m = self.recv(2.0)
+            if m is None or m.get("ref") == seq:
+                return m
+
+    def close(self):
+        self.s.close(0)
+
+
+@pytest.fixture
+def robot(tmp_path):
+    keys = generate_keys(tmp_path / "keys", quiet=True)
+    emu = DynamixelBusEmulator(tau_s=0.02)
+    endpoint = f"tcp://127.0.0.1:{_port()}"
+    cfg = DaemonConfig(bind=endpoint, server_secret_key=str(keys["server_secret"]),
+                       authorized_keys=str(keys["authorized"]), path="test", fault_after_bus_errors=5)
+    drv = DynamixelDriver(emu.port, 1_000_000, default_calibration(limit_rad=0.6), latency_timer_ms=40)
+    logs = []
+    d = Daemon(cfg, drv, INA219(FakeSMBus.for_device("ina219", drv)), log=logs.append)
+    th = threading.Thread(target=d.serve_forever, daemon=True)
+    th.start()
+    spub, _ = zmq.auth.load_certificate(str(keys["server_public"]))
+    c = Client(endpoint, spub, keys["client_secret"])
+    yield d, emu, c, keys, spub, logs
+    c.close()
+    d.stop()
+    th.join(timeout=5)
+    emu.close()
+
+
+def test_hello_feedback_and_power(robot):
+    d, emu, c, *_ = robot
+    r = c.ask("hello")
+    assert r["ok"] and r["config"]["n_joints"] == 4 and r["config"]["loop_hz"] == 100.0
+    fbs = []
+    t_end = time.monotonic() + 0.5
+    while time.monotonic() < t_end:
+        m = c.recv(0.5, ("fb",))
+        if m:
+            fbs.append(m)
+    assert 35 <= len(fbs) <= 55  # 100 Hz over 0.5 s (a loaded machine may stall a few ticks)
+    assert fbs[-1]["power"]["current_A"] == pytest.approx(0.6 + 4 * 0.05, abs=0.01)  # Pi + 4 holding servos
+    assert all(fbs[i + 1]["seq"] > fbs[i]["seq"] for i in range(len(fbs) - 1))
+
+
+def test_unauthenticated_clients_are_refused(robot, tmp_path):
+    d, emu, c, keys, spub, _ = robot
+    stranger = Client(d.endpoint, spub, None)  # a valid CURVE key pair that is not on the allowlist
+    plain = Client(d.endpoint, spub, curve=False)  # no encryption at all
+    for cl in (stranger, plain):
+        cl.send("hello")
+        cl.send("cmd", targets_rad=[0.3, 0.3, 0.3, 0.3])
+        assert cl.recv(0.6, ("reply", "fb", "event")) is None
+        cl.close()
+    assert d.counters["received"] == 0 and d.state == "idle"
+    assert c.ask("hello")["ok"]  # the allowed key still works
+
+
+def test_replayed_and_out_of_order_messages_are_dropped(robot):
+    d, emu, c, *_ = robot
+    c.ask("hello")
+    seq = c.send("cmd", targets_rad=[0.2, 0.0, 0.0, 0.0])
+    time.sleep(0.1)
+    assert d.counters["accepted"] == 1
+    c.send("cmd", seq=seq, targets_rad=[0.5, 0.5, 0.5, 0.5])  # replay
+    c.send("cmd", seq=seq - 5, targets_rad=[0.5, 0.5, 0.5, 0.5])  # out of order
+    time.sleep(0.1)
+    assert d.counters["replayed"] == 2 and d.counters["accepted"] == 1
+    assert np.allclose(d.target, [0.2, 0, 0, 0])
+
+
+@pytest.mark.parametrize("targets,why", [
+    ("[NaN, 0, 0, 0]", "non-finite"), ("[Infinity, 0, 0, 0]", "non-finite"), ("[1e999, 0, 0, 0]", "non-finite"),
+    ("[0.1, 0.2, 0.3]", "list of 4"), ('["a", 0, 0, 0]', "non-numeric"), ("[0, 0, 0, 0.9]", "joint 4 target +0.900"),
+])
+def test_bad_commands_get_an_error_reply(robot, targets, why):
+    d, emu, c, *_ = robot
+    c.ask("hello")
+    c.seq += 1
+    raw = f'{{"v": 1, "type": "cmd", "seq": {c.seq}, "t_s": 1.0, "targets_rad": {targets}}}'.encode()
+    c.send(None, raw=raw)
+    r = c.recv(1.0)
+    assert r is not None and r["ok"] is False and why in r["error"]
+    assert d.counters["accepted"] == 0 and np.allclose(d.target, 0)
+
+
+def test_clamp_and_slew_limit_on_the_robot(robot):
+    d, emu, c, *_ = robot
+    c.ask("hello")
+    goals = []
+    for k in range(40):
+        c.send("cmd", targets_rad=[0.75, -0.75, 0.3, 0.0])  # 0.75 is beyond the 0.6 limit, within the margin
+        time.sleep(0.01)
+        goals.append(d.goal.copy())
+    g = np.array(goals)
+    assert np.abs(g).max() <= 0.6 + 1e-12 and g[-1][0] == pytest.approx(0.6) and g[-1][1] == pytest.approx(-0.6)
+    step = d.cfg.max_slew_rad_s / d.cfg.loop_hz
+    hist = np.array([h[2] for h in emu.history])  # every goal the servos received
+    assert np.abs(np.diff(hist, axis=0)).max() <= step + 2 * 2 * np.pi / 4096
+    assert np.abs(emu.positions_rad()).max() <= 0.6 + 2e-3
+
+
+def test_watchdog_sends_the_joints_to_the_safe_pose(robot):
+    d, emu, c, *_ = robot
+    c.ask("hello")
+    t_end = time.monotonic() + 0.3
+    while time.monotonic() < t_end:
+        c.send("cmd", targets_rad=[0.4, -0.4, 0.4, -0.4])
+        time.sleep(0.01)
+    t_last = time.monotonic()  # the laptop goes silent
+    ev = None
+    while ev is None and time.monotonic() - t_last < 1.0:
+        ev = c.recv(1.0, ("event",))
+    assert ev is not None and ev["what"] == "watchdog"
+    lat = ev["silence_s"]
+    tick = 1.0 / d.cfg.loop_hz
+    assert 0.2 < lat <= 0.2 + 3 * tick  # 200 ms, plus at most the tick it was noticed in (and scheduling)
+    time.sleep(0.25)
+    assert np.abs(emu.positions_rad()).max() < 0.01 and d.state == "watchdog"
+    st_ = c.ask("status")
+    assert st_["counters"]["watchdog_trips"] == 1
+    c.send("cmd", targets_rad=[0.1, 0.0, 0.0, 0.0])  # a valid command resumes
+    time.sleep(0.05)
+    assert d.state == "running"
+    print(f"\nwatchdog latency (daemon thread): {lat * 1000:.1f} ms")
+
+
+def test_estop_always_works_and_latches(robot):
+    d, emu, c, *_ = robot
+    c.ask("hello")
+    for _ in range(20):
+        c.send("cmd", targets_rad=[0.4, 0.4, 0.4, 0.4])
+        time.sleep(0.01)
+    r = None
+    c.send("estop", seq=1)  # a stale sequence number: still obeyed
+    while r is None or r["type"] != "reply":
+        r = c.recv(1.0)
+    assert r["ok"] and d.state == "estop"
+    c.send("cmd", targets_rad=[0.4, 0.4, 0.4, 0.4])
+    r = c.recv(1.0)
+    assert not r["ok"] and "estop latched" in r["error"]
+    time.sleep(0.3)
+    assert np.abs(emu.positions_rad()).max() < 0.01
+    assert c.ask("release")["ok"] and d.state == "idle"
+    c.send("cmd", targets_rad=[0.1, 0.0, 0.0, 0.0])
+    time.sleep(0.05)
+    assert d.state == "running"
+
+
+def test_servo_fault_is_reported_and_latched(robot):
+    d, emu, c, *_ = robot
+    c.ask("hello")
+    emu.inject_error(2)
+    ev = c.recv(2.0, ("event",))
+    assert ev["what"] == "fault" and "ID 2: hardware error overload" in ev["error"]
+    fb = c.recv(1.0, ("fb",))
+    assert fb["state"] == "fault" and "overload" in fb["fault"]
+
+
+def test_malformed_and_oversized_are_dropped_and_counted(robot):
+    d, emu, c, *_ = robot
+    c.ask("hello")
+    bad = [b"", b"\xff\xfe", b"[1, 2]", b'{"v": 2, "type": "cmd", "seq": 1, "t_s": 0}', b'{"v": 1, "type": "reboot"}',
+           b'{"v": 1, "type": "cmd", "seq": -1, "t_s": 0}', b'{"v": 1, "type": "ping", "seq": 5, "t_s": NaN}',
+           b"x" * (P.MAX_MESSAGE_BYTES + 1)]
+    for b in bad:
+        c.send(None, raw=b)
+    c.s.send_multipart([b"two", b"frames"])
+    replies = [c.recv(1.0) for _ in range(len(bad) + 1)]
+    assert all(r is not None and r["ok"] is False for r in replies)
+    assert d.counters["malformed"] == len(bad) and d.counters["oversized"] == 1
+    assert c.ask("ping")["ok"]
+
+
+def test_fuzz_leaves_the_daemon_serving(robot):
+    d, emu, c, *_ = robot
+    c.ask("hello")
+    sent = {"n": 0}
+    before = dict(d.counters)
+    junk = st.one_of(st.binary(max_size=300), st.binary(min_size=P.MAX_MESSAGE_BYTES + 1, max_size=4000), st.text(max_size=300).map(str.encode),
+                     st.dictionaries(st.sampled_from(["v", "type", "seq", "t_s", "targets_rad", "x"]),
+                                     st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=8),
+                                               st.lists(st.floats(), max_size=6)), max_size=6)
+                     .map(lambda m: json.dumps(m).encode()))
+
+    @settings(max_examples=300, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
+    @given(junk)
+    def fuzz(data):
+        c.send(None, raw=data)
+        sent["n"] += 1
+
+    fuzz()
+    t_end = time.monotonic() + 5.0
+    while time.monotonic() < t_end and d.counters["received"] - before["received"] < sent["n"]:
+        time.sleep(0.05)
+    got = d.counters["received"] - before["received"]
+    dropped = sum(d.counters[k] - before[k] for k in ("malformed", "oversized", "replayed", "rejected"))
+    assert got == sent["n"]
+    assert dropped == sent["n"] and d.counters["oversized"] > before["oversized"]  # none of the junk is valid
+    assert c.ask("ping")["ok"]
+    assert d.state in ("idle", "running", "watchdog", "estop")
+    print(f"\nfuzz: {sent['n']} messages, {dropped} dropped ({d.counters['malformed'] - before['malformed']} malformed, "
+          f"{d.counters['oversized'] - before['oversized']} oversized); the daemon still answers")
+
+
+def test_daemon_config_refuses_a_wildcard_and_missing_keys(tmp_path):
+    keys = generate_keys(tmp_path / "k", quiet=True)
+    p = tmp_path / "d.toml"
+    p.write_text(f'[daemon]\nbind = "tcp://*:5555"\nserver_secret_key = "{keys["server_secret"]}"\n'
+                 f'authorized_keys = "{keys["authorized"]}"\n')
+    with pytest.raises(ConfigError, match="listens on every interface"):
+        load_daemon_config(p)
+    p.write_text('[daemon]\nbind = "tcp://127.0.0.1:5555"\nserver_secret_key = "nope.key_secret"\n'
+                 f'authorized_keys = "{keys["authorized"]}"\n')
+    with pytest.raises(ConfigError, match="server_secret_key: .*nope.key_secret does not exist"):
+        load_daemon_config(p)
+
+
+def test_listens_only_on_the_configured_interface(robot):
+    d, *_ = robot
+    port = int(d.endpoint.rsplit(":", 1)[1])
+    assert d.endpoint == f"tcp://127.0.0.1:{port}"
+    with socket.create_connection(("127.0.0.1", port), timeout=1):
+        pass
+    with pytest.raises(OSError):  # 127.0.0.2 is loopback too, but not the configured address
+        socket.create_connection(("127.0.0.2", port), timeout=1).close()
