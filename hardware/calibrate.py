@@ -24,7 +24,8 @@ import numpy as np
 from .config import Section, read_toml
 
 
-def calibrate_servos(daemon_config, out, limit_rad: float = 0.6, ask=input, settle_s: float = 0.2) -> Path:
+def calibrate_servos(daemon_config, out, limit_rad: float = 0.6, ask=None, settle_s: float = 0.2) -> Path:
+    ask = ask or input
     from .robotd import load_daemon_config
     from .servos import (DynamixelDriver, JointCalibration, ServoCalibration, default_calibration,
                          save_calibration)
@@ -59,7 +60,8 @@ def calibrate_servos(daemon_config, out, limit_rad: float = 0.6, ask=input, sett
     return save_calibration(ServoCalibration("dynamixel", joints), out)
 
 
-def calibrate_load_cell(rig_config, out, weights_kg, seconds: float = 2.0, ask=input) -> Path:
+def calibrate_load_cell(rig_config, out, weights_kg, seconds: float = 2.0, ask=None) -> Path:
+    ask = ask or input
     from .sensors import DaqmxReader, SerialLogger, fit_calibration, save_load_cell_calibration
     doc = read_toml(rig_config)
     lc = Section(doc, "load_cell")
@@ -76,6 +78,7 @@ def calibrate_load_cell(rig_config, out, weights_kg, seconds: float = 2.0, ask=i
         for ax, name in ((0, "+x (forward)"), (1, "+y (left)")):
             for w in weights_kg:
                 ask(f"axis {name}: hang {w:g} kg (0 = nothing) and let it settle, then press Enter ")
+                time.sleep(min(0.5, seconds / 4))  # what the recorder buffered before the load settled
                 reader.take()
                 time.sleep(seconds)
                 b = reader.take()

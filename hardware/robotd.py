@@ -351,21 +351,21 @@ class Daemon:
         t_next = time.monotonic()
         while not self._stop.is_set():
             t_next += self.period_s
-            while True:
+            while True:  # handle what is pending first: a stalled daemon must not trip on queued commands
+                for _ in range(64):  # bounded per pass: a flood cannot starve the loop
+                    try:
+                        frames = self.sock.recv_multipart(flags=zmq.NOBLOCK, copy=False)
+                    except zmq.Again:
+                        break
+                    try:
+                        self.handle(frames, time.monotonic())
+                    except Exception as e:  # never let one message stop the loop
+                        self.counters["malformed"] += 1
+                        self.log(f"robotd: message handler error: {type(e).__name__}: {e}")
                 wait = t_next - time.monotonic()
                 if wait <= 0:
                     break
-                if poller.poll(timeout=wait * 1000):
-                    for _ in range(64):  # bounded per tick: a flood cannot starve the loop
-                        try:
-                            frames = self.sock.recv_multipart(flags=zmq.NOBLOCK, copy=False)
-                        except zmq.Again:
-                            break
-                        try:
-                            self.handle(frames, time.monotonic())
-                        except Exception as e:  # never let one message stop the loop
-                            self.counters["malformed"] += 1
-                            self.log(f"robotd: message handler error: {type(e).__name__}: {e}")
+                poller.poll(timeout=wait * 1000)
             now = time.monotonic()
             if now - t_next > 5 * self.period_s:  # fell far behind (a stall): do not burst to catch up
                 t_next = now

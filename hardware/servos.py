@@ -154,6 +154,31 @@ def _signed(v: int, bits: int) -> int:
     return v - (1 << bits) if v >= 1 << (bits - 1) else v
 
 
+def _waiting_port_handler():
+    import select
+
+    import dynamixel_sdk as sdk
+
+    class WaitingPortHandler(sdk.PortHandler):
+        """The SDK's port, but a read with nothing pending waits up to 1 ms on the fd instead of
+        returning at once: the SDK's reply loop then sleeps in select() instead of spinning a
+        core (on the Pi 4 and on a shared test machine alike). Packets and timeouts unchanged."""
+
+        def readPort(self, length):
+            if self.ser.in_waiting == 0:
+                select.select([self.ser.fileno()], [], [], 0.001)
+            return super().readPort(length)
+
+    return WaitingPortHandler
+
+
+def _WaitingPortHandler(port):  # noqa: N802 (a class made on first use: dynamixel_sdk imports lazily)
+    global _WPH
+    if "_WPH" not in globals():
+        _WPH = _waiting_port_handler()
+    return _WPH(port)
+
+
 class DynamixelDriver(ServoDriver):
     """Dynamixel X-series on Protocol 2.0 (``dynamixel-sdk``), sync write + sync read."""
 
@@ -167,7 +192,7 @@ class DynamixelDriver(ServoDriver):
         self.sdk, self.cal = sdk, cal
         self.n_joints = len(cal.joints)
         self.ids = [j.id for j in cal.joints]
-        self.port = sdk.PortHandler(port)
+        self.port = _WaitingPortHandler(port)
         try:
             ok = self.port.openPort() and self.port.setBaudRate(int(baud))
         except Exception as e:  # pyserial raises SerialException (an OSError) for a missing port

@@ -1,0 +1,249 @@
+"""The rig's trials through bcfrepl-robotd against the emulators (issue 13): each trial kind end to end
+from the command line, the MCAP content, the link-loss watchdog measured from the servos, device faults
+closing the log, the guided calibrations, keys and the e-stop command."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bcfrepl import paths
+from bcfrepl.cli import main
+from bcfrepl.logs import read_log
+from hardware.emulators import DynamixelBusEmulator, EmulatedSite, SerialLoggerEmulator, ToyWorld
+
+EMULATED = paths.ROOT / "hardware" / "EMULATED.toml"
+ENV = {**os.environ, "MUJOCO_GL": "egl"}
+
+
+def _run(args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "bcfrepl.cli", *args], capture_output=True, text=True, timeout=timeout,
+                          env=ENV, cwd=paths.ROOT)
+
+
+def _record(name: str, values: dict) -> None:
+    """Measured numbers for hardware/README.md go to build/hardware_measurements.json (never typed by hand)."""
+    p = paths.BUILD / "hardware_measurements.json"
+    paths.ensure(paths.BUILD)
+    doc = json.loads(p.read_text()) if p.exists() else {}
+    doc[name] = {**values, "date": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    p.write_text(json.dumps(doc, indent=1))
+
+
+def test_thrust_trial_through_the_daemon(tmp_path):
+    out = tmp_path / "thrust.mcap"
+    r = _run(["rig", "run", "thrust", "--backend", "hardware", "--config", str(EMULATED), "--seconds", "4",
+              "--gait", "anguilliform", "--out", str(out), "--quiet"])
+    assert r.returncode == 0, r.stderr
+    log = read_log(out)
+    info = log.info()
+    assert log.metadata["end"]["stop_reason"] == "completed" and log.metadata["trial"]["backend"] == "hardware"
+    rates = {t: log.count(t) for t in ("/servo/joints", "/cpg/state", "/mount/force", "/mocap/head", "/power")}
+    assert 0.9 * 400 <= rates["/cpg/state"] <= 400  # 100 Hz over 4 s (the trial's own ticks)
+    j = log.arrays("/servo/joints")
+    dt = np.diff(j["time_s"])
+    assert 0.0095 < np.median(dt) < 0.0105  # servo feedback at the daemon's 100 Hz loop
+    f = log.arrays("/mount/force")
+    assert 450 < 1 / np.median(np.diff(f["time_s"])) < 550  # the recorder's 500 Hz
+    m = log.arrays("/mocap/head")
+    assert 90 < 1 / np.median(np.diff(m["time_s"])) < 110
+    p = log.arrays("/power")
+    assert np.all(p["power_W"] > 4.0) and np.all(p["voltage_V"] > 7.0)  # Pi + servos on a 7.4 V rail
+    # the commanded gait is visible in the servo feedback: measured follows command with a small lag
+    sel = (j["time_s"] > 1.0) & (j["time_s"] < 4.0)
+    c, q = j["command_rad"][sel], j["measured_rad"][sel]
+    lags = range(0, 8)
+    corr = [np.corrcoef(c[:len(c) - k, 3], q[k:, 3])[0, 1] for k in lags]
+    assert max(corr) > 0.97 and np.argmax(corr) <= 5
+    assert np.abs(q[:, 3]).max() == pytest.approx(np.abs(c[:, 3]).max(), rel=0.1)
+    zc = np.nonzero(np.diff(np.sign(q[:, 0] - q[:, 0].mean())))[0]
+    assert len(zc) in (5, 6, 7)  # 1 Hz tail beat: two crossings per cycle over ~3 s
+    al = log.metadata["clock_alignment"]
+    assert al["robot"]["residual_s"] < 0.01 and al["load_cell"]["samples"] > 1000 and "residual_p95_s" in al["mocap"]
+    assert log.metadata["trial"]["rig"]["robot"]["servo_kind"] == "dynamixel"
+    _record("thrust_trial", {"command": "bcfrepl rig run thrust --backend hardware --config hardware/EMULATED.toml",
+                             "servo_rate_hz": float(1 / np.median(dt)), "force_rate_hz": float(1 / np.median(np.diff(f["time_s"]))),
+                             "mocap_rate_hz": float(1 / np.median(np.diff(m["time_s"]))),
+                             "command_feedback_correlation": float(max(corr)), "feedback_lag_ticks": int(np.argmax(corr)),
+                             "clock_alignment": al, "counts": info.get("counts", rates)})
+
+
+@pytest.mark.parametrize("kind", ["swim", "turn", "backward"])
+def test_free_trials_through_the_daemon(tmp_path, kind):
+    out = tmp_path / f"{kind}.mcap"
+    r = _run(["rig", "run", kind, "--backend", "hardware", "--seconds", "2.5", "--out", str(out), "--quiet"])
+    assert r.returncode == 0, r.stderr
+    log = read_log(out)
+    assert log.metadata["end"]["stop_reason"] == "completed" and log.count("/mount/force") == 0
+    m = log.arrays("/mocap/head")
+    x, y = m["pose.position.x"], m["pose.position.y"]
+    from bcfrepl.rig.devices import quat_xyzw_to_yaw
+    yaw = quat_xyzw_to_yaw(np.stack([m[f"pose.orientation.{k}"] for k in "xyzw"], -1))
+    dx = x[-1] - x[0]
+    if kind == "backward":
+        assert dx < -0.02  # the toy world swims tail first for a head-ward wave
+    else:
+        assert dx > 0.02
+    if kind == "turn":
+        assert yaw[-1] - yaw[0] > 0.3  # offsets D = [0, .3, .3, .3] turn the toy world
+    else:
+        assert abs(yaw[-1] - yaw[0]) < 0.15
+
+
+def _site(tmp_path, mount="swim"):
+    site = EmulatedSite(tmp_path / "site", mount=mount, in_process=True)
+    cfg = site.start()
+    return site, cfg
+
+
+def test_link_loss_watchdog_latency(tmp_path):
+    site, cfg = _site(tmp_path)
+    try:
+        p = subprocess.Popen([sys.executable, "-m", "bcfrepl.cli", "rig", "run", "swim", "--backend", "hardware",
+                              "--config", str(cfg), "--seconds", "20", "--out", str(tmp_path / "killed.mcap"), "--quiet"],
+                             env=ENV, cwd=paths.ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        t_end = time.monotonic() + 30
+        while time.monotonic() < t_end:  # wait until the tail beats at full amplitude
+            h = site.bus.history[-50:]
+            if h and np.abs(np.array([g for _, _, g in h])).max() > 0.25:
+                break
+            time.sleep(0.05)
+        time.sleep(0.3)
+        os.kill(p.pid, signal.SIGKILL)  # the laptop side dies mid-trial
+        t_kill = time.monotonic()
+        p.wait()
+        time.sleep(0.8)
+        ev = [json.loads(re.sub(r"^robotd: watchdog ", "", ln)) for ln in site.daemon_log if ln.startswith("robotd: watchdog")]
+        assert len(ev) == 1, site.daemon_log[-5:]
+        ev = ev[0]
+        hist = [(t, np.array(q)) for t, q, _ in site.bus.history if t >= ev["t_trip_s"]]
+        reach = next(t for t, q in hist if np.abs(q).max() < 0.02)
+    finally:
+        site.stop()
+    trip_s = ev["silence_s"]
+    reach_s = reach - ev["t_trip_s"]
+    assert 0.2 < trip_s <= 0.2 + 0.03  # no valid command for 200 ms -> safe pose (noticed within ~1 tick)
+    assert ev["last_cmd_s"] <= t_kill and ev["t_trip_s"] - t_kill < 0.23
+    assert reach_s < 0.2  # the emulated servos are straight within 200 ms of the trip
+    _record("watchdog", {"test": "tests/test_hardware_trials.py::test_link_loss_watchdog_latency",
+                         "silence_to_trip_ms": round(trip_s * 1000, 1), "trip_to_safe_pose_ms": round(reach_s * 1000, 1),
+                         "last_command_to_safe_pose_ms": round((reach - ev["last_cmd_s"]) * 1000, 1)})
+    print(f"\nwatchdog: {trip_s * 1000:.1f} ms of silence -> safe pose commanded; servos within 0.02 rad "
+          f"{reach_s * 1000:.1f} ms later ({(reach - ev['last_cmd_s']) * 1000:.1f} ms after the last command)")
+
+
+@pytest.mark.parametrize("fault", ["servo", "mocap"])
+def test_device_fault_closes_the_log_with_the_fault(tmp_path, fault):
+    site, cfg = _site(tmp_path, "swim")
+    out = tmp_path / "fault.mcap"
+    try:
+        p = subprocess.Popen([sys.executable, "-m", "bcfrepl.cli", "rig", "run", "swim", "--backend", "hardware",
+                              "--config", str(cfg), "--seconds", "20", "--out", str(out), "--quiet"],
+                             env=ENV, cwd=paths.ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        t_end = time.monotonic() + 30
+        while time.monotonic() < t_end and not (site.bus.history and np.abs(site.bus.history[-1][2]).max() > 0.1):
+            time.sleep(0.05)
+        time.sleep(0.5)
+        if fault == "servo":
+            site.bus.inject_error(3, bit=5)
+        else:
+            site.natnet.paused.set()
+        _, err = p.communicate(timeout=30)
+    finally:
+        site.stop()
+    assert p.returncode == 1
+    log = read_log(out)  # complete and readable
+    stop = log.metadata["end"]["stop_reason"]
+    want = "dynamixel ID 3: hardware error overload" if fault == "servo" else "motion capture lost"
+    assert stop.startswith("fault: ") and want in stop and want in err
+    assert any(level == "ERROR" and want in msg for _, level, msg in log.events())
+    assert log.count("/servo/joints") > 50
+
+
+def test_calibrate_servos_guided(tmp_path, monkeypatch):
+    from hardware.keys import generate_keys
+    from hardware.servos import load_calibration
+    keys = generate_keys(tmp_path / "k", quiet=True)
+    bus = DynamixelBusEmulator()
+    d = tmp_path / "robotd.toml"
+    d.write_text(f'[daemon]\nbind = "tcp://127.0.0.1:5999"\nserver_secret_key = "{keys["server_secret"]}"\n'
+                 f'authorized_keys = "{keys["authorized"]}"\n[servos]\nkind = "dynamixel"\nport = "{bus.port}"\n'
+                 f'latency_timer_ms = 40\n')
+    zeros = {1: 0.10, 2: -0.05, 3: 0.0, 4: 0.2}
+    dirs = {1: 1, 2: -1, 3: 1, 4: -1}
+
+    def answer(prompt):  # the "user" moves the joint the prompt names
+        i = int(re.search(r"ID (\d+)", prompt).group(1))
+        bus.set_position_rad(i, zeros[i] + (0.0 if "straight" in prompt else 0.5 * dirs[i]))
+        return ""
+    import hardware.calibrate as hc
+    monkeypatch.setattr(hc, "input", answer, raising=False)
+    monkeypatch.setattr("builtins.input", answer)
+    try:
+        assert main(["rig", "calibrate", "servos", "--config", str(d), "--out", str(tmp_path / "cal.toml")]) == 0
+    finally:
+        bus.close()
+    cal = load_calibration(tmp_path / "cal.toml")
+    assert [j.id for j in cal.joints] == [1, 2, 3, 4]
+    for j in cal.joints:
+        assert j.zero_offset_rad == pytest.approx(zeros[j.id], abs=2e-3) and j.direction == dirs[j.id]
+
+
+def test_calibrate_load_cell_from_known_weights(tmp_path, monkeypatch):
+    bus = DynamixelBusEmulator()
+    emu = SerialLoggerEmulator(ToyWorld(bus), n_per_unit=(2e-4, 1.5e-4), zero_raw=(1234, -4321))
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(f'[load_cell]\nkind = "serial"\nport = "{emu.port}"\n')
+
+    def answer(prompt):
+        w = float(re.search(r"hang ([\d.]+) kg", prompt).group(1))
+        emu.extra_N = np.array([w * 9.80665, 0.0]) if "+x" in prompt else np.array([0.0, w * 9.80665])
+        return ""
+    monkeypatch.setattr("builtins.input", answer)
+    try:
+        rc = main(["rig", "calibrate", "load-cell", "--config", str(cfg), "--out", str(tmp_path / "lc.toml"),
+                   "--weights", "0,0.1,0.2,0.5", "--seconds", "0.3"])
+    finally:
+        emu.close()
+        bus.close()
+    assert rc == 0
+    from hardware.sensors import load_load_cell_calibration
+    cal = load_load_cell_calibration(tmp_path / "lc.toml")
+    assert cal.n_per_unit == pytest.approx([2e-4, 1.5e-4], rel=0.01)
+    assert cal.zero_raw == pytest.approx([1234, -4321], abs=20) and max(cal.residual_N) < 0.01
+    assert main(["rig", "calibrate", "load-cell", "--config", str(cfg), "--out", str(tmp_path / "x.toml"),
+                 "--weights", "0,0"]) == 2
+
+
+def test_keys_and_estop_commands(tmp_path, capsys):
+    assert main(["rig", "keys", "--dir", str(tmp_path / "keys")]) == 0
+    for f in ("server.key", "server.key_secret", "client.key", "client.key_secret", "authorized/client.key"):
+        assert (tmp_path / "keys" / f).is_file()
+    assert oct((tmp_path / "keys" / "client.key_secret").stat().st_mode & 0o777) == "0o600"
+    site, cfg = _site(tmp_path, "thrust")
+    try:
+        assert main(["rig", "estop", "--config", str(cfg)]) == 0
+        time.sleep(0.2)
+        assert any("robotd: estop" in ln for ln in site.daemon_log)
+        assert main(["rig", "estop", "--config", str(cfg), "--release"]) == 0
+    finally:
+        site.stop()
+    assert "e-stop sent: ok" in capsys.readouterr().out
+
+
+def test_bad_config_is_one_line(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[link]\nendpoint = "tcp://127.0.0.1:1"\nserver_public_key = "missing.key"\n')
+    r = _run(["rig", "run", "thrust", "--backend", "hardware", "--config", str(bad), "--seconds", "1", "--quiet"])
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "server_public_key" in r.stderr and "does not exist" in r.stderr
+    r = _run(["rig", "run", "thrust", "--config", str(bad)])
+    assert r.returncode == 2 and "only for --backend hardware" in r.stderr
