@@ -42,6 +42,7 @@ from .clock import EnvelopeAligner, RoundTripAligner
 from .config import ConfigError, Section, read_toml
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "EMULATED.toml"
+_SITES: dict = {}  #: emulated sites kept running between the trials of one process (stopped at exit)
 
 
 def _empty(*keys_shapes) -> Samples:
@@ -363,6 +364,8 @@ class HardwareRig(Rig):
 
 def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = None) -> Rig:
     """The physical rig (or the emulated one) from a laptop configuration file."""
+    from bcfrepl.params import load_params
+    params = params if hasattr(params, "joint_range_rad") else load_params(params)
     path = Path(config) if config else DEFAULT_CONFIG
     doc = read_toml(path)
     closers = []
@@ -370,13 +373,19 @@ def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = N
     emu = Section(doc, "emulate")
     if emu.bool("site", False):
         from .emulators import EmulatedSite
-        work = Path(tempfile.mkdtemp(prefix="bcfrepl-emulated-"))
-        site = EmulatedSite(work, mount=mount, seed=seed, loop_hz=emu.num("loop_hz", 100.0, 10, 1000),
-                            in_process=False)
-        inner = site.start()
-        closers.append(site.stop)
-        atexit.register(site.stop)
+        key = (mount, seed, emu.num("loop_hz", 100.0, 10, 1000))
+        site, inner = _SITES.get(key, (None, None))
+        if site is None or site.host is None or site.host.poll() is not None:  # none yet, or it died
+            work = Path(tempfile.mkdtemp(prefix="bcfrepl-emulated-"))
+            site = EmulatedSite(work, mount=mount, seed=seed, loop_hz=key[2], in_process=False)
+            inner = site.start()
+            atexit.register(site.stop)
+            if emu.bool("reuse", True):  # the next trial of this process reuses the running emulators
+                _SITES[key] = (site, inner)
+        if not emu.bool("reuse", True):
+            closers.append(site.stop)
         doc = read_toml(inner)
+        work = site.dir
         report["emulated"] = {"workdir": str(work), "devices": "hardware.emulators (Dynamixel pty bus, NatNet UDP, "
                                                                "serial logger pty, INA219 fake; ToyWorld signals)"}
     clock = HardwareClock()
@@ -400,10 +409,12 @@ def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = N
                 from .sensors import SerialLogger
                 load_cell = StreamLoadCell(SerialLogger(lc.str("port"), int(lc.num("baud", 115200, 1200, 4e6)),
                                                         lc.num("rate_hz", 500.0, 1, 1e5)), cal, clock, "serial")
+                load_cell.timeout_s = lc.num("timeout_s", 0.5, 0.05, 10)
             elif kind == "daqmx":
                 from .sensors import DaqmxReader
                 load_cell = StreamLoadCell(DaqmxReader(lc.str("channels", "Dev1/ai0:1"),
                                                        lc.num("rate_hz", 1000.0, 1, 1e6)), cal, clock, "daqmx")
+                load_cell.timeout_s = lc.num("timeout_s", 0.5, 0.05, 10)
             else:
                 if link.config.get("load_cell") != "hx711":
                     raise ConfigError(f"{doc['_path']}: [load_cell] kind = 'robotd' but the daemon has no HX711")

@@ -15,13 +15,16 @@
 #
 # The robot on the thrust mount runs each named gait at f = 1 Hz, U = 0.3 rad; the load cell's
 # force is logged to MCAP and analysed from the log alone. Backend `sim` (the MuJoCo twin behind
-# the rig's device interfaces) by default; `backend = "hardware"` for the physical rig (not
-# implemented yet), or `logs_dir` to analyse recorded logs (named as `bcfrepl rig run` names them).
+# the rig's device interfaces) by default; `backend = "hardware"` for the physical rig
+# (`hardware_config`: the emulated rig by default, whose numbers are a kinematic toy's, not
+# physics; the robot's rig TOML on the real one), or `logs_dir` to analyse recorded logs
+# (named as `bcfrepl rig run` names them).
 
 # %% tags=["parameters"]
 profile = "quick"
 seed = 0
-backend = "sim"
+backend = "sim"  # "hardware": the physical rig described by hardware_config
+hardware_config = ""  # the rig TOML; "" = hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
 logs_dir = ""
 
 # %%
@@ -40,13 +43,15 @@ from bcfrepl.rig import analyze, experiments as ex
 
 paths.ensure(paths.FIGURES)
 seconds = ex.PROFILE_SECONDS[profile]
-print(f"backend {backend!r}, profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
+print(f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
+      f"profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
 
 # %% [markdown]
 # ## Run (or load) the trials
 
 # %%
 logs = ex.run_trials("thrust", ex.GAITS3, [1.0], seconds, backend=backend, seed=seed, logs_dir=logs_dir or None,
+                     hardware_config=hardware_config,
                      progress=False)
 table = ex.summaries(logs)
 table["paper_mean_force_N"] = [ex.PAPER["mean_force_N"][g] for g in table["gait"]]
@@ -56,7 +61,7 @@ table[["gait", "mean_force_N", "paper_mean_force_N", "mean_thrust_N", "mean_late
 # The named gaits are set points from a gait-map search on the parameter set in force (their
 # provenance is in `data/gaits/`): where a target is out of reach of the model (4.2 N with the
 # uncalibrated defaults) the carangiform force falls short of the paper's ~4.1 N, and the table
-# shows that rather than hiding it. The paper measured F_c on hardware; ours is the twin's.
+# shows that rather than hiding it. The paper measured F_c on hardware; ours is the backend's.
 
 # %% [markdown]
 # ## Combined force over 9 s (Fig. 6c) and the force components (Fig. 4, 7)

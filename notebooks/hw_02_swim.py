@@ -16,12 +16,14 @@
 # Each named gait swims freely at four tail-beat frequencies; speed comes from the motion
 # capture's head pose, the fin track from the midline that the head pose and the servo angles
 # give by forward kinematics (`bcfrepl.rig.analyze`), the power from the power sensor, all read
-# from the trials' MCAP logs. Backend `sim` by default.
+# from the trials' MCAP logs. Backend `sim` by default; `backend = "hardware"` runs the rig of
+# `hardware_config` (the emulators by default: their numbers are a kinematic toy's, not physics).
 
 # %% tags=["parameters"]
 profile = "quick"
 seed = 0
-backend = "sim"
+backend = "sim"  # "hardware": the physical rig described by hardware_config
+hardware_config = ""  # the rig TOML; "" = hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
 logs_dir = ""
 
 # %%
@@ -40,11 +42,13 @@ from bcfrepl.rig import analyze, experiments as ex
 
 paths.ensure(paths.FIGURES)
 seconds = ex.PROFILE_SECONDS[profile]
-print(f"backend {backend!r}, profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
+print(f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
+      f"profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
 
 # %%
 freqs = ex.FREQS_HZ if profile != "smoke" else (0.7, 1.6)
 logs = ex.run_trials("swim", ex.GAITS3, freqs, seconds, backend=backend, seed=seed, logs_dir=logs_dir or None,
+                     hardware_config=hardware_config,
                      progress=False)
 table = ex.summaries(logs)
 table[["gait", "freq_hz", "speed_cm_s", "track_wavelength_cm", "tail_beat_hz", "amplitude_cm", "power_W", "cot_J_per_m"]]

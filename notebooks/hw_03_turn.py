@@ -15,12 +15,14 @@
 #
 # Each named gait swims with the CPG offsets of Sec. 6.2 at four frequencies; the yaw rate comes
 # from the motion capture's head yaw, the cost of turning from the power sensor, read from the
-# MCAP logs. Backend `sim` by default.
+# MCAP logs. Backend `sim` by default; `backend = "hardware"` runs the rig of
+# `hardware_config` (the emulators by default: their numbers are a kinematic toy's, not physics).
 
 # %% tags=["parameters"]
 profile = "quick"
 seed = 0
-backend = "sim"
+backend = "sim"  # "hardware": the physical rig described by hardware_config
+hardware_config = ""  # the rig TOML; "" = hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
 logs_dir = ""
 
 # %%
@@ -39,11 +41,13 @@ from bcfrepl.rig import analyze, experiments as ex
 
 paths.ensure(paths.FIGURES)
 seconds = ex.PROFILE_SECONDS[profile]
-print(f"backend {backend!r}, profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
+print(f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
+      f"profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
 
 # %%
 freqs = ex.FREQS_HZ if profile != "smoke" else (1.0, 1.3)
 logs = ex.run_trials("turn", ex.GAITS3, freqs, seconds, backend=backend, seed=seed, logs_dir=logs_dir or None,
+                     hardware_config=hardware_config,
                      progress=False)
 table = ex.summaries(logs)
 table["paper_max_yaw_rate_deg_s"] = [ex.PAPER["max_yaw_rate_deg_s"][g] for g in table["gait"]]

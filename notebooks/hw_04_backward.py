@@ -16,12 +16,14 @@
 # The named `backward` gait (a negative neighbour lag: a tail-to-head wave, found by the
 # gait-map search on the small head, provenance in `data/gaits/backward.json`) swims freely;
 # speed and path come from the motion capture, read from the MCAP log. The paper reports
-# ~8 cm/s tail first with the small head. Backend `sim` by default.
+# ~8 cm/s tail first with the small head. Backend `sim` by default; `backend = "hardware"` runs the rig of
+# `hardware_config` (the emulators by default: their numbers are a kinematic toy's, not physics).
 
 # %% tags=["parameters"]
 profile = "quick"
 seed = 0
-backend = "sim"
+backend = "sim"  # "hardware": the physical rig described by hardware_config
+hardware_config = ""  # the rig TOML; "" = hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
 logs_dir = ""
 
 # %%
@@ -40,10 +42,12 @@ from bcfrepl.rig import analyze, experiments as ex
 
 paths.ensure(paths.FIGURES)
 seconds = ex.PROFILE_SECONDS[profile]
-print(f"backend {backend!r}, profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
+print(f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
+      f"profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
 
 # %%
 logs = ex.run_trials("backward", ["backward"], [1.0], seconds, backend=backend, seed=seed, logs_dir=logs_dir or None,
+                     hardware_config=hardware_config,
                      progress=False)
 table = ex.summaries(logs)
 table["paper_speed_cm_s"] = -ex.PAPER["backward_speed_cm_s"]

@@ -203,11 +203,15 @@ def test_gait_file_and_bad_inputs(tmp_path, capsys):
     assert main(["rig", "run", "swim", "--gait", str(bad), "--quiet"]) == 2
 
 
-def test_hardware_backend_is_a_clear_stub(capsys):
-    with pytest.raises(HardwareNotImplemented, match="servo bus"):
-        make_rig("hardware", "swim", "default", 0)
-    assert main(["rig", "run", "swim", "--backend", "hardware", "--quiet"]) == 2
-    assert "not implemented yet" in capsys.readouterr().err
+def test_hardware_backend_bad_config_is_one_line(capsys, tmp_path):
+    from bcfrepl.errors import UsageError
+    with pytest.raises(UsageError, match="no such file"):
+        make_rig("hardware", "swim", "default", 0, str(tmp_path / "missing.toml"))
+    assert main(["rig", "run", "swim", "--backend", "hardware", "--config", str(tmp_path / "missing.toml"),
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "missing.toml: no such file" in err and len(err.strip().splitlines()) == 1
+    assert issubclass(HardwareNotImplemented, NotImplementedError)  # still raised if hardware/ does not import
 
 
 def test_fault_stops_the_trial_and_is_logged(tmp_path, monkeypatch):

@@ -33,9 +33,11 @@ PROFILE_SECONDS = {"smoke": 4.0, "quick": 8.0, "full": 15.0}
 
 
 def run_trials(kind: str, gaits, freqs_hz, seconds: float, backend: str = "sim", seed: int = 0,
-               logs_dir: str | Path | None = None, out_dir: Path | None = None, progress: bool = True) -> list[Path]:
+               logs_dir: str | Path | None = None, out_dir: Path | None = None, progress: bool = True,
+               hardware_config: str = "") -> list[Path]:
     """One log per (gait, frequency): fresh trials on ``backend``, or the recorded logs in
-    ``logs_dir`` named as ``bcfrepl rig run`` names them (KIND_GAIT_FREQhz_seedN.mcap)."""
+    ``logs_dir`` named as ``bcfrepl rig run`` names them (KIND_GAIT_FREQhz_seedN.mcap).
+    ``hardware_config``: the rig TOML of the hardware backend ('' = hardware/EMULATED.toml)."""
     out = []
     todo = [(g, f) for g in gaits for f in freqs_hz]
     if logs_dir:
@@ -53,7 +55,7 @@ def run_trials(kind: str, gaits, freqs_hz, seconds: float, backend: str = "sim",
         from tqdm.auto import tqdm
         bar = tqdm(total=len(todo), desc=f"{kind} trials", unit="trial")
     for g, f in todo:
-        spec = TrialSpec(kind=kind, gait=g, freq_hz=f, seconds=seconds, seed=seed)
+        spec = TrialSpec(kind=kind, gait=g, freq_hz=f, seconds=seconds, seed=seed, hardware_config=hardware_config)
         res = run_trial(spec, out_dir / default_out(spec).name, backend=backend, progress=False)
         if not res.ok:
             raise RuntimeError(f"{kind} trial {g} {f} Hz: {res.stop_reason}")

@@ -27,6 +27,7 @@ event, the file finished.
 """
 from __future__ import annotations
 
+import gc
 import importlib
 import importlib.util
 import sys
@@ -191,10 +192,10 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
     base_digest, base_name = params.digest(), params.name
     params = params.replace(head=g.head)
     mount = "thrust" if spec.kind == "thrust" else "swim"
-    rig = make_rig(backend, mount, params, spec.seed, spec.hardware_config)
     out = Path(out)
     if out.parent and not out.parent.exists():
         raise UsageError(f"--out: directory {out.parent} does not exist")
+    rig = make_rig(backend, mount, params, spec.seed, spec.hardware_config)
     meta = {"kind": spec.kind, "backend": backend, "spec": asdict(spec), "gait": ng.to_json(),
             "switch_gait": ng_switch.to_json() if ng_switch else None,
             "freq_hz": spec.freq_hz, "rig": rig.config, "params": params.to_dict(),
@@ -211,7 +212,7 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
     names = meta["joint_names"]
     wall0 = time.time()
     t_start = clock.now_s()
-    stop, t_run = "completed", 0.0
+    stop, t_run, max_late = "completed", 0.0, 0.0
     bar = None
     try:
         servos.safe_pose()
@@ -230,6 +231,9 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
         w.log("INFO", f"trial start: {spec.kind}, gait {ng.name} (psi {list(g.psi_rad)} rad), f = {g.freq_hz} Hz, "
                       f"backend {backend}", t_start)
         nticks = int(round(spec.seconds * spec.control_hz))
+        if backend != "sim":  # a full garbage collection of a big heap (a notebook kernel) can stall the
+            gc.collect()      # loop for longer than the robot's 200 ms watchdog: freeze what exists now
+            gc.freeze()
         if progress:
             from tqdm.auto import tqdm
             bar = tqdm(total=nticks, desc=f"{spec.kind} {ng.name}", unit="tick", leave=False)
@@ -244,6 +248,7 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
                 cpg.set(psi_rad=np.array(gs.psi_rad), amp_rad=np.array(gs.amp_rad), offset_rad=np.array(gs.offsets_rad))
                 switched, gait_name = True, ng_switch.name
                 w.log("INFO", f"gait switch: {ng.name} -> {ng_switch.name} (psi {list(gs.psi_rad)} rad)", t)
+            max_late = max(max_late, clock.now_s() - t)
             t_meas, q = servos.read_angles()
             cmd = cpg.output()[0]
             servos.set_targets(cmd)
@@ -297,7 +302,9 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
                 w.add_metadata("clock_alignment", align())
             except Exception as e:  # the alignment report must never keep the log from closing
                 w.add_metadata("clock_alignment", {"error": f"{type(e).__name__}: {e}"})
+        gc.unfreeze()
         w.add_metadata("end", {"stop_reason": stop, "duration_s": t_run, "wall_s": time.time() - wall0,
+                               "max_tick_late_s": max_late,
                                "counts": dict(w.counts)})
         w.close()
         rig.close()
