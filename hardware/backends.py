@@ -170,7 +170,7 @@ class RobotLink:
         except Exception:
             pass
         self.sock.close(0)
-        self.ctx.term()
+        self.ctx.destroy(linger=0)
 
 
 class RemoteServoBus(ServoBus):

@@ -118,4 +118,4 @@ def send_estop(rig_config, release: bool = False, timeout_s: float = 2.0) -> dic
         raise RuntimeError(f"no reply from {link.str('endpoint')} within {timeout_s} s")
     finally:
         s.close(0)
-        ctx.term()
+        ctx.destroy(linger=0)

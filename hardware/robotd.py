@@ -388,7 +388,7 @@ class Daemon:
         self.driver.close()
         self.sock.close(0)
         self.auth.stop()
-        self.ctx.term()
+        self.ctx.destroy(linger=0)
         self.log(f"robotd: stopped; counters {json.dumps(self.counters)}")
 
 

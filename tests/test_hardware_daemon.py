@@ -34,7 +34,7 @@ class Client:
     """A test client: a CURVE DEALER with the given key pair (or none)."""
 
     def __init__(self, endpoint, server_pub, keyfile=None, curve=True):
-        self.ctx = zmq.Context.instance()
+        self.ctx = zmq.Context()
         self.s = self.ctx.socket(zmq.DEALER)
         self.s.setsockopt(zmq.LINGER, 0)
         if curve:
@@ -71,6 +71,7 @@ class Client:
 
     def close(self):
         self.s.close(0)
+        self.ctx.destroy(linger=0)
 
 
 @pytest.fixture
