@@ -27,7 +27,6 @@ trial then stops, logs the fault and closes its MCAP file.
 from __future__ import annotations
 
 import atexit
-import math
 import os
 import tempfile
 import time
@@ -35,7 +34,16 @@ from pathlib import Path
 
 import numpy as np
 
-from bcfrepl.rig.devices import (Clock, DeviceFault, LoadCell, MotionCapture, PowerSensor, Rig, Samples, ServoBus)
+from bcfrepl.rig.devices import (
+    Clock,
+    DeviceFault,
+    LoadCell,
+    MotionCapture,
+    PowerSensor,
+    Rig,
+    Samples,
+    ServoBus,
+)
 
 from . import protocol as P
 from .clock import EnvelopeAligner, RoundTripAligner

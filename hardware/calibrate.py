@@ -27,8 +27,13 @@ from .config import Section, read_toml
 def calibrate_servos(daemon_config, out, limit_rad: float = 0.6, ask=None, settle_s: float = 0.2) -> Path:
     ask = ask or input
     from .robotd import load_daemon_config
-    from .servos import (DynamixelDriver, JointCalibration, ServoCalibration, default_calibration,
-                         save_calibration)
+    from .servos import (
+        DynamixelDriver,
+        JointCalibration,
+        ServoCalibration,
+        default_calibration,
+        save_calibration,
+    )
     if not (0 < limit_rad < 3.0):
         raise ValueError(f"--limit must be in (0, 3) rad, got {limit_rad}")
     cfg = load_daemon_config(daemon_config)
@@ -62,7 +67,12 @@ def calibrate_servos(daemon_config, out, limit_rad: float = 0.6, ask=None, settl
 
 def calibrate_load_cell(rig_config, out, weights_kg, seconds: float = 2.0, ask=None) -> Path:
     ask = ask or input
-    from .sensors import DaqmxReader, SerialLogger, fit_calibration, save_load_cell_calibration
+    from .sensors import (
+        DaqmxReader,
+        SerialLogger,
+        fit_calibration,
+        save_load_cell_calibration,
+    )
     doc = read_toml(rig_config)
     lc = Section(doc, "load_cell")
     kind = lc.str("kind", "none", ("none", "serial", "daqmx", "robotd"))
@@ -119,3 +129,29 @@ def send_estop(rig_config, release: bool = False, timeout_s: float = 2.0) -> dic
     finally:
         s.close(0)
         ctx.destroy(linger=0)
+
+
+def main(argv=None) -> int:
+    """``python -m hardware.calibrate servos --config robotd.toml --out cal.toml``: on the Pi, without the suite."""
+    import argparse
+    import sys
+
+    from .config import ConfigError
+    from .servos import ServoFault
+    ap = argparse.ArgumentParser(prog="python -m hardware.calibrate")
+    sub = ap.add_subparsers(dest="what", required=True)
+    s = sub.add_parser("servos")
+    s.add_argument("--config", required=True)
+    s.add_argument("--out", required=True)
+    s.add_argument("--limit", type=float, default=0.6)
+    a = ap.parse_args(argv)
+    try:
+        print(f"wrote {calibrate_servos(a.config, a.out, a.limit)}")
+    except (ConfigError, ValueError, RuntimeError, ServoFault) as e:
+        print(f"calibrate servos: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

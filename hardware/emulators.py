@@ -37,7 +37,13 @@ from pathlib import Path
 import numpy as np
 
 from . import natnet
-from .servos import ADDR, CENTER_TICK, CURRENT_A_PER_UNIT, RAD_PER_TICK, VELOCITY_RAD_S_PER_UNIT
+from .servos import (
+    ADDR,
+    CENTER_TICK,
+    CURRENT_A_PER_UNIT,
+    RAD_PER_TICK,
+    VELOCITY_RAD_S_PER_UNIT,
+)
 
 # ---------------------------------------------------------------- Protocol 2.0 framing
 _CRC_TABLE = []

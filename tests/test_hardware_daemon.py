@@ -16,12 +16,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hardware import protocol as P
+from hardware.config import ConfigError
 from hardware.emulators import DynamixelBusEmulator, FakeSMBus
 from hardware.keys import generate_keys
 from hardware.robotd import Daemon, DaemonConfig, load_daemon_config
 from hardware.sensors import INA219
 from hardware.servos import DynamixelDriver, default_calibration
-from hardware.config import ConfigError
 
 
 def _port():
@@ -155,7 +155,7 @@ def test_clamp_and_slew_limit_on_the_robot(robot):
     d, emu, c, *_ = robot
     c.ask("hello")
     goals = []
-    for k in range(40):
+    for _ in range(40):
         c.send("cmd", targets_rad=[0.75, -0.75, 0.3, 0.0])  # 0.75 is beyond the 0.6 limit, within the margin
         time.sleep(0.01)
         goals.append(d.goal.copy())
@@ -266,6 +266,9 @@ def test_fuzz_leaves_the_daemon_serving(robot):
     assert dropped == sent["n"] and d.counters["oversized"] > before["oversized"]  # none of the junk is valid
     assert c.ask("ping")["ok"]
     assert d.state in ("idle", "running", "watchdog", "estop")
+    from hardware.report import record
+    record("fuzz", {"sent": sent["n"], "dropped": dropped, "malformed": d.counters["malformed"] - before["malformed"],
+                    "oversized": d.counters["oversized"] - before["oversized"], "serving": True})
     print(f"\nfuzz: {sent['n']} messages, {dropped} dropped ({d.counters['malformed'] - before['malformed']} malformed, "
           f"{d.counters['oversized'] - before['oversized']} oversized); the daemon still answers")
 
@@ -291,3 +294,27 @@ def test_listens_only_on_the_configured_interface(robot):
         pass
     with pytest.raises(OSError):  # 127.0.0.2 is loopback too, but not the configured address
         socket.create_connection(("127.0.0.2", port), timeout=1).close()
+
+
+def test_refused_command_stops_the_laptop_side_and_stop_ramps_to_straight(robot):
+    d, emu, c, keys, spub, _ = robot
+    from bcfrepl.rig.devices import DeviceFault
+    from hardware.backends import RobotLink
+    pub, sec = zmq.auth.load_certificate(str(keys["client_secret"]))
+    link = RobotLink(d.endpoint, spub, pub, sec)
+    assert link.align.report()["residual_s"] < 0.01 and link.config["n_joints"] == 4
+    for _ in range(30):
+        link.send("cmd", targets_rad=[0.4, 0.4, 0.4, 0.4])
+        time.sleep(0.01)
+    link.send("cmd", targets_rad=[2.0, 0.0, 0.0, 0.0])
+    time.sleep(0.1)
+    with pytest.raises(DeviceFault, match="robot refused a message: rejected: joint 1 target"):
+        link.check()
+    for _ in range(5):
+        link.send("cmd", targets_rad=[0.4, 0.4, 0.4, 0.4])
+        time.sleep(0.01)
+    assert np.abs(emu.positions_rad()).min() > 0.3 and d.state == "running"
+    d.stop()  # SIGTERM's path: the daemon ramps the joints to straight before it exits
+    time.sleep(0.8)
+    assert np.abs(emu.positions_rad()).max() < 0.01
+    link.close()

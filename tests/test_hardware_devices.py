@@ -12,12 +12,40 @@ import pytest
 from hardware import natnet
 from hardware.clock import EnvelopeAligner, RoundTripAligner
 from hardware.config import ConfigError, check_bind
-from hardware.emulators import (DynamixelBusEmulator, FakeHX711Pins, FakeSMBus, NatNetServerEmulator,
-                                SerialLoggerEmulator, ToyWorld, crc16, make_packet, stuff, unstuff)
-from hardware.sensors import (INA219, INA226, DaqmxReader, HX711Pair, LoadCellCalibration, SensorFault, SerialLogger,
-                              fit_calibration, load_load_cell_calibration, save_load_cell_calibration)
-from hardware.servos import (DynamixelDriver, JointCalibration, PCA9685Driver, ServoCalibration, ServoFault,
-                             default_calibration, load_calibration, save_calibration)
+from hardware.emulators import (
+    DynamixelBusEmulator,
+    FakeHX711Pins,
+    FakeSMBus,
+    NatNetServerEmulator,
+    SerialLoggerEmulator,
+    ToyWorld,
+    crc16,
+    make_packet,
+    stuff,
+    unstuff,
+)
+from hardware.sensors import (
+    INA219,
+    INA226,
+    DaqmxReader,
+    HX711Pair,
+    LoadCellCalibration,
+    SensorFault,
+    SerialLogger,
+    fit_calibration,
+    load_load_cell_calibration,
+    save_load_cell_calibration,
+)
+from hardware.servos import (
+    DynamixelDriver,
+    JointCalibration,
+    PCA9685Driver,
+    ServoCalibration,
+    ServoFault,
+    default_calibration,
+    load_calibration,
+    save_calibration,
+)
 
 
 @pytest.fixture
@@ -195,8 +223,8 @@ def test_natnet_client_and_server_on_loopback(bus):
     assert 20 < len(ts) <= 45 and np.all(np.diff(ts) > 0)
     # Motive's y-up frame: pool (x, y, z) = (x, -z, y)
     assert np.allclose(p[0], [1.0, 0.03, -2.0], atol=1e-6)
-    from hardware.backends import NatNetMocap
     from bcfrepl.rig.devices import quat_xyzw_to_yaw
+    from hardware.backends import NatNetMocap
     pp, qq = NatNetMocap(c, None, 100.0, "y")._to_pool(p[:1], q[:1])
     assert np.allclose(pp, [[1.0, 2.0, 0.03]], atol=1e-6) and quat_xyzw_to_yaw(qq)[0] == pytest.approx(0.5, abs=1e-6)
 

@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +17,13 @@ import pytest
 from bcfrepl import paths
 from bcfrepl.cli import main
 from bcfrepl.logs import read_log
-from hardware.emulators import DynamixelBusEmulator, EmulatedSite, SerialLoggerEmulator, ToyWorld
+from hardware.emulators import (
+    DynamixelBusEmulator,
+    EmulatedSite,
+    SerialLoggerEmulator,
+    ToyWorld,
+)
+from hardware.report import record as _record
 
 EMULATED = paths.ROOT / "hardware" / "EMULATED.toml"
 ENV = {**os.environ, "MUJOCO_GL": "egl"}
@@ -27,15 +32,6 @@ ENV = {**os.environ, "MUJOCO_GL": "egl"}
 def _run(args, timeout=120):
     return subprocess.run([sys.executable, "-m", "bcfrepl.cli", *args], capture_output=True, text=True, timeout=timeout,
                           env=ENV, cwd=paths.ROOT)
-
-
-def _record(name: str, values: dict) -> None:
-    """Measured numbers for hardware/README.md go to build/hardware_measurements.json (never typed by hand)."""
-    p = paths.BUILD / "hardware_measurements.json"
-    paths.ensure(paths.BUILD)
-    doc = json.loads(p.read_text()) if p.exists() else {}
-    doc[name] = {**values, "date": time.strftime("%Y-%m-%dT%H:%M:%S")}
-    p.write_text(json.dumps(doc, indent=1))
 
 
 def test_thrust_trial_through_the_daemon(tmp_path):
@@ -84,7 +80,7 @@ def test_free_trials_through_the_daemon(tmp_path, kind):
     log = read_log(out)
     assert log.metadata["end"]["stop_reason"] == "completed" and log.count("/mount/force") == 0
     m = log.arrays("/mocap/head")
-    x, y = m["pose.position.x"], m["pose.position.y"]
+    x = m["pose.position.x"]
     from bcfrepl.rig.devices import quat_xyzw_to_yaw
     yaw = quat_xyzw_to_yaw(np.stack([m[f"pose.orientation.{k}"] for k in "xyzw"], -1))
     dx = x[-1] - x[0]

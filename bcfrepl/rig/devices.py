@@ -5,7 +5,7 @@ rig the head sits on a rod whose load cell feeds an amplifier and a data recorde
 infrared cameras track markers on the head; the robot draws its power from a battery.
 :mod:`bcfrepl.rig.trials` talks only to these interfaces, so a trial runs unchanged on
 the simulated twin (:mod:`bcfrepl.rig.sim_twin`) or on the physical devices (backends in
-``hardware/``, the next issue).
+``hardware/``: drivers, the robot daemon, emulators).
 
 Conventions: times in seconds on the rig's clock (t = 0 at the start of the trial);
 angles in rad, head to tail; forces in N in the mount frame (x forward, y left, z up);
@@ -27,7 +27,7 @@ class DeviceFault(RuntimeError):
 
 
 class HardwareNotImplemented(NotImplementedError):
-    """A physical backend that does not exist yet; the message names what it needs."""
+    """The physical backend cannot be loaded (the ``hardware`` package does not import)."""
 
 
 @dataclass
