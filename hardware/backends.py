@@ -86,6 +86,7 @@ class RobotLink:
         s = self.ctx.socket(zmq.DEALER)
         s.curve_serverkey, s.curve_publickey, s.curve_secretkey = server_public, client_public, client_secret
         s.setsockopt(zmq.LINGER, 0)
+        s.setsockopt(zmq.SNDTIMEO, 1000)  # no authenticated connection (refused key, daemon down): fail, not hang
         s.connect(endpoint)
         self.sock, self.endpoint = s, endpoint
         self.seq = int(time.time() * 1e6)  # see hardware.protocol: strictly increasing across restarts
@@ -108,7 +109,11 @@ class RobotLink:
 
     def send(self, kind: str, **fields) -> int:
         self.seq += 1
-        self.sock.send(P.encode({"v": P.VERSION, "type": kind, "seq": self.seq, "t_s": time.monotonic(), **fields}))
+        try:
+            self.sock.send(P.encode({"v": P.VERSION, "type": kind, "seq": self.seq, "t_s": time.monotonic(), **fields}))
+        except self.zmq.Again:
+            raise DeviceFault(f"link: cannot send to the robot at {self.endpoint} (not connected: daemon down, "
+                              f"or this laptop's key is not on its allowlist)") from None
         return self.seq
 
     def drain(self, timeout_ms: int = 0) -> None:
@@ -446,7 +451,10 @@ def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = N
             f()
         raise
     report.update({"backend": "hardware", "mount": mount, "seed": seed, "robot": link.config,
-                   "endpoint": link.endpoint})
+                   "endpoint": link.endpoint,
+                   "rates_hz": {"servo_loop": hz, "power": power.rate_hz if power else None,
+                                "load_cell": load_cell.rate_hz if load_cell else None,
+                                "mocap": mocap.rate_hz if mocap else None}})
     rig = HardwareRig(backend="hardware", clock=clock, servos=servos, load_cell=load_cell, mocap=mocap, power=power,
                       config=report)
     rig._closers = closers  # type: ignore[attr-defined]

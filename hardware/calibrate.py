@@ -115,10 +115,15 @@ def send_estop(rig_config, release: bool = False, timeout_s: float = 2.0) -> dic
     s = ctx.socket(zmq.DEALER)
     s.curve_serverkey, s.curve_publickey, s.curve_secretkey = spub, cpub, csec
     s.setsockopt(zmq.LINGER, 0)
+    s.setsockopt(zmq.SNDTIMEO, int(timeout_s * 1000))
     s.connect(link.str("endpoint"))
     seq = int(time.time() * 1e6)
     try:
-        s.send(P.encode({"v": P.VERSION, "type": "release" if release else "estop", "seq": seq, "t_s": time.monotonic()}))
+        try:
+            s.send(P.encode({"v": P.VERSION, "type": "release" if release else "estop", "seq": seq,
+                             "t_s": time.monotonic()}))
+        except zmq.Again:
+            raise RuntimeError(f"cannot reach {link.str('endpoint')} (daemon down or key not allowed)") from None
         t_end = time.monotonic() + timeout_s
         while time.monotonic() < t_end:
             if s.poll(int((t_end - time.monotonic()) * 1000) + 1):

@@ -596,7 +596,7 @@ fault_after_bus_errors = 5
 kind = "dynamixel"
 port = "{self.bus.port}"
 baud = 1000000
-latency_timer_ms = 40  # the emulator is a Python thread on a shared machine, not an FTDI chip
+latency_timer_ms = 100  # the emulator is a Python thread on a shared machine, not an FTDI chip
 
 [power]
 kind = "ina219"

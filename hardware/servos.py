@@ -218,6 +218,7 @@ class DynamixelDriver(ServoDriver):
             raise ServoFault(f"dynamixel {what}: {self.ph.getTxRxResult(res)}")
 
     def torque(self, on: bool) -> None:
+        self._flush()
         for i in self.ids:
             res, err = self.ph.write1ByteTxRx(self.port, i, ADDR["Torque_Enable"][0], 1 if on else 0)
             self._check(res, f"torque ID {i}")
@@ -230,7 +231,15 @@ class DynamixelDriver(ServoDriver):
             self.writer.addParam(jc.id, list(int(tick).to_bytes(4, "little")))
         self._check(self.writer.txPacket(), "sync write Goal_Position")
 
+    def _flush(self) -> None:
+        """Drop stale input (a reply that came after its timeout must not answer the next request)."""
+        try:
+            self.port.ser.reset_input_buffer()
+        except Exception:
+            pass
+
     def read_state(self) -> ServoState:
+        self._flush()
         self._check(self.reader.txRxPacket(), "sync read")
         g = self.reader.getData
         raw = {k: np.array([g(i, *ADDR[k]) for i in self.ids], dtype=np.int64)
@@ -243,9 +252,14 @@ class DynamixelDriver(ServoDriver):
         cur = np.array([_signed(int(v), 16) for v in raw["Present_Current"]]) * CURRENT_A_PER_UNIT
         self._ticks += 1
         if self._ticks % self.error_check_every == 0:
+            self._flush()
             self._check(self.err_reader.txRxPacket(), "sync read Hardware_Error_Status")
             for i in self.ids:
                 e = self.err_reader.getData(i, *ADDR["Hardware_Error_Status"])
+                if e:  # confirm with a direct read before calling it a hardware error
+                    self._flush()
+                    e, res, _ = self.ph.read1ByteTxRx(self.port, i, ADDR["Hardware_Error_Status"][0])
+                    self._check(res, f"read Hardware_Error_Status ID {i}")
                 if e:
                     bits = [name for b, name in HW_ERRORS.items() if e >> b & 1]
                     raise ServoFault(f"dynamixel ID {i}: hardware error {', '.join(bits) or hex(e)}")

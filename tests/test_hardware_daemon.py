@@ -37,6 +37,7 @@ class Client:
         self.ctx = zmq.Context()
         self.s = self.ctx.socket(zmq.DEALER)
         self.s.setsockopt(zmq.LINGER, 0)
+        self.s.setsockopt(zmq.SNDTIMEO, 500)  # a refused handshake leaves no peer: send would block
         if curve:
             pub, sec = zmq.auth.load_certificate(str(keyfile)) if keyfile else zmq.curve_keypair()
             self.s.curve_serverkey, self.s.curve_publickey, self.s.curve_secretkey = server_pub, pub, sec
@@ -44,14 +45,17 @@ class Client:
         self.seq = int(time.time() * 1e6)
 
     def send(self, kind, seq=None, raw=None, **f):
-        if raw is not None:
-            self.s.send(raw)
-            return None
-        if seq is None:
+        """Send one message; None when it could not even be queued (no authenticated connection)."""
+        if seq is None and raw is None:
             self.seq += 1
             seq = self.seq
-        self.s.send(json.dumps({"v": 1, "type": kind, "seq": seq, "t_s": time.monotonic(), **f}).encode())
-        return seq
+        data = raw if raw is not None else json.dumps({"v": 1, "type": kind, "seq": seq, "t_s": time.monotonic(),
+                                                        **f}).encode()
+        try:
+            self.s.send(data)
+        except zmq.Again:
+            return None
+        return seq if raw is None else None
 
     def recv(self, timeout_s=1.0, types=("reply",)):
         t_end = time.monotonic() + timeout_s
@@ -318,3 +322,36 @@ def test_refused_command_stops_the_laptop_side_and_stop_ramps_to_straight(robot)
     time.sleep(0.8)
     assert np.abs(emu.positions_rad()).max() < 0.01
     link.close()
+
+
+def test_hx711_on_the_robot_streams_to_the_laptop(tmp_path):
+    from hardware.backends import HardwareClock, RemoteLoadCell, RobotLink
+    from hardware.emulators import FakeHX711Pins
+    from hardware.sensors import HX711Pair, LoadCellCalibration
+    keys = generate_keys(tmp_path / "keys", quiet=True)
+    emu = DynamixelBusEmulator()
+    endpoint = f"tcp://127.0.0.1:{_port()}"
+    cfg = DaemonConfig(bind=endpoint, server_secret_key=str(keys["server_secret"]),
+                       authorized_keys=str(keys["authorized"]), path="test")
+    drv = DynamixelDriver(emu.port, 1_000_000, default_calibration(), latency_timer_ms=40)
+    pins = FakeHX711Pins(5, (6, 13), rate_hz=80.0, value_fn=lambda t: (100_000 + 5_000, -20_000))
+    d = Daemon(cfg, drv, None, HX711Pair(pins, 5, (6, 13), rate_hz=80.0), log=lambda s: None)
+    th = threading.Thread(target=d.serve_forever, daemon=True)
+    th.start()
+    try:
+        spub, _ = zmq.auth.load_certificate(str(keys["server_public"]))
+        pub, sec = zmq.auth.load_certificate(str(keys["client_secret"]))
+        link = RobotLink(endpoint, spub, pub, sec)
+        assert link.config["load_cell"] == "hx711"
+        cell = RemoteLoadCell(link, LoadCellCalibration([1e-4, 2e-4], [100_000, 0]), HardwareClock(), 80.0)
+        cell.read()
+        time.sleep(0.5)
+        s = cell.read()
+        link.close()
+    finally:
+        d.stop()
+        th.join(timeout=5)
+        emu.close()
+    assert 25 <= len(s) <= 42  # 80 Hz over 0.5 s
+    assert np.allclose(s.values["force_N"][:, :2], [0.5, -4.0])  # (raw - zero) x N per unit
+    assert np.all(np.diff(s.t_s) > 0) and np.all(s.arrival_s >= s.t_s - 1e-3)

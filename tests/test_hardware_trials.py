@@ -65,6 +65,8 @@ def test_thrust_trial_through_the_daemon(tmp_path):
     al = log.metadata["clock_alignment"]
     assert al["robot"]["residual_s"] < 0.01 and al["load_cell"]["samples"] > 1000 and "residual_p95_s" in al["mocap"]
     assert log.metadata["trial"]["rig"]["robot"]["servo_kind"] == "dynamixel"
+    assert log.metadata["trial"]["rig"]["rates_hz"] == {"servo_loop": 100.0, "power": 100.0, "load_cell": 500.0,
+                                                        "mocap": 100.0}
     _record("thrust_trial", {"command": "bcfrepl rig run thrust --backend hardware --config hardware/EMULATED.toml",
                              "servo_rate_hz": float(1 / np.median(dt)), "force_rate_hz": float(1 / np.median(np.diff(f["time_s"]))),
                              "mocap_rate_hz": float(1 / np.median(np.diff(m["time_s"]))),
@@ -136,7 +138,7 @@ def test_link_loss_watchdog_latency(tmp_path):
           f"{reach_s * 1000:.1f} ms later ({(reach - ev['last_cmd_s']) * 1000:.1f} ms after the last command)")
 
 
-@pytest.mark.parametrize("fault", ["servo", "mocap"])
+@pytest.mark.parametrize("fault", ["servo", "mocap", "link"])
 def test_device_fault_closes_the_log_with_the_fault(tmp_path, fault):
     site, cfg = _site(tmp_path, "swim")
     out = tmp_path / "fault.mcap"
@@ -150,15 +152,18 @@ def test_device_fault_closes_the_log_with_the_fault(tmp_path, fault):
         time.sleep(0.5)
         if fault == "servo":
             site.bus.inject_error(3, bit=5)
-        else:
+        elif fault == "mocap":
             site.natnet.paused.set()
+        else:
+            site.proc.kill()  # the robot's daemon dies
         _, err = p.communicate(timeout=30)
     finally:
         site.stop()
     assert p.returncode == 1
     log = read_log(out)  # complete and readable
     stop = log.metadata["end"]["stop_reason"]
-    want = "dynamixel ID 3: hardware error overload" if fault == "servo" else "motion capture lost"
+    want = {"servo": "dynamixel ID 3: hardware error overload", "mocap": "motion capture lost",
+            "link": "link lost: no feedback from the robot"}[fault]
     assert stop.startswith("fault: ") and want in stop and want in err
     assert any(level == "ERROR" and want in msg for _, level, msg in log.events())
     assert log.count("/servo/joints") > 50
@@ -243,3 +248,22 @@ def test_bad_config_is_one_line(tmp_path):
     assert "server_public_key" in r.stderr and "does not exist" in r.stderr
     r = _run(["rig", "run", "thrust", "--config", str(bad)])
     assert r.returncode == 2 and "only for --backend hardware" in r.stderr
+
+
+def test_a_laptop_not_on_the_allowlist_fails_in_one_line(tmp_path):
+    from hardware.keys import generate_keys
+    site, cfg = _site(tmp_path, "thrust")
+    try:
+        other = generate_keys(tmp_path / "other", quiet=True, client_name="stranger")
+        text = cfg.read_text()
+        text = re.sub(r'client_secret_key = ".*"', f'client_secret_key = "{other["client_secret"]}"', text)
+        (tmp_path / "stranger.toml").write_text(text)
+        t0 = time.monotonic()
+        r = _run(["rig", "run", "thrust", "--backend", "hardware", "--config", str(tmp_path / "stranger.toml"),
+                  "--seconds", "1", "--quiet", "--out", str(tmp_path / "x.mcap")])
+        took = time.monotonic() - t0
+    finally:
+        site.stop()
+    assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "not on the allowlist" in r.stderr and took < 30
+    assert not (tmp_path / "x.mcap").exists()

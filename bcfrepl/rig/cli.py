@@ -13,7 +13,7 @@ from ..errors import UsageError
 
 
 def cmd_run(args) -> int:
-    from .devices import HardwareNotImplemented
+    from .devices import DeviceFault, HardwareNotImplemented
     from .trials import TrialSpec, default_out, run_trial
     spec = TrialSpec(kind=args.kind, gait=args.gait or "", freq_hz=args.freq, seconds=args.seconds,
                      control_hz=args.control_hz, seed=args.seed, params=params_spec(args),
@@ -28,6 +28,9 @@ def cmd_run(args) -> int:
         res = run_trial(spec, out, backend=args.backend, progress=not args.quiet)
     except HardwareNotImplemented as e:
         raise UsageError(f"--backend {args.backend}: unavailable: {e}") from None
+    except DeviceFault as e:  # the rig could not be brought up (daemon down, key refused, mocap silent ...)
+        print(f"bcfrepl rig: {e}", file=sys.stderr)
+        return 1
     except ValueError as e:
         raise UsageError(str(e)) from None
     print(f"{res.path}: {res.stop_reason}, {res.duration_s:.2f} s of trial in {res.wall_s:.2f} s, "
