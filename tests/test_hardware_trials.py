@@ -267,3 +267,9 @@ def test_a_laptop_not_on_the_allowlist_fails_in_one_line(tmp_path):
     assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "not on the allowlist" in r.stderr and took < 30
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_emulate_command_runs_a_site_and_stops_it(tmp_path, capsys):
+    assert main(["rig", "emulate", "--dir", str(tmp_path / "site"), "--seconds", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert f"--config {tmp_path / 'site' / 'rig.toml'}" in out and (tmp_path / "site" / "robotd.toml").is_file()

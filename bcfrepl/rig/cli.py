@@ -42,6 +42,7 @@ def cmd_run(args) -> int:
 
 def _hardware(module: str):
     import importlib
+
     from .. import paths
     if str(paths.ROOT) not in sys.path:
         sys.path.insert(0, str(paths.ROOT))

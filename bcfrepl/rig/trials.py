@@ -30,10 +30,10 @@ from __future__ import annotations
 import gc
 import importlib
 import importlib.util
-import sys
 import math
 import os
 import platform
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
