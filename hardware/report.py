@@ -1,4 +1,5 @@
-"""The measured block of hardware/README.md, from what the tests measured (issue 13: no number by hand).
+"""The measured block of hardware/README.md: the rig's timing and safety numbers (paper Sec. 4.1 - 4.2),
+from what the tests measured (no number typed by hand).
 
 The tests call :func:`record` (watchdog latency, trial rates, fuzz counts, clock-alignment
 residuals) into ``build/hardware_measurements.json``; ``python -m hardware.report`` renders that
