@@ -248,11 +248,25 @@ def joint_lag_wavelength_cm(psi_rad, joint_spacing_m: float) -> float:
     return float(2 * np.pi * joint_spacing_m / p * 100.0) if p != 0 else float("inf")
 
 
-def tail_beat_amplitude_cm(m: Midline) -> float:
-    """Half the mean peak-to-peak lateral excursion of the fin tip across the path line (cm)."""
+def tail_beat_amplitude_cm(m: Midline, freq_hz: float | None = None) -> float:
+    """Amplitude of the fin tip's lateral excursion across the path line (cm).
+
+    Without ``freq_hz``: half the 1 - 99 % range of the tip's across-path coordinate after a
+    linear trend is taken off. With ``freq_hz``: the amplitude of its component at the
+    tail-beat frequency, fitted jointly with the trend (cos, sin, constant, slope). The
+    second is unbiased on clips that hold a fraction of a cycle more or less (a trend fitted
+    alone takes part of the oscillation, and the range of what is left is wider) and
+    averages the tracking noise over the clip instead of reading it at two percentiles.
+    """
     e, n = path_frame(m)
     across = m.fin_tip_xy_m @ n
-    A = np.stack([m.time_s - m.time_s.mean(), np.ones_like(m.time_s)], 1)
+    tc = m.time_s - m.time_s.mean()
+    if freq_hz is not None and np.isfinite(freq_hz) and freq_hz > 0 and len(tc) >= 8:
+        w = 2 * np.pi * freq_hz
+        X = np.stack([np.cos(w * tc), np.sin(w * tc), np.ones_like(tc), tc], 1)
+        coef, *_ = np.linalg.lstsq(X, across, rcond=None)
+        return float(np.hypot(coef[0], coef[1]) * 100.0)
+    A = np.stack([tc, np.ones_like(tc)], 1)
     coef, *_ = np.linalg.lstsq(A, across, rcond=None)
     across = across - A @ coef
     return float((np.percentile(across, 99) - np.percentile(across, 1)) / 2 * 100.0)

@@ -95,7 +95,7 @@ def midline_metrics(m: kin.Midline, heading_rad: np.ndarray, head_length_cm: flo
         hd = heading_rad[(t > a + 1e-9) & (t <= b + 1e-9)]
         per_cycle["speed"].append(kin.forward_speed_cm_s(w.head_xy_m, hd, w.time_s))
         per_cycle["body"].append(kin.body_wavelength(w, 1.0 / (b - a), first_point=fp)["wavelength_cm"])
-        per_cycle["amp"].append(kin.tail_beat_amplitude_cm(w))
+        per_cycle["amp"].append(kin.tail_beat_amplitude_cm(w, 1.0 / (b - a)))
     heading_deg = float(np.degrees(kin.wrap_angle(np.angle(np.mean(np.exp(1j * heading_rad))))))
     out = {
         "tail_beat_hz": f,
@@ -109,7 +109,7 @@ def midline_metrics(m: kin.Midline, heading_rad: np.ndarray, head_length_cm: flo
         "track_cycles": 0 if on_mount else tw["n"],
         "body_wavelength_cm": bw["wavelength_cm"],
         "body_wavelength_cm_std": _spread(per_cycle["body"]),
-        "amplitude_cm": kin.tail_beat_amplitude_cm(m),
+        "amplitude_cm": kin.tail_beat_amplitude_cm(m, f),
         "amplitude_cm_std": _spread(per_cycle["amp"]),
         "cycles": int(max(len(c) - 1, 0)),
         "on_mount": on_mount,
@@ -215,35 +215,106 @@ def _along(points: np.ndarray, s_m: np.ndarray, at_m: float) -> np.ndarray:
     return np.array([np.interp(at_m, s_m, points[:, 0]), np.interp(at_m, s_m, points[:, 1])])
 
 
-def analyze_video(path, calibration=None, *, head_length_cm: float | None = None, fin_chord_cm: float | None = None,
-                  n_points: int = 25,
+BODY_MODES = ("auto", "continuous", "stations")
+#: ``--body auto`` picks the robot's stations when the silhouette's width in its front zone
+#: (10 - 35 % of the length) is at least this many times its width over 40 - 65 %: the
+#: BCFbot's head is three times as wide as its links; a fish tapers smoothly (about 1.3)
+STEPPED_OUTLINE_RATIO = 1.8
+
+
+def _smooth_heading(heading_rad: np.ndarray, time_s: np.ndarray, freq_hz: float) -> np.ndarray:
+    """Heading averaged (on the unit circle) over one tail-beat period centred on each sample:
+    the yaw oscillation of a swimming head is taken off, a turn is kept."""
+    if not (np.isfinite(freq_hz) and freq_hz > 0) or len(time_s) < 4:
+        return heading_rad
+    dt = float(np.median(np.diff(time_s)))
+    n = max(1, int(round(1.0 / (freq_hz * dt))))
+    z = np.exp(1j * heading_rad)
+    k = np.ones(n) / n
+    num = np.convolve(z, k, mode="same")
+    norm = np.convolve(np.ones_like(z.real), k, mode="same")
+    return np.unwrap(np.angle(num / norm))
+
+
+def cycle_quality(m: kin.Midline, freq_hz: float) -> dict:
+    """How periodic the fin tip's lateral motion is: the share of its variance a sinusoid at
+    ``freq_hz`` (plus a linear drift) explains, the cycle-to-cycle spread of the period, and
+    a confidence in [0, 1] from both (1: a clean sinusoid with equal periods)."""
+    e, n = kin.path_frame(m)
+    y = (m.fin_tip_xy_m - m.head_xy_m) @ n
+    t = m.time_s
+    if not np.isfinite(freq_hz) or len(t) < 8:
+        return {"r2": float("nan"), "period_cv": float("nan"), "confidence": 0.0, "cycles": 0}
+    w = 2 * np.pi * freq_hz
+    X = np.stack([np.cos(w * t), np.sin(w * t), np.ones_like(t), t - t.mean()], 1)
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    res = y - X @ coef
+    drift = y - X[:, :2] @ coef[:2]
+    var = float(np.var(y - (drift - res)))
+    r2 = float(1 - np.var(res) / var) if var > 0 else 0.0
+    c = _cycles(m)
+    per = np.diff(c)
+    cv = float(np.std(per) / np.mean(per)) if per.size >= 2 else (0.0 if per.size == 1 else float("nan"))
+    conf = float(np.clip(r2, 0, 1) * np.clip(1 - (cv if np.isfinite(cv) else 1.0) / 0.25, 0, 1))
+    return {"r2": r2, "period_cv": cv, "confidence": conf, "cycles": int(max(len(c) - 1, 0))}
+
+
+def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm: float | None = None,
+                  head_length_cm: float | None = None, fin_length_cm: float | None = None,
+                  fin_chord_cm: float | None = None, n_points: int = 25,
                   markers: str = "auto", overlay=None, fps: float | None = None, progress: bool | None = None,
-                  max_frames: int | None = None, track: dict | None = None) -> dict:
+                  max_frames: int | None = None, track: dict | None = None, min_confidence: float = 0.5) -> dict:
     """Track a clip and return its metrics (see the module doc); ``result['midline']`` is the
     :class:`~bcfrepl.analysis.kinematics.Midline` (pool frame, metres) that fed them.
 
     ``calibration``: a :class:`~bcfrepl.video.calib.Calibration`, a calibration file, or None
     to use the clip's sidecar ``CLIP.json`` (as written by ``bcfrepl video synth``).
-    ``head_length_cm`` (where the body wave starts, and the head centre without a marker)
-    and ``fin_chord_cm`` (the fin beyond the silhouette, without a fin marker) default to
-    the robot of the 'default' parameter set (12 cm, 7 cm).
+
+    ``body``: ``continuous`` (the silhouette's centre line, nose to the silhouette's far end,
+    fin included, resampled at ``n_points`` equal arclengths; nothing assumed of the body),
+    ``stations`` (our robot: the nose, the joints and the fin tip at the arclengths of the
+    parameter set's straight body; the fin tip extrapolated without a fin marker), or
+    ``auto`` (stations when the silhouette has the robot's stepped outline, see
+    :data:`STEPPED_OUTLINE_RATIO`; the choice and the measured ratio are in the result).
+
+    Body geometry: ``body_length_cm`` (nose to fin tip; measured from the silhouette when
+    None, the result says which), ``head_length_cm`` (where the body wave starts, the head
+    centre without a marker) and ``fin_length_cm`` (the fin beyond the silhouette in the
+    stations mode without a fin marker; ``fin_chord_cm`` is its older name). Defaults: the
+    robot of the 'default' parameter set (head 12 cm, fin 7 cm); in the continuous mode the
+    head length defaults to the robot's share of its length (12 / 45) times the body length.
+
+    ``markers``: see :func:`bcfrepl.video.track.parse_markers`.
+
+    A quantity that cannot be measured is NaN (null in JSON) with its reason in
+    ``result['null_reasons']``; ``cycle_confidence`` (:func:`cycle_quality`) below
+    ``min_confidence`` nulls the cycle-based quantities.
     """
     from tqdm.auto import tqdm
 
     from .calib import Calibration
-    from .track import Tracker, TrackConfig
-    if markers not in ("auto", "off"):
-        raise UsageError(f"--markers: must be 'auto' or 'off', got {markers!r}")
+    from .track import Tracker, TrackConfig, parse_markers
+    if body not in BODY_MODES:
+        raise UsageError(f"--body: must be one of {', '.join(BODY_MODES)}, got {body!r}")
+    try:
+        mk = parse_markers(markers)
+    except ValueError as e:
+        raise UsageError(f"--markers: {e}") from None
+    for name, v in (("--body-length-cm", body_length_cm), ("--head-length-cm", head_length_cm),
+                    ("--fin-length-cm", fin_length_cm)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise UsageError(f"{name}: must be a length in cm > 0, got {v}")
+    if fin_length_cm is None:
+        fin_length_cm = fin_chord_cm
     from ..params import load_params
     dp = load_params("default")
-    if head_length_cm is None:
-        head_length_cm = 200 * dp.head_semi_axes_m[0]
-    if fin_chord_cm is None:
-        fin_chord_cm = 100 * dp.fin_chord_m
+    robot_head_cm = 200 * dp.head_semi_axes_m[0]
+    robot_len_cm = 100 * dp.body_length_m
+    head_given = head_length_cm is not None
+    fin_given = fin_length_cm is not None
+    if fin_length_cm is None:
+        fin_length_cm = 100 * dp.fin_chord_m
     last_link_cm = 100 * dp.last_link_length_m
-    # the robot's stations along the straight body: nose, joints, fin tip (as bcfrepl.model.midline_arclength_m)
-    stations_cm = [0.0] + [head_length_cm + k * 100 * dp.joint_spacing_m for k in range(dp.n_joints)]
-    stations_cm.append(stations_cm[-1] + last_link_cm + fin_chord_cm)
     src = VideoSource(path, fps)
     cal_source = None
     first_frames = [src.first]
@@ -260,7 +331,8 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
         calibration = Calibration.load(calibration, first_frames)
     cal_source = cal_source or calibration.source
     try:
-        tracker = Tracker(src.first, TrackConfig(markers=markers, **(track or {})))
+        cfg = {k: v for k, v in mk.items() if k != "description"}
+        tracker = Tracker(src.first, TrackConfig(**cfg, **(track or {})))
     except ValueError as e:
         src.close()
         raise UsageError(f"{path}: no robot can be found: {e}") from None
@@ -279,6 +351,7 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
     bar = tqdm(total=total, desc=Path(path).name, unit="frame", disable=progress is False if progress is not None else None,
                leave=False)
     times, polys, heads, n_head_m, n_fin_m, fin_seen = [], [], [], 0, 0, []
+    per_frame, profiles, centres = [], [], []
     fin_track_px: list = []
     n_frames = 0
     try:
@@ -290,11 +363,17 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
             if res is not None:
                 times.append(i / src.fps)
                 polys.append(calibration.to_cm(res.midline_px) / 100.0)
+                centres.append(calibration.to_cm(res.centre_px) / 100.0)
                 heads.append(calibration.to_cm(res.head_px) / 100.0 if res.head_marker else np.array([np.nan, np.nan]))
                 n_head_m += res.head_marker
                 n_fin_m += res.fin_marker
                 fin_seen.append(res.fin_marker)
                 fin_track_px.append(res.midline_px[-1])
+                if res.width_profile is not None:
+                    profiles.append(res.width_profile)
+                per_frame.append([int(res.head_marker), int(res.fin_marker), int(res.blobs)])
+            else:
+                per_frame.append([0, 0, 0])
             if writer is not None:
                 writer.write(_draw_overlay(frame, res, fin_track_px, i / src.fps))
             bar.update(1)
@@ -319,78 +398,153 @@ def analyze_video(path, calibration=None, *, head_length_cm: float | None = None
     if len(times) < max(8, 0.5 * n_frames):
         raise UsageError(f"{path}: the robot was found in only {len(times)} of {n_frames} frames")
 
-    # midline. Each frame's tracked polyline is resampled densely (``n_points``); the
-    # Midline handed to the metrics holds the robot's own stations (nose, joints, fin tip at
-    # the arclengths of the straight body, ``bcfrepl.model.midline_arclength_m``), the
-    # points the simulation's ground truth uses. The body wavelength is a line fitted to the
-    # phase against arclength: it depends on where the body is sampled (the phase is not
-    # linear along a chain of rigid links), so footage and simulation must sample the same
-    # points. With the fin-tip marker the polyline ends at the fin tip in every frame: the
-    # stations are taken at their fraction of its length. Without it the silhouette's far
-    # end wanders (the upright fin shows, edge-on or in perspective, in some frames and not
-    # in others): the polyline is cut at the 10th percentile of the lengths, a point the
-    # body reaches in (nearly) every frame, and the fin tip is extrapolated (below).
+    # the body mode: our robot's stepped outline (a head three times as wide as the links)
+    # or a smoothly tapering body
+    prof = np.median(np.array(profiles), axis=0) if profiles else None
+    step_ratio = float("nan")
+    if prof is not None:
+        K = len(prof)
+        zone = lambda a, b: float(np.mean(prof[int(a * K):max(int(b * K), int(a * K) + 1)]))  # noqa: E731
+        step_ratio = zone(0.10, 0.35) / max(zone(0.40, 0.65), 1e-9)
+    if body == "auto":
+        mode = "stations" if step_ratio >= STEPPED_OUTLINE_RATIO else "continuous"
+        mode_reason = (f"auto: the silhouette's front-zone / mid-body width ratio is {step_ratio:.2f} "
+                       f"({'>=' if mode == 'stations' else '<'} {STEPPED_OUTLINE_RATIO}: "
+                       f"{'the robot' if mode == 'stations' else 'a tapering body'})")
+    else:
+        mode, mode_reason = body, f"--body {body}"
+
     fin_tip = n_fin_m >= 0.5 * len(times)
     if fin_tip:  # the frames where the fin marker was hidden (a glint, blur) are left out
         keep = np.nonzero(fin_seen)[0]
         times = [times[i] for i in keep]
         polys = [polys[i] for i in keep]
+        centres = [centres[i] for i in keep]
         heads = [heads[i] for i in keep]
+    if mode == "continuous":
+        polys = centres
     lens = np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for p in polys])
-    st_m = np.array(stations_cm) / 100.0
-    body_m = st_m[-1]
-    if fin_tip:
-        L = float(np.median(lens))
-        pts = np.array([_resample(p, n_points)[0] for p in polys])
-        s_m = np.linspace(0.0, L, n_points)
-        # each frame's stations at their fraction of that frame's polyline
-        st_pts = np.array([_resample_at(p, st_m / body_m) for p in polys])
+    measured_len_cm = float(np.median(lens) * 100)
+    null_reasons: dict = {}
+    if mode == "stations":
+        if head_length_cm is None:
+            head_length_cm = robot_head_cm
+        # the robot's stations along the straight body: nose, joints, fin tip (as bcfrepl.model.midline_arclength_m)
+        stations_cm = [0.0] + [head_length_cm + k * 100 * dp.joint_spacing_m for k in range(dp.n_joints)]
+        stations_cm.append(stations_cm[-1] + last_link_cm + fin_length_cm)
+        st_m = np.array(stations_cm) / 100.0
+        if body_length_cm is not None:  # a given length scales the stations
+            st_m = st_m * (body_length_cm / stations_cm[-1])
+        body_m = st_m[-1]
+        if fin_tip:
+            L = float(np.median(lens))
+            pts = np.array([_resample(p, n_points)[0] for p in polys])
+            s_m = np.linspace(0.0, L, n_points)
+            # each frame's stations at their fraction of that frame's polyline
+            st_pts = np.array([_resample_at(p, st_m / body_m) for p in polys])
+            tail_point = "fin-tip marker"
+        else:
+            L = float(np.percentile(lens, 10))
+            jN = st_m[-2]  # the last joint; the last link and the rigid fin run straight from it
+            ll_m = last_link_cm / 100.0 * (st_m[-1] / (stations_cm[-1] / 100.0))  # scaled with a given length
+            if L < jN + 0.5 * ll_m:
+                raise UsageError(f"{path}: the silhouette is {100 * L:.1f} cm long in 10 % of the frames, shorter "
+                                 f"than the body up to the middle of the last link ({100 * (jN + 0.5 * ll_m):.1f} cm): "
+                                 "the fin tip cannot be extrapolated; check --calib/--scale, film with a fin marker "
+                                 "or use --body continuous")
+            pts = np.array([_resample_to(p, L, n_points) for p in polys])
+            s_m = np.linspace(0.0, L, n_points)
+            st_pts = np.array([_resample_to_at(p, st_m[:-1]) for p in polys])
+            # the fin tip: the rigid fin continues the last link straight. The last link's axis is
+            # fitted (principal axis) to the midline over the link's interior, from 30 % of its
+            # length behind the last joint (the midline rounds the joint's bend) to the
+            # silhouette's cut; the tip lies on it, ``last link + fin chord`` behind the joint.
+            a_m = jN + 0.3 * ll_m
+            b_m = min(L, jN + ll_m)
+            q = np.linspace(a_m, b_m, 9)
+            seg = np.array([_resample_to_at(p, q) for p in polys])  # (T, 9, 2)
+            cen = seg.mean(axis=1)
+            c = seg - cen[:, None]
+            w, v = np.linalg.eigh(np.einsum("tki,tkj->tij", c, c))
+            tan = v[:, :, 1]
+            tan *= np.sign(np.einsum("ti,ti->t", tan, seg[:, -1] - seg[:, 0]))[:, None]
+            tip = cen + tan * (body_m - q.mean())
+            st_pts = np.concatenate([st_pts, tip[:, None]], axis=1)
+            tail_point = (f"fin tip extrapolated: the last link's axis (fitted up to the silhouette's end reached in "
+                          f"90 % of frames) + {fin_length_cm:g} cm rigid fin")
+        length_source = "given" if body_length_cm is not None else "the parameter set's stations"
+        body_length_cm = float(100 * body_m)
     else:
-        L = float(np.percentile(lens, 10))
-        jN = st_m[-2]  # the last joint; the last link and the rigid fin run straight from it
-        if L < jN + 0.5 * last_link_cm / 100.0:
-            raise UsageError(f"{path}: the silhouette is {100 * L:.1f} cm long in 10 % of the frames, shorter "
-                             f"than the body up to the middle of the last link ({100 * jN + 0.5 * last_link_cm:.1f} cm): "
-                             "the fin tip cannot be extrapolated; check --calib/--scale or film with a fin marker")
-        pts = np.array([_resample_to(p, L, n_points) for p in polys])
-        s_m = np.linspace(0.0, L, n_points)
-        st_pts = np.array([_resample_to_at(p, st_m[:-1]) for p in polys])
-        # the fin tip: the rigid fin continues the last link straight. The last link's axis is
-        # fitted (principal axis) to the midline over the link's interior, from 30 % of its
-        # length behind the last joint (the midline rounds the joint's bend) to the
-        # silhouette's cut; the tip lies on it, ``last link + fin chord`` behind the joint.
-        a_m = jN + 0.3 * last_link_cm / 100.0
-        b_m = min(L, jN + last_link_cm / 100.0)
-        q = np.linspace(a_m, b_m, 9)
-        seg = np.array([_resample_to_at(p, q) for p in polys])  # (T, 9, 2)
-        cen = seg.mean(axis=1)
-        c = seg - cen[:, None]
-        w, v = np.linalg.eigh(np.einsum("tki,tkj->tij", c, c))
-        tan = v[:, :, 1]
-        tan *= np.sign(np.einsum("ti,ti->t", tan, seg[:, -1] - seg[:, 0]))[:, None]
-        tip = cen + tan * (body_m - q.mean())
-        st_pts = np.concatenate([st_pts, tip[:, None]], axis=1)
+        # the silhouette's centre line from the nose to its far end (the fin included), each
+        # frame resampled at equal fractions of its own length; arclength = fraction x the body length
+        frac = np.linspace(0.0, 1.0, n_points)
+        st_pts = np.array([_resample_at(p, frac) for p in polys])
+        length_source = "given" if body_length_cm is not None else "measured (median over frames)"
+        if body_length_cm is None:
+            body_length_cm = measured_len_cm
+        st_m = frac * body_length_cm / 100.0
+        if head_length_cm is None:
+            head_length_cm = body_length_cm * robot_head_cm / robot_len_cm
+        tail_point = "fin-tip marker" if fin_tip else "the silhouette's far end (fin included)"
     hl = head_length_cm / 100.0
     heads = np.array(heads)
-    est = np.array([_along(p, s_m, hl / 2) for p in pts])
+    if mode == "stations":
+        est = np.array([_along(p, s_m, hl / 2) for p in pts])
+        rear = np.array([_along(p, s_m, hl) for p in pts])
+        nose = pts[:, 0]
+    else:  # by fraction of the measured length
+        sm = np.linspace(0.0, 1.0, n_points) * measured_len_cm / 100.0
+        hl_meas = hl * measured_len_cm / body_length_cm
+        est = np.array([_along(p, sm, hl_meas / 2) for p in st_pts])
+        rear = np.array([_along(p, sm, hl_meas) for p in st_pts])
+        nose = st_pts[:, 0]
     head_xy = np.where(np.isfinite(heads), heads, est)
-    rear = np.array([_along(p, s_m, hl) for p in pts])
-    d = pts[:, 0] - rear
+    d = nose - rear
     heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    pts, s_m = st_pts, st_m
-    ml = kin.Midline(np.array(times), pts, s_m, head_xy)
+    ml = kin.Midline(np.array(times), st_pts, st_m, head_xy)
+    f0 = kin.tail_beat_frequency(ml)
+    heading = _smooth_heading(heading, ml.time_s, f0)
     try:
         out = midline_metrics(ml, heading, head_length_cm)
     except ValueError as e:
         raise UsageError(f"{path}: {e}") from None
+    q = cycle_quality(ml, out["tail_beat_hz"])
+    if q["cycles"] < 1 or q["confidence"] < min_confidence:
+        why = (f"the fin tip's lateral motion is not periodic enough (cycle confidence {q['confidence']:.2f} < "
+               f"{min_confidence}; {q['cycles']} cycles, sinusoid share {q['r2']:.2f}, period spread "
+               f"{q['period_cv']:.2f})")
+        for k in ("tail_beat_hz", "track_wavelength_cm", "body_wavelength_cm", "amplitude_cm"):
+            null_reasons[k] = why
+    if out["on_mount"]:
+        null_reasons.setdefault("track_wavelength_cm", "on the mount: a fin track exists only while swimming")
+    elif out["track_cycles"] < 2:
+        null_reasons.setdefault("track_wavelength_cm", f"fewer than two tail-beat cycles of the fin track in view "
+                                                       f"({out['track_cycles']})")
+    if not np.isfinite(out["body_wavelength_cm"]):
+        null_reasons.setdefault("body_wavelength_cm", "fewer than two body points move enough to have a phase")
+    for k in null_reasons:
+        out[k] = float("nan")
+        if k + "_std" in out:
+            out[k + "_std"] = float("nan")
     out.update({
         "frames_used": len(times), "frames_read": int(n_frames), "frames_declared": src.declared_frames,
         "fps": src.fps, "width_px": src.width, "height_px": src.height,
+        "body_mode": mode, "body_mode_reason": mode_reason, "outline_step_ratio": step_ratio,
+        "body_length_cm": body_length_cm, "body_length_source": length_source,
+        "measured_length_cm": measured_len_cm,
+        "head_length_cm": head_length_cm,
+        "head_length_source": "given" if head_given else (
+            "the parameter set's head" if mode == "stations" else "the parameter set's head / body length x the body length"),
+        "fin_length_cm": fin_length_cm if mode == "stations" else None,
+        "fin_length_source": ("given" if fin_given else "the parameter set's fin") if mode == "stations" else
+        "not used (the silhouette's far end is the fin tip)",
+        "markers": mk["description"],
         "head_marker_frames": int(n_head_m), "fin_marker_frames": int(n_fin_m),
-        "tail_point": "fin-tip marker" if fin_tip else
-        f"fin tip extrapolated: the last link's axis (fitted up to the silhouette's end reached in 90 % of "
-        f"frames) + {fin_chord_cm:g} cm rigid fin",
-        "calibration": cal_source, "head_length_cm": head_length_cm, "truncated": warn is not None,
+        "markers_per_frame": per_frame,
+        "cycle_confidence": q["confidence"], "cycle_sinusoid_share": q["r2"], "cycle_period_cv": q["period_cv"],
+        "null_reasons": null_reasons,
+        "tail_point": tail_point,
+        "calibration": cal_source, "truncated": warn is not None,
         "warning": warn, "video": str(path),
     })
     out["midline"] = ml

@@ -10,17 +10,24 @@ of the water's own blueness, measured on the first frame.
 Per frame, inside a region of interest around the last detection (the whole frame, at a
 quarter of the resolution, when the robot is lost):
 
-* markers, when present: a red disc on the head centre and a green one on the fin tip
-  (hue windows in HSV); a marker seen in one frame and not in the next falls back to
-  the silhouette for that frame;
+* markers, when present: by default a red disc on the head centre and a green one on the
+  fin tip; any named colour or HSV window per marker (:func:`parse_markers`, ``--markers
+  head=white,tail=yellow``), or bright / dark compact blobs of any hue on the body
+  (``--markers blobs``); a marker seen in one frame and not in the next falls back to the
+  silhouette for that frame; a blob farther from the body than a fifth of its length, or
+  larger than a tenth of its area, is not a marker (glints, the body itself);
 * the body's principal axis from the silhouette's pixels; the head end is the end with
-  the head marker or, without markers, the wider end (the head is three times as wide as
-  the links), kept consistent from frame to frame;
+  the head marker or, without markers, the end whose zone at 10 - 35 % of the length holds
+  more silhouette than the zone at 65 - 90 % (the robot's head is three times as wide as its
+  links, a fish is widest in its front third; a fan-shaped fin at the very end does not
+  count), kept consistent from frame to frame;
 * the midline: the silhouette sliced across the axis in ``n_slices`` bins, each slice's
   centre a midline point, the nose and the tail end (fin marker, or the silhouette's far
   end, on the line through the last two slice centres) closing it.
 
-Output per frame, pixel coordinates (OpenCV convention): :class:`FrameTrack`.
+Output per frame, pixel coordinates (OpenCV convention): :class:`FrameTrack`, with the
+silhouette's width profile along the body (which tells our robot's stepped outline from a
+fish's, ``analyze --body auto``).
 """
 from __future__ import annotations
 
@@ -37,10 +44,14 @@ class TrackConfig:
     n_slices: int = 24  #: slices across the body axis -> midline points
     roi_margin: float = 0.12  #: ROI margin around the last detection, x body length
     markers: str = "auto"  #: 'auto' (use when seen), 'off' (silhouette only)
+    head_windows: tuple = None  #: HSV windows ((lo, hi), ...) of the head marker; None: red
+    tail_windows: tuple = None  #: HSV windows of the fin-tip marker; None: green; () : no tail marker
+    blobs: bool = False  #: markers are bright or dark compact blobs of any hue (no colour given)
     min_area_frac: float = 0.35  #: a detection smaller than this x the reference area is rejected
-    head_frac: float = 0.2  #: fraction of the body length at each end compared to find the head
+    head_zone: tuple = (0.10, 0.35)  #: fractions of the length compared (and the mirror zone) to find the head
     refine: bool = True  #: second pass: slice across the first midline itself, not the principal axis
     refine_stride: int = 2  #: every n-th silhouette pixel in the second pass
+    end_frac: float = 0.2  #: the tail's tip is searched beyond this fraction of the length from the far end
     half_res_from_px: int = 960  #: frames at least this wide are segmented at half resolution (0: never)
 
 
@@ -54,6 +65,64 @@ class FrameTrack:
     fin_marker: bool
     area_px: int
     bbox: tuple  #: (u0, v0, u1, v1) of the silhouette
+    width_profile: np.ndarray = None  #: (n_slices,) silhouette pixels per slice, nose -> tail, / the max
+    blobs: int = 0  #: marker candidates found in this frame
+    centre_px: np.ndarray = None  #: (K', 2) the centre line with the far end found as the tail's tip
+    #: (:func:`_far_end`), or ending at the fin marker; what ``analyze --body continuous`` uses
+
+
+#: marker colours: HSV windows in OpenCV's ranges (H 0 - 180, S and V 0 - 255)
+NAMED_HSV = {
+    "red": (((0, 130, 70), (7, 255, 255)), ((173, 130, 70), (180, 255, 255))),
+    "orange": (((8, 130, 100), (20, 255, 255)),),
+    "yellow": (((21, 110, 100), (35, 255, 255)),),
+    "green": (((45, 110, 60), (85, 255, 255)),),
+    "cyan": (((86, 100, 70), (95, 255, 255)),),
+    "blue": (((96, 130, 60), (125, 255, 255)),),
+    "magenta": (((140, 100, 70), (172, 255, 255)),),
+    "white": (((0, 0, 200), (180, 45, 255)),),
+    "black": (((0, 0, 0), (180, 255, 45)),),
+}
+
+
+def parse_markers(spec: str) -> dict:
+    """``--markers``: 'auto' (red head, green fin tip, used when seen), 'off', 'blobs'
+    (bright or dark blobs of any hue), or ``head=COLOUR[,tail=COLOUR]`` with a name of
+    :data:`NAMED_HSV` or an HSV window ``hsv:H0-H1/S0-S1/V0-V1``; ``tail=none`` for no tail
+    marker. Returns TrackConfig fields and a description. ValueError on a bad spec."""
+    spec = (spec or "auto").strip()
+    if spec in ("auto", "off"):
+        return {"markers": spec, "description": "off" if spec == "off" else "head=red,tail=green (when seen)"}
+    if spec == "blobs":
+        return {"markers": "auto", "blobs": True, "description": "blobs (bright or dark, any hue)"}
+    out = {"markers": "auto", "head_windows": (), "tail_windows": ()}
+    for part in spec.split(","):
+        key, eq, val = part.partition("=")
+        key, val = key.strip().lower(), val.strip().lower()
+        if not eq or key not in ("head", "tail", "fin"):
+            raise ValueError(f"expected auto | off | blobs | head=COLOUR,tail=COLOUR, got {spec!r}")
+        field_ = "head_windows" if key == "head" else "tail_windows"
+        if val == "none":
+            out[field_] = ()
+        elif val in NAMED_HSV:
+            out[field_] = NAMED_HSV[val]
+        elif val.startswith("hsv:"):
+            try:
+                rng = [tuple(int(x) for x in r.split("-")) for r in val[4:].split("/")]
+                if len(rng) != 3 or any(len(r) != 2 or r[0] > r[1] for r in rng):
+                    raise ValueError
+                lo, hi = tuple(r[0] for r in rng), tuple(r[1] for r in rng)
+                if not (0 <= lo[0] and hi[0] <= 180 and 0 <= min(lo[1:]) and max(hi[1:]) <= 255):
+                    raise ValueError
+            except ValueError:
+                raise ValueError(f"{key}: an HSV window is hsv:H0-H1/S0-S1/V0-V1 (H 0-180, S, V 0-255), "
+                                 f"got {val!r}") from None
+            out[field_] = ((lo, hi),)
+        else:
+            raise ValueError(f"{key}: unknown colour {val!r} (one of {', '.join(NAMED_HSV)}, none, or "
+                             "hsv:H0-H1/S0-S1/V0-V1)")
+    out["description"] = spec
+    return out
 
 
 def blueness_mask(bgr: np.ndarray, thr: float) -> np.ndarray:
@@ -90,6 +159,8 @@ class Tracker:
         self.ref_len = None  # body length in pixels (nose to tail end)
         self.prev: FrameTrack | None = None
         self.use_markers = config.markers != "off"
+        self.head_w = config.head_windows if config.head_windows is not None else NAMED_HSV["red"]
+        self.tail_w = config.tail_windows if config.tail_windows is not None else NAMED_HSV["green"]
         # the silhouette is segmented at half resolution on large frames (each midline point
         # still averages hundreds of pixels); markers are always found at full resolution
         self.sil_scale = 0.5 if (config.half_res_from_px and self.W >= config.half_res_from_px) else 1.0
@@ -139,16 +210,23 @@ class Tracker:
 
     # --- one frame --------------------------------------------------------------------------
     def _markers(self, crop, origin):
-        """Centroids (crop pixels) of the red (head) and green (fin-tip) marker blobs, or None.
+        """Centroids (crop pixels) of the head and fin-tip marker blobs (each or None), and the
+        number of candidate blobs.
 
         Each is searched in a window around where it was in the last frame (the whole crop
         when it was not seen)."""
         import cv2
+        if self.c.blobs:
+            return self._blob_markers(crop)
         u0, v0 = origin
         prev = self.prev
         out = []
         r = int(0.12 * (self.ref_len or 0)) + 16
         for which in ("head", "fin"):
+            wins = self.head_w if which == "head" else self.tail_w
+            if not wins:
+                out.append(None)
+                continue
             x0, y0, x1, y1 = 0, 0, crop.shape[1], crop.shape[0]
             if prev is not None and self.ref_len is not None:
                 last = prev.head_px if which == "head" and prev.head_marker else (
@@ -161,30 +239,73 @@ class Tracker:
                 out.append(None)
                 continue
             hsv = cv2.cvtColor(crop[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
-            if which == "head":
-                m = cv2.bitwise_or(cv2.inRange(hsv, (0, 130, 70), (7, 255, 255)),
-                                   cv2.inRange(hsv, (173, 130, 70), (180, 255, 255)))
-            else:
-                m = cv2.inRange(hsv, (45, 110, 60), (85, 255, 255))
+            m = None
+            for lo, hi in wins:
+                mi = cv2.inRange(hsv, tuple(int(v) for v in lo), tuple(int(v) for v in hi))
+                m = mi if m is None else cv2.bitwise_or(m, mi)
+            # the fin-tip marker may have the head marker's colour: a blob where the head marker
+            # was found in this frame is not it
+            excl = out[0] - np.array([x0, y0]) if which == "fin" and out and out[0] is not None else None
+            c = self._compact_blob(m, hsv[..., 1] if max(lo[1] for lo, _ in wins) > 0 else None, excl)
+            out.append(None if c is None else c + np.array([x0, y0]))
+        return out[0], out[1], int(sum(o is not None for o in out))
+
+    def _compact_blob(self, m, weight=None, exclude=None):
+        """Sub-pixel centroid of the largest compact blob of a mask (None if none); a blob
+        whose centroid lies within 3 px of ``exclude`` is skipped."""
+        import cv2
+        n, lab, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
+        if n <= 1:
+            return None
+        areas = st[1:, cv2.CC_STAT_AREA].astype(float)
+        if exclude is not None:
+            areas[np.linalg.norm(cen[1:] - exclude, axis=1) < 3.0] = -1
+            if areas.max() < 0:
+                return None
+        i = 1 + int(np.argmax(areas))
+        a = st[i, cv2.CC_STAT_AREA]
+        # a disc is a compact blob; the thin green fringe that 4:2:0 chroma (H.264) leaves
+        # where an orange link meets blue water is not, nor is the body itself
+        if a < 12 or a < 0.4 * st[i, 2] * st[i, 3]:
+            return None
+        if self.ref_area is not None and a > 0.1 * self.ref_area:
+            return None
+        x, y, w, h = st[i, :4]
+        sub = (lab[y:y + h, x:x + w] == i).astype(np.float32)
+        if weight is not None:  # saturation-weighted (the disc's antialiased rim counts less)
+            sub = sub * weight[y:y + h, x:x + w].astype(np.float32)
+        mom = cv2.moments(sub)
+        if mom["m00"] <= 0:
+            return None
+        return np.array([x + mom["m10"] / mom["m00"], y + mom["m01"] / mom["m00"]])
+
+    def _blob_markers(self, crop):
+        """Bright or dark compact blobs of any hue on the body: pixels whose value differs from
+        the body's median by more than ``blob_contrast`` (the body = the crop's non-water
+        pixels). Which blob is the head's and which the fin tip's is decided in ``_detect``,
+        from where they lie along the midline. Returns (blob centroids, None, count)."""
+        import cv2
+        mask = blueness_mask(crop, self.thr)
+        hsv = cv2.cvtColor(crop, cv2.COLOR_BGR2HSV)
+        val = hsv[..., 2]
+        body = val[mask > 0]
+        if body.size < 20:
+            return [], None, 0
+        med = float(np.median(body))
+        near = cv2.dilate(mask, np.ones((9, 9), np.uint8))
+        found = []
+        for m in (((val.astype(np.int16) > med + 70) & (near > 0)),
+                  ((val.astype(np.int16) < med - 70) & (near > 0))):
+            m = m.astype(np.uint8) * 255
             n, lab, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
-            if n <= 1:
-                out.append(None)
-                continue
-            i = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-            # a disc is a compact blob; the thin green fringe that 4:2:0 chroma (H.264) leaves
-            # where an orange link meets blue water is not
-            if st[i, cv2.CC_STAT_AREA] < 12 or st[i, cv2.CC_STAT_AREA] < 0.4 * st[i, 2] * st[i, 3]:
-                out.append(None)
-                continue
-            # saturation-weighted centroid of the blob's pixels (sub-pixel)
-            x, y, w, h = st[i, :4]
-            sub = (lab[y:y + h, x:x + w] == i).astype(np.float32) * hsv[y:y + h, x:x + w, 1].astype(np.float32)
-            mom = cv2.moments(sub)
-            if mom["m00"] <= 0:
-                out.append(None)
-                continue
-            out.append(np.array([x0 + x + mom["m10"] / mom["m00"], y0 + y + mom["m01"] / mom["m00"]]))
-        return out
+            for i in range(1, n):
+                a = st[i, cv2.CC_STAT_AREA]
+                if a < 12 or a < 0.4 * st[i, 2] * st[i, 3] or max(st[i, 2], st[i, 3]) > 3 * min(st[i, 2], st[i, 3]):
+                    continue
+                if self.ref_area is not None and a > 0.1 * self.ref_area:
+                    continue
+                found.append(cen[i].copy())
+        return found, None, len(found)
 
     def _detect(self, bgr, roi) -> FrameTrack | None:
         import cv2
@@ -207,14 +328,23 @@ class Tracker:
         if self.ref_area is None and area < 200:
             return None
         x, y, w, h = st[best, :4]
-        ys, xs = np.nonzero(lab[y:y + h, x:x + w] == best)
+        sub_mask = (lab[y:y + h, x:x + w] == best)
+        ys, xs = np.nonzero(sub_mask)
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
+        cnts, _ = cv2.findContours(sub_mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        outline = max(cnts, key=len)[:, 0].astype(np.float64) + np.array([x, y]) if cnts else None
+        if f != 1 and outline is not None:
+            outline = outline / f + (1 / f - 1) / 2
         if f != 1:  # centres of the half-resolution pixels in full-resolution pixels
             P = P / f + (1 / f - 1) / 2
             x, y, w, h = int(x / f), int(y / f), int(np.ceil(w / f)), int(np.ceil(h / f))
         head_m = fin_m = None
+        n_blobs = 0
+        blob_list = None
         if self.use_markers:
-            head_m, fin_m = self._markers(crop, (u0, v0))
+            head_m, fin_m, n_blobs = self._markers(crop, (u0, v0))
+            if self.c.blobs:
+                blob_list, head_m = head_m, None
         # principal axis
         mean = P.mean(axis=0)
         C = np.cov((P - mean).T)
@@ -227,12 +357,18 @@ class Tracker:
             return None
         # which end is the head: the head marker, else the wider end kept where it was (a fin
         # marker alone does not decide it: one false green blob near the head would flip the body)
+        if blob_list:  # blobs: the one nearest an end and within a quarter of the length of it
+            pos = [((b - mean) @ e - smin) / L for b in blob_list]
+            j = int(np.argmin([min(p, 1 - p) for p in pos]))
+            if min(pos[j], 1 - pos[j]) < 0.25:
+                head_m = blob_list[j]
+                blob_list = [b for i, b in enumerate(blob_list) if i != j]
         if head_m is not None:
             head_first = (head_m - mean) @ e < 0
         else:
-            k = self.c.head_frac * L
-            n_lo = int(np.count_nonzero(s < smin + k))
-            n_hi = int(np.count_nonzero(s > smax - k))
+            z0, z1 = self.c.head_zone
+            n_lo = int(np.count_nonzero((s > smin + z0 * L) & (s < smin + z1 * L)))
+            n_hi = int(np.count_nonzero((s < smax - z0 * L) & (s > smax - z1 * L)))
             head_first = n_lo >= n_hi
             if self.prev is not None:  # keep the head where it was (the ends do not swap)
                 prev_nose = self.prev.midline_px[0] - np.array([u0, v0])
@@ -244,12 +380,22 @@ class Tracker:
             e = -e
             s = -s
             smin, smax = -smax, -smin
+        if blob_list:  # the fin-tip marker: a remaining blob within 12 % of the length of the tail end
+            pos = [((b - mean) @ e - smin) / L for b in blob_list]
+            j = int(np.argmax(pos))
+            if pos[j] > 0.88:
+                fin_m = blob_list[j]
+        if head_m is not None and self.ref_len is not None:
+            # a marker is on the body: not farther from its axis than a fifth of the length
+            if abs((head_m - mean) @ np.array([-e[1], e[0]])) > 0.2 * L:
+                head_m = None
         nvec = np.array([-e[1], e[0]])
         lat = (P - mean) @ nvec
         K = self.c.n_slices
         idx = np.minimum(((s - smin) / L * K).astype(np.int64), K - 1)
         cnt = np.bincount(idx, minlength=K)
         ok = cnt > 0
+        profile = cnt / max(cnt.max(), 1)
         sl = np.bincount(idx, weights=s, minlength=K)[ok] / cnt[ok]
         ll = np.bincount(idx, weights=lat, minlength=K)[ok] / cnt[ok]
         pts = mean + np.outer(sl, e) + np.outer(ll, nvec)
@@ -259,6 +405,8 @@ class Tracker:
         if self.c.refine and len(rough) >= 4 and ok.all():
             st_ = self.c.refine_stride
             rough = _refine(P[::st_], idx[::st_], rough, K)
+        centre = (_far_end(P, rough, self.c.end_frac, outline)
+                  if len(rough) >= 4 and outline is not None and len(outline) >= 12 else rough)
         poly = [rough]
         fin_used = False
         tail = rough[-1]
@@ -268,13 +416,93 @@ class Tracker:
             else:
                 poly[-1] = np.vstack([rough[:-1], fin_m[None]])
             fin_used = True
+            centre = np.vstack(poly)
         mid = np.vstack(poly) + np.array([u0, v0])
+        centre = centre + np.array([u0, v0])
         head = head_m + np.array([u0, v0]) if head_m is not None else np.array([np.nan, np.nan])
         bx = (u0 + x, v0 + y, u0 + x + w, v0 + y + h)
         if fin_used:
             fu, fv = mid[-1]
             bx = (min(bx[0], int(fu)), min(bx[1], int(fv)), max(bx[2], int(fu) + 1), max(bx[3], int(fv) + 1))
-        return FrameTrack(mid, head, head_m is not None, fin_used, area, bx)
+        return FrameTrack(mid, head, head_m is not None, fin_used, area, bx, profile, n_blobs, centre)
+
+
+def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.ndarray:
+    """The centre line's last part redrawn to the tail's tip, whatever the tail's shape.
+
+    Slicing across the body hooks the centre line into one corner of a fan-shaped fin when
+    the fin is bent (the corner reaches furthest along the slices). Instead: a pivot on the
+    centre line ``frac`` of its length before the far end, and an axis from it to the
+    centroid of the silhouette beyond it (on a symmetric fin's centre line). The tip is the
+    middle (by arclength along the outline) of the outline's backward-facing run: the
+    outline points beyond the pivot whose outward normal is within 50 deg of the axis, the
+    longest such run. That is the centre of a fan's trailing edge, of a blunt link's end face,
+    or the apex of a pointed tail. From the pivot, a quadratic curve leaving along the centre
+    line's direction reaches the tip (the fin may bend).
+
+    P: (N, 2) silhouette pixels, Q: (M, 2) centre line nose -> tail, C: (K, 2) the outline
+    (OpenCV's external contour, one closed loop)."""
+    seg = np.linalg.norm(np.diff(Q, axis=0), axis=1)
+    S = np.concatenate([[0.0], np.cumsum(seg)])
+    a = S[-1] * (1 - frac)
+    k = int(np.searchsorted(S, a, side="right"))  # first point beyond the pivot
+    k = min(max(k, 1), len(Q) - 1)
+    u = (a - S[k - 1]) / max(seg[k - 1], 1e-9)
+    pivot = Q[k - 1] + u * (Q[k] - Q[k - 1])
+    t = (Q[k] - Q[k - 1]) / max(seg[k - 1], 1e-9)
+    rel = P - pivot
+    ahead = rel @ t > 0
+    if ahead.sum() < 3:
+        return Q
+    ax = rel[ahead].mean(axis=0)
+    ax /= np.linalg.norm(ax) + 1e-12
+    # outward normals of the outline (tangent over +-3 points, turned away from the inside)
+    n = len(C)
+    tan = np.roll(C, -3, axis=0) - np.roll(C, 3, axis=0)
+    area2 = float(np.sum(C[:, 0] * np.roll(C[:, 1], -1) - np.roll(C[:, 0], -1) * C[:, 1]))
+    sgn = 1.0 if area2 > 0 else -1.0  # orientation of the loop (image axes: v down)
+    nrm = sgn * np.stack([tan[:, 1], -tan[:, 0]], 1)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-12
+    ahead_c = (C - pivot) @ ax > 0
+    pts = None
+    for cone_deg in (50.0, 30.0, 30.0):  # then around the run's own mean normal: the edge's direction
+        back = ahead_c & (nrm @ ax > np.cos(np.radians(cone_deg)))
+        run = _longest_far_run(back, C, pivot, ax)
+        if run is None:
+            break
+        pts = C[run]
+        ax = nrm[run].mean(axis=0)
+        ax /= np.linalg.norm(ax) + 1e-12
+    if pts is None:
+        return Q
+    d = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    tip = np.array([np.interp(d[-1] / 2, d, pts[:, 0]), np.interp(d[-1] / 2, d, pts[:, 1])])
+    # the outline runs along the silhouette's outer pixel centres: half a pixel short of its edge
+    tip = tip + ax * 0.5
+    span = np.linalg.norm(tip - pivot)
+    ctrl = pivot + t * 0.5 * span
+    w = np.linspace(0, 1, 7)[1:, None]
+    curve = (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w ** 2 * tip
+    return np.vstack([Q[:k], pivot[None], curve])
+
+
+def _longest_far_run(mask: np.ndarray, C: np.ndarray, pivot: np.ndarray, ax: np.ndarray):
+    """Indices (in loop order) of the run of True in the circular ``mask`` over the outline C
+    that reaches farthest along ``ax`` from ``pivot`` (None if there is none)."""
+    n = len(mask)
+    if not mask.any() or mask.all():
+        return None
+    start = int(np.nonzero(~mask)[0][0])  # rotate so the loop starts outside a run
+    m2 = np.roll(mask, -start)
+    edges = np.diff(np.concatenate([[0], m2.astype(np.int8), [0]]))
+    r0, r1 = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    best, reach = None, -np.inf
+    for a, b in zip(r0, r1):
+        idx = (np.arange(a, b) + start) % n
+        far = float(np.max((C[idx] - pivot) @ ax)) + 0.01 * len(idx)
+        if far > reach:
+            best, reach = idx, far
+    return best
 
 
 def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarray:
