@@ -236,6 +236,46 @@ def _smooth_heading(heading_rad: np.ndarray, time_s: np.ndarray, freq_hz: float)
     return np.unwrap(np.angle(num / norm))
 
 
+#: continuous mode: a frame whose centre line is shorter or longer than the clip's median by
+#: more than this fraction lost part of the body (a thin, faint tail merging with the water)
+#: or took in something else (a glint touching it); its points are interpolated in time
+LENGTH_OUTLIER_FRAC = 0.07
+
+
+def _clean_tracks(pts: np.ndarray, time_s: np.ndarray, lengths: np.ndarray, fps: float) -> tuple[np.ndarray, int]:
+    """The continuous centre line's points over time (T, P, 2): frames of outlying length
+    (:data:`LENGTH_OUTLIER_FRAC`) are filled by linear interpolation from their neighbours, then every point's path is low-passed (zero-phase
+    Butterworth, order 2, cut-off at 4 tail-beat frequencies, estimated from the fin tip,
+    or 0.4 x the frame rate if lower) to take off frame-to-frame tracking noise: the
+    tail-beat motion's first three harmonics pass. Returns (points, number of frames filled)."""
+    from scipy.signal import butter, filtfilt
+    med = float(np.median(lengths))
+    bad = np.abs(lengths - med) > LENGTH_OUTLIER_FRAC * med
+    good = ~bad
+    out = pts.copy()
+    if bad.any() and good.sum() >= 4:
+        for j in range(pts.shape[1]):
+            for c in range(2):
+                out[bad, j, c] = np.interp(time_s[bad], time_s[good], pts[good, j, c])
+    n = len(time_s)
+    if n < 16:
+        return out, int(bad.sum())
+    e = _mean_dir(out)
+    f0 = kin.dominant_frequency((out[:, -1] - out[:, 0]) @ np.array([-e[1], e[0]]), time_s)
+    if not (np.isfinite(f0) and f0 > 0):
+        return out, int(bad.sum())
+    wn = min(4.0 * f0, 0.4 * fps) / (0.5 * fps)
+    b, a = butter(2, wn)
+    out = filtfilt(b, a, out, axis=0, padtype="odd", padlen=min(3 * max(len(a), len(b)) * 4, n - 1))
+    return out, int(bad.sum())
+
+
+def _mean_dir(pts: np.ndarray) -> np.ndarray:
+    """Unit vector of the mean nose-minus-tail direction of a centre line over time."""
+    d = (pts[:, 0] - pts[:, -1]).mean(axis=0)
+    return d / (np.linalg.norm(d) + 1e-12)
+
+
 def cycle_quality(m: kin.Midline, freq_hz: float) -> dict:
     """How periodic the fin tip's lateral motion is: the share of its variance a sinusoid at
     ``freq_hz`` (plus a linear drift) explains, the cycle-to-cycle spread of the period, and
@@ -426,6 +466,7 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
     lens = np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for p in polys])
     measured_len_cm = float(np.median(lens) * 100)
     null_reasons: dict = {}
+    n_filled = 0
     if mode == "stations":
         if head_length_cm is None:
             head_length_cm = robot_head_cm
@@ -479,6 +520,10 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
         # frame resampled at equal fractions of its own length; arclength = fraction x the body length
         frac = np.linspace(0.0, 1.0, n_points)
         st_pts = np.array([_resample_at(p, frac) for p in polys])
+        st_pts, n_filled = _clean_tracks(st_pts, np.array(times), lens, src.fps)
+        # the length after the temporal low-pass: frame-to-frame jitter of the points would
+        # otherwise lengthen every frame's polyline
+        measured_len_cm = float(np.median(np.sum(np.linalg.norm(np.diff(st_pts, axis=1), axis=2), axis=1)) * 100)
         length_source = "given" if body_length_cm is not None else "measured (median over frames)"
         if body_length_cm is None:
             body_length_cm = measured_len_cm
@@ -517,8 +562,8 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
             null_reasons[k] = why
     if out["on_mount"]:
         null_reasons.setdefault("track_wavelength_cm", "on the mount: a fin track exists only while swimming")
-    elif out["track_cycles"] < 2:
-        null_reasons.setdefault("track_wavelength_cm", f"fewer than two tail-beat cycles of the fin track in view "
+    elif out["track_cycles"] < 1:
+        null_reasons.setdefault("track_wavelength_cm", f"no whole tail-beat cycle of the fin track in view "
                                                        f"({out['track_cycles']})")
     if not np.isfinite(out["body_wavelength_cm"]):
         null_reasons.setdefault("body_wavelength_cm", "fewer than two body points move enough to have a phase")
@@ -532,6 +577,7 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
         "body_mode": mode, "body_mode_reason": mode_reason, "outline_step_ratio": step_ratio,
         "body_length_cm": body_length_cm, "body_length_source": length_source,
         "measured_length_cm": measured_len_cm,
+        "frames_filled": int(n_filled),
         "head_length_cm": head_length_cm,
         "head_length_source": "given" if head_given else (
             "the parameter set's head" if mode == "stations" else "the parameter set's head / body length x the body length"),

@@ -171,12 +171,16 @@ def random_swimmer(rng: np.random.Generator, markers: bool | None = None) -> Swi
         hm = names[int(rng.integers(len(names)))]
         tm = names[int(rng.integers(len(names)))] if rng.uniform() < 0.6 else None
     body = BODY_BGR[int(rng.integers(len(BODY_BGR)))]
+    span = float(rng.uniform(0.8, 1.4) * W)
+    # the fan must not fold over itself where the wave bends it most: half its span at most
+    # half the smallest radius of curvature of the centre line, 1 / (A_tail k^2)
+    span = min(span, 1.0 / (amp * (2 * np.pi / lam) ** 2))
     return Swimmer(body_length_cm=L, wavelength_cm=lam, speed_cm_s=float(rng.uniform(5, 45)),
                    freq_hz=float(rng.uniform(0.7, 1.6)), heading_deg=float(rng.uniform(0, 360)), tail_amp_cm=amp,
                    head_amp_frac=float(rng.uniform(0.08, 0.3)), envelope_power=p,
                    phase0_rad=float(rng.uniform(0, 2 * np.pi)), kind=kind, n_links=n_links, head_length_cm=head_len,
                    fin_length_cm=fin_len, max_width_cm=W, peduncle_frac=float(rng.uniform(0.25, 0.4)),
-                   fin_span_cm=float(rng.uniform(0.8, 1.4) * W), body_bgr=tuple(int(v) for v in body),
+                   fin_span_cm=max(span, 0.5 * W), body_bgr=tuple(int(v) for v in body),
                    head_marker=hm, tail_marker=tm)
 
 
@@ -201,12 +205,12 @@ class Scene:
     seed: int = 0
 
 
-def default_duration_s(sw: Swimmer, cycles: float = 3.3, max_travel_cm: float = 120.0) -> float:
+def default_duration_s(sw: Swimmer, cycles: float = 3.3, max_travel_cm: float = 150.0) -> float:
     """A clip of about ``cycles`` tail beats, shortened so the swimmer travels at most
-    ``max_travel_cm`` (but never below 2.3 beats)."""
+    ``max_travel_cm`` (but never below 3 beats)."""
     d = cycles / sw.freq_hz
     d = min(d, max_travel_cm / sw.speed_cm_s)
-    return float(max(d, 2.3 / sw.freq_hz))
+    return float(max(d, 3.0 / sw.freq_hz))
 
 
 def render(sw: Swimmer, scene: Scene, out, progress: bool = False) -> dict:

@@ -51,7 +51,7 @@ class TrackConfig:
     head_zone: tuple = (0.10, 0.35)  #: fractions of the length compared (and the mirror zone) to find the head
     refine: bool = True  #: second pass: slice across the first midline itself, not the principal axis
     refine_stride: int = 2  #: every n-th silhouette pixel in the second pass
-    end_frac: float = 0.2  #: the tail's tip is searched beyond this fraction of the length from the far end
+    end_frac: float = 0.12  #: the tail's tip is searched beyond this fraction of the length from the far end
     half_res_from_px: int = 960  #: frames at least this wide are segmented at half resolution (0: never)
 
 
@@ -307,6 +307,36 @@ class Tracker:
                 found.append(cen[i].copy())
         return found, None, len(found)
 
+    def _tail_full_res(self, crop, Q, L):
+        """Silhouette pixels and outline of the tail at full resolution (the part within
+        0.3 L of the pivot of :func:`_far_end`), when the body is segmented at half
+        resolution: a fan's trailing edge is a few half-resolution pixels long."""
+        import cv2
+        seg = np.linalg.norm(np.diff(Q, axis=0), axis=1)
+        S = np.concatenate([[0.0], np.cumsum(seg)])
+        a = S[-1] * (1 - self.c.end_frac)
+        piv = np.array([np.interp(a, S, Q[:, 0]), np.interp(a, S, Q[:, 1])])
+        r = 0.3 * L + 4
+        x0, y0 = max(int(piv[0] - r), 0), max(int(piv[1] - r), 0)
+        x1, y1 = min(int(piv[0] + r) + 1, crop.shape[1]), min(int(piv[1] + r) + 1, crop.shape[0])
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            return None, None
+        m = cv2.morphologyEx(blueness_mask(crop[y0:y1, x0:x1], self.thr), cv2.MORPH_OPEN, self.kernel)
+        n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        if n <= 1:
+            return None, None
+        # the component nearest the centre line's far end
+        end = np.round(Q[-1] - [x0, y0]).astype(int)
+        ys, xs = np.nonzero(lab)
+        j = int(np.argmin((xs - end[0]) ** 2 + (ys - end[1]) ** 2))
+        sub = (lab == lab[ys[j], xs[j]]).astype(np.uint8)
+        ys, xs = np.nonzero(sub)
+        cnts, _ = cv2.findContours(sub, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not cnts:
+            return None, None
+        out = max(cnts, key=len)[:, 0].astype(np.float64) + [x0, y0]
+        return np.stack([xs + x0, ys + y0], 1).astype(np.float64), out
+
     def _detect(self, bgr, roi) -> FrameTrack | None:
         import cv2
         u0, v0, u1, v1 = roi
@@ -405,8 +435,11 @@ class Tracker:
         if self.c.refine and len(rough) >= 4 and ok.all():
             st_ = self.c.refine_stride
             rough = _refine(P[::st_], idx[::st_], rough, K)
-        centre = (_far_end(P, rough, self.c.end_frac, outline)
-                  if len(rough) >= 4 and outline is not None and len(outline) >= 12 else rough)
+        centre = rough
+        if len(rough) >= 4 and outline is not None and len(outline) >= 12:
+            tp, to = (P, outline) if f == 1 else self._tail_full_res(crop, rough, L)
+            if tp is not None:
+                centre = _far_end(tp, rough, self.c.end_frac, to)
         poly = [rough]
         fin_used = False
         tail = rough[-1]
@@ -416,7 +449,9 @@ class Tracker:
             else:
                 poly[-1] = np.vstack([rough[:-1], fin_m[None]])
             fin_used = True
-            centre = np.vstack(poly)
+            # the continuous centre line: the one redrawn to the tail's tip, its tip moved to
+            # the marker (the slice-centre line hooks into a bent fan's corner)
+            centre = _redraw_to(centre, fin_m) if centre is not rough else np.vstack(poly)
         mid = np.vstack(poly) + np.array([u0, v0])
         centre = centre + np.array([u0, v0])
         head = head_m + np.array([u0, v0]) if head_m is not None else np.array([np.nan, np.nan])
@@ -484,6 +519,17 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
     w = np.linspace(0, 1, 7)[1:, None]
     curve = (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w ** 2 * tip
     return np.vstack([Q[:k], pivot[None], curve])
+
+
+def _redraw_to(Q: np.ndarray, tip: np.ndarray) -> np.ndarray:
+    """A centre line from :func:`_far_end` (its last 6 points the curve from the pivot) with
+    that curve redrawn to end at ``tip``."""
+    pivot, prev = Q[-7], Q[-8] if len(Q) >= 8 else Q[0]
+    t = (pivot - prev) / (np.linalg.norm(pivot - prev) + 1e-12)
+    span = np.linalg.norm(tip - pivot)
+    ctrl = pivot + t * 0.5 * span
+    w = np.linspace(0, 1, 7)[1:, None]
+    return np.vstack([Q[:-6], (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w ** 2 * tip])
 
 
 def _longest_far_run(mask: np.ndarray, C: np.ndarray, pivot: np.ndarray, ax: np.ndarray):
