@@ -216,10 +216,11 @@ def _along(points: np.ndarray, s_m: np.ndarray, at_m: float) -> np.ndarray:
 
 
 BODY_MODES = ("auto", "continuous", "stations")
-#: ``--body auto`` picks the robot's stations when the silhouette's width in its front zone
-#: (10 - 35 % of the length) is at least this many times its width over 40 - 65 %: the
-#: BCFbot's head is three times as wide as its links; a fish tapers smoothly (about 1.3)
-STEPPED_OUTLINE_RATIO = 1.8
+#: ``--body auto`` picks the robot's stations when the silhouette's widest in its front 35 %
+#: is at least this many times its mean width over 40 - 65 % of the length: the BCFbot's head
+#: is 2.5 - 3 times as wide as its links (2.2 measured on the shipped sample); a fish tapers
+#: smoothly (1.26 - 1.44 on the tuning set of :mod:`bcfrepl.video.fishgen`)
+STEPPED_OUTLINE_RATIO = 1.75
 
 
 def _smooth_heading(heading_rad: np.ndarray, time_s: np.ndarray, freq_hz: float) -> np.ndarray:
@@ -403,7 +404,8 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
             if res is not None:
                 times.append(i / src.fps)
                 polys.append(calibration.to_cm(res.midline_px) / 100.0)
-                centres.append(calibration.to_cm(res.centre_px) / 100.0)
+                centres.append((calibration.to_cm(res.centre_px) / 100.0,
+                                None if res.centre_marker_px is None else calibration.to_cm(res.centre_marker_px) / 100.0))
                 heads.append(calibration.to_cm(res.head_px) / 100.0 if res.head_marker else np.array([np.nan, np.nan]))
                 n_head_m += res.head_marker
                 n_fin_m += res.fin_marker
@@ -441,14 +443,15 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
     # the body mode: our robot's stepped outline (a head three times as wide as the links)
     # or a smoothly tapering body
     prof = np.median(np.array(profiles), axis=0) if profiles else None
-    step_ratio = float("nan")
+    step_ratio = peak_ratio = float("nan")
     if prof is not None:
         K = len(prof)
         zone = lambda a, b: float(np.mean(prof[int(a * K):max(int(b * K), int(a * K) + 1)]))  # noqa: E731
         step_ratio = zone(0.10, 0.35) / max(zone(0.40, 0.65), 1e-9)
+        peak_ratio = float(np.max(prof[:max(int(0.35 * K), 1)])) / max(zone(0.40, 0.65), 1e-9)
     if body == "auto":
-        mode = "stations" if step_ratio >= STEPPED_OUTLINE_RATIO else "continuous"
-        mode_reason = (f"auto: the silhouette's front-zone / mid-body width ratio is {step_ratio:.2f} "
+        mode = "stations" if peak_ratio >= STEPPED_OUTLINE_RATIO else "continuous"
+        mode_reason = (f"auto: the silhouette's front-third peak / mid-body width ratio is {peak_ratio:.2f} "
                        f"({'>=' if mode == 'stations' else '<'} {STEPPED_OUTLINE_RATIO}: "
                        f"{'the robot' if mode == 'stations' else 'a tapering body'})")
     else:
@@ -461,8 +464,8 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
         polys = [polys[i] for i in keep]
         centres = [centres[i] for i in keep]
         heads = [heads[i] for i in keep]
-    if mode == "continuous":
-        polys = centres
+    if mode == "continuous":  # ending at the fin marker only when it is the clip's tail point
+        polys = [c[1] if fin_tip and c[1] is not None else c[0] for c in centres]
     lens = np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for p in polys])
     measured_len_cm = float(np.median(lens) * 100)
     null_reasons: dict = {}
@@ -547,8 +550,11 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
     d = nose - rear
     heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
     ml = kin.Midline(np.array(times), st_pts, st_m, head_xy)
-    f0 = kin.tail_beat_frequency(ml)
-    heading = _smooth_heading(heading, ml.time_s, f0)
+    if mode == "continuous":
+        # speed along the path: the head's yaw oscillation taken off the heading (a swimmer's
+        # speed is its progress along its path). The stations mode keeps the instantaneous
+        # heading, as the simulation's ground truth defines the robot's speed.
+        heading = _smooth_heading(heading, ml.time_s, kin.tail_beat_frequency(ml))
     try:
         out = midline_metrics(ml, heading, head_length_cm)
     except ValueError as e:
@@ -574,7 +580,7 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
     out.update({
         "frames_used": len(times), "frames_read": int(n_frames), "frames_declared": src.declared_frames,
         "fps": src.fps, "width_px": src.width, "height_px": src.height,
-        "body_mode": mode, "body_mode_reason": mode_reason, "outline_step_ratio": step_ratio,
+        "body_mode": mode, "body_mode_reason": mode_reason, "outline_step_ratio": step_ratio, "outline_peak_ratio": peak_ratio,
         "body_length_cm": body_length_cm, "body_length_source": length_source,
         "measured_length_cm": measured_len_cm,
         "frames_filled": int(n_filled),

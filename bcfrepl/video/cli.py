@@ -1,8 +1,11 @@
 """``bcfrepl video analyze | compare | synth``: overhead footage on the command line (Sec. 5.1 - 5.2).
 
-analyze FILE [--scale CM_PER_PX | --calib FILE] [--overlay OUT.mp4] [--json]
+analyze FILE [--scale CM_PER_PX | --calib FILE] [--body auto|continuous|stations]
+        [--body-length-cm CM] [--head-length-cm CM] [--fin-length-cm CM]
+        [--markers auto|off|blobs|head=COLOUR,tail=COLOUR] [--overlay OUT.mp4] [--json]
     track a clip and print tail-beat frequency, speed, heading, fin-track and body
-    wavelengths and amplitude, each with its spread over the cycles.
+    wavelengths and amplitude, each with its spread over the cycles, and the body mode,
+    geometry and markers used; a quantity that cannot be measured is null with a reason.
 compare A B C ...
     analyse several clips and print the fin-track wavelength ratios between consecutive
     ones (lambda1/lambda2, lambda2/lambda3, ...), beside the paper's 0.5 / 0.6 (simulation,
@@ -48,7 +51,8 @@ def _analyze(path, args) -> dict:
         if "track_wavelength_cm" not in doc:
             raise UsageError(f"{p}: not a result of 'bcfrepl video analyze --json' (no track_wavelength_cm)")
         return doc
-    res = analyze_video(path, _calibration(args), head_length_cm=args.head_length_cm, markers=args.markers,
+    res = analyze_video(path, _calibration(args), body=args.body, body_length_cm=args.body_length_cm,
+                        head_length_cm=args.head_length_cm, fin_length_cm=args.fin_length_cm, markers=args.markers,
                         overlay=getattr(args, "overlay", None), fps=args.fps, progress=None)
     return public(res)
 
@@ -62,11 +66,16 @@ def cmd_analyze(args) -> int:
     rows = [("tail-beat frequency", "tail_beat_hz", "Hz"), ("speed", "speed_cm_s", "cm/s"),
             ("heading", "heading_deg", "deg"), ("fin-track wavelength", "track_wavelength_cm", "cm"),
             ("body wavelength", "body_wavelength_cm", "cm"), ("tail-beat amplitude", "amplitude_cm", "cm")]
+    why = out.get("null_reasons") or {}
     for label, k, unit in rows:
         v, sd = out.get(k), out.get(k + "_std") if k != "heading_deg" else None
         vs = "n/a" if v is None else f"{v:.3f}"
         sds = "" if sd is None else f" +- {sd:.3f}"
-        print(f"{label:22s} {vs}{sds} {unit}")
+        print(f"{label:22s} {vs}{sds} {unit}" + (f"   ({why[k]})" if k in why else ""))
+    print(f"{'body':22s} {out['body_mode']} ({out['body_mode_reason']}); length {out['body_length_cm']:.1f} cm "
+          f"({out['body_length_source']}), head {out['head_length_cm']:.1f} cm ({out['head_length_source']})")
+    print(f"{'markers':22s} {out['markers']}: head seen in {out['head_marker_frames']}, fin tip in "
+          f"{out['fin_marker_frames']} of {out['frames_read']} frames; cycle confidence {out['cycle_confidence']:.2f}")
     print(f"{'frames used':22s} {out['frames_used']} of {out['frames_read']} ({out['cycles']} cycles"
           f"{', on the mount' if out['on_mount'] else ''}; tail point: {out['tail_point']})")
     print(f"{'calibration':22s} {out['calibration']}")
@@ -147,8 +156,20 @@ def register(sub) -> None:
     def common(p):
         p.add_argument("--scale", type=float, default=None, help="known scale, cm per pixel (camera straight down)")
         p.add_argument("--calib", default=None, help="calibration JSON: cm_per_px | image_px+pool_cm | checkerboard | aruco")
-        p.add_argument("--markers", default="auto", help="auto (use coloured head/fin markers when seen) | off")
-        p.add_argument("--head-length-cm", type=float, default=None, help="head length (default: the robot's, 12 cm)")
+        p.add_argument("--markers", default="auto",
+                       help="auto (red head, green fin tip, when seen) | off | blobs (bright or dark blobs of any "
+                            "hue) | head=COLOUR,tail=COLOUR (red, orange, yellow, green, cyan, blue, magenta, white, "
+                            "black, none, or hsv:H0-H1/S0-S1/V0-V1)")
+        p.add_argument("--body", default="auto",
+                       help="continuous: the silhouette's centre line, nothing assumed of the body; stations: our "
+                            "robot's nose, joints and fin tip; auto (default): stations when the outline has the "
+                            "robot's stepped head")
+        p.add_argument("--body-length-cm", type=float, default=None,
+                       help="nose to fin tip (default: measured from the silhouette, or the robot's in stations mode)")
+        p.add_argument("--head-length-cm", type=float, default=None,
+                       help="head length (default: the robot's 12 cm; continuous: the robot's share of the length)")
+        p.add_argument("--fin-length-cm", type=float, default=None,
+                       help="stations mode without a fin marker: the fin beyond the silhouette (default: the robot's 7 cm)")
         p.add_argument("--fps", type=float, default=None, help="override the file's frame rate")
         p.add_argument("--json", action="store_true", help="print one JSON object")
 

@@ -68,7 +68,8 @@ class FrameTrack:
     width_profile: np.ndarray = None  #: (n_slices,) silhouette pixels per slice, nose -> tail, / the max
     blobs: int = 0  #: marker candidates found in this frame
     centre_px: np.ndarray = None  #: (K', 2) the centre line with the far end found as the tail's tip
-    #: (:func:`_far_end`), or ending at the fin marker; what ``analyze --body continuous`` uses
+    #: (:func:`_far_end`); what ``analyze --body continuous`` uses
+    centre_marker_px: np.ndarray = None  #: the same redrawn to end at the fin-tip marker, when seen
 
 
 #: marker colours: HSV windows in OpenCV's ranges (H 0 - 180, S and V 0 - 255)
@@ -174,19 +175,21 @@ class Tracker:
         return max(u0 - m, 0), max(v0 - m, 0), min(u1 + m, self.W), min(v1 + m, self.H)
 
     def _coarse(self, bgr):
-        """Whole frame at 1/4 resolution: bounding box of the largest non-water blob."""
+        """Whole frame at 1/4 resolution (1/2 below 1280 px wide, where a slender body would
+        vanish in the opening at 1/4): bounding box of the largest non-water blob."""
         import cv2
-        small = cv2.resize(bgr, (self.W // 4, self.H // 4), interpolation=cv2.INTER_AREA)
+        q = 4 if self.W >= 1280 else 2
+        small = cv2.resize(bgr, (self.W // q, self.H // q), interpolation=cv2.INTER_AREA)
         mask = cv2.morphologyEx(blueness_mask(small, self.thr), cv2.MORPH_OPEN, self.kernel)
         n, lab, st, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return None
         i = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-        if st[i, cv2.CC_STAT_AREA] < 12:
+        if st[i, cv2.CC_STAT_AREA] < 48 // q:
             return None
         x, y, w, h = st[i, :4]
         pad = max(w, h) // 2 + 4
-        return (max(4 * (x - pad), 0), max(4 * (y - pad), 0), min(4 * (x + w + pad), self.W), min(4 * (y + h + pad), self.H))
+        return (max(q * (x - pad), 0), max(q * (y - pad), 0), min(q * (x + w + pad), self.W), min(q * (y + h + pad), self.H))
 
     def track(self, bgr: np.ndarray) -> FrameTrack | None:
         """Detect the robot in one frame; None when it is not found."""
@@ -387,12 +390,6 @@ class Tracker:
             return None
         # which end is the head: the head marker, else the wider end kept where it was (a fin
         # marker alone does not decide it: one false green blob near the head would flip the body)
-        if blob_list:  # blobs: the one nearest an end and within a quarter of the length of it
-            pos = [((b - mean) @ e - smin) / L for b in blob_list]
-            j = int(np.argmin([min(p, 1 - p) for p in pos]))
-            if min(pos[j], 1 - pos[j]) < 0.25:
-                head_m = blob_list[j]
-                blob_list = [b for i, b in enumerate(blob_list) if i != j]
         if head_m is not None:
             head_first = (head_m - mean) @ e < 0
         else:
@@ -410,11 +407,19 @@ class Tracker:
             e = -e
             s = -s
             smin, smax = -smax, -smin
-        if blob_list:  # the fin-tip marker: a remaining blob within 12 % of the length of the tail end
-            pos = [((b - mean) @ e - smin) / L for b in blob_list]
-            j = int(np.argmax(pos))
-            if pos[j] > 0.88:
-                fin_m = blob_list[j]
+        if blob_list:
+            # blobs do not decide which end is the head (a glint or a dark fin would flip the
+            # body): the silhouette did; the head marker is the blob in the front quarter
+            # nearest the axis, the fin-tip marker one within 12 % of the tail end
+            nv = np.array([-e[1], e[0]])
+            pos = np.array([((b - mean) @ e - smin) / L for b in blob_list])
+            off = np.array([abs((b - mean) @ nv) for b in blob_list]) / L
+            front = np.nonzero((pos < 0.25) & (off < 0.1))[0]
+            if front.size:
+                head_m = blob_list[int(front[np.argmin(off[front])])]
+            back = np.nonzero((pos > 0.88) & (off < 0.2))[0]
+            if back.size:
+                fin_m = blob_list[int(back[np.argmax(pos[back])])]
         if head_m is not None and self.ref_len is not None:
             # a marker is on the body: not farther from its axis than a fifth of the length
             if abs((head_m - mean) @ np.array([-e[1], e[0]])) > 0.2 * L:
@@ -436,6 +441,7 @@ class Tracker:
             st_ = self.c.refine_stride
             rough = _refine(P[::st_], idx[::st_], rough, K)
         centre = rough
+        centre_m = None
         if len(rough) >= 4 and outline is not None and len(outline) >= 12:
             tp, to = (P, outline) if f == 1 else self._tail_full_res(crop, rough, L)
             if tp is not None:
@@ -451,15 +457,16 @@ class Tracker:
             fin_used = True
             # the continuous centre line: the one redrawn to the tail's tip, its tip moved to
             # the marker (the slice-centre line hooks into a bent fan's corner)
-            centre = _redraw_to(centre, fin_m) if centre is not rough else np.vstack(poly)
+            centre_m = _redraw_to(centre, fin_m) if centre is not rough else np.vstack(poly)
         mid = np.vstack(poly) + np.array([u0, v0])
         centre = centre + np.array([u0, v0])
+        centre_m = centre_m + np.array([u0, v0]) if centre_m is not None else None
         head = head_m + np.array([u0, v0]) if head_m is not None else np.array([np.nan, np.nan])
         bx = (u0 + x, v0 + y, u0 + x + w, v0 + y + h)
         if fin_used:
             fu, fv = mid[-1]
             bx = (min(bx[0], int(fu)), min(bx[1], int(fv)), max(bx[2], int(fu) + 1), max(bx[3], int(fv) + 1))
-        return FrameTrack(mid, head, head_m is not None, fin_used, area, bx, profile, n_blobs, centre)
+        return FrameTrack(mid, head, head_m is not None, fin_used, area, bx, profile, n_blobs, centre, centre_m)
 
 
 def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.ndarray:
