@@ -31,6 +31,7 @@ fish's, ``analyze --body auto``).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,6 +85,11 @@ NAMED_HSV = {
     "white": (((0, 0, 200), (180, 45, 255)),),
     "black": (((0, 0, 0), (180, 255, 45)),),
 }
+
+
+#: ``--markers blobs``: a marker's colour differs from the body's median by more than this
+#: (CIE Lab, OpenCV's 8-bit scale; a just noticeable difference is about 2)
+BLOB_LAB_DISTANCE = 40.0
 
 
 def parse_markers(spec: str) -> dict:
@@ -283,32 +289,33 @@ class Tracker:
         return np.array([x + mom["m10"] / mom["m00"], y + mom["m01"] / mom["m00"]])
 
     def _blob_markers(self, crop):
-        """Bright or dark compact blobs of any hue on the body: pixels whose value differs from
-        the body's median by more than ``blob_contrast`` (the body = the crop's non-water
-        pixels). Which blob is the head's and which the fin tip's is decided in ``_detect``,
-        from where they lie along the midline. Returns (blob centroids, None, count)."""
+        """Compact blobs of any hue or brightness on the body: non-water pixels whose colour
+        is far from the body's median colour (CIE Lab distance > ``BLOB_LAB_DISTANCE``),
+        gathered into blobs of at least 12 px, filling at least 40 % of their box, at most
+        3:1 (a stripe or the body's rim is not a marker). Which blob is the head's and which
+        the fin tip's is decided in ``_detect``, from where they lie along the body.
+        Returns (blob centroids, None, count)."""
         import cv2
         mask = blueness_mask(crop, self.thr)
-        hsv = cv2.cvtColor(crop, cv2.COLOR_BGR2HSV)
-        val = hsv[..., 2]
-        body = val[mask > 0]
-        if body.size < 20:
+        lab = cv2.cvtColor(crop, cv2.COLOR_BGR2LAB).astype(np.float32)
+        body = lab[mask > 0]
+        if len(body) < 20:
             return [], None, 0
-        med = float(np.median(body))
-        near = cv2.dilate(mask, np.ones((9, 9), np.uint8))
+        med = np.median(body, axis=0)
+        dist = np.linalg.norm(lab - med, axis=2)
+        inner = cv2.erode(mask, self.kernel)  # the body's rim mixes with the water: not a marker
+        far = (dist > BLOB_LAB_DISTANCE) & (inner > 0)
+        n, labels, st, cen = cv2.connectedComponentsWithStats(far.astype(np.uint8), connectivity=8)
         found = []
-        for m in (((val.astype(np.int16) > med + 70) & (near > 0)),
-                  ((val.astype(np.int16) < med - 70) & (near > 0))):
-            m = m.astype(np.uint8) * 255
-            n, lab, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
-            for i in range(1, n):
-                a = st[i, cv2.CC_STAT_AREA]
-                if a < 12 or a < 0.4 * st[i, 2] * st[i, 3] or max(st[i, 2], st[i, 3]) > 3 * min(st[i, 2], st[i, 3]):
-                    continue
-                if self.ref_area is not None and a > 0.1 * self.ref_area:
-                    continue
-                found.append(cen[i].copy())
-        return found, None, len(found)
+        for i in range(1, n):
+            a, w, h = st[i, cv2.CC_STAT_AREA], st[i, 2], st[i, 3]
+            if a < 12 or a < 0.4 * w * h or max(w, h) > 3 * min(w, h):
+                continue
+            if self.ref_area is not None and a > 0.1 * self.ref_area:
+                continue
+            found.append((float(dist[labels == i].mean()) * math.sqrt(a), cen[i].copy()))
+        found.sort(key=lambda t: -t[0])  # most distinct first
+        return [c for _, c in found], None, len(found)
 
     def _tail_full_res(self, crop, Q, L):
         """Silhouette pixels and outline of the tail at full resolution (the part within
@@ -390,6 +397,11 @@ class Tracker:
             return None
         # which end is the head: the head marker, else the wider end kept where it was (a fin
         # marker alone does not decide it: one false green blob near the head would flip the body)
+        if head_m is not None and self.prev is not None:
+            # the head marker cannot jump to where the tail was (a blob of its colour on the fin)
+            pn, pt = self.prev.midline_px[0] - [u0, v0], self.prev.midline_px[-1] - [u0, v0]
+            if np.linalg.norm(head_m - pt) < np.linalg.norm(head_m - pn):
+                head_m = None
         if head_m is not None:
             head_first = (head_m - mean) @ e < 0
         else:
@@ -410,16 +422,16 @@ class Tracker:
         if blob_list:
             # blobs do not decide which end is the head (a glint or a dark fin would flip the
             # body): the silhouette did; the head marker is the blob in the front quarter
-            # nearest the axis, the fin-tip marker one within 12 % of the tail end
+            # most distinct, the fin-tip marker one within 7 % of the tail end
             nv = np.array([-e[1], e[0]])
             pos = np.array([((b - mean) @ e - smin) / L for b in blob_list])
             off = np.array([abs((b - mean) @ nv) for b in blob_list]) / L
             front = np.nonzero((pos < 0.25) & (off < 0.1))[0]
-            if front.size:
-                head_m = blob_list[int(front[np.argmin(off[front])])]
-            back = np.nonzero((pos > 0.88) & (off < 0.2))[0]
+            if front.size:  # the most distinct (the list is sorted so)
+                head_m = blob_list[int(front[0])]
+            back = np.nonzero((pos > 0.93) & (off < 0.15))[0]
             if back.size:
-                fin_m = blob_list[int(back[np.argmax(pos[back])])]
+                fin_m = blob_list[int(back[0])]
         if head_m is not None and self.ref_len is not None:
             # a marker is on the body: not farther from its axis than a fifth of the length
             if abs((head_m - mean) @ np.array([-e[1], e[0]])) > 0.2 * L:
@@ -507,7 +519,7 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-12
     ahead_c = (C - pivot) @ ax > 0
     pts = None
-    for cone_deg in (50.0, 30.0, 30.0):  # then around the run's own mean normal: the edge's direction
+    for cone_deg in (70.0, 35.0, 35.0, 35.0):  # then around the run's own mean normal: the edge's direction
         back = ahead_c & (nrm @ ax > np.cos(np.radians(cone_deg)))
         run = _longest_far_run(back, C, pivot, ax)
         if run is None:
