@@ -1,5 +1,6 @@
-"""Throughput benchmark of the video analysis (``make bench`` calls :func:`bench`; issue 5:
-at least 4 x real time on 1280x720, 30 fps footage on one core)."""
+"""Throughput benchmark of the video analysis (``make bench`` calls :func:`bench`; issues 5 and
+14: at least 4 x real time on 1280x720, 30 fps footage on one core, side by side with the code
+before issue 14), and the older MuJoCo-only accuracy table (Sec. 5.2, Fig. 6)."""
 from __future__ import annotations
 
 import os
@@ -7,24 +8,60 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import UsageError
 from .analyze import analyze_video
+
+
+#: the video analysis before issue 14 (the branch point of this work): ``bench`` times it
+#: side by side with the current code, loaded from git into ``bcfrepl._video_ref``
+REFERENCE_COMMIT = "792c23de6c2e1766049e9cdfc85b1aa38f6733c0"
+
+
+def reference_analyze(commit: str = REFERENCE_COMMIT):
+    """``analyze_video`` of the video package at ``commit`` (read with ``git show`` from the
+    repository this package lives in), importable beside the current one; None without git."""
+    import importlib
+    import importlib.util
+    import subprocess
+    import sys
+    import tempfile
+
+    name = "bcfrepl._video_ref"
+    if name + ".analyze" in sys.modules:
+        return sys.modules[name + ".analyze"].analyze_video
+    root = Path(__file__).resolve().parents[2]
+    d = Path(tempfile.mkdtemp(prefix="video_ref_"))
+    try:
+        for mod in ("analyze", "track", "calib", "io"):
+            src = subprocess.run(["git", "-C", str(root), "show", f"{commit}:bcfrepl/video/{mod}.py"],
+                                 capture_output=True, check=True).stdout
+            (d / f"{mod}.py").write_bytes(src)
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    (d / "__init__.py").write_text('"""The video analysis at an earlier commit (bcfrepl.video.bench)."""\n')
+    spec = importlib.util.spec_from_file_location(name, d / "__init__.py", submodule_search_locations=[str(d)])
+    pkg = importlib.util.module_from_spec(spec)
+    sys.modules[name] = pkg
+    spec.loader.exec_module(pkg)
+    return importlib.import_module(name + ".analyze").analyze_video
 
 
 def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
     """Throughput of :func:`analyze_video` on 1280x720, 30 fps footage, one thread (OpenCV
-    single-threaded, the process pinned to one core for the duration). Uses the sample clip
-    in ``data/video`` (or renders one). Reports the median over ``repeats`` of the real-time
-    factor (clip length / wall time), and the decode-only factor measured side by side."""
+    single-threaded, the process pinned to one core for the duration), side by side with the
+    code before issue 14 (:data:`REFERENCE_COMMIT`), interleaved in every repeat: on the
+    shipped robot sample (``data/video``; the new code picks the robot's stations there) and
+    on a clip of the independent generator (``fishgen``, a 45 cm swimmer; the new code's
+    continuous centre line). Medians over ``repeats`` of the real-time factor (clip length /
+    wall time), and the decode-only factor of the sample."""
     import tempfile
     import time
 
     import cv2
 
     from .. import paths
+    from .fishgen import Scene, Swimmer, render
     cv2.setNumThreads(1)
-    affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-    if affinity:  # one core, restored afterwards
-        os.sched_setaffinity(0, {min(affinity)})
     if clip is None:
         clip = paths.DATA / "video" / "sample_swim.mp4"
         if not Path(clip).is_file():
@@ -32,28 +69,60 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
             from .synth import SynthConfig, synthesize
             clip = Path(tempfile.mkdtemp()) / "bench.mp4"
             synthesize(Gait.make(1.0), "default", SynthConfig(duration_s=seconds), out=clip, progress=False)
-    full, dec = [], []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        r = analyze_video(clip, progress=False)
-        full.append(time.perf_counter() - t)
-        cap = cv2.VideoCapture(str(clip))
-        t = time.perf_counter()
-        while cap.read()[0]:
-            pass
-        dec.append(time.perf_counter() - t)
-        cap.release()
-    if affinity:
-        os.sched_setaffinity(0, affinity)
-    dur = r["frames_read"] / r["fps"]
-    out = {"clip": str(clip), "size": f"{r['width_px']}x{r['height_px']}", "fps": r["fps"], "clip_s": dur,
-           "analyze_x_realtime_median": float(dur / np.median(full)),
-           "decode_only_x_realtime_median": float(dur / np.median(dec)),
-           "analyze_ms_per_frame_median": float(np.median(full) / r["frames_read"] * 1000),
-           "target_x_realtime": 4.0}
-    print("video analyze: {analyze_x_realtime_median:.1f} x real time on {size} @ {fps:g} fps "
-          "({analyze_ms_per_frame_median:.1f} ms/frame; decoding alone {decode_only_x_realtime_median:.1f} x; "
-          "target 4 x)".format(**out))
+    fish = Path(tempfile.mkdtemp()) / "fish.mp4"
+    render(Swimmer(body_length_cm=45, wavelength_cm=30, speed_cm_s=20, freq_hz=1.0, heading_deg=20, tail_amp_cm=3.5),
+           Scene(width_px=1280, height_px=720, duration_s=seconds, seed=0), fish)
+    old = reference_analyze()
+    codes = {"new": analyze_video} | ({"old": old} if old is not None else {})
+    clips = {"robot sample": Path(clip), "fishgen": fish}
+    affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    if affinity:  # one core, restored afterwards
+        os.sched_setaffinity(0, {min(affinity)})
+    times = {(c, k): [] for c in codes for k in clips}
+    frames = {}
+    dec = []
+    try:
+        for fn in codes.values():  # warm-up (imports, caches), not timed
+            fn(clip, progress=False, max_frames=10)
+        for _ in range(repeats):
+            for k, f in clips.items():
+                for c, fn in codes.items():
+                    t = time.perf_counter()
+                    try:
+                        r = fn(f, progress=False)
+                    except UsageError:  # the old code stops on some footage after reading it all
+                        r = None
+                    times[(c, k)].append(time.perf_counter() - t)
+                    if r is not None and c == "new":
+                        frames[k] = (r["frames_read"], r["fps"])
+            cap = cv2.VideoCapture(str(clip))
+            t = time.perf_counter()
+            while cap.read()[0]:
+                pass
+            dec.append(time.perf_counter() - t)
+            cap.release()
+    finally:
+        if affinity:
+            os.sched_setaffinity(0, affinity)
+    out = {"size": "1280x720", "fps": 30.0, "target_x_realtime": 4.0, "reference_commit": REFERENCE_COMMIT[:10]}
+    for (c, k), ts in times.items():
+        n, fps = frames[k]
+        out[f"{c} {k} x_realtime_median"] = float(n / fps / np.median(ts))
+    if "old" in codes:
+        for k in clips:
+            out[f"new/old {k} median ratio"] = float(np.median([o / n for o, n in zip(times[("old", k)],
+                                                                                       times[("new", k)])]))
+    n, fps = frames["robot sample"]
+    out["decode_only_x_realtime_median"] = float(n / fps / np.median(dec))
+    out["analyze_x_realtime_median"] = out["new robot sample x_realtime_median"]
+    for k in clips:
+        line = f"video analyze, {k}: new {out[f'new {k} x_realtime_median']:.1f} x real time"
+        if "old" in codes:
+            line += (f", old ({REFERENCE_COMMIT[:7]}) {out[f'old {k} x_realtime_median']:.1f} x, new/old speed "
+                     f"{out[f'new/old {k} median ratio']:.2f}")
+        print(line + " (1280x720 @ 30 fps, one core; target 4 x)")
+    print(f"decoding alone {out['decode_only_x_realtime_median']:.1f} x")
+    fish.unlink(missing_ok=True)
     return out
 
 
