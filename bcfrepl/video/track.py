@@ -165,6 +165,7 @@ class Tracker:
         self.ref_area = None  # silhouette area of the first good detections
         self.ref_len = None  # body length in pixels (nose to tail end)
         self.prev: FrameTrack | None = None
+        self.head_offset = None  # running distance of the head marker behind the nose, px
         self.use_markers = config.markers != "off"
         self.head_w = config.head_windows if config.head_windows is not None else NAMED_HSV["red"]
         self.tail_w = config.tail_windows if config.tail_windows is not None else NAMED_HSV["green"]
@@ -375,16 +376,29 @@ class Tracker:
         outline = max(cnts, key=len)[:, 0].astype(np.float64) + np.array([x, y]) if cnts else None
         if f != 1 and outline is not None:
             outline = outline / f + (1 / f - 1) / 2
+        xs_, ys_ = x, y  # the body's box at the segmentation's resolution
         if f != 1:  # centres of the half-resolution pixels in full-resolution pixels
             P = P / f + (1 / f - 1) / 2
             x, y, w, h = int(x / f), int(y / f), int(np.ceil(w / f)), int(np.ceil(h / f))
+        body_near = cv2.dilate(sub_mask.astype(np.uint8), np.ones((5, 5), np.uint8))
+
+        def on_body(pt):
+            # a marker is part of the body's silhouette (a glint on the water nearby is not)
+            if pt is None:
+                return None
+            i, j = int(round(pt[1] * f)) - ys_, int(round(pt[0] * f)) - xs_
+            inside = 0 <= i < body_near.shape[0] and 0 <= j < body_near.shape[1] and body_near[i, j] > 0
+            return pt if inside else None
+
         head_m = fin_m = None
         n_blobs = 0
         blob_list = None
         if self.use_markers:
             head_m, fin_m, n_blobs = self._markers(crop, (u0, v0))
             if self.c.blobs:
-                blob_list, head_m = head_m, None
+                blob_list, head_m = [b for b in head_m if on_body(b) is not None], None
+            else:
+                head_m, fin_m = on_body(head_m), on_body(fin_m)
         # principal axis
         mean = P.mean(axis=0)
         C = np.cov((P - mean).T)
@@ -436,6 +450,14 @@ class Tracker:
             # a marker is on the body: not farther from its axis than a fifth of the length
             if abs((head_m - mean) @ np.array([-e[1], e[0]])) > 0.2 * L:
                 head_m = None
+        if head_m is not None:
+            # and it rides with the body: its distance behind the nose stays what it was (a
+            # glint the body swims past does not)
+            d_nose = float((head_m - mean) @ e - smin)
+            if self.head_offset is not None and abs(d_nose - self.head_offset) > 0.06 * L:
+                head_m = None
+            else:
+                self.head_offset = d_nose if self.head_offset is None else 0.9 * self.head_offset + 0.1 * d_nose
         nvec = np.array([-e[1], e[0]])
         lat = (P - mean) @ nvec
         K = self.c.n_slices
