@@ -14,6 +14,10 @@ compare A B C ...
 synth --gait LAGS --out clip.mp4
     render a clip of the simulated robot with a pool's nuisances and its ground truth
     (clip.json, also a calibration file for the clip).
+accuracy [--clips 40] [--size 1280x720] [--no-mujoco] [--no-write]
+    the accuracy table of the analysis on both generators of footage with known truth (the
+    independent OpenCV generator's held-out set and our MuJoCo renders), written to
+    data/video/accuracy.json and the docs' generated block (issue 14).
 """
 from __future__ import annotations
 
@@ -148,8 +152,29 @@ def cmd_synth(args) -> int:
     return 0
 
 
+def cmd_accuracy(args) -> int:
+    from .accuracy import failures, run
+    _one_thread()
+    try:
+        w, h = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--size: expected WIDTHxHEIGHT, e.g. 1280x720, got {args.size!r}") from None
+    if args.clips < 2:
+        raise UsageError(f"--clips: at least 2, got {args.clips}")
+    cmd = "bcfrepl video accuracy" + (f" --clips {args.clips}" if args.clips != 40 else "") + (
+        f" --size {args.size}" if args.size != "1280x720" else "") + (" --no-mujoco" if args.no_mujoco else "")
+    doc = run(n_fishgen=args.clips, seed=args.seed, size=(w, h), mujoco=not args.no_mujoco, write=not args.no_write,
+              command=cmd)
+    from .accuracy import summary_markdown
+    print(summary_markdown(doc["results"]))
+    for gen, res in doc["results"].items():
+        bad = failures(res["rows"], res["ratios"])
+        print(f"\n{gen}: {len(bad)} target(s) missed" + ("".join(f"\n  {b}" for b in bad)))
+    return 0
+
+
 def register(sub) -> None:
-    v = sub.add_parser("video", help="overhead footage: analyze, compare, synth (Sec. 5.1 - 5.2)",
+    v = sub.add_parser("video", help="overhead footage: analyze, compare, synth, accuracy (Sec. 5.1 - 5.2)",
                        description=__doc__.splitlines()[0])
     vs = v.add_subparsers(dest="video_cmd", required=True)
 
@@ -200,3 +225,11 @@ def register(sub) -> None:
     s.add_argument("--clean", action="store_true", help="no nuisances (straight-down camera, no ripples, noise...)")
     s.add_argument("--seed", type=int, default=0, help="seed of the nuisances (default 0)")
     s.set_defaults(func=cmd_synth)
+
+    q = vs.add_parser("accuracy", help="accuracy on both generators of footage with known truth (docs table)")
+    q.add_argument("--clips", type=int, default=40, help="clips of the independent generator (default 40)")
+    q.add_argument("--seed", type=int, default=None, help="its clip set's seed (default: the held-out TEST_SEED)")
+    q.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT (default 1280x720)")
+    q.add_argument("--no-mujoco", action="store_true", help="the independent generator only")
+    q.add_argument("--no-write", action="store_true", help="print only; leave data/video/accuracy.json and the docs")
+    q.set_defaults(func=cmd_accuracy)

@@ -355,6 +355,8 @@ class ClipSet:
         return sw, replace(sc, **self.scene)
 
 
-#: the seed sets: TUNE is what the analysis was tuned on; TEST is the held-out set the tests check
+#: the seed sets: TUNE is what the analysis was tuned on; TEST is the held-out set the tests
+#: and the docs' table check. Seed 2 was the first held-out set; its one run found markers
+#: taken from glints (fixed), so it is spent and seed 3 took its place.
 TUNE_SEED = 1
-TEST_SEED = 2
+TEST_SEED = 3
