@@ -4,7 +4,7 @@ The independent generator (``bcfrepl.video.fishgen``: OpenCV-drawn swimmers, tru
 equations) is checked first: that it shares no code with the analysis or the MuJoCo
 renderer, that its truth follows from its equations, that it is seeded. Then the held-out
 set of 40 of its clips (``ClipSet(TEST_SEED, 40)``; the analysis was tuned on seed 1; seed 2
-was spent on a first held-out run, see fishgen.TEST_SEED) is
+and 3 were spent on earlier held-out runs, see fishgen.TEST_SEED) is
 analysed with the defaults and held to the issue's targets: tail-beat frequency and speed
 within 3 %, fin-track wavelength within 5 %, body wavelength and amplitude within 10 %,
 fin-track ratios between clips within 5 %, no nulls. Low resolution (800x450) and 3 - 4.7

@@ -464,8 +464,23 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
         polys = [polys[i] for i in keep]
         centres = [centres[i] for i in keep]
         heads = [heads[i] for i in keep]
+    head_end = ("the head marker" if n_head_m >= 0.5 * len(times) else
+                "the wider front zone of the outline, kept from frame to frame")
     if mode == "continuous":  # ending at the fin marker only when it is the clip's tail point
         polys = [c[1] if fin_tip and c[1] is not None else c[0] for c in centres]
+        if n_head_m < 0.5 * len(times) and not fin_tip:
+            # without a head marker the widths chose the head; a swimmer leads with its head:
+            # when the body travels more than half its length tail first, the widths chose wrong
+            # (a wide fan-shaped fin), and every frame's centre line is turned round
+            ax = np.mean([p[0] - p[-1] for p in polys], axis=0)
+            mid = np.array([p[len(p) // 2] for p in polys])
+            travel = mid[-1] - mid[0]
+            L_med = float(np.median([np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)) for p in polys]))
+            if travel @ ax < 0 and np.linalg.norm(travel) > 0.5 * L_med:
+                polys = [p[::-1] for p in polys]
+                heads = [np.array([np.nan, np.nan]) for _ in heads]
+                head_end = ("the leading end: the outline's widths put the head at the end that trailed over "
+                            f"{100 * np.linalg.norm(travel):.0f} cm of travel, so the ends were swapped")
     lens = np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for p in polys])
     measured_len_cm = float(np.median(lens) * 100)
     null_reasons: dict = {}
@@ -590,6 +605,7 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
         "fin_length_cm": fin_length_cm if mode == "stations" else None,
         "fin_length_source": ("given" if fin_given else "the parameter set's fin") if mode == "stations" else
         "not used (the silhouette's far end is the fin tip)",
+        "head_end": head_end if mode == "continuous" else "the head marker or the wider end (stations)",
         "markers": mk["description"],
         "head_marker_frames": int(n_head_m), "fin_marker_frames": int(n_fin_m),
         "markers_per_frame": per_frame,

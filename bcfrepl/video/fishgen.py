@@ -356,7 +356,8 @@ class ClipSet:
 
 
 #: the seed sets: TUNE is what the analysis was tuned on; TEST is the held-out set the tests
-#: and the docs' table check. Seed 2 was the first held-out set; its one run found markers
-#: taken from glints (fixed), so it is spent and seed 3 took its place.
+#: and the docs' table check. Seeds 2 and 3 were earlier held-out sets, each run once: seed 2
+#: found markers taken from glints, seed 3 a head/tail swap and bent fins' tips (both then
+#: worked on with the tuning set), so both are spent and seed 4 took their place.
 TUNE_SEED = 1
-TEST_SEED = 3
+TEST_SEED = 4

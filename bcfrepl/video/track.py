@@ -555,11 +555,27 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
     tip = np.array([np.interp(d[-1] / 2, d, pts[:, 0]), np.interp(d[-1] / 2, d, pts[:, 1])])
     # the outline runs along the silhouette's outer pixel centres: half a pixel short of its edge
     tip = tip + ax * 0.5
+    if EDGE_CENTRE:
+        # across the edge's own normal, the tail's far part spans from one corner to the other:
+        # the tip is midway across, at the far end (the run's middle leans to the outer corner
+        # when a side of a bent fan faces backward too)
+        nx = np.array([-ax[1], ax[0]])
+        R2 = P - pivot
+        pa, qa = R2 @ ax, R2 @ nx
+        far = pa > pa.max() - max(0.5 * d[-1], 2.0)
+        if far.sum() >= 3:
+            qc = 0.5 * (qa[far].min() + qa[far].max())
+            band = far & (np.abs(qa - qc) <= 1.0)
+            if band.any():
+                tip = pivot + ax * (pa[band].max() + 0.5) + nx * qc
     span = np.linalg.norm(tip - pivot)
     ctrl = pivot + t * 0.5 * span
     w = np.linspace(0, 1, 7)[1:, None]
     curve = (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w ** 2 * tip
     return np.vstack([Q[:k], pivot[None], curve])
+
+
+EDGE_CENTRE = True
 
 
 def _redraw_to(Q: np.ndarray, tip: np.ndarray) -> np.ndarray:
