@@ -1,16 +1,26 @@
 """Overhead footage -> Midline -> tail beat, speed, heading, wavelengths, amplitude (Sec. 5.1 - 5.2, Fig. 6).
 
 :func:`analyze_video` reads a clip frame by frame (OpenCV; any container OpenCV's FFmpeg
-reads, any size and frame rate), tracks the robot (:mod:`bcfrepl.video.track`), maps the
-tracked midline to the pool frame (:mod:`bcfrepl.video.calib`) and builds one
+reads, any size and frame rate), tracks the swimmer (:mod:`bcfrepl.video.track`), maps the
+tracked centre line to the pool frame (:mod:`bcfrepl.video.calib`) and builds one
 :class:`bcfrepl.analysis.kinematics.Midline` (pool frame, metres: the kinematics module's
-unit) at the robot's own stations, nose, joints and fin tip, the points the simulation's
-ground truth uses (the body wavelength, a line fitted to phase against arclength, depends
-on where the body is sampled). :func:`midline_metrics` turns that Midline into numbers with the *same* functions
+unit) in one of two body modes (issue 14):
+
+* ``continuous``: the silhouette's centre line from the nose to the tail's tip found on the
+  outline (fin included), resampled at equal arclength, its length measured or given; the
+  points' paths cleaned in time (outlying frames interpolated, a low-pass at four tail-beat
+  frequencies); nothing is assumed of the body;
+* ``stations``: our robot's own stations, nose, joints and fin tip, the points the
+  simulation's ground truth uses (the body wavelength, a line fitted to phase against
+  arclength, depends on where the body is sampled);
+
+``auto`` picks ``stations`` when the outline has the robot's stepped head.
+:func:`midline_metrics` turns that Midline into numbers with the *same* functions
 the simulation uses (``track_wavelength``, ``body_wavelength``, ``tail_beat_frequency``,
 ``tail_beat_amplitude_cm``, ``forward_speed_cm_s``), so footage and simulation compare
 number for number; the spread of each quantity is its standard deviation over the tail-beat
-cycles of the clip.
+cycles of the clip. :func:`cycle_quality` says how periodic the fin tip's motion is; below a
+confidence, or with no whole cycle in view, a quantity is null with its reason.
 
 On the thrust mount (Fig. 6a) the head does not travel: the result says ``on_mount`` and
 the fin-track wavelength, a property of swimming, is null; body wavelength, amplitude and
@@ -229,7 +239,7 @@ def _smooth_heading(heading_rad: np.ndarray, time_s: np.ndarray, freq_hz: float)
     if not (np.isfinite(freq_hz) and freq_hz > 0) or len(time_s) < 4:
         return heading_rad
     dt = float(np.median(np.diff(time_s)))
-    n = max(1, int(round(1.0 / (freq_hz * dt))))
+    n = min(max(1, int(round(1.0 / (freq_hz * dt)))), len(heading_rad))  # 'same' keeps the length
     z = np.exp(1j * heading_rad)
     k = np.ones(n) / n
     num = np.convolve(z, k, mode="same")
@@ -278,9 +288,11 @@ def _mean_dir(pts: np.ndarray) -> np.ndarray:
 
 
 def cycle_quality(m: kin.Midline, freq_hz: float) -> dict:
-    """How periodic the fin tip's lateral motion is: the share of its variance a sinusoid at
-    ``freq_hz`` (plus a linear drift) explains, the cycle-to-cycle spread of the period, and
-    a confidence in [0, 1] from both (1: a clean sinusoid with equal periods)."""
+    """How periodic the fin tip's lateral motion (relative to the head) is: the share of its
+    variance a sinusoid at ``freq_hz`` (plus a linear drift) explains, the cycle-to-cycle
+    spread of the period (between upward crossings after a zero-phase low-pass at twice that
+    frequency), and a confidence in [0, 1] from both: r2 x (1 - spread / 0.25), clipped
+    (1: a clean sinusoid with equal periods)."""
     e, n = kin.path_frame(m)
     y = (m.fin_tip_xy_m - m.head_xy_m) @ n
     t = m.time_s
@@ -293,7 +305,15 @@ def cycle_quality(m: kin.Midline, freq_hz: float) -> dict:
     drift = y - X[:, :2] @ coef[:2]
     var = float(np.var(y - (drift - res)))
     r2 = float(1 - np.var(res) / var) if var > 0 else 0.0
-    c = _cycles(m)
+    # the periods between upward crossings of the signal low-passed at twice the tail-beat
+    # frequency (zero phase): tracking noise at low resolution adds no crossing
+    ys = y - np.mean(y)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    if len(t) >= 16 and 2.0 * freq_hz < 0.45 * fs:
+        from scipy.signal import butter, filtfilt
+        b, a = butter(2, 2.0 * freq_hz / (0.5 * fs))
+        ys = filtfilt(b, a, ys, padtype="odd", padlen=min(12, len(t) - 1))
+    c = kin.upward_crossings(ys, t)
     per = np.diff(c)
     cv = float(np.std(per) / np.mean(per)) if per.size >= 2 else (0.0 if per.size == 1 else float("nan"))
     conf = float(np.clip(r2, 0, 1) * np.clip(1 - (cv if np.isfinite(cv) else 1.0) / 0.25, 0, 1))

@@ -14,8 +14,10 @@ quarter of the resolution, when the robot is lost):
   fin tip; any named colour or HSV window per marker (:func:`parse_markers`, ``--markers
   head=white,tail=yellow``), or bright / dark compact blobs of any hue on the body
   (``--markers blobs``); a marker seen in one frame and not in the next falls back to the
-  silhouette for that frame; a blob farther from the body than a fifth of its length, or
-  larger than a tenth of its area, is not a marker (glints, the body itself);
+  silhouette for that frame; a head marker off the body's silhouette, or not at the distance
+  behind the nose it kept so far, a fin-tip marker farther from the body's axis than
+  0.45 of its length, or a blob larger than a tenth of the body's area, is not a marker
+  (glints, the body itself);
 * the body's principal axis from the silhouette's pixels; the head end is the end with
   the head marker or, without markers, the end whose zone at 10 - 35 % of the length holds
   more silhouette than the zone at 65 - 90 % (the robot's head is three times as wide as its
@@ -23,7 +25,9 @@ quarter of the resolution, when the robot is lost):
   count), kept consistent from frame to frame;
 * the midline: the silhouette sliced across the axis in ``n_slices`` bins, each slice's
   centre a midline point, the nose and the tail end (fin marker, or the silhouette's far
-  end, on the line through the last two slice centres) closing it.
+  end, on the line through the last two slice centres) closing it (``midline_px``, what the
+  robot-station mode uses); and the same centre line with its last part redrawn to the
+  tail's tip found on the outline (:func:`_far_end`, ``centre_px``: the continuous mode).
 
 Output per frame, pixel coordinates (OpenCV convention): :class:`FrameTrack`, with the
 silhouette's width profile along the body (which tells our robot's stepped outline from a
@@ -397,8 +401,8 @@ class Tracker:
             head_m, fin_m, n_blobs = self._markers(crop, (u0, v0))
             if self.c.blobs:
                 blob_list, head_m = [b for b in head_m if on_body(b) is not None], None
-            else:
-                head_m, fin_m = on_body(head_m), on_body(fin_m)
+            else:  # (the fin-tip marker may float beyond the silhouette: our robot's edge-on fin)
+                head_m = on_body(head_m)
         # principal axis
         mean = P.mean(axis=0)
         C = np.cov((P - mean).T)
@@ -483,6 +487,8 @@ class Tracker:
         poly = [rough]
         fin_used = False
         tail = rough[-1]
+        if fin_m is not None and abs((fin_m - mean) @ nvec) > 0.45 * L:
+            fin_m = None  # not beside the body (a glint)
         if fin_m is not None and (fin_m - tail) @ e > -0.1 * L:
             if (fin_m - tail) @ e > 1.0:
                 poly.append(fin_m[None])
@@ -509,10 +515,12 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
     Slicing across the body hooks the centre line into one corner of a fan-shaped fin when
     the fin is bent (the corner reaches furthest along the slices). Instead: a pivot on the
     centre line ``frac`` of its length before the far end, and an axis from it to the
-    centroid of the silhouette beyond it (on a symmetric fin's centre line). The tip is the
-    middle (by arclength along the outline) of the outline's backward-facing run: the
-    outline points beyond the pivot whose outward normal is within 50 deg of the axis, the
-    longest such run. That is the centre of a fan's trailing edge, of a blunt link's end face,
+    centroid of the silhouette beyond it (on a symmetric fin's centre line). The outline's
+    backward-facing run: the outline points beyond the pivot whose outward normal is within
+    70 deg of the axis (the run reaching farthest), then within 35 deg of that run's own mean
+    normal, three times (the edge's direction, for a fin bent against the axis). Across that
+    normal the tail's far part spans from one corner to the other: the tip is midway across,
+    at the far end. That is the centre of a fan's trailing edge, of a blunt link's end face,
     or the apex of a pointed tail. From the pivot, a quadratic curve leaving along the centre
     line's direction reaches the tip (the fin may bend).
 
@@ -533,7 +541,6 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
     ax = rel[ahead].mean(axis=0)
     ax /= np.linalg.norm(ax) + 1e-12
     # outward normals of the outline (tangent over +-3 points, turned away from the inside)
-    n = len(C)
     tan = np.roll(C, -3, axis=0) - np.roll(C, 3, axis=0)
     area2 = float(np.sum(C[:, 0] * np.roll(C[:, 1], -1) - np.roll(C[:, 0], -1) * C[:, 1]))
     sgn = 1.0 if area2 > 0 else -1.0  # orientation of the loop (image axes: v down)
@@ -555,27 +562,23 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
     tip = np.array([np.interp(d[-1] / 2, d, pts[:, 0]), np.interp(d[-1] / 2, d, pts[:, 1])])
     # the outline runs along the silhouette's outer pixel centres: half a pixel short of its edge
     tip = tip + ax * 0.5
-    if EDGE_CENTRE:
-        # across the edge's own normal, the tail's far part spans from one corner to the other:
-        # the tip is midway across, at the far end (the run's middle leans to the outer corner
-        # when a side of a bent fan faces backward too)
-        nx = np.array([-ax[1], ax[0]])
-        R2 = P - pivot
-        pa, qa = R2 @ ax, R2 @ nx
-        far = pa > pa.max() - max(0.5 * d[-1], 2.0)
-        if far.sum() >= 3:
-            qc = 0.5 * (qa[far].min() + qa[far].max())
-            band = far & (np.abs(qa - qc) <= 1.0)
-            if band.any():
-                tip = pivot + ax * (pa[band].max() + 0.5) + nx * qc
+    # across the edge's own normal, the tail's far part spans from one corner to the other:
+    # the tip is midway across, at the far end (the run's middle leans to the outer corner
+    # when a side of a bent fan faces backward too)
+    nx = np.array([-ax[1], ax[0]])
+    R2 = P - pivot
+    pa, qa = R2 @ ax, R2 @ nx
+    far = pa > pa.max() - max(0.5 * d[-1], 2.0)
+    if far.sum() >= 3:
+        qc = 0.5 * (qa[far].min() + qa[far].max())
+        band = far & (np.abs(qa - qc) <= 1.0)
+        if band.any():
+            tip = pivot + ax * (pa[band].max() + 0.5) + nx * qc
     span = np.linalg.norm(tip - pivot)
     ctrl = pivot + t * 0.5 * span
     w = np.linspace(0, 1, 7)[1:, None]
     curve = (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w ** 2 * tip
     return np.vstack([Q[:k], pivot[None], curve])
-
-
-EDGE_CENTRE = True
 
 
 def _redraw_to(Q: np.ndarray, tip: np.ndarray) -> np.ndarray:
