@@ -221,3 +221,17 @@ def test_full_resolution_accuracy_on_both_generators():
     doc = accuracy.run(write=False, progress=False)
     bad = [b for res in doc["results"].values() for b in accuracy.failures(res["rows"], res["ratios"])]
     assert not bad, "\n".join(bad)
+
+
+def test_bench_loads_the_code_before_issue_14():
+    """``make bench`` times the current analysis against the code it replaced, loaded from git."""
+    import shutil
+    import subprocess
+
+    from bcfrepl.video.bench import REFERENCE_COMMIT, reference_analyze
+    if shutil.which("git") is None or subprocess.run(["git", "-C", str(paths.ROOT), "cat-file", "-e",
+                                                      REFERENCE_COMMIT], capture_output=True).returncode != 0:
+        pytest.skip("no git history with the reference commit")
+    old = reference_analyze()
+    r = old(paths.DATA / "video" / "sample_swim.mp4", progress=False, max_frames=40)
+    assert "body_mode" not in r and r["frames_used"] > 0  # the old result, without issue 14's keys
