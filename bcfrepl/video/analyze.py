@@ -228,8 +228,9 @@ def _along(points: np.ndarray, s_m: np.ndarray, at_m: float) -> np.ndarray:
 BODY_MODES = ("auto", "continuous", "stations")
 #: ``--body auto`` picks the robot's stations when the silhouette's widest in its front 35 %
 #: is at least this many times its mean width over 40 - 65 % of the length: the BCFbot's head
-#: is 2.5 - 3 times as wide as its links (2.2 measured on the shipped sample); a fish tapers
-#: smoothly (1.26 - 1.44 on the tuning set of :mod:`bcfrepl.video.fishgen`)
+#: is 2.5 - 3 times as wide as its links (6 and 5 cm against 2 cm), a fish tapers smoothly;
+#: the value sits between the two as measured on the shipped sample and on the tuning set of
+#: :mod:`bcfrepl.video.fishgen` (the tests check both sides: the sample, the held-out set)
 STEPPED_OUTLINE_RATIO = 1.75
 
 
