@@ -217,7 +217,7 @@ def test_stations_mode_is_kept_for_our_robot():
 @pytest.mark.slow
 def test_full_resolution_accuracy_on_both_generators():
     """What ``bcfrepl video accuracy`` measures for the docs, held to the targets (1280x720,
-    40 held-out clips of the independent generator and our MuJoCo renders; ~15 min)."""
+    40 held-out clips of the independent generator and our MuJoCo renders)."""
     doc = accuracy.run(write=False, progress=False)
     bad = [b for res in doc["results"].values() for b in accuracy.failures(res["rows"], res["ratios"])]
     assert not bad, "\n".join(bad)
