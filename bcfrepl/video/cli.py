@@ -1,8 +1,11 @@
 """``bcfrepl video analyze | compare | synth``: overhead footage on the command line (Sec. 5.1 - 5.2).
 
-analyze FILE [--scale CM_PER_PX | --calib FILE] [--overlay OUT.mp4] [--json]
+analyze FILE [--scale CM_PER_PX | --calib FILE] [--body auto|continuous|stations]
+        [--body-length-cm CM] [--head-length-cm CM] [--fin-length-cm CM]
+        [--markers auto|off|blobs|head=COLOUR,tail=COLOUR] [--overlay OUT.mp4] [--json]
     track a clip and print tail-beat frequency, speed, heading, fin-track and body
-    wavelengths and amplitude, each with its spread over the cycles.
+    wavelengths and amplitude, each with its spread over the cycles, and the body mode,
+    geometry and markers used; a quantity that cannot be measured is null with a reason.
 compare A B C ...
     analyse several clips and print the fin-track wavelength ratios between consecutive
     ones (lambda1/lambda2, lambda2/lambda3, ...), beside the paper's 0.5 / 0.6 (simulation,
@@ -11,6 +14,10 @@ compare A B C ...
 synth --gait LAGS --out clip.mp4
     render a clip of the simulated robot with a pool's nuisances and its ground truth
     (clip.json, also a calibration file for the clip).
+accuracy [--clips 40] [--size 1280x720] [--no-mujoco] [--no-write]
+    the accuracy table of the analysis on both generators of footage with known truth (the
+    independent OpenCV generator's held-out set and our MuJoCo renders), written to
+    data/video/accuracy.json and the docs' generated block (issue 14).
 """
 from __future__ import annotations
 
@@ -48,7 +55,8 @@ def _analyze(path, args) -> dict:
         if "track_wavelength_cm" not in doc:
             raise UsageError(f"{p}: not a result of 'bcfrepl video analyze --json' (no track_wavelength_cm)")
         return doc
-    res = analyze_video(path, _calibration(args), head_length_cm=args.head_length_cm, markers=args.markers,
+    res = analyze_video(path, _calibration(args), body=args.body, body_length_cm=args.body_length_cm,
+                        head_length_cm=args.head_length_cm, fin_length_cm=args.fin_length_cm, markers=args.markers,
                         overlay=getattr(args, "overlay", None), fps=args.fps, progress=None)
     return public(res)
 
@@ -62,11 +70,16 @@ def cmd_analyze(args) -> int:
     rows = [("tail-beat frequency", "tail_beat_hz", "Hz"), ("speed", "speed_cm_s", "cm/s"),
             ("heading", "heading_deg", "deg"), ("fin-track wavelength", "track_wavelength_cm", "cm"),
             ("body wavelength", "body_wavelength_cm", "cm"), ("tail-beat amplitude", "amplitude_cm", "cm")]
+    why = out.get("null_reasons") or {}
     for label, k, unit in rows:
         v, sd = out.get(k), out.get(k + "_std") if k != "heading_deg" else None
         vs = "n/a" if v is None else f"{v:.3f}"
         sds = "" if sd is None else f" +- {sd:.3f}"
-        print(f"{label:22s} {vs}{sds} {unit}")
+        print(f"{label:22s} {vs}{sds} {unit}" + (f"   ({why[k]})" if k in why else ""))
+    print(f"{'body':22s} {out['body_mode']} ({out['body_mode_reason']}); length {out['body_length_cm']:.1f} cm "
+          f"({out['body_length_source']}), head {out['head_length_cm']:.1f} cm ({out['head_length_source']})")
+    print(f"{'markers':22s} {out['markers']}: head seen in {out['head_marker_frames']}, fin tip in "
+          f"{out['fin_marker_frames']} of {out['frames_read']} frames; cycle confidence {out['cycle_confidence']:.2f}")
     print(f"{'frames used':22s} {out['frames_used']} of {out['frames_read']} ({out['cycles']} cycles"
           f"{', on the mount' if out['on_mount'] else ''}; tail point: {out['tail_point']})")
     print(f"{'calibration':22s} {out['calibration']}")
@@ -135,16 +148,49 @@ def cmd_synth(args) -> int:
     return 0
 
 
+def cmd_accuracy(args) -> int:
+    from .accuracy import failures, run
+    _one_thread()
+    try:
+        w, h = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--size: expected WIDTHxHEIGHT, e.g. 1280x720, got {args.size!r}") from None
+    if args.clips < 2:
+        raise UsageError(f"--clips: at least 2, got {args.clips}")
+    cmd = "bcfrepl video accuracy" + (f" --clips {args.clips}" if args.clips != 40 else "") + (
+        f" --size {args.size}" if args.size != "1280x720" else "") + (" --no-mujoco" if args.no_mujoco else "")
+    doc = run(n_fishgen=args.clips, seed=args.seed, size=(w, h), mujoco=not args.no_mujoco, write=not args.no_write,
+              command=cmd)
+    from .accuracy import summary_markdown
+    print(summary_markdown(doc["results"]))
+    for gen, res in doc["results"].items():
+        bad = failures(res["rows"], res["ratios"])
+        print(f"\n{gen}: {len(bad)} target(s) missed" + ("".join(f"\n  {b}" for b in bad)))
+    return 0
+
+
 def register(sub) -> None:
-    v = sub.add_parser("video", help="overhead footage: analyze, compare, synth (Sec. 5.1 - 5.2)",
+    v = sub.add_parser("video", help="overhead footage: analyze, compare, synth, accuracy (Sec. 5.1 - 5.2)",
                        description=__doc__.splitlines()[0])
     vs = v.add_subparsers(dest="video_cmd", required=True)
 
     def common(p):
         p.add_argument("--scale", type=float, default=None, help="known scale, cm per pixel (camera straight down)")
         p.add_argument("--calib", default=None, help="calibration JSON: cm_per_px | image_px+pool_cm | checkerboard | aruco")
-        p.add_argument("--markers", default="auto", help="auto (use coloured head/fin markers when seen) | off")
-        p.add_argument("--head-length-cm", type=float, default=None, help="head length (default: the robot's, 12 cm)")
+        p.add_argument("--markers", default="auto",
+                       help="auto (red head, green fin tip, when seen) | off | blobs (bright or dark blobs of any "
+                            "hue) | head=COLOUR,tail=COLOUR (red, orange, yellow, green, cyan, blue, magenta, white, "
+                            "black, none, or hsv:H0-H1/S0-S1/V0-V1)")
+        p.add_argument("--body", default="auto",
+                       help="continuous: the silhouette's centre line, nothing assumed of the body; stations: our "
+                            "robot's nose, joints and fin tip; auto (default): stations when the outline has the "
+                            "robot's stepped head")
+        p.add_argument("--body-length-cm", type=float, default=None,
+                       help="nose to fin tip (default: measured from the silhouette, or the robot's in stations mode)")
+        p.add_argument("--head-length-cm", type=float, default=None,
+                       help="head length (default: the robot's 12 cm; continuous: the robot's share of the length)")
+        p.add_argument("--fin-length-cm", type=float, default=None,
+                       help="stations mode without a fin marker: the fin beyond the silhouette (default: the robot's 7 cm)")
         p.add_argument("--fps", type=float, default=None, help="override the file's frame rate")
         p.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -176,3 +222,11 @@ def register(sub) -> None:
     s.add_argument("--clean", action="store_true", help="no nuisances (straight-down camera, no ripples, noise...)")
     s.add_argument("--seed", type=int, default=0, help="seed of the nuisances (default 0)")
     s.set_defaults(func=cmd_synth)
+
+    q = vs.add_parser("accuracy", help="accuracy on both generators of footage with known truth (docs table)")
+    q.add_argument("--clips", type=int, default=40, help="clips of the independent generator (default 40)")
+    q.add_argument("--seed", type=int, default=None, help="its clip set's seed (default: the held-out TEST_SEED)")
+    q.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT (default 1280x720)")
+    q.add_argument("--no-mujoco", action="store_true", help="the independent generator only")
+    q.add_argument("--no-write", action="store_true", help="print only; leave data/video/accuracy.json and the docs")
+    q.set_defaults(func=cmd_accuracy)

@@ -10,20 +10,32 @@ of the water's own blueness, measured on the first frame.
 Per frame, inside a region of interest around the last detection (the whole frame, at a
 quarter of the resolution, when the robot is lost):
 
-* markers, when present: a red disc on the head centre and a green one on the fin tip
-  (hue windows in HSV); a marker seen in one frame and not in the next falls back to
-  the silhouette for that frame;
+* markers, when present: by default a red disc on the head centre and a green one on the
+  fin tip; any named colour or HSV window per marker (:func:`parse_markers`, ``--markers
+  head=white,tail=yellow``), or bright / dark compact blobs of any hue on the body
+  (``--markers blobs``); a marker seen in one frame and not in the next falls back to the
+  silhouette for that frame; a head marker off the body's silhouette, or not at the distance
+  behind the nose it kept so far, a fin-tip marker farther from the body's axis than
+  0.45 of its length, or a blob larger than a tenth of the body's area, is not a marker
+  (glints, the body itself);
 * the body's principal axis from the silhouette's pixels; the head end is the end with
-  the head marker or, without markers, the wider end (the head is three times as wide as
-  the links), kept consistent from frame to frame;
+  the head marker or, without markers, the end whose zone at 10 - 35 % of the length holds
+  more silhouette than the zone at 65 - 90 % (the robot's head is three times as wide as its
+  links, a fish is widest in its front third; a fan-shaped fin at the very end does not
+  count), kept consistent from frame to frame;
 * the midline: the silhouette sliced across the axis in ``n_slices`` bins, each slice's
   centre a midline point, the nose and the tail end (fin marker, or the silhouette's far
-  end, on the line through the last two slice centres) closing it.
+  end, on the line through the last two slice centres) closing it (``midline_px``, what the
+  robot-station mode uses); and the same centre line with its last part redrawn to the
+  tail's tip found on the outline (:func:`_far_end`, ``centre_px``: the continuous mode).
 
-Output per frame, pixel coordinates (OpenCV convention): :class:`FrameTrack`.
+Output per frame, pixel coordinates (OpenCV convention): :class:`FrameTrack`, with the
+silhouette's width profile along the body (which tells our robot's stepped outline from a
+fish's, ``analyze --body auto``).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,10 +49,14 @@ class TrackConfig:
     n_slices: int = 24  #: slices across the body axis -> midline points
     roi_margin: float = 0.12  #: ROI margin around the last detection, x body length
     markers: str = "auto"  #: 'auto' (use when seen), 'off' (silhouette only)
+    head_windows: tuple = None  #: HSV windows ((lo, hi), ...) of the head marker; None: red
+    tail_windows: tuple = None  #: HSV windows of the fin-tip marker; None: green; () : no tail marker
+    blobs: bool = False  #: markers are bright or dark compact blobs of any hue (no colour given)
     min_area_frac: float = 0.35  #: a detection smaller than this x the reference area is rejected
-    head_frac: float = 0.2  #: fraction of the body length at each end compared to find the head
+    head_zone: tuple = (0.10, 0.35)  #: fractions of the length compared (and the mirror zone) to find the head
     refine: bool = True  #: second pass: slice across the first midline itself, not the principal axis
     refine_stride: int = 2  #: every n-th silhouette pixel in the second pass
+    end_frac: float = 0.12  #: the tail's tip is searched beyond this fraction of the length from the far end
     half_res_from_px: int = 960  #: frames at least this wide are segmented at half resolution (0: never)
 
 
@@ -54,6 +70,70 @@ class FrameTrack:
     fin_marker: bool
     area_px: int
     bbox: tuple  #: (u0, v0, u1, v1) of the silhouette
+    width_profile: np.ndarray = None  #: (n_slices,) silhouette pixels per slice, nose -> tail, / the max
+    blobs: int = 0  #: marker candidates found in this frame
+    centre_px: np.ndarray = None  #: (K', 2) the centre line with the far end found as the tail's tip
+    #: (:func:`_far_end`); what ``analyze --body continuous`` uses
+    centre_marker_px: np.ndarray = None  #: the same redrawn to end at the fin-tip marker, when seen
+
+
+#: marker colours: HSV windows in OpenCV's ranges (H 0 - 180, S and V 0 - 255)
+NAMED_HSV = {
+    "red": (((0, 130, 70), (7, 255, 255)), ((173, 130, 70), (180, 255, 255))),
+    "orange": (((8, 130, 100), (20, 255, 255)),),
+    "yellow": (((21, 110, 100), (35, 255, 255)),),
+    "green": (((45, 110, 60), (85, 255, 255)),),
+    "cyan": (((86, 100, 70), (95, 255, 255)),),
+    "blue": (((96, 130, 60), (125, 255, 255)),),
+    "magenta": (((140, 100, 70), (172, 255, 255)),),
+    "white": (((0, 0, 200), (180, 45, 255)),),
+    "black": (((0, 0, 0), (180, 255, 45)),),
+}
+
+
+#: ``--markers blobs``: a marker's colour differs from the body's median by more than this
+#: (CIE Lab, OpenCV's 8-bit scale; a just noticeable difference is about 2)
+BLOB_LAB_DISTANCE = 40.0
+
+
+def parse_markers(spec: str) -> dict:
+    """``--markers``: 'auto' (red head, green fin tip, used when seen), 'off', 'blobs'
+    (bright or dark blobs of any hue), or ``head=COLOUR[,tail=COLOUR]`` with a name of
+    :data:`NAMED_HSV` or an HSV window ``hsv:H0-H1/S0-S1/V0-V1``; ``tail=none`` for no tail
+    marker. Returns TrackConfig fields and a description. ValueError on a bad spec."""
+    spec = (spec or "auto").strip()
+    if spec in ("auto", "off"):
+        return {"markers": spec, "description": "off" if spec == "off" else "head=red,tail=green (when seen)"}
+    if spec == "blobs":
+        return {"markers": "auto", "blobs": True, "description": "blobs (bright or dark, any hue)"}
+    out = {"markers": "auto", "head_windows": (), "tail_windows": ()}
+    for part in spec.split(","):
+        key, eq, val = part.partition("=")
+        key, val = key.strip().lower(), val.strip().lower()
+        if not eq or key not in ("head", "tail", "fin"):
+            raise ValueError(f"expected auto | off | blobs | head=COLOUR,tail=COLOUR, got {spec!r}")
+        field_ = "head_windows" if key == "head" else "tail_windows"
+        if val == "none":
+            out[field_] = ()
+        elif val in NAMED_HSV:
+            out[field_] = NAMED_HSV[val]
+        elif val.startswith("hsv:"):
+            try:
+                rng = [tuple(int(x) for x in r.split("-")) for r in val[4:].split("/")]
+                if len(rng) != 3 or any(len(r) != 2 or r[0] > r[1] for r in rng):
+                    raise ValueError
+                lo, hi = tuple(r[0] for r in rng), tuple(r[1] for r in rng)
+                if not (0 <= lo[0] and hi[0] <= 180 and 0 <= min(lo[1:]) and max(hi[1:]) <= 255):
+                    raise ValueError
+            except ValueError:
+                raise ValueError(f"{key}: an HSV window is hsv:H0-H1/S0-S1/V0-V1 (H 0-180, S, V 0-255), "
+                                 f"got {val!r}") from None
+            out[field_] = ((lo, hi),)
+        else:
+            raise ValueError(f"{key}: unknown colour {val!r} (one of {', '.join(NAMED_HSV)}, none, or "
+                             "hsv:H0-H1/S0-S1/V0-V1)")
+    out["description"] = spec
+    return out
 
 
 def blueness_mask(bgr: np.ndarray, thr: float) -> np.ndarray:
@@ -89,7 +169,10 @@ class Tracker:
         self.ref_area = None  # silhouette area of the first good detections
         self.ref_len = None  # body length in pixels (nose to tail end)
         self.prev: FrameTrack | None = None
+        self.head_offset = None  # running distance of the head marker behind the nose, px
         self.use_markers = config.markers != "off"
+        self.head_w = config.head_windows if config.head_windows is not None else NAMED_HSV["red"]
+        self.tail_w = config.tail_windows if config.tail_windows is not None else NAMED_HSV["green"]
         # the silhouette is segmented at half resolution on large frames (each midline point
         # still averages hundreds of pixels); markers are always found at full resolution
         self.sil_scale = 0.5 if (config.half_res_from_px and self.W >= config.half_res_from_px) else 1.0
@@ -103,19 +186,21 @@ class Tracker:
         return max(u0 - m, 0), max(v0 - m, 0), min(u1 + m, self.W), min(v1 + m, self.H)
 
     def _coarse(self, bgr):
-        """Whole frame at 1/4 resolution: bounding box of the largest non-water blob."""
+        """Whole frame at 1/4 resolution (1/2 below 1280 px wide, where a slender body would
+        vanish in the opening at 1/4): bounding box of the largest non-water blob."""
         import cv2
-        small = cv2.resize(bgr, (self.W // 4, self.H // 4), interpolation=cv2.INTER_AREA)
+        q = 4 if self.W >= 1280 else 2
+        small = cv2.resize(bgr, (self.W // q, self.H // q), interpolation=cv2.INTER_AREA)
         mask = cv2.morphologyEx(blueness_mask(small, self.thr), cv2.MORPH_OPEN, self.kernel)
         n, lab, st, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return None
         i = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-        if st[i, cv2.CC_STAT_AREA] < 12:
+        if st[i, cv2.CC_STAT_AREA] < 48 // q:
             return None
         x, y, w, h = st[i, :4]
         pad = max(w, h) // 2 + 4
-        return (max(4 * (x - pad), 0), max(4 * (y - pad), 0), min(4 * (x + w + pad), self.W), min(4 * (y + h + pad), self.H))
+        return (max(q * (x - pad), 0), max(q * (y - pad), 0), min(q * (x + w + pad), self.W), min(q * (y + h + pad), self.H))
 
     def track(self, bgr: np.ndarray) -> FrameTrack | None:
         """Detect the robot in one frame; None when it is not found."""
@@ -139,16 +224,23 @@ class Tracker:
 
     # --- one frame --------------------------------------------------------------------------
     def _markers(self, crop, origin):
-        """Centroids (crop pixels) of the red (head) and green (fin-tip) marker blobs, or None.
+        """Centroids (crop pixels) of the head and fin-tip marker blobs (each or None), and the
+        number of candidate blobs.
 
         Each is searched in a window around where it was in the last frame (the whole crop
         when it was not seen)."""
         import cv2
+        if self.c.blobs:
+            return self._blob_markers(crop)
         u0, v0 = origin
         prev = self.prev
         out = []
         r = int(0.12 * (self.ref_len or 0)) + 16
         for which in ("head", "fin"):
+            wins = self.head_w if which == "head" else self.tail_w
+            if not wins:
+                out.append(None)
+                continue
             x0, y0, x1, y1 = 0, 0, crop.shape[1], crop.shape[0]
             if prev is not None and self.ref_len is not None:
                 last = prev.head_px if which == "head" and prev.head_marker else (
@@ -161,30 +253,104 @@ class Tracker:
                 out.append(None)
                 continue
             hsv = cv2.cvtColor(crop[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
-            if which == "head":
-                m = cv2.bitwise_or(cv2.inRange(hsv, (0, 130, 70), (7, 255, 255)),
-                                   cv2.inRange(hsv, (173, 130, 70), (180, 255, 255)))
-            else:
-                m = cv2.inRange(hsv, (45, 110, 60), (85, 255, 255))
-            n, lab, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
-            if n <= 1:
-                out.append(None)
+            m = None
+            for lo, hi in wins:
+                mi = cv2.inRange(hsv, tuple(int(v) for v in lo), tuple(int(v) for v in hi))
+                m = mi if m is None else cv2.bitwise_or(m, mi)
+            # the fin-tip marker may have the head marker's colour: a blob where the head marker
+            # was found in this frame is not it
+            excl = out[0] - np.array([x0, y0]) if which == "fin" and out and out[0] is not None else None
+            c = self._compact_blob(m, hsv[..., 1] if max(lo[1] for lo, _ in wins) > 0 else None, excl)
+            out.append(None if c is None else c + np.array([x0, y0]))
+        return out[0], out[1], int(sum(o is not None for o in out))
+
+    def _compact_blob(self, m, weight=None, exclude=None):
+        """Sub-pixel centroid of the largest compact blob of a mask (None if none); a blob
+        whose centroid lies within 3 px of ``exclude`` is skipped."""
+        import cv2
+        n, lab, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
+        if n <= 1:
+            return None
+        areas = st[1:, cv2.CC_STAT_AREA].astype(float)
+        if exclude is not None:
+            areas[np.linalg.norm(cen[1:] - exclude, axis=1) < 3.0] = -1
+            if areas.max() < 0:
+                return None
+        i = 1 + int(np.argmax(areas))
+        a = st[i, cv2.CC_STAT_AREA]
+        # a disc is a compact blob; the thin green fringe that 4:2:0 chroma (H.264) leaves
+        # where an orange link meets blue water is not, nor is the body itself
+        if a < 12 or a < 0.4 * st[i, 2] * st[i, 3]:
+            return None
+        if self.ref_area is not None and a > 0.1 * self.ref_area:
+            return None
+        x, y, w, h = st[i, :4]
+        sub = (lab[y:y + h, x:x + w] == i).astype(np.float32)
+        if weight is not None:  # saturation-weighted (the disc's antialiased rim counts less)
+            sub = sub * weight[y:y + h, x:x + w].astype(np.float32)
+        mom = cv2.moments(sub)
+        if mom["m00"] <= 0:
+            return None
+        return np.array([x + mom["m10"] / mom["m00"], y + mom["m01"] / mom["m00"]])
+
+    def _blob_markers(self, crop):
+        """Compact blobs of any hue or brightness on the body: non-water pixels whose colour
+        is far from the body's median colour (CIE Lab distance > ``BLOB_LAB_DISTANCE``),
+        gathered into blobs of at least 12 px, filling at least 40 % of their box, at most
+        3:1 (a stripe or the body's rim is not a marker). Which blob is the head's and which
+        the fin tip's is decided in ``_detect``, from where they lie along the body.
+        Returns (blob centroids, None, count)."""
+        import cv2
+        mask = blueness_mask(crop, self.thr)
+        lab = cv2.cvtColor(crop, cv2.COLOR_BGR2LAB).astype(np.float32)
+        body = lab[mask > 0]
+        if len(body) < 20:
+            return [], None, 0
+        med = np.median(body, axis=0)
+        dist = np.linalg.norm(lab - med, axis=2)
+        inner = cv2.erode(mask, self.kernel)  # the body's rim mixes with the water: not a marker
+        far = (dist > BLOB_LAB_DISTANCE) & (inner > 0)
+        n, labels, st, cen = cv2.connectedComponentsWithStats(far.astype(np.uint8), connectivity=8)
+        found = []
+        for i in range(1, n):
+            a, w, h = st[i, cv2.CC_STAT_AREA], st[i, 2], st[i, 3]
+            if a < 12 or a < 0.4 * w * h or max(w, h) > 3 * min(w, h):
                 continue
-            i = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-            # a disc is a compact blob; the thin green fringe that 4:2:0 chroma (H.264) leaves
-            # where an orange link meets blue water is not
-            if st[i, cv2.CC_STAT_AREA] < 12 or st[i, cv2.CC_STAT_AREA] < 0.4 * st[i, 2] * st[i, 3]:
-                out.append(None)
+            if self.ref_area is not None and a > 0.1 * self.ref_area:
                 continue
-            # saturation-weighted centroid of the blob's pixels (sub-pixel)
-            x, y, w, h = st[i, :4]
-            sub = (lab[y:y + h, x:x + w] == i).astype(np.float32) * hsv[y:y + h, x:x + w, 1].astype(np.float32)
-            mom = cv2.moments(sub)
-            if mom["m00"] <= 0:
-                out.append(None)
-                continue
-            out.append(np.array([x0 + x + mom["m10"] / mom["m00"], y0 + y + mom["m01"] / mom["m00"]]))
-        return out
+            found.append((float(dist[labels == i].mean()) * math.sqrt(a), cen[i].copy()))
+        found.sort(key=lambda t: -t[0])  # most distinct first
+        return [c for _, c in found], None, len(found)
+
+    def _tail_full_res(self, crop, Q, L):
+        """Silhouette pixels and outline of the tail at full resolution (the part within
+        0.3 L of the pivot of :func:`_far_end`), when the body is segmented at half
+        resolution: a fan's trailing edge is a few half-resolution pixels long."""
+        import cv2
+        seg = np.linalg.norm(np.diff(Q, axis=0), axis=1)
+        S = np.concatenate([[0.0], np.cumsum(seg)])
+        a = S[-1] * (1 - self.c.end_frac)
+        piv = np.array([np.interp(a, S, Q[:, 0]), np.interp(a, S, Q[:, 1])])
+        r = 0.3 * L + 4
+        x0, y0 = max(int(piv[0] - r), 0), max(int(piv[1] - r), 0)
+        x1, y1 = min(int(piv[0] + r) + 1, crop.shape[1]), min(int(piv[1] + r) + 1, crop.shape[0])
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            return None, None
+        m = cv2.morphologyEx(blueness_mask(crop[y0:y1, x0:x1], self.thr), cv2.MORPH_OPEN, self.kernel)
+        n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        if n <= 1:
+            return None, None
+        # the component nearest the centre line's far end
+        end = np.round(Q[-1] - [x0, y0]).astype(int)
+        ys, xs = np.nonzero(lab)
+        j = int(np.argmin((xs - end[0]) ** 2 + (ys - end[1]) ** 2))
+        sub = (lab == lab[ys[j], xs[j]]).astype(np.uint8)
+        ys, xs = np.nonzero(sub)
+        cnts, _ = cv2.findContours(sub, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not cnts:
+            return None, None
+        out = max(cnts, key=len)[:, 0].astype(np.float64) + [x0, y0]
+        return np.stack([xs + x0, ys + y0], 1).astype(np.float64), out
 
     def _detect(self, bgr, roi) -> FrameTrack | None:
         import cv2
@@ -207,14 +373,36 @@ class Tracker:
         if self.ref_area is None and area < 200:
             return None
         x, y, w, h = st[best, :4]
-        ys, xs = np.nonzero(lab[y:y + h, x:x + w] == best)
+        sub_mask = (lab[y:y + h, x:x + w] == best)
+        ys, xs = np.nonzero(sub_mask)
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
+        cnts, _ = cv2.findContours(sub_mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        outline = max(cnts, key=len)[:, 0].astype(np.float64) + np.array([x, y]) if cnts else None
+        if f != 1 and outline is not None:
+            outline = outline / f + (1 / f - 1) / 2
+        xs_, ys_ = x, y  # the body's box at the segmentation's resolution
         if f != 1:  # centres of the half-resolution pixels in full-resolution pixels
             P = P / f + (1 / f - 1) / 2
             x, y, w, h = int(x / f), int(y / f), int(np.ceil(w / f)), int(np.ceil(h / f))
+        body_near = cv2.dilate(sub_mask.astype(np.uint8), np.ones((5, 5), np.uint8))
+
+        def on_body(pt):
+            # a marker is part of the body's silhouette (a glint on the water nearby is not)
+            if pt is None:
+                return None
+            i, j = int(round(pt[1] * f)) - ys_, int(round(pt[0] * f)) - xs_
+            inside = 0 <= i < body_near.shape[0] and 0 <= j < body_near.shape[1] and body_near[i, j] > 0
+            return pt if inside else None
+
         head_m = fin_m = None
+        n_blobs = 0
+        blob_list = None
         if self.use_markers:
-            head_m, fin_m = self._markers(crop, (u0, v0))
+            head_m, fin_m, n_blobs = self._markers(crop, (u0, v0))
+            if self.c.blobs:
+                blob_list, head_m = [b for b in head_m if on_body(b) is not None], None
+            else:  # (the fin-tip marker may float beyond the silhouette: our robot's edge-on fin)
+                head_m = on_body(head_m)
         # principal axis
         mean = P.mean(axis=0)
         C = np.cov((P - mean).T)
@@ -227,12 +415,17 @@ class Tracker:
             return None
         # which end is the head: the head marker, else the wider end kept where it was (a fin
         # marker alone does not decide it: one false green blob near the head would flip the body)
+        if head_m is not None and self.prev is not None:
+            # the head marker cannot jump to where the tail was (a blob of its colour on the fin)
+            pn, pt = self.prev.midline_px[0] - [u0, v0], self.prev.midline_px[-1] - [u0, v0]
+            if np.linalg.norm(head_m - pt) < np.linalg.norm(head_m - pn):
+                head_m = None
         if head_m is not None:
             head_first = (head_m - mean) @ e < 0
         else:
-            k = self.c.head_frac * L
-            n_lo = int(np.count_nonzero(s < smin + k))
-            n_hi = int(np.count_nonzero(s > smax - k))
+            z0, z1 = self.c.head_zone
+            n_lo = int(np.count_nonzero((s > smin + z0 * L) & (s < smin + z1 * L)))
+            n_hi = int(np.count_nonzero((s < smax - z0 * L) & (s > smax - z1 * L)))
             head_first = n_lo >= n_hi
             if self.prev is not None:  # keep the head where it was (the ends do not swap)
                 prev_nose = self.prev.midline_px[0] - np.array([u0, v0])
@@ -244,12 +437,38 @@ class Tracker:
             e = -e
             s = -s
             smin, smax = -smax, -smin
+        if blob_list:
+            # blobs do not decide which end is the head (a glint or a dark fin would flip the
+            # body): the silhouette did; the head marker is the blob in the front quarter
+            # most distinct, the fin-tip marker one within 7 % of the tail end
+            nv = np.array([-e[1], e[0]])
+            pos = np.array([((b - mean) @ e - smin) / L for b in blob_list])
+            off = np.array([abs((b - mean) @ nv) for b in blob_list]) / L
+            front = np.nonzero((pos < 0.25) & (off < 0.1))[0]
+            if front.size:  # the most distinct (the list is sorted so)
+                head_m = blob_list[int(front[0])]
+            back = np.nonzero((pos > 0.93) & (off < 0.15))[0]
+            if back.size:
+                fin_m = blob_list[int(back[0])]
+        if head_m is not None and self.ref_len is not None:
+            # a marker is on the body: not farther from its axis than a fifth of the length
+            if abs((head_m - mean) @ np.array([-e[1], e[0]])) > 0.2 * L:
+                head_m = None
+        if head_m is not None:
+            # and it rides with the body: its distance behind the nose stays what it was (a
+            # glint the body swims past does not)
+            d_nose = float((head_m - mean) @ e - smin)
+            if self.head_offset is not None and abs(d_nose - self.head_offset) > 0.06 * L:
+                head_m = None
+            else:
+                self.head_offset = d_nose if self.head_offset is None else 0.9 * self.head_offset + 0.1 * d_nose
         nvec = np.array([-e[1], e[0]])
         lat = (P - mean) @ nvec
         K = self.c.n_slices
         idx = np.minimum(((s - smin) / L * K).astype(np.int64), K - 1)
         cnt = np.bincount(idx, minlength=K)
         ok = cnt > 0
+        profile = cnt / max(cnt.max(), 1)
         sl = np.bincount(idx, weights=s, minlength=K)[ok] / cnt[ok]
         ll = np.bincount(idx, weights=lat, minlength=K)[ok] / cnt[ok]
         pts = mean + np.outer(sl, e) + np.outer(ll, nvec)
@@ -259,22 +478,137 @@ class Tracker:
         if self.c.refine and len(rough) >= 4 and ok.all():
             st_ = self.c.refine_stride
             rough = _refine(P[::st_], idx[::st_], rough, K)
+        centre = rough
+        centre_m = None
+        if len(rough) >= 4 and outline is not None and len(outline) >= 12:
+            tp, to = (P, outline) if f == 1 else self._tail_full_res(crop, rough, L)
+            if tp is not None:
+                centre = _far_end(tp, rough, self.c.end_frac, to)
         poly = [rough]
         fin_used = False
         tail = rough[-1]
+        if fin_m is not None and abs((fin_m - mean) @ nvec) > 0.45 * L:
+            fin_m = None  # not beside the body (a glint)
         if fin_m is not None and (fin_m - tail) @ e > -0.1 * L:
             if (fin_m - tail) @ e > 1.0:
                 poly.append(fin_m[None])
             else:
                 poly[-1] = np.vstack([rough[:-1], fin_m[None]])
             fin_used = True
+            # the continuous centre line: the one redrawn to the tail's tip, its tip moved to
+            # the marker (the slice-centre line hooks into a bent fan's corner)
+            centre_m = _redraw_to(centre, fin_m) if centre is not rough else np.vstack(poly)
         mid = np.vstack(poly) + np.array([u0, v0])
+        centre = centre + np.array([u0, v0])
+        centre_m = centre_m + np.array([u0, v0]) if centre_m is not None else None
         head = head_m + np.array([u0, v0]) if head_m is not None else np.array([np.nan, np.nan])
         bx = (u0 + x, v0 + y, u0 + x + w, v0 + y + h)
         if fin_used:
             fu, fv = mid[-1]
             bx = (min(bx[0], int(fu)), min(bx[1], int(fv)), max(bx[2], int(fu) + 1), max(bx[3], int(fv) + 1))
-        return FrameTrack(mid, head, head_m is not None, fin_used, area, bx)
+        return FrameTrack(mid, head, head_m is not None, fin_used, area, bx, profile, n_blobs, centre, centre_m)
+
+
+def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.ndarray:
+    """The centre line's last part redrawn to the tail's tip, whatever the tail's shape.
+
+    Slicing across the body hooks the centre line into one corner of a fan-shaped fin when
+    the fin is bent (the corner reaches furthest along the slices). Instead: a pivot on the
+    centre line ``frac`` of its length before the far end, and an axis from it to the
+    centroid of the silhouette beyond it (on a symmetric fin's centre line). The outline's
+    backward-facing run: the outline points beyond the pivot whose outward normal is within
+    70 deg of the axis (the run reaching farthest), then within 35 deg of that run's own mean
+    normal, three times (the edge's direction, for a fin bent against the axis). Across that
+    normal the tail's far part spans from one corner to the other: the tip is midway across,
+    at the far end. That is the centre of a fan's trailing edge, of a blunt link's end face,
+    or the apex of a pointed tail. From the pivot, a quadratic curve leaving along the centre
+    line's direction reaches the tip (the fin may bend).
+
+    P: (N, 2) silhouette pixels, Q: (M, 2) centre line nose -> tail, C: (K, 2) the outline
+    (OpenCV's external contour, one closed loop)."""
+    seg = np.linalg.norm(np.diff(Q, axis=0), axis=1)
+    S = np.concatenate([[0.0], np.cumsum(seg)])
+    a = S[-1] * (1 - frac)
+    k = int(np.searchsorted(S, a, side="right"))  # first point beyond the pivot
+    k = min(max(k, 1), len(Q) - 1)
+    u = (a - S[k - 1]) / max(seg[k - 1], 1e-9)
+    pivot = Q[k - 1] + u * (Q[k] - Q[k - 1])
+    t = (Q[k] - Q[k - 1]) / max(seg[k - 1], 1e-9)
+    rel = P - pivot
+    ahead = rel @ t > 0
+    if ahead.sum() < 3:
+        return Q
+    ax = rel[ahead].mean(axis=0)
+    ax /= np.linalg.norm(ax) + 1e-12
+    # outward normals of the outline (tangent over +-3 points, turned away from the inside)
+    tan = np.roll(C, -3, axis=0) - np.roll(C, 3, axis=0)
+    area2 = float(np.sum(C[:, 0] * np.roll(C[:, 1], -1) - np.roll(C[:, 0], -1) * C[:, 1]))
+    sgn = 1.0 if area2 > 0 else -1.0  # orientation of the loop (image axes: v down)
+    nrm = sgn * np.stack([tan[:, 1], -tan[:, 0]], 1)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-12
+    ahead_c = (C - pivot) @ ax > 0
+    pts = None
+    for cone_deg in (70.0, 35.0, 35.0, 35.0):  # then around the run's own mean normal: the edge's direction
+        back = ahead_c & (nrm @ ax > np.cos(np.radians(cone_deg)))
+        run = _longest_far_run(back, C, pivot, ax)
+        if run is None:
+            break
+        pts = C[run]
+        ax = nrm[run].mean(axis=0)
+        ax /= np.linalg.norm(ax) + 1e-12
+    if pts is None:
+        return Q
+    d = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    tip = np.array([np.interp(d[-1] / 2, d, pts[:, 0]), np.interp(d[-1] / 2, d, pts[:, 1])])
+    # the outline runs along the silhouette's outer pixel centres: half a pixel short of its edge
+    tip = tip + ax * 0.5
+    # across the edge's own normal, the tail's far part spans from one corner to the other:
+    # the tip is midway across, at the far end (the run's middle leans to the outer corner
+    # when a side of a bent fan faces backward too)
+    nx = np.array([-ax[1], ax[0]])
+    R2 = P - pivot
+    pa, qa = R2 @ ax, R2 @ nx
+    far = pa > pa.max() - max(0.5 * d[-1], 2.0)
+    if far.sum() >= 3:
+        qc = 0.5 * (qa[far].min() + qa[far].max())
+        band = far & (np.abs(qa - qc) <= 1.0)
+        if band.any():
+            tip = pivot + ax * (pa[band].max() + 0.5) + nx * qc
+    span = np.linalg.norm(tip - pivot)
+    ctrl = pivot + t * 0.5 * span
+    w = np.linspace(0, 1, 7)[1:, None]
+    curve = (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w ** 2 * tip
+    return np.vstack([Q[:k], pivot[None], curve])
+
+
+def _redraw_to(Q: np.ndarray, tip: np.ndarray) -> np.ndarray:
+    """A centre line from :func:`_far_end` (its last 6 points the curve from the pivot) with
+    that curve redrawn to end at ``tip``."""
+    pivot, prev = Q[-7], Q[-8] if len(Q) >= 8 else Q[0]
+    t = (pivot - prev) / (np.linalg.norm(pivot - prev) + 1e-12)
+    span = np.linalg.norm(tip - pivot)
+    ctrl = pivot + t * 0.5 * span
+    w = np.linspace(0, 1, 7)[1:, None]
+    return np.vstack([Q[:-6], (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w ** 2 * tip])
+
+
+def _longest_far_run(mask: np.ndarray, C: np.ndarray, pivot: np.ndarray, ax: np.ndarray):
+    """Indices (in loop order) of the run of True in the circular ``mask`` over the outline C
+    that reaches farthest along ``ax`` from ``pivot`` (None if there is none)."""
+    n = len(mask)
+    if not mask.any() or mask.all():
+        return None
+    start = int(np.nonzero(~mask)[0][0])  # rotate so the loop starts outside a run
+    m2 = np.roll(mask, -start)
+    edges = np.diff(np.concatenate([[0], m2.astype(np.int8), [0]]))
+    r0, r1 = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    best, reach = None, -np.inf
+    for a, b in zip(r0, r1):
+        idx = (np.arange(a, b) + start) % n
+        far = float(np.max((C[idx] - pivot) @ ax)) + 0.01 * len(idx)
+        if far > reach:
+            best, reach = idx, far
+    return best
 
 
 def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarray:
