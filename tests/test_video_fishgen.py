@@ -208,7 +208,10 @@ def test_stations_mode_is_kept_for_our_robot():
     from bcfrepl.video.analyze import STEPPED_OUTLINE_RATIO, analyze_video
     r = analyze_video(paths.DATA / "video" / "sample_swim.mp4", progress=False, max_frames=45)
     assert r["body_mode"] == "stations" and r["outline_peak_ratio"] >= STEPPED_OUTLINE_RATIO
-    np.testing.assert_allclose(r["midline"].arclength_m, [0, 0.12, 0.185, 0.25, 0.315, 0.45], atol=1e-9)
+    from bcfrepl.model import midline_arclength_m
+    from bcfrepl.params import load_params
+
+    np.testing.assert_allclose(r["midline"].arclength_m, midline_arclength_m(load_params("default")), atol=1e-9)
     rc = analyze_video(paths.DATA / "video" / "sample_swim.mp4", body="continuous", progress=False, max_frames=45)
     assert rc["body_mode"] == "continuous" and rc["body_mode_reason"] == "--body continuous"
     assert len(rc["midline"].arclength_m) == 25
