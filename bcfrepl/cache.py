@@ -6,6 +6,7 @@ config, profile, seed) and the bcfrepl source code are unchanged. A change to ei
 recomputes. Values are pickled under ``paths.CACHE``; ``BCFREPL_NO_CACHE=1`` disables
 reading (everything recomputes, results are still written).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -13,12 +14,12 @@ import json
 import os
 import pickle
 import tempfile
+from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from . import paths
-
 
 _NOT_RESULTS = {"report.py"}
 

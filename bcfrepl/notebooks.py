@@ -11,6 +11,7 @@ notebooks (hw_01, ...).
 Every notebook has a cell tagged ``parameters`` with at least ``profile`` (smoke | quick
 | full) and ``seed``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,11 +36,17 @@ def _order(p: Path):
 def _commit() -> str:
     """The commit the notebooks ran at (short hash, marked when the work tree differs)."""
     import subprocess
+
     try:
-        c = subprocess.run(["git", "-C", str(paths.ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                           text=True, timeout=10).stdout.strip()
-        d = subprocess.run(["git", "-C", str(paths.ROOT), "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True, timeout=10).stdout.strip()
+        c = subprocess.run(
+            ["git", "-C", str(paths.ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        d = subprocess.run(
+            ["git", "-C", str(paths.ROOT), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
     except (OSError, subprocess.TimeoutExpired):
         return "unknown"
     return (c or "unknown") + (" (with uncommitted changes)" if d else "")
@@ -55,6 +62,7 @@ def sources(only: list[str] | None = None) -> list[Path]:
 def sync(files: list[Path] | None = None) -> list[Path]:
     """Write notebooks/NAME.ipynb from each jupytext source (when the source is newer)."""
     import jupytext
+
     out = []
     for src in files or sources():
         nb_path = src.with_suffix(".ipynb")
@@ -87,31 +95,53 @@ def run(profile: str = "quick", only: list[str] | None = None, seed: int = 0, ex
         t0 = time.time()
         print(f"[{src.stem}] running (profile={profile}) ...", flush=True)
         try:
-            pm.execute_notebook(str(nb), str(out), parameters={"profile": profile, "seed": seed, **(extra or {})},
-                                kernel_name="python3", cwd=str(paths.NOTEBOOKS), progress_bar=False,
-                                log_output=False)
+            pm.execute_notebook(
+                str(nb),
+                str(out),
+                parameters={"profile": profile, "seed": seed, **(extra or {})},
+                kernel_name="python3",
+                cwd=str(paths.NOTEBOOKS),
+                progress_bar=False,
+                log_output=False,
+            )
         except PapermillExecutionError as e:
-            print(f"FAILED: notebook {src.relative_to(paths.ROOT)}, cell {e.exec_count} "
-                  f"(index {e.cell_index}): {e.ename}: {e.evalue}", file=sys.stderr)
+            print(
+                f"FAILED: notebook {src.relative_to(paths.ROOT)}, cell {e.exec_count} "
+                f"(index {e.cell_index}): {e.ename}: {e.evalue}",
+                file=sys.stderr,
+            )
             print(f"executed copy with the traceback: {out}", file=sys.stderr)
             return 1
         durations[src.stem] = time.time() - t0
         print(f"[{src.stem}] done in {durations[src.stem]:.1f} s", flush=True)
     import json
+
     f = paths.BUILD / "durations.json"
     runs = {k: round(v, 1) for k, v in durations.items()}
     last = json.loads(f.read_text()) if only and f.exists() else None
     if last is None or (last.get("profile"), last.get("seed")) == (profile, seed):
         # a partial run updates the record of the same profile and seed, and leaves another's alone
         runs = {**(last or {}).get("durations", {}), **runs}
-        f.write_text(json.dumps({"profile": profile, "seed": seed, "durations": runs, "commit": _commit(),
-                                 "finished": time.strftime("%Y-%m-%d %H:%M:%S")}))
+        f.write_text(
+            json.dumps(
+                {
+                    "profile": profile,
+                    "seed": seed,
+                    "durations": runs,
+                    "commit": _commit(),
+                    "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
+                }
+            )
+        )
     if not only:  # the whole suite ran: build the report
         from .report import build
+
         print(f"report: {build()}")
     written = sorted(f for f in paths.FIGURES.glob("*") if f.is_file() and f.stat().st_mtime >= t_start - 1)
-    print(f"\n{len(files)} notebooks in {time.time() - t_start:.1f} s (profile {profile}); "
-          f"{len(written)} figures/tables written:")
+    print(
+        f"\n{len(files)} notebooks in {time.time() - t_start:.1f} s (profile {profile}); "
+        f"{len(written)} figures/tables written:"
+    )
     for f in written:
         print(f"  {f.relative_to(paths.ROOT) if f.is_relative_to(paths.ROOT) else f}")
     return 0

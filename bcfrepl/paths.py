@@ -1,4 +1,5 @@
 """Every path of the project, derived from the repository root in one place."""
+
 from __future__ import annotations
 
 import os

@@ -368,6 +368,7 @@ def _summary_html(table) -> str:
         f"Counts per model (reproduced / partly / not):</p>"
     )
     fitted = (counts["set"] == "fitted").any()
+
     def _n(s):  # the claims of a set, when every model has the same number of them
         ns = counts.loc[counts["set"] == s, "n"].unique()
         return f" ({int(ns[0])})" if len(ns) == 1 else ""

@@ -24,6 +24,7 @@ watchdog reported by the daemon, no feedback for ``link_timeout_s``, no mocap fr
 ``timeout_s``, a refused command) raise :class:`bcfrepl.rig.devices.DeviceFault`: the
 trial then stops, logs the fault and closes its MCAP file.
 """
+
 from __future__ import annotations
 
 import atexit
@@ -78,9 +79,17 @@ class HardwareClock(Clock):
 class RobotLink:
     """The laptop's end of the link: a CURVE DEALER socket; single-threaded (drained on every call)."""
 
-    def __init__(self, endpoint: str, server_public: bytes, client_public: bytes, client_secret: bytes,
-                 timeout_s: float = 2.0, link_timeout_s: float = 0.3):
+    def __init__(
+        self,
+        endpoint: str,
+        server_public: bytes,
+        client_public: bytes,
+        client_secret: bytes,
+        timeout_s: float = 2.0,
+        link_timeout_s: float = 0.3,
+    ):
         import zmq
+
         self.zmq = zmq
         self.ctx = zmq.Context()
         s = self.ctx.socket(zmq.DEALER)
@@ -112,8 +121,10 @@ class RobotLink:
         try:
             self.sock.send(P.encode({"v": P.VERSION, "type": kind, "seq": self.seq, "t_s": time.monotonic(), **fields}))
         except self.zmq.Again:
-            raise DeviceFault(f"link: cannot send to the robot at {self.endpoint} (not connected: daemon down, "
-                              f"or this laptop's key is not on its allowlist)") from None
+            raise DeviceFault(
+                f"link: cannot send to the robot at {self.endpoint} (not connected: daemon down, "
+                f"or this laptop's key is not on its allowlist)"
+            ) from None
         return self.seq
 
     def drain(self, timeout_ms: int = 0) -> None:
@@ -146,8 +157,10 @@ class RobotLink:
         while seq not in self.replies:
             left = t_end - time.monotonic()
             if left <= 0:
-                raise DeviceFault(f"robot at {self.endpoint}: no reply to {kind!r} within {timeout_s} s "
-                                  f"(daemon down, wrong keys, or not on the allowlist)")
+                raise DeviceFault(
+                    f"robot at {self.endpoint}: no reply to {kind!r} within {timeout_s} s "
+                    f"(daemon down, wrong keys, or not on the allowlist)"
+                )
             self.drain(int(left * 1000) + 1)
         return self.replies.pop(seq)
 
@@ -160,9 +173,16 @@ class RobotLink:
             raise DeviceFault(f"robot refused a message: {e.get('error')}")
         for ev in self.events:
             if ev.get("what") in ("watchdog", "fault", "estop"):
-                raise DeviceFault(f"robot: {ev['what']}" + (f": {ev.get('error')}" if ev.get("error") else
-                                                            f" after {ev.get('silence_s', 0) * 1000:.0f} ms of silence"
-                                                            if ev["what"] == "watchdog" else ""))
+                raise DeviceFault(
+                    f"robot: {ev['what']}"
+                    + (
+                        f": {ev.get('error')}"
+                        if ev.get("error")
+                        else f" after {ev.get('silence_s', 0) * 1000:.0f} ms of silence"
+                        if ev["what"] == "watchdog"
+                        else ""
+                    )
+                )
         if self.last_fb_arrival is not None and now - self.last_fb_arrival > self.link_timeout_s:
             raise DeviceFault(f"link lost: no feedback from the robot for {now - self.last_fb_arrival:.2f} s")
         if self.last is not None and self.last.get("state") in ("fault", "estop"):
@@ -280,7 +300,9 @@ class _LoadCellBase(LoadCell):
         dev, arr, raw = self._block()
         if not len(arr):
             return _empty(("force_N", (3,)))
-        return Samples(self.clock.local(self.align.to_local(dev)), self.clock.local(arr), {"force_N": self.cal.force_N(raw)})
+        return Samples(
+            self.clock.local(self.align.to_local(dev)), self.clock.local(arr), {"force_N": self.cal.force_N(raw)}
+        )
 
 
 class StreamLoadCell(_LoadCellBase):
@@ -318,8 +340,15 @@ class RemoteLoadCell(_LoadCellBase):
 class NatNetMocap(MotionCapture):
     """The head's rigid body from Motive (NatNet), in the pool frame (x, y on the water, z up)."""
 
-    def __init__(self, client, clock: HardwareClock, rate_hz: float, up_axis: str = "y", origin_m=(0.0, 0.0, 0.0),
-                 timeout_s: float = 0.5):
+    def __init__(
+        self,
+        client,
+        clock: HardwareClock,
+        rate_hz: float,
+        up_axis: str = "y",
+        origin_m=(0.0, 0.0, 0.0),
+        timeout_s: float = 0.5,
+    ):
         self.client, self.clock, self.rate_hz = client, clock, float(rate_hz)
         self.up_axis, self.origin = up_axis, np.asarray(origin_m, float)
         self.timeout_s = timeout_s
@@ -343,8 +372,12 @@ class NatNetMocap(MotionCapture):
         self.align.update(ts, arr)
         p, q = self._to_pool(p, q)
         from bcfrepl.rig.devices import quat_xyzw_to_yaw
-        return Samples(self.clock.local(self.align.to_local(ts)), self.clock.local(arr),
-                       {"position_m": p, "quat_xyzw": q, "yaw_rad": quat_xyzw_to_yaw(q)})
+
+        return Samples(
+            self.clock.local(self.align.to_local(ts)),
+            self.clock.local(arr),
+            {"position_m": p, "quat_xyzw": q, "yaw_rad": quat_xyzw_to_yaw(q)},
+        )
 
     def close(self):
         self.client.close()
@@ -352,6 +385,7 @@ class NatNetMocap(MotionCapture):
 
 def _load_key(path: Path, secret: bool):
     import zmq.auth
+
     try:
         pub, sec = zmq.auth.load_certificate(str(path))
     except (OSError, ValueError) as e:
@@ -378,6 +412,7 @@ class HardwareRig(Rig):
 def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = None) -> Rig:
     """The physical rig (or the emulated one) from a laptop configuration file."""
     from bcfrepl.params import load_params
+
     params = params if hasattr(params, "joint_range_rad") else load_params(params)
     path = Path(config) if config else DEFAULT_CONFIG
     doc = read_toml(path)
@@ -386,6 +421,7 @@ def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = N
     emu = Section(doc, "emulate")
     if emu.bool("site", False):
         from .emulators import EmulatedSite
+
         key = (mount, seed, emu.num("loop_hz", 100.0, 10, 1000))
         site, inner = _SITES.get(key, (None, None))
         if site is None or site.host is None or site.host.poll() is not None:  # none yet, or it died
@@ -399,15 +435,24 @@ def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = N
             closers.append(site.stop)
         doc = read_toml(inner)
         work = site.dir
-        report["emulated"] = {"workdir": str(work), "devices": "hardware.emulators (Dynamixel pty bus, NatNet UDP, "
-                                                               "serial logger pty, INA219 fake; ToyWorld signals)"}
+        report["emulated"] = {
+            "workdir": str(work),
+            "devices": "hardware.emulators (Dynamixel pty bus, NatNet UDP, "
+            "serial logger pty, INA219 fake; ToyWorld signals)",
+        }
     clock = HardwareClock()
     try:
         link_s = Section(doc, "link")
         spub, _ = _load_key(link_s.path("server_public_key"), False)
         cpub, csec = _load_key(link_s.path("client_secret_key"), True)
-        link = RobotLink(link_s.str("endpoint"), spub, cpub, csec, link_s.num("timeout_s", 2.0, 0.1, 60),
-                         link_s.num("link_timeout_s", 0.3, 0.05, 10))
+        link = RobotLink(
+            link_s.str("endpoint"),
+            spub,
+            cpub,
+            csec,
+            link_s.num("timeout_s", 2.0, 0.1, 60),
+            link_s.num("link_timeout_s", 0.3, 0.05, 10),
+        )
         closers.insert(0, link.close)
         servos = RemoteServoBus(link, clock, params.joint_range_rad)
         hz = float(link.config["loop_hz"])
@@ -417,16 +462,29 @@ def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = N
         kind = lc.str("kind", "none", ("none", "serial", "daqmx", "robotd"))
         if mount == "thrust" and kind != "none":
             from .sensors import LoadCellCalibration, load_load_cell_calibration
+
             cal = load_load_cell_calibration(lc.path("calibration")) if lc.has("calibration") else LoadCellCalibration()
             if kind == "serial":
                 from .sensors import SerialLogger
-                load_cell = StreamLoadCell(SerialLogger(lc.str("port"), int(lc.num("baud", 115200, 1200, 4e6)),
-                                                        lc.num("rate_hz", 500.0, 1, 1e5)), cal, clock, "serial")
+
+                load_cell = StreamLoadCell(
+                    SerialLogger(
+                        lc.str("port"), int(lc.num("baud", 115200, 1200, 4e6)), lc.num("rate_hz", 500.0, 1, 1e5)
+                    ),
+                    cal,
+                    clock,
+                    "serial",
+                )
                 load_cell.timeout_s = lc.num("timeout_s", 0.5, 0.05, 10)
             elif kind == "daqmx":
                 from .sensors import DaqmxReader
-                load_cell = StreamLoadCell(DaqmxReader(lc.str("channels", "Dev1/ai0:1"),
-                                                       lc.num("rate_hz", 1000.0, 1, 1e6)), cal, clock, "daqmx")
+
+                load_cell = StreamLoadCell(
+                    DaqmxReader(lc.str("channels", "Dev1/ai0:1"), lc.num("rate_hz", 1000.0, 1, 1e6)),
+                    cal,
+                    clock,
+                    "daqmx",
+                )
                 load_cell.timeout_s = lc.num("timeout_s", 0.5, 0.05, 10)
             else:
                 if link.config.get("load_cell") != "hx711":
@@ -437,26 +495,49 @@ def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = N
         mc = Section(doc, "mocap")
         if mc.str("kind", "none", ("none", "natnet")) == "natnet":
             from .natnet import NatNetClient
+
             try:
-                client = NatNetClient(mc.str("server", "127.0.0.1"), int(mc.num("command_port", 1510, 1, 65535)),
-                                      int(mc.num("data_port", 1511, 1, 65535)), int(mc.num("rigid_body_id", 1, 0, 1e6)),
-                                      mc.str("multicast", ""), mc.str("local_ip", "0.0.0.0"))
+                client = NatNetClient(
+                    mc.str("server", "127.0.0.1"),
+                    int(mc.num("command_port", 1510, 1, 65535)),
+                    int(mc.num("data_port", 1511, 1, 65535)),
+                    int(mc.num("rigid_body_id", 1, 0, 1e6)),
+                    mc.str("multicast", ""),
+                    mc.str("local_ip", "0.0.0.0"),
+                )
             except (ConnectionError, OSError) as e:
                 raise DeviceFault(f"motion capture: {e}") from None
-            mocap = NatNetMocap(client, clock, mc.num("rate_hz", 100.0, 1, 1000), mc.str("up_axis", "y", ("y", "z")),
-                                mc.list("origin_m", [0.0, 0.0, 0.0], n=3), mc.num("timeout_s", 0.5, 0.05, 10))
+            mocap = NatNetMocap(
+                client,
+                clock,
+                mc.num("rate_hz", 100.0, 1, 1000),
+                mc.str("up_axis", "y", ("y", "z")),
+                mc.list("origin_m", [0.0, 0.0, 0.0], n=3),
+                mc.num("timeout_s", 0.5, 0.05, 10),
+            )
             report["mocap"] = {"kind": "natnet", "server_app": client.app, "natnet_version": list(client.version)}
     except BaseException:
         for f in closers:
             f()
         raise
-    report.update({"backend": "hardware", "mount": mount, "seed": seed, "robot": link.config,
-                   "endpoint": link.endpoint,
-                   "rates_hz": {"servo_loop": hz, "power": power.rate_hz if power else None,
-                                "load_cell": load_cell.rate_hz if load_cell else None,
-                                "mocap": mocap.rate_hz if mocap else None}})
-    rig = HardwareRig(backend="hardware", clock=clock, servos=servos, load_cell=load_cell, mocap=mocap, power=power,
-                      config=report)
+    report.update(
+        {
+            "backend": "hardware",
+            "mount": mount,
+            "seed": seed,
+            "robot": link.config,
+            "endpoint": link.endpoint,
+            "rates_hz": {
+                "servo_loop": hz,
+                "power": power.rate_hz if power else None,
+                "load_cell": load_cell.rate_hz if load_cell else None,
+                "mocap": mocap.rate_hz if mocap else None,
+            },
+        }
+    )
+    rig = HardwareRig(
+        backend="hardware", clock=clock, servos=servos, load_cell=load_cell, mocap=mocap, power=power, config=report
+    )
     rig._closers = closers  # type: ignore[attr-defined]
     rig.link = link  # type: ignore[attr-defined]
 
@@ -467,5 +548,6 @@ def make_rig(mount: str, params, seed: int, config: str | os.PathLike | None = N
         if mocap is not None:
             out["mocap"] = mocap.align.report()
         return out
+
     rig.clock_alignment = alignment  # type: ignore[attr-defined]
     return rig

@@ -14,6 +14,7 @@
 
 Prompts go through ``ask`` (``input`` by default), so the tests drive them.
 """
+
 from __future__ import annotations
 
 import time
@@ -34,6 +35,7 @@ def calibrate_servos(daemon_config, out, limit_rad: float = 0.6, ask=None, settl
         default_calibration,
         save_calibration,
     )
+
     if not (0 < limit_rad < 3.0):
         raise ValueError(f"--limit must be in (0, 3) rad, got {limit_rad}")
     cfg = load_daemon_config(daemon_config)
@@ -44,8 +46,11 @@ def calibrate_servos(daemon_config, out, limit_rad: float = 0.6, ask=None, settl
         cal = default_calibration("pca9685", n, limit_rad)
         return save_calibration(cal, out)
     ids = [int(i) for i in s.list("ids", list(range(1, n + 1)))]
-    drv = DynamixelDriver(s.str("port"), int(s.num("baud", 1_000_000, 9600, 4_500_000, integer=True)),
-                          ServoCalibration("dynamixel", [JointCalibration(i) for i in ids]))
+    drv = DynamixelDriver(
+        s.str("port"),
+        int(s.num("baud", 1_000_000, 9600, 4_500_000, integer=True)),
+        ServoCalibration("dynamixel", [JointCalibration(i) for i in ids]),
+    )
     joints = []
     try:
         drv.torque(False)
@@ -73,6 +78,7 @@ def calibrate_load_cell(rig_config, out, weights_kg, seconds: float = 2.0, ask=N
         fit_calibration,
         save_load_cell_calibration,
     )
+
     doc = read_toml(rig_config)
     lc = Section(doc, "load_cell")
     kind = lc.str("kind", "none", ("none", "serial", "daqmx", "robotd"))
@@ -81,8 +87,10 @@ def calibrate_load_cell(rig_config, out, weights_kg, seconds: float = 2.0, ask=N
     elif kind == "daqmx":
         reader = DaqmxReader(lc.str("channels", "Dev1/ai0:1"), lc.num("rate_hz", 1000.0, 1, 1e6))
     else:
-        raise ValueError(f"{doc['_path']}: [load_cell] kind {kind!r}: calibrate 'serial' or 'daqmx' readers here "
-                         f"(HX711 on the robot: run this on the Pi with a serial-free config)")
+        raise ValueError(
+            f"{doc['_path']}: [load_cell] kind {kind!r}: calibrate 'serial' or 'daqmx' readers here "
+            f"(HX711 on the robot: run this on the Pi with a serial-free config)"
+        )
     raw = {0: [], 1: []}
     try:
         for ax, name in ((0, "+x (forward)"), (1, "+y (left)")):
@@ -107,6 +115,7 @@ def send_estop(rig_config, release: bool = False, timeout_s: float = 2.0) -> dic
 
     from . import protocol as P
     from .backends import _load_key
+
     doc = read_toml(rig_config)
     link = Section(doc, "link")
     spub, _ = _load_key(link.path("server_public_key"), False)
@@ -120,8 +129,11 @@ def send_estop(rig_config, release: bool = False, timeout_s: float = 2.0) -> dic
     seq = int(time.time() * 1e6)
     try:
         try:
-            s.send(P.encode({"v": P.VERSION, "type": "release" if release else "estop", "seq": seq,
-                             "t_s": time.monotonic()}))
+            s.send(
+                P.encode(
+                    {"v": P.VERSION, "type": "release" if release else "estop", "seq": seq, "t_s": time.monotonic()}
+                )
+            )
         except zmq.Again:
             raise RuntimeError(f"cannot reach {link.str('endpoint')} (daemon down or key not allowed)") from None
         t_end = time.monotonic() + timeout_s
@@ -143,6 +155,7 @@ def main(argv=None) -> int:
 
     from .config import ConfigError
     from .servos import ServoFault
+
     ap = argparse.ArgumentParser(prog="python -m hardware.calibrate")
     sub = ap.add_subparsers(dest="what", required=True)
     s = sub.add_parser("servos")

@@ -14,6 +14,7 @@ logger's ms counter, Motive's frame timestamp). Two methods, stated in each log'
   (arrival - device - offset) (median and 95th percentile: the transport jitter), and a
   linear fit of the envelope gives the clocks' drift.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -48,8 +49,12 @@ class EnvelopeAligner:
 
     def report(self) -> dict:
         d = np.asarray(self._delays) - (self.offset_s or 0.0)
-        out = {"method": "lower envelope of arrival - device time", "samples": int(len(d)),
-               "offset_s": self.offset_s, "extra_latency_s": self.extra_latency_s}
+        out = {
+            "method": "lower envelope of arrival - device time",
+            "samples": int(len(d)),
+            "offset_s": self.offset_s,
+            "extra_latency_s": self.extra_latency_s,
+        }
         if len(d):
             out["residual_median_s"] = float(np.median(d))
             out["residual_p95_s"] = float(np.percentile(d, 95))
@@ -84,7 +89,10 @@ class RoundTripAligner:
         return np.asarray(peer_t_s, float) - self.offset_s
 
     def report(self) -> dict:
-        return {"method": "round trip (Cristian / NTP): offset at the smallest of N round trips",
-                "exchanges": self.n, "offset_s": None if self.best is None else self.best[1],
-                "min_round_trip_s": None if self.best is None else self.best[0],
-                "residual_s": None if self.best is None else self.best[0] / 2}
+        return {
+            "method": "round trip (Cristian / NTP): offset at the smallest of N round trips",
+            "exchanges": self.n,
+            "offset_s": None if self.best is None else self.best[1],
+            "min_round_trip_s": None if self.best is None else self.best[0],
+            "residual_s": None if self.best is None else self.best[0] / 2,
+        }

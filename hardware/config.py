@@ -6,6 +6,7 @@ what was expected (:class:`ConfigError`). See hardware/README.md for every key; 
 ``hardware/robotd.example.toml``, ``hardware/rig.example.toml`` and
 ``hardware/EMULATED.toml`` are complete examples.
 """
+
 from __future__ import annotations
 
 import ipaddress
@@ -93,8 +94,10 @@ def check_bind(endpoint: str, allow_any: bool, where: str) -> str:
     if not port.isdigit() or not 0 < int(port) < 65536:
         raise ConfigError(f"{where}: bad port in {endpoint!r}")
     if host in ("*", "0.0.0.0", "::", "[::]") and not allow_any:
-        raise ConfigError(f"{where}: {endpoint!r} listens on every interface; give the wired link's address "
-                          f"(e.g. tcp://192.168.50.2:{port}) or set allow_any_interface = true")
+        raise ConfigError(
+            f"{where}: {endpoint!r} listens on every interface; give the wired link's address "
+            f"(e.g. tcp://192.168.50.2:{port}) or set allow_any_interface = true"
+        )
     if host not in ("*",):
         try:
             ipaddress.ip_address(host.strip("[]"))

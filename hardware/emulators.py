@@ -20,6 +20,7 @@ Each emulator speaks the real device's protocol, so the real drivers run unchang
 - :class:`EmulatedSite`: all of the above plus ``bcfrepl-robotd`` as a subprocess, and the
   laptop configuration that points at them.
 """
+
 from __future__ import annotations
 
 import math
@@ -106,11 +107,11 @@ class _Servo:
 
     def u(self, key):
         a, n = ADDR[key]
-        return int.from_bytes(self.table[a:a + n], "little")
+        return int.from_bytes(self.table[a : a + n], "little")
 
     def set_u(self, key, v):
         a, n = ADDR[key]
-        self.table[a:a + n] = int(v % (1 << (8 * n))).to_bytes(n, "little")
+        self.table[a : a + n] = int(v % (1 << (8 * n))).to_bytes(n, "little")
 
     def sync_table(self):
         self.set_u("Present_Position", int(round(CENTER_TICK + self.pos_rad / RAD_PER_TICK)))
@@ -124,8 +125,14 @@ class _Servo:
 class DynamixelBusEmulator:
     """Dynamixel X-series servos on a pty (see module doc). ``port`` is the device to open."""
 
-    def __init__(self, ids=(1, 2, 3, 4), tau_s: float = 0.02, max_speed_rad_s: float = 6.0,
-                 voltage_V: float = 12.0, record: bool = True):
+    def __init__(
+        self,
+        ids=(1, 2, 3, 4),
+        tau_s: float = 0.02,
+        max_speed_rad_s: float = 6.0,
+        voltage_V: float = 12.0,
+        record: bool = True,
+    ):
         self.servos = {i: _Servo(i, voltage_V=voltage_V) for i in ids}
         self.tau_s, self.max_speed_rad_s = float(tau_s), float(max_speed_rad_s)
         self.master, self.slave = os.openpty()
@@ -159,8 +166,13 @@ class DynamixelBusEmulator:
                 s.vel_rad_s = 0.0
             s.sync_table()
         if self.record:
-            self.history.append((now, [s.pos_rad for s in self.servos.values()],
-                                 [(s.u("Goal_Position") - CENTER_TICK) * RAD_PER_TICK for s in self.servos.values()]))
+            self.history.append(
+                (
+                    now,
+                    [s.pos_rad for s in self.servos.values()],
+                    [(s.u("Goal_Position") - CENTER_TICK) * RAD_PER_TICK for s in self.servos.values()],
+                )
+            )
             if len(self.history) > 200_000:
                 del self.history[:100_000]
 
@@ -203,7 +215,7 @@ class DynamixelBusEmulator:
                 n = struct.unpack_from("<H", buf, 5)[0]
                 if len(buf) < 7 + n:
                     break
-                pkt, buf = buf[:7 + n], buf[7 + n:]
+                pkt, buf = buf[: 7 + n], buf[7 + n :]
                 if crc16(pkt[:-2]) != struct.unpack_from("<H", pkt, len(pkt) - 2)[0]:
                     self.packets["crc_error"] += 1
                     continue
@@ -225,7 +237,7 @@ class DynamixelBusEmulator:
             a, n = struct.unpack_from("<HH", p)
             for i in p[4:]:
                 if i in self.servos:
-                    out += self._status(self.servos[i], bytes(self.servos[i].table[a:a + n]))
+                    out += self._status(self.servos[i], bytes(self.servos[i].table[a : a + n]))
             return out
         if instr == 0x83 and dxl_id == 0xFE:  # sync write
             a, n = struct.unpack_from("<HH", p)
@@ -233,7 +245,7 @@ class DynamixelBusEmulator:
             while k + 1 + n <= len(p):
                 i = p[k]
                 if i in self.servos:
-                    self.servos[i].table[a:a + n] = p[k + 1:k + 1 + n]
+                    self.servos[i].table[a : a + n] = p[k + 1 : k + 1 + n]
                 k += 1 + n
             return b""
         s = self.servos.get(dxl_id)
@@ -243,10 +255,10 @@ class DynamixelBusEmulator:
             return self._status(s, bytes(s.table[0:3]))
         if instr == 0x02:  # read
             a, n = struct.unpack_from("<HH", p)
-            return self._status(s, bytes(s.table[a:a + n]))
+            return self._status(s, bytes(s.table[a : a + n]))
         if instr == 0x03:  # write
-            a, = struct.unpack_from("<H", p)
-            s.table[a:a + len(p) - 2] = p[2:]
+            (a,) = struct.unpack_from("<H", p)
+            s.table[a : a + len(p) - 2] = p[2:]
             return self._status(s)
         if instr == 0x08:  # reboot: clears the hardware error
             s.table[ADDR["Hardware_Error_Status"][0]] = 0
@@ -267,8 +279,15 @@ class DynamixelBusEmulator:
 class ToyWorld:
     """Force on the mount and head pose from the emulated servo angles (a kinematic toy, no physics)."""
 
-    def __init__(self, bus: DynamixelBusEmulator, mount: str = "thrust", start_xy_m=(0.5, 1.25),
-                 speed_gain_m_per_rad: float = 0.1, yaw_gain_per_s: float = 1.5, seed: int = 0):
+    def __init__(
+        self,
+        bus: DynamixelBusEmulator,
+        mount: str = "thrust",
+        start_xy_m=(0.5, 1.25),
+        speed_gain_m_per_rad: float = 0.1,
+        yaw_gain_per_s: float = 1.5,
+        seed: int = 0,
+    ):
         self.bus, self.mount = bus, mount
         self.start_xy = np.array(start_xy_m, float)
         self.kv, self.kyaw = speed_gain_m_per_rad, yaw_gain_per_s
@@ -319,8 +338,15 @@ def _yup(pos_pool, yaw):
 class NatNetServerEmulator:
     """Answers NAT_CONNECT on a loopback UDP port and streams frames to the client at ``rate_hz``."""
 
-    def __init__(self, world: ToyWorld, rate_hz: float = 100.0, rigid_body_id: int = 1, host: str = "127.0.0.1",
-                 version=(3, 1), latency_s: float = 0.004):
+    def __init__(
+        self,
+        world: ToyWorld,
+        rate_hz: float = 100.0,
+        rigid_body_id: int = 1,
+        host: str = "127.0.0.1",
+        version=(3, 1),
+        latency_s: float = 0.004,
+    ):
         self.world, self.rate_hz, self.rb = world, float(rate_hz), int(rigid_body_id)
         self.version, self.latency_s = version, latency_s
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -332,8 +358,10 @@ class NatNetServerEmulator:
         self.paused = threading.Event()  # set: stream nothing (tracking lost)
         self._t0 = time.monotonic()
         self._stop = threading.Event()
-        self._threads = [threading.Thread(target=self._listen, daemon=True, name="natnet-cmd"),
-                         threading.Thread(target=self._stream, daemon=True, name="natnet-data")]
+        self._threads = [
+            threading.Thread(target=self._listen, daemon=True, name="natnet-cmd"),
+            threading.Thread(target=self._stream, daemon=True, name="natnet-data"),
+        ]
         for t in self._threads:
             t.start()
 
@@ -341,7 +369,7 @@ class NatNetServerEmulator:
         while not self._stop.is_set():
             try:
                 data, addr = self.sock.recvfrom(65536)
-            except (socket.timeout, OSError):
+            except (TimeoutError, OSError):
                 continue
             if len(data) >= 4 and struct.unpack_from("<H", data)[0] == natnet.NAT_CONNECT:
                 self.clients.add(addr)
@@ -436,9 +464,11 @@ class FakeSMBus:
     @classmethod
     def for_device(cls, kind, driver=None):
         if kind in ("ina219", "ina226"):
+
             def current():  # the Pi and the servos' own reported draw (electronics 0.6 A, a toy)
                 st = getattr(driver, "last_state", None)
                 return 0.6 + (float(np.nansum(np.abs(st.current_A))) if st is not None else 0.0)
+
             return cls(kind, current, shunt_ohm=0.1 if kind == "ina219" else 0.01)
         return cls(kind)
 
@@ -543,10 +573,12 @@ def _die_with_parent():
     """Linux: the child gets SIGTERM when the process that started it dies (no orphans left running)."""
     import ctypes
     import signal
+
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except OSError:
         pass
+
 
 class EmulatedSite:
     """Emulators + ``bcfrepl-robotd`` (subprocess) + the laptop's config, in ``workdir``.
@@ -555,8 +587,16 @@ class EmulatedSite:
     (``bcfrepl rig run ... --backend hardware --config workdir/rig.toml``); ``stop()`` ends it all.
     """
 
-    def __init__(self, workdir, mount: str = "thrust", loop_hz: float = 100.0, load_cell: str = "serial",
-                 seed: int = 0, watchdog_s: float = 0.2, in_process: bool = True):
+    def __init__(
+        self,
+        workdir,
+        mount: str = "thrust",
+        loop_hz: float = 100.0,
+        load_cell: str = "serial",
+        seed: int = 0,
+        watchdog_s: float = 0.2,
+        in_process: bool = True,
+    ):
         self.dir = Path(workdir)
         self.mount, self.loop_hz, self.load_cell, self.seed = mount, loop_hz, load_cell, seed
         self.watchdog_s = watchdog_s
@@ -570,6 +610,7 @@ class EmulatedSite:
         if not self.in_process:  # the emulators in their own process (no GIL shared with the caller)
             return self._start_host(timeout_s)
         from .keys import generate_keys
+
         self.dir.mkdir(parents=True, exist_ok=True)
         keys = generate_keys(self.dir / "keys", quiet=True)
         self.bus = DynamixelBusEmulator()
@@ -587,8 +628,8 @@ class EmulatedSite:
 bind = "{self.endpoint}"
 loop_hz = {self.loop_hz}
 watchdog_s = {self.watchdog_s}
-server_secret_key = "{keys['server_secret']}"
-authorized_keys = "{keys['authorized']}"
+server_secret_key = "{keys["server_secret"]}"
+authorized_keys = "{keys["authorized"]}"
 
 fault_after_bus_errors = 5
 
@@ -606,7 +647,8 @@ i2c_bus = "emulated"
         if self.load_cell == "serial":
             (self.dir / "load_cell_calibration.toml").write_text(
                 f"n_per_unit = [{self.logger.n_per_unit[0]}, {self.logger.n_per_unit[1]}]\n"
-                f"zero_raw = [{self.logger.zero_raw[0]}, {self.logger.zero_raw[1]}]\nsource = \"emulator\"\n")
+                f'zero_raw = [{self.logger.zero_raw[0]}, {self.logger.zero_raw[1]}]\nsource = "emulator"\n'
+            )
             lc = f"""
 [load_cell]
 kind = "serial"
@@ -623,8 +665,8 @@ calibration = "load_cell_calibration.toml"
 # rig.example.toml keeps 0.3 s); the daemon's watchdog stays at {self.watchdog_s} s
 link_timeout_s = 1.0
 endpoint = "{self.endpoint}"
-server_public_key = "{keys['server_public']}"
-client_secret_key = "{keys['client_secret']}"
+server_public_key = "{keys["server_public"]}"
+client_secret_key = "{keys["client_secret"]}"
 {lc}
 [mocap]
 kind = "natnet"
@@ -638,9 +680,15 @@ timeout_s = 1.0
         env = dict(os.environ)
         root = str(Path(__file__).resolve().parent.parent)
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        self.proc = subprocess.Popen([sys.executable, "-m", "hardware.robotd", "--config", str(dcfg)],
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=root,
-                                     preexec_fn=_die_with_parent)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "hardware.robotd", "--config", str(dcfg)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            cwd=root,
+            preexec_fn=_die_with_parent,
+        )
         t_end = time.monotonic() + timeout_s
         while True:
             line = self.proc.stdout.readline()
@@ -658,10 +706,27 @@ timeout_s = 1.0
         env = dict(os.environ)
         root = str(Path(__file__).resolve().parent.parent)
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        self.host = subprocess.Popen([sys.executable, "-m", "hardware.emulators", "--dir", str(self.dir),
-                                      "--mount", self.mount, "--loop-hz", str(self.loop_hz), "--seed", str(self.seed)],
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=root,
-                                     preexec_fn=_die_with_parent)
+        self.host = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "hardware.emulators",
+                "--dir",
+                str(self.dir),
+                "--mount",
+                self.mount,
+                "--loop-hz",
+                str(self.loop_hz),
+                "--seed",
+                str(self.seed),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            cwd=root,
+            preexec_fn=_die_with_parent,
+        )
         t_end = time.monotonic() + timeout_s
         lines = []
         while True:
@@ -673,8 +738,9 @@ timeout_s = 1.0
                 self.stop()
                 raise RuntimeError("emulated site did not start: " + " | ".join(lines[-5:]))
         self.proc = None
-        threading.Thread(target=lambda: [self.daemon_log.append(x.rstrip()) for x in self.host.stdout],
-                         daemon=True).start()
+        threading.Thread(
+            target=lambda: [self.daemon_log.append(x.rstrip()) for x in self.host.stdout], daemon=True
+        ).start()
         return Path(line.split(" ", 1)[1].strip())
 
     def _pump(self):
@@ -713,6 +779,7 @@ def main(argv=None) -> int:
     """``python -m hardware.emulators --dir D``: host an EmulatedSite until SIGTERM; prints ``SITE <rig.toml>``."""
     import argparse
     import signal
+
     ap = argparse.ArgumentParser(prog="python -m hardware.emulators")
     ap.add_argument("--dir", required=True)
     ap.add_argument("--mount", default="thrust", choices=("thrust", "swim"))

@@ -6,6 +6,7 @@ and ``authorized/client.key`` (the daemon's ZAP allowlist: the public keys it ac
 Files are zmq.auth certificates (Z85 text); secret files are mode 0600. Existing keys are
 kept unless ``force``.
 """
+
 from __future__ import annotations
 
 import os
@@ -15,13 +16,18 @@ from pathlib import Path
 
 def generate_keys(directory, force: bool = False, quiet: bool = False, client_name: str = "client") -> dict:
     import zmq.auth
+
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     auth = d / "authorized"
     auth.mkdir(exist_ok=True)
-    out = {"server_public": d / "server.key", "server_secret": d / "server.key_secret",
-           "client_public": d / f"{client_name}.key", "client_secret": d / f"{client_name}.key_secret",
-           "authorized": auth}
+    out = {
+        "server_public": d / "server.key",
+        "server_secret": d / "server.key_secret",
+        "client_public": d / f"{client_name}.key",
+        "client_secret": d / f"{client_name}.key_secret",
+        "authorized": auth,
+    }
     for name in ("server", client_name):
         if force or not (d / f"{name}.key_secret").exists():
             pub, sec = zmq.auth.create_certificates(str(d), name)

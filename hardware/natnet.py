@@ -13,6 +13,7 @@ The maintained PyPI options were weighed: ``natnet`` 0.3.0 targets NatNet 2.x/3.
 unmaintained since 2019; NaturalPoint's own client is not on PyPI. ~150 lines of protocol
 here are cheaper than either. Qualisys (``qtm-rt``) is not implemented: our rig is OptiTrack.
 """
+
 from __future__ import annotations
 
 import socket
@@ -32,8 +33,10 @@ def _msg(msg_id: int, payload: bytes) -> bytes:
 
 def pack_server_info(version=(3, 1, 0, 0), app="Motive", clock_hz: int = 10_000_000) -> bytes:
     name = app.encode()[:255].ljust(256, b"\0")
-    return _msg(NAT_SERVERINFO, name + bytes([2, 3, 0, 0]) + bytes(version) + struct.pack("<QH?4s", clock_hz, 1511,
-                                                                                             False, b"\0" * 4))
+    return _msg(
+        NAT_SERVERINFO,
+        name + bytes([2, 3, 0, 0]) + bytes(version) + struct.pack("<QH?4s", clock_hz, 1511, False, b"\0" * 4),
+    )
 
 
 def pack_frame(frame: int, bodies, timestamp_s: float, version=(3, 1), stamps=(0, 0, 0)) -> bytes:
@@ -63,7 +66,7 @@ def parse_frame(payload: bytes, version=(3, 1)) -> dict:
 
     def i32():
         nonlocal o
-        v, = struct.unpack_from("<i", payload, o)
+        (v,) = struct.unpack_from("<i", payload, o)
         o += 4
         return v
 
@@ -100,8 +103,16 @@ def parse_frame(payload: bytes, version=(3, 1)) -> dict:
 class NatNetClient:
     """Streams one rigid body's pose; frames buffered with the server time and the arrival time."""
 
-    def __init__(self, server: str = "127.0.0.1", command_port: int = 1510, data_port: int = 1511,
-                 rigid_body_id: int = 1, multicast: str = "", local_ip: str = "0.0.0.0", timeout_s: float = 2.0):
+    def __init__(
+        self,
+        server: str = "127.0.0.1",
+        command_port: int = 1510,
+        data_port: int = 1511,
+        rigid_body_id: int = 1,
+        multicast: str = "",
+        local_ip: str = "0.0.0.0",
+        timeout_s: float = 2.0,
+    ):
         self.server, self.command_port, self.rigid_body_id = server, int(command_port), int(rigid_body_id)
         self.cmd = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.cmd.bind((local_ip, 0))
@@ -123,22 +134,25 @@ class NatNetClient:
             self.cmd.sendto(_msg(NAT_CONNECT, b"Ping\0" + bytes([4, 1, 0, 0])), (server, self.command_port))
             try:
                 data, _ = self.cmd.recvfrom(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             mid, n = struct.unpack_from("<HH", data)
             if mid == NAT_SERVERINFO:
-                p = data[4:4 + n]
+                p = data[4 : 4 + n]
                 self.app = p[:256].split(b"\0")[0].decode(errors="replace")
                 self.version = tuple(p[260:264])
                 if len(p) >= 272:
-                    self.clock_hz, = struct.unpack_from("<Q", p, 264)
+                    (self.clock_hz,) = struct.unpack_from("<Q", p, 264)
         self._lock = threading.Lock()
         self._rows: list = []
         self.frames = self.malformed = 0
         self.last_arrival_s = None
         self._stop = threading.Event()
-        self._threads = [threading.Thread(target=self._run, args=(s,), daemon=True, name="natnet")
-                         for s in (self.cmd, self.data) if s is not None]
+        self._threads = [
+            threading.Thread(target=self._run, args=(s,), daemon=True, name="natnet")
+            for s in (self.cmd, self.data)
+            if s is not None
+        ]
         for t in self._threads:
             t.start()
         self._keepalive = threading.Thread(target=self._keep, daemon=True, name="natnet-keepalive")
@@ -155,7 +169,7 @@ class NatNetClient:
         while not self._stop.is_set():
             try:
                 data, _ = sock.recvfrom(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 return
@@ -167,7 +181,7 @@ class NatNetClient:
             if mid != NAT_FRAMEOFDATA:
                 continue
             try:
-                f = parse_frame(data[4:4 + n], self.version[:2])
+                f = parse_frame(data[4 : 4 + n], self.version[:2])
             except ValueError:
                 self.malformed += 1
                 continue

@@ -20,6 +20,7 @@ obeyed, even out of sequence: joints to the safe pose, latched), ``release`` (cl
 the e-stop), ``bye``. Robot messages: ``reply`` (``ref`` = the seq answered, ``ok``,
 ``error``), ``fb`` (feedback at the servo-loop rate) and ``event``.
 """
+
 from __future__ import annotations
 
 import json
@@ -64,7 +65,7 @@ def decode(data: bytes, allowed_types=CLIENT_TYPES, max_bytes: int = MAX_MESSAGE
     if msg.get("type") not in allowed_types:
         raise ProtocolError(f"unknown message type {str(msg.get('type'))[:32]!r}")
     seq = msg.get("seq")
-    if not isinstance(seq, int) or isinstance(seq, bool) or not (0 <= seq < 2 ** 63):
+    if not isinstance(seq, int) or isinstance(seq, bool) or not (0 <= seq < 2**63):
         raise ProtocolError("seq must be an integer in [0, 2^63)")
     t = msg.get("t_s")
     if not isinstance(t, (int, float)) or isinstance(t, bool) or not math.isfinite(t):

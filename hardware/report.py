@@ -6,6 +6,7 @@ residuals) into ``build/hardware_measurements.json``; ``python -m hardware.repor
 file into the README between ``<!-- BEGIN measured -->`` and ``<!-- END measured -->``, and
 ``tests/test_hardware_readme.py`` checks the block's numbers against the bounds the tests assert.
 """
+
 from __future__ import annotations
 
 import json
@@ -31,42 +32,56 @@ def block(doc: dict) -> str:
     w = doc.get("watchdog")
     if w:
         t = "`test_hardware_trials.py::test_link_loss_watchdog_latency` (laptop killed with SIGKILL mid-trial)"
-        rows += [f"| {t} | silence before the watchdog trips (bound: 200 - 230 ms) | {w['silence_to_trip_ms']:.1f} ms |",
-                 f"| {t} | trip to all emulated servos within 0.02 rad of straight (bound: < 200 ms) | "
-                 f"{w['trip_to_safe_pose_ms']:.1f} ms |",
-                 f"| {t} | last command to the safe pose | {w['last_command_to_safe_pose_ms']:.1f} ms |"]
+        rows += [
+            f"| {t} | silence before the watchdog trips (bound: 200 - 230 ms) | {w['silence_to_trip_ms']:.1f} ms |",
+            f"| {t} | trip to all emulated servos within 0.02 rad of straight (bound: < 200 ms) | "
+            f"{w['trip_to_safe_pose_ms']:.1f} ms |",
+            f"| {t} | last command to the safe pose | {w['last_command_to_safe_pose_ms']:.1f} ms |",
+        ]
     f = doc.get("fuzz")
     if f:
-        rows.append(f"| `test_hardware_daemon.py::test_fuzz_leaves_the_daemon_serving` | fuzz messages sent / dropped "
-                    f"(malformed, oversized); daemon still answering | {f['sent']} / {f['dropped']} "
-                    f"({f['malformed']}, {f['oversized']}); {'yes' if f['serving'] else 'NO'} |")
+        rows.append(
+            f"| `test_hardware_daemon.py::test_fuzz_leaves_the_daemon_serving` | fuzz messages sent / dropped "
+            f"(malformed, oversized); daemon still answering | {f['sent']} / {f['dropped']} "
+            f"({f['malformed']}, {f['oversized']}); {'yes' if f['serving'] else 'NO'} |"
+        )
     tr = doc.get("thrust_trial")
     if tr:
         t = "`test_hardware_trials.py::test_thrust_trial_through_the_daemon`"
         al = tr["clock_alignment"]
-        rows += [f"| {t} | servo feedback / load cell / mocap rate | {tr['servo_rate_hz']:.1f} / "
-                 f"{tr['force_rate_hz']:.0f} / {tr['mocap_rate_hz']:.1f} Hz |",
-                 f"| {t} | command vs servo feedback: correlation, lag | {tr['command_feedback_correlation']:.3f}, "
-                 f"{tr['feedback_lag_ticks']} ticks |",
-                 f"| {t} | clock alignment residual: robot (half min round trip) / load cell p95 / mocap p95 | "
-                 f"{al['robot']['residual_s'] * 1e3:.3f} / {al['load_cell']['residual_p95_s'] * 1e3:.1f} / "
-                 f"{al['mocap']['residual_p95_s'] * 1e3:.1f} ms |"]
+        rows += [
+            f"| {t} | servo feedback / load cell / mocap rate | {tr['servo_rate_hz']:.1f} / "
+            f"{tr['force_rate_hz']:.0f} / {tr['mocap_rate_hz']:.1f} Hz |",
+            f"| {t} | command vs servo feedback: correlation, lag | {tr['command_feedback_correlation']:.3f}, "
+            f"{tr['feedback_lag_ticks']} ticks |",
+            f"| {t} | clock alignment residual: robot (half min round trip) / load cell p95 / mocap p95 | "
+            f"{al['robot']['residual_s'] * 1e3:.3f} / {al['load_cell']['residual_p95_s'] * 1e3:.1f} / "
+            f"{al['mocap']['residual_p95_s'] * 1e3:.1f} ms |",
+        ]
     dates = sorted(v["date"] for v in doc.values() if isinstance(v, dict) and "date" in v)
-    note = f"Measured on the emulators of `hardware/emulators.py` ({dates[-1][:10] if dates else 'never'}); " \
-           "regenerate with `pytest tests/test_hardware_*.py && python -m hardware.report`."
+    note = (
+        f"Measured on the emulators of `hardware/emulators.py` ({dates[-1][:10] if dates else 'never'}); "
+        "regenerate with `pytest tests/test_hardware_*.py && python -m hardware.report`."
+    )
     return "\n".join(rows + ["", note])
 
 
 def update(readme: Path = README, measurements: Path = MEASUREMENTS) -> bool:
     doc = json.loads(measurements.read_text())
     text = readme.read_text()
-    new = re.sub(r"(<!-- BEGIN measured -->\n).*?(\n<!-- END measured -->)", lambda m: m.group(1) + block(doc) + m.group(2),
-                 text, flags=re.S)
+    new = re.sub(
+        r"(<!-- BEGIN measured -->\n).*?(\n<!-- END measured -->)",
+        lambda m: m.group(1) + block(doc) + m.group(2),
+        text,
+        flags=re.S,
+    )
     readme.write_text(new)
     return new != text
 
 
 if __name__ == "__main__":
     if not MEASUREMENTS.exists():
-        sys.exit(f"{MEASUREMENTS} is missing: run pytest tests/test_hardware_trials.py tests/test_hardware_daemon.py first")
+        sys.exit(
+            f"{MEASUREMENTS} is missing: run pytest tests/test_hardware_trials.py tests/test_hardware_daemon.py first"
+        )
     print("updated" if update() else "unchanged", README)

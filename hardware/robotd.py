@@ -24,6 +24,7 @@ servo or sensor fault puts the daemon in ``fault`` (safe pose attempted, reporte
 ``fb``) until ``release``. Malformed, oversized, unknown or stale messages are dropped and
 counted (``status`` returns the counters); none stops the daemon.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -79,38 +80,54 @@ def make_devices(cfg: DaemonConfig):
     doc = cfg.doc
     s = Section(doc, "servos")
     kind = s.str("kind", "dynamixel", ("dynamixel", "pca9685"))
-    cal = (load_calibration(s.path("calibration")) if s.has("calibration")
-           else default_calibration(kind, int(s.num("n_joints", 4, 1, 16, integer=True))))
+    cal = (
+        load_calibration(s.path("calibration"))
+        if s.has("calibration")
+        else default_calibration(kind, int(s.num("n_joints", 4, 1, 16, integer=True)))
+    )
     if cal.kind != kind:
         raise ConfigError(f"{cfg.path}: [servos] kind {kind!r} but the calibration file is for {cal.kind!r}")
     if kind == "dynamixel":
         from .servos import DynamixelDriver
-        driver = DynamixelDriver(s.str("port"), int(s.num("baud", 1_000_000, 9600, 4_500_000, integer=True)), cal,
-                                 int(s.num("error_check_every", 10, 1, 1000, integer=True)),
-                                 s.num("latency_timer_ms", 16.0, 0.5, 1000))
+
+        driver = DynamixelDriver(
+            s.str("port"),
+            int(s.num("baud", 1_000_000, 9600, 4_500_000, integer=True)),
+            cal,
+            int(s.num("error_check_every", 10, 1, 1000, integer=True)),
+            s.num("latency_timer_ms", 16.0, 0.5, 1000),
+        )
     else:
         from .servos import PCA9685Driver
+
         bus = _i2c(s.t.get("i2c_bus", 1), None)
-        driver = PCA9685Driver(bus, int(s.num("address", 0x40, 0, 127, integer=True)), cal,
-                               s.num("pwm_hz", 50.0, 24, 1526))
+        driver = PCA9685Driver(
+            bus, int(s.num("address", 0x40, 0, 127, integer=True)), cal, s.num("pwm_hz", 50.0, 24, 1526)
+        )
     power = None
     pw = Section(doc, "power")
     pkind = pw.str("kind", "none", ("none", "ina219", "ina226"))
     if pkind != "none":
         from .sensors import INA219, INA226
+
         bus = _i2c(pw.t.get("i2c_bus", 1), pkind, driver)
         cls = INA219 if pkind == "ina219" else INA226
-        power = cls(bus, int(pw.num("address", 0x40, 0, 127, integer=True)),
-                    pw.num("shunt_ohm", 0.1 if pkind == "ina219" else 0.01, 1e-5, 100))
+        power = cls(
+            bus,
+            int(pw.num("address", 0x40, 0, 127, integer=True)),
+            pw.num("shunt_ohm", 0.1 if pkind == "ina219" else 0.01, 1e-5, 100),
+        )
     hx = None
     lc = Section(doc, "load_cell")
     if lc.str("kind", "none", ("none", "hx711")) == "hx711":
         from .sensors import GpiodPins, HX711Pair
+
         sck = int(lc.num("sck", 5, 0, 63, integer=True))
         dout = [int(x) for x in lc.list("dout", [6, 13], n=2)]
         rate = lc.num("rate_hz", 80.0, 1, 100)
         if lc.str("chip", "/dev/gpiochip0") == "emulated":
             from .emulators import FakeHX711Pins
+
             pins = FakeHX711Pins(sck, dout, rate_hz=rate)
         else:
             pins = GpiodPins(lc.str("chip", "/dev/gpiochip0"), [sck], dout)
@@ -121,8 +138,10 @@ def make_devices(cfg: DaemonConfig):
 def _i2c(bus, kind, driver=None):
     if bus == "emulated":
         from .emulators import FakeSMBus
+
         return FakeSMBus.for_device(kind, driver)
     from .sensors import open_smbus
+
     return open_smbus(int(bus))
 
 
@@ -133,6 +152,7 @@ class Daemon:
         import zmq
         import zmq.auth
         from zmq.auth.thread import ThreadAuthenticator
+
         self.cfg, self.driver, self.power, self.hx = cfg, driver, power, hx711
         self.log = log
         self.n = driver.n_joints
@@ -163,8 +183,21 @@ class Daemon:
             raise ConfigError(f"{cfg.path}: [daemon] bind {cfg.bind}: {e}") from None
         self.sock, self.zmq = s, zmq
         self.endpoint = s.getsockopt(zmq.LAST_ENDPOINT).decode()
-        self.counters = {k: 0 for k in ("received", "accepted", "malformed", "oversized", "replayed", "rejected",
-                                        "estops", "watchdog_trips", "faults", "fb_sent")}
+        self.counters = {
+            k: 0
+            for k in (
+                "received",
+                "accepted",
+                "malformed",
+                "oversized",
+                "replayed",
+                "rejected",
+                "estops",
+                "watchdog_trips",
+                "faults",
+                "fb_sent",
+            )
+        }
         self.last_seq: dict = {}
         self.client = None  # ROUTER identity of the client that gets the feedback
         self.state = "idle"  # idle | running | watchdog | estop | fault
@@ -248,18 +281,40 @@ class Daemon:
         self.last_seq[user] = seq
         if kind == "hello":
             self.client = ident
-            self._reply(ident, seq, True, config={
-                "n_joints": self.n, "loop_hz": self.cfg.loop_hz, "watchdog_s": self.cfg.watchdog_s,
-                "max_slew_rad_s": self.cfg.max_slew_rad_s, "min_rad": self.lo.tolist(), "max_rad": self.hi.tolist(),
-                "reject_margin_rad": self.cfg.reject_margin_rad, "feedback": self.driver.feedback,
-                "servo_kind": self.driver.cal.kind, "power": type(self.power).__name__ if self.power else None,
-                "load_cell": "hx711" if self.hx else None, "state": self.state, "version": P.VERSION},
-                t_robot_s=now)
+            self._reply(
+                ident,
+                seq,
+                True,
+                config={
+                    "n_joints": self.n,
+                    "loop_hz": self.cfg.loop_hz,
+                    "watchdog_s": self.cfg.watchdog_s,
+                    "max_slew_rad_s": self.cfg.max_slew_rad_s,
+                    "min_rad": self.lo.tolist(),
+                    "max_rad": self.hi.tolist(),
+                    "reject_margin_rad": self.cfg.reject_margin_rad,
+                    "feedback": self.driver.feedback,
+                    "servo_kind": self.driver.cal.kind,
+                    "power": type(self.power).__name__ if self.power else None,
+                    "load_cell": "hx711" if self.hx else None,
+                    "state": self.state,
+                    "version": P.VERSION,
+                },
+                t_robot_s=now,
+            )
         elif kind == "ping":
             self._reply(ident, seq, True, t_robot_s=time.monotonic())
         elif kind == "status":
-            self._reply(ident, seq, True, counters=dict(self.counters), state=self.state, fault=self.fault,
-                        watchdog_latency_s=self.watchdog_latency_s[-20:], endpoint=self.endpoint)
+            self._reply(
+                ident,
+                seq,
+                True,
+                counters=dict(self.counters),
+                state=self.state,
+                fault=self.fault,
+                watchdog_latency_s=self.watchdog_latency_s[-20:],
+                endpoint=self.endpoint,
+            )
         elif kind == "release":
             if self.state in ("estop", "fault"):
                 self._event("release", previous=self.state)
@@ -281,8 +336,13 @@ class Daemon:
             bad = np.nonzero((x < self.lo - m) | (x > self.hi + m))[0]
             if len(bad):
                 self.counters["rejected"] += 1
-                self._reply(ident, seq, False, f"rejected: joint {int(bad[0]) + 1} target {x[bad[0]]:+.3f} rad is "
-                                               f"outside [{self.lo[bad[0]] - m:+.3f}, {self.hi[bad[0]] + m:+.3f}]")
+                self._reply(
+                    ident,
+                    seq,
+                    False,
+                    f"rejected: joint {int(bad[0]) + 1} target {x[bad[0]]:+.3f} rad is "
+                    f"outside [{self.lo[bad[0]] - m:+.3f}, {self.hi[bad[0]] + m:+.3f}]",
+                )
                 return
             if self.state in ("estop", "fault"):
                 self.counters["rejected"] += 1
@@ -329,13 +389,25 @@ class Daemon:
                 rows, self._hx_rows = self._hx_rows, []
         if self.client is not None:
             st = st or self._state
-            f = (lambda a: [float(v) if np.isfinite(v) else None for v in a])  # noqa: E731
+            f = lambda a: [float(v) if np.isfinite(v) else None for v in a]  # noqa: E731
             self.counters["fb_sent"] += 1
-            self._send(self.client, {
-                "type": "fb", "state": self.state, "fault": self.fault, "cmd_seq": self.cmd_seq, "t_read_s": now,
-                "goal_rad": f(self.goal), "angles_rad": f(st.angles_rad) if st else None,
-                "velocity_rad_s": f(st.velocity_rad_s) if st else None, "current_A": f(st.current_A) if st else None,
-                "servo_voltage_V": f(st.voltage_V) if st else None, "power": pw, "force_raw": rows})
+            self._send(
+                self.client,
+                {
+                    "type": "fb",
+                    "state": self.state,
+                    "fault": self.fault,
+                    "cmd_seq": self.cmd_seq,
+                    "t_read_s": now,
+                    "goal_rad": f(self.goal),
+                    "angles_rad": f(st.angles_rad) if st else None,
+                    "velocity_rad_s": f(st.velocity_rad_s) if st else None,
+                    "current_A": f(st.current_A) if st else None,
+                    "servo_voltage_V": f(st.voltage_V) if st else None,
+                    "power": pw,
+                    "force_raw": rows,
+                },
+            )
 
     def serve_forever(self) -> None:
         zmq = self.zmq
@@ -345,8 +417,10 @@ class Daemon:
             self.driver.torque(True)
         except ServoFault as e:
             self._set_fault(f"servo: {e}")
-        self.log(f"robotd: serving on {self.endpoint}, servo loop {self.cfg.loop_hz:g} Hz, "
-                 f"watchdog {self.cfg.watchdog_s * 1000:.0f} ms", )
+        self.log(
+            f"robotd: serving on {self.endpoint}, servo loop {self.cfg.loop_hz:g} Hz, "
+            f"watchdog {self.cfg.watchdog_s * 1000:.0f} ms",
+        )
         t_next = time.monotonic()
         while not self._stop.is_set():
             t_next += self.period_s

@@ -18,6 +18,7 @@ weights, :func:`fit_calibration`; zero from the tare) and lives in a TOML file.
 Power: :class:`INA219` / :class:`INA226` on the servo rail (I2C, ``smbus2``): bus voltage
 and shunt current, so P_in of eq. 11 (CoT, CoTu) is measured.
 """
+
 from __future__ import annotations
 
 import math
@@ -84,9 +85,11 @@ def fit_calibration(raw_by_axis: dict, weights_kg, source: str = "") -> LoadCell
 
 def save_load_cell_calibration(cal: LoadCellCalibration, path) -> Path:
     import tomli_w
+
     path = Path(path)
-    path.write_text("# load-cell calibration, written by `bcfrepl rig calibrate load-cell`\n"
-                    + tomli_w.dumps(asdict(cal)))
+    path.write_text(
+        "# load-cell calibration, written by `bcfrepl rig calibrate load-cell`\n" + tomli_w.dumps(asdict(cal))
+    )
     return path
 
 
@@ -156,6 +159,7 @@ class SerialLogger(_Buffered):
 
     def __init__(self, port: str, baud: int = 115200, rate_hz: float = 500.0):
         import serial
+
         try:
             self.ser = serial.Serial(port, int(baud), timeout=0.05)
             self.ser.reset_input_buffer()  # old lines in the recorder's buffer are not this trial's
@@ -210,15 +214,19 @@ class DaqmxReader(_Buffered):
             if task_factory is None:
                 import nidaqmx
                 from nidaqmx.constants import AcquisitionType
+
                 task = nidaqmx.Task()
                 task.ai_channels.add_ai_voltage_chan(channels)
-                task.timing.cfg_samp_clk_timing(float(rate_hz), sample_mode=AcquisitionType.CONTINUOUS,
-                                                samps_per_chan=int(rate_hz * 10))
+                task.timing.cfg_samp_clk_timing(
+                    float(rate_hz), sample_mode=AcquisitionType.CONTINUOUS, samps_per_chan=int(rate_hz * 10)
+                )
                 task.start()
             else:
                 task = task_factory()
         except Exception as e:  # DaqNotFoundError, DaqError, ...: no driver or no device
-            raise SensorFault(f"load cell: NI-DAQmx {channels}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
+            raise SensorFault(
+                f"load cell: NI-DAQmx {channels}: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
+            ) from None
         self.task, self.rate_hz = task, float(rate_hz)
         self._n = 0
         self._init_buffer()
@@ -330,8 +338,10 @@ class INA219:
         except OSError as e:
             raise SensorFault(f"{type(self).__name__.lower()} at 0x{self.address:02x}: {e}") from None
         if cfg != self.CONFIG_VALUE:
-            raise SensorFault(f"{type(self).__name__.lower()} at 0x{self.address:02x}: config reads 0x{cfg:04x}, "
-                              f"wrote 0x{self.CONFIG_VALUE:04x} (wrong device at that address?)")
+            raise SensorFault(
+                f"{type(self).__name__.lower()} at 0x{self.address:02x}: config reads 0x{cfg:04x}, "
+                f"wrote 0x{self.CONFIG_VALUE:04x} (wrong device at that address?)"
+            )
 
     def _reg(self, r: int) -> int:
         return _swap16(self.bus.read_word_data(self.address, r))
@@ -368,6 +378,7 @@ class INA226(INA219):
 
 def open_smbus(bus: int):
     import smbus2
+
     try:
         return smbus2.SMBus(int(bus))
     except OSError as e:

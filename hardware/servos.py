@@ -17,6 +17,7 @@ limits) maps joint radians to the servo's units; the calibration file is TOML
 (:func:`save_calibration` / :func:`load_calibration`), written by
 ``bcfrepl rig calibrate servos``.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,10 +28,19 @@ from pathlib import Path
 import numpy as np
 
 # Dynamixel X-series control table (XL430 / XM430 / XC330 e-Manual), Protocol 2.0
-ADDR = {"Model_Number": (0, 2), "Operating_Mode": (11, 1), "Torque_Enable": (64, 1),
-        "Hardware_Error_Status": (70, 1), "Profile_Velocity": (112, 4), "Goal_Position": (116, 4),
-        "Present_Current": (126, 2), "Present_Velocity": (128, 4), "Present_Position": (132, 4),
-        "Present_Input_Voltage": (144, 2), "Present_Temperature": (146, 1)}
+ADDR = {
+    "Model_Number": (0, 2),
+    "Operating_Mode": (11, 1),
+    "Torque_Enable": (64, 1),
+    "Hardware_Error_Status": (70, 1),
+    "Profile_Velocity": (112, 4),
+    "Goal_Position": (116, 4),
+    "Present_Current": (126, 2),
+    "Present_Velocity": (128, 4),
+    "Present_Position": (132, 4),
+    "Present_Input_Voltage": (144, 2),
+    "Present_Temperature": (146, 1),
+}
 STATE_START, STATE_LEN = 126, 21  #: the block read every tick: Present_Current .. Present_Temperature
 TICKS_PER_REV = 4096
 RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
@@ -86,6 +96,7 @@ class ServoCalibration:
 
 def save_calibration(cal: ServoCalibration, path) -> Path:
     import tomli_w
+
     path = Path(path)
     doc = {"kind": cal.kind, "joint": [asdict(j) for j in cal.joints]}
     path.write_text("# servo calibration, written by `bcfrepl rig calibrate servos`\n" + tomli_w.dumps(doc))
@@ -182,10 +193,12 @@ def _WaitingPortHandler(port):  # noqa: N802 (a class made on first use: dynamix
 class DynamixelDriver(ServoDriver):
     """Dynamixel X-series on Protocol 2.0 (``dynamixel-sdk``), sync write + sync read."""
 
-    def __init__(self, port: str, baud: int, cal: ServoCalibration, error_check_every: int = 10,
-                 latency_timer_ms: float = 16.0):
+    def __init__(
+        self, port: str, baud: int, cal: ServoCalibration, error_check_every: int = 10, latency_timer_ms: float = 16.0
+    ):
         import dynamixel_sdk as sdk
         import dynamixel_sdk.port_handler as _ph
+
         # the SDK's reply timeout is 2 x LATENCY_TIMER + 2 ms + the bytes' time: match it to the
         # USB adapter's latency timer (FTDI default 16 ms; `echo 1 > .../latency_timer` allows 1)
         _ph.LATENCY_TIMER = float(latency_timer_ms)
@@ -242,9 +255,16 @@ class DynamixelDriver(ServoDriver):
         self._flush()
         self._check(self.reader.txRxPacket(), "sync read")
         g = self.reader.getData
-        raw = {k: np.array([g(i, *ADDR[k]) for i in self.ids], dtype=np.int64)
-               for k in ("Present_Current", "Present_Velocity", "Present_Position", "Present_Input_Voltage",
-                         "Present_Temperature")}
+        raw = {
+            k: np.array([g(i, *ADDR[k]) for i in self.ids], dtype=np.int64)
+            for k in (
+                "Present_Current",
+                "Present_Velocity",
+                "Present_Position",
+                "Present_Input_Voltage",
+                "Present_Temperature",
+            )
+        }
         pos_servo = (raw["Present_Position"].astype(float) - CENTER_TICK) * RAD_PER_TICK
         ang = np.array([jc.to_joint_rad(p) for jc, p in zip(self.cal.joints, pos_servo)])
         vel = np.array([_signed(int(v), 32) for v in raw["Present_Velocity"]]) * VELOCITY_RAD_S_PER_UNIT
@@ -263,8 +283,9 @@ class DynamixelDriver(ServoDriver):
                 if e:
                     bits = [name for b, name in HW_ERRORS.items() if e >> b & 1]
                     raise ServoFault(f"dynamixel ID {i}: hardware error {', '.join(bits) or hex(e)}")
-        self.last_state = ServoState(ang, vel, cur, raw["Present_Input_Voltage"] * VOLTAGE_V_PER_UNIT,
-                                     raw["Present_Temperature"].astype(float))
+        self.last_state = ServoState(
+            ang, vel, cur, raw["Present_Input_Voltage"] * VOLTAGE_V_PER_UNIT, raw["Present_Temperature"].astype(float)
+        )
         return self.last_state
 
     def read_position_servo_rad(self, dxl_id: int) -> float:
@@ -288,8 +309,15 @@ class PCA9685Driver(ServoDriver):
 
     feedback = "commanded"
 
-    def __init__(self, bus, address: int, cal: ServoCalibration, pwm_hz: float = 50.0,
-                 center_us: float = 1500.0, us_per_rad: float = 2000.0 / math.pi):
+    def __init__(
+        self,
+        bus,
+        address: int,
+        cal: ServoCalibration,
+        pwm_hz: float = 50.0,
+        center_us: float = 1500.0,
+        us_per_rad: float = 2000.0 / math.pi,
+    ):
         self.bus, self.address, self.cal = bus, int(address), cal
         self.n_joints = len(cal.joints)
         self.pwm_hz, self.center_us, self.us_per_rad = float(pwm_hz), float(center_us), float(us_per_rad)
@@ -312,8 +340,9 @@ class PCA9685Driver(ServoDriver):
     def write_goal_rad(self, joint_rad) -> None:
         try:
             for jc, off in zip(self.cal.joints, self.counts(joint_rad)):
-                self.bus.write_i2c_block_data(self.address, self.LED0_ON_L + 4 * jc.id,
-                                              [0, 0, off & 0xFF, (off >> 8) & 0x0F])
+                self.bus.write_i2c_block_data(
+                    self.address, self.LED0_ON_L + 4 * jc.id, [0, 0, off & 0xFF, (off >> 8) & 0x0F]
+                )
         except OSError as e:
             raise ServoFault(f"pca9685 at 0x{self.address:02x}: {e}") from None
         self._goal = np.asarray(joint_rad, float).copy()

@@ -35,27 +35,49 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-import numpy as np
 
 from bcfrepl import paths
 from bcfrepl.logs import read_log
-from bcfrepl.rig import analyze, experiments as ex
+from bcfrepl.rig import analyze
+from bcfrepl.rig import experiments as ex
 
 paths.ensure(paths.FIGURES)
 seconds = ex.PROFILE_SECONDS[profile]
-print(f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
-      f"profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
+print(
+    f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
+    f"profile {profile}, {seconds} s per trial",
+    "| recorded logs from " + logs_dir if logs_dir else "",
+)
 
 # %% [markdown]
 # ## Run (or load) the trials
 
 # %%
-logs = ex.run_trials("thrust", ex.GAITS3, [1.0], seconds, backend=backend, seed=seed, logs_dir=logs_dir or None,
-                     hardware_config=hardware_config,
-                     progress=False)
+logs = ex.run_trials(
+    "thrust",
+    ex.GAITS3,
+    [1.0],
+    seconds,
+    backend=backend,
+    seed=seed,
+    logs_dir=logs_dir or None,
+    hardware_config=hardware_config,
+    progress=False,
+)
 table = ex.summaries(logs)
 table["paper_mean_force_N"] = [ex.PAPER["mean_force_N"][g] for g in table["gait"]]
-table[["gait", "mean_force_N", "paper_mean_force_N", "mean_thrust_N", "mean_lateral_N", "power_W", "tail_beat_hz", "cycles"]]
+table[
+    [
+        "gait",
+        "mean_force_N",
+        "paper_mean_force_N",
+        "mean_thrust_N",
+        "mean_lateral_N",
+        "power_W",
+        "tail_beat_hz",
+        "cycles",
+    ]
+]
 
 # %% [markdown]
 # The named gaits are set points from a gait-map search on the parameter set in force (their

@@ -38,20 +38,34 @@ import numpy as np
 
 from bcfrepl import paths
 from bcfrepl.logs import read_log
-from bcfrepl.rig import analyze, experiments as ex
+from bcfrepl.rig import analyze
+from bcfrepl.rig import experiments as ex
 
 paths.ensure(paths.FIGURES)
 seconds = ex.PROFILE_SECONDS[profile]
-print(f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
-      f"profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
+print(
+    f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
+    f"profile {profile}, {seconds} s per trial",
+    "| recorded logs from " + logs_dir if logs_dir else "",
+)
 
 # %%
 freqs = ex.FREQS_HZ if profile != "smoke" else (0.7, 1.6)
-logs = ex.run_trials("swim", ex.GAITS3, freqs, seconds, backend=backend, seed=seed, logs_dir=logs_dir or None,
-                     hardware_config=hardware_config,
-                     progress=False)
+logs = ex.run_trials(
+    "swim",
+    ex.GAITS3,
+    freqs,
+    seconds,
+    backend=backend,
+    seed=seed,
+    logs_dir=logs_dir or None,
+    hardware_config=hardware_config,
+    progress=False,
+)
 table = ex.summaries(logs)
-table[["gait", "freq_hz", "speed_cm_s", "track_wavelength_cm", "tail_beat_hz", "amplitude_cm", "power_W", "cot_J_per_m"]]
+table[
+    ["gait", "freq_hz", "speed_cm_s", "track_wavelength_cm", "tail_beat_hz", "amplitude_cm", "power_W", "cot_J_per_m"]
+]
 
 # %% [markdown]
 # ## Speed against frequency (Fig. 8 left), the paper's hardware ranges beside ours
@@ -60,9 +74,11 @@ table[["gait", "freq_hz", "speed_cm_s", "track_wavelength_cm", "tail_beat_hz", "
 fig, ax = plt.subplots(figsize=(7, 4))
 for g in ex.GAITS3:
     t = table[table["gait"] == g]
-    line, = ax.plot(t["freq_hz"], t["speed_cm_s"], "o-", label=f"{g} (ours, {backend})")
+    (line,) = ax.plot(t["freq_hz"], t["speed_cm_s"], "o-", label=f"{g} (ours, {backend})")
     lo, hi = ex.PAPER["speed_range_cm_s"][g]
-    ax.plot([ex.FREQS_HZ[0], ex.FREQS_HZ[-1]], [lo, hi], "s:", color=line.get_color(), alpha=0.6, label=f"{g} (paper, hw)")
+    ax.plot(
+        [ex.FREQS_HZ[0], ex.FREQS_HZ[-1]], [lo, hi], "s:", color=line.get_color(), alpha=0.6, label=f"{g} (paper, hw)"
+    )
 ax.axhline(0, color="k", lw=0.5)
 ax.set_xlabel("tail-beat frequency f (Hz)")
 ax.set_ylabel("forward speed (cm/s); negative = tail first")
@@ -78,10 +94,16 @@ fig.savefig(paths.FIGURES / "fig08a_speed_rig.png", dpi=120)
 rows = []
 for _, r in table.iterrows():
     i = list(ex.FREQS_HZ).index(r["freq_hz"]) if r["freq_hz"] in ex.FREQS_HZ else None
-    rows.append({"gait": r["gait"], "freq_hz": r["freq_hz"], "cot_J_per_m": r["cot_J_per_m"],
-                 "paper_cot_J_per_m": ex.PAPER["cot_J_per_m"][r["gait"]][i] if i is not None else np.nan,
-                 "track_wavelength_cm": r["track_wavelength_cm"],
-                 "paper_track_cm (1 Hz)": ex.PAPER["track_wavelength_cm"][r["gait"]] if r["freq_hz"] == 1.0 else np.nan})
+    rows.append(
+        {
+            "gait": r["gait"],
+            "freq_hz": r["freq_hz"],
+            "cot_J_per_m": r["cot_J_per_m"],
+            "paper_cot_J_per_m": ex.PAPER["cot_J_per_m"][r["gait"]][i] if i is not None else np.nan,
+            "track_wavelength_cm": r["track_wavelength_cm"],
+            "paper_track_cm (1 Hz)": ex.PAPER["track_wavelength_cm"][r["gait"]] if r["freq_hz"] == 1.0 else np.nan,
+        }
+    )
 import pandas as pd
 
 cot = pd.DataFrame(rows)

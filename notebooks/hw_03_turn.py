@@ -37,33 +37,57 @@ import numpy as np
 
 from bcfrepl import paths
 from bcfrepl.logs import read_log
-from bcfrepl.rig import analyze, experiments as ex
+from bcfrepl.rig import experiments as ex
 
 paths.ensure(paths.FIGURES)
 seconds = ex.PROFILE_SECONDS[profile]
-print(f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
-      f"profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
+print(
+    f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
+    f"profile {profile}, {seconds} s per trial",
+    "| recorded logs from " + logs_dir if logs_dir else "",
+)
 
 # %%
 freqs = ex.FREQS_HZ if profile != "smoke" else (1.0, 1.3)
-logs = ex.run_trials("turn", ex.GAITS3, freqs, seconds, backend=backend, seed=seed, logs_dir=logs_dir or None,
-                     hardware_config=hardware_config,
-                     progress=False)
+logs = ex.run_trials(
+    "turn",
+    ex.GAITS3,
+    freqs,
+    seconds,
+    backend=backend,
+    seed=seed,
+    logs_dir=logs_dir or None,
+    hardware_config=hardware_config,
+    progress=False,
+)
 table = ex.summaries(logs)
 table["paper_max_yaw_rate_deg_s"] = [ex.PAPER["max_yaw_rate_deg_s"][g] for g in table["gait"]]
-table["paper_cotu_J_per_rad"] = [ex.PAPER["cotu_J_per_rad"][g][list(ex.FREQS_HZ).index(f)]
-                                 for g, f in zip(table["gait"], table["freq_hz"])]
+table["paper_cotu_J_per_rad"] = [
+    ex.PAPER["cotu_J_per_rad"][g][list(ex.FREQS_HZ).index(f)] for g, f in zip(table["gait"], table["freq_hz"])
+]
 (paths.FIGURES / "table1_cotu_rig.md").write_text(
-    table[["gait", "freq_hz", "yaw_rate_deg_s", "paper_max_yaw_rate_deg_s", "cotu_J_per_rad", "paper_cotu_J_per_rad"]]
-    .to_markdown(index=False, floatfmt=".3g"))
-table[["gait", "freq_hz", "yaw_rate_deg_s", "paper_max_yaw_rate_deg_s", "speed_cm_s", "power_W", "cotu_J_per_rad",
-       "paper_cotu_J_per_rad"]]
+    table[
+        ["gait", "freq_hz", "yaw_rate_deg_s", "paper_max_yaw_rate_deg_s", "cotu_J_per_rad", "paper_cotu_J_per_rad"]
+    ].to_markdown(index=False, floatfmt=".3g")
+)
+table[
+    [
+        "gait",
+        "freq_hz",
+        "yaw_rate_deg_s",
+        "paper_max_yaw_rate_deg_s",
+        "speed_cm_s",
+        "power_W",
+        "cotu_J_per_rad",
+        "paper_cotu_J_per_rad",
+    ]
+]
 
 # %%
 fig, ax = plt.subplots(figsize=(7, 4))
 for g in ex.GAITS3:
     t = table[table["gait"] == g]
-    line, = ax.plot(t["freq_hz"], np.abs(t["yaw_rate_deg_s"]), "o-", label=f"{g} (ours, {backend})")
+    (line,) = ax.plot(t["freq_hz"], np.abs(t["yaw_rate_deg_s"]), "o-", label=f"{g} (ours, {backend})")
     ax.axhline(ex.PAPER["max_yaw_rate_deg_s"][g], ls=":", color=line.get_color(), label=f"{g}: paper's maximum (hw)")
 ax.set_xlabel("tail-beat frequency f (Hz)")
 ax.set_ylabel("|turning rate| (deg/s)")

@@ -34,21 +34,32 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-import numpy as np
 
 from bcfrepl import paths
 from bcfrepl.logs import read_log
-from bcfrepl.rig import analyze, experiments as ex
+from bcfrepl.rig import analyze
+from bcfrepl.rig import experiments as ex
 
 paths.ensure(paths.FIGURES)
 seconds = ex.PROFILE_SECONDS[profile]
-print(f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
-      f"profile {profile}, {seconds} s per trial", "| recorded logs from " + logs_dir if logs_dir else "")
+print(
+    f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
+    f"profile {profile}, {seconds} s per trial",
+    "| recorded logs from " + logs_dir if logs_dir else "",
+)
 
 # %%
-logs = ex.run_trials("backward", ["backward"], [1.0], seconds, backend=backend, seed=seed, logs_dir=logs_dir or None,
-                     hardware_config=hardware_config,
-                     progress=False)
+logs = ex.run_trials(
+    "backward",
+    ["backward"],
+    [1.0],
+    seconds,
+    backend=backend,
+    seed=seed,
+    logs_dir=logs_dir or None,
+    hardware_config=hardware_config,
+    progress=False,
+)
 table = ex.summaries(logs)
 table["paper_speed_cm_s"] = -ex.PAPER["backward_speed_cm_s"]
 table[["gait", "freq_hz", "speed_cm_s", "paper_speed_cm_s", "yaw_rate_deg_s", "track_wavelength_cm", "power_W"]]

@@ -1,6 +1,7 @@
 """bcfrepl-robotd's safety and security (issue 13), the daemon in a thread against the emulated bus:
 CURVE + ZAP allowlist, sequence numbers, malformed / oversized / NaN / out-of-range messages,
 clamp and slew limit, the 200 ms watchdog, the e-stop, a fuzz run that leaves it serving."""
+
 from __future__ import annotations
 
 import json
@@ -49,8 +50,11 @@ class Client:
         if seq is None and raw is None:
             self.seq += 1
             seq = self.seq
-        data = raw if raw is not None else json.dumps({"v": 1, "type": kind, "seq": seq, "t_s": time.monotonic(),
-                                                        **f}).encode()
+        data = (
+            raw
+            if raw is not None
+            else json.dumps({"v": 1, "type": kind, "seq": seq, "t_s": time.monotonic(), **f}).encode()
+        )
         try:
             self.s.send(data)
         except zmq.Again:
@@ -83,8 +87,13 @@ def robot(tmp_path):
     keys = generate_keys(tmp_path / "keys", quiet=True)
     emu = DynamixelBusEmulator(tau_s=0.02)
     endpoint = f"tcp://127.0.0.1:{_port()}"
-    cfg = DaemonConfig(bind=endpoint, server_secret_key=str(keys["server_secret"]),
-                       authorized_keys=str(keys["authorized"]), path="test", fault_after_bus_errors=5)
+    cfg = DaemonConfig(
+        bind=endpoint,
+        server_secret_key=str(keys["server_secret"]),
+        authorized_keys=str(keys["authorized"]),
+        path="test",
+        fault_after_bus_errors=5,
+    )
     drv = DynamixelDriver(emu.port, 1_000_000, default_calibration(limit_rad=0.6), latency_timer_ms=40)
     logs = []
     d = Daemon(cfg, drv, INA219(FakeSMBus.for_device("ina219", drv)), log=logs.append)
@@ -140,10 +149,17 @@ def test_replayed_and_out_of_order_messages_are_dropped(robot):
     assert np.allclose(d.target, [0.2, 0, 0, 0])
 
 
-@pytest.mark.parametrize("targets,why", [
-    ("[NaN, 0, 0, 0]", "non-finite"), ("[Infinity, 0, 0, 0]", "non-finite"), ("[1e999, 0, 0, 0]", "non-finite"),
-    ("[0.1, 0.2, 0.3]", "list of 4"), ('["a", 0, 0, 0]', "non-numeric"), ("[0, 0, 0, 0.9]", "joint 4 target +0.900"),
-])
+@pytest.mark.parametrize(
+    "targets,why",
+    [
+        ("[NaN, 0, 0, 0]", "non-finite"),
+        ("[Infinity, 0, 0, 0]", "non-finite"),
+        ("[1e999, 0, 0, 0]", "non-finite"),
+        ("[0.1, 0.2, 0.3]", "list of 4"),
+        ('["a", 0, 0, 0]', "non-numeric"),
+        ("[0, 0, 0, 0.9]", "joint 4 target +0.900"),
+    ],
+)
 def test_bad_commands_get_an_error_reply(robot, targets, why):
     d, emu, c, *_ = robot
     c.ask("hello")
@@ -231,9 +247,16 @@ def test_servo_fault_is_reported_and_latched(robot):
 def test_malformed_and_oversized_are_dropped_and_counted(robot):
     d, emu, c, *_ = robot
     c.ask("hello")
-    bad = [b"", b"\xff\xfe", b"[1, 2]", b'{"v": 2, "type": "cmd", "seq": 1, "t_s": 0}', b'{"v": 1, "type": "reboot"}',
-           b'{"v": 1, "type": "cmd", "seq": -1, "t_s": 0}', b'{"v": 1, "type": "ping", "seq": 5, "t_s": NaN}',
-           b"x" * (P.MAX_MESSAGE_BYTES + 1)]
+    bad = [
+        b"",
+        b"\xff\xfe",
+        b"[1, 2]",
+        b'{"v": 2, "type": "cmd", "seq": 1, "t_s": 0}',
+        b'{"v": 1, "type": "reboot"}',
+        b'{"v": 1, "type": "cmd", "seq": -1, "t_s": 0}',
+        b'{"v": 1, "type": "ping", "seq": 5, "t_s": NaN}',
+        b"x" * (P.MAX_MESSAGE_BYTES + 1),
+    ]
     for b in bad:
         c.send(None, raw=b)
     c.s.send_multipart([b"two", b"frames"])
@@ -248,11 +271,23 @@ def test_fuzz_leaves_the_daemon_serving(robot):
     c.ask("hello")
     sent = {"n": 0}
     before = dict(d.counters)
-    junk = st.one_of(st.binary(max_size=300), st.binary(min_size=P.MAX_MESSAGE_BYTES + 1, max_size=4000), st.text(max_size=300).map(str.encode),
-                     st.dictionaries(st.sampled_from(["v", "type", "seq", "t_s", "targets_rad", "x"]),
-                                     st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=8),
-                                               st.lists(st.floats(), max_size=6)), max_size=6)
-                     .map(lambda m: json.dumps(m).encode()))
+    junk = st.one_of(
+        st.binary(max_size=300),
+        st.binary(min_size=P.MAX_MESSAGE_BYTES + 1, max_size=4000),
+        st.text(max_size=300).map(str.encode),
+        st.dictionaries(
+            st.sampled_from(["v", "type", "seq", "t_s", "targets_rad", "x"]),
+            st.one_of(
+                st.none(),
+                st.booleans(),
+                st.integers(),
+                st.floats(),
+                st.text(max_size=8),
+                st.lists(st.floats(), max_size=6),
+            ),
+            max_size=6,
+        ).map(lambda m: json.dumps(m).encode()),
+    )
 
     @settings(max_examples=300, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
     @given(junk)
@@ -271,21 +306,36 @@ def test_fuzz_leaves_the_daemon_serving(robot):
     assert c.ask("ping")["ok"]
     assert d.state in ("idle", "running", "watchdog", "estop")
     from hardware.report import record
-    record("fuzz", {"sent": sent["n"], "dropped": dropped, "malformed": d.counters["malformed"] - before["malformed"],
-                    "oversized": d.counters["oversized"] - before["oversized"], "serving": True})
-    print(f"\nfuzz: {sent['n']} messages, {dropped} dropped ({d.counters['malformed'] - before['malformed']} malformed, "
-          f"{d.counters['oversized'] - before['oversized']} oversized); the daemon still answers")
+
+    record(
+        "fuzz",
+        {
+            "sent": sent["n"],
+            "dropped": dropped,
+            "malformed": d.counters["malformed"] - before["malformed"],
+            "oversized": d.counters["oversized"] - before["oversized"],
+            "serving": True,
+        },
+    )
+    print(
+        f"\nfuzz: {sent['n']} messages, {dropped} dropped ({d.counters['malformed'] - before['malformed']} malformed, "
+        f"{d.counters['oversized'] - before['oversized']} oversized); the daemon still answers"
+    )
 
 
 def test_daemon_config_refuses_a_wildcard_and_missing_keys(tmp_path):
     keys = generate_keys(tmp_path / "k", quiet=True)
     p = tmp_path / "d.toml"
-    p.write_text(f'[daemon]\nbind = "tcp://*:5555"\nserver_secret_key = "{keys["server_secret"]}"\n'
-                 f'authorized_keys = "{keys["authorized"]}"\n')
+    p.write_text(
+        f'[daemon]\nbind = "tcp://*:5555"\nserver_secret_key = "{keys["server_secret"]}"\n'
+        f'authorized_keys = "{keys["authorized"]}"\n'
+    )
     with pytest.raises(ConfigError, match="listens on every interface"):
         load_daemon_config(p)
-    p.write_text('[daemon]\nbind = "tcp://127.0.0.1:5555"\nserver_secret_key = "nope.key_secret"\n'
-                 f'authorized_keys = "{keys["authorized"]}"\n')
+    p.write_text(
+        '[daemon]\nbind = "tcp://127.0.0.1:5555"\nserver_secret_key = "nope.key_secret"\n'
+        f'authorized_keys = "{keys["authorized"]}"\n'
+    )
     with pytest.raises(ConfigError, match="server_secret_key: .*nope.key_secret does not exist"):
         load_daemon_config(p)
 
@@ -304,6 +354,7 @@ def test_refused_command_stops_the_laptop_side_and_stop_ramps_to_straight(robot)
     d, emu, c, keys, spub, _ = robot
     from bcfrepl.rig.devices import DeviceFault
     from hardware.backends import RobotLink
+
     pub, sec = zmq.auth.load_certificate(str(keys["client_secret"]))
     link = RobotLink(d.endpoint, spub, pub, sec)
     assert link.align.report()["residual_s"] < 0.01 and link.config["n_joints"] == 4
@@ -328,11 +379,16 @@ def test_hx711_on_the_robot_streams_to_the_laptop(tmp_path):
     from hardware.backends import HardwareClock, RemoteLoadCell, RobotLink
     from hardware.emulators import FakeHX711Pins
     from hardware.sensors import HX711Pair, LoadCellCalibration
+
     keys = generate_keys(tmp_path / "keys", quiet=True)
     emu = DynamixelBusEmulator()
     endpoint = f"tcp://127.0.0.1:{_port()}"
-    cfg = DaemonConfig(bind=endpoint, server_secret_key=str(keys["server_secret"]),
-                       authorized_keys=str(keys["authorized"]), path="test")
+    cfg = DaemonConfig(
+        bind=endpoint,
+        server_secret_key=str(keys["server_secret"]),
+        authorized_keys=str(keys["authorized"]),
+        path="test",
+    )
     drv = DynamixelDriver(emu.port, 1_000_000, default_calibration(), latency_timer_ms=40)
     pins = FakeHX711Pins(5, (6, 13), rate_hz=80.0, value_fn=lambda t: (100_000 + 5_000, -20_000))
     d = Daemon(cfg, drv, None, HX711Pair(pins, 5, (6, 13), rate_hz=80.0), log=lambda s: None)

@@ -1,6 +1,7 @@
 """The hardware drivers against the emulators and fakes (issue 13): Dynamixel Protocol 2.0 on a pty,
 PCA9685 / INA219 / INA226 on a fake I2C bus, HX711 at the pin level, the serial load-cell logger,
 NatNet over loopback UDP, calibration files, clock alignment, configuration errors."""
+
 from __future__ import annotations
 
 import math
@@ -57,6 +58,7 @@ def bus():
 
 def test_crc_and_stuffing_match_the_sdk():
     import dynamixel_sdk as sdk
+
     ph = sdk.PacketHandler(2.0)
     rng = np.random.default_rng(0)
     for _ in range(50):
@@ -70,8 +72,10 @@ def test_crc_and_stuffing_match_the_sdk():
 
 
 def test_dynamixel_driver_follows_goal_through_the_sdk(bus):
-    cal = ServoCalibration("dynamixel", [JointCalibration(1, 0.1, 1), JointCalibration(2, 0.0, -1),
-                                         JointCalibration(3), JointCalibration(4)])
+    cal = ServoCalibration(
+        "dynamixel",
+        [JointCalibration(1, 0.1, 1), JointCalibration(2, 0.0, -1), JointCalibration(3), JointCalibration(4)],
+    )
     d = DynamixelDriver(bus.port, 1_000_000, cal, latency_timer_ms=40)
     d.torque(True)
     goal = np.array([0.3, -0.2, 0.1, 0.5])
@@ -202,6 +206,7 @@ def test_daqmx_without_driver_is_one_line_and_reads_a_task():
 
         def close(self):
             pass
+
     r = DaqmxReader("Dev1/ai0:1", 1000.0, task_factory=Task)
     time.sleep(0.1)
     b = r.take()
@@ -225,6 +230,7 @@ def test_natnet_client_and_server_on_loopback(bus):
     assert np.allclose(p[0], [1.0, 0.03, -2.0], atol=1e-6)
     from bcfrepl.rig.devices import quat_xyzw_to_yaw
     from hardware.backends import NatNetMocap
+
     pp, qq = NatNetMocap(c, None, 100.0, "y")._to_pool(p[:1], q[:1])
     assert np.allclose(pp, [[1.0, 2.0, 0.03]], atol=1e-6) and quat_xyzw_to_yaw(qq)[0] == pytest.approx(0.5, abs=1e-6)
 
@@ -256,7 +262,11 @@ def test_clock_alignment_methods():
 
 def test_bind_must_name_one_interface():
     assert check_bind("tcp://192.168.50.2:5555", False, "x")
-    for bad, msg in (("tcp://*:5555", "every interface"), ("tcp://0.0.0.0:5555", "every interface"),
-                     ("tcp://eth0:5555", "not an IP address"), ("ipc:///tmp/x", "expected tcp://")):
+    for bad, msg in (
+        ("tcp://*:5555", "every interface"),
+        ("tcp://0.0.0.0:5555", "every interface"),
+        ("tcp://eth0:5555", "not an IP address"),
+        ("ipc:///tmp/x", "expected tcp://"),
+    ):
         with pytest.raises(ConfigError, match=msg):
             check_bind(bad, False, "x")

@@ -1,5 +1,6 @@
 """hardware/README.md and the shipped configurations (issue 13): commands that parse, examples that load,
 the measured block within the bounds the tests assert, the daemon importing nothing of bcfrepl."""
+
 import re
 import shlex
 import subprocess
@@ -46,6 +47,7 @@ def test_measured_block_is_generated_and_within_the_bounds():
     corr = float(re.search(r"correlation, lag \| ([\d.]+),", b).group(1))
     assert corr > 0.97
     from hardware.report import block
+
     assert "regenerate with" in b and callable(block)
 
 
@@ -53,6 +55,7 @@ def test_example_configurations_load(tmp_path):
     from hardware.config import Section, read_toml
     from hardware.keys import generate_keys
     from hardware.robotd import load_daemon_config
+
     generate_keys(tmp_path / "keys", quiet=True)
     text = (paths.ROOT / "hardware" / "robotd.example.toml").read_text()
     (tmp_path / "robotd.toml").write_text(text.replace('"keys/', f'"{tmp_path}/keys/'))
@@ -69,11 +72,18 @@ def test_example_configurations_load(tmp_path):
 
 
 def test_the_daemon_imports_nothing_of_bcfrepl():
-    code = ("import sys, hardware.robotd, hardware.calibrate; "
-            "bad = [m for m in sys.modules if m.startswith(('bcfrepl', 'mujoco', 'torch'))]; "
-            "sys.exit(f'imported {bad}' if bad else 0)")
+    code = (
+        "import sys, hardware.robotd, hardware.calibrate; "
+        "bad = [m for m in sys.modules if m.startswith(('bcfrepl', 'mujoco', 'torch'))]; "
+        "sys.exit(f'imported {bad}' if bad else 0)"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=paths.ROOT, timeout=60)
     assert r.returncode == 0, r.stderr
-    r = subprocess.run([sys.executable, "-m", "hardware.robotd", "--config", "/nonexistent.toml"], capture_output=True,
-                       text=True, cwd=paths.ROOT, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "hardware.robotd", "--config", "/nonexistent.toml"],
+        capture_output=True,
+        text=True,
+        cwd=paths.ROOT,
+        timeout=60,
+    )
     assert r.returncode == 2 and r.stderr.strip() == "bcfrepl-robotd: /nonexistent.toml: no such file"

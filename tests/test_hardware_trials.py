@@ -1,6 +1,7 @@
 """The rig's trials through bcfrepl-robotd against the emulators (issue 13): each trial kind end to end
 from the command line, the MCAP content, the link-loss watchdog measured from the servos, device faults
 closing the log, the guided calibrations, keys and the e-stop command."""
+
 from __future__ import annotations
 
 import json
@@ -30,14 +31,36 @@ ENV = {**os.environ, "MUJOCO_GL": "egl"}
 
 
 def _run(args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "bcfrepl.cli", *args], capture_output=True, text=True, timeout=timeout,
-                          env=ENV, cwd=paths.ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "bcfrepl.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=ENV,
+        cwd=paths.ROOT,
+    )
 
 
 def test_thrust_trial_through_the_daemon(tmp_path):
     out = tmp_path / "thrust.mcap"
-    r = _run(["rig", "run", "thrust", "--backend", "hardware", "--config", str(EMULATED), "--seconds", "4",
-              "--gait", "anguilliform", "--out", str(out), "--quiet"])
+    r = _run(
+        [
+            "rig",
+            "run",
+            "thrust",
+            "--backend",
+            "hardware",
+            "--config",
+            str(EMULATED),
+            "--seconds",
+            "4",
+            "--gait",
+            "anguilliform",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert r.returncode == 0, r.stderr
     log = read_log(out)
     info = log.info()
@@ -57,7 +80,7 @@ def test_thrust_trial_through_the_daemon(tmp_path):
     sel = (j["time_s"] > 1.0) & (j["time_s"] < 4.0)
     c, q = j["command_rad"][sel], j["measured_rad"][sel]
     lags = range(0, 8)
-    corr = [np.corrcoef(c[:len(c) - k, 3], q[k:, 3])[0, 1] for k in lags]
+    corr = [np.corrcoef(c[: len(c) - k, 3], q[k:, 3])[0, 1] for k in lags]
     assert max(corr) > 0.97 and np.argmax(corr) <= 5
     assert np.abs(q[:, 3]).max() == pytest.approx(np.abs(c[:, 3]).max(), rel=0.1)
     zc = np.nonzero(np.diff(np.sign(q[:, 0] - q[:, 0].mean())))[0]
@@ -65,13 +88,25 @@ def test_thrust_trial_through_the_daemon(tmp_path):
     al = log.metadata["clock_alignment"]
     assert al["robot"]["residual_s"] < 0.01 and al["load_cell"]["samples"] > 1000 and "residual_p95_s" in al["mocap"]
     assert log.metadata["trial"]["rig"]["robot"]["servo_kind"] == "dynamixel"
-    assert log.metadata["trial"]["rig"]["rates_hz"] == {"servo_loop": 100.0, "power": 100.0, "load_cell": 500.0,
-                                                        "mocap": 100.0}
-    _record("thrust_trial", {"command": "bcfrepl rig run thrust --backend hardware --config hardware/EMULATED.toml",
-                             "servo_rate_hz": float(1 / np.median(dt)), "force_rate_hz": float(1 / np.median(np.diff(f["time_s"]))),
-                             "mocap_rate_hz": float(1 / np.median(np.diff(m["time_s"]))),
-                             "command_feedback_correlation": float(max(corr)), "feedback_lag_ticks": int(np.argmax(corr)),
-                             "clock_alignment": al, "counts": info.get("counts", rates)})
+    assert log.metadata["trial"]["rig"]["rates_hz"] == {
+        "servo_loop": 100.0,
+        "power": 100.0,
+        "load_cell": 500.0,
+        "mocap": 100.0,
+    }
+    _record(
+        "thrust_trial",
+        {
+            "command": "bcfrepl rig run thrust --backend hardware --config hardware/EMULATED.toml",
+            "servo_rate_hz": float(1 / np.median(dt)),
+            "force_rate_hz": float(1 / np.median(np.diff(f["time_s"]))),
+            "mocap_rate_hz": float(1 / np.median(np.diff(m["time_s"]))),
+            "command_feedback_correlation": float(max(corr)),
+            "feedback_lag_ticks": int(np.argmax(corr)),
+            "clock_alignment": al,
+            "counts": info.get("counts", rates),
+        },
+    )
 
 
 @pytest.mark.parametrize("kind", ["swim", "turn", "backward"])
@@ -84,6 +119,7 @@ def test_free_trials_through_the_daemon(tmp_path, kind):
     m = log.arrays("/mocap/head")
     x = m["pose.position.x"]
     from bcfrepl.rig.devices import quat_xyzw_to_yaw
+
     yaw = quat_xyzw_to_yaw(np.stack([m[f"pose.orientation.{k}"] for k in "xyzw"], -1))
     dx = x[-1] - x[0]
     if kind == "backward":
@@ -105,9 +141,29 @@ def _site(tmp_path, mount="swim"):
 def test_link_loss_watchdog_latency(tmp_path):
     site, cfg = _site(tmp_path)
     try:
-        p = subprocess.Popen([sys.executable, "-m", "bcfrepl.cli", "rig", "run", "swim", "--backend", "hardware",
-                              "--config", str(cfg), "--seconds", "20", "--out", str(tmp_path / "killed.mcap"), "--quiet"],
-                             env=ENV, cwd=paths.ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        p = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "bcfrepl.cli",
+                "rig",
+                "run",
+                "swim",
+                "--backend",
+                "hardware",
+                "--config",
+                str(cfg),
+                "--seconds",
+                "20",
+                "--out",
+                str(tmp_path / "killed.mcap"),
+                "--quiet",
+            ],
+            env=ENV,
+            cwd=paths.ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         t_end = time.monotonic() + 30
         while time.monotonic() < t_end:  # wait until the tail beats at full amplitude
             h = site.bus.history[-50:]
@@ -119,7 +175,11 @@ def test_link_loss_watchdog_latency(tmp_path):
         t_kill = time.monotonic()
         p.wait()
         time.sleep(0.8)
-        ev = [json.loads(re.sub(r"^robotd: watchdog ", "", ln)) for ln in site.daemon_log if ln.startswith("robotd: watchdog")]
+        ev = [
+            json.loads(re.sub(r"^robotd: watchdog ", "", ln))
+            for ln in site.daemon_log
+            if ln.startswith("robotd: watchdog")
+        ]
         assert len(ev) == 1, site.daemon_log[-5:]
         ev = ev[0]
         hist = [(t, np.array(q)) for t, q, _ in site.bus.history if t >= ev["t_trip_s"]]
@@ -131,11 +191,19 @@ def test_link_loss_watchdog_latency(tmp_path):
     assert 0.2 < trip_s <= 0.2 + 0.03  # no valid command for 200 ms -> safe pose (noticed within ~1 tick)
     assert ev["last_cmd_s"] <= t_kill and ev["t_trip_s"] - t_kill < 0.23
     assert reach_s < 0.2  # the emulated servos are straight within 200 ms of the trip
-    _record("watchdog", {"test": "tests/test_hardware_trials.py::test_link_loss_watchdog_latency",
-                         "silence_to_trip_ms": round(trip_s * 1000, 1), "trip_to_safe_pose_ms": round(reach_s * 1000, 1),
-                         "last_command_to_safe_pose_ms": round((reach - ev["last_cmd_s"]) * 1000, 1)})
-    print(f"\nwatchdog: {trip_s * 1000:.1f} ms of silence -> safe pose commanded; servos within 0.02 rad "
-          f"{reach_s * 1000:.1f} ms later ({(reach - ev['last_cmd_s']) * 1000:.1f} ms after the last command)")
+    _record(
+        "watchdog",
+        {
+            "test": "tests/test_hardware_trials.py::test_link_loss_watchdog_latency",
+            "silence_to_trip_ms": round(trip_s * 1000, 1),
+            "trip_to_safe_pose_ms": round(reach_s * 1000, 1),
+            "last_command_to_safe_pose_ms": round((reach - ev["last_cmd_s"]) * 1000, 1),
+        },
+    )
+    print(
+        f"\nwatchdog: {trip_s * 1000:.1f} ms of silence -> safe pose commanded; servos within 0.02 rad "
+        f"{reach_s * 1000:.1f} ms later ({(reach - ev['last_cmd_s']) * 1000:.1f} ms after the last command)"
+    )
 
 
 @pytest.mark.parametrize("fault", ["servo", "mocap", "link"])
@@ -143,9 +211,30 @@ def test_device_fault_closes_the_log_with_the_fault(tmp_path, fault):
     site, cfg = _site(tmp_path, "swim")
     out = tmp_path / "fault.mcap"
     try:
-        p = subprocess.Popen([sys.executable, "-m", "bcfrepl.cli", "rig", "run", "swim", "--backend", "hardware",
-                              "--config", str(cfg), "--seconds", "20", "--out", str(out), "--quiet"],
-                             env=ENV, cwd=paths.ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        p = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "bcfrepl.cli",
+                "rig",
+                "run",
+                "swim",
+                "--backend",
+                "hardware",
+                "--config",
+                str(cfg),
+                "--seconds",
+                "20",
+                "--out",
+                str(out),
+                "--quiet",
+            ],
+            env=ENV,
+            cwd=paths.ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         t_end = time.monotonic() + 30
         while time.monotonic() < t_end and not (site.bus.history and np.abs(site.bus.history[-1][2]).max() > 0.1):
             time.sleep(0.05)
@@ -162,8 +251,11 @@ def test_device_fault_closes_the_log_with_the_fault(tmp_path, fault):
     assert p.returncode == 1
     log = read_log(out)  # complete and readable
     stop = log.metadata["end"]["stop_reason"]
-    want = {"servo": "dynamixel ID 3: hardware error overload", "mocap": "motion capture lost",
-            "link": "link lost: no feedback from the robot"}[fault]
+    want = {
+        "servo": "dynamixel ID 3: hardware error overload",
+        "mocap": "motion capture lost",
+        "link": "link lost: no feedback from the robot",
+    }[fault]
     assert stop.startswith("fault: ") and want in stop and want in err
     assert any(level == "ERROR" and want in msg for _, level, msg in log.events())
     assert log.count("/servo/joints") > 50
@@ -172,12 +264,15 @@ def test_device_fault_closes_the_log_with_the_fault(tmp_path, fault):
 def test_calibrate_servos_guided(tmp_path, monkeypatch):
     from hardware.keys import generate_keys
     from hardware.servos import load_calibration
+
     keys = generate_keys(tmp_path / "k", quiet=True)
     bus = DynamixelBusEmulator()
     d = tmp_path / "robotd.toml"
-    d.write_text(f'[daemon]\nbind = "tcp://127.0.0.1:5999"\nserver_secret_key = "{keys["server_secret"]}"\n'
-                 f'authorized_keys = "{keys["authorized"]}"\n[servos]\nkind = "dynamixel"\nport = "{bus.port}"\n'
-                 f'latency_timer_ms = 40\n')
+    d.write_text(
+        f'[daemon]\nbind = "tcp://127.0.0.1:5999"\nserver_secret_key = "{keys["server_secret"]}"\n'
+        f'authorized_keys = "{keys["authorized"]}"\n[servos]\nkind = "dynamixel"\nport = "{bus.port}"\n'
+        f"latency_timer_ms = 40\n"
+    )
     zeros = {1: 0.10, 2: -0.05, 3: 0.0, 4: 0.2}
     dirs = {1: 1, 2: -1, 3: 1, 4: -1}
 
@@ -185,7 +280,9 @@ def test_calibrate_servos_guided(tmp_path, monkeypatch):
         i = int(re.search(r"ID (\d+)", prompt).group(1))
         bus.set_position_rad(i, zeros[i] + (0.0 if "straight" in prompt else 0.5 * dirs[i]))
         return ""
+
     import hardware.calibrate as hc
+
     monkeypatch.setattr(hc, "input", answer, raising=False)
     monkeypatch.setattr("builtins.input", answer)
     try:
@@ -208,20 +305,49 @@ def test_calibrate_load_cell_from_known_weights(tmp_path, monkeypatch):
         w = float(re.search(r"hang ([\d.]+) kg", prompt).group(1))
         emu.extra_N = np.array([w * 9.80665, 0.0]) if "+x" in prompt else np.array([0.0, w * 9.80665])
         return ""
+
     monkeypatch.setattr("builtins.input", answer)
     try:
-        rc = main(["rig", "calibrate", "load-cell", "--config", str(cfg), "--out", str(tmp_path / "lc.toml"),
-                   "--weights", "0,0.1,0.2,0.5", "--seconds", "0.3"])
+        rc = main(
+            [
+                "rig",
+                "calibrate",
+                "load-cell",
+                "--config",
+                str(cfg),
+                "--out",
+                str(tmp_path / "lc.toml"),
+                "--weights",
+                "0,0.1,0.2,0.5",
+                "--seconds",
+                "0.3",
+            ]
+        )
     finally:
         emu.close()
         bus.close()
     assert rc == 0
     from hardware.sensors import load_load_cell_calibration
+
     cal = load_load_cell_calibration(tmp_path / "lc.toml")
     assert cal.n_per_unit == pytest.approx([2e-4, 1.5e-4], rel=0.01)
     assert cal.zero_raw == pytest.approx([1234, -4321], abs=20) and max(cal.residual_N) < 0.01
-    assert main(["rig", "calibrate", "load-cell", "--config", str(cfg), "--out", str(tmp_path / "x.toml"),
-                 "--weights", "0,0"]) == 2
+    assert (
+        main(
+            [
+                "rig",
+                "calibrate",
+                "load-cell",
+                "--config",
+                str(cfg),
+                "--out",
+                str(tmp_path / "x.toml"),
+                "--weights",
+                "0,0",
+            ]
+        )
+        == 2
+    )
 
 
 def test_keys_and_estop_commands(tmp_path, capsys):
@@ -252,6 +378,7 @@ def test_bad_config_is_one_line(tmp_path):
 
 def test_a_laptop_not_on_the_allowlist_fails_in_one_line(tmp_path):
     from hardware.keys import generate_keys
+
     site, cfg = _site(tmp_path, "thrust")
     try:
         other = generate_keys(tmp_path / "other", quiet=True, client_name="stranger")
@@ -259,8 +386,22 @@ def test_a_laptop_not_on_the_allowlist_fails_in_one_line(tmp_path):
         text = re.sub(r'client_secret_key = ".*"', f'client_secret_key = "{other["client_secret"]}"', text)
         (tmp_path / "stranger.toml").write_text(text)
         t0 = time.monotonic()
-        r = _run(["rig", "run", "thrust", "--backend", "hardware", "--config", str(tmp_path / "stranger.toml"),
-                  "--seconds", "1", "--quiet", "--out", str(tmp_path / "x.mcap")])
+        r = _run(
+            [
+                "rig",
+                "run",
+                "thrust",
+                "--backend",
+                "hardware",
+                "--config",
+                str(tmp_path / "stranger.toml"),
+                "--seconds",
+                "1",
+                "--quiet",
+                "--out",
+                str(tmp_path / "x.mcap"),
+            ]
+        )
         took = time.monotonic() - t0
     finally:
         site.stop()

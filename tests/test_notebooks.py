@@ -1,4 +1,5 @@
 """Every notebook of the suite runs under papermill in the smoke profile (tiny budgets)."""
+
 import pytest
 
 from bcfrepl import notebooks, paths
@@ -20,6 +21,9 @@ def test_notebook_runs_in_smoke_profile(src, tmp_path, monkeypatch):
     executed = paths.BUILD / f"{src.stem}.ipynb"
     assert executed.exists()
     import nbformat
+
     nb = nbformat.read(executed, as_version=4)
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"]
+    errors = [
+        o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"
+    ]
     assert not errors

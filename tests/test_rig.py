@@ -1,4 +1,5 @@
 """The rig: the twin's devices, trials writing MCAP, analysis from logs, named gaits, CLI (issue 4)."""
+
 from __future__ import annotations
 
 import json
@@ -19,8 +20,17 @@ from bcfrepl.rig.named_gaits import NAMES, TARGETS_N, load_gait, regenerate
 from bcfrepl.rig.sim_twin import SimTwin, TwinConfig, make_sim_rig
 from bcfrepl.rig.trials import TrialSpec, make_rig, run_trial
 
-QUIET = TwinConfig(servo_noise_rad=0.0, servo_resolution_rad=1e-12, load_cell_noise_N=0.0, load_cell_bias_N=0.0,
-                   mocap_noise_m=0.0, mocap_yaw_noise_rad=0.0, mocap_dropout=0.0, power_noise_A=0.0, power_noise_V=0.0)
+QUIET = TwinConfig(
+    servo_noise_rad=0.0,
+    servo_resolution_rad=1e-12,
+    load_cell_noise_N=0.0,
+    load_cell_bias_N=0.0,
+    mocap_noise_m=0.0,
+    mocap_yaw_noise_rad=0.0,
+    mocap_dropout=0.0,
+    power_noise_A=0.0,
+    power_noise_V=0.0,
+)
 
 
 def _wave(rig, seconds, t0=0.0, period=0.01, psi=0.7):
@@ -32,7 +42,8 @@ def _wave(rig, seconds, t0=0.0, period=0.01, psi=0.7):
 
 def test_forward_kinematics_matches_the_simulated_midline():
     tw = SimTwin("default", "swim", 0, QUIET)
-    from bcfrepl.rig.sim_twin import SimServoBus, SimClock
+    from bcfrepl.rig.sim_twin import SimClock, SimServoBus
+
     bus, clock = SimServoBus(tw), SimClock(tw)
     for k in range(100):
         bus.set_targets(0.3 * np.sin(2 * np.pi * k * 0.01 - 0.7 * np.arange(4)))
@@ -73,6 +84,7 @@ def test_twin_is_seeded():
         rig = make_sim_rig("thrust", "default", seed=seed)
         _wave(rig, 0.5)
         return rig.load_cell.read().values["force_N"], rig.mocap.read().values["position_m"]
+
     a, b, c = run(1), run(1), run(2)
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
     assert not np.array_equal(a[0], c[0])
@@ -80,6 +92,7 @@ def test_twin_is_seeded():
 
 def test_thrust_trial_log_and_agreement_with_the_gait_evaluator(tmp_path):
     from bcfrepl.gaits import Gait, evaluate_one
+
     out = tmp_path / "t.mcap"
     res = run_trial(TrialSpec(kind="thrust", gait="anguilliform", seconds=4.0), out, progress=False)
     assert res.ok and out.exists()
@@ -107,6 +120,7 @@ def test_thrust_trial_log_and_agreement_with_the_gait_evaluator(tmp_path):
 
 def test_swim_turn_backward_trials(tmp_path):
     from bcfrepl.gaits import Gait, evaluate_one
+
     res = {}
     for kind, gait in (("swim", "sub-carangiform"), ("turn", "sub-carangiform"), ("backward", "backward")):
         r = run_trial(TrialSpec(kind=kind, gait=gait, seconds=8.0), tmp_path / f"{kind}.mcap", progress=False)
@@ -124,27 +138,49 @@ def test_swim_turn_backward_trials(tmp_path):
     c = bw.arrays("/cpg/state")
     assert (c["psi_rad"] < 0).all()
     tu = read_log(tmp_path / "turn.mcap").arrays("/cpg/state")
-    assert np.allclose(tu["offset_target_rad"][0], [0, .3, .3, .3])
+    assert np.allclose(tu["offset_target_rad"][0], [0, 0.3, 0.3, 0.3])
 
 
 def test_gait_switch_is_logged_and_followed(tmp_path):
     out = tmp_path / "s.mcap"
-    r = run_trial(TrialSpec(kind="thrust", gait="anguilliform", seconds=4.0, switch_to="sub-carangiform",
-                            switch_at_s=2.0), out, progress=False)
+    r = run_trial(
+        TrialSpec(kind="thrust", gait="anguilliform", seconds=4.0, switch_to="sub-carangiform", switch_at_s=2.0),
+        out,
+        progress=False,
+    )
     log = read_log(out)
     ev = [e for e in log.events() if "gait switch" in e[2]]
     assert len(ev) == 1 and ev[0][0] - analyze.start_s(log) == pytest.approx(2.0)
     c = log.arrays("/cpg/state")
     t = c["time_s"] - analyze.start_s(log)
-    assert np.allclose(c["psi_rad"][t < 1.99], load_gait("anguilliform").gait.psi_rad) and np.allclose(c["psi_rad"][t > 2.01], load_gait("sub-carangiform").gait.psi_rad)
+    assert np.allclose(c["psi_rad"][t < 1.99], load_gait("anguilliform").gait.psi_rad) and np.allclose(
+        c["psi_rad"][t > 2.01], load_gait("sub-carangiform").gait.psi_rad
+    )
     assert set(c["gait"]) == {"anguilliform", "sub-carangiform"} and r.ok
 
 
 def test_ctrl_c_stops_cleanly(tmp_path):
     out = tmp_path / "int.mcap"
     env = dict(os.environ, MUJOCO_GL="egl")
-    p = subprocess.Popen([sys.executable, "-m", "bcfrepl.cli", "rig", "run", "swim", "--seconds", "30", "--realtime",
-                          "--quiet", "--out", str(out)], env=env, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "bcfrepl.cli",
+            "rig",
+            "run",
+            "swim",
+            "--seconds",
+            "30",
+            "--realtime",
+            "--quiet",
+            "--out",
+            str(out),
+        ],
+        env=env,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 60
     while time.time() < deadline and (not out.exists() or out.stat().st_size < 20000):
         time.sleep(0.2)
@@ -180,20 +216,34 @@ def test_regenerate_writes_what_the_evaluator_finds(tmp_path):
     out = regenerate("default", grid_step_rad=0.25, out_dir=tmp_path, progress=False)
     doc = json.loads((tmp_path / "anguilliform.json").read_text())
     assert doc["provenance"]["grid_psi_rad"][2] == 0.25 and doc["psi_rad"][0] == out["anguilliform"].gait.psi_rad[0]
-    assert abs(doc["provenance"]["reached_force_N"] - 1.8) <= min(abs(doc["provenance"]["grid_force_range_N"][0] - 1.8),
-                                                                abs(doc["provenance"]["grid_force_range_N"][1] - 1.8)) + 1e-9
+    assert (
+        abs(doc["provenance"]["reached_force_N"] - 1.8)
+        <= min(
+            abs(doc["provenance"]["grid_force_range_N"][0] - 1.8), abs(doc["provenance"]["grid_force_range_N"][1] - 1.8)
+        )
+        + 1e-9
+    )
     assert load_gait(str(tmp_path / "backward.json")).gait.head == "small"
 
 
 def test_gait_file_and_bad_inputs(tmp_path, capsys):
     f = tmp_path / "g.json"
     f.write_text(json.dumps({"psi_rad": [0.5, 0.5, 0.5], "provenance": {"policy": "test"}}))
-    assert main(["rig", "run", "thrust", "--gait", str(f), "--seconds", "1.5", "--quiet", "--out", str(tmp_path / "f.mcap")]) == 0
+    assert (
+        main(
+            ["rig", "run", "thrust", "--gait", str(f), "--seconds", "1.5", "--quiet", "--out", str(tmp_path / "f.mcap")]
+        )
+        == 0
+    )
     assert read_log(tmp_path / "f.mcap").metadata["trial"]["gait"]["provenance"] == {"policy": "test"}
-    for argv, what in ((["swim", "--gait", "nope"], "--gait"), (["swim", "--freq", "0"], "--freq"),
-                       (["swim", "--control-hz", "2"], "--control-hz"), (["swim", "--backend", "cloud"], "--backend"),
-                       (["swim", "--switch-to", "carangiform"], "--switch-at"),
-                       (["swim", "--out", str(tmp_path / "no" / "x.mcap")], "--out")):
+    for argv, what in (
+        (["swim", "--gait", "nope"], "--gait"),
+        (["swim", "--freq", "0"], "--freq"),
+        (["swim", "--control-hz", "2"], "--control-hz"),
+        (["swim", "--backend", "cloud"], "--backend"),
+        (["swim", "--switch-to", "carangiform"], "--switch-at"),
+        (["swim", "--out", str(tmp_path / "no" / "x.mcap")], "--out"),
+    ):
         capsys.readouterr()
         assert main(["rig", "run", *argv, "--quiet"]) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
@@ -205,10 +255,13 @@ def test_gait_file_and_bad_inputs(tmp_path, capsys):
 
 def test_hardware_backend_bad_config_is_one_line(capsys, tmp_path):
     from bcfrepl.errors import UsageError
+
     with pytest.raises(UsageError, match="no such file"):
         make_rig("hardware", "swim", "default", 0, str(tmp_path / "missing.toml"))
-    assert main(["rig", "run", "swim", "--backend", "hardware", "--config", str(tmp_path / "missing.toml"),
-                 "--quiet"]) == 2
+    assert (
+        main(["rig", "run", "swim", "--backend", "hardware", "--config", str(tmp_path / "missing.toml"), "--quiet"])
+        == 2
+    )
     err = capsys.readouterr().err
     assert "missing.toml: no such file" in err and len(err.strip().splitlines()) == 1
     assert issubclass(HardwareNotImplemented, NotImplementedError)  # still raised if hardware/ does not import
@@ -217,12 +270,14 @@ def test_hardware_backend_bad_config_is_one_line(capsys, tmp_path):
 def test_fault_stops_the_trial_and_is_logged(tmp_path, monkeypatch):
     from bcfrepl.rig import sim_twin
     from bcfrepl.rig.devices import DeviceFault
+
     orig = sim_twin.SimTwin.advance_to
 
     def flaky(self, t):
         if t > 1.0:
             raise DeviceFault("servo 3 overload (injected)")
         orig(self, t)
+
     monkeypatch.setattr(sim_twin.SimTwin, "advance_to", flaky)
     r = run_trial(TrialSpec(kind="swim", seconds=3.0), tmp_path / "f.mcap", progress=False)
     assert r.stop_reason.startswith("fault") and "overload" in r.stop_reason
@@ -232,6 +287,7 @@ def test_fault_stops_the_trial_and_is_logged(tmp_path, monkeypatch):
 
 def test_rig_analyze_cli(capsys):
     from bcfrepl import paths
+
     sample = sorted((paths.DATA / "logs").glob("swim_*.mcap"))[0]
     assert main(["rig", "analyze", str(sample), "--json"]) == 0
     s = json.loads(capsys.readouterr().out)

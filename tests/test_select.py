@@ -238,6 +238,7 @@ def test_why_column_is_computed_from_the_study(smoke_study):
 def test_a_speed_fit_counts_its_fin_track_as_fitted_in_the_replication_summary(smoke_study):
     from bcfrepl.replication import replication_table
     from bcfrepl.report import summary_markdown, verdict_counts
+
     t = replication_table({"calibrated-ebt-speed": smoke_study, "calibrated-ebt": smoke_study})
     assert "set (calibrated-ebt-speed)" in t.columns and "set (calibrated-ebt)" not in t.columns
     c = verdict_counts(t).set_index(["model", "set"])["n"]

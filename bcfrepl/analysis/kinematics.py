@@ -17,6 +17,7 @@ Two wavelengths, because the paper's "wavelength" is ambiguous (FACTS.md):
 ``joint_lag_wavelength``  2 pi d / psi from the joint spacing d and neighbour lag psi, the
                       wavelength the CPG commands.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -51,7 +52,7 @@ class Midline:
         if self.head_xy_m is None:
             self.head_xy_m = self.points_xy_m[:, 0]
 
-    def window(self, t_from_s: float, t_to_s: float = np.inf) -> "Midline":
+    def window(self, t_from_s: float, t_to_s: float = np.inf) -> Midline:
         m = (self.time_s > t_from_s + 1e-9) & (self.time_s <= t_to_s + 1e-9)
         return Midline(self.time_s[m], self.points_xy_m[m], self.arclength_m, self.head_xy_m[m])
 
@@ -126,7 +127,7 @@ def upward_crossings(y: np.ndarray, t: np.ndarray, hysteresis: float = 0.1) -> n
         lo = -hysteresis * float(np.percentile(y, 98) - np.percentile(y, 2))
         keep = [idx[0]]
         for i in idx[1:]:
-            if y[keep[-1]:i + 1].min() <= lo:
+            if y[keep[-1] : i + 1].min() <= lo:
                 keep.append(i)
         idx = np.array(keep)
     y0, y1 = y[idx], y[idx + 1]
@@ -143,6 +144,7 @@ def dominant_frequency(y: np.ndarray, t: np.ndarray, f_min_hz: float = 0.2) -> f
     even over a single period, and free of the double-counted zero crossings of noisy data).
     """
     from scipy.optimize import minimize_scalar
+
     y = np.asarray(y, float) - np.mean(y)
     t = np.asarray(t, float)
     if len(t) < 8:
@@ -157,11 +159,13 @@ def dominant_frequency(y: np.ndarray, t: np.ndarray, f_min_hz: float = 0.2) -> f
     f0 = float(freqs[ok][np.argmax(spec[ok])])
     half_bin = 1.0 / (t[-1] - t[0])
     lo, hi = max(f_min_hz, f0 - half_bin), f0 + half_bin
+
     def rss(f):
         w = 2 * np.pi * f
         X = np.stack([np.cos(w * t), np.sin(w * t), np.ones_like(t)], axis=1)
         coef, *_ = np.linalg.lstsq(X, y, rcond=None)
         return float(np.sum((y - X @ coef) ** 2))
+
     res = minimize_scalar(rss, bounds=(lo, hi), method="bounded", options={"xatol": 1e-7})
     return float(res.x)
 
@@ -231,8 +235,12 @@ def body_wavelength(m: Midline, freq_hz: float, first_point: int = 1) -> dict:
     # points that barely move (a joint on the held head) have no meaningful phase
     use = amp >= 0.1 * amp.max() if amp.max() > 0 else np.zeros_like(amp, bool)
     if use.sum() < 2:
-        return {"wavelength_cm": float("nan"), "phase_rad": np.angle(A), "fit_rms_rad": float("nan"),
-                "amplitude_m": amp}
+        return {
+            "wavelength_cm": float("nan"),
+            "phase_rad": np.angle(A),
+            "fit_rms_rad": float("nan"),
+            "amplitude_m": amp,
+        }
     ph = np.full(len(A), np.nan)
     ph[use] = np.unwrap(np.angle(A[use]))
     slope, icpt = np.polyfit(s[use], ph[use], 1, w=amp[use])

@@ -3,6 +3,7 @@ experiments (Sec. 5.2, 6) on a backend, and the physical rig's set-up (Sec. 4.1 
 
 The hardware commands import the sibling ``hardware`` package inside their handlers only.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,10 +16,20 @@ from ..errors import UsageError
 def cmd_run(args) -> int:
     from .devices import DeviceFault, HardwareNotImplemented
     from .trials import TrialSpec, default_out, run_trial
-    spec = TrialSpec(kind=args.kind, gait=args.gait or "", freq_hz=args.freq, seconds=args.seconds,
-                     control_hz=args.control_hz, seed=args.seed, params=params_spec(args),
-                     switch_to=args.switch_to or "", switch_at_s=args.switch_at if args.switch_at is not None else math.inf,
-                     realtime=args.realtime, hardware_config=args.config or "")
+
+    spec = TrialSpec(
+        kind=args.kind,
+        gait=args.gait or "",
+        freq_hz=args.freq,
+        seconds=args.seconds,
+        control_hz=args.control_hz,
+        seed=args.seed,
+        params=params_spec(args),
+        switch_to=args.switch_to or "",
+        switch_at_s=args.switch_at if args.switch_at is not None else math.inf,
+        realtime=args.realtime,
+        hardware_config=args.config or "",
+    )
     if args.config and args.backend != "hardware":
         raise UsageError("--config: only for --backend hardware")
     if args.switch_to and args.switch_at is None:
@@ -33,8 +44,11 @@ def cmd_run(args) -> int:
         return 1
     except ValueError as e:
         raise UsageError(str(e)) from None
-    print(f"{res.path}: {res.stop_reason}, {res.duration_s:.2f} s of trial in {res.wall_s:.2f} s, "
-          f"{sum(res.counts.values())} messages", file=sys.stderr)
+    print(
+        f"{res.path}: {res.stop_reason}, {res.duration_s:.2f} s of trial in {res.wall_s:.2f} s, "
+        f"{sum(res.counts.values())} messages",
+        file=sys.stderr,
+    )
     if res.stop_reason == "interrupted":
         return 130
     return 0 if res.ok else 1
@@ -44,6 +58,7 @@ def _hardware(module: str):
     import importlib
 
     from .. import paths
+
     if str(paths.ROOT) not in sys.path:
         sys.path.insert(0, str(paths.ROOT))
     return importlib.import_module(f"hardware.{module}")
@@ -51,8 +66,10 @@ def _hardware(module: str):
 
 def cmd_keys(args) -> int:
     out = _hardware("keys").generate_keys(args.dir, force=args.force, client_name=args.name)
-    print(f"daemon: server_secret_key = {out['server_secret']}, authorized_keys = {out['authorized']}\n"
-          f"laptop: server_public_key = {out['server_public']}, client_secret_key = {out['client_secret']}")
+    print(
+        f"daemon: server_secret_key = {out['server_secret']}, authorized_keys = {out['authorized']}\n"
+        f"laptop: server_public_key = {out['server_public']}, client_secret_key = {out['client_secret']}"
+    )
     return 0
 
 
@@ -68,6 +85,7 @@ def cmd_calibrate_servos(args) -> int:
 
 def cmd_calibrate_load_cell(args) -> int:
     from ..cli import _floats
+
     cal = _hardware("calibrate")
     w = _floats(args.weights, "weights")
     try:
@@ -90,6 +108,7 @@ def cmd_estop(args) -> int:
 
 def cmd_emulate(args) -> int:
     import time
+
     emu = _hardware("emulators")
     site = emu.EmulatedSite(args.dir, mount=args.mount)
     cfg = site.start()
@@ -107,6 +126,7 @@ def cmd_emulate(args) -> int:
 
 def cmd_gaits(args) -> int:
     from .named_gaits import NAMES, load_gait, regenerate
+
     if args.regenerate:
         try:
             regenerate(args.params, progress=not args.quiet)
@@ -118,14 +138,17 @@ def cmd_gaits(args) -> int:
         except ValueError as e:
             raise UsageError(str(e)) from None
         pv = ng.provenance
-        print(f"{n:16s} psi {ng.gait.psi_rad[0]:+.3f} rad  head {ng.gait.head:5s}  target {pv.get('target_force_N')} N, "
-              f"reached {pv.get('reached_force_N', float('nan')):+.3f} N  ({pv.get('params')} {pv.get('params_digest')}, "
-              f"{pv.get('date')})" + ("" if pv.get("within_5_percent", True) else "  [target out of reach]"))
+        print(
+            f"{n:16s} psi {ng.gait.psi_rad[0]:+.3f} rad  head {ng.gait.head:5s}  target {pv.get('target_force_N')} N, "
+            f"reached {pv.get('reached_force_N', float('nan')):+.3f} N  ({pv.get('params')} {pv.get('params_digest')}, "
+            f"{pv.get('date')})" + ("" if pv.get("within_5_percent", True) else "  [target out of reach]")
+        )
     return 0
 
 
 def cmd_analyze(args) -> int:
     from .analyze import summarize
+
     try:
         s = summarize(args.file)
     except ValueError as e:
@@ -140,9 +163,12 @@ def register(sub) -> None:
     r = s.add_parser("run", help="run one trial and write its MCAP log")
     r.add_argument("kind", choices=("thrust", "swim", "turn", "backward"))
     r.add_argument("--backend", default="sim", help="sim (the MuJoCo twin) | hardware (the physical rig, see --config)")
-    r.add_argument("--gait", default=None,
-                   help="anguilliform | sub-carangiform | carangiform | backward | FILE.json "
-                        "(default: sub-carangiform; backward for 'backward')")
+    r.add_argument(
+        "--gait",
+        default=None,
+        help="anguilliform | sub-carangiform | carangiform | backward | FILE.json "
+        "(default: sub-carangiform; backward for 'backward')",
+    )
     r.add_argument("--freq", type=float, default=1.0, help="tail-beat frequency in Hz (default 1.0)")
     r.add_argument("--seconds", type=float, default=10.0, help="trial duration in s (default 10)")
     r.add_argument("--control-hz", type=float, default=100.0, help="control rate in Hz (default 100)")
@@ -153,17 +179,24 @@ def register(sub) -> None:
     r.add_argument("--realtime", action="store_true", help="pace the twin at wall-clock speed")
     r.add_argument("--out", default=None, help="output .mcap (default KIND_GAIT_FREQhz_seedN.mcap)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
-    r.add_argument("--config", default=None,
-                   help="hardware backend: the laptop's rig TOML (default hardware/EMULATED.toml: every device emulated)")
+    r.add_argument(
+        "--config",
+        default=None,
+        help="hardware backend: the laptop's rig TOML (default hardware/EMULATED.toml: every device emulated)",
+    )
     r.set_defaults(func=cmd_run)
     k = s.add_parser("keys", help="generate the CURVE key pairs of the laptop <-> robot link")
     k.add_argument("--dir", default="keys", help="output directory (default ./keys)")
     k.add_argument("--name", default="client", help="the client's key name (default client)")
     k.add_argument("--force", action="store_true", help="replace existing keys")
     k.set_defaults(func=cmd_keys)
-    c = s.add_parser("calibrate", help="guided calibration: servo zero offsets and directions, load cell from known weights")
+    c = s.add_parser(
+        "calibrate", help="guided calibration: servo zero offsets and directions, load cell from known weights"
+    )
     cs = c.add_subparsers(dest="what", required=True)
-    c1 = cs.add_parser("servos", help="per joint: straight pose, direction, limits -> a calibration TOML (run on the Pi)")
+    c1 = cs.add_parser(
+        "servos", help="per joint: straight pose, direction, limits -> a calibration TOML (run on the Pi)"
+    )
     c1.add_argument("--config", required=True, help="the daemon's TOML (its [servos] table; stop the daemon first)")
     c1.add_argument("--out", required=True, help="calibration TOML to write")
     c1.add_argument("--limit", type=float, default=0.6, help="joint limit in rad, both sides (default 0.6)")

@@ -14,6 +14,7 @@ returns every sample that *arrived* since the previous call, as numpy arrays wit
 sample's measurement time ``t_s`` and (for devices with transport delay) its arrival
 time ``arrival_s``.
 """
+
 from __future__ import annotations
 
 from abc import ABC, abstractmethod

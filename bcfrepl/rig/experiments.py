@@ -5,6 +5,7 @@ trials on a backend (or, given ``logs_dir``, picks the matching recorded logs in
 :func:`summaries` turns their logs into one table with :func:`bcfrepl.rig.analyze.summarize`,
 and :data:`PAPER` holds the paper's hardware numbers to show beside ours (FACTS.md).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -21,10 +22,16 @@ PAPER = {
     "mean_thrust_N": {"anguilliform": 0.4},  # Fig. 4
     "track_wavelength_cm": {"anguilliform": 13.0, "sub-carangiform": 24.0, "carangiform": 40.0},  # Sec. 5.2
     "speed_range_cm_s": {"anguilliform": (12.0, 17.0), "sub-carangiform": (22.5, 36.0), "carangiform": (30.0, 45.0)},
-    "cot_J_per_m": {"anguilliform": (129.0, 116.0, 117.0, 123.0), "sub-carangiform": (88.0, 73.0, 71.0, 67.0),
-                    "carangiform": (115.0, 85.0, 82.0, 77.0)},  # Table 1 x10^2, at FREQS_HZ
-    "cotu_J_per_rad": {"anguilliform": (61.0, 58.0, 53.0, 96.0), "sub-carangiform": (32.0, 30.0, 28.0, 32.0),
-                       "carangiform": (51.0, 47.0, 44.0, 46.0)},
+    "cot_J_per_m": {
+        "anguilliform": (129.0, 116.0, 117.0, 123.0),
+        "sub-carangiform": (88.0, 73.0, 71.0, 67.0),
+        "carangiform": (115.0, 85.0, 82.0, 77.0),
+    },  # Table 1 x10^2, at FREQS_HZ
+    "cotu_J_per_rad": {
+        "anguilliform": (61.0, 58.0, 53.0, 96.0),
+        "sub-carangiform": (32.0, 30.0, 28.0, 32.0),
+        "carangiform": (51.0, 47.0, 44.0, 46.0),
+    },
     "max_yaw_rate_deg_s": {"anguilliform": 25.0, "sub-carangiform": 57.0, "carangiform": 45.0},  # Sec. 6.2
     "backward_speed_cm_s": 8.0,  # Sec. 6.3, small head
 }
@@ -32,9 +39,18 @@ PAPER = {
 PROFILE_SECONDS = {"smoke": 4.0, "quick": 8.0, "full": 15.0}
 
 
-def run_trials(kind: str, gaits, freqs_hz, seconds: float, backend: str = "sim", seed: int = 0,
-               logs_dir: str | Path | None = None, out_dir: Path | None = None, progress: bool = True,
-               hardware_config: str = "") -> list[Path]:
+def run_trials(
+    kind: str,
+    gaits,
+    freqs_hz,
+    seconds: float,
+    backend: str = "sim",
+    seed: int = 0,
+    logs_dir: str | Path | None = None,
+    out_dir: Path | None = None,
+    progress: bool = True,
+    hardware_config: str = "",
+) -> list[Path]:
     """One log per (gait, frequency): fresh trials on ``backend``, or the recorded logs in
     ``logs_dir`` named as ``bcfrepl rig run`` names them (KIND_GAIT_FREQhz_seedN.mcap).
     ``hardware_config``: the rig TOML of the hardware backend ('' = hardware/EMULATED.toml)."""
@@ -53,6 +69,7 @@ def run_trials(kind: str, gaits, freqs_hz, seconds: float, backend: str = "sim",
     bar = None
     if progress:
         from tqdm.auto import tqdm
+
         bar = tqdm(total=len(todo), desc=f"{kind} trials", unit="trial")
     for g, f in todo:
         spec = TrialSpec(kind=kind, gait=g, freq_hz=f, seconds=seconds, seed=seed, hardware_config=hardware_config)
@@ -70,7 +87,9 @@ def run_trials(kind: str, gaits, freqs_hz, seconds: float, backend: str = "sim",
 def summaries(logs):
     """A pandas table: one row per log (bcfrepl.rig.analyze.summarize)."""
     import pandas as pd
+
     from .analyze import summarize
+
     return pd.DataFrame([summarize(p) for p in logs])
 
 
@@ -78,8 +97,10 @@ def write_sample_logs(out_dir: Path | None = None) -> list[Path]:
     """The small sample logs shipped in data/logs/ (one per kind, from the twin)."""
     out_dir = Path(out_dir or paths.DATA / "logs")
     out_dir.mkdir(parents=True, exist_ok=True)
-    specs = [TrialSpec(kind="thrust", gait="anguilliform", seconds=6.0),
-             TrialSpec(kind="swim", gait="sub-carangiform", seconds=8.0),
-             TrialSpec(kind="turn", gait="sub-carangiform", freq_hz=1.3, seconds=8.0),
-             TrialSpec(kind="backward", gait="backward", seconds=8.0)]
+    specs = [
+        TrialSpec(kind="thrust", gait="anguilliform", seconds=6.0),
+        TrialSpec(kind="swim", gait="sub-carangiform", seconds=8.0),
+        TrialSpec(kind="turn", gait="sub-carangiform", freq_hz=1.3, seconds=8.0),
+        TrialSpec(kind="backward", gait="backward", seconds=8.0),
+    ]
     return [run_trial(s, out_dir / default_out(s).name, progress=False).path for s in specs]

@@ -25,6 +25,7 @@ points mid-trial, which the oscillators follow smoothly (Sec. 1). Ctrl-C (or a d
 fault) stops the trial cleanly: servos to the straight safe pose, the stop logged as an
 event, the file finished.
 """
+
 from __future__ import annotations
 
 import gc
@@ -52,8 +53,12 @@ from .named_gaits import NamedGait, git_commit, load_gait
 KINDS = ("thrust", "swim", "turn", "backward")
 BACKENDS = ("sim", "hardware")
 TURN_OFFSETS_RAD = (0.0, 0.3, 0.3, 0.3)  #: D of Sec. 6.2
-DEFAULT_GAIT = {"thrust": "sub-carangiform", "swim": "sub-carangiform", "turn": "sub-carangiform",
-                "backward": "backward"}
+DEFAULT_GAIT = {
+    "thrust": "sub-carangiform",
+    "swim": "sub-carangiform",
+    "turn": "sub-carangiform",
+    "backward": "backward",
+}
 
 
 @dataclass
@@ -83,7 +88,11 @@ class TrialSpec:
     def validate(self) -> None:
         if self.kind not in KINDS:
             raise UsageError(f"kind: must be one of {', '.join(KINDS)}, got {self.kind!r}")
-        for name, v, lo in (("freq", self.freq_hz, 0), ("seconds", self.seconds, 0), ("control-hz", self.control_hz, 0)):
+        for name, v, lo in (
+            ("freq", self.freq_hz, 0),
+            ("seconds", self.seconds, 0),
+            ("control-hz", self.control_hz, 0),
+        ):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > lo):
                 raise UsageError(f"--{name}: must be a number > {lo}, got {v!r}")
         if self.freq_hz > 5:
@@ -91,8 +100,10 @@ class TrialSpec:
         if self.control_hz > 500:
             raise UsageError(f"--control-hz: at most 500 Hz (the twin's physics runs at 500 Hz), got {self.control_hz}")
         if self.control_hz < 4 * self.freq_hz:
-            raise UsageError(f"--control-hz: {self.control_hz} Hz is too slow for a {self.freq_hz} Hz tail beat "
-                             f"(need >= {4 * self.freq_hz} Hz)")
+            raise UsageError(
+                f"--control-hz: {self.control_hz} Hz is too slow for a {self.freq_hz} Hz tail beat "
+                f"(need >= {4 * self.freq_hz} Hz)"
+            )
 
 
 def resolve_gait(spec: TrialSpec, which: str | None = None) -> NamedGait:
@@ -103,7 +114,11 @@ def resolve_gait(spec: TrialSpec, which: str | None = None) -> NamedGait:
     except ValueError as e:
         raise UsageError(f"--{'switch-to' if which == 'switch' else 'gait'}: {e}") from None
     g = ng.gait
-    offsets = TURN_OFFSETS_RAD if spec.kind == "turn" else (g.offsets_rad if spec.kind == "thrust" else (0.0,) * len(g.amp_rad))
+    offsets = (
+        TURN_OFFSETS_RAD
+        if spec.kind == "turn"
+        else (g.offsets_rad if spec.kind == "thrust" else (0.0,) * len(g.amp_rad))
+    )
     head = "small" if spec.kind == "backward" else (g.head or "big")
     g = Gait(g.psi_rad, float(spec.freq_hz), g.amp_rad, tuple(offsets), head)
     return NamedGait(ng.name, g, ng.provenance)
@@ -113,6 +128,7 @@ def make_rig(backend: str, mount: str, params, seed: int, hardware_config: str =
     """The devices of one trial on ``backend`` ('sim' or 'hardware', configured by ``hardware_config``)."""
     if backend == "sim":
         from .sim_twin import make_sim_rig
+
         return make_sim_rig(mount, params, seed)
     if backend == "hardware":
         # hardware/ is a sibling package (the Pi's daemon and the device drivers); imported here
@@ -146,9 +162,16 @@ class TrialResult:
 
 def _json_cpg(cpg: CPG, name: str) -> dict:
     f = lambda a: [float(x) for x in np.asarray(a).ravel()]  # noqa: E731
-    return {"phase_rad": f(np.mod(cpg.phase[0], 2 * np.pi)), "amp_rad": f(cpg.amp[0]), "offset_rad": f(cpg.offset[0]),
-            "freq_hz": float(cpg.freq_hz[0]), "psi_rad": f(cpg.psi_rad[0]), "amp_target_rad": f(cpg.amp_target_rad[0]),
-            "offset_target_rad": f(cpg.offset_target_rad[0]), "gait": name}
+    return {
+        "phase_rad": f(np.mod(cpg.phase[0], 2 * np.pi)),
+        "amp_rad": f(cpg.amp[0]),
+        "offset_rad": f(cpg.offset[0]),
+        "freq_hz": float(cpg.freq_hz[0]),
+        "psi_rad": f(cpg.psi_rad[0]),
+        "amp_target_rad": f(cpg.amp_target_rad[0]),
+        "offset_target_rad": f(cpg.offset_target_rad[0]),
+        "gait": name,
+    }
 
 
 def _drain(rig: Rig, w: TrialWriter) -> dict:
@@ -157,24 +180,40 @@ def _drain(rig: Rig, w: TrialWriter) -> dict:
         s = rig.load_cell.read()
         F = s.values.get("force_N")
         for i in range(len(s)):
-            w.write("/mount/force", {"frame_id": "mount", "force_N": {"x": float(F[i, 0]), "y": float(F[i, 1]),
-                                                                      "z": float(F[i, 2])}}, s.t_s[i], s.arrival_s[i])
+            w.write(
+                "/mount/force",
+                {"frame_id": "mount", "force_N": {"x": float(F[i, 0]), "y": float(F[i, 1]), "z": float(F[i, 2])}},
+                s.t_s[i],
+                s.arrival_s[i],
+            )
     last_mocap = None
     if rig.mocap is not None:
         s = rig.mocap.read()
         for i in range(len(s)):
             p, q = s.values["position_m"][i], s.values["quat_xyzw"][i]
-            w.write("/mocap/head", {"frame_id": "pool", "pose": {
-                "position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
-                "orientation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}}},
-                s.t_s[i], s.arrival_s[i])
+            w.write(
+                "/mocap/head",
+                {
+                    "frame_id": "pool",
+                    "pose": {
+                        "position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
+                        "orientation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])},
+                    },
+                },
+                s.t_s[i],
+                s.arrival_s[i],
+            )
         if len(s):
             last_mocap = float(s.t_s[-1])
     if rig.power is not None:
         s = rig.power.read()
         for i in range(len(s)):
-            w.write("/power", {k: float(s.values[k][i]) for k in ("voltage_V", "current_A", "power_W")},
-                    s.t_s[i], s.arrival_s[i])
+            w.write(
+                "/power",
+                {k: float(s.values[k][i]) for k in ("voltage_V", "current_A", "power_W")},
+                s.t_s[i],
+                s.arrival_s[i],
+            )
     return {"last_mocap_s": last_mocap}
 
 
@@ -196,15 +235,26 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
     if out.parent and not out.parent.exists():
         raise UsageError(f"--out: directory {out.parent} does not exist")
     rig = make_rig(backend, mount, params, spec.seed, spec.hardware_config)
-    meta = {"kind": spec.kind, "backend": backend, "spec": asdict(spec), "gait": ng.to_json(),
-            "switch_gait": ng_switch.to_json() if ng_switch else None,
-            "freq_hz": spec.freq_hz, "rig": rig.config, "params": params.to_dict(),
-            "params_digest": params.digest(), "commit": git_commit(), "host": platform.node(),
-            "joint_names": [f"joint{i + 1}" for i in range(params.n_joints)],
-            "start_wall_time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    meta = {
+        "kind": spec.kind,
+        "backend": backend,
+        "spec": asdict(spec),
+        "gait": ng.to_json(),
+        "switch_gait": ng_switch.to_json() if ng_switch else None,
+        "freq_hz": spec.freq_hz,
+        "rig": rig.config,
+        "params": params.to_dict(),
+        "params_digest": params.digest(),
+        "commit": git_commit(),
+        "host": platform.node(),
+        "joint_names": [f"joint{i + 1}" for i in range(params.n_joints)],
+        "start_wall_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
     w = TrialWriter(out, meta)
     cpg = CPG(1, params.n_joints, CPGConfig(**spec.cpg))
-    cpg.set(freq_hz=g.freq_hz, psi_rad=np.array(g.psi_rad), amp_rad=np.array(g.amp_rad), offset_rad=np.array(g.offsets_rad))
+    cpg.set(
+        freq_hz=g.freq_hz, psi_rad=np.array(g.psi_rad), amp_rad=np.array(g.amp_rad), offset_rad=np.array(g.offsets_rad)
+    )
     cpg.reset()
     clock, servos = rig.clock, rig.servos
     period = 1.0 / spec.control_hz
@@ -218,24 +268,35 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
         servos.safe_pose()
         if rig.load_cell is not None and spec.tare_s > 0:
             off = rig.load_cell.tare(spec.tare_s)
-            w.add_metadata("calibration", {"load_cell_tare_N": [float(x) for x in off], "tare_s": spec.tare_s,
-                                           "at_s": clock.now_s()})
+            w.add_metadata(
+                "calibration",
+                {"load_cell_tare_N": [float(x) for x in off], "tare_s": spec.tare_s, "at_s": clock.now_s()},
+            )
         _drain(rig, w)
         t_start = clock.now_s()
         w.add_metadata("start", {"start_s": t_start})
         pd_ = ng.provenance.get("params_digest")
         if pd_ and pd_ != base_digest:
-            w.log("WARNING", f"gait {ng.name} was found on parameter set {ng.provenance.get('params')} ({pd_}); "
-                             f"this trial runs {base_name} ({base_digest}): regenerate the named gaits "
-                             f"(bcfrepl rig gaits --regenerate)", t_start)
-        w.log("INFO", f"trial start: {spec.kind}, gait {ng.name} (psi {list(g.psi_rad)} rad), f = {g.freq_hz} Hz, "
-                      f"backend {backend}", t_start)
+            w.log(
+                "WARNING",
+                f"gait {ng.name} was found on parameter set {ng.provenance.get('params')} ({pd_}); "
+                f"this trial runs {base_name} ({base_digest}): regenerate the named gaits "
+                f"(bcfrepl rig gaits --regenerate)",
+                t_start,
+            )
+        w.log(
+            "INFO",
+            f"trial start: {spec.kind}, gait {ng.name} (psi {list(g.psi_rad)} rad), f = {g.freq_hz} Hz, "
+            f"backend {backend}",
+            t_start,
+        )
         nticks = int(round(spec.seconds * spec.control_hz))
         if backend != "sim":  # a full garbage collection of a big heap (a notebook kernel) can stall the
-            gc.collect()      # loop for longer than the robot's 200 ms watchdog: freeze what exists now
+            gc.collect()  # loop for longer than the robot's 200 ms watchdog: freeze what exists now
             gc.freeze()
         if progress:
             from tqdm.auto import tqdm
+
             bar = tqdm(total=nticks, desc=f"{spec.kind} {ng.name}", unit="tick", leave=False)
         switched = False
         gait_name = ng.name
@@ -252,8 +313,11 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
             t_meas, q = servos.read_angles()
             cmd = cpg.output()[0]
             servos.set_targets(cmd)
-            w.write("/servo/joints", {"name": names, "command_rad": [float(x) for x in cmd],
-                                      "measured_rad": [float(x) for x in q]}, t_meas)
+            w.write(
+                "/servo/joints",
+                {"name": names, "command_rad": [float(x) for x in cmd], "measured_rad": [float(x) for x in q]},
+                t_meas,
+            )
             w.write("/cpg/state", _json_cpg(cpg, gait_name), t)
             cpg.rollout(substeps, period / substeps)
             info = _drain(rig, w)
@@ -289,9 +353,15 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
                 for k in range(nk):
                     tq, q = servos.read_angles()
                     servos.set_targets(last * max(0.0, 1.0 - (k + 1) / (0.8 * nk)))
-                    w.write("/servo/joints", {"name": names, "command_rad": [float(x) for x in
-                                                                              last * max(0.0, 1.0 - (k + 1) / (0.8 * nk))],
-                                              "measured_rad": [float(x) for x in q]}, tq)
+                    w.write(
+                        "/servo/joints",
+                        {
+                            "name": names,
+                            "command_rad": [float(x) for x in last * max(0.0, 1.0 - (k + 1) / (0.8 * nk))],
+                            "measured_rad": [float(x) for x in q],
+                        },
+                        tq,
+                    )
                     _drain(rig, w)
                     clock.wait_until(now + (k + 1) * period)
         except (KeyboardInterrupt, DeviceFault):
@@ -303,16 +373,23 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
             except Exception as e:  # the alignment report must never keep the log from closing
                 w.add_metadata("clock_alignment", {"error": f"{type(e).__name__}: {e}"})
         gc.unfreeze()
-        w.add_metadata("end", {"stop_reason": stop, "duration_s": t_run, "wall_s": time.time() - wall0,
-                               "max_tick_late_s": max_late,
-                               "counts": dict(w.counts)})
+        w.add_metadata(
+            "end",
+            {
+                "stop_reason": stop,
+                "duration_s": t_run,
+                "wall_s": time.time() - wall0,
+                "max_tick_late_s": max_late,
+                "counts": dict(w.counts),
+            },
+        )
         w.close()
         rig.close()
     return TrialResult(out, stop, t_run, time.time() - wall0, dict(w.counts))
 
 
 def default_out(spec: TrialSpec) -> Path:
-    g = (spec.gait or DEFAULT_GAIT[spec.kind])
+    g = spec.gait or DEFAULT_GAIT[spec.kind]
     g = Path(g).stem if os.sep in g or g.endswith(".json") else g
     return Path(f"{spec.kind}_{g}_{spec.freq_hz:g}hz_seed{spec.seed}.mcap")
 
@@ -321,6 +398,7 @@ def bench() -> dict:
     """Throughput of the twin: trial seconds per wall second (median of 3 runs, 5 s thrust
     and swim trials at the default control rate, logging included)."""
     import tempfile
+
     out = {}
     with tempfile.TemporaryDirectory() as d:
         for kind in ("thrust", "swim"):
