@@ -12,6 +12,7 @@ tail beats per clip keep it to about a minute and a half; ``bcfrepl video accura
 1280x720 with our MuJoCo renders for the docs' table, which the last test checks is the
 one the saved rows produce. Then the options: markers, body modes, nulls with reasons.
 """
+
 from __future__ import annotations
 
 import ast
@@ -74,6 +75,7 @@ def test_generator_is_seeded(tmp_path):
         f = tmp_path / f"{name}.avi"
         render(sw, Scene(**{**sc.__dict__, "seed": seed}), f)
         import cv2
+
         cap = cv2.VideoCapture(str(f))
         frames.append([cap.read()[1] for _ in range(6)])
     assert all(np.array_equal(x, y) for x, y in zip(frames[0], frames[1]))
@@ -133,9 +135,22 @@ def test_docs_table_is_the_generated_one():
 def marked_clip(tmp_path_factory):
     """A continuous swimmer with white head and yellow tail markers, heading 160 deg, slow."""
     d = tmp_path_factory.mktemp("marked")
-    sw = Swimmer(body_length_cm=45, wavelength_cm=30, speed_cm_s=12, freq_hz=1.3, heading_deg=160, tail_amp_cm=3.2,
-                 max_width_cm=6, fin_length_cm=7, fin_span_cm=6, head_length_cm=11, body_bgr=(45, 110, 200),
-                 head_marker="white", tail_marker="yellow", phase0_rad=0.4)
+    sw = Swimmer(
+        body_length_cm=45,
+        wavelength_cm=30,
+        speed_cm_s=12,
+        freq_hz=1.3,
+        heading_deg=160,
+        tail_amp_cm=3.2,
+        max_width_cm=6,
+        fin_length_cm=7,
+        fin_span_cm=6,
+        head_length_cm=11,
+        body_bgr=(45, 110, 200),
+        head_marker="white",
+        tail_marker="yellow",
+        phase0_rad=0.4,
+    )
     f = d / "marked.mp4"
     render(sw, Scene(width_px=640, height_px=360, duration_s=2.6, seed=11), f)
     return f, sw
@@ -173,6 +188,7 @@ def test_cli_reports_body_mode_markers_and_geometry(marked_clip, capsys):
 
 def test_blob_markers_find_the_white_head_disc(marked_clip):
     from bcfrepl.video.analyze import analyze_video
+
     f, sw = marked_clip
     r = analyze_video(f, markers="blobs", progress=False)
     assert r["head_marker_frames"] >= 0.8 * r["frames_read"]
@@ -181,11 +197,13 @@ def test_blob_markers_find_the_white_head_disc(marked_clip):
 
 def test_bad_options_are_one_line_errors(marked_clip, capsys):
     f, _ = marked_clip
-    for argv, msg in ((["--markers", "head=purple"], "unknown colour 'purple'"),
-                      (["--markers", "head=hsv:10-5/0-255/0-255"], "an HSV window is"),
-                      (["--markers", "nose=red"], "expected auto | off | blobs"),
-                      (["--body", "wiggly"], "--body: must be one of"),
-                      (["--body-length-cm", "-3"], "--body-length-cm: must be a length")):
+    for argv, msg in (
+        (["--markers", "head=purple"], "unknown colour 'purple'"),
+        (["--markers", "head=hsv:10-5/0-255/0-255"], "an HSV window is"),
+        (["--markers", "nose=red"], "expected auto | off | blobs"),
+        (["--body", "wiggly"], "--body: must be one of"),
+        (["--body-length-cm", "-3"], "--body-length-cm: must be a length"),
+    ):
         code, out, err = _run(["video", "analyze", str(f), *argv], capsys)
         lines = [ln for ln in err.strip().splitlines() if ln.strip()]
         assert code == 2 and len(lines) == 1 and msg in lines[0], (argv, err)
@@ -194,6 +212,7 @@ def test_bad_options_are_one_line_errors(marked_clip, capsys):
 def test_too_short_a_clip_gets_nulls_with_reasons(tmp_path):
     """Less than one tail beat in view: no frequency, no fin track, and the reason, not a number."""
     from bcfrepl.video.analyze import analyze_video
+
     sw = Swimmer(body_length_cm=40, wavelength_cm=35, speed_cm_s=20, freq_hz=0.7, tail_amp_cm=3.0)
     f = tmp_path / "short.mp4"
     render(sw, Scene(width_px=480, height_px=270, duration_s=0.9, seed=3), f)
@@ -206,6 +225,7 @@ def test_too_short_a_clip_gets_nulls_with_reasons(tmp_path):
 def test_stations_mode_is_kept_for_our_robot():
     """The shipped robot clip: auto picks the robot's stations (its stepped outline)."""
     from bcfrepl.video.analyze import STEPPED_OUTLINE_RATIO, analyze_video
+
     r = analyze_video(paths.DATA / "video" / "sample_swim.mp4", progress=False, max_frames=45)
     assert r["body_mode"] == "stations" and r["outline_peak_ratio"] >= STEPPED_OUTLINE_RATIO
     from bcfrepl.model import midline_arclength_m
@@ -232,8 +252,14 @@ def test_bench_loads_the_code_before_issue_14():
     import subprocess
 
     from bcfrepl.video.bench import REFERENCE_COMMIT, reference_analyze
-    if shutil.which("git") is None or subprocess.run(["git", "-C", str(paths.ROOT), "cat-file", "-e",
-                                                      REFERENCE_COMMIT], capture_output=True).returncode != 0:
+
+    if (
+        shutil.which("git") is None
+        or subprocess.run(
+            ["git", "-C", str(paths.ROOT), "cat-file", "-e", REFERENCE_COMMIT], capture_output=True
+        ).returncode
+        != 0
+    ):
         pytest.skip("no git history with the reference commit")
     old = reference_analyze()
     r = old(paths.DATA / "video" / "sample_swim.mp4", progress=False, max_frames=40)

@@ -19,6 +19,7 @@ writes the table between ``<!-- BEGIN video-accuracy -->`` / ``<!-- END video-ac
 in ``bcfrepl/video/README.md`` and ``docs/video.md``; :func:`render_block` makes the same
 table from the saved rows (``tests/test_video_fishgen.py`` checks the docs hold it).
 """
+
 from __future__ import annotations
 
 import json
@@ -29,11 +30,21 @@ from pathlib import Path
 import numpy as np
 
 #: the issue's targets, |relative error| in % (ratios between gaits: 5 %)
-TARGETS_PCT = {"tail_beat_hz": 3.0, "speed_cm_s": 3.0, "track_wavelength_cm": 5.0, "body_wavelength_cm": 10.0,
-               "amplitude_cm": 10.0}
+TARGETS_PCT = {
+    "tail_beat_hz": 3.0,
+    "speed_cm_s": 3.0,
+    "track_wavelength_cm": 5.0,
+    "body_wavelength_cm": 10.0,
+    "amplitude_cm": 10.0,
+}
 RATIO_TARGET_PCT = 5.0
-LABELS = {"tail_beat_hz": "tail-beat frequency", "speed_cm_s": "speed", "track_wavelength_cm": "fin-track wavelength",
-          "body_wavelength_cm": "body wavelength", "amplitude_cm": "amplitude"}
+LABELS = {
+    "tail_beat_hz": "tail-beat frequency",
+    "speed_cm_s": "speed",
+    "track_wavelength_cm": "fin-track wavelength",
+    "body_wavelength_cm": "body wavelength",
+    "amplitude_cm": "amplitude",
+}
 BLOCK = "video-accuracy"
 
 
@@ -45,8 +56,15 @@ def marker_spec(swimmer) -> str:
 
 
 def _row(name: str, truth: dict, res: dict | None, error: str | None = None, **extra) -> dict:
-    row = {"clip": name, "truth": {k: truth[k] for k in TARGETS_PCT}, "measured": {}, "error_pct": {},
-           "null_reasons": {}, "error": error, **extra}
+    row = {
+        "clip": name,
+        "truth": {k: truth[k] for k in TARGETS_PCT},
+        "measured": {},
+        "error_pct": {},
+        "null_reasons": {},
+        "error": error,
+        **extra,
+    }
     if res is None:
         return row
     for k in TARGETS_PCT:
@@ -60,8 +78,15 @@ def _row(name: str, truth: dict, res: dict | None, error: str | None = None, **e
     return row
 
 
-def rows_fishgen(seed: int, n: int, width_px: int = 640, height_px: int = 360, workdir=None,
-                 progress: bool = False, keep_clips: bool = False) -> list[dict]:
+def rows_fishgen(
+    seed: int,
+    n: int,
+    width_px: int = 640,
+    height_px: int = 360,
+    workdir=None,
+    progress: bool = False,
+    keep_clips: bool = False,
+) -> list[dict]:
     """Render clip i = 0..n-1 of ``ClipSet(seed, n)`` and analyse it (defaults; the markers'
     colours as a user would give them; the scale from the sidecar)."""
     import tempfile
@@ -71,6 +96,7 @@ def rows_fishgen(seed: int, n: int, width_px: int = 640, height_px: int = 360, w
     from ..errors import UsageError
     from .analyze import analyze_video
     from .fishgen import ClipSet, render
+
     d = Path(workdir or tempfile.mkdtemp(prefix="fishgen_"))
     d.mkdir(parents=True, exist_ok=True)
     cs = ClipSet(seed, n, width_px=width_px, height_px=height_px)
@@ -79,9 +105,15 @@ def rows_fishgen(seed: int, n: int, width_px: int = 640, height_px: int = 360, w
         sw, sc = cs.clip(i)
         f = d / f"fish_s{seed}_{i:02d}.mp4"
         render(sw, sc, f)
-        desc = dict(kind=sw.kind, body_length_cm=round(sw.body_length_cm, 1), wavelength_cm=round(sw.wavelength_cm, 1),
-                    speed_cm_s=round(sw.speed_cm_s, 1), freq_hz=round(sw.freq_hz, 2),
-                    heading_deg=round(sw.heading_deg), markers=marker_spec(sw))
+        desc = dict(
+            kind=sw.kind,
+            body_length_cm=round(sw.body_length_cm, 1),
+            wavelength_cm=round(sw.wavelength_cm, 1),
+            speed_cm_s=round(sw.speed_cm_s, 1),
+            freq_hz=round(sw.freq_hz, 2),
+            heading_deg=round(sw.heading_deg),
+            markers=marker_spec(sw),
+        )
         try:
             res = analyze_video(f, markers=marker_spec(sw), progress=False)
             rows.append(_row(f"fishgen s{seed} #{i}", sw.truth(), res, swimmer=desc))
@@ -93,8 +125,16 @@ def rows_fishgen(seed: int, n: int, width_px: int = 640, height_px: int = 360, w
     return rows
 
 
-def rows_mujoco(seconds: float = 3.0, seed: int = 1, lags=(1.0, 0.6, 0.3), bare_heads=("big", "small"),
-                width_px: int = 1280, height_px: int = 720, workdir=None, progress: bool = False) -> list[dict]:
+def rows_mujoco(
+    seconds: float = 3.0,
+    seed: int = 1,
+    lags=(1.0, 0.6, 0.3),
+    bare_heads=("big", "small"),
+    width_px: int = 1280,
+    height_px: int = 720,
+    workdir=None,
+    progress: bool = False,
+) -> list[dict]:
     """Our renderer: the lags with markers (analysed with the markers and ``--markers off``),
     and footage without markers for each lag x head (``--head-length-cm`` given for the
     small head, as a user of that robot knows it)."""
@@ -107,18 +147,26 @@ def rows_mujoco(seconds: float = 3.0, seed: int = 1, lags=(1.0, 0.6, 0.3), bare_
     from ..params import load_params
     from .analyze import analyze_video
     from .synth import SynthConfig, synthesize
+
     d = Path(workdir or tempfile.mkdtemp(prefix="mujoco_"))
     cases = [(psi, "big", True) for psi in lags] + [(psi, h, False) for psi in lags for h in bare_heads]
     rows = []
     for psi, head, markers in tqdm(cases, desc="mujoco clips", unit="clip", disable=not progress):
         f = d / f"robot_{psi}_{head}_{'m' if markers else 'bare'}.mp4"
-        doc = synthesize(Gait.make(psi, head=head), "default",
-                         SynthConfig(width_px=width_px, height_px=height_px, duration_s=seconds, settle_s=3.0, seed=seed,
-                                     markers=markers), out=f, progress=False)
+        doc = synthesize(
+            Gait.make(psi, head=head),
+            "default",
+            SynthConfig(
+                width_px=width_px, height_px=height_px, duration_s=seconds, settle_s=3.0, seed=seed, markers=markers
+            ),
+            out=f,
+            progress=False,
+        )
         hl = 200 * load_params("default").replace(head=head).head_semi_axes_m[0] if head != "big" else None
-        for mk in (("auto", "off") if markers else ("auto",)):
-            name = f"mujoco psi {psi} {head} head, " + ("markers" if markers and mk == "auto" else
-                                                         "silhouette" if markers else "no markers")
+        for mk in ("auto", "off") if markers else ("auto",):
+            name = f"mujoco psi {psi} {head} head, " + (
+                "markers" if markers and mk == "auto" else "silhouette" if markers else "no markers"
+            )
             try:
                 res = analyze_video(f, markers=mk, head_length_cm=hl, progress=False)
                 rows.append(_row(name, doc["truth"], res, lag_rad=psi, head=head, markers=mk if markers else "none"))
@@ -146,8 +194,14 @@ def ratio_rows(rows: list[dict], generator: str) -> list[dict]:
         ta, tb = a["truth"]["track_wavelength_cm"], b["truth"]["track_wavelength_cm"]
         rv = None if va is None or vb is None else va / vb
         rt = ta / tb
-        out.append({"pair": f"{a['clip']} / {b['clip']}", "video": rv, "truth": rt,
-                    "error_pct": None if rv is None else 100.0 * (rv - rt) / abs(rt)})
+        out.append(
+            {
+                "pair": f"{a['clip']} / {b['clip']}",
+                "video": rv,
+                "truth": rt,
+                "error_pct": None if rv is None else 100.0 * (rv - rt) / abs(rt),
+            }
+        )
     return out
 
 
@@ -173,8 +227,10 @@ def failures(rows: list[dict], ratios: list[dict]) -> list[str]:
 def summary_markdown(results: dict) -> str:
     """``results``: {generator: {"rows": [...], "ratios": [...], "setup": str}} -> the table
     (per generator and quantity: clips, median and worst |error|, the worst clip, within target)."""
-    lines = ["| generator | quantity | clips | median abs. error | worst error | worst clip | within target |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| generator | quantity | clips | median abs. error | worst error | worst clip | within target |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for gen, res in results.items():
         rows = res["rows"]
         for k, tgt in TARGETS_PCT.items():
@@ -185,25 +241,31 @@ def summary_markdown(results: dict) -> str:
                 worst = max(vals)
                 med = float(np.median([v[0] for v in vals]))
                 ok = sum(1 for v in vals if v[0] <= tgt)
-                lines.append(f"| {gen} | {LABELS[k]} | {len(rows)} | {med:.1f} % | {worst[1]:+.1f} % | {worst[2]} | "
-                             f"{ok} of {len(rows)} (target {tgt:g} %){f', {n_null} null' if n_null else ''} |")
+                lines.append(
+                    f"| {gen} | {LABELS[k]} | {len(rows)} | {med:.1f} % | {worst[1]:+.1f} % | {worst[2]} | "
+                    f"{ok} of {len(rows)} (target {tgt:g} %){f', {n_null} null' if n_null else ''} |"
+                )
             else:
                 lines.append(f"| {gen} | {LABELS[k]} | {len(rows)} | n/a | n/a | n/a | 0 of {len(rows)} |")
         qs = [(abs(q["error_pct"]), q["error_pct"], q["pair"]) for q in res["ratios"] if q["error_pct"] is not None]
         if qs:
             worst = max(qs)
             ok = sum(1 for q in qs if q[0] <= RATIO_TARGET_PCT)
-            lines.append(f"| {gen} | fin-track wavelength ratio between gaits | {len(res['ratios'])} pairs | "
-                         f"{float(np.median([q[0] for q in qs])):.1f} % | {worst[1]:+.1f} % | {worst[2]} | "
-                         f"{ok} of {len(res['ratios'])} (target {RATIO_TARGET_PCT:g} %) |")
+            lines.append(
+                f"| {gen} | fin-track wavelength ratio between gaits | {len(res['ratios'])} pairs | "
+                f"{float(np.median([q[0] for q in qs])):.1f} % | {worst[1]:+.1f} % | {worst[2]} | "
+                f"{ok} of {len(res['ratios'])} (target {RATIO_TARGET_PCT:g} %) |"
+            )
     setups = "\n".join(f"- **{gen}**: {res['setup']}" for gen, res in results.items())
     return "\n".join(lines) + "\n\n" + setups
 
 
 def render_block(doc: dict) -> str:
     """The generated block (between the markers) from a saved accuracy document."""
-    head = (f"(generated by `{doc['command']}` on {doc['date']}, {doc['elapsed_min']:.0f} min; rows in "
-            f"`data/video/accuracy.json`)\n\n")
+    head = (
+        f"(generated by `{doc['command']}` on {doc['date']}, {doc['elapsed_min']:.0f} min; rows in "
+        f"`data/video/accuracy.json`)\n\n"
+    )
     return head + summary_markdown(doc["results"])
 
 
@@ -222,8 +284,15 @@ def read_block(path: Path) -> str | None:
     return m.group(1) if m else None
 
 
-def run(n_fishgen: int = 40, seed: int = None, size=(1280, 720), mujoco: bool = True, write: bool = True,
-        progress: bool = True, command: str = "bcfrepl video accuracy") -> dict:
+def run(
+    n_fishgen: int = 40,
+    seed: int = None,
+    size=(1280, 720),
+    mujoco: bool = True,
+    write: bool = True,
+    progress: bool = True,
+    command: str = "bcfrepl video accuracy",
+) -> dict:
     """Both generators at ``size``; saves ``data/video/accuracy.json`` and fills the docs'
     blocks when ``write``. Returns the document."""
     import datetime
@@ -231,23 +300,34 @@ def run(n_fishgen: int = 40, seed: int = None, size=(1280, 720), mujoco: bool = 
 
     from .. import paths
     from .fishgen import TEST_SEED
+
     seed = TEST_SEED if seed is None else seed
     t0 = time.time()
     W, H = size
     results = {}
     fr = rows_fishgen(seed, n_fishgen, W, H, progress=progress)
-    results["fishgen"] = {"rows": fr, "ratios": ratio_rows(fr, "fishgen"),
-                          "setup": f"`ClipSet(seed={seed}, n={n_fishgen})` of `bcfrepl.video.fishgen` (the held-out set; "
-                                   f"tuning used seed 1), {W}x{H}, 30 fps, every nuisance on, 3 - 4.7 tail beats per "
-                                   "clip, analysed with the defaults and the markers' colours"}
+    results["fishgen"] = {
+        "rows": fr,
+        "ratios": ratio_rows(fr, "fishgen"),
+        "setup": f"`ClipSet(seed={seed}, n={n_fishgen})` of `bcfrepl.video.fishgen` (the held-out set; "
+        f"tuning used seed 1), {W}x{H}, 30 fps, every nuisance on, 3 - 4.7 tail beats per "
+        "clip, analysed with the defaults and the markers' colours",
+    }
     if mujoco:
         mr = rows_mujoco(width_px=W, height_px=H, progress=progress)
-        results["mujoco"] = {"rows": mr, "ratios": ratio_rows(mr, "mujoco"),
-                             "setup": f"`bcfrepl video synth` (MuJoCo, the `default` parameters), {W}x{H}, 30 fps, "
-                                      "3 s after 3 s settling, seed 1; psi 1.0 / 0.6 / 0.3 with markers (analysed "
-                                      "with them and `--markers off`) and without markers (big and small head)"}
-    doc = {"command": command, "date": datetime.date.today().isoformat(), "elapsed_min": (time.time() - t0) / 60,
-           "results": results}
+        results["mujoco"] = {
+            "rows": mr,
+            "ratios": ratio_rows(mr, "mujoco"),
+            "setup": f"`bcfrepl video synth` (MuJoCo, the `default` parameters), {W}x{H}, 30 fps, "
+            "3 s after 3 s settling, seed 1; psi 1.0 / 0.6 / 0.3 with markers (analysed "
+            "with them and `--markers off`) and without markers (big and small head)",
+        }
+    doc = {
+        "command": command,
+        "date": datetime.date.today().isoformat(),
+        "elapsed_min": (time.time() - t0) / 60,
+        "results": results,
+    }
     if write:
         out = paths.DATA / "video" / "accuracy.json"
         out.write_text(json.dumps(doc, indent=1, allow_nan=False))

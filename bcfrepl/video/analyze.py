@@ -32,6 +32,7 @@ a one-line warning saying where the container was cut (:func:`bcfrepl.video.io.c
 and how many frames were used; an mp4/mov cut before its index (the index written last, as
 OpenCV and most cameras do), which no frame can be read from, is a one-line error saying so.
 """
+
 from __future__ import annotations
 
 import math
@@ -138,6 +139,7 @@ class VideoSource:
 
     def __init__(self, path, fps: float | None = None):
         import cv2
+
         self.path = p = Path(path)
         if not p.exists():
             raise UsageError(f"{p}: no such file")
@@ -146,13 +148,16 @@ class VideoSource:
         if p.stat().st_size == 0:
             raise UsageError(f"{p}: empty file (0 bytes), no frames")
         from .io import mp4_has_index
+
         cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
         if not cap.isOpened():
             if mp4_has_index(p) is False:
-                raise UsageError(f"{p}: truncated mp4/mov without its index: the writer puts the index (moov box) at "
-                                 "the end and the file was cut before it, so no frame can be located; repair it "
-                                 "with untrunc and an intact clip from the same camera, and record fragmented "
-                                 "MP4 or MKV to survive a cut (see bcfrepl/video/README.md)")
+                raise UsageError(
+                    f"{p}: truncated mp4/mov without its index: the writer puts the index (moov box) at "
+                    "the end and the file was cut before it, so no frame can be located; repair it "
+                    "with untrunc and an intact clip from the same camera, and record fragmented "
+                    "MP4 or MKV to survive a cut (see bcfrepl/video/README.md)"
+                )
             raise UsageError(f"{p}: not a video (OpenCV/FFmpeg cannot decode it)")
         ok, first = cap.read()
         if not ok or first is None:
@@ -256,11 +261,13 @@ LENGTH_OUTLIER_FRAC = 0.07
 
 def _clean_tracks(pts: np.ndarray, time_s: np.ndarray, lengths: np.ndarray, fps: float) -> tuple[np.ndarray, int]:
     """The continuous centre line's points over time (T, P, 2): frames of outlying length
-    (:data:`LENGTH_OUTLIER_FRAC`) are filled by linear interpolation from their neighbours, then every point's path is low-passed (zero-phase
+    (:data:`LENGTH_OUTLIER_FRAC`) are filled by linear interpolation from their neighbours, then
+    every point's path is low-passed (zero-phase
     Butterworth, order 2, cut-off at 4 tail-beat frequencies, estimated from the fin tip,
     or 0.4 x the frame rate if lower) to take off frame-to-frame tracking noise: the
     tail-beat motion's first three harmonics pass. Returns (points, number of frames filled)."""
     from scipy.signal import butter, filtfilt
+
     med = float(np.median(lengths))
     bad = np.abs(lengths - med) > LENGTH_OUTLIER_FRAC * med
     good = ~bad
@@ -312,6 +319,7 @@ def cycle_quality(m: kin.Midline, freq_hz: float) -> dict:
     fs = 1.0 / float(np.median(np.diff(t)))
     if len(t) >= 16 and 2.0 * freq_hz < 0.45 * fs:
         from scipy.signal import butter, filtfilt
+
         b, a = butter(2, 2.0 * freq_hz / (0.5 * fs))
         ys = filtfilt(b, a, ys, padtype="odd", padlen=min(12, len(t) - 1))
     c = kin.upward_crossings(ys, t)
@@ -321,11 +329,24 @@ def cycle_quality(m: kin.Midline, freq_hz: float) -> dict:
     return {"r2": r2, "period_cv": cv, "confidence": conf, "cycles": int(max(len(c) - 1, 0))}
 
 
-def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm: float | None = None,
-                  head_length_cm: float | None = None, fin_length_cm: float | None = None,
-                  fin_chord_cm: float | None = None, n_points: int = 25,
-                  markers: str = "auto", overlay=None, fps: float | None = None, progress: bool | None = None,
-                  max_frames: int | None = None, track: dict | None = None, min_confidence: float = 0.5) -> dict:
+def analyze_video(
+    path,
+    calibration=None,
+    *,
+    body: str = "auto",
+    body_length_cm: float | None = None,
+    head_length_cm: float | None = None,
+    fin_length_cm: float | None = None,
+    fin_chord_cm: float | None = None,
+    n_points: int = 25,
+    markers: str = "auto",
+    overlay=None,
+    fps: float | None = None,
+    progress: bool | None = None,
+    max_frames: int | None = None,
+    track: dict | None = None,
+    min_confidence: float = 0.5,
+) -> dict:
     """Track a clip and return its metrics (see the module doc); ``result['midline']`` is the
     :class:`~bcfrepl.analysis.kinematics.Midline` (pool frame, metres) that fed them.
 
@@ -355,20 +376,25 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
     from tqdm.auto import tqdm
 
     from .calib import Calibration
-    from .track import Tracker, TrackConfig, parse_markers
+    from .track import TrackConfig, Tracker, parse_markers
+
     if body not in BODY_MODES:
         raise UsageError(f"--body: must be one of {', '.join(BODY_MODES)}, got {body!r}")
     try:
         mk = parse_markers(markers)
     except ValueError as e:
         raise UsageError(f"--markers: {e}") from None
-    for name, v in (("--body-length-cm", body_length_cm), ("--head-length-cm", head_length_cm),
-                    ("--fin-length-cm", fin_length_cm)):
+    for name, v in (
+        ("--body-length-cm", body_length_cm),
+        ("--head-length-cm", head_length_cm),
+        ("--fin-length-cm", fin_length_cm),
+    ):
         if v is not None and not (math.isfinite(v) and v > 0):
             raise UsageError(f"{name}: must be a length in cm > 0, got {v}")
     if fin_length_cm is None:
         fin_length_cm = fin_chord_cm
     from ..params import load_params
+
     dp = load_params("default")
     robot_head_cm = 200 * dp.head_semi_axes_m[0]
     robot_len_cm = 100 * dp.body_length_m
@@ -387,8 +413,9 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
             cal_source = f"sidecar {side.name}: {calibration.source}"
         else:
             src.close()
-            raise UsageError(f"{path}: no calibration: give --scale CM_PER_PX or --calib FILE "
-                             f"(or put {side.name} beside the clip)")
+            raise UsageError(
+                f"{path}: no calibration: give --scale CM_PER_PX or --calib FILE (or put {side.name} beside the clip)"
+            )
     elif not isinstance(calibration, Calibration):
         calibration = Calibration.load(calibration, first_frames)
     cal_source = cal_source or calibration.source
@@ -402,6 +429,7 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
     writer = None
     if overlay is not None:
         from .io import ClipWriter
+
         try:
             writer = ClipWriter(overlay, src.fps, (src.width, src.height))
         except UsageError as e:
@@ -410,8 +438,13 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
     total = src.declared_frames or None
     if max_frames is not None and total:
         total = min(total, max_frames)
-    bar = tqdm(total=total, desc=Path(path).name, unit="frame", disable=progress is False if progress is not None else None,
-               leave=False)
+    bar = tqdm(
+        total=total,
+        desc=Path(path).name,
+        unit="frame",
+        disable=progress is False if progress is not None else None,
+        leave=False,
+    )
     times, polys, heads, n_head_m, n_fin_m, fin_seen = [], [], [], 0, 0, []
     per_frame, profiles, centres = [], [], []
     fin_track_px: list = []
@@ -425,8 +458,12 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
             if res is not None:
                 times.append(i / src.fps)
                 polys.append(calibration.to_cm(res.midline_px) / 100.0)
-                centres.append((calibration.to_cm(res.centre_px) / 100.0,
-                                None if res.centre_marker_px is None else calibration.to_cm(res.centre_marker_px) / 100.0))
+                centres.append(
+                    (
+                        calibration.to_cm(res.centre_px) / 100.0,
+                        None if res.centre_marker_px is None else calibration.to_cm(res.centre_marker_px) / 100.0,
+                    )
+                )
                 heads.append(calibration.to_cm(res.head_px) / 100.0 if res.head_marker else np.array([np.nan, np.nan]))
                 n_head_m += res.head_marker
                 n_fin_m += res.fin_marker
@@ -449,6 +486,7 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
     warn = None
     if max_frames is None:
         from .io import container_cut
+
         cut = container_cut(path)
         short = bool(src.declared_frames) and read < src.declared_frames - 1
         if cut is not None or short:
@@ -467,14 +505,16 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
     step_ratio = peak_ratio = float("nan")
     if prof is not None:
         K = len(prof)
-        zone = lambda a, b: float(np.mean(prof[int(a * K):max(int(b * K), int(a * K) + 1)]))  # noqa: E731
+        zone = lambda a, b: float(np.mean(prof[int(a * K) : max(int(b * K), int(a * K) + 1)]))  # noqa: E731
         step_ratio = zone(0.10, 0.35) / max(zone(0.40, 0.65), 1e-9)
-        peak_ratio = float(np.max(prof[:max(int(0.35 * K), 1)])) / max(zone(0.40, 0.65), 1e-9)
+        peak_ratio = float(np.max(prof[: max(int(0.35 * K), 1)])) / max(zone(0.40, 0.65), 1e-9)
     if body == "auto":
         mode = "stations" if peak_ratio >= STEPPED_OUTLINE_RATIO else "continuous"
-        mode_reason = (f"auto: the silhouette's front-third peak / mid-body width ratio is {peak_ratio:.2f} "
-                       f"({'>=' if mode == 'stations' else '<'} {STEPPED_OUTLINE_RATIO}: "
-                       f"{'the robot' if mode == 'stations' else 'a tapering body'})")
+        mode_reason = (
+            f"auto: the silhouette's front-third peak / mid-body width ratio is {peak_ratio:.2f} "
+            f"({'>=' if mode == 'stations' else '<'} {STEPPED_OUTLINE_RATIO}: "
+            f"{'the robot' if mode == 'stations' else 'a tapering body'})"
+        )
     else:
         mode, mode_reason = body, f"--body {body}"
 
@@ -485,8 +525,11 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
         polys = [polys[i] for i in keep]
         centres = [centres[i] for i in keep]
         heads = [heads[i] for i in keep]
-    head_end = ("the head marker" if n_head_m >= 0.5 * len(times) else
-                "the wider front zone of the outline, kept from frame to frame")
+    head_end = (
+        "the head marker"
+        if n_head_m >= 0.5 * len(times)
+        else "the wider front zone of the outline, kept from frame to frame"
+    )
     if mode == "continuous":  # ending at the fin marker only when it is the clip's tail point
         polys = [c[1] if fin_tip and c[1] is not None else c[0] for c in centres]
         if n_head_m < 0.5 * len(times) and not fin_tip:
@@ -500,8 +543,10 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
             if travel @ ax < 0 and np.linalg.norm(travel) > 0.5 * L_med:
                 polys = [p[::-1] for p in polys]
                 heads = [np.array([np.nan, np.nan]) for _ in heads]
-                head_end = ("the leading end: the outline's widths put the head at the end that trailed over "
-                            f"{100 * np.linalg.norm(travel):.0f} cm of travel, so the ends were swapped")
+                head_end = (
+                    "the leading end: the outline's widths put the head at the end that trailed over "
+                    f"{100 * np.linalg.norm(travel):.0f} cm of travel, so the ends were swapped"
+                )
     lens = np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for p in polys])
     measured_len_cm = float(np.median(lens) * 100)
     null_reasons: dict = {}
@@ -528,10 +573,12 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
             jN = st_m[-2]  # the last joint; the last link and the rigid fin run straight from it
             ll_m = last_link_cm / 100.0 * (st_m[-1] / (stations_cm[-1] / 100.0))  # scaled with a given length
             if L < jN + 0.5 * ll_m:
-                raise UsageError(f"{path}: the silhouette is {100 * L:.1f} cm long in 10 % of the frames, shorter "
-                                 f"than the body up to the middle of the last link ({100 * (jN + 0.5 * ll_m):.1f} cm): "
-                                 "the fin tip cannot be extrapolated; check --calib/--scale, film with a fin marker "
-                                 "or use --body continuous")
+                raise UsageError(
+                    f"{path}: the silhouette is {100 * L:.1f} cm long in 10 % of the frames, shorter "
+                    f"than the body up to the middle of the last link ({100 * (jN + 0.5 * ll_m):.1f} cm): "
+                    "the fin tip cannot be extrapolated; check --calib/--scale, film with a fin marker "
+                    "or use --body continuous"
+                )
             pts = np.array([_resample_to(p, L, n_points) for p in polys])
             s_m = np.linspace(0.0, L, n_points)
             st_pts = np.array([_resample_to_at(p, st_m[:-1]) for p in polys])
@@ -550,8 +597,10 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
             tan *= np.sign(np.einsum("ti,ti->t", tan, seg[:, -1] - seg[:, 0]))[:, None]
             tip = cen + tan * (body_m - q.mean())
             st_pts = np.concatenate([st_pts, tip[:, None]], axis=1)
-            tail_point = (f"fin tip extrapolated: the last link's axis (fitted up to the silhouette's end reached in "
-                          f"90 % of frames) + {fin_length_cm:g} cm rigid fin")
+            tail_point = (
+                f"fin tip extrapolated: the last link's axis (fitted up to the silhouette's end reached in "
+                f"90 % of frames) + {fin_length_cm:g} cm rigid fin"
+            )
         length_source = "given" if body_length_cm is not None else "the parameter set's stations"
         body_length_cm = float(100 * body_m)
     else:
@@ -597,55 +646,81 @@ def analyze_video(path, calibration=None, *, body: str = "auto", body_length_cm:
         raise UsageError(f"{path}: {e}") from None
     q = cycle_quality(ml, out["tail_beat_hz"])
     if q["cycles"] < 1 or q["confidence"] < min_confidence:
-        why = (f"the fin tip's lateral motion is not periodic enough (cycle confidence {q['confidence']:.2f} < "
-               f"{min_confidence}; {q['cycles']} cycles, sinusoid share {q['r2']:.2f}, period spread "
-               f"{q['period_cv']:.2f})")
+        why = (
+            f"the fin tip's lateral motion is not periodic enough (cycle confidence {q['confidence']:.2f} < "
+            f"{min_confidence}; {q['cycles']} cycles, sinusoid share {q['r2']:.2f}, period spread "
+            f"{q['period_cv']:.2f})"
+        )
         for k in ("tail_beat_hz", "track_wavelength_cm", "body_wavelength_cm", "amplitude_cm"):
             null_reasons[k] = why
     if out["on_mount"]:
         null_reasons.setdefault("track_wavelength_cm", "on the mount: a fin track exists only while swimming")
     elif out["track_cycles"] < 1:
-        null_reasons.setdefault("track_wavelength_cm", f"no whole tail-beat cycle of the fin track in view "
-                                                       f"({out['track_cycles']})")
+        null_reasons.setdefault(
+            "track_wavelength_cm", f"no whole tail-beat cycle of the fin track in view ({out['track_cycles']})"
+        )
     if not np.isfinite(out["body_wavelength_cm"]):
         null_reasons.setdefault("body_wavelength_cm", "fewer than two body points move enough to have a phase")
     for k in null_reasons:
         out[k] = float("nan")
         if k + "_std" in out:
             out[k + "_std"] = float("nan")
-    out.update({
-        "frames_used": len(times), "frames_read": int(n_frames), "frames_declared": src.declared_frames,
-        "fps": src.fps, "width_px": src.width, "height_px": src.height,
-        "body_mode": mode, "body_mode_reason": mode_reason, "outline_step_ratio": step_ratio, "outline_peak_ratio": peak_ratio,
-        "body_length_cm": body_length_cm, "body_length_source": length_source,
-        "measured_length_cm": measured_len_cm,
-        "frames_filled": int(n_filled),
-        "head_length_cm": head_length_cm,
-        "head_length_source": "given" if head_given else (
-            "the parameter set's head" if mode == "stations" else "the parameter set's head / body length x the body length"),
-        "fin_length_cm": fin_length_cm if mode == "stations" else None,
-        "fin_length_source": ("given" if fin_given else "the parameter set's fin") if mode == "stations" else
-        "not used (the silhouette's far end is the fin tip)",
-        "head_end": head_end if mode == "continuous" else "the head marker or the wider end (stations)",
-        "markers": mk["description"],
-        "head_marker_frames": int(n_head_m), "fin_marker_frames": int(n_fin_m),
-        "markers_per_frame": per_frame,
-        "cycle_confidence": q["confidence"], "cycle_sinusoid_share": q["r2"], "cycle_period_cv": q["period_cv"],
-        "null_reasons": null_reasons,
-        "tail_point": tail_point,
-        "calibration": cal_source, "truncated": warn is not None,
-        "warning": warn, "video": str(path),
-    })
+    out.update(
+        {
+            "frames_used": len(times),
+            "frames_read": int(n_frames),
+            "frames_declared": src.declared_frames,
+            "fps": src.fps,
+            "width_px": src.width,
+            "height_px": src.height,
+            "body_mode": mode,
+            "body_mode_reason": mode_reason,
+            "outline_step_ratio": step_ratio,
+            "outline_peak_ratio": peak_ratio,
+            "body_length_cm": body_length_cm,
+            "body_length_source": length_source,
+            "measured_length_cm": measured_len_cm,
+            "frames_filled": int(n_filled),
+            "head_length_cm": head_length_cm,
+            "head_length_source": "given"
+            if head_given
+            else (
+                "the parameter set's head"
+                if mode == "stations"
+                else "the parameter set's head / body length x the body length"
+            ),
+            "fin_length_cm": fin_length_cm if mode == "stations" else None,
+            "fin_length_source": ("given" if fin_given else "the parameter set's fin")
+            if mode == "stations"
+            else "not used (the silhouette's far end is the fin tip)",
+            "head_end": head_end if mode == "continuous" else "the head marker or the wider end (stations)",
+            "markers": mk["description"],
+            "head_marker_frames": int(n_head_m),
+            "fin_marker_frames": int(n_fin_m),
+            "markers_per_frame": per_frame,
+            "cycle_confidence": q["confidence"],
+            "cycle_sinusoid_share": q["r2"],
+            "cycle_period_cv": q["period_cv"],
+            "null_reasons": null_reasons,
+            "tail_point": tail_point,
+            "calibration": cal_source,
+            "truncated": warn is not None,
+            "warning": warn,
+            "video": str(path),
+        }
+    )
     out["midline"] = ml
     return out
 
 
 def _draw_overlay(frame, res, fin_track_px, t_s):
     import cv2
+
     img = frame.copy()
     if len(fin_track_px) >= 2:
-        cv2.polylines(img, [np.round(np.array(fin_track_px) * 4).astype(np.int32)], False, (0, 230, 255), 1,
-                      cv2.LINE_AA, shift=2)
+        cv2.polylines(
+            img, [np.round(np.array(fin_track_px) * 4).astype(np.int32)], False, (0, 230, 255), 1, cv2.LINE_AA, shift=2
+        )
     if res is not None:
         cv2.polylines(img, [np.round(res.midline_px * 4).astype(np.int32)], False, (0, 255, 0), 2, cv2.LINE_AA, shift=2)
         for p in res.midline_px:
@@ -653,12 +728,22 @@ def _draw_overlay(frame, res, fin_track_px, t_s):
         hp = res.head_px if res.head_marker else res.midline_px[0]
         cv2.circle(img, tuple(int(v) for v in np.round(hp)), 7, (0, 0, 255), 2)
         cv2.circle(img, tuple(int(v) for v in np.round(res.midline_px[-1])), 6, (0, 230, 255), 2)
-        label = f"t = {t_s:6.2f} s   head {'marker' if res.head_marker else 'silhouette'}   fin {'marker' if res.fin_marker else 'silhouette'}"
+        head = "marker" if res.head_marker else "silhouette"
+        fin = "marker" if res.fin_marker else "silhouette"
+        label = f"t = {t_s:6.2f} s   head {head}   fin {fin}"
     else:
         label = f"t = {t_s:6.2f} s   robot not found"
     cv2.putText(img, label, (12, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
-    cv2.putText(img, "green: midline  red: head  yellow: fin track", (12, 56), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                (255, 255, 255), 1, cv2.LINE_AA)
+    cv2.putText(
+        img,
+        "green: midline  red: head  yellow: fin track",
+        (12, 56),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.6,
+        (255, 255, 255),
+        1,
+        cv2.LINE_AA,
+    )
     return img
 
 
@@ -672,4 +757,3 @@ def public(result: dict) -> dict:
             v = None
         out[k] = v
     return out
-

@@ -1,6 +1,7 @@
 """Throughput benchmark of the video analysis (``make bench`` calls :func:`bench`; issues 5 and
 14: at least 4 x real time on 1280x720, 30 fps footage on one core, side by side with the code
 before issue 14), and the older MuJoCo-only accuracy table (Sec. 5.2, Fig. 6)."""
+
 from __future__ import annotations
 
 import os
@@ -10,7 +11,6 @@ import numpy as np
 
 from ..errors import UsageError
 from .analyze import analyze_video
-
 
 #: the video analysis before issue 14 (the branch point of this work): ``bench`` times it
 #: side by side with the current code, loaded from git into ``bcfrepl._video_ref``
@@ -33,8 +33,9 @@ def reference_analyze(commit: str = REFERENCE_COMMIT):
     d = Path(tempfile.mkdtemp(prefix="video_ref_"))
     try:
         for mod in ("analyze", "track", "calib", "io"):
-            src = subprocess.run(["git", "-C", str(root), "show", f"{commit}:bcfrepl/video/{mod}.py"],
-                                 capture_output=True, check=True).stdout
+            src = subprocess.run(
+                ["git", "-C", str(root), "show", f"{commit}:bcfrepl/video/{mod}.py"], capture_output=True, check=True
+            ).stdout
             (d / f"{mod}.py").write_bytes(src)
     except (OSError, subprocess.CalledProcessError):
         return None
@@ -61,17 +62,22 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
 
     from .. import paths
     from .fishgen import Scene, Swimmer, render
+
     cv2.setNumThreads(1)
     if clip is None:
         clip = paths.DATA / "video" / "sample_swim.mp4"
         if not Path(clip).is_file():
             from ..gaits import Gait
             from .synth import SynthConfig, synthesize
+
             clip = Path(tempfile.mkdtemp()) / "bench.mp4"
             synthesize(Gait.make(1.0), "default", SynthConfig(duration_s=seconds), out=clip, progress=False)
     fish = Path(tempfile.mkdtemp()) / "fish.mp4"
-    render(Swimmer(body_length_cm=45, wavelength_cm=30, speed_cm_s=20, freq_hz=1.0, heading_deg=20, tail_amp_cm=3.5),
-           Scene(width_px=1280, height_px=720, duration_s=seconds, seed=0), fish)
+    render(
+        Swimmer(body_length_cm=45, wavelength_cm=30, speed_cm_s=20, freq_hz=1.0, heading_deg=20, tail_amp_cm=3.5),
+        Scene(width_px=1280, height_px=720, duration_s=seconds, seed=0),
+        fish,
+    )
     old = reference_analyze()
     codes = {"new": analyze_video} | ({"old": old} if old is not None else {})
     clips = {"robot sample": Path(clip), "fishgen": fish}
@@ -110,24 +116,28 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
         out[f"{c} {k} x_realtime_median"] = float(n / fps / np.median(ts))
     if "old" in codes:
         for k in clips:
-            out[f"new/old {k} median ratio"] = float(np.median([o / n for o, n in zip(times[("old", k)],
-                                                                                       times[("new", k)])]))
+            out[f"new/old {k} median ratio"] = float(
+                np.median([o / n for o, n in zip(times[("old", k)], times[("new", k)])])
+            )
     n, fps = frames["robot sample"]
     out["decode_only_x_realtime_median"] = float(n / fps / np.median(dec))
     out["analyze_x_realtime_median"] = out["new robot sample x_realtime_median"]
     for k in clips:
         line = f"video analyze, {k}: new {out[f'new {k} x_realtime_median']:.1f} x real time"
         if "old" in codes:
-            line += (f", old ({REFERENCE_COMMIT[:7]}) {out[f'old {k} x_realtime_median']:.1f} x, new/old speed "
-                     f"{out[f'new/old {k} median ratio']:.2f}")
+            line += (
+                f", old ({REFERENCE_COMMIT[:7]}) {out[f'old {k} x_realtime_median']:.1f} x, new/old speed "
+                f"{out[f'new/old {k} median ratio']:.2f}"
+            )
         print(line + " (1280x720 @ 30 fps, one core; target 4 x)")
     print(f"decoding alone {out['decode_only_x_realtime_median']:.1f} x")
     fish.unlink(missing_ok=True)
     return out
 
 
-def accuracy_table(seconds: float = 3.0, seed: int = 1, bare_seeds=(1, 2), bare_lags=(0.3, 0.6, 1.0),
-                   heads=("big", "small")) -> list[str]:
+def accuracy_table(
+    seconds: float = 3.0, seed: int = 1, bare_seeds=(1, 2), bare_lags=(0.3, 0.6, 1.0), heads=("big", "small")
+) -> list[str]:
     """The README's accuracy tables (1280x720, 30 fps, every nuisance on), video / truth:
 
     1. footage with markers: psi 1.0 and 0.3 rendered here (``seed``) plus the shipped sample
@@ -145,6 +155,7 @@ def accuracy_table(seconds: float = 3.0, seed: int = 1, bare_seeds=(1, 2), bare_
     from ..gaits import Gait
     from ..params import load_params
     from .synth import SynthConfig, synthesize
+
     d = Path(tempfile.mkdtemp())
     keys = ["tail_beat_hz", "track_wavelength_cm", "body_wavelength_cm", "speed_cm_s", "amplitude_cm"]
 
@@ -154,8 +165,9 @@ def accuracy_table(seconds: float = 3.0, seed: int = 1, bare_seeds=(1, 2), bare_
     clips = []
     for psi in (1.0, 0.3):
         f = d / f"psi{psi}.mp4"
-        doc = synthesize(Gait.make(psi), "default", SynthConfig(duration_s=seconds, settle_s=3.0, seed=seed), out=f,
-                         progress=False)
+        doc = synthesize(
+            Gait.make(psi), "default", SynthConfig(duration_s=seconds, settle_s=3.0, seed=seed), out=f, progress=False
+        )
         clips.append((psi, f, doc["truth"]))
     sample = paths.DATA / "video" / "sample_swim.mp4"
     clips.append((0.6, sample, json.loads(sample.with_suffix(".json").read_text())["truth"]))
@@ -173,8 +185,13 @@ def accuracy_table(seconds: float = 3.0, seed: int = 1, bare_seeds=(1, 2), bare_
     cases = [(psi, h, s) for psi in bare_lags for h in heads for s in bare_seeds]
     for psi, h, s in tqdm(cases, desc="bare clips", unit="clip"):
         f = d / f"bare_{psi}_{h}_{s}.mp4"
-        doc = synthesize(Gait.make(psi, head=h), "default",
-                         SynthConfig(duration_s=seconds, settle_s=3.0, seed=s, markers=False), out=f, progress=False)
+        doc = synthesize(
+            Gait.make(psi, head=h),
+            "default",
+            SynthConfig(duration_s=seconds, settle_s=3.0, seed=s, markers=False),
+            out=f,
+            progress=False,
+        )
         hl = 200 * load_params("default").replace(head=h).head_semi_axes_m[0]
         r = analyze_video(f, head_length_cm=hl, progress=False)
         rows.append(f"| {psi} | {h} | {s} | " + cells(r, doc["truth"]) + " |")
@@ -185,8 +202,10 @@ def accuracy_table(seconds: float = 3.0, seed: int = 1, bare_seeds=(1, 2), bare_
             for a, b in zip(sorted(bare_lags, reverse=True)[:-1], sorted(bare_lags, reverse=True)[1:]):
                 va, vb = lam[("bare", a, h, s)], lam[("bare", b, h, s)]
                 rv, rt = va[0] / vb[0], va[1] / vb[1]
-                rows.append(f"ratio bare {h} seed {s} psi {a}/{b}: video {rv:.3f} truth {rt:.3f} "
-                            f"({100 * (rv - rt) / rt:+.1f} %)")
+                rows.append(
+                    f"ratio bare {h} seed {s} psi {a}/{b}: video {rv:.3f} truth {rt:.3f} "
+                    f"({100 * (rv - rt) / rt:+.1f} %)"
+                )
     print("\n".join(rows))
     return rows
 
@@ -204,6 +223,7 @@ def bench_codecs(repeats: int = 3, clip=None) -> dict:
     import cv2
 
     from .. import paths
+
     cv2.setNumThreads(1)
     clip = Path(clip) if clip is not None else paths.DATA / "video" / "sample_swim.mp4"
     d = Path(tempfile.mkdtemp())
@@ -218,8 +238,10 @@ def bench_codecs(repeats: int = 3, clip=None) -> dict:
     cap.release()
     h, w = frames[0].shape[:2]
     clips = {"shipped (x264 fastdecode)": clip}
-    for name, codec, opts in (("x264 defaults (CABAC, deblocking)", "libx264", {"crf": "20", "preset": "veryfast"}),
-                              ("MPEG-4 part 2 (OpenCV mp4v)", "mpeg4", {})):
+    for name, codec, opts in (
+        ("x264 defaults (CABAC, deblocking)", "libx264", {"crf": "20", "preset": "veryfast"}),
+        ("MPEG-4 part 2 (OpenCV mp4v)", "mpeg4", {}),
+    ):
         f = d / f"{codec}.mp4"
         with av.open(str(f), "w") as c:
             s = c.add_stream(codec, rate=int(round(fps)), options=opts)
@@ -257,9 +279,13 @@ def bench_codecs(repeats: int = 3, clip=None) -> dict:
     dur = r["frames_read"] / r["fps"]
     out = {}
     for k in clips:
-        out[k] = {"analyze_x_realtime_median": float(dur / np.median(t_an[k])),
-                  "decode_only_x_realtime_median": float(dur / np.median(t_dec[k])),
-                  "bytes": Path(clips[k]).stat().st_size}
-        print(f"{k}: analyze {out[k]['analyze_x_realtime_median']:.1f} x real time, decoding alone "
-              f"{out[k]['decode_only_x_realtime_median']:.1f} x ({out[k]['bytes'] / 1e6:.2f} MB)")
+        out[k] = {
+            "analyze_x_realtime_median": float(dur / np.median(t_an[k])),
+            "decode_only_x_realtime_median": float(dur / np.median(t_dec[k])),
+            "bytes": Path(clips[k]).stat().st_size,
+        }
+        print(
+            f"{k}: analyze {out[k]['analyze_x_realtime_median']:.1f} x real time, decoding alone "
+            f"{out[k]['decode_only_x_realtime_median']:.1f} x ({out[k]['bytes'] / 1e6:.2f} MB)"
+        )
     return out

@@ -19,6 +19,7 @@ accuracy [--clips 40] [--size 1280x720] [--no-mujoco] [--no-write]
     independent OpenCV generator's held-out set and our MuJoCo renders), written to
     data/video/accuracy.json and the docs' generated block (issue 14).
 """
+
 from __future__ import annotations
 
 import json
@@ -30,6 +31,7 @@ from ..errors import UsageError
 
 def _calibration(args):
     from .calib import Calibration
+
     if args.scale is not None and args.calib is not None:
         raise UsageError("give --scale or --calib, not both")
     if args.scale is not None:
@@ -39,11 +41,13 @@ def _calibration(args):
 
 def _one_thread():
     import cv2
+
     cv2.setNumThreads(1)
 
 
 def _analyze(path, args) -> dict:
     from .analyze import analyze_video, public
+
     if str(path).lower().endswith(".json"):
         p = Path(path)
         if not p.is_file():
@@ -55,9 +59,18 @@ def _analyze(path, args) -> dict:
         if "track_wavelength_cm" not in doc:
             raise UsageError(f"{p}: not a result of 'bcfrepl video analyze --json' (no track_wavelength_cm)")
         return doc
-    res = analyze_video(path, _calibration(args), body=args.body, body_length_cm=args.body_length_cm,
-                        head_length_cm=args.head_length_cm, fin_length_cm=args.fin_length_cm, markers=args.markers,
-                        overlay=getattr(args, "overlay", None), fps=args.fps, progress=None)
+    res = analyze_video(
+        path,
+        _calibration(args),
+        body=args.body,
+        body_length_cm=args.body_length_cm,
+        head_length_cm=args.head_length_cm,
+        fin_length_cm=args.fin_length_cm,
+        markers=args.markers,
+        overlay=getattr(args, "overlay", None),
+        fps=args.fps,
+        progress=None,
+    )
     return public(res)
 
 
@@ -67,41 +80,61 @@ def cmd_analyze(args) -> int:
     if args.json:
         print(json.dumps(out, allow_nan=False, default=str))
         return 0
-    rows = [("tail-beat frequency", "tail_beat_hz", "Hz"), ("speed", "speed_cm_s", "cm/s"),
-            ("heading", "heading_deg", "deg"), ("fin-track wavelength", "track_wavelength_cm", "cm"),
-            ("body wavelength", "body_wavelength_cm", "cm"), ("tail-beat amplitude", "amplitude_cm", "cm")]
+    rows = [
+        ("tail-beat frequency", "tail_beat_hz", "Hz"),
+        ("speed", "speed_cm_s", "cm/s"),
+        ("heading", "heading_deg", "deg"),
+        ("fin-track wavelength", "track_wavelength_cm", "cm"),
+        ("body wavelength", "body_wavelength_cm", "cm"),
+        ("tail-beat amplitude", "amplitude_cm", "cm"),
+    ]
     why = out.get("null_reasons") or {}
     for label, k, unit in rows:
         v, sd = out.get(k), out.get(k + "_std") if k != "heading_deg" else None
         vs = "n/a" if v is None else f"{v:.3f}"
         sds = "" if sd is None else f" +- {sd:.3f}"
         print(f"{label:22s} {vs}{sds} {unit}" + (f"   ({why[k]})" if k in why else ""))
-    print(f"{'body':22s} {out['body_mode']} ({out['body_mode_reason']}); length {out['body_length_cm']:.1f} cm "
-          f"({out['body_length_source']}), head {out['head_length_cm']:.1f} cm ({out['head_length_source']})")
-    print(f"{'markers':22s} {out['markers']}: head seen in {out['head_marker_frames']}, fin tip in "
-          f"{out['fin_marker_frames']} of {out['frames_read']} frames; cycle confidence {out['cycle_confidence']:.2f}")
-    print(f"{'frames used':22s} {out['frames_used']} of {out['frames_read']} ({out['cycles']} cycles"
-          f"{', on the mount' if out['on_mount'] else ''}; tail point: {out['tail_point']})")
+    print(
+        f"{'body':22s} {out['body_mode']} ({out['body_mode_reason']}); length {out['body_length_cm']:.1f} cm "
+        f"({out['body_length_source']}), head {out['head_length_cm']:.1f} cm ({out['head_length_source']})"
+    )
+    print(
+        f"{'markers':22s} {out['markers']}: head seen in {out['head_marker_frames']}, fin tip in "
+        f"{out['fin_marker_frames']} of {out['frames_read']} frames; cycle confidence {out['cycle_confidence']:.2f}"
+    )
+    print(
+        f"{'frames used':22s} {out['frames_used']} of {out['frames_read']} ({out['cycles']} cycles"
+        f"{', on the mount' if out['on_mount'] else ''}; tail point: {out['tail_point']})"
+    )
     print(f"{'calibration':22s} {out['calibration']}")
     return 0
 
 
 def cmd_compare(args) -> int:
     from .analyze import PAPER_RATIOS
+
     _one_thread()
     if len(args.files) < 2:
         raise UsageError("compare needs at least two recordings")
     results = [_analyze(f, args) for f in args.files]
     lam = [r.get("track_wavelength_cm") for r in results]
-    for f, r, la in zip(args.files, results, lam):
+    for f, la in zip(args.files, lam):
         if la is None:
             raise UsageError(f"{f}: no fin-track wavelength (on the mount, or fewer than two tail beats)")
     ratios = [lam[i] / lam[i + 1] for i in range(len(lam) - 1)]
     if args.json:
-        print(json.dumps({"files": args.files, "track_wavelength_cm": lam,
-                          "track_wavelength_cm_std": [r.get("track_wavelength_cm_std") for r in results],
-                          "ratios": ratios, "paper_ratios_sim": PAPER_RATIOS["sim"],
-                          "paper_ratios_hardware": PAPER_RATIOS["hardware"]}))
+        print(
+            json.dumps(
+                {
+                    "files": args.files,
+                    "track_wavelength_cm": lam,
+                    "track_wavelength_cm_std": [r.get("track_wavelength_cm_std") for r in results],
+                    "ratios": ratios,
+                    "paper_ratios_sim": PAPER_RATIOS["sim"],
+                    "paper_ratios_hardware": PAPER_RATIOS["hardware"],
+                }
+            )
+        )
         return 0
     for i, (f, r) in enumerate(zip(args.files, results)):
         sd = r.get("track_wavelength_cm_std")
@@ -118,6 +151,7 @@ def cmd_synth(args) -> int:
     from ..cli import _floats, _params
     from ..gaits import Gait
     from .synth import SynthConfig, synthesize
+
     params = _params(args.params, args.fluid, args.set)  # UsageError naming --params, --fluid or --set
     psi = _floats(args.gait, "gait")
     n = params.n_joints
@@ -135,10 +169,30 @@ def cmd_synth(args) -> int:
         w, h = (int(v) for v in args.size.lower().split("x"))
     except ValueError:
         raise UsageError(f"--size: expected WIDTHxHEIGHT, e.g. 1280x720, got {args.size!r}") from None
-    cfg = SynthConfig(width_px=w, height_px=h, fps=args.fps, duration_s=args.duration, settle_s=args.settle,
-                      mount=args.mount, markers=not args.no_markers, seed=args.seed,
-                      **({} if not args.clean else dict(ripple_px=0, caustics=0, glints=0, blur_subframes=1,
-                                                        uneven_light=0, noise_sigma=0, tilt_deg=0, yaw_deg=0)))
+    cfg = SynthConfig(
+        width_px=w,
+        height_px=h,
+        fps=args.fps,
+        duration_s=args.duration,
+        settle_s=args.settle,
+        mount=args.mount,
+        markers=not args.no_markers,
+        seed=args.seed,
+        **(
+            {}
+            if not args.clean
+            else dict(
+                ripple_px=0,
+                caustics=0,
+                glints=0,
+                blur_subframes=1,
+                uneven_light=0,
+                noise_sigma=0,
+                tilt_deg=0,
+                yaw_deg=0,
+            )
+        ),
+    )
     doc = synthesize(gait, params, cfg, out=args.out, progress=True)
     t = doc["truth"]
     print(f"wrote {args.out} and {Path(args.out).with_suffix('.json')} ({doc['n_frames']} frames)")
@@ -150,6 +204,7 @@ def cmd_synth(args) -> int:
 
 def cmd_accuracy(args) -> int:
     from .accuracy import failures, run
+
     _one_thread()
     try:
         w, h = (int(v) for v in args.size.lower().split("x"))
@@ -157,11 +212,22 @@ def cmd_accuracy(args) -> int:
         raise UsageError(f"--size: expected WIDTHxHEIGHT, e.g. 1280x720, got {args.size!r}") from None
     if args.clips < 2:
         raise UsageError(f"--clips: at least 2, got {args.clips}")
-    cmd = "bcfrepl video accuracy" + (f" --clips {args.clips}" if args.clips != 40 else "") + (
-        f" --size {args.size}" if args.size != "1280x720" else "") + (" --no-mujoco" if args.no_mujoco else "")
-    doc = run(n_fishgen=args.clips, seed=args.seed, size=(w, h), mujoco=not args.no_mujoco, write=not args.no_write,
-              command=cmd)
+    cmd = (
+        "bcfrepl video accuracy"
+        + (f" --clips {args.clips}" if args.clips != 40 else "")
+        + (f" --size {args.size}" if args.size != "1280x720" else "")
+        + (" --no-mujoco" if args.no_mujoco else "")
+    )
+    doc = run(
+        n_fishgen=args.clips,
+        seed=args.seed,
+        size=(w, h),
+        mujoco=not args.no_mujoco,
+        write=not args.no_write,
+        command=cmd,
+    )
     from .accuracy import summary_markdown
+
     print(summary_markdown(doc["results"]))
     for gen, res in doc["results"].items():
         bad = failures(res["rows"], res["ratios"])
@@ -170,27 +236,50 @@ def cmd_accuracy(args) -> int:
 
 
 def register(sub) -> None:
-    v = sub.add_parser("video", help="overhead footage: analyze, compare, synth, accuracy (Sec. 5.1 - 5.2)",
-                       description=__doc__.splitlines()[0])
+    v = sub.add_parser(
+        "video",
+        help="overhead footage: analyze, compare, synth, accuracy (Sec. 5.1 - 5.2)",
+        description=__doc__.splitlines()[0],
+    )
     vs = v.add_subparsers(dest="video_cmd", required=True)
 
     def common(p):
         p.add_argument("--scale", type=float, default=None, help="known scale, cm per pixel (camera straight down)")
-        p.add_argument("--calib", default=None, help="calibration JSON: cm_per_px | image_px+pool_cm | checkerboard | aruco")
-        p.add_argument("--markers", default="auto",
-                       help="auto (red head, green fin tip, when seen) | off | blobs (bright or dark blobs of any "
-                            "hue) | head=COLOUR,tail=COLOUR (red, orange, yellow, green, cyan, blue, magenta, white, "
-                            "black, none, or hsv:H0-H1/S0-S1/V0-V1)")
-        p.add_argument("--body", default="auto",
-                       help="continuous: the silhouette's centre line, nothing assumed of the body; stations: our "
-                            "robot's nose, joints and fin tip; auto (default): stations when the outline has the "
-                            "robot's stepped head")
-        p.add_argument("--body-length-cm", type=float, default=None,
-                       help="nose to fin tip (default: measured from the silhouette, or the robot's in stations mode)")
-        p.add_argument("--head-length-cm", type=float, default=None,
-                       help="head length (default: the robot's 12 cm; continuous: the robot's share of the length)")
-        p.add_argument("--fin-length-cm", type=float, default=None,
-                       help="stations mode without a fin marker: the fin beyond the silhouette (default: the robot's 7 cm)")
+        p.add_argument(
+            "--calib", default=None, help="calibration JSON: cm_per_px | image_px+pool_cm | checkerboard | aruco"
+        )
+        p.add_argument(
+            "--markers",
+            default="auto",
+            help="auto (red head, green fin tip, when seen) | off | blobs (bright or dark blobs of any "
+            "hue) | head=COLOUR,tail=COLOUR (red, orange, yellow, green, cyan, blue, magenta, white, "
+            "black, none, or hsv:H0-H1/S0-S1/V0-V1)",
+        )
+        p.add_argument(
+            "--body",
+            default="auto",
+            help="continuous: the silhouette's centre line, nothing assumed of the body; stations: our "
+            "robot's nose, joints and fin tip; auto (default): stations when the outline has the "
+            "robot's stepped head",
+        )
+        p.add_argument(
+            "--body-length-cm",
+            type=float,
+            default=None,
+            help="nose to fin tip (default: measured from the silhouette, or the robot's in stations mode)",
+        )
+        p.add_argument(
+            "--head-length-cm",
+            type=float,
+            default=None,
+            help="head length (default: the robot's 12 cm; continuous: the robot's share of the length)",
+        )
+        p.add_argument(
+            "--fin-length-cm",
+            type=float,
+            default=None,
+            help="stations mode without a fin marker: the fin beyond the silhouette (default: the robot's 7 cm)",
+        )
         p.add_argument("--fps", type=float, default=None, help="override the file's frame rate")
         p.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -211,6 +300,7 @@ def register(sub) -> None:
     s.add_argument("--amp", default="0.3", help="CPG amplitude U in rad (default 0.3)")
     s.add_argument("--offsets", default="0", help="CPG offsets D in rad (default 0)")
     from ..cli import add_params_args
+
     add_params_args(s)
     s.add_argument("--out", required=True, help="clip.mp4 | clip.avi | clip.mov (truth: clip.json)")
     s.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT in pixels (default 1280x720)")

@@ -35,6 +35,7 @@ Markers (discs on the head centre and the fin tip) in named colours are optional
 The camera looks straight down; the sidecar ``CLIP.json`` holds ``cm_per_px`` (a calibration
 file for ``bcfrepl video analyze``), the truth and the drawn parameters.
 """
+
 from __future__ import annotations
 
 import json
@@ -45,8 +46,15 @@ from pathlib import Path
 import numpy as np
 
 #: marker colours (BGR) the generator draws; the analyser's names are its own
-MARKER_BGR = {"red": (30, 30, 215), "green": (40, 190, 40), "yellow": (30, 220, 235), "white": (245, 245, 245),
-              "magenta": (200, 40, 210), "orange": (20, 130, 245), "black": (20, 20, 20)}
+MARKER_BGR = {
+    "red": (30, 30, 215),
+    "green": (40, 190, 40),
+    "yellow": (30, 220, 235),
+    "white": (245, 245, 245),
+    "magenta": (200, 40, 210),
+    "orange": (20, 130, 245),
+    "black": (20, 20, 20),
+}
 #: body colours (BGR), none of them blue
 BODY_BGR = ((110, 115, 120), (45, 110, 200), (50, 75, 115), (60, 60, 62), (70, 120, 110), (150, 160, 175))
 
@@ -77,14 +85,21 @@ class Swimmer:
 
     def amplitude_cm(self, s):
         s = np.asarray(s, float)
-        return self.tail_amp_cm * (self.head_amp_frac + (1 - self.head_amp_frac) * (s / self.body_length_cm) ** self.envelope_power)
+        return self.tail_amp_cm * (
+            self.head_amp_frac + (1 - self.head_amp_frac) * (s / self.body_length_cm) ** self.envelope_power
+        )
 
     def truth(self) -> dict:
         """The quantities the analysis measures, from the equations."""
-        return {"tail_beat_hz": self.freq_hz, "speed_cm_s": self.speed_cm_s,
-                "track_wavelength_cm": self.speed_cm_s / self.freq_hz, "body_wavelength_cm": self.wavelength_cm,
-                "amplitude_cm": self.tail_amp_cm, "heading_deg": (self.heading_deg + 180) % 360 - 180,
-                "body_length_cm": self.body_length_cm}
+        return {
+            "tail_beat_hz": self.freq_hz,
+            "speed_cm_s": self.speed_cm_s,
+            "track_wavelength_cm": self.speed_cm_s / self.freq_hz,
+            "body_wavelength_cm": self.wavelength_cm,
+            "amplitude_cm": self.tail_amp_cm,
+            "heading_deg": (self.heading_deg + 180) % 360 - 180,
+            "body_length_cm": self.body_length_cm,
+        }
 
     def centreline_cm(self, t_s: float, n: int = 240) -> tuple[np.ndarray, np.ndarray]:
         """Arclengths s (n,) and body-frame points (n, 2): along the heading (nose at U t), lateral."""
@@ -93,12 +108,14 @@ class Swimmer:
         k = 2 * np.pi / self.wavelength_cm
         ph = k * s - 2 * np.pi * self.freq_hz * t_s + self.phase0_rad
         A = self.amplitude_cm(s)
-        dA = self.tail_amp_cm * (1 - self.head_amp_frac) * self.envelope_power * (s / L) ** (self.envelope_power - 1) / L
+        dA = (
+            self.tail_amp_cm * (1 - self.head_amp_frac) * self.envelope_power * (s / L) ** (self.envelope_power - 1) / L
+        )
         y = A * np.sin(ph)
         ys = dA * np.sin(ph) + A * k * np.cos(ph)
         if np.max(np.abs(ys)) >= 0.97:
             raise ValueError("the wave is too steep for an inextensible body (max |dy/ds| >= 0.97)")
-        c = np.sqrt(1 - ys ** 2)
+        c = np.sqrt(1 - ys**2)
         x = self.speed_cm_s * t_s - np.concatenate([[0.0], np.cumsum(0.5 * (c[1:] + c[:-1]) * np.diff(s))])
         return s, np.stack([x, y], 1)
 
@@ -108,8 +125,9 @@ class Swimmer:
         L = self.body_length_cm
         if self.kind == "chain":  # joints on the curve, straight links between them
             fin0 = L - self.fin_length_cm
-            nodes = np.concatenate([[0.0, self.head_length_cm],
-                                    np.linspace(self.head_length_cm, fin0, self.n_links + 1)[1:]])
+            nodes = np.concatenate(
+                [[0.0, self.head_length_cm], np.linspace(self.head_length_cm, fin0, self.n_links + 1)[1:]]
+            )
             Q = np.stack([np.interp(nodes, s, P[:, 0]), np.interp(nodes, s, P[:, 1])], 1)
             keep = s > fin0
             # sample the straight links densely so the width profile is drawn along them
@@ -140,10 +158,10 @@ class Swimmer:
         w[a] = W * np.sqrt(np.clip(1 - ((xm - s[a]) / xm) ** 2, 0, 1))
         b = (s > xm) & (s <= fin0)
         u = (s[b] - xm) / (fin0 - xm)
-        w[b] = W * (1 - (1 - self.peduncle_frac) * (3 * u ** 2 - 2 * u ** 3))
+        w[b] = W * (1 - (1 - self.peduncle_frac) * (3 * u**2 - 2 * u**3))
         c = s > fin0
         v = (s[c] - fin0) / self.fin_length_cm
-        w[c] = W * self.peduncle_frac + (self.fin_span_cm - W * self.peduncle_frac) * v ** 1.5
+        w[c] = W * self.peduncle_frac + (self.fin_span_cm - W * self.peduncle_frac) * v**1.5
         w[-1] = w[-2] if len(w) > 1 else w[-1]
         return np.maximum(w, 0.3)
 
@@ -175,13 +193,27 @@ def random_swimmer(rng: np.random.Generator, markers: bool | None = None) -> Swi
     # the fan must not fold over itself where the wave bends it most: half its span at most
     # half the smallest radius of curvature of the centre line, 1 / (A_tail k^2)
     span = min(span, 1.0 / (amp * (2 * np.pi / lam) ** 2))
-    return Swimmer(body_length_cm=L, wavelength_cm=lam, speed_cm_s=float(rng.uniform(5, 45)),
-                   freq_hz=float(rng.uniform(0.7, 1.6)), heading_deg=float(rng.uniform(0, 360)), tail_amp_cm=amp,
-                   head_amp_frac=float(rng.uniform(0.08, 0.3)), envelope_power=p,
-                   phase0_rad=float(rng.uniform(0, 2 * np.pi)), kind=kind, n_links=n_links, head_length_cm=head_len,
-                   fin_length_cm=fin_len, max_width_cm=W, peduncle_frac=float(rng.uniform(0.25, 0.4)),
-                   fin_span_cm=max(span, 0.5 * W), body_bgr=tuple(int(v) for v in body),
-                   head_marker=hm, tail_marker=tm)
+    return Swimmer(
+        body_length_cm=L,
+        wavelength_cm=lam,
+        speed_cm_s=float(rng.uniform(5, 45)),
+        freq_hz=float(rng.uniform(0.7, 1.6)),
+        heading_deg=float(rng.uniform(0, 360)),
+        tail_amp_cm=amp,
+        head_amp_frac=float(rng.uniform(0.08, 0.3)),
+        envelope_power=p,
+        phase0_rad=float(rng.uniform(0, 2 * np.pi)),
+        kind=kind,
+        n_links=n_links,
+        head_length_cm=head_len,
+        fin_length_cm=fin_len,
+        max_width_cm=W,
+        peduncle_frac=float(rng.uniform(0.25, 0.4)),
+        fin_span_cm=max(span, 0.5 * W),
+        body_bgr=tuple(int(v) for v in body),
+        head_marker=hm,
+        tail_marker=tm,
+    )
 
 
 @dataclass(frozen=True)
@@ -217,6 +249,7 @@ def render(sw: Swimmer, scene: Scene, out, progress: bool = False) -> dict:
     """Draw the clip to ``out`` (.mp4 or .avi) and write ``out``.json (calibration + truth).
     Returns that document."""
     import cv2
+
     rng = np.random.default_rng(scene.seed)
     W, H, fps = scene.width_px, scene.height_px, scene.fps
     n_frames = int(round(scene.duration_s * fps))
@@ -257,8 +290,10 @@ def render(sw: Swimmer, scene: Scene, out, progress: bool = False) -> dict:
     base *= gain[..., None]  # uneven light (the swimmer is drawn in the light of its place, below)
     noise = [rng.standard_normal((H, W, 3), dtype=np.float32) * np.float32(scene.noise_sigma) for _ in range(5)]
     # ripples: three travelling plane waves
-    waves = [(rng.uniform(0, 2 * np.pi), rng.uniform(40, 120), rng.uniform(0.3, 0.8), rng.uniform(0, 2 * np.pi))
-             for _ in range(3)]  # (direction, wavelength px, Hz, phase)
+    waves = [
+        (rng.uniform(0, 2 * np.pi), rng.uniform(40, 120), rng.uniform(0.3, 0.8), rng.uniform(0, 2 * np.pi))
+        for _ in range(3)
+    ]  # (direction, wavelength px, Hz, phase)
     glints = [None] * scene.glints
     writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*scene.codec), fps, (W, H))
     if not writer.isOpened():
@@ -287,8 +322,14 @@ def render(sw: Swimmer, scene: Scene, out, progress: bool = False) -> dict:
             tk = t - (scene.shutter_frames / fps) * (k / (sub - 1) if sub > 1 else 0.0)
             poly, P = sw.outline_cm(tk)
             s_c, Pc = sw.centreline_cm(tk)
-            shapes.append((to_px(poly[:, :1] * e + poly[:, 1:] * nvec), to_px(P[:, :1] * e + P[:, 1:] * nvec),
-                           s_c, to_px(Pc[:, :1] * e + Pc[:, 1:] * nvec)))
+            shapes.append(
+                (
+                    to_px(poly[:, :1] * e + poly[:, 1:] * nvec),
+                    to_px(P[:, :1] * e + P[:, 1:] * nvec),
+                    s_c,
+                    to_px(Pc[:, :1] * e + Pc[:, 1:] * nvec),
+                )
+            )
         allp = np.vstack([sh[0] for sh in shapes])
         pad = int(scene.marker_radius_cm / cm_per_px) + 4
         u0, v0 = max(int(allp[:, 0].min()) - pad, 0), max(int(allp[:, 1].min()) - pad, 0)
@@ -304,16 +345,30 @@ def render(sw: Swimmer, scene: Scene, out, progress: bool = False) -> dict:
         for px, mid, s_c, cen in shapes:
             layer = crop.copy()
             cv2.fillPoly(layer, [np.round((px - off) * 16).astype(np.int32)], col, cv2.LINE_AA, shift=4)
-            cv2.polylines(layer, [np.round((mid[: int(0.8 * len(mid))] - off) * 16).astype(np.int32)], False, dark,
-                          thick, cv2.LINE_AA, shift=4)  # a darker stripe along the back
+            cv2.polylines(
+                layer,
+                [np.round((mid[: int(0.8 * len(mid))] - off) * 16).astype(np.int32)],
+                False,
+                dark,
+                thick,
+                cv2.LINE_AA,
+                shift=4,
+            )  # a darker stripe along the back
             for which, name in (("head", sw.head_marker), ("tail", sw.tail_marker)):
                 if name is None:
                     continue
                 at = sw.head_length_cm / 2 if which == "head" else sw.body_length_cm
                 c = np.array([np.interp(at, s_c, cen[:, 0]), np.interp(at, s_c, cen[:, 1])]) - off
                 rr = r_px if which == "head" else 0.8 * r_px
-                cv2.circle(layer, (int(round(c[0] * 16)), int(round(c[1] * 16))), int(round(rr * 16)),
-                           tuple(g_here * v for v in MARKER_BGR[name]), -1, cv2.LINE_AA, shift=4)
+                cv2.circle(
+                    layer,
+                    (int(round(c[0] * 16)), int(round(c[1] * 16))),
+                    int(round(rr * 16)),
+                    tuple(g_here * v for v in MARKER_BGR[name]),
+                    -1,
+                    cv2.LINE_AA,
+                    shift=4,
+                )
             acc += layer
         img[v0:v1, u0:u1] = acc / sub
         # glints: short-lived bright specks
@@ -328,9 +383,17 @@ def render(sw: Swimmer, scene: Scene, out, progress: bool = False) -> dict:
         writer.write(np.clip(img, 0, 255, out=img).astype(np.uint8))
     writer.release()
     # the origin of the scale calibration is the top-left pixel: the pool frame here is shifted by ``origin``
-    doc = {"generator": "bcfrepl.video.fishgen", "cm_per_px": cm_per_px, "n_frames": n_frames, "fps": fps,
-           "size": [W, H], "truth": sw.truth(), "swimmer": asdict(sw), "scene": asdict(scene),
-           "pool_origin_cm": origin.tolist()}
+    doc = {
+        "generator": "bcfrepl.video.fishgen",
+        "cm_per_px": cm_per_px,
+        "n_frames": n_frames,
+        "fps": fps,
+        "size": [W, H],
+        "truth": sw.truth(),
+        "swimmer": asdict(sw),
+        "scene": asdict(scene),
+        "pool_origin_cm": origin.tolist(),
+    }
     Path(out).with_suffix(".json").write_text(json.dumps(doc, indent=1))
     return doc
 
@@ -350,8 +413,12 @@ class ClipSet:
     def clip(self, i: int) -> tuple[Swimmer, Scene]:
         rng = np.random.default_rng(self.seed * 1000 + i)
         sw = random_swimmer(rng, self.markers)
-        sc = Scene(width_px=self.width_px, height_px=self.height_px, duration_s=default_duration_s(sw),
-                   seed=self.seed * 1000 + i)
+        sc = Scene(
+            width_px=self.width_px,
+            height_px=self.height_px,
+            duration_s=default_duration_s(sw),
+            seed=self.seed * 1000 + i,
+        )
         return sw, replace(sc, **self.scene)
 
 

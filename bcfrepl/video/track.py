@@ -33,6 +33,7 @@ Output per frame, pixel coordinates (OpenCV convention): :class:`FrameTrack`, wi
 silhouette's width profile along the body (which tells our robot's stepped outline from a
 fish's, ``analyze --body auto``).
 """
+
 from __future__ import annotations
 
 import math
@@ -126,12 +127,14 @@ def parse_markers(spec: str) -> dict:
                 if not (0 <= lo[0] and hi[0] <= 180 and 0 <= min(lo[1:]) and max(hi[1:]) <= 255):
                     raise ValueError
             except ValueError:
-                raise ValueError(f"{key}: an HSV window is hsv:H0-H1/S0-S1/V0-V1 (H 0-180, S, V 0-255), "
-                                 f"got {val!r}") from None
+                raise ValueError(
+                    f"{key}: an HSV window is hsv:H0-H1/S0-S1/V0-V1 (H 0-180, S, V 0-255), got {val!r}"
+                ) from None
             out[field_] = ((lo, hi),)
         else:
-            raise ValueError(f"{key}: unknown colour {val!r} (one of {', '.join(NAMED_HSV)}, none, or "
-                             "hsv:H0-H1/S0-S1/V0-V1)")
+            raise ValueError(
+                f"{key}: unknown colour {val!r} (one of {', '.join(NAMED_HSV)}, none, or hsv:H0-H1/S0-S1/V0-V1)"
+            )
     out["description"] = spec
     return out
 
@@ -139,6 +142,7 @@ def parse_markers(spec: str) -> dict:
 def blueness_mask(bgr: np.ndarray, thr: float) -> np.ndarray:
     """uint8 mask (255 = not water): (B - max(R, G)) < thr (R + G + B)."""
     import cv2
+
     b, g, r = cv2.split(bgr)
     b16 = b.astype(np.int16)
     mx = cv2.max(g, r).astype(np.int16)
@@ -159,6 +163,7 @@ class Tracker:
 
     def __init__(self, first_frame: np.ndarray, config: TrackConfig = TrackConfig()):
         import cv2
+
         self.c = config
         self.H, self.W = first_frame.shape[:2]
         self.water_b = water_blueness(first_frame)
@@ -189,6 +194,7 @@ class Tracker:
         """Whole frame at 1/4 resolution (1/2 below 1280 px wide, where a slender body would
         vanish in the opening at 1/4): bounding box of the largest non-water blob."""
         import cv2
+
         q = 4 if self.W >= 1280 else 2
         small = cv2.resize(bgr, (self.W // q, self.H // q), interpolation=cv2.INTER_AREA)
         mask = cv2.morphologyEx(blueness_mask(small, self.thr), cv2.MORPH_OPEN, self.kernel)
@@ -200,7 +206,12 @@ class Tracker:
             return None
         x, y, w, h = st[i, :4]
         pad = max(w, h) // 2 + 4
-        return (max(q * (x - pad), 0), max(q * (y - pad), 0), min(q * (x + w + pad), self.W), min(q * (y + h + pad), self.H))
+        return (
+            max(q * (x - pad), 0),
+            max(q * (y - pad), 0),
+            min(q * (x + w + pad), self.W),
+            min(q * (y + h + pad), self.H),
+        )
 
     def track(self, bgr: np.ndarray) -> FrameTrack | None:
         """Detect the robot in one frame; None when it is not found."""
@@ -230,6 +241,7 @@ class Tracker:
         Each is searched in a window around where it was in the last frame (the whole crop
         when it was not seen)."""
         import cv2
+
         if self.c.blobs:
             return self._blob_markers(crop)
         u0, v0 = origin
@@ -243,8 +255,11 @@ class Tracker:
                 continue
             x0, y0, x1, y1 = 0, 0, crop.shape[1], crop.shape[0]
             if prev is not None and self.ref_len is not None:
-                last = prev.head_px if which == "head" and prev.head_marker else (
-                    prev.midline_px[-1] if which == "fin" and prev.fin_marker else None)
+                last = (
+                    prev.head_px
+                    if which == "head" and prev.head_marker
+                    else (prev.midline_px[-1] if which == "fin" and prev.fin_marker else None)
+                )
                 if last is not None:
                     cu, cv = int(last[0]) - u0, int(last[1]) - v0
                     x0, y0 = max(cu - r, 0), max(cv - r, 0)
@@ -268,6 +283,7 @@ class Tracker:
         """Sub-pixel centroid of the largest compact blob of a mask (None if none); a blob
         whose centroid lies within 3 px of ``exclude`` is skipped."""
         import cv2
+
         n, lab, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
         if n <= 1:
             return None
@@ -285,9 +301,9 @@ class Tracker:
         if self.ref_area is not None and a > 0.1 * self.ref_area:
             return None
         x, y, w, h = st[i, :4]
-        sub = (lab[y:y + h, x:x + w] == i).astype(np.float32)
+        sub = (lab[y : y + h, x : x + w] == i).astype(np.float32)
         if weight is not None:  # saturation-weighted (the disc's antialiased rim counts less)
-            sub = sub * weight[y:y + h, x:x + w].astype(np.float32)
+            sub = sub * weight[y : y + h, x : x + w].astype(np.float32)
         mom = cv2.moments(sub)
         if mom["m00"] <= 0:
             return None
@@ -301,6 +317,7 @@ class Tracker:
         the fin tip's is decided in ``_detect``, from where they lie along the body.
         Returns (blob centroids, None, count)."""
         import cv2
+
         mask = blueness_mask(crop, self.thr)
         lab = cv2.cvtColor(crop, cv2.COLOR_BGR2LAB).astype(np.float32)
         body = lab[mask > 0]
@@ -327,6 +344,7 @@ class Tracker:
         0.3 L of the pivot of :func:`_far_end`), when the body is segmented at half
         resolution: a fan's trailing edge is a few half-resolution pixels long."""
         import cv2
+
         seg = np.linalg.norm(np.diff(Q, axis=0), axis=1)
         S = np.concatenate([[0.0], np.cumsum(seg)])
         a = S[-1] * (1 - self.c.end_frac)
@@ -354,13 +372,17 @@ class Tracker:
 
     def _detect(self, bgr, roi) -> FrameTrack | None:
         import cv2
+
         u0, v0, u1, v1 = roi
         crop = bgr[v0:v1, u0:u1]
         if crop.size == 0:
             return None
         f = self.sil_scale
-        small = crop if f == 1 else cv2.resize(crop, (max((u1 - u0) // 2, 1), max((v1 - v0) // 2, 1)),
-                                               interpolation=cv2.INTER_AREA)
+        small = (
+            crop
+            if f == 1
+            else cv2.resize(crop, (max((u1 - u0) // 2, 1), max((v1 - v0) // 2, 1)), interpolation=cv2.INTER_AREA)
+        )
         mask = cv2.morphologyEx(blueness_mask(small, self.thr), cv2.MORPH_OPEN, self.kernel)
         n, lab, st, cen = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
@@ -373,7 +395,7 @@ class Tracker:
         if self.ref_area is None and area < 200:
             return None
         x, y, w, h = st[best, :4]
-        sub_mask = (lab[y:y + h, x:x + w] == best)
+        sub_mask = lab[y : y + h, x : x + w] == best
         ys, xs = np.nonzero(sub_mask)
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
         cnts, _ = cv2.findContours(sub_mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -577,7 +599,7 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
     span = np.linalg.norm(tip - pivot)
     ctrl = pivot + t * 0.5 * span
     w = np.linspace(0, 1, 7)[1:, None]
-    curve = (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w ** 2 * tip
+    curve = (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w**2 * tip
     return np.vstack([Q[:k], pivot[None], curve])
 
 
@@ -589,7 +611,7 @@ def _redraw_to(Q: np.ndarray, tip: np.ndarray) -> np.ndarray:
     span = np.linalg.norm(tip - pivot)
     ctrl = pivot + t * 0.5 * span
     w = np.linspace(0, 1, 7)[1:, None]
-    return np.vstack([Q[:-6], (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w ** 2 * tip])
+    return np.vstack([Q[:-6], (1 - w) ** 2 * pivot + 2 * (1 - w) * w * ctrl + w**2 * tip])
 
 
 def _longest_far_run(mask: np.ndarray, C: np.ndarray, pivot: np.ndarray, ax: np.ndarray):
@@ -633,7 +655,7 @@ def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarra
     tc = np.where(first, np.minimum(t, lnc), tc)  # before the nose: extend the first segment
     tc = np.where(last, np.maximum(t, 0.0), tc)  # beyond the tail: extend the last
     lat_all = rel[..., 1] * uc[..., 0] - rel[..., 0] * uc[..., 1]
-    dist2 = (t - tc) ** 2 + lat_all ** 2
+    dist2 = (t - tc) ** 2 + lat_all**2
     j = np.argmin(dist2, axis=1)
     r = np.arange(len(P))
     seg = cand[r, j]
