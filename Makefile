@@ -61,6 +61,8 @@ $(NODE_DEPS): tests/node/package.json tests/node/package-lock.json
 	else echo "npm missing: the Foxglove reader test will skip"; fi
 
 test: $(STAMP) chromium $(NODE_DEPS)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 	$(PY) -m pytest -q -m "not slow" --timeout=900
 
 test-all: $(STAMP) chromium $(NODE_DEPS)
