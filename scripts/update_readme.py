@@ -196,10 +196,20 @@ def _model_selection(name: str):
     return block
 
 
+def video_accuracy() -> str | None:
+    """The two-generator accuracy table, from the rows `bcfrepl video accuracy` saved."""
+    from bcfrepl import paths
+    from bcfrepl.video import accuracy
+
+    f = paths.DATA / "video" / "accuracy.json"
+    return accuracy.render_block(json.loads(f.read_text())) if f.exists() else None
+
+
 MODEL_SELECTION_BLOCKS = ("verdict", "summary", "free", "fronts", "candidates", "fitted", "default")
 
 BLOCKS = {
     **{f"model-selection-{n}": _model_selection(f"model-selection-{n}") for n in MODEL_SELECTION_BLOCKS},
+    "video-accuracy": video_accuracy,
     "replication-summary": replication_summary,
     "replication": replication_block,
     "calibration-summary": calibration_summary,
