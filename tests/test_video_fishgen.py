@@ -240,8 +240,8 @@ def test_stations_mode_is_kept_for_our_robot():
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=False,
-    reason="known misses at 1280x720, listed in docs/video.md: the small head swimming "
-    "tail first without markers (speed) and strongly bent fins (amplitude)",
+    reason="known misses at 1280x720, listed in docs/video.md ('Known limits'): strongly bent "
+    "fins (amplitude) and, with a strongly recoiling robot, the small head swimming tail first without markers (speed)",
 )
 def test_full_resolution_accuracy_on_both_generators():
     """What ``bcfrepl video accuracy`` measures for the docs, held to the targets (1280x720,
