@@ -17,6 +17,7 @@ PAGES = [paths.ROOT / "README.md", *sorted((paths.ROOT / "docs").glob("*.md"))]
 TEXT = {p.relative_to(paths.ROOT).as_posix(): p.read_text() for p in PAGES}
 # pages written by other parts of the project; links to them must resolve once they are merged
 ELSEWHERE = {"docs/video.md", "docs/model_selection.md", "hardware/README.md"}
+GENERATED = ("data/cache/",)  #: written by the first run (untracked): a fresh clone has none yet
 
 
 def _snippets(prefix: str) -> list[tuple[str, str]]:
@@ -86,4 +87,7 @@ def test_paths_and_links_resolve():
             if "*" in m or "NN_" in m:  # patterns, not files
                 continue
             p = m.split("::")[0]
+            if p.startswith(GENERATED):
+                assert (paths.ROOT / ".gitignore").read_text().find(p.rstrip("/")) >= 0, f"{page}: `{m}` untracked?"
+                continue
             assert p in ELSEWHERE or (paths.ROOT / p).exists() or list(paths.ROOT.glob(p + "*")), f"{page}: `{m}`"
