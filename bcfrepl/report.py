@@ -461,7 +461,7 @@ def _figure_html(f: Path) -> str:
     )
 
 
-def _provenance_html(prov: dict, verify: dict | None) -> str:
+def _provenance_html(prov: dict, verify: dict | None, figures: Path | None = None) -> str:
     rows = [[_e(k), _e(v)] for k, v in prov.items() if k != "notebook durations (s)"]
     out = ["<section id='provenance'><h2>Provenance</h2>", _table(["what", "value"], rows, cls="prov")]
     d = prov.get("notebook durations (s)") or {}
@@ -469,6 +469,8 @@ def _provenance_html(prov: dict, verify: dict | None) -> str:
         rows = [[_e(k), _e(f"{float(v):.1f}")] for k, v in d.items()]
         rows.append(["<b>total</b>", f"<b>{sum(float(v) for v in d.values()):.1f}</b>"])
         out.append("<h3>Notebook durations</h3>" + _table(["notebook", "seconds"], rows, cls="durations", num_cols={1}))
+    if figures is not None:
+        out.append(timing_tables_html(figures))
     out.append("<h3 id='verify'>Reproducibility (make verify)</h3>")
     if verify:
         out.append(f"<p>{_e(verify_sentence(verify))}</p>")
@@ -476,7 +478,9 @@ def _provenance_html(prov: dict, verify: dict | None) -> str:
             out.append(
                 _table(
                     ["file", "what differs"],
-                    [[_e(k), _e(v)] for k, v in verify["differing"].items()],
+                    [[_e(k), _e(v)] for k, v in verify["differing"].items()]
+                    + [[_e(k), "written by one run only"] for k in verify.get("only_in_first", [])]
+                    + [[_e(k), "written by one run only"] for k in verify.get("only_in_second", [])],
                     cls="verify",
                 )
             )
@@ -494,18 +498,40 @@ def verify_sentence(v: dict) -> str:
         f"{v.get('n_numbers_differing', '?')} of the {v.get('n_numbers', '?')} numbers of the replication table differ"
     )
     pngs = f" {v['png_identical']} of the {v['n_png']} figures (PNG) are byte-identical too." if "n_png" in v else ""
+    t = v.get("timings") or {}
+    timings = (
+        f" The {len(t)} wall-clock timing tables (figures/timings/) are kept apart: they differ by nature "
+        f"({sum(d != 'identical' for d in t.values())} of {len(t)} did)."
+        if t
+        else ""
+    )
     if v.get("identical"):
         return (
-            f"Two runs from an empty cache {when} gave byte-identical outputs: all {n} tables under figures/ "
-            f"(CSV and markdown) and all {v.get('n_numbers', 0)} numbers of the replication table.{pngs}"
+            f"Two runs from an empty cache {when} gave byte-identical outputs: all {n} result tables under figures/ "
+            f"(CSV and markdown) and all {v.get('n_numbers', 0)} numbers of the replication table.{pngs}{timings}"
         )
-    d = len(v.get("differing", {}))
-    if v.get("identical_except_timings"):
-        return (
-            f"Two runs from an empty cache {when}: every result is identical; {d} of the {n} tables under figures/ "
-            f"differ, only in their wall-clock timing columns (listed); {nums}.{pngs}"
-        )
-    return f"Two runs from an empty cache {when}: {d} of the {n} tables under figures/ differ (listed); {nums}.{pngs}"
+    d = len(v.get("differing", {})) + len(v.get("only_in_first", [])) + len(v.get("only_in_second", []))
+    return (
+        f"Two runs from an empty cache {when}: {d} of the {n} result tables under figures/ differ (listed); "
+        f"{nums}.{pngs}{timings}"
+    )
+
+
+def timing_tables_html(figures: Path) -> str:
+    """The wall-clock timing tables (figures/timings/*.csv), for the provenance section."""
+    import pandas as pd
+
+    out = []
+    for f in sorted((figures / "timings").glob("*.csv")):
+        df = pd.read_csv(f)
+        rows = [[_e(sig(v) if isinstance(v, float) else v) for v in r] for r in df.itertuples(index=False)]
+        out.append(f"<h4>{_e(f.name)}</h4>" + _table([_e(c) for c in df.columns], rows, cls="timings"))
+    if not out:
+        return ""
+    return (
+        "<h3 id='timings'>Wall-clock timings</h3><p>Measured on the machine that ran the notebooks "
+        "(figures/timings/); they differ from run to run and are not results.</p>" + "".join(out)
+    )
 
 
 def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_dir: Path | None = None) -> Path:
@@ -612,7 +638,7 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
             + "".join(f"<li><a href='{_e(p)}.html'>{_e(p)}</a></li>" for p in pages)
             + "</ul></section>"
         )
-    parts.append(_provenance_html(prov, verify))
+    parts.append(_provenance_html(prov, verify, figures))
     parts.append("</body></html>")
     index = out_dir / "index.html"
     index.write_text("\n".join(parts))

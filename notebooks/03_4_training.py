@@ -106,9 +106,14 @@ for r in base["per_target"]:
                 "policy clock x": fc["policy_clock_x"],
                 "tail-beat (Hz)": fc["tail_beat_hz"],
                 "F_a (N)": fc["force_N"],
-                "train wall (s)": r["train_wall_s"],
             }
         )
 baseline_table = pd.DataFrame(brows)
 baseline_table.to_csv(paths.FIGURES / "sec1_3_drl_only_baseline.csv", index=False)
+# wall-clock timings differ run to run: kept apart from the results (figures/timings/)
+(paths.FIGURES / "timings").mkdir(parents=True, exist_ok=True)
+baseline_timings = pd.DataFrame(
+    [{"F_d (N)": r["target_N"], "train wall (s)": r["train_wall_s"]} for r in base["per_target"]]
+)
+baseline_timings.to_csv(paths.FIGURES / "timings" / "sec1_3_drl_only_baseline_training.csv", index=False)
 baseline_table

@@ -158,8 +158,11 @@ def verify_block() -> str | None:
             + f" ({v.get('machine', '?')}, {v.get('cores', '?')} cores, shared).",
         ]
     if v.get("differing"):
-        lines += ["", "| file | what differs |", "|---|---|"]
+        lines += ["", "| result table | what differs |", "|---|---|"]
         lines += [f"| `{k}` | {d} |" for k, d in v["differing"].items()]
+    if v.get("timings"):
+        lines += ["", "| timing table (expected to differ) | what differs |", "|---|---|"]
+        lines += [f"| `{k}` | {d} |" for k, d in v["timings"].items()]
     return "\n".join(lines)
 
 

@@ -4,13 +4,17 @@ Runs the notebook suite twice (``python -m bcfrepl.notebooks run --profile quick
 a fresh process from an empty cache, writing its cache, figures and executed notebooks into
 its own directories under build/verify/ (``BCFREPL_CACHE``, ``BCFREPL_FIGURES``,
 ``BCFREPL_BUILD``), so neither sees the other's results nor the user's data/cache and
-figures/. Then compares every table under the two figures directories (CSV and markdown) byte for
-byte and every number of the two replication tables (the PNG figures are counted apart), and writes build/verify.json:
+figures/. Then compares every result table under the two figures directories (CSV and
+markdown) byte for byte, every number of the two replication tables, and the PNG figures;
+and writes build/verify.json:
 
-- ``identical``: every table byte-identical (and the same set of files);
-- ``identical_except_timings``: the same, but for columns of wall-clock timings;
-- ``differing``: per differing file, which columns differ and by how much;
-- ``n_numbers`` / ``n_numbers_differing``: the replication table's numeric cells.
+- ``identical``: every result table byte-identical (and the same set of files);
+- ``differing``: per differing result table, which columns differ and by how much;
+- ``n_numbers`` / ``n_numbers_differing``: the replication table's numeric cells;
+- ``timings``: the wall-clock tables under figures/timings/ (training times, times to a
+  tolerance), which differ from run to run by nature: compared and described, never counted
+  as results. A timing column in a result table makes that table differ: that is the rule
+  that keeps timings apart.
 
 The report (``make report``) and docs/reproducibility.md (``make readme``) show the result.
 """
@@ -33,9 +37,8 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
-#: columns that hold wall-clock timings (training time, time to reach a tolerance): they are
-#: expected to differ between two runs and are reported apart from the numeric results
-TIMING_COLUMN = re.compile(r"wall|reached at \(s\)|elapsed|seconds", re.I)
+#: the folder of figures/ that holds wall-clock timings (they differ between two runs by nature)
+TIMINGS = "timings"
 OUT = ROOT / "build" / "verify"
 
 
@@ -79,16 +82,15 @@ def read_table(path: Path) -> pd.DataFrame:
     return df
 
 
-def describe_difference(a: Path, b: Path) -> tuple[str, bool]:
-    """Which columns of two tables (CSV or markdown) differ, and by how much; and whether only
-    timing columns (:data:`TIMING_COLUMN`) differ."""
+def describe_difference(a: Path, b: Path) -> str:
+    """Which columns of two tables (CSV or markdown) differ, and by how much."""
     try:
         da, db = read_table(a), read_table(b)
     except Exception as e:  # not a table pandas reads
-        return f"bytes differ ({e.__class__.__name__} reading as a table)", False
+        return f"bytes differ ({e.__class__.__name__} reading as a table)"
     if list(da.columns) != list(db.columns) or da.shape != db.shape:
-        return f"shape or columns differ: {da.shape} {list(da.columns)[:8]} vs {db.shape} {list(db.columns)[:8]}", False
-    parts, cols = [], []
+        return f"shape or columns differ: {da.shape} {list(da.columns)[:8]} vs {db.shape} {list(db.columns)[:8]}"
+    parts = []
     for c in da.columns:
         x, y = da[c], db[c]
         if pd.api.types.is_numeric_dtype(x) and pd.api.types.is_numeric_dtype(y):
@@ -99,29 +101,31 @@ def describe_difference(a: Path, b: Path) -> tuple[str, bool]:
                 parts.append(
                     f"{c}: {int((~same).sum())} of {len(same)} values, max relative {np.nanmax(rel[~same]):.2g}"
                 )
-                cols.append(c)
         else:
             same = (x.astype(str) == y.astype(str)).to_numpy()
             if not same.all():
                 parts.append(f"{c}: {int((~same).sum())} of {len(same)} cells")
-                cols.append(c)
-    timing_only = bool(cols) and all(TIMING_COLUMN.search(str(c)) for c in cols)
-    return ("; ".join(parts) or "bytes differ, values equal (formatting)") + (
-        " (timings only)" if timing_only else ""
-    ), (timing_only or not cols)
+    return "; ".join(parts) or "bytes differ, values equal (formatting)"
 
 
 def numbers(df: pd.DataFrame) -> np.ndarray:
     return df.select_dtypes("number").to_numpy(float).ravel()
 
 
+def _tables(d: Path, timings: bool) -> set[str]:
+    """The tables (CSV and markdown) under a figures directory: the results, or the timings."""
+    out = {p.relative_to(d).as_posix() for ext in ("*.csv", "*.md") for p in d.rglob(ext)}
+    return {f for f in out if f.startswith(TIMINGS + "/") == timings}
+
+
 def compare(fa: Path, fb: Path) -> dict:
-    """Every table (CSV and markdown) of two figures directories compared byte for byte, the
-    replication table number by number; the figures (PNG) are counted apart."""
-    a = {p.relative_to(fa).as_posix() for ext in ("*.csv", "*.md") for p in fa.rglob(ext)}
-    b = {p.relative_to(fb).as_posix() for ext in ("*.csv", "*.md") for p in fb.rglob(ext)}
-    diffs = {f: describe_difference(fa / f, fb / f) for f in sorted(a & b) if not filecmp.cmp(fa / f, fb / f, False)}
-    differing = {f: d for f, (d, _) in diffs.items()}
+    """Every result table (CSV and markdown) of two figures directories compared byte for byte,
+    the replication table number by number, the figures (PNG) counted; the timing tables
+    (figures/timings/) described apart."""
+    a, b = _tables(fa, False), _tables(fb, False)
+    differing = {
+        f: describe_difference(fa / f, fb / f) for f in sorted(a & b) if not filecmp.cmp(fa / f, fb / f, False)
+    }
     out = {
         "n_files": len(a | b),
         "files": sorted(a | b),
@@ -135,14 +139,19 @@ def compare(fa: Path, fb: Path) -> dict:
         same = (x == y) | (np.isnan(x) & np.isnan(y)) if x.shape == y.shape else np.zeros(max(len(x), len(y)), bool)
         out["n_numbers"] = int(len(x))
         out["n_numbers_differing"] = int((~same).sum())
+    ta, tb = _tables(fa, True), _tables(fb, True)
+    out["timings"] = {
+        f: ("identical" if filecmp.cmp(fa / f, fb / f, False) else describe_difference(fa / f, fb / f))
+        if f in ta & tb
+        else "written by one run only"
+        for f in sorted(ta | tb)
+    }
     pa = {p.relative_to(fa).as_posix() for p in fa.rglob("*.png")}
     pb = {p.relative_to(fb).as_posix() for p in fb.rglob("*.png")}
     out["n_csv"] = sum(f.endswith(".csv") for f in a | b)
     out["n_png"] = len(pa | pb)
     out["png_identical"] = sum(filecmp.cmp(fa / f, fb / f, False) for f in pa & pb)
-    same_files = not out["only_in_first"] and not out["only_in_second"]
-    out["identical"] = not differing and same_files
-    out["identical_except_timings"] = same_files and all(ok for _, ok in diffs.values())
+    out["identical"] = not differing and not out["only_in_first"] and not out["only_in_second"]
     return out
 
 
@@ -193,6 +202,8 @@ def main(argv=None) -> int:
     (ROOT / "build" / "verify.json").write_text(json.dumps(result, indent=1))
     if result["identical"]:
         print(f"[verify] identical: {result['n_files']} tables, {result.get('n_numbers', 0)} replication numbers")
+        for f, why in result["timings"].items():
+            print(f"  (timings, expected to differ) {f}: {why}")
     else:
         print(f"[verify] {len(result['differing'])} of {result['n_files']} tables differ:")
         for f, why in result["differing"].items():
@@ -200,7 +211,7 @@ def main(argv=None) -> int:
         for f in result["only_in_first"] + result["only_in_second"]:
             print(f"  {f}: written by one run only")
     print(f"[verify] wrote {ROOT / 'build' / 'verify.json'}")
-    return 0 if result["identical_except_timings"] else 1
+    return 0 if result["identical"] else 1
 
 
 if __name__ == "__main__":

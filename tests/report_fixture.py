@@ -107,6 +107,8 @@ def write(root: Path, with_set: bool = True) -> tuple[Path, Path]:
     wide += "| " + " | ".join(f"{1234.56789 * (i + 1):.5f}" for i in range(len(cols))) + " |\n"
     (figs / "table_sec5_1_wavelengths.md").write_text(wide)
     (figs / "table1_cot.md").write_text("| gait | paper | ours |\n|---|---|---|\n| anguilliform | 116 | 51.61234 |\n")
+    (figs / "timings").mkdir(exist_ok=True)
+    (figs / "timings" / "sec5_1_trpo_training.csv").write_text("F_d (N),train wall (s)\n1.8,123.456789\n")
     (built / "durations.json").write_text(
         json.dumps({"profile": "quick", "seed": 0, "durations": {"01_bcf_locomotion": 12.34, "07_conclusions": 3.0}})
     )

@@ -1,4 +1,8 @@
-"""Every notebook of the suite runs under papermill in the smoke profile (tiny budgets)."""
+"""Every notebook of the suite runs under papermill in the smoke profile (tiny budgets), and
+keeps its wall-clock timings out of its result tables (``make verify`` compares those byte for
+byte)."""
+
+import re
 
 import pytest
 
@@ -27,3 +31,12 @@ def test_notebook_runs_in_smoke_profile(src, tmp_path, monkeypatch):
         o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"
     ]
     assert not errors
+    # results under figures/, wall-clock timings under figures/timings/ only
+    timing = re.compile(r"wall|reached at \(s\)|elapsed|seconds", re.I)
+    figs = tmp_path / "figures"
+    for f in sorted(figs.glob("*.csv")) + sorted(figs.glob("*.md")):
+        head = f.read_text().splitlines()[0] if f.read_text().strip() else ""
+        cols = [c.strip() for c in re.split(r"[,|]", head) if c.strip()]
+        assert not [c for c in cols if timing.search(c)], f"{f.name} has timing columns {cols}"
+    if src.stem == "03_1_trpo":
+        assert (figs / "timings" / "sec5_1_trpo_training.csv").exists()

@@ -128,6 +128,9 @@ def test_report_from_fixture_summary_first_then_sections_then_table(tmp_path, wi
     assert "01_bcf_locomotion12.3" in p.joined and "total15.3" in p.joined
     assert "{&quot;" not in html_text and '{"' not in html_text  # no raw JSON
     assert "byte-identical" in p.joined
+    # the timing tables (figures/timings/) in the provenance, not among the results
+    assert html_text.index("sec5_1_trpo_training.csv") > html_text.index("id='provenance'")
+    assert "123" in p.joined and "123.456789" not in p.joined
     if with_set:
         assert "(4 validation, 6 test)" in p.joined
         assert "validation (4)" in p.joined and "test (6)" in p.joined and "fitted (apart)" in p.joined

@@ -1,5 +1,6 @@
 """``make verify``'s comparison (scripts/verify.py): byte-identical tables, a differing number,
-a timing column, a file written by one run only; and the sentence the report shows."""
+a timing table kept apart, a timing column left in a result table, a file written by one run
+only; and the sentence the report shows."""
 
 import importlib.util
 
@@ -22,7 +23,7 @@ def test_identical_runs(tmp_path):
     for run in ("a", "b"):
         _write(tmp_path / run, "table_replication.csv", t)
     r = verify.compare(tmp_path / "a", tmp_path / "b")
-    assert r["identical"] and r["identical_except_timings"] and r["n_files"] == 1
+    assert r["identical"] and r["n_files"] == 1 and r["timings"] == {}
     assert r["n_numbers"] == 4 and r["n_numbers_differing"] == 0  # NaN equals NaN
     assert "byte-identical" in report.verify_sentence({**r, "date": "d", "commit": "c", "profile": "quick"})
 
@@ -32,14 +33,31 @@ def test_a_changed_number_a_timing_and_a_missing_file(tmp_path):
     _write(tmp_path / "a", "table_replication.csv", t)
     _write(tmp_path / "b", "table_replication.csv", t.assign(ours=[1.1, 2.2000001]))
     g = pd.DataFrame({"F_d (N)": [1.8], "train wall (s)": [19.6]})
-    _write(tmp_path / "a", "gaits.csv", g)
+    _write(tmp_path / "a", "gaits.csv", g)  # a timing column left in a result table: it differs
     _write(tmp_path / "b", "gaits.csv", g.assign(**{"train wall (s)": [21.0]}))
     _write(tmp_path / "a", "only_a.csv", g)
     r = verify.compare(tmp_path / "a", tmp_path / "b")
-    assert not r["identical"] and not r["identical_except_timings"]
+    assert not r["identical"]
     assert r["n_numbers_differing"] == 1
     assert r["differing"]["table_replication.csv"].startswith("ours: 1 of 2 values, max relative 4.5e-08")
-    assert r["differing"]["gaits.csv"].endswith("(timings only)")
+    assert r["differing"]["gaits.csv"].startswith("train wall (s): 1 of 1 values")
     assert r["only_in_first"] == ["only_a.csv"]
+    sentence = report.verify_sentence({**r, "date": "d", "commit": "c", "profile": "quick"})
+    assert "3 of the 3 result tables under figures/ differ" in sentence
     r2 = verify.compare(tmp_path / "a", tmp_path / "a")
     assert r2["identical"]
+
+
+def test_timing_tables_are_described_but_not_results(tmp_path):
+    t = pd.DataFrame({"quantity": ["a"], "paper": [1.0], "ours": [1.1]})
+    g = pd.DataFrame({"F_d (N)": [1.8], "train wall (s)": [19.6]})
+    for run, wall in (("a", 19.6), ("b", 21.0)):
+        _write(tmp_path / run, "table_replication.csv", t)
+        _write(tmp_path / run / "timings", "training.csv", g.assign(**{"train wall (s)": [wall]}))
+    _write(tmp_path / "a" / "timings", "one_run.csv", g)
+    r = verify.compare(tmp_path / "a", tmp_path / "b")
+    assert r["identical"] and r["n_files"] == 1 and r["files"] == ["table_replication.csv"]
+    assert r["timings"]["timings/training.csv"].startswith("train wall (s): 1 of 1 values, max relative 0.071")
+    assert r["timings"]["timings/one_run.csv"] == "written by one run only"
+    sentence = report.verify_sentence({**r, "date": "d", "commit": "c", "profile": "quick"})
+    assert "byte-identical" in sentence and "2 wall-clock timing tables" in sentence and "(2 of 2 did)" in sentence
