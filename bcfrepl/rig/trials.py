@@ -69,10 +69,9 @@ class TrialSpec:
     gait: str = ""  #: a named gait or a gait JSON file ('' = the kind's default)
     freq_hz: float = 1.0  #: tail-beat frequency f (Hz); the gait's own frequency is replaced
     seconds: float = 10.0  #: duration of the CPG run (after the tare)
-    #: control rate of the Pi (assumption; the paper gives none). The servos hold each target
-    #: and follow it with the twin's first-order servo response; anguilliform on the mount at
-    #: 1 Hz, F_a at 50 / 100 / 500 Hz: 2.648 / 2.606 / 2.606 N, power 20.2 / 17.5 / 17.5 W
-    #: (measured with the default set of this commit's working tree)
+    #: control rate of the Pi (assumption; the paper gives none), the rate of the robot's
+    #: daemon (hardware/robotd.py). The servos hold each target and follow it with the twin's
+    #: first-order servo response.
     control_hz: float = 100.0
     seed: int = 0  #: every random draw of the twin's devices
     params: str = "default"  #: parameter set of the twin

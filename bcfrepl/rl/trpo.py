@@ -46,16 +46,17 @@ class TRPOConfig:
     hidden: tuple = (64, 64)  #: policy and value MLP hidden sizes (paper: 2 hidden layers x 64)
     activation: str = "tanh"  #: hidden activation (not in the paper)
     #: initial log of the policy std: std 0.5 rad. With std 1 the lower tail is clipped at psi = 0
-    #: (the largest force), which biases the mean past the answer and costs ~80 iterations
-    #: of overshoot (measured: 1.8 N reached at iteration 26, converged at 106); 0.5: 59.
+    #: (the largest force), which biases the mean past the answer and costs iterations of
+    #: overshoot; std 0.5 keeps the tail inside the lag range (``make bench``'s "rl quick
+    #: training" line gives the iterations it takes).
     init_log_std: float = -0.6931471805599453
     init_last_layer_scale: float = 0.01  #: last policy layer scaled so the mean action starts near 0
     #: weight initialisation: "orthogonal" (hidden layers gain sqrt(2), the policy's last layer
     #: gain ``init_last_layer_scale``, the value's 1, biases 0: the usual scheme for TRPO / PPO,
     #: sb3's) or "pytorch" (PyTorch's default, the policy's last layer x ``init_last_layer_scale``).
     #: The natural-gradient step is nearly invariant to the parametrisation, so the choice
-    #: hardly matters here (quick 1.8 / 3.0 N: the same iterations, 52 / 75, psi within
-    #: 2e-4 rad); "orthogonal" aligns the networks with sb3-contrib's for the comparison.
+    #: hardly matters here; "orthogonal" aligns the networks with sb3-contrib's for the
+    #: comparison.
     init: str = "orthogonal"
     cg_iters: int = 10  #: conjugate-gradient iterations for H^-1 g
     cg_damping: float = 0.1  #: damping added to the Fisher-vector product (H + damping I)
@@ -66,8 +67,8 @@ class TRPOConfig:
     #: model predicts lands at ``kl_rescale_margin x delta`` (KL ~ step^2: frac x
     #: sqrt(margin delta / KL)) instead of by ``backtrack_coeff`` (kept for a surrogate that
     #: does not improve, and as the largest shrink). The second-order full step overshoots
-    #: the exact KL(old || new) by a few % whenever the std shrinks; a fixed 0.8 then throws
-    #: away 36 % of the KL budget (measured on the thrust task: every second iteration).
+    #: the exact KL(old || new) by a few % whenever the std shrinks, as it does on the thrust
+    #: task; a fixed 0.8 then spends only 0.8^2 = 64 % of the KL budget on that update.
     #: 0 disables (plain backtracking, as sb3-contrib and the original TRPO).
     kl_rescale_margin: float = 0.98
     normalize_advantage: bool = True  #: advantages standardised per batch
@@ -237,8 +238,7 @@ class TRPO:
             gamma=config.gamma, lmbda=config.gae_lambda, value_network=value, average_gae=False, deactivate_vmap=True
         )
         # fused: one kernel per Adam step over all tensors; PyTorch's default on CPU loops over
-        # the tensors in Python, the value regression's main cost at these sizes (measured:
-        # TRPO update on the thrust batch 21 -> 15 ms)
+        # the tensors in Python, the value regression's main cost at these sizes
         self.vf_optim = torch.optim.Adam(value.parameters(), lr=config.vf_lr, fused=True)
 
     # --- pieces (public for the tests) ------------------------------------------------------
