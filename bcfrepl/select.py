@@ -34,8 +34,8 @@ The protocol, declared before any result was looked at:
    physical check; if none passes, the one passing most checks, then by validation score, and
    the README says that none passes.
 7. **The power model**: the servos' idle (no-load running) current is fitted to one Table 1
-   cell (the sub-carangiform's CoT at 1.0 Hz) inside the range of hobby-servo datasheets; the
-   other 23 CoT cells and all of CoTu stay held out (:func:`fit_power`).
+   cell (the sub-carangiform's CoT at 1.0 Hz) inside the range of hobby-servo datasheets; every
+   other CoT cell and all of CoTu stay held out (:func:`fit_power`).
 
 ``python -m bcfrepl.select`` (``make calibrate``) runs the study and writes
 ``data/params/selected/*.json`` (one parameter set per family and fit set), the archive and

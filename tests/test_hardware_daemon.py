@@ -1,4 +1,4 @@
-"""bcfrepl-robotd's safety and security (issue 13), the daemon in a thread against the emulated bus:
+"""bcfrepl-robotd's safety and security, the daemon in a thread against the emulated bus:
 CURVE + ZAP allowlist, sequence numbers, malformed / oversized / NaN / out-of-range messages,
 clamp and slew limit, the 200 ms watchdog, the e-stop, a fuzz run that leaves it serving."""
 

@@ -1,4 +1,4 @@
-"""The hardware drivers against the emulators and fakes (issue 13): Dynamixel Protocol 2.0 on a pty,
+"""The hardware drivers against the emulators and fakes: Dynamixel Protocol 2.0 on a pty,
 PCA9685 / INA219 / INA226 on a fake I2C bus, HX711 at the pin level, the serial load-cell logger,
 NatNet over loopback UDP, calibration files, clock alignment, configuration errors."""
 

@@ -1,5 +1,5 @@
-"""The hardware notebooks (hw_01 ... hw_04) with backend = "hardware" against the emulators, smoke profile
-(issue 13): the same notebooks run the real robot with hardware_config set to its rig TOML."""
+"""The hardware notebooks (hw_01 ... hw_04) with backend = "hardware" against the emulators, smoke profile;
+the same notebooks run the real robot with hardware_config set to its rig TOML."""
 
 import nbformat
 import pytest

@@ -1,4 +1,4 @@
-"""hardware/README.md and the shipped configurations (issue 13): commands that parse, examples that load,
+"""hardware/README.md and the shipped configurations: commands that parse, examples that load,
 the measured block within the bounds the tests assert, the daemon importing nothing of bcfrepl."""
 
 import re

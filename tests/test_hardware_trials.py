@@ -1,4 +1,4 @@
-"""The rig's trials through bcfrepl-robotd against the emulators (issue 13): each trial kind end to end
+"""The rig's trials through bcfrepl-robotd against the emulators: each trial kind end to end
 from the command line, the MCAP content, the link-loss watchdog measured from the servos, device faults
 closing the log, the guided calibrations, keys and the e-stop command."""
 

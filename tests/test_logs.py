@@ -1,4 +1,4 @@
-"""Trial logs: round trip, schemas, readers, CLI `bcfrepl log info|export`, standard readers (issue 4)."""
+"""Trial logs: round trip, schemas, readers, CLI `bcfrepl log info|export`, standard readers."""
 
 from __future__ import annotations
 

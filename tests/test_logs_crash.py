@@ -1,4 +1,4 @@
-"""A recording process killed with SIGKILL: what survives (bcfrepl.logs.mcap_io, issue 4).
+"""A recording process killed with SIGKILL: what survives (bcfrepl.logs.mcap_io).
 
 A child process writes load-cell-like messages at 500 Hz, stamped with the wall clock, and
 prints each second how far it got; the parent kills it ~2.6 s in and reads the file.

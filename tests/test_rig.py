@@ -1,4 +1,4 @@
-"""The rig: the twin's devices, trials writing MCAP, analysis from logs, named gaits, CLI (issue 4)."""
+"""The rig: the twin's devices, trials writing MCAP, analysis from logs, named gaits, CLI."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Video analysis against synthetic footage with known truth (issue 5; paper Sec. 5.1 - 5.2).
+"""Video analysis against synthetic footage with known truth (paper Sec. 5.1 - 5.2).
 
 The accuracy targets of the issue, on 1280x720, 30 fps footage with every nuisance on:
 fin-track wavelength and tail-beat frequency within 5 % of the truth, body wavelength

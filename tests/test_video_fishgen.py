@@ -1,11 +1,11 @@
-"""Video analysis on footage it was not built from (issue 14; paper Sec. 5.2, Fig. 6).
+"""Video analysis on footage it was not built from (paper Sec. 5.2, Fig. 6).
 
 The independent generator (``bcfrepl.video.fishgen``: OpenCV-drawn swimmers, truth from its
 equations) is checked first: that it shares no code with the analysis or the MuJoCo
 renderer, that its truth follows from its equations, that it is seeded. Then the held-out
 set of 40 of its clips (``ClipSet(TEST_SEED, 40)``; the analysis was tuned on seed 1; seed 2
 and 3 were spent on earlier held-out runs, see fishgen.TEST_SEED) is
-analysed with the defaults and held to the issue's targets: tail-beat frequency and speed
+analysed with the defaults and held to the accuracy targets: tail-beat frequency and speed
 within 3 %, fin-track wavelength within 5 %, body wavelength and amplitude within 10 %,
 fin-track ratios between clips within 5 %, no nulls. Low resolution (800x450) and 3 - 4.7
 tail beats per clip keep it to about a minute and a half; ``bcfrepl video accuracy`` runs the same at
@@ -268,4 +268,4 @@ def test_bench_loads_the_code_before_issue_14():
         pytest.skip("no git history with the reference commit")
     old = reference_analyze()
     r = old(paths.DATA / "video" / "sample_swim.mp4", progress=False, max_frames=40)
-    assert "body_mode" not in r and r["frames_used"] > 0  # the old result, without issue 14's keys
+    assert "body_mode" not in r and r["frames_used"] > 0  # the old result, without the body-mode keys

@@ -1,4 +1,4 @@
-"""Our TRPO against sb3-contrib's, same budget and hyperparameters (a benchmark, not a test; issue 6, Sec. 3.1).
+"""Our TRPO against sb3-contrib's, same budget and hyperparameters (a benchmark, not a test; Sec. 3.1).
 
 ``compare()`` trains both implementations on each task for the same number of
 environment steps (policy decisions) with the same hyperparameters, for several seeds,

@@ -7,7 +7,7 @@
 ``synth``    overhead footage rendered from the simulation, with a pool's nuisances and
              its ground truth.
 ``fishgen``  a second, independent generator: swimmers drawn with OpenCV, truth from their
-             equations (issue 14: the analysis checked on footage it was not built from).
+             equations (the analysis checked on footage it was not built from).
 ``accuracy`` the accuracy of the analysis on both generators, the docs' generated table.
 ``cli``      ``bcfrepl video analyze | compare | synth | accuracy``.
 

@@ -1,4 +1,4 @@
-"""Accuracy of the video analysis on two generators of footage with known truth (issue 14; Sec. 5.2, Fig. 6).
+"""Accuracy of the video analysis on two generators of footage with known truth (Sec. 5.2, Fig. 6).
 
 Two sources of clips, analysed the way a user would (``analyze_video`` with its defaults,
 plus what a user knows: the calibration, the markers' colours, the small head's length):
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: the issue's targets, |relative error| in % (ratios between gaits: 5 %)
+#: the accuracy targets, |relative error| in % (ratios between gaits: 5 %)
 TARGETS_PCT = {
     "tail_beat_hz": 3.0,
     "speed_cm_s": 3.0,

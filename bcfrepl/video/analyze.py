@@ -4,7 +4,7 @@
 reads, any size and frame rate), tracks the swimmer (:mod:`bcfrepl.video.track`), maps the
 tracked centre line to the pool frame (:mod:`bcfrepl.video.calib`) and builds one
 :class:`bcfrepl.analysis.kinematics.Midline` (pool frame, metres: the kinematics module's
-unit) in one of two body modes (issue 14):
+unit) in one of two body modes:
 
 * ``continuous``: the silhouette's centre line from the nose to the tail's tip found on the
   outline (fin included), resampled at equal arclength, its length measured or given; the

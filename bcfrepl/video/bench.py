@@ -1,6 +1,6 @@
-"""Throughput benchmark of the video analysis (``make bench`` calls :func:`bench`; issues 5 and
-14: at least 4 x real time on 1280x720, 30 fps footage on one core, side by side with the code
-before issue 14), and the older MuJoCo-only accuracy table (Sec. 5.2, Fig. 6)."""
+"""Throughput benchmark of the video analysis (``make bench`` calls :func:`bench`; target: at
+least 4 x real time on 1280x720, 30 fps footage on one core, side by side with the reference
+version of the analysis), and the older MuJoCo-only accuracy table (Sec. 5.2, Fig. 6)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ import numpy as np
 from ..errors import UsageError
 from .analyze import analyze_video
 
-#: the video analysis before issue 14 (the branch point of this work): ``bench`` times it
+#: the reference version of the video analysis (stations only, before the continuous body
+#: mode, markers and cycle confidence were added): ``bench`` times it
 #: side by side with the current code, loaded from git into ``bcfrepl._video_ref``
 REFERENCE_COMMIT = "792c23de6c2e1766049e9cdfc85b1aa38f6733c0"
 
@@ -50,7 +51,7 @@ def reference_analyze(commit: str = REFERENCE_COMMIT):
 def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
     """Throughput of :func:`analyze_video` on 1280x720, 30 fps footage, one thread (OpenCV
     single-threaded, the process pinned to one core for the duration), side by side with the
-    code before issue 14 (:data:`REFERENCE_COMMIT`), interleaved in every repeat: on the
+    reference version (:data:`REFERENCE_COMMIT`), interleaved in every repeat: on the
     shipped robot sample (``data/video``; the new code picks the robot's stations there) and
     on a clip of the independent generator (``fishgen``, a 45 cm swimmer; the new code's
     continuous centre line). Medians over ``repeats`` of the real-time factor (clip length /

@@ -17,7 +17,7 @@ synth --gait LAGS --out clip.mp4
 accuracy [--clips 40] [--size 1280x720] [--no-mujoco] [--no-write]
     the accuracy table of the analysis on both generators of footage with known truth (the
     independent OpenCV generator's held-out set and our MuJoCo renders), written to
-    data/video/accuracy.json and the docs' generated block (issue 14).
+    data/video/accuracy.json and the docs' generated block.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""A second, independent generator of overhead swimming footage with exact truth (issue 14; Sec. 5.2, Fig. 6b).
+"""A second, independent generator of overhead swimming footage with exact truth (Sec. 5.2, Fig. 6b).
 
 The video analysis was built on clips from :mod:`bcfrepl.video.synth` (MuJoCo, the
 rigid-link robot of our parameter set, red and green markers). This module draws other
@@ -167,7 +167,7 @@ class Swimmer:
 
 
 def random_swimmer(rng: np.random.Generator, markers: bool | None = None) -> Swimmer:
-    """Parameters drawn over the issue's ranges: body length 30 - 60 cm, lambda 15 - 60 cm,
+    """Parameters drawn over these ranges: body length 30 - 60 cm, lambda 15 - 60 cm,
     speed 5 - 45 cm/s, 0.7 - 1.6 Hz, heading 0 - 360 deg; continuous bodies or rigid-link
     chains; with markers of various colours or none (``markers`` None: either, at random)."""
     L = float(rng.uniform(30, 60))
