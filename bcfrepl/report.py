@@ -358,7 +358,8 @@ def _summary_html(table) -> str:
     rep, part, no = int(b["reproduced"].sum()), int(b["partly"].sum()), int(b["not"].sum())
     n_held = int(b["n"].sum())  # the best model's own held-out claims (a fit may use one up)
     first_set = f" {sets[0]} claims" if len(sets) > 1 else ""
-    split = ", ".join(f"{int(all_sets.eq(s).sum())} {s}" for s in sets) if len(sets) > 1 else ""
+    own_sets = claim_set(table, best)  # the best model's own split (its fit may use up a held-out claim)
+    split = ", ".join(f"{int(own_sets.eq(s).sum())} {s}" for s in sets) if len(sets) > 1 else ""
     parts.append(
         f"<p class='lead'>Of the paper's <b>{n_held}</b> held-out quantitative claims"
         f"{' (' + split + ')' if split else ''}, the model that reproduces the most{first_set}, <b>{_e(best)}</b>, "
@@ -396,7 +397,8 @@ def _summary_html(table) -> str:
     parts.append(
         f"<h3>What {_e(best)} reproduces, what it does not, and why</h3>"
         "<p>The held-out claims grouped by quantity (all frequencies and gaits of a quantity in one row), in the "
-        "paper's order; the cause is the one the replication table gives.</p>"
+        "paper's order; the cause is the one the replication table gives for this model (every model's, per "
+        "section below).</p>"
     )
     parts.append(_families_html(held, best, table))
     parts.append("</section>")
@@ -409,22 +411,48 @@ def family(quantity: str) -> str:
     return re.sub(r",\s*(min|max)$", "", q).strip()
 
 
+def why_by_model(why: str, models: list[str]) -> dict[str, str]:
+    """A replication-table "why" cell split per model: ``"a: x; y; b: z"`` -> ``{"a": "x; y", "b": "z"}``
+    (a model's own phrase may hold "; "); text with no model prefix is kept under ``""``."""
+    if not why:
+        return {}
+    names = sorted(models, key=len, reverse=True)  # "calibrated-ebt-speed" before "calibrated-ebt"
+    pat = re.compile(r"(?:^|;\s+)(" + "|".join(re.escape(m) for m in names) + r"): ") if names else None
+    marks = list(pat.finditer(why)) if pat else []
+    if not marks:
+        return {"": why}
+    out = {"": why[: marks[0].start()].strip("; ")} if marks[0].start() > 0 else {}
+    for i, m in enumerate(marks):
+        end = marks[i + 1].start() if i + 1 < len(marks) else len(why)
+        out[m.group(1)] = why[m.end() : end].strip()
+    return out
+
+
 def _families_html(held, model: str, table) -> str:
+    """The held-out claims grouped by quantity, with ``model``'s verdicts and its own causes."""
     col = f"verdict ({model})"
     why_col = "why (where known)" if "why (where known)" in table.columns else None
+    ms = models_of(table)
     fams: dict[str, dict] = {}
     for _, r in held.iterrows():
         f = fams.setdefault(family(str(r["quantity"])), {"n": 0, **{k: 0 for k in VERDICTS}, "why": []})
         f["n"] += 1
         f[r[col] if r[col] in VERDICTS else "not"] += 1
         w = str(r[why_col]) if why_col and isinstance(r[why_col], str) else ""
-        if w and w not in f["why"]:
-            f["why"].append(w)
+        parts = why_by_model(w, ms)
+        own = parts.get(model) or parts.get("", "")
+        if own and own not in f["why"]:
+            f["why"].append(own)
     rows = []
     for name, f in fams.items():
         counts = " ".join(f"{_badge(k)} {f[k]}" for k in VERDICTS if f[k])
         rows.append([_e(name), str(f["n"]), counts, _e("; ".join(f["why"]))])
-    return _table(["quantity", "claims", f"verdicts ({_e(model)})", "why (where known)"], rows, cls="wide families")
+    return _table(
+        ["quantity", "claims", f"verdicts ({_e(model)})", f"why, for {_e(model)} (where known)"],
+        rows,
+        cls="wide families",
+        num_cols={1},
+    )
 
 
 def _claims_table(rows, ms: list[str], full: bool = False) -> str:
@@ -612,9 +640,12 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
                     if why:
                         w.setdefault(q, why)
                 if w:
-                    parts.append(
-                        "<ul class='why'>" + "".join(f"<li>{_e(q)}: {_e(y)}</li>" for q, y in w.items()) + "</ul>"
-                    )
+                    items = []
+                    for q, y in w.items():
+                        per = why_by_model(y, ms)
+                        sub = "".join(f"<li>{_e(m + ': ' if m else '')}{_e(t)}</li>" for m, t in per.items() if t)
+                        items.append(f"<li>{_e(q)}<ul>{sub}</ul></li>")
+                    parts.append("<ul class='why'>" + "".join(items) + "</ul>")
         if d["figs"]:
             parts.append("<div class='figs'>" + "".join(_figure_html(f) for f in d["figs"]) + "</div>")
         for f in d["tables"]:

@@ -155,7 +155,7 @@ def verify_block() -> str | None:
             "",
             "The two runs' notebooks took "
             + " and ".join(f"{x:.0f} s" for x in secs)
-            + f" ({v.get('machine', '?')}, {v.get('cores', '?')} cores, shared).",
+            + f" ({v.get('machine', '?')}, {v.get('cores', '?')} cores).",
         ]
     if v.get("differing"):
         lines += ["", "| result table | what differs |", "|---|---|"]

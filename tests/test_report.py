@@ -5,6 +5,7 @@ Chromium)."""
 import re
 from html.parser import HTMLParser
 
+import pandas as pd
 import pytest
 import report_fixture
 
@@ -181,3 +182,51 @@ def test_report_from_executed_notebooks(tmp_path, monkeypatch):
 )
 def test_markdown_cells_keep_what_they_carry(cell, out):
     assert report._cell_number(cell) == out
+
+
+def test_why_is_split_per_model_and_the_summary_keeps_the_best_models_own():
+    ms = ["calibrated-ebt", "calibrated-ebt-speed", "uncalibrated"]
+    w = (
+        "uncalibrated: power model draws 7.6 - 8.4 W; speeds at 1 Hz -7.9 cm/s; "
+        "calibrated-ebt-speed: trained lags 0.96 rad; calibrated-ebt: lags 0.9 rad"
+    )
+    assert report.why_by_model(w, ms) == {
+        "uncalibrated": "power model draws 7.6 - 8.4 W; speeds at 1 Hz -7.9 cm/s",
+        "calibrated-ebt-speed": "trained lags 0.96 rad",
+        "calibrated-ebt": "lags 0.9 rad",
+    }
+    assert report.why_by_model("by construction: each gait meets F_d", ms) == {
+        "": "by construction: each gait meets F_d"
+    }
+    assert report.why_by_model("", ms) == {}
+    t = pd.DataFrame(
+        {
+            "quantity": ["speed (cm/s) at 1.0 Hz", "speed (cm/s) at 1.3 Hz"],
+            "gait": ["anguilliform"] * 2,
+            "paper": [20.0, 25.0],
+            "uncalibrated": [-7.9, -9.0],
+            "calibrated-ebt-speed": [17.5, 30.0],
+            "verdict (uncalibrated)": ["not", "not"],
+            "verdict (calibrated-ebt-speed)": ["reproduced", "partly"],
+            "why (where known)": [
+                "uncalibrated: swims backward",
+                "uncalibrated: swims backward; calibrated-ebt-speed: fast",
+            ],
+        }
+    )
+    html_text = report._families_html(t, "calibrated-ebt-speed", t)
+    assert ">fast<" in html_text and "swims backward" not in html_text
+
+
+def test_summary_counts_the_best_models_own_held_out_split():
+    t = report_fixture.replication_table()
+    best = report.best_model(t)
+    own = t["set"].copy()
+    own[own.eq("validation").idxmax()] = "fitted"  # its fit used up one validation claim
+    t[f"set ({best})"] = own
+    html_text = report._summary_html(t)
+    n_val, n_test = int(own.eq("validation").sum()), int(own.eq("test").sum())
+    assert (
+        f"Of the paper's <b>{n_val + n_test}</b> held-out quantitative claims ({n_val} validation, {n_test} test)"
+        in (html_text)
+    )

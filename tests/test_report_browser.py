@@ -69,7 +69,8 @@ def test_report_of_make_figures_fits_1280_px(tmp_path):
         pytest.skip("no chromium on this machine (make test installs Debian's when apt-get can run as root)")
     if not (paths.FIGURES / "table_replication.csv").exists():
         pytest.skip("figures/ holds no replication table: `make figures` has not run in this clone")
-    index = report.build(out_dir=tmp_path / "report", figures_dir=paths.FIGURES, build_dir=tmp_path)
+    # the real build's provenance (build/durations.json, verify.json); the pages go to tmp_path
+    index = report.build(out_dir=tmp_path / "report", figures_dir=paths.FIGURES, build_dir=paths.BUILD)
     r = browser_check.check(index, screenshot=paths.BUILD / "report" / "screenshot_1280.png")
     assert r["scrollWidth"] <= r["innerWidth"] == 1280 and r["n_overflowing"] == 0, r["overflowing"]
     assert r["inner_scroll"] == [], r["inner_scroll"]
