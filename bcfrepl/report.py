@@ -455,6 +455,21 @@ def _families_html(held, model: str, table) -> str:
     )
 
 
+def _section_causes_html(rows, ms: list[str], why_col: str) -> str:
+    """The causes of a section's claims: per quantity, per model, every distinct phrase of the
+    why column over the quantity's rows (gaits)."""
+    causes: dict[str, dict[str, list[str]]] = {}
+    for q, why in zip(rows["quantity"], rows[why_col].fillna("").astype(str)):
+        for m, t in why_by_model(why, ms).items():
+            if t and t not in causes.setdefault(q, {}).setdefault(m, []):
+                causes[q][m].append(t)
+    items = []
+    for q, per in causes.items():
+        sub = "".join(f"<li>{_e(m + ': ' if m else '')}{_e('; '.join(ts))}</li>" for m, ts in per.items())
+        items.append(f"<li>{_e(q)}<ul>{sub}</ul></li>")
+    return "<ul class='why'>" + "".join(items) + "</ul>" if items else ""
+
+
 def _claims_table(rows, ms: list[str], full: bool = False) -> str:
     head = ["quantity", "gait", "paper"] + [_e(m) for m in ms]
     has_set = "set" in rows.columns
@@ -635,17 +650,7 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
         if d["claims"] is not None:
             parts.append(_claims_table(d["claims"], ms))
             if why_col in table.columns:
-                w = {}
-                for q, why in zip(d["claims"]["quantity"], d["claims"][why_col].fillna("").astype(str)):
-                    if why:
-                        w.setdefault(q, why)
-                if w:
-                    items = []
-                    for q, y in w.items():
-                        per = why_by_model(y, ms)
-                        sub = "".join(f"<li>{_e(m + ': ' if m else '')}{_e(t)}</li>" for m, t in per.items() if t)
-                        items.append(f"<li>{_e(q)}<ul>{sub}</ul></li>")
-                    parts.append("<ul class='why'>" + "".join(items) + "</ul>")
+                parts.append(_section_causes_html(d["claims"], ms, why_col))
         if d["figs"]:
             parts.append("<div class='figs'>" + "".join(_figure_html(f) for f in d["figs"]) + "</div>")
         for f in d["tables"]:

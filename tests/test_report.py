@@ -230,3 +230,14 @@ def test_summary_counts_the_best_models_own_held_out_split():
         f"Of the paper's <b>{n_val + n_test}</b> held-out quantitative claims ({n_val} validation, {n_test} test)"
         in (html_text)
     )
+
+
+def test_section_causes_gather_every_gait_row_per_model():
+    t = pd.DataFrame(
+        {
+            "quantity": ["shared lag (rad)"] * 2,
+            "why (where known)": ["a: lags 0.7 / 0.2", "a: lags 0.7 / 0.2; b: lags 0.9 / 0.6"],
+        }
+    )
+    html_text = report._section_causes_html(t, ["a", "b"], "why (where known)")
+    assert html_text.count("lags 0.7 / 0.2") == 1 and "<li>b: lags 0.9 / 0.6</li>" in html_text
