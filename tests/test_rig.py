@@ -180,6 +180,9 @@ def test_ctrl_c_stops_cleanly(tmp_path):
         env=env,
         stderr=subprocess.PIPE,
         text=True,
+        # a shell's background job (CI runners, nohup) starts with SIGINT ignored, and a Python
+        # started that way never raises KeyboardInterrupt: give the child the default, as a terminal would
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 60
     while time.time() < deadline and (not out.exists() or out.stat().st_size < 20000):
