@@ -565,7 +565,7 @@ def timing_tables_html(figures: Path) -> str:
     import pandas as pd
 
     out = []
-    for f in sorted((figures / "timings").glob("*.csv")):
+    for f in sorted((figures / paths.TIMINGS.name).glob("*.csv")):
         df = pd.read_csv(f)
         rows = [[_e(sig(v) if isinstance(v, float) else v) for v in r] for r in df.itertuples(index=False)]
         out.append(f"<h4>{_e(f.name)}</h4>" + _table([_e(c) for c in df.columns], rows, cls="timings"))

@@ -122,7 +122,33 @@ class _Servo:
         self.table[ADDR["Present_Temperature"][0]] = 31
 
 
-class DynamixelBusEmulator:
+class _PtyDevice:
+    """A device behind a pseudo-terminal, served by a daemon thread (``_run``): the driver opens
+    ``port`` as it would the real serial device."""
+
+    def _open_pty(self, blocking: bool = True) -> None:
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        if not blocking:
+            os.set_blocking(self.master, False)
+        self.port = os.ttyname(self.slave)
+
+    def _start(self, name: str) -> None:
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True, name=name)
+        self._thread.start()
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(timeout=1)
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+class DynamixelBusEmulator(_PtyDevice):
     """Dynamixel X-series servos on a pty (see module doc). ``port`` is the device to open."""
 
     def __init__(
@@ -135,17 +161,13 @@ class DynamixelBusEmulator:
     ):
         self.servos = {i: _Servo(i, voltage_V=voltage_V) for i in ids}
         self.tau_s, self.max_speed_rad_s = float(tau_s), float(max_speed_rad_s)
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        self.port = os.ttyname(self.slave)
+        self._open_pty()
         self.lock = threading.Lock()
         self.packets = {"ok": 0, "crc_error": 0}
         self.record = record
         self.history: list = []  # (t, positions rad (servo frame) by id order, goals rad)
         self._t = time.monotonic()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True, name="dxl-emulator")
-        self._thread.start()
+        self._start("dxl-emulator")
 
     # --- the servo model -----------------------------------------------------------
     def _advance(self, now: float) -> None:
@@ -264,15 +286,6 @@ class DynamixelBusEmulator:
             s.table[ADDR["Hardware_Error_Status"][0]] = 0
             return self._status(s)
         return make_packet(s.id, 0x55, b"", 0x02)  # instruction error
-
-    def close(self):
-        self._stop.set()
-        self._thread.join(timeout=1)
-        for fd in (self.master, self.slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
 
 
 # ---------------------------------------------------------------- the toy world
@@ -404,22 +417,17 @@ class NatNetServerEmulator:
 
 
 # ---------------------------------------------------------------- serial logger
-class SerialLoggerEmulator:
+class SerialLoggerEmulator(_PtyDevice):
     """A load-cell recorder on a pty: ``t_ms,raw_x,raw_y`` lines at ``rate_hz`` (raw = zero + F / slope)."""
 
     def __init__(self, world: ToyWorld, rate_hz: float = 500.0, n_per_unit=(1e-4, 1e-4), zero_raw=(8000, -5000)):
         self.world, self.rate_hz = world, float(rate_hz)
         self.n_per_unit, self.zero_raw = np.array(n_per_unit), np.array(zero_raw, float)
         self.extra_N = np.zeros(2)  #: a known load hung on the cell (calibration tests)
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        os.set_blocking(self.master, False)
-        self.port = os.ttyname(self.slave)
+        self._open_pty(blocking=False)
         self.lines = 0
         self._t0 = time.monotonic()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True, name="serial-logger-emulator")
-        self._thread.start()
+        self._start("serial-logger-emulator")
 
     def _run(self):
         k = 0  # the recorder's sample clock: sample k is taken at k / rate_hz
@@ -438,15 +446,6 @@ class SerialLoggerEmulator:
                 self.lines += len(out)
             except (BlockingIOError, OSError):
                 pass  # nobody reading: the recorder's buffer overflows, samples are lost
-
-    def close(self):
-        self._stop.set()
-        self._thread.join(timeout=1)
-        for fd in (self.master, self.slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
 
 
 # ---------------------------------------------------------------- I2C and GPIO fakes

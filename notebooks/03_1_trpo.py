@@ -76,7 +76,7 @@ fig.tight_layout()
 fig.savefig(paths.FIGURES / "sec5_1_trpo_convergence.png", dpi=120)
 
 # %%
-rows, timing_rows = [], []
+rows = []
 for t, r in results.items():
     e, s = r["eval"], r["summary"]
     rows.append(
@@ -91,21 +91,16 @@ for t, r in results.items():
             "body wavelength ours (cm)": e["body_wavelength_cm"],
             "speed ours (cm/s)": e["speed_cm_s"],
             "iterations": s["iterations"],
-        }
-    )
-    timing_rows.append(
-        {
-            "F_d (N)": t,
-            "iterations": s["iterations"],
             "train wall (s)": s["wall_s"],
             "5 % reached at (s)": (s["reached_5pct"] or {}).get("wall_s"),
         }
     )
 table = pd.DataFrame(rows)
-table.to_csv(paths.FIGURES / "sec5_1_trpo_gaits.csv", index=False)
-# wall-clock timings differ run to run: kept apart from the results (figures/timings/)
-(paths.FIGURES / "timings").mkdir(parents=True, exist_ok=True)
-pd.DataFrame(timing_rows).to_csv(paths.FIGURES / "timings" / "sec5_1_trpo_training.csv", index=False)
+# the results, and apart from them the wall-clock timings (they differ from run to run)
+timing_cols = ["train wall (s)", "5 % reached at (s)"]
+table.drop(columns=timing_cols).to_csv(paths.FIGURES / "sec5_1_trpo_gaits.csv", index=False)
+paths.ensure(paths.TIMINGS)
+table[["F_d (N)", "iterations", *timing_cols]].to_csv(paths.TIMINGS / "sec5_1_trpo_training.csv", index=False)
 table
 
 # %% [markdown]
@@ -123,28 +118,21 @@ cmp = cached(
     {"seeds": seeds, "budget": budget},
     lambda: compare(tasks=("Pendulum-v1",), seeds=seeds, budget_steps=budget, progress=False),
 )
-sb3_table = pd.DataFrame(
+sb3 = pd.DataFrame(
     [
         {
             "task": s["task"],
             "env steps": s["ours"]["env_steps"],
             "return ours": s["ours"]["median_return"],
             "return sb3-contrib": s["sb3-contrib"]["median_return"],
-        }
-        for s in cmp["summary"]
-    ]
-)
-(paths.FIGURES / "table_trpo_vs_sb3.md").write_text(sb3_table.round(3).to_markdown(index=False))
-sb3_timings = pd.DataFrame(
-    [
-        {
-            "task": s["task"],
-            "env steps": s["ours"]["env_steps"],
             "wall ours (s)": s["ours"]["median_wall_s"],
             "wall sb3-contrib (s)": s["sb3-contrib"]["median_wall_s"],
         }
         for s in cmp["summary"]
     ]
 )
-sb3_timings.to_csv(paths.FIGURES / "timings" / "trpo_vs_sb3.csv", index=False)
-sb3_table.merge(sb3_timings)
+# the returns are results; the wall-clock times go to figures/timings/
+results_cols = ["task", "env steps", "return ours", "return sb3-contrib"]
+(paths.FIGURES / "table_trpo_vs_sb3.md").write_text(sb3[results_cols].round(3).to_markdown(index=False))
+sb3.drop(columns=results_cols[2:]).to_csv(paths.TIMINGS / "trpo_vs_sb3.csv", index=False)
+sb3

@@ -111,9 +111,8 @@ for r in base["per_target"]:
 baseline_table = pd.DataFrame(brows)
 baseline_table.to_csv(paths.FIGURES / "sec1_3_drl_only_baseline.csv", index=False)
 # wall-clock timings differ run to run: kept apart from the results (figures/timings/)
-(paths.FIGURES / "timings").mkdir(parents=True, exist_ok=True)
-baseline_timings = pd.DataFrame(
-    [{"F_d (N)": r["target_N"], "train wall (s)": r["train_wall_s"]} for r in base["per_target"]]
+paths.ensure(paths.TIMINGS)
+pd.DataFrame([{"F_d (N)": r["target_N"], "train wall (s)": r["train_wall_s"]} for r in base["per_target"]]).to_csv(
+    paths.TIMINGS / "sec1_3_drl_only_baseline_training.csv", index=False
 )
-baseline_timings.to_csv(paths.FIGURES / "timings" / "sec1_3_drl_only_baseline_training.csv", index=False)
 baseline_table

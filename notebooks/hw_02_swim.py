@@ -43,11 +43,7 @@ from bcfrepl.rig import experiments as ex
 
 paths.ensure(paths.FIGURES)
 seconds = ex.PROFILE_SECONDS[profile]
-print(
-    f"backend {backend!r}" + (f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""),
-    f"profile {profile}, {seconds} s per trial",
-    "| recorded logs from " + logs_dir if logs_dir else "",
-)
+print(ex.setup_line(backend, hardware_config, profile, logs_dir))
 
 # %%
 freqs = ex.FREQS_HZ if profile != "smoke" else (0.7, 1.6)

@@ -25,9 +25,6 @@ sys.path.insert(0, str(ROOT))
 
 from bcfrepl.report import sig, summary_markdown, verify_sentence  # noqa: E402
 
-#: columns with wall-clock timings: kept out of the docs' result tables (they change on every
-#: run; the benchmarks carry them)
-TIMING = re.compile(r"wall|reached at \(s\)|elapsed|seconds", re.I)
 OTHER_FREQS = r"at (?:0\.7|1\.3|1\.6) Hz"
 
 
@@ -100,7 +97,6 @@ def _csv_block(name: str, by: str) -> str | None:
     if not f.exists():
         return None
     df = pd.read_csv(f)
-    df = df[[c for c in df.columns if not TIMING.search(c)]]
     return _source(f, by) + "\n\n" + _fmt(df).to_markdown(index=False)
 
 
@@ -118,9 +114,7 @@ def trpo_vs_sb3() -> str | None:
         return None
     lines = [ln for ln in f.read_text().strip().splitlines() if ln.startswith("|")]
     rows = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in lines]
-    head, body = rows[0], rows[2:]
-    keep = [i for i, h in enumerate(head) if not TIMING.search(h)]
-    t = pd.DataFrame([[r[i] for i in keep] for r in body], columns=[head[i] for i in keep])
+    t = pd.DataFrame(rows[2:], columns=rows[0])
     return (
         _source(f, "notebook 03_1") + "\n\n" + t.map(lambda v: sig(v) if _is_float(v) else v).to_markdown(index=False)
     )

@@ -37,8 +37,12 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bcfrepl import paths  # noqa: E402
+
 #: the folder of figures/ that holds wall-clock timings (they differ between two runs by nature)
-TIMINGS = "timings"
+TIMINGS = paths.TIMINGS.name
 OUT = ROOT / "build" / "verify"
 
 

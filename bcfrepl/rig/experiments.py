@@ -39,6 +39,13 @@ PAPER = {
 PROFILE_SECONDS = {"smoke": 4.0, "quick": 8.0, "full": 15.0}
 
 
+def setup_line(backend: str, hardware_config: str, profile: str, logs_dir: str = "") -> str:
+    """What a hardware notebook runs on, in one line (backend and its config, trial length, logs)."""
+    cfg = f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""
+    logs = f" | recorded logs from {logs_dir}" if logs_dir else ""
+    return f"backend {backend!r}{cfg} profile {profile}, {PROFILE_SECONDS[profile]} s per trial{logs}"
+
+
 def run_trials(
     kind: str,
     gaits,
