@@ -189,7 +189,9 @@ def test_link_loss_watchdog_latency(tmp_path):
     trip_s = ev["silence_s"]
     reach_s = reach - ev["t_trip_s"]
     assert 0.2 < trip_s <= 0.2 + 0.03  # no valid command for 200 ms -> safe pose (noticed within ~1 tick)
-    assert ev["last_cmd_s"] <= t_kill and ev["t_trip_s"] - t_kill < 0.23
+    # last_cmd_s is the daemon's receive time: a command sent just before the kill may still be in
+    # the socket when t_kill is read, and is received within one servo-loop tick (1 / 100 Hz)
+    assert ev["last_cmd_s"] <= t_kill + 0.01 and ev["t_trip_s"] - t_kill < 0.23
     assert reach_s < 0.2  # the emulated servos are straight within 200 ms of the trip
     _record(
         "watchdog",
