@@ -27,7 +27,10 @@ help:
 
 # The lock is installed by uv (pinned in the lock itself, bootstrapped with pip; many times
 # faster than pip), pip if uv fails. uv reads no pip.conf: the machine's folder of wheels,
-# where the CPU torch of the lock lies, is passed to it when present.
+# where the CPU torch of the lock lies, is passed to it when present. Bytecode is compiled at
+# install (uv's --compile-bytecode, compileall for the project): where PYTHONDONTWRITEBYTECODE
+# is set, as on these machines, a process could not cache it, and every python started (each
+# test worker, CLI call and notebook kernel) would compile torch's sources again, 15-30 s each.
 UV_FIND_LINKS := $(if $(wildcard /opt/wheels),--find-links /opt/wheels)
 
 $(STAMP): environment.lock pyproject.toml
@@ -35,9 +38,10 @@ $(STAMP): environment.lock pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	grep -A1 '^uv==' environment.lock > $(VENV)/uv.lock.txt
 	$(PY) -m pip install --quiet --require-hashes -r $(VENV)/uv.lock.txt
-	$(VENV)/bin/uv pip install --quiet --python $(PY) --require-hashes $(UV_FIND_LINKS) -r environment.lock || \
+	$(VENV)/bin/uv pip install --quiet --compile-bytecode --python $(PY) --require-hashes $(UV_FIND_LINKS) -r environment.lock || \
 	  $(PY) -m pip install --quiet --require-hashes -r environment.lock
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(PY) -m compileall -q -j 0 bcfrepl hardware
 	$(PY) -c "import torch, sys; sys.exit('CUDA torch installed; the lock must pin the CPU build' if torch.version.cuda else 0)"
 	$(PY) -c "from bcfrepl import native; [native.build(k, force=True) for k in ('cpg', 'cycle')]"
 	$(PY) -c "from bcfrepl.fluid import plugin_library; plugin_library(force=True)"

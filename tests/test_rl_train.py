@@ -96,6 +96,13 @@ def test_plateau_rule_on_histories():
     # two targets: one stuck, one still improving -> not a plateau
     two = [{"eval_target_N": [1.8, 4.2], "eval_force_N": [1.8 - e, 3.95]} for e in (0.5, 0.4, 0.3, 0.2)]
     assert not plateau_reached(two, 2, 0.01)
+    # ... unless the improving one is already reached: within 5 % of 1.8 N on the last 2
+    near = [{"eval_target_N": [1.8, 4.2], "eval_force_N": [1.8 - e, 3.95]} for e in (0.5, 0.08, 0.05, 0.02)]
+    assert not plateau_reached(near, 2, 0.01)  # without the band: 1.8 N still improves
+    assert plateau_reached(near, 2, 0.01, stop_rel_error=0.05, stop_patience=2)
+    assert not plateau_reached(near, 2, 0.01, stop_rel_error=0.05, stop_patience=4)  # 0.5 N off 4 iterations ago
+    assert not plateau_reached(near, 2, 0.01, stop_rel_error=0.01, stop_patience=2)  # 1 % not reached
+    assert not plateau_reached(near, 2, 0.01, stop_rel_error=0.05, stop_patience=0)  # band off
 
 
 def test_plateau_rule_stops_a_run_on_a_target_out_of_reach(tmp_path, capsys):

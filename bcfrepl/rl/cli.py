@@ -154,7 +154,8 @@ def register(sub) -> None:
         "--plateau-patience",
         type=int,
         metavar="ITERS",
-        help="stop when no target's best |F_d - F_a| improved for ITERS iterations (default: the profile's; 0: off)",
+        help="stop when every target is reached or its best |F_d - F_a| stopped improving for ITERS iterations "
+        "(default: the profile's; 0: off)",
     )
     add_params_args(t)
     t.add_argument("--out", help="run directory (default runs/thrust__...)")

@@ -17,10 +17,12 @@ Stopping (``stop_reason`` in the summary), the first of:
 
 - ``"converged"``: the profile's ``stop_rel_error`` (quick 5 %, full 1 %) reached by every
   evaluation target on ``stop_patience`` consecutive iterations;
-- ``"plateau"``: no evaluation target's best force error min |F_d - F_a| so far has
-  improved by more than ``min_improvement_N`` over the last ``plateau_patience_iters``
-  iterations (:func:`plateau_reached`). A target the model cannot produce (F_d beyond the
-  largest F_a of any lag) ends here instead of spending the whole budget; the summary's
+- ``"plateau"``: every evaluation target has settled (:func:`plateau_reached`): its best
+  force error min |F_d - F_a| so far has improved by no more than ``min_improvement_N``
+  over the last ``plateau_patience_iters`` iterations, or it is already within
+  ``stop_rel_error`` on the last ``stop_patience`` iterations. A target the model cannot
+  produce (F_d beyond the largest F_a of any lag) ends here instead of spending the whole
+  budget, once the reachable targets beside it are reached; the summary's
   ``out_of_reach_N`` names the targets still outside ``stop_rel_error`` and
   ``best_force_N`` the closest F_a the run reached for each;
 - ``"max_iterations"``: the budget spent.
@@ -35,8 +37,9 @@ n_envs                 simulations per TorchRL step                            3
 episodes_per_iter      episodes per env per iteration (batch = n_envs x this)  1
 max_iterations         TRPO iterations at most                                 quick 300, full 600
 stop_rel_error         stop when every eval target is this close               quick 0.05, full 0.01
-plateau_patience_iters stop when no target's best |F_d - F_a| improved by      quick 30, full 60
-                       more than min_improvement_N in this many iterations
+plateau_patience_iters stop when every target is reached or its best          quick 30, full 60
+                       |F_d - F_a| improved by at most min_improvement_N in
+                       this many iterations
 min_improvement_N      the plateau rule's tolerance                            quick 0.01 N, full 0.002 N
 trpo.max_kl            delta, KL trust region (paper 0.001)                    0.001
 trpo.gamma             discount (paper 0.99)                                   0.99
@@ -79,8 +82,9 @@ class TrainConfig:
     max_iterations: int = 300  #: iteration budget
     stop_rel_error: float = 0.05  #: stop when every eval target has |F_a - F_d| <= this x |F_d| ...
     stop_patience: int = 3  #: ... on this many consecutive iterations (0: never stop early)
-    #: Plateau rule: stop when no evaluation target's best force error min |F_d - F_a| so far
-    #: has improved by more than ``min_improvement_N`` over the last ``plateau_patience_iters``
+    #: Plateau rule: stop when every evaluation target is reached (``stop_rel_error`` on the
+    #: last ``stop_patience`` iterations) or its best force error min |F_d - F_a| so far has
+    #: improved by no more than ``min_improvement_N`` over the last ``plateau_patience_iters``
     #: iterations (0 or None: off; see :func:`plateau_reached`). Chosen from the learning
     #: curves (notebook 03_1's convergence figure): a target out of reach (the paper's 4.2 N
     #: on the default set) puts the lag at its bound psi = 0, the most force, from the first
@@ -244,14 +248,32 @@ def best_errors_N(history: list[dict], n: int | None = None) -> np.ndarray:
     return force_errors_N(history if n is None else history[:n]).min(axis=0)
 
 
-def plateau_reached(history: list[dict], patience_iters: int | None, min_improvement_N: float) -> bool:
-    """True when no evaluation target's best |F_d - F_a| improved by more than
-    ``min_improvement_N`` over the last ``patience_iters`` iterations (False while fewer
-    than ``patience_iters + 1`` iterations ran, and always when the rule is off: 0 or None)."""
+def plateau_reached(
+    history: list[dict],
+    patience_iters: int | None,
+    min_improvement_N: float,
+    stop_rel_error: float | None = None,
+    stop_patience: int = 0,
+) -> bool:
+    """True when every evaluation target has settled: its best |F_d - F_a| improved by no
+    more than ``min_improvement_N`` over the last ``patience_iters`` iterations, or (with
+    ``stop_rel_error`` and ``stop_patience`` >= 1) it is already within ``stop_rel_error``
+    x |F_d| on each of the last ``stop_patience`` iterations. A target reached need not stop
+    improving for the run to end on a target out of reach. False while fewer than
+    ``patience_iters + 1`` iterations ran, and always when the rule is off (0 or None)."""
     if not patience_iters or len(history) <= patience_iters:
         return False
     gain_N = best_errors_N(history, len(history) - patience_iters) - best_errors_N(history)
-    return bool(gain_N.max() <= min_improvement_N)
+    settled = gain_N <= min_improvement_N
+    if stop_rel_error is not None and stop_patience >= 1:
+        recent = history[-stop_patience:]
+        band_N = stop_rel_error * np.abs(np.array([h["eval_target_N"] for h in recent], float))
+        settled |= (force_errors_N(recent) <= band_N).all(axis=0)
+    return bool(settled.all())
+
+
+def _plateau_args(config: TrainConfig) -> tuple:
+    return (config.plateau_patience_iters, config.min_improvement_N, config.stop_rel_error, config.stop_patience)
 
 
 def _save(path: Path, obj) -> None:
@@ -323,7 +345,7 @@ def train(
         if config.stop_patience and streak >= config.stop_patience:
             done_reason = "converged"
             break
-        if plateau_reached(history, config.plateau_patience_iters, config.min_improvement_N):
+        if plateau_reached(history, *_plateau_args(config)):
             done_reason = "plateau"
             break
         if stop_after is not None and n_this_call >= stop_after:
@@ -370,7 +392,7 @@ def train(
     else:
         if config.stop_patience and streak >= config.stop_patience:
             done_reason = "converged"
-        elif plateau_reached(history, config.plateau_patience_iters, config.min_improvement_N):
+        elif plateau_reached(history, *_plateau_args(config)):
             done_reason = "plateau"
     if bar is not None:
         bar.close()
@@ -407,9 +429,9 @@ def _log_plateau(config: TrainConfig, summary: dict) -> None:
         for t, f in zip(summary["eval_target_N"], summary["best_force_N"])
     )
     print(
-        f"TRPO: stop_reason plateau after {summary['iterations']} iterations (no target's best "
-        f"|F_d - F_a| improved by more than {config.min_improvement_N:g} N in "
-        f"{config.plateau_patience_iters} iterations); {best}",
+        f"TRPO: stop_reason plateau after {summary['iterations']} iterations (every target "
+        f"within {config.stop_rel_error:g} or its best |F_d - F_a| improved by at most "
+        f"{config.min_improvement_N:g} N in {config.plateau_patience_iters} iterations); {best}",
         file=sys.stderr,
         flush=True,
     )
