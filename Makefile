@@ -13,7 +13,7 @@ export PIP_DISABLE_PIP_VERSION_CHECK := 1
 .PHONY: help venv test test-all figures notebooks bench lock native readme report calibrate verify lint fmt chromium clean distclean
 
 help:
-	@echo "make figures [PROFILE=quick|full]  run every notebook with papermill, write figures/"
+	@echo "make figures [PROFILE=quick|full] [JOBS=1|2]  every notebook with papermill, write figures/"
 	@echo "make test                          install from environment.lock if needed, run the tests (both cores)"
 	@echo "make test-all                      the tests with the slow end-to-end checks"
 	@echo "make calibrate                     the model-selection study (bcfrepl.selection): data/params/selected/, model_selection.json"
@@ -22,7 +22,7 @@ help:
 	@echo "make native                        (re)build the C kernels in bcfrepl/native/"
 	@echo "make readme                        fill the generated blocks of README.md and docs/ from figures/ and build/"
 	@echo "make report                        (re)build build/report/index.html from figures/ and build/"
-	@echo "make verify                        run the quick profile twice from an empty cache, compare every table"
+	@echo "make verify [AGAINST=REV]          run the quick profile twice from an empty cache, compare every table"
 	@echo "make lint / make fmt               ruff check + format check / apply ruff's formatter"
 
 # The lock is installed by uv (pinned in the lock itself, bootstrapped with pip; many times
@@ -82,17 +82,25 @@ PYTEST_PHASES = rc=0; \
 	$(PY) -m pytest -q -m "$(1) and timing" --timeout=$(2) --durations=10 || rc=$$?; \
 	exit $$rc
 
-test: $(STAMP) chromium $(NODE_DEPS)
+# The three installs (the lock, chromium by apt, the Foxglove reader by npm) run side by side:
+# on a fresh machine chromium's download and unpacking take as long as the lock's.
+INSTALLS = $(MAKE) --no-print-directory -j3 $(STAMP) chromium $(NODE_DEPS)
+
+test:
+	@$(INSTALLS)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	@$(call PYTEST_PHASES,not slow,900)
 
 # everything, the slow end-to-end checks included
-test-all: $(STAMP) chromium $(NODE_DEPS)
+test-all:
+	@$(INSTALLS)
 	@$(call PYTEST_PHASES,(slow or not slow),3600)
 
+# JOBS=2: the TRPO notebooks as a lane beside the others (bcfrepl.notebooks.TRAINING_LANE)
+JOBS ?= 2
 figures: $(STAMP)
-	$(PY) -m bcfrepl.notebooks run --profile $(PROFILE)
+	$(PY) -m bcfrepl.notebooks run --profile $(PROFILE) --jobs $(JOBS)
 
 notebooks: $(STAMP)
 	$(PY) -m bcfrepl.notebooks sync
@@ -111,8 +119,13 @@ readme: $(STAMP)
 
 # Twice the quick profile's notebooks, each from an empty cache into its own directories
 # under build/verify/; every CSV under figures/ compared byte for byte -> build/verify.json.
+# `make verify AGAINST=REV`: this tree's tables against commit REV's instead -> build/verify_against.json.
 verify: $(STAMP)
+ifdef AGAINST
+	$(PY) scripts/verify.py --profile $(PROFILE) --against $(AGAINST)
+else
 	$(PY) scripts/verify.py --profile $(PROFILE); rc=$$?; $(PY) -m bcfrepl.report >/dev/null; exit $$rc
+endif
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -56,9 +56,64 @@ def sync(files: list[Path] | None = None) -> list[Path]:
     return out
 
 
-def run(profile: str = "quick", only: list[str] | None = None, seed: int = 0, extra: dict | None = None) -> int:
+#: Notebooks that train and evaluate TRPO policies (bcfrepl.rl) and read or write nothing of
+#: another notebook's (their cache entries are their own, no other notebook imports bcfrepl.rl;
+#: tests/test_notebooks.py checks both): with ``jobs`` >= 2 they run as a second lane beside the
+#: others, which keep their order. MuJoCo's batched rollouts give the same numbers at any
+#: thread count, so the results do not depend on the lanes (``make verify`` compares).
+TRAINING_LANE = ("03_1_trpo", "03_4_training")
+
+
+def lanes(files: list[Path], jobs: int) -> list[list[Path]]:
+    """The notebooks in the lanes they run in: one lane in order (``jobs`` 1), or the
+    training lane beside the rest."""
+    if jobs <= 1:
+        return [list(files)]
+    training = [f for f in files if f.stem in TRAINING_LANE]
+    rest = [f for f in files if f.stem not in TRAINING_LANE]
+    return [lane for lane in (training, rest) if lane]
+
+
+class _Failed(Exception):
+    pass
+
+
+def _execute(src: Path, nb: Path, profile: str, seed: int, extra: dict | None) -> float:
+    """One notebook with papermill into build/; its duration, or _Failed naming the cell."""
     import papermill as pm
     from papermill.exceptions import PapermillExecutionError
+
+    out = paths.BUILD / f"{src.stem}.ipynb"
+    t0 = time.time()
+    print(f"[{src.stem}] running (profile={profile}) ...", flush=True)
+    try:
+        pm.execute_notebook(
+            str(nb),
+            str(out),
+            parameters={"profile": profile, "seed": seed, **(extra or {})},
+            kernel_name="python3",
+            cwd=str(paths.NOTEBOOKS),
+            progress_bar=False,
+            log_output=False,
+        )
+    except PapermillExecutionError as e:
+        raise _Failed(
+            f"FAILED: notebook {src.relative_to(paths.ROOT)}, cell {e.exec_count} "
+            f"(index {e.cell_index}): {e.ename}: {e.evalue}\nexecuted copy with the traceback: {out}"
+        ) from None
+    dt = time.time() - t0
+    print(f"[{src.stem}] done in {dt:.1f} s", flush=True)
+    return dt
+
+
+def run(
+    profile: str = "quick", only: list[str] | None = None, seed: int = 0, extra: dict | None = None, jobs: int = 1
+) -> int:
+    """Every notebook (or those of ``only``) with papermill into build/; ``jobs`` >= 2 runs the
+    training lane beside the rest (:data:`TRAINING_LANE`). Stops at the first failure (a lane
+    running beside it ends its current notebook first); 0, or 1 on a failure."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
 
     if profile not in PROFILES:
         print(f"unknown profile {profile!r}; one of {PROFILES}", file=sys.stderr)
@@ -69,33 +124,31 @@ def run(profile: str = "quick", only: list[str] | None = None, seed: int = 0, ex
     if not files:
         print("no notebooks found", file=sys.stderr)
         return 2
-    nbs = sync(files)
+    nbs = dict(zip(files, sync(files)))
     t_start = time.time()
-    durations = {}
-    for src, nb in zip(files, nbs):
-        out = paths.BUILD / f"{src.stem}.ipynb"
-        t0 = time.time()
-        print(f"[{src.stem}] running (profile={profile}) ...", flush=True)
-        try:
-            pm.execute_notebook(
-                str(nb),
-                str(out),
-                parameters={"profile": profile, "seed": seed, **(extra or {})},
-                kernel_name="python3",
-                cwd=str(paths.NOTEBOOKS),
-                progress_bar=False,
-                log_output=False,
-            )
-        except PapermillExecutionError as e:
-            print(
-                f"FAILED: notebook {src.relative_to(paths.ROOT)}, cell {e.exec_count} "
-                f"(index {e.cell_index}): {e.ename}: {e.evalue}",
-                file=sys.stderr,
-            )
-            print(f"executed copy with the traceback: {out}", file=sys.stderr)
-            return 1
-        durations[src.stem] = time.time() - t0
-        print(f"[{src.stem}] done in {durations[src.stem]:.1f} s", flush=True)
+    durations: dict[str, float] = {}
+    failed = threading.Event()
+    errors: list[str] = []
+
+    def run_lane(lane: list[Path]) -> None:
+        for src in lane:
+            if failed.is_set():
+                return
+            try:
+                durations[src.stem] = _execute(src, nbs[src], profile, seed, extra)
+            except _Failed as e:
+                errors.append(str(e))
+                failed.set()
+                return
+
+    groups = lanes(files, jobs)
+    with ThreadPoolExecutor(max_workers=len(groups)) as pool:
+        for f in [pool.submit(run_lane, lane) for lane in groups]:
+            f.result()
+    if errors:
+        print("\n".join(errors), file=sys.stderr)
+        return 1
+    durations = {f.stem: durations[f.stem] for f in files}  # in the suite's order
     import json
 
     f = paths.BUILD / "durations.json"
@@ -110,6 +163,8 @@ def run(profile: str = "quick", only: list[str] | None = None, seed: int = 0, ex
                     "profile": profile,
                     "seed": seed,
                     "durations": runs,
+                    "jobs": len(groups),
+                    "wall_s": round(time.time() - t_start, 1),
                     "commit": git_state().label(),
                     "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
                 }
@@ -121,7 +176,7 @@ def run(profile: str = "quick", only: list[str] | None = None, seed: int = 0, ex
         print(f"report: {build()}")
     written = sorted(f for f in paths.FIGURES.glob("*") if f.is_file() and f.stat().st_mtime >= t_start - 1)
     print(
-        f"\n{len(files)} notebooks in {time.time() - t_start:.1f} s (profile {profile}); "
+        f"\n{len(files)} notebooks in {time.time() - t_start:.1f} s (profile {profile}, {len(groups)} lane(s)); "
         f"{len(written)} figures/tables written:"
     )
     for f in written:
@@ -136,11 +191,18 @@ def main(argv=None) -> int:
     r.add_argument("--profile", default="quick", choices=PROFILES)
     r.add_argument("--only", nargs="*", help="notebook name prefixes")
     r.add_argument("--seed", type=int, default=0)
+    r.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="2: the TRPO notebooks (03_1, 03_4) as a lane beside the others (default 1: one at a time)",
+    )
     sub.add_parser("sync")
     sub.add_parser("list")
     args = ap.parse_args(argv)
     if args.cmd == "run":
-        return run(args.profile, args.only, args.seed)
+        return run(args.profile, args.only, args.seed, jobs=args.jobs)
     if args.cmd == "sync":
         for p in sync():
             print(p)

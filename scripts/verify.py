@@ -47,7 +47,9 @@ TIMINGS = paths.TIMINGS.name
 OUT = ROOT / "build" / "verify"
 
 
-def run_once(name: str, profile: str, seed: int) -> tuple[Path, float]:
+def run_once(name: str, profile: str, seed: int, tree: Path = ROOT) -> tuple[Path, float]:
+    """The notebooks of the source tree ``tree`` (this one, or a worktree of another commit)
+    from an empty cache, into build/verify/NAME/."""
     base = OUT / name
     shutil.rmtree(base, ignore_errors=True)
     dirs = {k: base / k for k in ("cache", "figures", "build")}
@@ -61,11 +63,13 @@ def run_once(name: str, profile: str, seed: int) -> tuple[Path, float]:
         MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"),
     )
     env.pop("BCFREPL_NO_CACHE", None)
+    if tree != ROOT:  # the other commit's package and notebooks, run by this environment
+        env.update(BCFREPL_ROOT=str(tree), PYTHONPATH=os.pathsep.join(filter(None, [str(tree), env.get("PYTHONPATH")])))
     t0 = time.time()
     cmd = [sys.executable, "-m", "bcfrepl.notebooks", "run", "--profile", profile, "--seed", str(seed)]
-    print(f"[verify] run {name}: {' '.join(cmd)}", flush=True)
+    print(f"[verify] run {name}: {' '.join(cmd)}" + (f" in {tree}" if tree != ROOT else ""), flush=True)
     with open(base / "log.txt", "w") as log:
-        r = subprocess.run(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+        r = subprocess.run(cmd, cwd=tree, env=env, stdout=log, stderr=subprocess.STDOUT)
     if r.returncode != 0:
         raise SystemExit(f"[verify] run {name} failed (exit {r.returncode}); see {base / 'log.txt'}")
     dt = time.time() - t0
@@ -93,10 +97,10 @@ def describe_difference(a: Path, b: Path) -> str:
         da, db = read_table(a), read_table(b)
     except Exception as e:  # not a table pandas reads
         return f"bytes differ ({e.__class__.__name__} reading as a table)"
-    if list(da.columns) != list(db.columns) or da.shape != db.shape:
-        return f"shape or columns differ: {da.shape} {list(da.columns)[:8]} vs {db.shape} {list(db.columns)[:8]}"
-    parts = []
-    for c in da.columns:
+    if len(da) != len(db):
+        return f"shape differs: {da.shape} {list(da.columns)[:8]} vs {db.shape} {list(db.columns)[:8]}"
+    parts = [f"column {c!r} in one only" for c in list(da.columns) + list(db.columns) if (c in da) != (c in db)]
+    for c in [c for c in da.columns if c in db.columns]:
         x, y = da[c], db[c]
         if pd.api.types.is_numeric_dtype(x) and pd.api.types.is_numeric_dtype(y):
             xv, yv = x.to_numpy(float), y.to_numpy(float)
@@ -160,6 +164,27 @@ def compare(fa: Path, fb: Path) -> dict:
     return out
 
 
+def worktree(rev: str) -> tuple[Path, str]:
+    """A detached git worktree of ``rev`` under build/verify/ with its native kernels and
+    fluid plugin built (the .so files are not in git); (path, full commit hash)."""
+    sha = subprocess.run(
+        ["git", "rev-parse", "--verify", f"{rev}^{{commit}}"], cwd=ROOT, capture_output=True, text=True
+    )
+    if sha.returncode != 0:
+        raise SystemExit(f"[verify] --against {rev}: not a commit of this repository")
+    sha = sha.stdout.strip()
+    tree = OUT / f"tree-{sha[:10]}"
+    if not tree.exists():
+        subprocess.run(["git", "worktree", "add", "--detach", str(tree), sha], cwd=ROOT, check=True)
+    build = (
+        "from bcfrepl import native; [native.build(k, force=True) for k in ('cpg', 'cycle')]; "
+        "from bcfrepl.fluid import plugin_library; plugin_library(force=True)"
+    )
+    env = dict(os.environ, BCFREPL_ROOT=str(tree), PYTHONPATH=str(tree))
+    subprocess.run([sys.executable, "-c", build], cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL)
+    return tree, sha
+
+
 def _suite_seconds(log: Path) -> float | None:
     """The notebook runner's own total ("16 notebooks in 503.2 s") from a run's log."""
     m = re.findall(r"(\d+) notebooks in ([\d.]+) s", log.read_text()) if log.exists() else []
@@ -171,7 +196,15 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", default="quick")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--compare-only", action="store_true", help="compare the last two runs' figures again")
+    ap.add_argument(
+        "--against",
+        metavar="REV",
+        help="compare this tree with another commit instead (each from an empty cache; the other in a "
+        "git worktree, run by this environment): did a change of code change a result? -> build/verify_against.json",
+    )
     args = ap.parse_args(argv)
+    if args.against:
+        return against(args.against, args.profile, args.seed)
     if args.compare_only:
         fa, fb, ta, tb = OUT / "a" / "figures", OUT / "b" / "figures", None, None
     else:
@@ -207,6 +240,38 @@ def main(argv=None) -> int:
         for f in result["only_in_first"] + result["only_in_second"]:
             print(f"  {f}: written by one run only")
     print(f"[verify] wrote {ROOT / 'build' / 'verify.json'}")
+    return 0 if result["identical"] else 1
+
+
+def against(rev: str, profile: str, seed: int) -> int:
+    """This tree's tables against commit ``rev``'s (``--against``): run "a" is ``rev``, run
+    "b" this tree; written to build/verify_against.json, not to verify.json (the report's)."""
+    tree, sha = worktree(rev)
+    fa, ta = run_once("a", profile, seed, tree=tree)
+    fb, tb = run_once("b", profile, seed)
+    result = compare(fa, fb)
+    result.update(
+        {
+            "against": sha,
+            "profile": profile,
+            "seed": seed,
+            "date": time.strftime("%Y-%m-%d"),
+            "commit": git_state().label(files=True),
+            "run_seconds": [round(ta), round(tb)],
+        }
+    )
+    out = ROOT / "build" / "verify_against.json"
+    out.write_text(json.dumps(result, indent=1))
+    same = len(result["files"]) - len(result["differing"]) - len(result["only_in_first"] + result["only_in_second"])
+    print(f"[verify] {sha[:10]} -> {result['commit']}: {same} of {result['n_files']} result tables byte-identical")
+    for f, why in result["differing"].items():
+        print(f"  {f}: {why}")
+    for f in result["only_in_first"]:
+        print(f"  {f}: written by {sha[:10]} only")
+    for f in result["only_in_second"]:
+        print(f"  {f}: written by this tree only")
+    subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=False)
+    print(f"[verify] wrote {out}")
     return 0 if result["identical"] else 1
 
 

@@ -15,13 +15,13 @@ def test_all_five_hardware_notebooks_are_here():
     assert [s.stem[:5] for s in HW] == ["hw_01", "hw_02", "hw_03", "hw_04", "hw_05"]
 
 
-# hw_01 (thrust) runs here in make test; hw_02 - hw_04 drive the free trials that
-# tests/test_hardware_trials.py runs through the daemon (and tests/test_notebooks.py runs on the twin):
-# their notebook runs against the emulators are end-to-end checks for make test-all
+# hw_04 (backward: one trial, the shortest) runs here in make test; hw_01 - hw_03 drive the thrust
+# and free trials that tests/test_hardware_trials.py runs through the daemon (and tests/test_notebooks.py
+# runs on the twin): their notebook runs against the emulators are end-to-end checks for make test-all
 @pytest.mark.parametrize(
     "src",
     [
-        pytest.param(s, marks=pytest.mark.slow) if s.stem[:5] in ("hw_02", "hw_03", "hw_04") else s
+        pytest.param(s, marks=pytest.mark.slow) if s.stem[:5] in ("hw_01", "hw_02", "hw_03") else s
         for s in HW
         if not s.stem.startswith("hw_05")
     ],

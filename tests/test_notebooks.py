@@ -54,3 +54,21 @@ def test_notebook_runs_in_smoke_profile(src, tmp_path, monkeypatch):
         assert not [c for c in cols if timing.search(c)], f"{f.name} has timing columns {cols}"
     if src.stem == "03_1_trpo":
         assert (figs / "timings" / "sec5_1_trpo_training.csv").exists()
+
+
+def test_the_training_lane_shares_nothing_with_the_other_notebooks():
+    """``run --jobs 2`` runs notebooks.TRAINING_LANE beside the rest: sound only while no other
+    notebook imports bcfrepl.rl (whose cache entries the lane writes) and the lane reads no
+    file another notebook writes (figures/, build/)."""
+    lane = set(notebooks.TRAINING_LANE)
+    assert lane <= {s.stem for s in SOURCES}
+    for s in SOURCES:
+        text = s.read_text()
+        if s.stem in lane:
+            assert not re.search(r"read_csv|read_text|json\.load|read_log|glob\(", text), s.name
+        else:
+            assert not re.search(r"bcfrepl\.rl|rl_train|rl_goal|rl_baseline", text), s.name
+    files = SOURCES[:5]
+    one, two = notebooks.lanes(files, 1), notebooks.lanes(files, 2)
+    assert one == [files] and sorted(sum(two, [])) == sorted(files) and len(two) == 2
+    assert [f for f in two[1]] == [f for f in files if f.stem not in lane]  # the rest keep their order

@@ -5,6 +5,7 @@ only; and the sentence the report shows."""
 import importlib.util
 
 import pandas as pd
+import pytest
 
 from bcfrepl import paths, report
 
@@ -61,3 +62,18 @@ def test_timing_tables_are_described_but_not_results(tmp_path):
     assert r["timings"]["timings/one_run.csv"] == "written by one run only"
     sentence = report.verify_sentence({**r, "date": "d", "commit": "c", "profile": "quick"})
     assert "byte-identical" in sentence and "2 wall-clock timing tables" in sentence and "(2 of 2 did)" in sentence
+
+
+def test_a_column_added_is_named_and_the_common_columns_compared(tmp_path):
+    t = pd.DataFrame({"F_d (N)": [1.8, 4.2], "F_a (N)": [1.81, 3.95]})
+    _write(tmp_path / "a", "gaits.csv", t)
+    _write(tmp_path / "b", "gaits.csv", t.assign(**{"F_a (N)": [1.81, 3.9], "training": ["converged", "out of reach"]}))
+    why = verify.compare(tmp_path / "a", tmp_path / "b")["differing"]["gaits.csv"]
+    assert why.startswith("column 'training' in one only; F_a (N): 1 of 2 values")
+    _write(tmp_path / "c", "gaits.csv", t.iloc[:1])
+    assert verify.compare(tmp_path / "a", tmp_path / "c")["differing"]["gaits.csv"].startswith("shape differs")
+
+
+def test_against_a_name_that_is_no_commit_is_one_line():
+    with pytest.raises(SystemExit, match="not a commit of this repository"):
+        verify.worktree("no-such-revision-xyz")
