@@ -122,9 +122,9 @@ readme: $(STAMP)
 # `make verify AGAINST=REV`: this tree's tables against commit REV's instead -> build/verify_against.json.
 verify: $(STAMP)
 ifdef AGAINST
-	$(PY) scripts/verify.py --profile $(PROFILE) --against $(AGAINST)
+	$(PY) scripts/verify.py --profile $(PROFILE) --jobs $(JOBS) --against $(AGAINST)
 else
-	$(PY) scripts/verify.py --profile $(PROFILE); rc=$$?; $(PY) -m bcfrepl.report >/dev/null; exit $$rc
+	$(PY) scripts/verify.py --profile $(PROFILE) --jobs $(JOBS); rc=$$?; $(PY) -m bcfrepl.report >/dev/null; exit $$rc
 endif
 
 lint: $(STAMP)

@@ -125,6 +125,7 @@ def run(
         print("no notebooks found", file=sys.stderr)
         return 2
     nbs = dict(zip(files, sync(files)))
+    cache_entries = sum(1 for _ in paths.CACHE.iterdir()) if paths.CACHE.is_dir() else 0
     t_start = time.time()
     durations: dict[str, float] = {}
     failed = threading.Event()
@@ -163,8 +164,16 @@ def run(
                     "profile": profile,
                     "seed": seed,
                     "durations": runs,
-                    "jobs": len(groups),
-                    "wall_s": round(time.time() - t_start, 1),
+                    # the whole suite's wall clock, lanes and cache (a partial run knows only its own)
+                    **(
+                        {}
+                        if only
+                        else {
+                            "jobs": len(groups),
+                            "wall_s": round(time.time() - t_start, 1),
+                            "cache_entries_at_start": cache_entries,
+                        }
+                    ),
                     "commit": git_state().label(),
                     "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
                 }

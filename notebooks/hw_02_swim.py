@@ -24,7 +24,7 @@
 profile = "quick"
 seed = 0
 backend = "sim"  # "hardware": the physical rig described by hardware_config
-hardware_config = ""  # the rig TOML; "" = hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
+hardware_config = ""  # the rig TOML; empty: hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
 logs_dir = ""
 
 # %%

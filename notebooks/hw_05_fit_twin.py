@@ -31,7 +31,7 @@
 profile = "quick"
 seed = 0
 backend = "hardware"  # "hardware": the rig of hardware_config (the emulated one by default); "sim": the twin
-hardware_config = ""  # "" = hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
+hardware_config = ""  # empty: hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
 logs_dir = ""
 
 # %%

@@ -47,9 +47,10 @@ TIMINGS = paths.TIMINGS.name
 OUT = ROOT / "build" / "verify"
 
 
-def run_once(name: str, profile: str, seed: int, tree: Path = ROOT) -> tuple[Path, float]:
+def run_once(name: str, profile: str, seed: int, tree: Path = ROOT, jobs: int = 1) -> tuple[Path, float]:
     """The notebooks of the source tree ``tree`` (this one, or a worktree of another commit)
-    from an empty cache, into build/verify/NAME/."""
+    from an empty cache, into build/verify/NAME/ (``jobs``: this tree's lanes; another commit's
+    runner is called as it was written, without the option)."""
     base = OUT / name
     shutil.rmtree(base, ignore_errors=True)
     dirs = {k: base / k for k in ("cache", "figures", "build")}
@@ -67,6 +68,8 @@ def run_once(name: str, profile: str, seed: int, tree: Path = ROOT) -> tuple[Pat
         env.update(BCFREPL_ROOT=str(tree), PYTHONPATH=os.pathsep.join(filter(None, [str(tree), env.get("PYTHONPATH")])))
     t0 = time.time()
     cmd = [sys.executable, "-m", "bcfrepl.notebooks", "run", "--profile", profile, "--seed", str(seed)]
+    if tree == ROOT:
+        cmd += ["--jobs", str(jobs)]
     print(f"[verify] run {name}: {' '.join(cmd)}" + (f" in {tree}" if tree != ROOT else ""), flush=True)
     with open(base / "log.txt", "w") as log:
         r = subprocess.run(cmd, cwd=tree, env=env, stdout=log, stderr=subprocess.STDOUT)
@@ -202,14 +205,15 @@ def main(argv=None) -> int:
         help="compare this tree with another commit instead (each from an empty cache; the other in a "
         "git worktree, run by this environment): did a change of code change a result? -> build/verify_against.json",
     )
+    ap.add_argument("--jobs", type=int, default=1, help="this tree's notebook lanes (as make figures JOBS=)")
     args = ap.parse_args(argv)
     if args.against:
-        return against(args.against, args.profile, args.seed)
+        return against(args.against, args.profile, args.seed, args.jobs)
     if args.compare_only:
         fa, fb, ta, tb = OUT / "a" / "figures", OUT / "b" / "figures", None, None
     else:
-        fa, ta = run_once("a", args.profile, args.seed)
-        fb, tb = run_once("b", args.profile, args.seed)
+        fa, ta = run_once("a", args.profile, args.seed, jobs=args.jobs)
+        fb, tb = run_once("b", args.profile, args.seed, jobs=args.jobs)
     result = compare(fa, fb)
     result.update(
         {
@@ -219,6 +223,7 @@ def main(argv=None) -> int:
             "commit": git_state().label(files=True),
             "machine": platform.platform(),
             "cores": os.cpu_count(),
+            "jobs": args.jobs,
             "run_seconds": [round(t) for t in (ta, tb) if t is not None],
             "notebook_seconds": [_suite_seconds(OUT / r / "log.txt") for r in ("a", "b")],
         }
@@ -243,16 +248,17 @@ def main(argv=None) -> int:
     return 0 if result["identical"] else 1
 
 
-def against(rev: str, profile: str, seed: int) -> int:
+def against(rev: str, profile: str, seed: int, jobs: int = 1) -> int:
     """This tree's tables against commit ``rev``'s (``--against``): run "a" is ``rev``, run
     "b" this tree; written to build/verify_against.json, not to verify.json (the report's)."""
     tree, sha = worktree(rev)
     fa, ta = run_once("a", profile, seed, tree=tree)
-    fb, tb = run_once("b", profile, seed)
+    fb, tb = run_once("b", profile, seed, jobs=jobs)
     result = compare(fa, fb)
     result.update(
         {
             "against": sha,
+            "jobs": jobs,
             "profile": profile,
             "seed": seed,
             "date": time.strftime("%Y-%m-%d"),

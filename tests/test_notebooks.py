@@ -72,3 +72,18 @@ def test_the_training_lane_shares_nothing_with_the_other_notebooks():
     one, two = notebooks.lanes(files, 1), notebooks.lanes(files, 2)
     assert one == [files] and sorted(sum(two, [])) == sorted(files) and len(two) == 2
     assert [f for f in two[1]] == [f for f in files if f.stem not in lane]  # the rest keep their order
+
+
+@pytest.mark.parametrize("src", SOURCES, ids=lambda p: p.stem)
+def test_papermill_reads_every_parameter(src):
+    """papermill's own reader of the parameters cell (``papermill --help-notebook``) finds every
+    name the cell assigns (a line it cannot parse, e.g. quotes in a comment, it skips with a warning)."""
+    import ast
+
+    import jupytext
+    from papermill.translators import PythonTranslator
+
+    cell = next(c for c in jupytext.read(src).cells if "parameters" in c.metadata.get("tags", []))
+    assigned = [t.id for n in ast.parse(cell.source).body if isinstance(n, ast.Assign) for t in n.targets]
+    assert [p.name for p in PythonTranslator.inspect(cell)] == assigned
+    assert {"profile", "seed"} <= set(assigned)
