@@ -95,6 +95,9 @@ def _execute(src: Path, nb: Path, profile: str, seed: int, extra: dict | None) -
             cwd=str(paths.NOTEBOOKS),
             progress_bar=False,
             log_output=False,
+            # the kernel's start-up warning about its local TCP transport, once per notebook, says
+            # nothing about the notebook: the kernel logs errors only
+            extra_arguments=["--IPKernelApp.log_level=ERROR"],
         )
     except PapermillExecutionError as e:
         raise _Failed(
