@@ -127,3 +127,18 @@ def test_blocks_read_a_table_with_validation_and_test_sets():
     assert "by construction" in full
     body = update_readme.replication_summary(report_fixture.replication_table(with_set=False))
     assert "| model | held out: quantities (claims) | fitted: claims |" in body
+
+
+def test_timings_block_shows_the_wall_clock_lanes_and_cache(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setattr(update_readme, "BUILD", tmp_path)
+    rec = {"profile": "quick", "seed": 0, "durations": {"03_1_trpo": 245.6, "07_conclusions": 3.3}}
+    (tmp_path / "durations.json").write_text(json.dumps(rec))
+    old = update_readme.timings_block()
+    assert "whether results came from the cache is not recorded" in old and "wall clock" not in old
+    assert "| **all 2** | **249** |" in old
+    rec.update(jobs=2, wall_s=230.4, cache_entries_at_start=0)
+    (tmp_path / "durations.json").write_text(json.dumps(rec))
+    new = update_readme.timings_block()
+    assert "from an empty cache" in new and "| **wall clock, 2 lanes** | **230** |" in new
