@@ -30,7 +30,7 @@ help:
 # where the CPU torch of the lock lies, is passed to it when present. Bytecode is compiled at
 # install (uv's --compile-bytecode, compileall for the project): where PYTHONDONTWRITEBYTECODE
 # is set, as on these machines, a process could not cache it, and every python started (each
-# test worker, CLI call and notebook kernel) would compile torch's sources again, 15-30 s each.
+# test worker, CLI call and notebook kernel) would compile torch's sources again.
 UV_FIND_LINKS := $(if $(wildcard /opt/wheels),--find-links /opt/wheels)
 
 $(STAMP): environment.lock pyproject.toml
@@ -83,7 +83,7 @@ PYTEST_PHASES = rc=0; \
 	exit $$rc
 
 # The three installs (the lock, chromium by apt, the Foxglove reader by npm) run side by side:
-# on a fresh machine chromium's download and unpacking take as long as the lock's.
+# on a fresh machine chromium's download and unpacking is a long step of its own.
 INSTALLS = $(MAKE) --no-print-directory -j3 $(STAMP) chromium $(NODE_DEPS)
 
 test:

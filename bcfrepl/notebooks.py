@@ -115,7 +115,6 @@ def run(
     """Every notebook (or those of ``only``) with papermill into build/; ``jobs`` >= 2 runs the
     training lane beside the rest (:data:`TRAINING_LANE`). Stops at the first failure (a lane
     running beside it ends its current notebook first); 0, or 1 on a failure."""
-    import threading
     from concurrent.futures import ThreadPoolExecutor
 
     if profile not in PROFILES:
@@ -131,18 +130,16 @@ def run(
     cache_entries = sum(1 for _ in paths.CACHE.iterdir()) if paths.CACHE.is_dir() else 0
     t_start = time.time()
     durations: dict[str, float] = {}
-    failed = threading.Event()
-    errors: list[str] = []
+    errors: list[str] = []  # a lane's failure: the other lane ends after its current notebook
 
     def run_lane(lane: list[Path]) -> None:
         for src in lane:
-            if failed.is_set():
+            if errors:
                 return
             try:
                 durations[src.stem] = _execute(src, nbs[src], profile, seed, extra)
             except _Failed as e:
                 errors.append(str(e))
-                failed.set()
                 return
 
     groups = lanes(files, jobs)

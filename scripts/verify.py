@@ -188,6 +188,16 @@ def worktree(rev: str) -> tuple[Path, str]:
     return tree, sha
 
 
+def print_differences(result: dict, first: str, second: str) -> None:
+    """The differing tables of a comparison, and those written by one side only (named)."""
+    for f, why in result["differing"].items():
+        print(f"  {f}: {why}")
+    for f in result["only_in_first"]:
+        print(f"  {f}: written by {first} only")
+    for f in result["only_in_second"]:
+        print(f"  {f}: written by {second} only")
+
+
 def _suite_seconds(log: Path) -> float | None:
     """The notebook runner's own total ("16 notebooks in 503.2 s") from a run's log."""
     m = re.findall(r"(\d+) notebooks in ([\d.]+) s", log.read_text()) if log.exists() else []
@@ -240,10 +250,7 @@ def main(argv=None) -> int:
             print(f"  (timings, expected to differ) {f}: {why}")
     else:
         print(f"[verify] {len(result['differing'])} of {result['n_files']} tables differ:")
-        for f, why in result["differing"].items():
-            print(f"  {f}: {why}")
-        for f in result["only_in_first"] + result["only_in_second"]:
-            print(f"  {f}: written by one run only")
+        print_differences(result, "one run", "one run")
     print(f"[verify] wrote {ROOT / 'build' / 'verify.json'}")
     return 0 if result["identical"] else 1
 
@@ -270,12 +277,7 @@ def against(rev: str, profile: str, seed: int, jobs: int = 1) -> int:
     out.write_text(json.dumps(result, indent=1))
     same = len(result["files"]) - len(result["differing"]) - len(result["only_in_first"] + result["only_in_second"])
     print(f"[verify] {sha[:10]} -> {result['commit']}: {same} of {result['n_files']} result tables byte-identical")
-    for f, why in result["differing"].items():
-        print(f"  {f}: {why}")
-    for f in result["only_in_first"]:
-        print(f"  {f}: written by {sha[:10]} only")
-    for f in result["only_in_second"]:
-        print(f"  {f}: written by this tree only")
+    print_differences(result, sha[:10], "this tree")
     subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=False)
     print(f"[verify] wrote {out}")
     return 0 if result["identical"] else 1

@@ -87,3 +87,23 @@ def test_papermill_reads_every_parameter(src):
     assigned = [t.id for n in ast.parse(cell.source).body if isinstance(n, ast.Assign) for t in n.targets]
     assert [p.name for p in PythonTranslator.inspect(cell)] == assigned
     assert {"profile", "seed"} <= set(assigned)
+
+
+def test_a_failing_notebook_names_its_cell_and_stops_the_other_lane(tmp_path, monkeypatch, capsys):
+    """Two lanes: 02_bad fails in its second cell (cell 3 once papermill has injected the parameters);
+    the runner says which notebook and cell, returns 1, and the lane beside it starts no further notebook."""
+    nbdir = tmp_path / "notebooks"
+    nbdir.mkdir()
+    head = '# %% tags=["parameters"]\nprofile = "quick"\nseed = 0\n\n'
+    (nbdir / "01_slow.py").write_text(head + "# %%\nimport time\n\ntime.sleep(8)\n")
+    (nbdir / "02_bad.py").write_text(head + '# %%\nraise ValueError("planted")\n')
+    (nbdir / "03_next.py").write_text(head + "# %%\nx = 1\n")
+    for name, where in (("ROOT", tmp_path), ("NOTEBOOKS", nbdir), ("BUILD", tmp_path / "build")):
+        monkeypatch.setattr(paths, name, where)
+    monkeypatch.setattr(paths, "FIGURES", tmp_path / "figures")
+    monkeypatch.setattr(notebooks, "TRAINING_LANE", ("02_bad",))
+    assert notebooks.run("smoke", jobs=2) == 1
+    err = capsys.readouterr().err
+    assert "FAILED: notebook notebooks/02_bad.py, cell 3 (index 2)" in err and "ValueError: planted" in err
+    assert (tmp_path / "build" / "01_slow.ipynb").exists()  # the lane beside it ends its current notebook
+    assert not (tmp_path / "build" / "03_next.ipynb").exists()  # ... and starts no other
