@@ -78,12 +78,48 @@ class _Failed(Exception):
     pass
 
 
-def _execute(src: Path, nb: Path, profile: str, seed: int, extra: dict | None) -> float:
-    """One notebook with papermill into build/; its duration, or _Failed naming the cell."""
+def tree_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) a process tree has used: the process with its threads, the
+    children it has waited for, and its descendants still running."""
+    import psutil
+
+    root = psutil.Process(pid)
+    total = 0.0
+    for proc in (root, *root.children(recursive=True)):
+        try:
+            t = proc.cpu_times()
+        except psutil.NoSuchProcess:
+            continue
+        total += t.user + t.system + t.children_user + t.children_system
+    return total
+
+
+def _cpu_recording_kernel_manager(record: dict):
+    """A kernel manager class for nbclient that stores, just before it shuts its kernel down,
+    the CPU seconds of the kernel's process tree in ``record['cpu_s']`` (:func:`tree_cpu_s`):
+    the notebook's computing, whatever the lanes beside it did."""
+    import psutil
+    from jupyter_client import AsyncKernelManager
+
+    class CPURecordingKernelManager(AsyncKernelManager):
+        async def shutdown_kernel(self, now: bool = False, restart: bool = False) -> None:
+            try:
+                record["cpu_s"] = tree_cpu_s(self.provisioner.process.pid)
+            except (AttributeError, psutil.Error):  # no kernel process (left already): nothing to record
+                pass
+            await super().shutdown_kernel(now=now, restart=restart)
+
+    return CPURecordingKernelManager
+
+
+def _execute(src: Path, nb: Path, profile: str, seed: int, extra: dict | None) -> tuple[float, float | None]:
+    """One notebook with papermill into build/; its duration and its kernel's CPU seconds (None
+    when not measured), or _Failed naming the cell."""
     import papermill as pm
     from papermill.exceptions import PapermillExecutionError
 
     out = paths.BUILD / f"{src.stem}.ipynb"
+    record: dict = {}
     t0 = time.time()
     print(f"[{src.stem}] running (profile={profile}) ...", flush=True)
     try:
@@ -98,6 +134,7 @@ def _execute(src: Path, nb: Path, profile: str, seed: int, extra: dict | None) -
             # the kernel's start-up warning about its local TCP transport, once per notebook, says
             # nothing about the notebook: the kernel logs errors only
             extra_arguments=["--IPKernelApp.log_level=ERROR"],
+            kernel_manager_class=_cpu_recording_kernel_manager(record),
         )
     except PapermillExecutionError as e:
         raise _Failed(
@@ -105,8 +142,9 @@ def _execute(src: Path, nb: Path, profile: str, seed: int, extra: dict | None) -
             f"(index {e.cell_index}): {e.ename}: {e.evalue}\nexecuted copy with the traceback: {out}"
         ) from None
     dt = time.time() - t0
-    print(f"[{src.stem}] done in {dt:.1f} s", flush=True)
-    return dt
+    cpu = record.get("cpu_s")
+    print(f"[{src.stem}] done in {dt:.1f} s" + ("" if cpu is None else f" ({cpu:.0f} CPU s)"), flush=True)
+    return dt, cpu
 
 
 def run(
@@ -130,6 +168,7 @@ def run(
     cache_entries = sum(1 for _ in paths.CACHE.iterdir()) if paths.CACHE.is_dir() else 0
     t_start = time.time()
     durations: dict[str, float] = {}
+    cpu_s: dict[str, float] = {}
     errors: list[str] = []  # a lane's failure: the other lane ends after its current notebook
 
     def run_lane(lane: list[Path]) -> None:
@@ -137,10 +176,12 @@ def run(
             if errors:
                 return
             try:
-                durations[src.stem] = _execute(src, nbs[src], profile, seed, extra)
+                durations[src.stem], cpu = _execute(src, nbs[src], profile, seed, extra)
             except _Failed as e:
                 errors.append(str(e))
                 return
+            if cpu is not None:
+                cpu_s[src.stem] = cpu
 
     groups = lanes(files, jobs)
     with ThreadPoolExecutor(max_workers=len(groups)) as pool:
@@ -154,16 +195,21 @@ def run(
 
     f = paths.BUILD / "durations.json"
     runs = {k: round(v, 1) for k, v in durations.items()}
+    cpus = {k: round(cpu_s[k], 1) for k in durations if k in cpu_s}
     last = json.loads(f.read_text()) if only and f.exists() else None
     if last is None or (last.get("profile"), last.get("seed")) == (profile, seed):
         # a partial run updates the record of the same profile and seed, and leaves another's alone
         runs = {**(last or {}).get("durations", {}), **runs}
+        cpus = {**(last or {}).get("cpu_s", {}), **cpus}
         f.write_text(
             json.dumps(
                 {
                     "profile": profile,
                     "seed": seed,
                     "durations": runs,
+                    # each notebook's kernel process tree, CPU seconds (user + system; what the
+                    # machine's cores did for it, whatever ran beside it)
+                    "cpu_s": {k: cpus[k] for k in runs if k in cpus},
                     # the whole suite's wall clock, lanes and cache (a partial run knows only its own)
                     **(
                         {}

@@ -107,3 +107,27 @@ def test_a_failing_notebook_names_its_cell_and_stops_the_other_lane(tmp_path, mo
     assert "FAILED: notebook notebooks/02_bad.py, cell 3 (index 2)" in err and "ValueError: planted" in err
     assert (tmp_path / "build" / "01_slow.ipynb").exists()  # the lane beside it ends its current notebook
     assert not (tmp_path / "build" / "03_next.ipynb").exists()  # ... and starts no other
+
+
+def test_the_runner_records_each_notebooks_cpu_seconds(tmp_path, monkeypatch):
+    """durations.json holds each notebook's wall clock and the CPU seconds of its kernel's process
+    tree (its own computing and its child processes'): a notebook that computes for about a second
+    in the kernel and another second in a child process records about two, one that sleeps for two
+    records far less than its wall clock."""
+    import json
+
+    nbdir = tmp_path / "notebooks"
+    nbdir.mkdir()
+    head = '# %% tags=["parameters"]\nprofile = "quick"\nseed = 0\n\n'
+    spin = "import time\n\nt = time.process_time()\nwhile time.process_time() - t < 1.0:\n    pass\n"
+    child = 'import subprocess, sys\n\nsubprocess.run([sys.executable, "-c", ' + repr(spin.replace("\n\n", "\n")) + "])\n"
+    (nbdir / "01_busy.py").write_text(head + "# %%\n" + spin + "\n# %%\n" + child)
+    (nbdir / "02_idle.py").write_text(head + "# %%\nimport time\n\ntime.sleep(2.0)\n")
+    for name, where in (("ROOT", tmp_path), ("NOTEBOOKS", nbdir), ("BUILD", tmp_path / "build")):
+        monkeypatch.setattr(paths, name, where)
+    monkeypatch.setattr(paths, "FIGURES", tmp_path / "figures")
+    assert notebooks.run("smoke", only=["01_busy", "02_idle"]) == 0
+    rec = json.loads((tmp_path / "build" / "durations.json").read_text())
+    assert set(rec["cpu_s"]) == {"01_busy", "02_idle"}
+    assert 1.9 <= rec["cpu_s"]["01_busy"] <= rec["durations"]["01_busy"] + 2.0
+    assert rec["cpu_s"]["02_idle"] < rec["durations"]["02_idle"] - 1.0

@@ -142,3 +142,8 @@ def test_timings_block_shows_the_wall_clock_lanes_and_cache(tmp_path, monkeypatc
     (tmp_path / "durations.json").write_text(json.dumps(rec))
     new = update_readme.timings_block()
     assert "from an empty cache" in new and "| **wall clock, 2 lanes** | **230** |" in new
+    rec["cpu_s"] = {"03_1_trpo": 410.2, "07_conclusions": 2.1}
+    (tmp_path / "durations.json").write_text(json.dumps(rec))
+    cpu = update_readme.timings_block()
+    assert "| notebook | seconds | CPU seconds |" in cpu and "| `03_1_trpo` | 246 | 410 |" in cpu
+    assert "| **all 2** | **249** | **412** |" in cpu and "| **wall clock, 2 lanes** | **230** | |" in cpu
