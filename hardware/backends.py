@@ -598,7 +598,9 @@ def make_rig(mount: str, params: RobotParams, seed: int, config: str | os.PathLi
             for k in [k for k in _SITES if k != key]:  # one emulated site at a time (each steps a physics)
                 _SITES.pop(k)[0].stop()
             work = Path(tempfile.mkdtemp(prefix="bcfrepl-emulated-"))
-            site = EmulatedSite(work, mount=mount, seed=seed, loop_hz=key[2], in_process=False, world=world, head=head)
+            site = EmulatedSite(
+                work, mount=mount, seed=seed, loop_hz=key[2], in_process=False, world=world, head=head, remove_dir=True
+            )
             inner = site.start()
             atexit.register(site.stop)
             if emu.bool("reuse", True):  # the next trial of this process reuses the running emulators

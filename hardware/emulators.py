@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 import os
 import select
+import shutil
 import socket
 import struct
 import subprocess
@@ -659,7 +660,8 @@ class EmulatedSite:
     """Emulators + ``bcfrepl-robotd`` (subprocess) + the laptop's config, in ``workdir``.
 
     ``start()`` returns the path of the laptop configuration (``rig.toml``) a trial uses
-    (``bcfrepl rig run ... --backend hardware --config workdir/rig.toml``); ``stop()`` ends it all.
+    (``bcfrepl rig run ... --backend hardware --config workdir/rig.toml``); ``stop()`` ends it all,
+    and with ``remove_dir`` also deletes ``workdir`` (a temporary one: keys and configs only).
     """
 
     def __init__(
@@ -675,8 +677,10 @@ class EmulatedSite:
         gait_ramp_s: float = 0.5,
         world: str = "physics",
         head: str = "big",
+        remove_dir: bool = False,
     ):
         self.dir = Path(workdir)
+        self.remove_dir = remove_dir
         self.mount, self.loop_hz, self.load_cell, self.seed = mount, loop_hz, load_cell, seed
         self.watchdog_s = watchdog_s
         self.heartbeat_s, self.gait_ramp_s = heartbeat_s, gait_ramp_s
@@ -874,6 +878,8 @@ timeout_s = 1.0
             if d is not None:
                 d.close()
         self.natnet = self.logger = self.bus = None
+        if self.remove_dir:
+            shutil.rmtree(self.dir, ignore_errors=True)
 
     def __enter__(self):
         self.start()

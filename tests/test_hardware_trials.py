@@ -30,19 +30,21 @@ EMULATED = paths.ROOT / "hardware" / "EMULATED.toml"
 ENV = {**os.environ, "MUJOCO_GL": "egl"}
 
 
-def _run(args, timeout=120):
+def _run(args, timeout=120, env=None):
     return subprocess.run(
         [sys.executable, "-m", "bcfrepl.cli", *args],
         capture_output=True,
         text=True,
         timeout=timeout,
-        env=ENV,
+        env={**ENV, **(env or {})},
         cwd=paths.ROOT,
     )
 
 
 def test_thrust_trial_through_the_daemon(tmp_path):
     out = tmp_path / "thrust.mcap"
+    tmp = tmp_path / "tmp"  # the emulated site's temporary directory (keys, configs) is removed at the end
+    tmp.mkdir()
     r = _run(
         [
             "rig",
@@ -59,9 +61,11 @@ def test_thrust_trial_through_the_daemon(tmp_path):
             "--out",
             str(out),
             "--quiet",
-        ]
+        ],
+        env={"TMPDIR": str(tmp)},
     )
     assert r.returncode == 0, r.stderr
+    assert not list(tmp.glob("bcfrepl-emulated-*"))
     log = read_log(out)
     info = log.info()
     assert log.metadata["end"]["stop_reason"] == "completed" and log.metadata["trial"]["backend"] == "hardware"

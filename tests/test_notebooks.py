@@ -120,7 +120,8 @@ def test_the_runner_records_each_notebooks_cpu_seconds(tmp_path, monkeypatch):
     nbdir.mkdir()
     head = '# %% tags=["parameters"]\nprofile = "quick"\nseed = 0\n\n'
     spin = "import time\n\nt = time.process_time()\nwhile time.process_time() - t < 1.0:\n    pass\n"
-    child = 'import subprocess, sys\n\nsubprocess.run([sys.executable, "-c", ' + repr(spin.replace("\n\n", "\n")) + "])\n"
+    one_line = repr(spin.replace("\n\n", "\n"))
+    child = f'import subprocess, sys\n\nsubprocess.run([sys.executable, "-c", {one_line}])\n'
     (nbdir / "01_busy.py").write_text(head + "# %%\n" + spin + "\n# %%\n" + child)
     (nbdir / "02_idle.py").write_text(head + "# %%\nimport time\n\ntime.sleep(2.0)\n")
     for name, where in (("ROOT", tmp_path), ("NOTEBOOKS", nbdir), ("BUILD", tmp_path / "build")):

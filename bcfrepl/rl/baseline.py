@@ -24,20 +24,10 @@ What is measured (``run_baseline``), per target, on the deterministic policy:
   1/0.7 ... 1/1.6 (the frequencies of Sec. 6.1) and report the tail-beat frequency and
   F_a that result, beside the DRL + CPG policy where the frequency is one CPG parameter.
 
-Measured (quick profile: 60 iterations, 32 envs, delta 0.001, seed 0; ``bcfrepl baseline
---targets 1.8,3.0 --profile quick --json``, 41 s and 47 s of training under load): the
-rate-limited servos kept every run stable (no NaN, forces < 20 N), but no gait emerges.
-The *stochastic* policy (std 0.5 rad on the targets, every 50 ms) makes the largest force
-(mean F_a ~6 N by jitter, return -1253 for 1.8 N); its deterministic mean drifts from
-0.1 N to ~2.6 - 2.9 N during training and is 2.86 N for F_d = 1.8 N (59 % error) and
-3.14 N for 3.0 N (4.7 %, with its training-time evaluation at 2.31 N: not converged).
-Its motion is no travelling wave: joint amplitudes 0.13 - 0.26 rad, "lags" of the first
-harmonic (0.66, 0.46, -1.67) and (1.49, -2.36, 0.55) rad, tail-beat 1.9 Hz and 0.73 Hz from
-an irregular fin motion. Changing its clock after training (control step x 1/0.7 ...
-1/1.6) does not change a frequency: the tail beat jumps (6.9 / 1.9 / 0.50 / 0.59 Hz and
-0.51 / 0.73 / 3.4 / 2.8 Hz) and F_a with it (2.4 - 3.5 N, 2.6 - 5.3 N). With the CPG the
-frequency is one parameter and the learned lag is kept (``bcfrepl eval --freq``).
-The full profile (300 iterations) was not run here.
+The numbers are computed, never typed here: notebook 03_4 writes the per-target result and
+the frequency change (``figures/sec1_3_drl_only_baseline.csv``, training times under
+``figures/timings/``), and ``make readme`` puts the table into docs/training.md; ``bcfrepl
+baseline --targets 1.8,3.0 --json`` prints the same record for any profile.
 """
 
 from __future__ import annotations

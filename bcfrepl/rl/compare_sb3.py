@@ -42,33 +42,17 @@ Tasks:
 
 Not a hyperparameter of sb3-contrib: ours shrinks a line-search trial rejected for its KL
 to the fraction the quadratic model puts at 0.98 delta (``kl_rescale_margin``) instead of
-by 0.8; the second-order step overshoots the exact KL(old || new) by a few % whenever the
+by 0.8. The second-order step overshoots the exact KL(old || new) by a few % whenever the
 std shrinks, and sb3 (which measures KL(new || old), below the quadratic model there)
-rarely meets that case. Before this change ours backtracked on about every second thrust
-iteration and lagged sb3's trajectory; with it the two move the mean at the same pace.
+rarely meets that case; shrinking by 0.8 there costs a step of the mean, so the rescaled
+trial keeps the two implementations moving the mean at the same pace.
 
-Measured (2 cores, load average 1 - 2.5, seeds 0 - 4, medians; ``compare(seeds=range(5))``;
-returns are deterministic):
-
-================== ======= =============== ============ ========= ========
-task                steps   return ours     return sb3   wall ours  wall sb3
-================== ======= =============== ============ ========= ========
-Pendulum-v1 32x64   65536   -481            -531         4.4 s     5.3 s
-thrust 1.8 N        1920    -0.00034        -0.00044     28.7 s    29.0 s
-                            (1.0 %)         (1.2 %)
-================== ======= =============== ============ ========= ========
-
-Per seed: Pendulum -598/-205/-481/-594/-307 vs -639/-531/-516/-490/-548; thrust error
-ours 2.5/1.0/0.8/0.7/1.7 %, sb3 1.0/4.1/1.2/0.2/2.2 %. Ours matches the median return on
-both and is 1.21x faster on Pendulum; thrust is physics-bound (~90 % of the time in
-``mujoco.batch``, the same env on both sides) and ties, ours spending 1.8 s outside the
-physics against sb3's 2.3 s. The seed spread is as large as the gap: with PyTorch's
-default initialisation (``init="pytorch"``, a shifted random stream, otherwise the same
-code) thrust gave 2.3 % vs 1.2 % and Pendulum -202 vs -531; at 120 thrust iterations
-(loaded) 0.37 % vs 0.28 %. The 8 envs x 256 steps layout (``"Pendulum-v1/8envs"``,
-loaded run: -359 vs -520, 10.5 s vs 8.3 s) is slower on our side: TorchRL's Collector
-costs ~0.9 ms per step against sb3's DummyVecEnv loop, and the layout takes four times the
-steps per sample.
+The results are computed, never typed here: notebook 03_1 runs ``compare`` in its profile's
+budget and writes ``figures/table_trpo_vs_sb3.md`` (returns; ``make readme`` copies it into
+docs/training.md) and ``figures/timings/trpo_vs_sb3.csv`` (wall times); ``make bench`` and
+``compare(seeds=range(5))`` run the benchmark's tasks and seeds. On the thrust task both
+sides step the same env, so the comparison of wall times there measures the learning side's
+overhead only; the physics is the same.
 """
 
 from __future__ import annotations
