@@ -118,6 +118,28 @@ def bench_gait_map(n_gaits: int = 128, reps: int = 3) -> dict:
     }
 
 
+def physics_probe_us(nsteps: int = 2500, reps: int = 5) -> float:
+    """The machine's speed now: median microseconds per physics step of the default thrust model
+    driven by its CPG (one simulation, one thread, the EBT plugin in the step), over ``reps``
+    runs of ``nsteps`` steps after one untimed run. About a second in all; the notebook runner
+    records it before and after the suite, so that wall clocks of different runs or machines
+    can be read against what the machine could do at the time (a shared machine's speed drifts)."""
+    from .cpg import CPGConfig
+    from .params import load_params
+    from .sim import BatchSim
+
+    sim = BatchSim(load_params("default"), "thrust", nsim=1, nthread=1, cpg_config=CPGConfig())
+    sim.cpg.set(freq_hz=1.0, psi_rad=np.full((1, sim.n_joints - 1), 0.8), amp_rad=0.3, offset_rad=0.0)
+    sim.cpg.reset()
+    sim.run(nsteps)
+    per_step = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        sim.run(nsteps)
+        per_step.append((time.perf_counter() - t0) / nsteps * 1e6)
+    return _median(per_step)
+
+
 PLUGINS = ("bcfrepl.rl.bench", "bcfrepl.video.bench", "bcfrepl.logs.bench", "bcfrepl.fluid.bench")
 
 

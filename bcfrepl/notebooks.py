@@ -147,6 +147,17 @@ def _execute(src: Path, nb: Path, profile: str, seed: int, extra: dict | None) -
     return dt, cpu
 
 
+def _probe() -> float | None:
+    """µs per physics step now (:func:`bcfrepl.bench.physics_probe_us`), rounded; None if it fails."""
+    from .bench import physics_probe_us
+
+    try:
+        return round(physics_probe_us(), 2)
+    except Exception as e:  # a probe must not cost the suite's results
+        print(f"machine-speed probe failed: {type(e).__name__}: {e}", file=sys.stderr)
+        return None
+
+
 def run(
     profile: str = "quick", only: list[str] | None = None, seed: int = 0, extra: dict | None = None, jobs: int = 1
 ) -> int:
@@ -166,6 +177,7 @@ def run(
         return 2
     nbs = dict(zip(files, sync(files)))
     cache_entries = sum(1 for _ in paths.CACHE.iterdir()) if paths.CACHE.is_dir() else 0
+    probe = {"start": _probe()} if not only else {}
     t_start = time.time()
     durations: dict[str, float] = {}
     cpu_s: dict[str, float] = {}
@@ -191,6 +203,9 @@ def run(
         print("\n".join(errors), file=sys.stderr)
         return 1
     durations = {f.stem: durations[f.stem] for f in files}  # in the suite's order
+    wall_s = time.time() - t_start
+    if probe:
+        probe["end"] = _probe()
     import json
 
     f = paths.BUILD / "durations.json"
@@ -216,8 +231,10 @@ def run(
                         if only
                         else {
                             "jobs": len(groups),
-                            "wall_s": round(time.time() - t_start, 1),
+                            "wall_s": round(wall_s, 1),
                             "cache_entries_at_start": cache_entries,
+                            # the machine's speed before and after (bcfrepl.bench.physics_probe_us)
+                            "probe_us_per_step": probe,
                         }
                     ),
                     "commit": git_state().label(),

@@ -202,6 +202,13 @@ def timings_block() -> str | None:
         lanes = d.get("jobs", 1)
         row = f"| **wall clock, {lanes} lane{'s' if lanes > 1 else ''}** | **{float(d['wall_s']):.0f}** |"
         lines.append(row + (" |" if cpu else ""))
+    probe = d.get("probe_us_per_step") or {}
+    if probe.get("start") is not None and probe.get("end") is not None:
+        lines += [
+            "",
+            f"The machine's speed (`bcfrepl.bench.physics_probe_us`: one physics step of the thrust model, "
+            f"one thread) was {float(probe['start']):.1f} µs before the suite and {float(probe['end']):.1f} µs after.",
+        ]
     return "\n".join(lines)
 
 

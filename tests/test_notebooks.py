@@ -110,10 +110,10 @@ def test_a_failing_notebook_names_its_cell_and_stops_the_other_lane(tmp_path, mo
 
 
 def test_the_runner_records_each_notebooks_cpu_seconds(tmp_path, monkeypatch):
-    """durations.json holds each notebook's wall clock and the CPU seconds of its kernel's process
-    tree (its own computing and its child processes'): a notebook that computes for about a second
-    in the kernel and another second in a child process records about two, one that sleeps for two
-    records far less than its wall clock."""
+    """durations.json holds the machine-speed probe before and after the suite, each notebook's
+    wall clock and the CPU seconds of its kernel's process tree (its own computing and its child
+    processes'): a notebook that computes for about a second in the kernel and another second in a
+    child process records about two, one that sleeps for two records far less than its wall clock."""
     import json
 
     nbdir = tmp_path / "notebooks"
@@ -127,8 +127,13 @@ def test_the_runner_records_each_notebooks_cpu_seconds(tmp_path, monkeypatch):
     for name, where in (("ROOT", tmp_path), ("NOTEBOOKS", nbdir), ("BUILD", tmp_path / "build")):
         monkeypatch.setattr(paths, name, where)
     monkeypatch.setattr(paths, "FIGURES", tmp_path / "figures")
-    assert notebooks.run("smoke", only=["01_busy", "02_idle"]) == 0
+    import bcfrepl.report
+
+    monkeypatch.setattr(bcfrepl.report, "build", lambda: "(report not built in this test)")
+    assert notebooks.run("smoke") == 0  # the whole (two-notebook) suite: the machine-speed probe too
     rec = json.loads((tmp_path / "build" / "durations.json").read_text())
+    probe = rec["probe_us_per_step"]
+    assert set(probe) == {"start", "end"} and all(1.0 < v < 1000.0 for v in probe.values())
     assert set(rec["cpu_s"]) == {"01_busy", "02_idle"}
     assert 1.9 <= rec["cpu_s"]["01_busy"] <= rec["durations"]["01_busy"] + 2.0
     assert rec["cpu_s"]["02_idle"] < rec["durations"]["02_idle"] - 1.0

@@ -147,3 +147,7 @@ def test_timings_block_shows_the_wall_clock_lanes_and_cache(tmp_path, monkeypatc
     cpu = update_readme.timings_block()
     assert "| notebook | seconds | CPU seconds |" in cpu and "| `03_1_trpo` | 246 | 410 |" in cpu
     assert "| **all 2** | **249** | **412** |" in cpu and "| **wall clock, 2 lanes** | **230** | |" in cpu
+    assert "speed" not in cpu
+    rec["probe_us_per_step"] = {"start": 14.21, "end": 23.6}
+    (tmp_path / "durations.json").write_text(json.dumps(rec))
+    assert "was 14.2 µs before the suite and 23.6 µs after" in update_readme.timings_block()
