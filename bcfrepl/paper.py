@@ -62,6 +62,8 @@ HW_MEAN_THRUST_ANG_N = 0.4
 FREQS_HZ = (0.7, 1.0, 1.3, 1.6)  #: the four test frequencies (Sec. 6, Table 1, Fig. 8)
 #: straight-swimming speed, (min, max) over FREQS_HZ, cm/s (Sec. 6.1, Fig. 8 left)
 SPEED_RANGE_CM_S = {"anguilliform": (12.0, 17.0), "sub-carangiform": (22.5, 36.0), "carangiform": (30.0, 45.0)}
+#: the frequencies of the speed range's ends, Hz, where the paper gives them (Sec. 6.1: the sub-carangiform only)
+SPEED_RANGE_FREQS_HZ = {"sub-carangiform": (0.7, 1.6)}
 #: Table 1's CoT as printed, in its unit label "x10^2 J/m", at FREQS_HZ
 TABLE1_COT_PRINTED = {
     "anguilliform": (1.29, 1.16, 1.17, 1.23),
@@ -138,6 +140,9 @@ NUMBERS = (
         "cm/s",
         "hw",
         "speeds 12 - 17, 22.5 (0.7 Hz) - 36 (1.6 Hz), 30 - 45 cm/s",
+    ),
+    Reported(
+        "SPEED_RANGE_FREQS_HZ", "Sec. 6.1", "Hz", "hw", "the sub-carangiform's 22.5 cm/s at 0.7 Hz, 36 cm/s at 1.6 Hz"
     ),
     Reported("TABLE1_COT_PRINTED", "Table 1", "x10^2 J/m (as printed)", "hw", "cost of transport"),
     Reported("TABLE1_COTU_PRINTED", "Table 1", "x10^2 J/rad (as printed)", "hw", "cost of turning"),

@@ -25,11 +25,22 @@ import numpy as np
 import pandas as pd
 
 from . import paper
-from .claims import ABSORBED, FITTED_TARGETS, choose_default, claim_set_of, fit_set_of
+from .claims import (
+    CLAIMS,
+    FITTED_TARGETS,
+    RELATION_TOLERANCE,
+    RELATIONS,
+    choose_default,
+    claim_set,
+    fit_set_of,
+    model_set,
+    quantities,
+    quantity_verdict,  # noqa: F401  (one rule for a quantity's verdict)
+    relations_held,
+)
 from .gaits import EvalConfig, Gait, evaluate
 from .mapping import shared_lag_root
 from .params import RobotParams
-from .report import quantity_verdict  # noqa: F401  (one rule for a quantity's verdict)
 
 PAPER_TARGETS_N = paper.FORCE_TARGETS_N
 
@@ -51,6 +62,8 @@ PAPER = {
     "speed_range_cm_s": paper.SPEED_RANGE_CM_S,
     "cot_x100_J_per_m": paper.TABLE1_COT_PRINTED,
     "turn_max_deg_s": paper.TURN_MAX_DEG_S,
+    "turn_sub_peak_freq_hz": paper.TURN_SUB_PEAK_FREQ_HZ,
+    "turn_car_range_deg_s": paper.TURN_CAR_RANGE_DEG_S,
     "cotu_x100_J_per_rad": paper.TABLE1_COTU_PRINTED,
     "backward_speed_cm_s": paper.BACKWARD_SPEED_CM_S,
 }
@@ -100,321 +113,74 @@ def study(params: RobotParams, config: EvalConfig = EvalConfig(), progress: bool
     return out
 
 
-def _fmt_range(vals):
-    return f"{min(vals):.1f} - {max(vals):.1f}"
+#: the model-independent columns of a claim row beside its numbers (see :func:`rows_for`)
+CLAIM_COLUMNS = ("id", "section", "reads", "paper measured", "also compared with")
+#: the columns a row carries per model (its own set and quantity under its fit and relations)
+MODEL_COLUMNS = ("value", "note", "set", "quantity group")
 
 
-#: the columns every claim row carries beside its numbers (model-independent; see :func:`rows_for`)
-CLAIM_COLUMNS = ("measurement", "quantity group", "paper measured", "also compared with")
+def rows_for(s: dict, fit_set: str | None = None) -> list[dict]:
+    """Flat rows of one study, one per claim of the registry (:data:`bcfrepl.claims.CLAIMS`, in
+    its order): the claim's ``id``, its label (``quantity``), gait, the paper's value, ours, kind, a
+    computed note, and for the model whose study this is (its ``fit_set``, :func:`bcfrepl.claims.fit_set_of`;
+    the relations its study makes exact, :func:`bcfrepl.claims.relations_held`):
 
-
-def _claim(quantity, gait, paper_value, value, kind, note, measurement, group, measured, also=""):
-    return {
-        "quantity": quantity,
-        "gait": gait,
-        "paper": paper_value,
-        "value": value,
-        "kind": kind,
-        "note": note,
-        "measurement": measurement,
-        "quantity group": group,
-        "paper measured": measured,
-        "also compared with": also,
-    }
-
-
-def rows_for(s: dict) -> list[dict]:
-    """Flat rows of one study, one per claim: quantity, gait, the paper's value, ours, kind, a note,
-    and what the claim measures (:data:`CLAIM_COLUMNS`):
-
-    - ``measurement``: what our value is read from (every one is a simulation of ours, ``sim ...``);
-      two claims with the same measurement share it.
-    - ``quantity group``: the claims that share a measurement or a mechanism (the speeds of one
-      gait over the frequencies; every CoT cell, set by the one power model), counted as one
-      quantity in the scores.
-    - ``paper measured``: where the paper's number comes from (its simulation, Sec. 5.1, or its robot).
-    - ``also compared with``: a number the paper measured a second time (on the robot) for the same
-      thing we can only simulate: shown beside, never counted as a second claim.
-
-    The rows come in this order, one step each: :func:`_posture_rows` (fitted), :func:`_lag_rows`
-    (derived), :func:`_track_rows`, :func:`_ratio_rows`, :func:`_rig_force_rows`,
-    :func:`_speed_rows`, :func:`_cot_rows`, :func:`_turning_rows`, :func:`_cotu_rows`,
-    :func:`_backward_rows`.
+    - ``set``: the claim's declared set, or ``fitted`` where this model's fit used it up
+      (:func:`bcfrepl.claims.used_up`);
+    - ``quantity group``: the independent quantity of a held-out claim (:func:`bcfrepl.claims.quantities`);
+    - ``section``, ``reads`` (its observables), ``paper measured`` (the paper's simulation or its
+      robot) and ``also compared with`` (a number the paper measured a second time, shown beside).
     """
-    steps = (
-        _posture_rows,
-        _lag_rows,
-        _track_rows,
-        _ratio_rows,
-        _rig_force_rows,
-        _speed_rows,
-        _cot_rows,
-        _turning_rows,
-        _cotu_rows,
-        _backward_rows,
-    )
-    return [row for step in steps for row in step(s)]
-
-
-_F1 = f"{paper.TRAIN_FREQ_HZ:g} Hz"  #: the training frequency as the rows name it
-_FREQS = f"{min(FREQS_HZ):g} - {max(FREQS_HZ):g} Hz"  #: the frequency range as the rows name it
-
-
-def _posture_rows(s: dict) -> list[dict]:
-    """F_a at the paper's posture lags, one per gait (fitted)."""
-    rows = []
-    for g in GAITS:
-        psi_q, fa = s["posture"][g]
-        rows.append(
-            _claim(
-                f"F_a at the paper's posture lag (N), {_F1}",
-                g,
-                PAPER_TARGETS_N[g],
-                fa,
-                "fitted",
-                f"psi_q = {psi_q:.3f} rad (Sec. 5.1 wave fraction)",
-                f"sim mount: F_a of the {g} posture lag, {_F1}",
-                "F_a at the posture lags",
-                "sim (Sec. 5.1)",
-            )
-        )
-    return rows
-
-
-def _lag_rows(s: dict) -> list[dict]:
-    """The shared lag where F_a = F_d against the posture lag, one per gait (derived)."""
-    rows = []
-    for g in GAITS:
-        lag = s["lags"][g]
-        rows.append(
-            _claim(
-                "shared lag with F_a = F_d (rad)",
-                g,
-                s["posture"][g][0],
-                s["psi_rad"][g],
-                "derived",
-                "paper: the posture lag"
-                + ("" if lag["reached"] else f"; F_d unreachable, closest F_a {lag['closest_force_N']:.2f} N"),
-                f"sim mount: lag where F_a = F_d, {g}",
-                "trained lags",
-                "sim (Sec. 5.1)",
-            )
-        )
-    return rows
-
-
-def _track_rows(s: dict) -> list[dict]:
-    """The simulated fin-track wavelengths at 1 Hz, one per gait, the rig's beside them."""
-    rows = []
-    for g in GAITS:
-        rows.append(
-            _claim(
-                f"sim fin-track wavelength (cm), {_F1}",
-                g,
-                paper.SIM_TRACK_WAVELENGTH_CM[g],
-                s["one_hz"][g]["track_wavelength_cm"],
-                "held out",
-                f"body wavelength {s['one_hz'][g]['body_wavelength_cm']:.1f} cm",
-                f"sim swim: fin track of the trained {g}, {_F1}",
-                f"fin-track wavelength, {g}",
-                "sim (Sec. 5.1, Fig. 5b)",
-                f"rig (Sec. 5.2, Fig. 6b): {paper.HW_TRACK_WAVELENGTH_CM[g]:g} cm",
-            )
-        )
-    return rows
-
-
-def _ratio_rows(s: dict) -> list[dict]:
-    """The two fin-track wavelength ratios (ang/sub, sub/car), the rig's beside them."""
-    rows = []
-    tw = {g: s["one_hz"][g]["track_wavelength_cm"] for g in GAITS}
-    for label, (a, b), sim_v, hw_v in (
-        ("ang/sub", ("anguilliform", "sub-carangiform"), paper.SIM_RATIO_ANG_SUB, paper.HW_RATIO_ANG_SUB),
-        ("sub/car", ("sub-carangiform", "carangiform"), paper.SIM_RATIO_SUB_CAR, paper.HW_RATIO_SUB_CAR),
-    ):
-        rows.append(
-            _claim(
-                f"track wavelength ratio {label}",
-                "-",
-                sim_v,
-                tw[a] / tw[b],
-                "held out",
-                "",
-                f"sim swim: fin-track ratio {label}, {_F1}",
-                "fin-track wavelength ratios",
-                "sim (Sec. 5.1)",
-                f"rig (Sec. 5.2): {hw_v:g}",
-            )
-        )
-    return rows
-
-
-def _rig_force_rows(s: dict) -> list[dict]:
-    """The rig's combined force per gait and the mount's mean thrust of the anguilliform (Fig. 4)."""
-    rows = []
-    for g in GAITS:
-        rows.append(
-            _claim(
-                "combined force F_c on the rig (N)",
-                g,
-                paper.HW_MEAN_COMBINED_FORCE_N[g],
-                s["one_hz"][g]["mean_force_N"],
-                "held out",
-                "hardware; sim mount",
-                f"sim mount: F_a of the trained {g}, {_F1}",
-                "combined force on the rig",
-                "rig (Sec. 5.2, Fig. 6c)",
-            )
-        )
-    rows.append(
-        _claim(
-            "mean thrust Fx on the mount (N), Fig. 4",
-            "anguilliform",
-            paper.HW_MEAN_THRUST_ANG_N,
-            s["one_hz"]["anguilliform"]["mean_thrust_N"],
-            "held out",
-            "hardware",
-            f"sim mount: mean Fx of the trained anguilliform, {_F1}",
-            "mean thrust on the mount",
-            "rig (Fig. 4)",
-        )
-    )
-    return rows
-
-
-def _speed_rows(s: dict) -> list[dict]:
-    """The least and the largest speed over the frequencies, per gait."""
-    rows = []
-    for g in GAITS:
-        speeds = [r["speed_cm_s"] for r in s["by_gait"][g]["straight"]]
-        lo, hi = paper.SPEED_RANGE_CM_S[g]
-        for which, pv, v, note in (
-            ("min", lo, min(speeds), "speeds " + ", ".join(f"{v:.1f}" for v in speeds)),
-            ("max", hi, max(speeds), ""),
-        ):
-            rows.append(
-                _claim(
-                    f"speed over {_FREQS} (cm/s), {which}",
-                    g,
-                    pv,
-                    v,
-                    "held out",
-                    note,
-                    f"sim swim: speeds of the trained {g}, {_FREQS}",
-                    f"speed over {_FREQS}, {g}",
-                    "pool (Sec. 6.1, Fig. 8)",
-                )
-            )
-    return rows
-
-
-def _cot_rows(s: dict) -> list[dict]:
-    """Table 1's CoT, one per gait and frequency (x100 reading)."""
-    rows = []
-    for g in GAITS:
-        for f, r, pv in zip(FREQS_HZ, s["by_gait"][g]["straight"], paper.TABLE1_COT_PRINTED[g]):
-            rows.append(
-                _claim(
-                    f"CoT (J/m) at {f} Hz",
-                    g,
-                    round(pv * paper.TABLE1_SCALE, 9),
-                    r["cot_J_per_m"],
-                    "held out",
-                    f"text's x1 reading: {pv} J/m",
-                    f"sim swim: input power over speed of the trained {g}, {f} Hz",
-                    "CoT, all cells (one power model)",
-                    "pool (Table 1)",
-                )
-            )
-    return rows
-
-
-def _turning_rows(s: dict) -> list[dict]:
-    """The largest turning rate over the frequencies, per gait."""
-    rows = []
-    for g in GAITS:
-        rates = [abs(r["yaw_rate_deg_s"]) for r in s["by_gait"][g]["turning"]]
-        rows.append(
-            _claim(
-                "max turning rate (deg/s), D = [0,.3,.3,.3]",
-                g,
-                paper.TURN_MAX_DEG_S[g],
-                max(rates),
-                "held out",
-                "rates " + ", ".join(f"{v:.1f}" for v in rates),
-                f"sim swim: yaw rates of the turning {g}, {_FREQS}",
-                "max turning rate, all gaits",
-                "pool (Sec. 6.2, Fig. 8)",
-            )
-        )
-    return rows
-
-
-def _cotu_rows(s: dict) -> list[dict]:
-    """Table 1's CoTu, one per gait and frequency (x100 reading)."""
-    rows = []
-    for g in GAITS:
-        for f, r, pv in zip(FREQS_HZ, s["by_gait"][g]["turning"], paper.TABLE1_COTU_PRINTED[g]):
-            rows.append(
-                _claim(
-                    f"CoTu (J/rad) at {f} Hz",
-                    g,
-                    round(pv * paper.TABLE1_SCALE, 9),
-                    r["cotu_J_per_rad"],
-                    "held out",
-                    f"x1 reading: {pv} J/rad",
-                    f"sim swim: input power over yaw rate of the turning {g}, {f} Hz",
-                    "CoTu, all cells (one power model)",
-                    "pool (Table 1)",
-                )
-            )
-    return rows
-
-
-def _backward_rows(s: dict) -> list[dict]:
-    """The backward gait's speed (small head, Sec. 6.3)."""
+    held = relations_held(s)
+    q = quantities(fit_set, held)
     return [
-        _claim(
-            "backward speed (cm/s), small head",
-            "backward",
-            paper.BACKWARD_SPEED_CM_S,
-            -s["backward"]["speed_cm_s"],
-            "held out",
-            f"psi = {s['backward']['psi_rad'][0]:.3f} rad, F_d = {BACKWARD_TARGET_N} N",
-            f"sim swim: speed of the backward gait (small head), {_F1}",
-            "backward speed",
-            "pool (Sec. 6.3, Fig. 9)",
-        )
+        {
+            "id": c.id,
+            "quantity": c.label,
+            "gait": c.gait,
+            "paper": c.paper_value(),
+            "value": float(c.read(s)),
+            "kind": c.kind,
+            "note": c.note(s) if c.note else "",
+            "set": model_set(c.id, fit_set, held),
+            "quantity group": q.get(c.id, ""),
+            "section": c.section,
+            "reads": "; ".join(o.key() for o in c.reads),
+            "paper measured": c.paper_measured,
+            "also compared with": c.also,
+        }
+        for c in CLAIMS
     ]
 
 
 def held_out_table(studies: dict) -> pd.DataFrame:
-    """Side by side: quantity, gait, paper, one value column per study, residual of the last, kind."""
-    frames = []
+    """Side by side, one row per claim: id, label, gait, paper, one value column per study, the
+    residual of the last, kind, and per study its note, ``set (<name>)`` and ``quantity (<name>)``
+    (each study's own fit set from its name, :func:`bcfrepl.claims.fit_set_of`)."""
+    base = ["id", "quantity", "gait", "paper", "kind", *CLAIM_COLUMNS[1:]]
+    out = None
     for name, s in studies.items():
-        df = pd.DataFrame(rows_for(s))
-        frames.append(df.rename(columns={"value": name, "note": f"note ({name})"}))
-    out = frames[0]
-    for f in frames[1:]:
-        out = out.merge(f, on=["quantity", "gait", "paper", "kind", *CLAIM_COLUMNS], how="left", sort=False)
-    last = list(studies)[-1]
+        df = pd.DataFrame(rows_for(s, fit_set_of(name))).rename(
+            columns={
+                "value": name,
+                "note": f"note ({name})",
+                "set": f"set ({name})",
+                "quantity group": f"quantity ({name})",
+            }
+        )
+        out = df if out is None else out.merge(df, on=base, how="left", sort=False)
+    names = list(studies)
+    last = names[-1]
     out["rel_residual"] = (out[last] - out["paper"]) / out["paper"].abs()
     cols = (
         ["quantity", "gait", "paper"]
-        + list(studies)
+        + names
         + ["rel_residual", "kind", *CLAIM_COLUMNS]
-        + [c for c in out if c.startswith("note")]
+        + [f"set ({n})" for n in names]
+        + [f"quantity ({n})" for n in names]
+        + [f"note ({n})" for n in names]
     )
     return out[cols]
-
-
-def shared_measurements(t: pd.DataFrame) -> list[str]:
-    """For each row, the other claims (quantity, gait) read from the same measurement."""
-    label = [f"{q} ({g})" if g != "-" else q for q, g in zip(t["quantity"], t["gait"])]
-    by = {}
-    for lab, m in zip(label, t["measurement"]):
-        by.setdefault(m, []).append(lab)
-    return ["; ".join(x for x in by[m] if x != lab) for lab, m in zip(label, t["measurement"])]
 
 
 # --- the replication table (notebook 07) ------------------------------------------------
@@ -502,17 +268,27 @@ def _facts(s: dict, name: str = "") -> dict:
     power = [r["power_W"] for g in GAITS for r in s["by_gait"][g]["straight"]]
     rates = [max(abs(r["yaw_rate_deg_s"]) for r in s["by_gait"][g]["turning"]) for g in GAITS]
     swim = f"trained lags {_list(lags, '{:.2f}')} rad swim {_list(v1)} cm/s at 1 Hz"
-    ends = [
-        (s["by_gait"][g]["straight"][0]["speed_cm_s"], s["by_gait"][g]["straight"][-1]["speed_cm_s"]) for g in GAITS
-    ]
-    growth = [b / a if a > 0 else float("nan") for a, b in ends]
-    paper_growth = [paper.SPEED_RANGE_CM_S[g][1] / paper.SPEED_RANGE_CM_S[g][0] for g in GAITS]
-    f_ratio = max(FREQS_HZ) / min(FREQS_HZ)
+    held = relations_held(s)
+    prop = [g for g in GAITS if held[f"speed proportional to f, {g}"]]
+    growth = []
+    for g, (f_lo, f_hi) in paper.SPEED_RANGE_FREQS_HZ.items():  # only where the paper gives the frequencies
+        st = s["by_gait"][g]["straight"]
+        ours = st[FREQS_HZ.index(f_hi)]["speed_cm_s"] / st[FREQS_HZ.index(f_lo)]["speed_cm_s"]
+        lo, hi = paper.SPEED_RANGE_CM_S[g]
+        growth.append(
+            f"the {g}'s speed grows x{ours:.2f} from {f_lo:g} to {f_hi:g} Hz (the frequency ratio is "
+            f"x{f_hi / f_lo:.2f}) against the paper's x{hi / lo:.2f}"
+        )
     speed = (
-        f"speed grows x{_list(growth, '{:.2f}')} from {min(FREQS_HZ):g} to {max(FREQS_HZ):g} Hz (the frequency "
-        f"ratio is x{f_ratio:.2f}) against the paper's x{_list(paper_growth, '{:.2f}')}: at fixed kinematics the "
-        f"model's speed scales with f, the paper's robot's much less (a speed- or frequency-dependent loss the "
-        f"model lacks; notebook 06_4); {swim}"
+        "; ".join(growth)
+        + (
+            f"; speed is proportional to f within {RELATION_TOLERANCE:.0%} for the {', '.join(prop)} (at fixed "
+            "kinematics the model's speed scales with f, the paper's robot's much less: a speed- or "
+            "frequency-dependent loss the model lacks; notebook 06_4)"
+            if prop
+            else ""
+        )
+        + f"; {swim}"
     )
     cand = _candidate(name) if name else None
     pw_cause = ""
@@ -543,69 +319,83 @@ def _facts(s: dict, name: str = "") -> dict:
                 f"{v['verdict']} within the bounds, the best set's worst claim {v['best_max_claim_error']:.0%} off "
                 f"(its farthest speed: the {worst} at {v['its_speeds_cm_s'][worst]:.1f} cm/s, 1 Hz); "
             )
-    return {  # most specific key first: a row takes the first key its quantity contains
+    return {  # most specific key first: a row takes the first key its id starts with
         "backward": f"backward lag {s['backward']['psi_rad'][0]:.2f} rad swims {-s['backward']['speed_cm_s']:.1f} cm/s",
-        "CoTu": pw_cause
+        "cotu": pw_cause
         + f"power model draws {min(power):.1f} - {max(power):.1f} W; max turning rates {_list(rates)} deg/s",
-        "CoT": pw_cause + f"power model draws {min(power):.1f} - {max(power):.1f} W; speeds at 1 Hz {_list(v1)} cm/s",
-        "turning": f"max turning rates {_list(rates)} deg/s",
-        "mean thrust Fx": f"mean mount thrust {s['one_hz']['anguilliform']['mean_thrust_N']:.2f} N (anguilliform)",
-        "F_a at the paper's posture": fit_cause
+        "cot": pw_cause + f"power model draws {min(power):.1f} - {max(power):.1f} W; speeds at 1 Hz {_list(v1)} cm/s",
+        "turn": f"max turning rates {_list(rates)} deg/s",
+        "rig-thrust": f"mean mount thrust {s['one_hz']['anguilliform']['mean_thrust_N']:.2f} N (anguilliform)",
+        "posture-force": fit_cause
         + "F_a at the posture lags "
         + _list([s["posture"][g][1] for g in GAITS], "{:.2f}")
         + " N",
-        "shared lag": f"trained lags {_list(lags, '{:.2f}')} rad"
+        "trained-lag": f"trained lags {_list(lags, '{:.2f}')} rad"
         + (f" ({', '.join(unreached)}: F_d out of reach)" if unreached else ""),
-        "fin-track wavelength": sim_cause + fit_cause + swim,
-        "ratio": sim_cause + fit_cause + swim,
+        "sim-": sim_cause + fit_cause + swim,
         "speed": speed,
     }
 
 
 def why_column(t: pd.DataFrame, studies: dict) -> list[str]:
-    """The "why" of each row: for every model whose verdict is not 'reproduced', the numbers of its
-    study behind that quantity (:func:`_facts`); by-construction rows say so."""
+    """The "why" of each row, said once per cause: for every model whose verdict is not
+    'reproduced', the cause behind that claim (:func:`_facts`, keyed on the claim's id) in full
+    at the first row it explains, marked ``[cause <key>]``; the later rows it explains point to
+    it (``[cause <key>] (as <first id>)``); by-construction rows say so."""
     facts = {n: _facts(s, n) for n, s in studies.items()}
+    first: dict = {}
     out = []
     for _, row in t.iterrows():
-        q = row["quantity"]
-        if q.startswith("combined force"):
+        cid = row["id"]
+        if row["set"] == "by construction":
             out.append("by construction: each trained gait meets its F_d on the mount")
             continue
         parts = []
         for n in studies:
             if row[f"verdict ({n})"] == "reproduced":
                 continue
-            key = next((k for k in facts[n] if k in q), None)
-            if key is not None:
-                parts.append(f"{n}: {facts[n][key]}")
+            key = next((k for k in facts[n] if cid.startswith(k)), None)
+            if key is None:
+                continue
+            tag = f"[cause {key.rstrip('-')}]"
+            if (n, key) in first:
+                parts.append(f"{n}: {tag} (as {first[(n, key)]})")
+            else:
+                first[(n, key)] = cid
+                parts.append(f"{n}: {tag} {facts[n][key]}")
         out.append("; ".join(parts))
     return out
 
 
+def relations_table(studies: dict) -> pd.DataFrame:
+    """Which declared relations (:data:`bcfrepl.claims.RELATIONS`) hold in each model's study."""
+    held = {n: relations_held(s) for n, s in studies.items()}
+    return pd.DataFrame(
+        [
+            {"relation": r, "what it says": RELATIONS[r], **{n: "holds" if held[n][r] else "does not" for n in studies}}
+            for r in RELATIONS
+        ]
+    )
+
+
 def replication_table(studies: dict, tol: float = 0.2) -> pd.DataFrame:
-    """One row per quantitative claim: paper, ours per model, verdict per model, its set
-    (fitted / derived / by construction / validation / test), why."""
+    """One row per claim of the registry: paper, ours per model, verdict per model, its declared
+    set (fitted / derived / by construction / validation / test) and each model's own set and
+    quantity (:func:`held_out_table`), why (said once per cause, :func:`why_column`)."""
     t = held_out_table(studies)
     names = list(studies)
     for n in names:
         t[f"verdict ({n})"] = [verdict(p, v, tol) for p, v in zip(t["paper"], t[n])]
-    t["set"] = [claim_set_of(q, k, g) for q, k, g in zip(t["quantity"], t["kind"], t["gait"])]
-    own = []  # a model fitted to a held-out claim's paper number counts that claim as fitted
-    for n in names:
-        absorbed = set(ABSORBED.get(fit_set_of(n), ()))
-        if absorbed:
-            t[f"set ({n})"] = [
-                "fitted" if (q, g) in absorbed else s for q, g, s in zip(t["quantity"], t["gait"], t["set"])
-            ]
-            own.append(f"set ({n})")
-    t["shares a measurement with"] = shared_measurements(t)
+    t["set"] = [claim_set(i) for i in t["id"]]
     t["why (where known)"] = why_column(t, studies)
     cols = (
         ["quantity", "gait", "paper"]
         + names
         + [f"verdict ({n})" for n in names]
-        + ["kind", "set", *own, *CLAIM_COLUMNS, "shares a measurement with", "why (where known)"]
+        + ["kind", "set"]
+        + [f"set ({n})" for n in names]
+        + [f"quantity ({n})" for n in names]
+        + [*CLAIM_COLUMNS, "why (where known)"]
     )
     return t[cols]
 

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import paths
+from .claims import quantity_verdict, tally
 from .provenance import git_state, lock_sha256, machine
 
 VERDICTS = ("reproduced", "partly", "not")
@@ -64,20 +65,12 @@ def held_out_sets(table) -> list[str]:
     return ["held out"] if "held out" in s else []
 
 
-def quantity_verdict(verdicts) -> str:
-    """One verdict for a quantity from its claims' verdicts: 'reproduced' when every claim is,
-    'not' when none is reproduced or partly, 'partly' otherwise."""
-    v = list(verdicts)
-    if v and all(x == "reproduced" for x in v):
-        return "reproduced"
-    if any(x in ("reproduced", "partly") for x in v):
-        return "partly"
-    return "not"
-
-
-def quantity_groups(table):
-    """Each row's quantity: its ``quantity group`` (claims sharing a measurement or a mechanism)
-    where the table has one, else the quantity without its frequency or min / max (:func:`family`)."""
+def quantity_groups(table, model: str | None = None):
+    """Each row's quantity: for ``model``, its ``quantity (<model>)`` column where there is one (the
+    independent quantity under that model's fit and relations, :func:`bcfrepl.claims.quantities`),
+    else the ``quantity group`` column, else the quantity without its frequency or min / max (:func:`family`)."""
+    if model is not None and f"quantity ({model})" in table.columns:
+        return table[f"quantity ({model})"].fillna("").astype(str)
     if "quantity group" in table.columns:
         return table["quantity group"].fillna("").astype(str)
     return table["quantity"].astype(str).map(family)
@@ -86,30 +79,39 @@ def quantity_groups(table):
 def verdict_counts(table):
     """Counts per model and set: a DataFrame with one row per (model, set) for the held-out sets,
     then ``fitted`` (counted apart), with columns model, set, n, reproduced, partly, not (claims)
-    and q_n, q_reproduced, q_partly, q_not (quantities, :func:`quantity_verdict`)."""
+    and q_n, q_reproduced, q_partly, q_not (quantities), each model's from
+    :func:`bcfrepl.claims.tally` (the one count) over its own sets and quantities."""
     import pandas as pd
 
-    groups = quantity_groups(table)
     rows = []
     for m in models_of(table):
+        groups = quantity_groups(table, m)
         sets = claim_set(table, m)
-        for s in [*held_out_sets(table), "fitted"]:
-            keep = sets == s
-            v = table.loc[keep, f"verdict ({m})"]
-            if s == "fitted" and v.empty:
-                continue
-            by: dict = {}
-            for g, x in zip(groups[keep], v):
-                by.setdefault(g, []).append(x)
-            qv = [quantity_verdict(xs) for xs in by.values()]
+        keys = list(range(len(table)))
+        verdicts = dict(zip(keys, table[f"verdict ({m})"]))
+        held = held_out_sets(table)
+        t = tally(dict(zip(keys, sets)), {k: g or "-" for k, g in zip(keys, groups)}, verdicts)
+        for s in [*held, "fitted"]:
+            if s == "fitted":
+                x = t["fitted"]
+                if not x["n"]:
+                    continue
+                q = {"n": 0, **{k: 0 for k in VERDICTS}}
+            elif s in t:
+                x, q = t[s], t[s]["quantities"]
+            else:  # a table without validation / test: its single held-out set
+                single = tally(
+                    {k: "validation" if v == s else "" for k, v in zip(keys, sets)}, dict(zip(keys, groups)), verdicts
+                )
+                x, q = single["validation"], single["validation"]["quantities"]
             rows.append(
                 {
                     "model": m,
                     "set": s,
-                    "n": len(v),
-                    **{k: int((v == k).sum()) for k in VERDICTS},
-                    "q_n": len(qv),
-                    **{f"q_{k}": qv.count(k) for k in VERDICTS},
+                    "n": x["n"],
+                    **{k: x[k] for k in VERDICTS},
+                    "q_n": q["n"],
+                    **{f"q_{k}": q[k] for k in VERDICTS},
                 }
             )
     return pd.DataFrame(rows, columns=["model", "set", "n", *VERDICTS, "q_n", *[f"q_{k}" for k in VERDICTS]])
@@ -146,7 +148,7 @@ def summary_markdown(table) -> str:
     for the fitted claims."""
     c = verdict_counts(table)
     sets = [*held_out_sets(table), *(["fitted"] if (c["set"] == "fitted").any() else [])]
-    head = ["model", *[f"{s}: quantities (claims)" if s != "fitted" else "fitted: claims" for s in sets]]
+    head = ["model", *[f"{s}: independent quantities (claims)" if s != "fitted" else "fitted: claims" for s in sets]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in models_of(table):
         cells = [m]
@@ -259,7 +261,7 @@ SECTIONS = (
     ),
 )
 OTHER = Section("other", "Other claims, figures and tables", r".", r".")
-_SKIP_TABLES = {"table_replication.md", "table_replication_summary.md"}
+_SKIP_TABLES = {"table_replication.md", "table_replication_summary.md", "table_replication_relations.md"}
 
 
 def section_of_claim(quantity: str) -> Section:
@@ -409,6 +411,99 @@ def paper_sim_sentence() -> str:
     )
 
 
+# --- the opening figure --------------------------------------------------------------------------
+SET_MARKERS = {"validation": "o", "test": "s", "fitted": "x"}  #: how the figure marks a claim's set
+
+
+def replication_figure(table, default: str | None = None, floor: float = 0.05) -> bytes | None:
+    """The report's opening figure (PNG bytes): per quantity (the default's grouping, the fitted
+    claims apart), ours over the paper's on a log scale with the +-20 % band shaded, one dot per
+    claim and model, the set marked by the marker (:data:`SET_MARKERS`), the default in colour beside
+    the other models in grey. A ratio at or below ``floor`` (a sign change, a gait that barely
+    swims) is drawn on the floor with a downward triangle. None without models or held-out claims."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    ms = models_of(table)
+    if not ms:
+        return None
+    default = default if default in ms else ms[0]
+    order = [default, *(m for m in ms if m != default)]
+    q_default = quantity_groups(table, default)
+    sets_default = claim_set(table, default)
+    keep = sets_default.isin([*HELD_OUT_SETS, "held out", "fitted"])
+    if not keep.any():
+        return None
+    groups = [
+        (q if s in (*HELD_OUT_SETS, "held out") and q else f"fitted ({default})")
+        for q, s in zip(q_default[keep], sets_default[keep])
+    ]
+    names = list(dict.fromkeys(groups))
+    x_of = {n: i for i, n in enumerate(names)}
+    sub = table[keep]
+    fig, ax = plt.subplots(figsize=(max(7.0, 0.9 * len(names) + 2.5) + 3.0, 4.6))
+    ax.axhspan(0.8, 1.2, color="#2e7d32", alpha=0.15, lw=0, label="within 20 %")
+    ax.axhline(1.0, color="#2e7d32", lw=0.8)
+    width = 0.7
+    for k, m in enumerate(order):
+        off = (k - (len(order) - 1) / 2) * width / max(len(order), 1)
+        sets_m = claim_set(table, m)[keep]
+        ratio = (sub[m].astype(float) / sub["paper"].astype(float)).to_numpy()
+        for s, mk in SET_MARKERS.items():
+            for xg, r, sm in zip(groups, ratio, sets_m):
+                if sm != s and not (s == "validation" and sm == "held out"):
+                    continue
+                low = not np.isfinite(r) or r <= floor
+                ax.scatter(
+                    x_of[xg] + off,
+                    floor if low else r,
+                    marker="v" if low else mk,
+                    s=28 if m == default else 16,
+                    color="C3" if m == default else "0.55",
+                    alpha=0.9 if m == default else 0.6,
+                    linewidths=1.2,
+                    zorder=3 if m == default else 2,
+                )
+    for s, mk in SET_MARKERS.items():
+        ax.scatter([], [], marker=mk, color="0.3", label=s)
+    ax.scatter([], [], marker="o", color="C3", label=f"default: {default}")
+    ax.scatter([], [], marker="o", color="0.55", label="other models, left to right:\n" + "\n".join(order[1:]))
+    ax.scatter([], [], marker="v", color="0.3", label=f"ratio <= {floor:g} (or another sign)")
+    ax.set_yscale("log")
+    all_r = np.abs(sub[order].astype(float).to_numpy().T / sub["paper"].astype(float).to_numpy())
+    top = float(np.nanmax(np.where(np.isfinite(all_r), all_r, np.nan))) if np.isfinite(all_r).any() else 1.0
+    ax.set_ylim(floor * 0.8, max(10.0, 1.3 * top))
+    ax.set_xticks(range(len(names)), [n.replace("; ", "\n") for n in names], rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("ours / paper")
+    ax.set_title("Each claim: ours over the paper's, per quantity (the default's grouping)", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    ax.grid(axis="y", alpha=0.3, which="both")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _opening_figure_html(table) -> str:
+    png = replication_figure(table, _default_name())
+    if png is None:
+        return ""
+    b64 = base64.b64encode(png).decode()
+    return (
+        "<section id='at-a-glance'><h2>At a glance</h2><figure class='wide-fig'>"
+        f"<img alt='ours over the paper per claim' src='data:image/png;base64,{b64}'>"
+        "<figcaption>One dot per claim and model: ours over the paper's value (log scale; the band is "
+        "+-20 %, the verdict's tolerance), grouped by the default's independent quantities, the claims its "
+        "fit used up apart; marker = set (validation, test, fitted).</figcaption></figure></section>"
+    )
+
+
 def _summary_html(table) -> str:
     ms = models_of(table)
     counts = verdict_counts(table)
@@ -434,9 +529,10 @@ def _summary_html(table) -> str:
     split = ", ".join(f"{int(own_sets.eq(s).sum())} {s}" for s in sets) if len(sets) > 1 else ""
     parts.append(
         f"<p class='lead'>The paper's <b>{n_held}</b> held-out quantitative claims"
-        f"{' (' + split + ')' if split else ''} form <b>{q_held}</b> quantities: claims that share a measurement "
-        "or a mechanism (the speeds of one gait over the frequencies; every CoT cell, set by one fitted "
-        f"servo current) "
+        f"{' (' + split + ')' if split else ''} form <b>{q_held}</b> independent quantities: claims whose "
+        "observables are tied by a declared relation (a fin track is its swim's speed over f, a CoT cell power "
+        "over speed, every power cell goes through the one fitted power model, a gait's speeds are one level "
+        "where the model makes speed proportional to f; bcfrepl.claims) "
         + (
             f"count as one. The chosen default, <b>{_e(best)}</b> (the model-selection rule: every physical check "
             f"first, then the share of validation quantities), reproduces "
@@ -487,7 +583,7 @@ def _summary_html(table) -> str:
             + ", ".join(f"{int(all_sets.eq(o).sum())} {_e(o)}" for o in others)
             + " (derived from the fit, or equal to the paper's value by construction).</p>"
         )
-    held = table[all_sets.isin(sets)]
+    held = table[own_sets.isin(sets)]
     parts.append(
         f"<h3>What {_e(best)} reproduces, what it does not, and why</h3>"
         "<p>The held-out claims grouped by quantity (all frequencies and gaits of a quantity in one row), in the "
@@ -528,7 +624,7 @@ def _families_html(held, model: str, table) -> str:
     why_col = "why (where known)" if "why (where known)" in table.columns else None
     ms = models_of(table)
     fams: dict[str, dict] = {}
-    for (_, r), grp in zip(held.iterrows(), quantity_groups(held)):
+    for (_, r), grp in zip(held.iterrows(), quantity_groups(held, model)):
         f = fams.setdefault(grp, {"n": 0, **{k: 0 for k in VERDICTS}, "why": [], "v": []})
         f["v"].append(r[col])
         f["n"] += 1
@@ -536,7 +632,9 @@ def _families_html(held, model: str, table) -> str:
         w = str(r[why_col]) if why_col and isinstance(r[why_col], str) else ""
         parts = why_by_model(w, ms)
         own = parts.get(model) or parts.get("", "")
-        if own and own not in f["why"]:
+        tag = own.split("]")[0] + "]" if own.startswith("[cause ") else own  # a cause once per quantity
+        if own and tag not in f.setdefault("tags", set()):
+            f["tags"].add(tag)
             f["why"].append(own)
     rows = []
     for name, f in fams.items():
@@ -710,7 +808,11 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
     sections = [*SECTIONS, OTHER]
     by_sec = {s.id: {"claims": None, "figs": [], "tables": []} for s in sections}
     if table is not None:
-        sec_ids = [section_of_claim(q).id for q in table["quantity"].astype(str)]
+        sec_ids = (
+            table["section"].astype(str).tolist()
+            if "section" in table.columns  # the registry's section of each claim (bcfrepl.claims)
+            else [section_of_claim(q).id for q in table["quantity"].astype(str)]
+        )
         for s in sections:
             rows = table[[i == s.id for i in sec_ids]]
             by_sec[s.id]["claims"] = rows if len(rows) else None
@@ -732,11 +834,22 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
         f"{_e(prov['commit of the results (notebooks run)'])}, "
         f"profile {_e(prov['profile'])}, seed {_e(prov['seed'])}; provenance at the end.</p>",
     ]
+    if table is not None:
+        parts.append(_opening_figure_html(table))
     parts.append(
         _summary_html(table)
         if table is not None
         else "<section id='summary'><h2>Summary</h2><p>Notebook 07 has not run: no replication table.</p></section>"
     )
+    rel = figures / "table_replication_relations.md"
+    if rel.exists():
+        parts.append(
+            "<section id='relations'><h3>Which declared relations hold in each model</h3>"
+            "<p>Where a gait's speed is proportional to f, its speeds over the frequencies count as one level "
+            "and its growth as the frequency ratio (bcfrepl.claims.RELATIONS).</p>"
+            + _md_table_to_html(rel.read_text())
+            + "</section>"
+        )
     parts.append(
         "<nav><ul>"
         + "".join(f"<li><a href='#{s.id}'>{_e(s.title)}</a></li>" for s in shown)

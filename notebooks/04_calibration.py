@@ -203,8 +203,10 @@ pivot
 # ## The held-out table: paper, uncalibrated, calibrated
 # The three gaits are the shared lags where F_a equals each target (found by root finding
 # on the mount, as a one-lag policy must); speed and CoT at 0.7 - 1.6 Hz with the set point
-# held; turning with D = [0, .3, .3, .3] rad; backward = the anguilliform lags reversed,
-# small head. CoT is read as Table 1 x 100 (the text's x1 reading in the notes).
+# held; turning with D = [0, .3, .3, .3] rad; backward = the negative shared lag (a tail-to-head
+# wave) whose thrust-signed F_a meets the backward target, small head
+# (`bcfrepl.replication.BACKWARD_TARGET_N`). CoT is read as Table 1 x 100 (the text's x1 reading
+# in the notes).
 
 # %%
 studies = {name: cached_study(p, profile) for name, p in SETS.items()}

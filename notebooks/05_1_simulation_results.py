@@ -113,8 +113,9 @@ for name, st in studies.items():
     tw = {g: st["one_hz"][g]["track_wavelength_cm"] for g in GAITS}
     bw = {g: st["one_hz"][g]["body_wavelength_cm"] for g in GAITS}
     print(
-        f"{name}: fin-track ratios ang/sub {tw['anguilliform'] / tw['sub-carangiform']:.2f} (paper 0.5), "
-        f"sub/car {tw['sub-carangiform'] / tw['carangiform']:.2f} (paper 0.6); body-wavelength ratios "
+        f"{name}: fin-track ratios ang/sub {tw['anguilliform'] / tw['sub-carangiform']:.2f} "
+        f"(paper {PAPER['sim_ratio_ang_sub']:g}), sub/car {tw['sub-carangiform'] / tw['carangiform']:.2f} "
+        f"(paper {PAPER['sim_ratio_sub_car']:g}); body-wavelength ratios "
         f"{bw['anguilliform'] / bw['sub-carangiform']:.2f}, {bw['sub-carangiform'] / bw['carangiform']:.2f}"
     )
 (paths.FIGURES / "table_sec5_1_wavelengths.md").write_text(wl.round(2).to_markdown(index=False))
@@ -123,6 +124,7 @@ wl.round(2)
 # %% [markdown]
 # Which "wavelength" matches the paper's? The fin-track wavelength at 1 Hz is the distance
 # per tail beat (v / f); the body wavelength is the body wave's. The table shows both; the
-# paper's 12.2 cm is far below any body wavelength a four-joint tail with these lags can
-# carry (2 pi d / psi >= 40 cm for psi <= 1 rad), so the paper's numbers are fin-track
-# wavelengths, and our carangiform gait, swimming backward, cannot reproduce its 38 cm.
+# paper's anguilliform wavelength (the table's paper column) is far below any body wavelength
+# a four-joint tail with these lags can carry (the `2 pi d / psi` column), so the paper's
+# numbers are fin-track wavelengths; how far each of our gaits' fin tracks falls from them,
+# per model, is the table's fin-track column beside the paper's.

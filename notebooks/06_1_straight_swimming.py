@@ -77,10 +77,14 @@ cot.round(1)
 # %% [markdown]
 # The paper's ordering (sub-carangiform cheapest, anguilliform dearest; CoT falling with
 # frequency) can be compared row by row; the absolute level is set by the declared power
-# model (electronics 4 W, servo losses), not by hydrodynamics, and comes out below the
-# paper's 15 - 35 W implied draw.
+# model (the electronics, the servos' copper losses and their idle current, fitted to one
+# Table 1 cell), not by hydrodynamics: the lines below give each model's input power over the
+# cells (the replication report's cause for the CoT cells names the constant part).
 
 # %%
+for name, st in studies.items():
+    pw = [r["power_W"] for g in GAITS for r in st["by_gait"][g]["straight"]]
+    print(f"{name}: input power {min(pw):.1f} - {max(pw):.1f} W over the straight-swimming cells")
 for name, st in studies.items():
     order = sorted(GAITS, key=lambda g: st["by_gait"][g]["straight"][1]["cot_J_per_m"])
     print(f"{name}: CoT at 1 Hz from cheapest: {order} (paper: sub-carangiform, carangiform, anguilliform)")

@@ -46,7 +46,15 @@ for ax, (name, st) in zip(axes[0], studies.items()):
         w = [abs(r["yaw_rate_deg_s"]) for r in st["by_gait"][g]["turning"]]
         ax.plot(FREQS_HZ, w, "o-", color=COLORS[g], label=f"ours {g}")
         ax.axhline(PAPER["turn_max_deg_s"][g], color=COLORS[g], ls="--", lw=0.9, label=f"paper max {g}")
-    ax.plot([1.3], [57.0], "k*", ms=10, label="paper: 57 deg/s at 1.3 Hz (sub-carangiform)")
+    g_peak = "sub-carangiform"  # the one gait whose peak frequency the paper gives (Sec. 6.2)
+    ax.plot(
+        [PAPER["turn_sub_peak_freq_hz"]],
+        [PAPER["turn_max_deg_s"][g_peak]],
+        "k*",
+        ms=10,
+        label=f"paper: {PAPER['turn_max_deg_s'][g_peak]:g} deg/s at {PAPER['turn_sub_peak_freq_hz']:g} Hz ({g_peak})",
+    )
+    ax.axhspan(*PAPER["turn_car_range_deg_s"], color=COLORS["carangiform"], alpha=0.1, label="paper: carangiform range")
     ax.set(xlabel="tail-beat frequency (Hz)", ylabel="turning rate (deg/s)", title=f"Fig. 8 right: {name} model")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)

@@ -66,7 +66,12 @@ for row, (name, p) in enumerate(MODELS.items()):
     smooth = np.array([np.convolve(v[:, i], np.ones(k) / k, mode="same") for i in range(2)]).T
     axes[row, 1].plot(tt, smooth[:, 0], "b-", label="Vx (world)")
     axes[row, 1].plot(tt, smooth[:, 1], "g--", label="Vy (world)")
-    axes[row, 1].axhline(-PAPER["backward_speed_cm_s"], color="grey", ls=":", label="paper: ~8 cm/s backward")
+    axes[row, 1].axhline(
+        -PAPER["backward_speed_cm_s"],
+        color="grey",
+        ls=":",
+        label=f"paper: ~{PAPER['backward_speed_cm_s']:g} cm/s backward",
+    )
     axes[row, 1].set(
         xlabel="time (s)",
         ylabel="velocity (cm/s, 0.1 s mean)",

@@ -17,10 +17,10 @@
 # each fluid model, a verdict (reproduced within 20 %, partly: within 40 % or a factor of 2
 # with the right sign, not), and the measured cause where one is known. Every number is
 # computed by `bcfrepl.replication` (cached); nothing in this table is typed by hand. Each row
-# names its measurement (what our number is read from), the claims it shares it with, where the
-# paper measured it, and the paper's second number for the same thing where it measured it twice
-# (`also compared with`). Models: the selected one per family (the default among them) and
-# `uncalibrated`.
+# is one entry of the claim registry (`bcfrepl.claims.CLAIMS`, its `id`): the observables it
+# reads, where the paper measured it, the paper's second number for the same thing where it
+# measured it twice (`also compared with`), and per model its own set and independent quantity.
+# Models: the selected one per family (the default among them) and `uncalibrated`.
 
 # %% tags=["parameters"]
 profile = "quick"
@@ -34,7 +34,7 @@ import pandas as pd
 
 from bcfrepl import paths
 from bcfrepl.params import load_params
-from bcfrepl.replication import cached_study, model_names, replication_table
+from bcfrepl.replication import cached_study, model_names, relations_table, replication_table
 
 paths.ensure(paths.FIGURES)
 pd.set_option("display.max_colwidth", 90)
@@ -47,11 +47,25 @@ table.to_csv(paths.FIGURES / "table_replication.csv", index=False)
 table.round(3)
 
 # %% [markdown]
-# ## Counts per model and set: quantities, and the claims beside them
+# ## Which relations hold in each model
 #
-# A quantity is the claims that share a measurement or a mechanism (`quantity group`: the min and
-# max speed of one gait, every CoT cell of the one fitted power model, ...): reproduced when all its
-# claims are, not when none is even partly (`bcfrepl.report.quantity_verdict`).
+# The declared relations between observables (`bcfrepl.claims.RELATIONS`): the always-true ones,
+# and the one a model may make exact (a gait's speed proportional to f), measured per model. Where
+# it holds, a gait's speeds over the frequencies are one level, and the speed's growth is the
+# frequency ratio, the same for every model where it holds.
+
+# %%
+relations = relations_table(studies)
+(paths.FIGURES / "table_replication_relations.md").write_text(relations.to_markdown(index=False))
+relations
+
+# %% [markdown]
+# ## Counts per model and set: independent quantities, and the claims beside them
+#
+# A quantity is the held-out claims whose observables are tied by those relations (per model:
+# `quantity (<model>)`; a fit uses up the claims it targets and every claim whose observables it
+# determines, `bcfrepl.claims.used_up`): reproduced when all its claims are, not when none is even
+# partly (`bcfrepl.claims.quantity_verdict`; the count: `bcfrepl.claims.tally`).
 
 # %%
 from bcfrepl.report import verdict_counts

@@ -77,9 +77,10 @@ table[
 
 # %% [markdown]
 # The named gaits are set points from a gait-map search on the parameter set in force (their
-# provenance is in `data/gaits/`): where a target is out of reach of the model (4.2 N with the
-# uncalibrated defaults) the carangiform force falls short of the paper's ~4.1 N, and the table
-# shows that rather than hiding it. The paper measured F_c on hardware; ours is the backend's.
+# provenance is in `data/gaits/`): where a target is out of reach of the model (the carangiform's
+# with the uncalibrated defaults) its force falls short of the paper's mean F_c (the table's
+# `paper_mean_force_N` column), and the table shows that rather than hiding it. The paper
+# measured F_c on hardware; ours is the backend's.
 
 # %% [markdown]
 # ## Combined force over 9 s (Fig. 6c) and the force components (Fig. 4, 7)
@@ -92,7 +93,8 @@ for p, g in zip(logs, table["gait"]):
     ax.axhline(ex.PAPER["mean_force_N"][g], ls=":", color=ax.lines[-1].get_color(), lw=1)
 ax.set_xlabel("time since trial start (s)")
 ax.set_ylabel("combined force |F| (N)")
-ax.set_title(f"Thrust rig, f = 1 Hz ({backend}); dotted: paper's mean F_c (~1.7 / 2.9 / 4.1 N)")
+paper_fc = " / ".join(f"{ex.PAPER['mean_force_N'][g]:g}" for g in table["gait"])
+ax.set_title(f"Thrust rig, f = 1 Hz ({backend}); dotted: paper's mean F_c (~{paper_fc} N)")
 ax.legend(fontsize=8)
 fig.tight_layout()
 fig.savefig(paths.FIGURES / "fig06c_combined_force_rig.png", dpi=120)

@@ -22,6 +22,17 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 FIG = ROOT / "figures"
 BUILD = ROOT / "build"
+#: the committed copies of the figure files some blocks are made from (``make readme`` refreshes
+#: them from figures/), so that tests/test_readme.py checks those blocks against their data in
+#: every clone, before any ``make figures``
+SNAPSHOT = ROOT / "tests" / "fixtures" / "figures"
+#: block -> the figures/ file it is made from
+FIGURE_SOURCES = {
+    "trpo-gaits": "sec5_1_trpo_gaits.csv",
+    "drl-baseline": "sec1_3_drl_only_baseline.csv",
+    "trpo-vs-sb3": "table_trpo_vs_sb3.md",
+    "speed-mechanisms": "table_speed_limits_mechanisms.csv",
+}
 sys.path.insert(0, str(ROOT))
 
 from bcfrepl import blocks  # noqa: E402
@@ -297,7 +308,21 @@ def pages() -> list[Path]:
     return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 
+def snapshot_sources() -> list[str]:
+    """Copy each :data:`FIGURE_SOURCES` file that figures/ has into :data:`SNAPSHOT`; the names copied."""
+    import shutil
+
+    SNAPSHOT.mkdir(parents=True, exist_ok=True)
+    done = []
+    for name in FIGURE_SOURCES.values():
+        if (FIG / name).exists():
+            shutil.copyfile(FIG / name, SNAPSHOT / name)
+            done.append(name)
+    return done
+
+
 def main() -> int:
+    snapshot_sources()
     cache: dict[str, str | None] = {}
     for page in pages():
         names = blocks.names(page.read_text())

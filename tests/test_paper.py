@@ -2,6 +2,7 @@
 script of the suite types a copy of them (an AST scan of numeric literals)."""
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -10,7 +11,10 @@ from bcfrepl import paper, paths
 
 #: files outside the replication's area that still type a copy, each with its owner's plan; the test
 #: below fails once a file here no longer does (then drop it from the list)
-KNOWN_COPIES: dict = {}
+KNOWN_COPIES: dict = {
+    "bcfrepl/rig/named_gaits.py": "its module docstring writes the force targets; the rig's owner reads them "
+    "from bcfrepl.paper in the docstring's next edit",
+}
 
 
 def _signatures() -> list[tuple]:
@@ -45,6 +49,74 @@ def _literals(path: Path) -> list[tuple[float, int]]:
     return out
 
 
+def _num(v: float) -> str:
+    """A number as text may write it: 12.0 as 12 or 12.0, 4.2 as 4.2."""
+    t = f"{v:g}".replace(".", r"\.")
+    return rf"{t}(?:\.0)?" if float(v) == int(v) else t
+
+
+_SEP = r"\s*(?:/|-|,|to|and)\s*"
+
+
+def _text_copies(path: Path) -> list[str]:
+    """Where the text of ``path`` (its strings, docstrings and comments: a notebook's markdown
+    cells are comments) writes a group of the paper's numbers ("1.7 / 2.9 / 4.1 N", "30 - 45"),
+    a distinctive single one, or a number it calls the paper's ("paper 0.5")."""
+    edge, end = r"(?<![\w.-])", r"(?![\w-]|\.\d)"  # not part of a name, a version or a date
+    pats = [re.compile(edge + _SEP.join(_num(v) for v in grp) + end) for grp in _signatures()]
+    pats += [re.compile(edge + _num(v) + end) for v in _SINGLES]
+    found = []
+    for i, text in _prose(path):
+        found += [f"line {i}: {m.group()!r}" for p in pats for m in p.finditer(text)]
+    return found + _paper_says(path)
+
+
+def _prose(path: Path) -> list[tuple[int, str]]:
+    """(line, text) of every comment and string literal of ``path`` (f-strings' text included)."""
+    import io
+    import tokenize
+
+    out = []
+    for tok in tokenize.generate_tokens(io.StringIO(path.read_text()).readline):
+        if tok.type in (tokenize.COMMENT, tokenize.STRING):
+            out += [(tok.start[0] + k, ln) for k, ln in enumerate(tok.string.splitlines())]
+    return out
+
+
+#: "paper 0.5", "paper's 57 deg/s", "paper: 24.5": a number the text itself calls the paper's
+_PAPER_SAYS = re.compile(r"paper(?:'s)?\W{1,3}(?:~\s*)?(\d+(?:\.\d+)?)")
+
+
+def _reported_values() -> set[float]:
+    out: set[float] = set()
+
+    def walk(v):
+        if isinstance(v, dict):
+            for x in v.values():
+                walk(x)
+        elif isinstance(v, (tuple, list)):
+            for x in v:
+                walk(x)
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            out.add(float(v))
+
+    for n in paper.NUMBERS:
+        if n.measured != "setting":
+            walk(paper.value(n.name))
+    return out
+
+
+def _paper_says(path: Path) -> list[str]:
+    """Numbers a string or comment of ``path`` calls the paper's and that are the paper's."""
+    vals = _reported_values()
+    found = []
+    for i, line in _prose(path):
+        for m in _PAPER_SAYS.finditer(line):
+            if float(m.group(1)) in vals:
+                found.append(f"line {i}: paper {m.group(1)}")
+    return found
+
+
 def copies_in(path: Path) -> list[str]:
     """Where ``path`` types the paper's numbers: a signature group within a window of its literals
     (in order, other literals allowed between, as in ``[(0.7, 12.0), (1.6, 17.0)]``), or a single
@@ -65,13 +137,16 @@ def copies_in(path: Path) -> list[str]:
             if k == len(grp):
                 found.append(f"line {lits[i][1]}: {grp}")
     found += [f"line {ln}: {v}" for v, ln in lits if any(abs(v - s) <= 1e-9 for s in _SINGLES)]
-    return found
+    return found + _text_copies(path)
 
 
 def _scanned() -> list[Path]:
     root = paths.ROOT
     files = (
-        sorted(root.glob("bcfrepl/**/*.py")) + sorted(root.glob("notebooks/*.py")) + sorted(root.glob("scripts/*.py"))
+        sorted(root.glob("bcfrepl/**/*.py"))
+        + sorted(root.glob("notebooks/*.py"))  # every notebook, the hardware ones (hw_*) included
+        + sorted(root.glob("scripts/*.py"))
+        + sorted(root.glob("hardware/**/*.py"))
     )
     return [f for f in files if f.name != "paper.py"]
 
@@ -88,11 +163,24 @@ def test_every_reported_number_is_documented_and_exists():
     assert len(t) == len(paper.NUMBERS) and "Table 1" in set(t["where"])
 
 
-def test_table1_reading_is_the_printed_value_times_100():
-    assert paper.cot_J_per_m("sub-carangiform")[1] == pytest.approx(
-        100 * paper.TABLE1_COT_PRINTED["sub-carangiform"][1]
-    )
-    assert all(v == round(v, 6) for g in paper.GAITS for v in paper.cot_J_per_m(g) + paper.cotu_J_per_rad(g))
+def test_table1_reading_gives_a_robots_power_and_the_claims_follow_it(monkeypatch):
+    from bcfrepl import claims
+
+    # CoT x speed is the input power: at the two frequencies the paper gives the sub-carangiform's
+    # speed for, the x100 reading implies watts a four-servo robot draws, the x1 reading a fraction of one
+    g = "sub-carangiform"
+    for f, v_cm_s in zip(paper.SPEED_RANGE_FREQS_HZ[g], paper.SPEED_RANGE_CM_S[g]):
+        printed = paper.TABLE1_COT_PRINTED[g][paper.FREQS_HZ.index(f)]
+        assert 5.0 < printed * paper.TABLE1_SCALE * v_cm_s / 100 < 100.0
+        assert printed * 1.0 * v_cm_s / 100 < 1.0
+    # every Table 1 claim reads the printed cell through the reading, never a retyped number
+    cells = [c for c in claims.CLAIMS if c.paper_name in ("TABLE1_COT_PRINTED", "TABLE1_COTU_PRINTED")]
+    assert len(cells) == 2 * len(paper.GAITS) * len(paper.FREQS_HZ)
+    before = {c.id: c.paper_value() for c in cells}
+    monkeypatch.setattr(paper, "TABLE1_SCALE", 1.0)
+    for c in cells:
+        g, i = c.paper_key
+        assert c.paper_value() == pytest.approx(paper.value(c.paper_name)[g][i]) == pytest.approx(before[c.id] / 100)
 
 
 def test_the_scanner_finds_a_typed_copy(tmp_path):
@@ -102,14 +190,40 @@ def test_the_scanner_finds_a_typed_copy(tmp_path):
     assert len(found) == 3, found
     f.write_text("figsize = (1.8, 3.0)\nlw = (0.5, 0.6, 0.7)\nx = (4.2, 12.0)\n")
     assert copies_in(f) == []
+    # in prose: a comment, a docstring, an f-string's text, and a number the text calls the paper's
+    f.write_text(
+        '"""Targets 1.8 / 3.0 / 4.2 N."""\n# speeds 30 - 45 cm/s\nx = f"{y:.2f} (paper 0.5)"\n'
+        'title = "dotted: paper\'s mean F_c (~1.7 / 2.9 / 4.1 N)"\n'
+    )
+    assert len(copies_in(f)) == 4, copies_in(f)
+    # a date, a version, a frame size and a paper number the code reads are not copies
+    f.write_text('d = "2026-12-17"\nv = "v12.17"\ns = "1280x720, 30 fps; 45 cm"\nt = f"paper {P[\'x\']:g}"\n')
+    assert copies_in(f) == [], copies_in(f)
+
+
+def _unlisted_and_fixed(found: dict, known: dict) -> tuple[dict, list]:
+    """(files with a copy not in ``known``, files in ``known`` with no copy left)."""
+    bad = {k: v for k, v in found.items() if v and k not in known}
+    return bad, [k for k in known if not found.get(k)]
 
 
 def test_no_paper_number_is_typed_outside_bcfrepl_paper():
-    found = {f.relative_to(paths.ROOT).as_posix(): copies_in(f) for f in _scanned()}
-    bad = {k: v for k, v in found.items() if v and k not in KNOWN_COPIES}
+    files = _scanned()
+    names = {f.relative_to(paths.ROOT).as_posix() for f in files}
+    # every notebook (the hardware ones too) and the robot's side are scanned
+    assert {"notebooks/hw_01_thrust.py", "notebooks/07_conclusions.py", "hardware/robotd.py"} <= names
+    found = {f.relative_to(paths.ROOT).as_posix(): copies_in(f) for f in files}
+    bad, fixed = _unlisted_and_fixed(found, KNOWN_COPIES)
     assert not bad, f"import these from bcfrepl.paper: {bad}"
-    fixed = [k for k in KNOWN_COPIES if not found.get(k)]
     assert not fixed, f"no copy left in {fixed}: remove them from KNOWN_COPIES"
+    assert all(isinstance(v, str) and v for v in KNOWN_COPIES.values())  # each with its owner's plan
+
+
+def test_the_known_copies_list_cannot_go_stale():
+    bad, fixed = _unlisted_and_fixed(
+        {"a.py": ["line 1: 24.5"], "b.py": [], "c.py": ["line 2"]}, {"b.py": "", "c.py": ""}
+    )
+    assert bad == {"a.py": ["line 1: 24.5"]} and fixed == ["b.py"]
 
 
 #: the paper's numbers as prose writes them ("1.8 / 3.0 / 4.2 N"): a copy in a comment or a page
@@ -139,7 +253,7 @@ def test_no_paper_number_is_typed_in_the_replications_prose():
     import re
 
     assert _PROSE[0] == "1.8 / 3.0 / 4.2" and _PROSE[1] == "12.2 / 24.5 / 38"
-    files = [paths.ROOT / f for f in _PROSE_FILES] + sorted(paths.ROOT.glob("notebooks/0*.py"))
+    files = [paths.ROOT / f for f in _PROSE_FILES] + sorted(paths.ROOT.glob("notebooks/*.py"))
     found = []
     for f in files:
         text = re.sub(r"<!-- BEGIN ([\w-]+) -->.*?<!-- END \1 -->", "", f.read_text(), flags=re.S)

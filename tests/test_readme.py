@@ -64,20 +64,34 @@ def test_calibration_block_matches_the_computation(tmp_path, monkeypatch):
         assert body == expected, page
 
 
-@pytest.mark.parametrize(
-    "name, source",
-    [
-        ("trpo-gaits", "sec5_1_trpo_gaits.csv"),
-        ("drl-baseline", "sec1_3_drl_only_baseline.csv"),
-        ("trpo-vs-sb3", "table_trpo_vs_sb3.md"),
-        ("speed-mechanisms", "table_speed_limits_mechanisms.csv"),
-    ],
-)
-def test_blocks_from_figures_match_the_current_figures(name, source):
-    if not (paths.FIGURES / source).exists():
-        pytest.skip(f"figures/{source} is written by `make figures`; not run in this clone")
+@pytest.mark.parametrize("name", sorted(update_readme.FIGURE_SOURCES))
+def test_blocks_from_figures_match_their_committed_data(name, monkeypatch):
+    """Every clone checks these blocks against their data: the committed copy of the figures/ file
+    (tests/fixtures/figures/, refreshed by `make readme`), and where figures/ has the file, the
+    copy must be it."""
+    source = update_readme.FIGURE_SOURCES[name]
+    snap = update_readme.SNAPSHOT / source
+    assert snap.exists(), f"{snap} missing: run `make figures` then `make readme`"
+    fig = paths.FIGURES / source
+    if fig.exists():
+        assert fig.read_bytes() == snap.read_bytes(), f"{snap.name} is older than figures/: run `make readme`"
+    monkeypatch.setattr(update_readme, "FIG", update_readme.SNAPSHOT)
+    made = update_readme.BLOCKS[name]()
+    assert made is not None and "|" in made
     for page, body in _all_blocks()[name]:
-        assert body == update_readme.BLOCKS[name](), f"{page}: run `make readme`"
+        assert body == made, f"{page}: run `make readme`"
+
+
+def test_make_readme_refreshes_the_committed_copies(tmp_path, monkeypatch):
+    figs, snap = tmp_path / "figures", tmp_path / "snapshot"
+    figs.mkdir()
+    (figs / "sec5_1_trpo_gaits.csv").write_text("F_d (N),F_a ours (N)\n1.8,1.75\n")
+    monkeypatch.setattr(update_readme, "FIG", figs)
+    monkeypatch.setattr(update_readme, "SNAPSHOT", snap)
+    assert update_readme.snapshot_sources() == ["sec5_1_trpo_gaits.csv"]
+    assert (snap / "sec5_1_trpo_gaits.csv").read_text() == (figs / "sec5_1_trpo_gaits.csv").read_text()
+    monkeypatch.setattr(update_readme, "FIG", snap)
+    assert update_readme.BLOCKS["trpo-gaits"]().splitlines()[-1].split() == ["|", "1.8", "|", "1.75", "|"]
 
 
 def test_summary_counts_the_held_out_claims_only(table):
@@ -88,7 +102,7 @@ def test_summary_counts_the_held_out_claims_only(table):
     held = [s for s in ("validation", "test", "held out") if any((claim_set(table, m) == s).any() for m in ms)]
     header = next(line for line in body.splitlines() if line.startswith("| model |"))
     for s in held:
-        assert f"| {s}: quantities (claims) |" in header
+        assert f"| {s}: independent quantities (claims) |" in header
     for m in ms:
         sets = claim_set(table, m)  # a model's own sets: a fit may have used a held-out claim up
         row = next(line for line in body.splitlines() if line.startswith(f"| {m} |"))
@@ -101,7 +115,7 @@ def test_summary_counts_the_held_out_claims_only(table):
             ], (m, s)
             assert int(n) == (sets == s).sum()
             q_counts, _, q_n = quantities.partition(" of ")
-            n_groups = table.loc[sets == s, "quantity group"].nunique()
+            n_groups = table.loc[sets == s, f"quantity ({m})"].nunique()
             assert int(q_n) == n_groups and sum(int(x) for x in q_counts.split("/")) == n_groups
 
 
@@ -120,13 +134,16 @@ def test_blocks_read_a_table_with_validation_and_test_sets():
 
     t = report_fixture.replication_table(with_set=True)
     body = update_readme.replication_summary(t)
-    assert "| model | validation: quantities (claims) | test: quantities (claims) | fitted: claims |" in body
+    assert (
+        "| model | validation: independent quantities (claims) | test: independent quantities (claims) "
+        "| fitted: claims |" in body
+    )
     assert "| inertia | 2 / 1 / 0 of 3 (3 / 0 / 1 of 4 claims) |" in body  # the two fin tracks: one quantity
     full = update_readme.replication_block(t)
     assert "| set " in full.splitlines()[2] or " set " in full.splitlines()[2]
     assert "by construction" in full
     body = update_readme.replication_summary(report_fixture.replication_table(with_set=False))
-    assert "| model | held out: quantities (claims) | fitted: claims |" in body
+    assert "| model | held out: independent quantities (claims) | fitted: claims |" in body
 
 
 def test_timings_block_shows_the_wall_clock_lanes_and_cache(tmp_path, monkeypatch):

@@ -77,7 +77,7 @@ def test_quantities_count_claims_sharing_a_measurement_once():
     assert report.quantity_verdict(["reproduced", "not"]) == "partly"
     assert report.quantity_verdict(["not", "not"]) == "not"
     md = report.summary_markdown(t)
-    assert "validation: quantities (claims)" in md and "claims) |" in md
+    assert "validation: independent quantities (claims)" in md and "claims) |" in md
 
 
 @pytest.mark.parametrize(
@@ -127,20 +127,26 @@ def test_report_from_fixture_summary_first_then_sections_then_table(tmp_path, wi
     n_held = t[(t["set"] if with_set else t["kind"]).isin(["validation", "test", "held out"])].shape[0]
     assert f"The paper's {n_held} held-out quantitative claims" in p.joined
     n_q = report.verdict_counts(t).query("model == @best and set != 'fitted'")["q_n"].sum()
-    assert f"form {n_q} quantities" in p.joined and n_q < n_held  # the fixture's two fin tracks are one quantity
+    assert (
+        f"form {n_q} independent quantities" in p.joined and n_q < n_held
+    )  # the fixture's two fin tracks are one quantity
     assert (
         f"model that reproduces the largest share of{' validation' if with_set else ''} quantities, {best}, "
         "reproduces" in p.joined
     )
     assert "What inertia reproduces, what it does not, and why" in p.joined
     # grouped by quantity: the why once per quantity
-    assert p.joined.count("power model") == 2  # the family table and the section's list
+    # the summary's definition of a quantity, the family table and the section's list
+    assert p.joined.count("power model") == 3
     order = [
         html_text.index(f"id='{i}'") for i in ("summary", "sec1", "sec4", "sec6_3", "replication-table", "provenance")
     ]
     assert order == sorted(order)
+    # the report opens with its figure (ours over the paper's per claim), then the summary
+    assert html_text.index("id='at-a-glance'") < html_text.index("id='summary'")
+    assert sum(a == "ours over the paper per claim" for a, _ in p.imgs) == 1
     # every figure once, as an image
-    assert sorted(a for a, _ in p.imgs) == sorted(report_fixture.FIGURES)
+    assert sorted(a for a, _ in p.imgs if a != "ours over the paper per claim") == sorted(report_fixture.FIGURES)
     assert all(src.startswith("data:image/png;base64,") for _, src in p.imgs)
     # three significant figures, never the raw float
     assert "0.937" in p.joined and "0.9371234" not in p.joined and "14.2345" not in p.joined
@@ -282,3 +288,27 @@ def test_summary_says_whether_the_papers_simulation_can_hold_per_family(tmp_path
     f.write_text(__import__("json").dumps({"paper_sim": {"families": fams}}))
     assert "Yes in fam-a" in report.paper_sim_sentence()
     assert "Yes in fam-a" in report._summary_html(report_fixture.replication_table())
+
+
+def test_opening_figure_draws_one_dot_per_claim_and_model_and_floors_a_sign_change(monkeypatch):
+    import matplotlib.axes
+
+    t = report_fixture.replication_table(True)
+    ms = report.models_of(t)
+    t.loc[t.index[-1], ms[0]] = -abs(t.loc[t.index[-1], "paper"])  # ours of the other sign
+    drawn = []
+    orig = matplotlib.axes.Axes.scatter
+
+    def spy(self, x, y, *a, **k):
+        if k.get("marker") and not (hasattr(x, "__len__") and len(x) == 0):
+            drawn.append((float(y), k["marker"]))
+        return orig(self, x, y, *a, **k)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "scatter", spy)
+    png = report.replication_figure(t, ms[0], floor=0.05)
+    assert png is not None and report.png_size(png) is not None
+    shown = {"validation", "test", "held out", "fitted"}
+    n_rows = sum(report.claim_set(t, ms[0]).isin(shown))
+    assert len(drawn) == n_rows * len(ms)
+    assert (0.05, "v") in drawn  # the sign change sits on the floor, marked
+    assert report.replication_figure(t[[c for c in t.columns if not c.startswith("verdict")]]) is None

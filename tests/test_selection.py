@@ -73,83 +73,63 @@ def test_leave_one_out_uses_the_other_claims():
     assert len(S.leave_one_out(df, "forces+speed")) == 4
 
 
-# --- the held-out split, declared once ------------------------------------------------------------
-VALIDATION_CLAIMS = {
-    "sim fin-track wavelength (cm), 1 Hz",
-    "track wavelength ratio ang/sub",
-    "track wavelength ratio sub/car",
-    "speed over 0.7 - 1.6 Hz (cm/s), min",
-    "speed over 0.7 - 1.6 Hz (cm/s), max",
-}
-
-
+# --- the held-out split, declared once (the registry's own tests: tests/test_claims.py) ---------------
 @pytest.fixture(scope="module")
 def smoke_study():
     return study(load_params("calibrated"), profile_config("smoke"))
 
 
-def test_every_claim_is_in_exactly_one_set_and_the_split_is_frozen(smoke_study):
-    rows = pd.DataFrame(rows_for(smoke_study))
-    sets = [S.claim_set(q, k) for q, k in zip(rows["quantity"], rows["kind"])]
-    held = rows[[s in ("validation", "test") for s in sets]]
-    val = {q for q, s in zip(rows["quantity"], sets) if s == "validation"}
-    assert val == VALIDATION_CLAIMS  # moving a claim between the sets must fail this test
-    assert len(held) == 40 and sets.count("validation") == 11 and sets.count("by construction") == 3
-    with pytest.raises(KeyError, match="neither"):
-        S.claim_set("a new claim", "held out")
+def test_rows_are_the_registry_and_each_models_set_follows_its_fit(smoke_study):
+    rows = pd.DataFrame(rows_for(smoke_study, "forces+speed"))
+    assert rows["id"].tolist() == [c.id for c in claims.CLAIMS]
+    declared = rows["id"].map(claims.claim_set)
+    # a model's set differs from the declared one only where its fit used a held-out claim up
+    moved = rows[rows["set"] != declared]
+    assert len(moved) and set(moved["set"]) == {"fitted"} and set(declared[moved.index]) == {"validation"}
+    assert "sim-track-sub-carangiform" in set(moved["id"])
+    held = claims.relations_held(smoke_study)
+    assert set(moved["id"]) == set(claims.used_up("forces+speed", held)) - {
+        c.id for c in claims.CLAIMS if c.set == "fitted"
+    }
 
 
-def test_no_held_out_claim_shares_a_measurement_with_a_claim_of_another_set(smoke_study):
-    # from the claim table: a measurement the paper made twice (simulation and robot) that we can only
-    # simulate is one claim in one set, its second paper number beside it, never a second claim
+def test_replication_table_quantities_never_span_two_sets(smoke_study):
     from bcfrepl.replication import replication_table
 
     t = replication_table({"calibrated-ebt-speed": smoke_study, "calibrated-ebt": smoke_study})
-    for col in ("set", "set (calibrated-ebt-speed)"):
-        by_measurement = t.groupby("measurement")[col].agg(set)
-        mixed = {m: s for m, s in by_measurement.items() if len(s) > 1}
-        assert not mixed, mixed
-        held = t[t[col].isin(["validation", "test"])]
-        assert held["measurement"].str.startswith("sim ").all()  # every number of ours is simulated
+    for m in ("calibrated-ebt-speed", "calibrated-ebt"):
+        held = t[t[f"set ({m})"].isin(["validation", "test"])]
+        spans = held.groupby(f"quantity ({m})")[f"set ({m})"].nunique()
+        assert (spans == 1).all(), spans[spans > 1]
+        assert (held[f"quantity ({m})"] != "").all()
+        assert (t.loc[~t[f"set ({m})"].isin(["validation", "test"]), f"quantity ({m})"] == "").all()
     # the rig's fin-track ratios (Sec. 5.2) are shown beside the simulated ratios, not counted again
-    ratios = t[t["quantity"].str.contains("ratio")]
+    ratios = t[t["id"].str.startswith("sim-ratio-")]
     assert len(ratios) == 2 and set(ratios["set"]) == {"validation"}
     assert all(a.startswith("rig (Sec. 5.2)") for a in ratios["also compared with"])
-    assert not t["quantity"].str.startswith("rig track").any()
-    # min and max speed of a gait share their measurement and form one quantity
-    sp = t[t["quantity"].str.startswith("speed over") & (t["gait"] == "carangiform")]
-    assert sp["measurement"].nunique() == 1 and sp["quantity group"].nunique() == 1
-    assert all(s for s in sp["shares a measurement with"])
+    # the speed fit's model has fewer validation claims than the forces fit's on the same study
+    n = {m: (t[f"set ({m})"] == "validation").sum() for m in ("calibrated-ebt-speed", "calibrated-ebt")}
+    assert n["calibrated-ebt-speed"] < n["calibrated-ebt"]
 
 
-def test_score_counts_reproduced_and_drops_absorbed_claims():
-    rows = pd.DataFrame(
-        {
-            "quantity": ["sim fin-track wavelength (cm), 1 Hz"] * 2 + ["max turning rate (deg/s), x"],
-            "gait": ["anguilliform", "sub-carangiform", "anguilliform"],
-            "paper": [10.0, 20.0, 30.0],
-            "value": [11.0, -20.0, 100.0],
-            "kind": ["held out"] * 3,
-        }
-    )
+def test_score_is_the_registry_headline():
+    ids = ["sim-track-anguilliform", "sim-track-sub-carangiform", "turn-max-anguilliform", "posture-force-carangiform"]
+    rows = pd.DataFrame({"id": ids, "paper": [10.0, 20.0, 30.0, 4.0], "value": [11.0, -20.0, 100.0, 4.0]})
     a = S.score(rows, "value", "forces")
     v = a["validation"]
     assert (v["n"], v["reproduced"], v["partly"], v["not"]) == (2, 1, 0, 1)
     assert v["median_rel_error"] == pytest.approx(1.05)
-    # one quantity (no quantity group given: the quantity's name), one of its two claims reproduced
+    # the two tracks read two swims joined by nothing here: two quantities, one reproduced
     assert {k: v["quantities"][k] for k in ("n", "reproduced", "partly", "not")} == {
-        "n": 1,
-        "reproduced": 0,
-        "partly": 1,
-        "not": 0,
+        "n": 2,
+        "reproduced": 1,
+        "partly": 0,
+        "not": 1,
     }
     assert a["test"]["reproduced"] == 0 and a["test"]["n"] == 1 and a["test"]["quantities"]["not"] == 1
     b = S.score(rows, "value", "forces+speed")  # the sub-carangiform track is (b)'s fitted speed
     assert b["validation"]["n"] == 1 and b["validation"]["reproduced"] == 1
     assert b["validation"]["quantities"]["reproduced"] == 1
-    rows["quantity group"] = ["track, anguilliform", "track, sub-carangiform", "turning"]
-    c = S.score(rows, "value", "forces")["validation"]["quantities"]
-    assert (c["n"], c["reproduced"], c["not"]) == (2, 1, 1)
 
 
 # --- the rule ----------------------------------------------------------------------------------------
@@ -263,8 +243,23 @@ def test_the_stored_study_ran_the_declared_protocol():
     p["free_parameters"]["ebt"][0]["upper"] += 0.01
     assert S.protocol_sha256(p) != S.protocol_sha256()
     p = S.protocol()
-    p["split"]["test"].append("rig track wavelength ratio")
+    p["split"]["speed-min-carangiform"] = "test"
     assert S.protocol_sha256(p) != S.protocol_sha256()
+    # and so does anything else the rule reads: a claim's observables, a relation, the trials, a scale
+    for path, value in (
+        (("registry", "claims", 0, "reads"), ["mount: anguilliform 1 Hz F_a"]),
+        (("registry", "relation_tolerance"), 0.05),
+        (("assessment", "trials"), "EvalConfig()"),
+        (("assessment", "table1_scale"), 1.0),
+        (("assessment", "backward_target_N"), -2.0),
+        (("rule", "code", "verdict"), "changed"),
+    ):
+        p = S.protocol()
+        d = p
+        for k in path[:-1]:
+            d = d[k]
+        d[path[-1]] = value
+        assert S.protocol_sha256(p) != S.protocol_sha256(), path
 
 
 def test_study_time_counts_each_step_once():
@@ -314,34 +309,46 @@ def test_the_claims_module_names_the_studys_families():
     assert tuple(S.FAMILIES) == claims.FAMILY_NAMES
 
 
-def test_why_column_is_computed_from_the_study(smoke_study):
+def test_why_column_is_computed_from_the_study_and_says_each_cause_once(smoke_study):
     import bcfrepl.replication as R
 
     assert not hasattr(R, "CAUSES")  # no hand-written causes with typed numbers
     t = R.replication_table({"m": smoke_study})
     assert set(t["set"]) <= {"fitted", "derived", "by construction", "validation", "test"}
-    back = t[t["quantity"].str.startswith("backward")].iloc[0]
+    back = t[t["id"] == "backward-speed"].iloc[0]
     lag = f"{smoke_study['backward']['psi_rad'][0]:.2f} rad"
     assert (lag in back["why (where known)"]) == (back["verdict (m)"] != "reproduced")
     for _, row in t.iterrows():
-        if row["verdict (m)"] == "reproduced" and not row["quantity"].startswith("combined force"):
+        if row["verdict (m)"] == "reproduced" and row["set"] != "by construction":
             assert row["why (where known)"] == ""
+    # a cause is said in full once; every later row it explains points to the first
+    whys = [w for w in t["why (where known)"] if w.startswith("m: [cause ")]
+    tags = [w.split("]")[0] for w in whys]
+    full = [w for w in whys if " (as " not in w]
+    assert len(full) == len(set(tags)) and len(whys) > len(full)
+    first = {w.split("]")[0]: i for i, w in zip(t["id"], t["why (where known)"]) if w in full}
+    for w in whys:
+        if " (as " in w:
+            assert w.split(" (as ")[1].rstrip(")") == first[w.split("]")[0]]
     v1 = smoke_study["one_hz"]["carangiform"]["speed_cm_s"]
-    speed_rows = t[t["quantity"].str.startswith("speed over") & (t["verdict (m)"] != "reproduced")]
-    assert all(f"{v1:.1f}" in w for w in speed_rows["why (where known)"])
+    speed_full = [w for w in full if w.startswith("m: [cause speed]")]
+    assert all(f"{v1:.1f}" in w for w in speed_full)
 
 
-def test_a_speed_fit_counts_its_fin_track_as_fitted_in_the_replication_summary(smoke_study):
+def test_a_speed_fit_counts_what_it_uses_up_as_fitted_in_the_replication_summary(smoke_study):
     from bcfrepl.replication import replication_table
     from bcfrepl.report import summary_markdown, verdict_counts
 
     t = replication_table({"calibrated-ebt-speed": smoke_study, "calibrated-ebt": smoke_study})
-    assert "set (calibrated-ebt-speed)" in t.columns and "set (calibrated-ebt)" not in t.columns
+    held = claims.relations_held(smoke_study)
     c = verdict_counts(t).set_index(["model", "set"])["n"]
-    assert c[("calibrated-ebt-speed", "validation")] == c[("calibrated-ebt", "validation")] - 1
-    assert c[("calibrated-ebt-speed", "fitted")] == c[("calibrated-ebt", "fitted")] + 1
+    extra = len(claims.used_up("forces+speed", held)) - len(claims.used_up("forces", held))
+    assert extra >= 1
+    assert c[("calibrated-ebt-speed", "validation")] == c[("calibrated-ebt", "validation")] - extra
+    assert c[("calibrated-ebt-speed", "fitted")] == c[("calibrated-ebt", "fitted")] + extra
     md = summary_markdown(t)
-    assert "of 10 claims" in md and "of 11 claims" in md
+    for m in ("calibrated-ebt-speed", "calibrated-ebt"):
+        assert f"of {c[(m, 'validation')]} claims" in md
 
 
 # --- the third fit set: the paper's simulation (Sec. 5.1 in full) -------------------------------------
@@ -374,12 +381,10 @@ def test_paper_sim_objectives_cover_all_three_speeds():
     assert r["speed_residual"] == pytest.approx(float(np.sqrt(np.mean(np.square(rel)))))
     assert r["max_claim_error"] >= max(abs(x) for x in rel)
     # the paper-sim fit uses up every simulated fin track and both ratios: only the robot's claims stay held out
-    used = {q for q, _ in S.ABSORBED["paper-sim"]}
-    assert used == {
-        "sim fin-track wavelength (cm), 1 Hz",
-        "track wavelength ratio ang/sub",
-        "track wavelength ratio sub/car",
-    }
+    held = {k: True for k in claims.RELATIONS}
+    assert {f"sim-track-{g}" for g in S.FORCE_TARGETS_N} | {"sim-ratio-ang-sub", "sim-ratio-sub-car"} <= set(
+        claims.used_up("paper-sim", held)
+    )
 
 
 def test_stored_paper_sim_stage_is_complete():
@@ -390,8 +395,14 @@ def test_stored_paper_sim_stage_is_complete():
     for fam, r in sim["families"].items():
         assert r["verdict"]["verdict"] in ("holds", "partly", "not")
         assert r["name"] in PRESETS and load_params(r["name"]).fluid_model == S.FAMILIES[fam].fluid_model
-        # scored on the robot's claims only: the speeds over 0.7 - 1.6 Hz (6 claims) in validation
-        assert r["validation"]["n"] == 6 and r["validation"]["quantities"]["n"] == 3
+        # scored on what its fit leaves: the registry's headline under its own relations
+        rows = pd.DataFrame(
+            [{"id": c.id, "paper": c.paper_value(), "value": 1.0} for c in claims.CLAIMS]
+        )  # values do not matter for the counts of claims and quantities
+        h = S.score(rows, "value", "paper-sim", r["relations"])
+        for st in ("validation", "test"):
+            assert r[st]["n"] == h[st]["n"] and r[st]["quantities"]["n"] == h[st]["quantities"]["n"], (fam, st)
+        assert not any(i.startswith("sim-") for i in claims.quantities("paper-sim", r["relations"]))
         fr = pd.DataFrame(r["front"])
         assert r["verdict"]["best_max_claim_error"] <= fr["max_claim_error"].min() + 1e-12
     # never a candidate for the default

@@ -7,9 +7,10 @@ ellipsoid model, and the ellipsoid model plus elongated-body reactive forces), w
 which family does best on claims that no fit ever saw.
 
 The protocol is data (:func:`protocol`, in :mod:`.design`; its hash is stored with every study and a test compares
-them). It was first declared before any result; every later change, each made after a result
-had been seen, is listed with that result in :data:`PROTOCOL_CHANGES` (docs/model_selection.md
-shows the list). In words:
+them). It was first declared after the replication table had shown every claim's verdict for three
+models, before the study's first run; every later change, each made after a result had been
+seen, is listed with that result in :data:`PROTOCOL_CHANGES` (docs/model_selection.md shows the
+list). In words:
 
 1. **Free parameters** per family (:class:`Family`), each with bounds and the reason for
    them (hardware or literature; never chosen to make a number look right). Everything else
@@ -28,13 +29,14 @@ shows the list). In words:
    whether the paper's forces and its speed can both hold in a family is read off the front,
    not asserted. The fit-set optima are archive points: ``forces`` minimises the force
    residual, ``forces+speed`` the rms over all four residuals.
-4. **Held-out claims**, split once into a **validation set** (chooses the default: speeds,
-   fin-track wavelengths, their ratios) and a **test set** (never used for a choice: turning,
-   CoT, CoTu, backward speed, mean thrust); :func:`claim_set` declares it. A number the paper
-   measured twice (its simulation and its robot) that we can only simulate is one measurement:
-   one claim, in one set, the second paper number shown beside it
-   (:func:`bcfrepl.replication.rows_for`). Claims sharing a measurement or a mechanism form one
-   quantity; the scores count quantities and claims.
+4. **Held-out claims**, split once by id in the claim registry (:data:`bcfrepl.claims.CLAIMS`)
+   into a **validation set** (chooses the default: speeds and their growth, fin-track
+   wavelengths, their ratios, the CoT cells that divide by those speeds) and a **test set**
+   (never used for a choice: turning, CoTu, backward speed, mean thrust). A number the paper
+   measured twice (its simulation and its robot) that we can only simulate is one claim, the
+   second paper number shown beside it. Claims whose observables are tied by a declared
+   relation form one independent quantity (:func:`bcfrepl.claims.quantities`); a fit uses up
+   what it determines (:func:`bcfrepl.claims.used_up`); the scores count quantities, claims beside.
 5. **Physical checks** of the gaits a policy trains to (the lags where F_a = F_d): every gait
    swims forward; speed order anguilliform < sub-carangiform < carangiform; speed continuous in
    the lag (no jump between neighbouring lags of a gait map; bistable lags shown with the
@@ -75,6 +77,7 @@ from ..claims import (
     ABSORBED,
     FAMILY_NAMES,
     FIT_SETS,
+    FIT_TARGETS,
     FITTED_TARGETS,
     POWER_FIT_CELL,
     TEST,
@@ -82,9 +85,10 @@ from ..claims import (
     VERDICT_TOLERANCE,
     choose_default,
     claim_set,
-    claim_set_of,
     fit_set_of,
+    headline,
     preset_name,
+    used_up,
 )
 from .checks import physical_checks, speed_map
 from .design import (
@@ -135,6 +139,7 @@ __all__ = [
     "FAMILY_NAMES",
     "FIT_CONFIG",
     "FIT_SETS",
+    "FIT_TARGETS",
     "FITTED_TARGETS",
     "FORCE_TARGETS_N",
     "FREQ_HZ",
@@ -163,7 +168,8 @@ __all__ = [
     "candidate_table",
     "choose_default",
     "claim_set",
-    "claim_set_of",
+    "headline",
+    "used_up",
     "fit_optimum",
     "fit_point",
     "fit_power",

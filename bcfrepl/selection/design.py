@@ -16,9 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import claims, paper
-from ..claims import ABSORBED, FITTED_TARGETS, FORCE_TARGETS_N, SPEED_TARGET
+from ..claims import FITTED_TARGETS, FORCE_TARGETS_N, SPEED_TARGET
 from ..gaits import EvalConfig
 from ..params import DM_CONTROL_SWIMMER_DENSITY_KG_M3, RobotParams
+from ..replication import BACKWARD_TARGET_N
 from .fluid_fit import FreeParameter, calibrated_base, set_value
 
 FREQ_HZ = paper.TRAIN_FREQ_HZ
@@ -195,7 +196,7 @@ def protocol() -> dict:
     protocol differs from the stored study's, and when :data:`PROTOCOL_CHANGES` does not end with it."""
     return {
         "fit_sets": {
-            fs: {"description": d, "objective": OBJECTIVE[fs], "uses_up": [list(x) for x in ABSORBED[fs]]}
+            fs: {"description": d, "objective": OBJECTIVE[fs], "targets": list(claims.FIT_TARGETS[fs])}
             for fs, d in claims.FIT_SETS.items()
         },
         "fit_targets": {
@@ -213,7 +214,7 @@ def protocol() -> dict:
         "paper_sim": {
             **PAPER_SIM,
             "targets": PAPER_SIM_TARGETS,
-            "uses_up": [list(x) for x in ABSORBED["paper-sim"]],
+            "target_claims": list(claims.FIT_TARGETS["paper-sim"]),
             "objective": OBJECTIVE["paper-sim"],
             "chosen_from": False,
         },
@@ -226,11 +227,15 @@ def protocol() -> dict:
             },
             "fitted_cell": list(claims.POWER_FIT_CELL),
         },
-        "split": {
-            "validation": list(claims.VALIDATION),
-            "test": list(claims.TEST),
-            "by construction": ["combined force"],
-            "quantities": "claims of one quantity group (shared measurement or mechanism) count as one quantity",
+        "split": {c.id: c.set for c in claims.CLAIMS},
+        "registry": claims.registry_record(),
+        "assessment": {
+            "trials": repr(EvalConfig()),
+            "backward_target_N": BACKWARD_TARGET_N,
+            "turn_offsets_rad": list(paper.TURN_OFFSETS_RAD),
+            "freqs_hz": list(paper.FREQS_HZ),
+            "table1_scale": paper.TABLE1_SCALE,
+            "wave_fraction_reading": dict(paper.WAVE_FRACTION_READING),
         },
         "checks": {
             "forward": "every trained gait swims forward at 1 Hz",
@@ -240,6 +245,7 @@ def protocol() -> dict:
         },
         "rule": {
             "tolerance": claims.VERDICT_TOLERANCE,
+            "code": {f.__name__: _source(f) for f in _RULE_CODE()},
             "order": [
                 "most physical checks passed (all first)",
                 "largest fraction of validation quantities reproduced",
@@ -251,6 +257,40 @@ def protocol() -> dict:
     }
 
 
+def _RULE_CODE():
+    """The functions whose code is the rule: the verdict, the grouping, what a fit uses up, the headline, the choice."""
+    from .. import replication
+
+    return (
+        replication.verdict,
+        claims.quantity_verdict,
+        claims.canonical,
+        claims.canonical_reads,
+        claims.relations_held,
+        claims.fitted_observables,
+        claims.used_up,
+        claims.model_set,
+        claims.held_out_content,
+        claims.quantities,
+        claims.tally,
+        claims.headline,
+        claims.choose_default,
+    )
+
+
+def _source(f) -> str:
+    """A function's code without its docstring and comments (what it does, not how it is described)."""
+    import ast
+    import inspect
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(f)))
+    fn = tree.body[0]
+    if fn.body and isinstance(fn.body[0], ast.Expr) and isinstance(getattr(fn.body[0], "value", None), ast.Constant):
+        fn.body = fn.body[1:]
+    return ast.dump(fn, annotate_fields=False)
+
+
 def protocol_sha256(p: dict | None = None) -> str:
     """The hash of :func:`protocol` (canonical JSON, sorted keys)."""
     import hashlib
@@ -259,8 +299,9 @@ def protocol_sha256(p: dict | None = None) -> str:
     return hashlib.sha256(json.dumps(p, sort_keys=True, default=_json_default).encode()).hexdigest()
 
 
-#: Every change of the protocol, oldest first, with the result it followed (the protocol was first
-#: declared before any result; later versions were made after results had been seen, and say so).
+#: Every change of the protocol, oldest first, with the result it followed (the first declaration
+#: came before the study's first run but after the replication table had shown every claim's verdict
+#: for three models; every later version was made after results had been seen, and says so).
 #: The last entry's ``protocol_sha256`` is :func:`protocol_sha256` (tested).
 PROTOCOL_CHANGES = (
     {
@@ -269,7 +310,9 @@ PROTOCOL_CHANGES = (
         "change": "first declaration: three families, two fit sets, NSGA-II + CMA-ES, validation / test split, "
         "four physical checks, the rule by validation claims reproduced; the power model fitted the electronics' "
         "constant draw to one Table 1 cell within a Raspberry Pi 4B's range",
-        "followed": "no result (declared before the first run)",
+        "followed": "results already seen: the README of c705e18 (2026-12-13) showed every later validation and "
+        "test claim with its verdict for three models (uncalibrated, quasi-steady, elongated-body); the split "
+        "was declared here, after them, before the study's first run",
         "protocol_sha256": None,
     },
     {
@@ -300,7 +343,7 @@ PROTOCOL_CHANGES = (
         "protocol_sha256": "80bbbad52a6bf743f91f5c0edee3b56b0c0e23771881b06e3ea086665d58e3c4",
     },
     {
-        "commit": "(this version)",
+        "commit": "81455f2",
         "date": "2026-12-17",
         "change": "a third fit set, the paper's simulation (Sec. 5.1 in full: the three forces and the three "
         "simulated fin tracks at 1 Hz as speeds), searched per family with a smaller search than the two fit sets "
@@ -309,6 +352,21 @@ PROTOCOL_CHANGES = (
         "followed": "the re-assessed study of 8705494 (default calibrated-ebt-speed), whose fronts test the forces "
         "against one speed only",
         "protocol_sha256": "912508609253ad4be7c31c9092b5c7c586d8581278f130050c4e281ed800364f",
+    },
+    {
+        "commit": "(this version)",
+        "date": "2026-12-24",
+        "change": "one claim registry (bcfrepl.claims.CLAIMS): each claim by id with its observables; quantities "
+        "from declared relations (fin track = speed / f, CoT = power / speed, CoTu = power / yaw rate, one power "
+        "model, speed proportional to f measured per model); one rule for what a fit uses up (its targets and "
+        "every claim whose observables it determines); the CoT cells join the validation set with the speeds "
+        "they divide by; new claims: the sub-carangiform's speed growth 0.7 -> 1.6 Hz, its turning peak "
+        "frequency, the carangiform's least turning rate; the hash covers the registry, the grouping, the "
+        "verdict rule's code, the assessment's trials, targets and scales",
+        "followed": "the stored study of 912508609253 (default calibrated-ebt-speed) and a reading of it that "
+        "found the validation quantities resting on three swims and the test set re-testing the validation "
+        "speeds through every CoT cell",
+        "protocol_sha256": "1ce60cf6bdc107d0bf714125261949106c925b4fe3db5c912d75caceefe10927",
     },
 )
 

@@ -76,9 +76,9 @@ def candidate_table(sel: dict) -> pd.DataFrame:
                 "force residual (rms)": c["fit"]["force_residual"],
                 "speed residual": c["fit"]["speed_residual"],
                 "on a bound": ", ".join(c["at_bound"]) or "-",
-                "validation: quantities reproduced / partly / not": _score_cell(c["validation"]),
+                "validation: independent quantities reproduced / partly / not (claims)": _score_cell(c["validation"]),
                 "validation median error": c["validation"]["median_rel_error"],
-                "test: quantities reproduced / partly / not": _score_cell(c["test"]),
+                "test: independent quantities reproduced / partly / not (claims)": _score_cell(c["test"]),
                 "test median error": c["test"]["median_rel_error"],
                 **{f"check: {k}": ("pass" if v else "FAIL") for k, v in c["checks"].items()},
                 "default": "yes" if c["name"] == sel["default"]["name"] else "",
@@ -140,7 +140,11 @@ def markdown_blocks(sel: dict) -> dict:
     d = sel["default"]
     dc = next(c for c in sel["candidates"] if c["name"] == d["name"])
     val, test = dc["validation"], dc["test"]
-    unreached = [r["gait"] for r in dc["rows"] if r["quantity"].startswith("shared lag") and "unreachable" in r["note"]]
+    unreached = [
+        (r["gait"], r["value"])
+        for r in dc["rows"]
+        if r.get("id", r["quantity"]).startswith(("trained-lag", "shared lag")) and "unreachable" in r["note"]
+    ]
 
     def _q(v):
         q = v.get("quantities")
@@ -155,8 +159,12 @@ def markdown_blocks(sel: dict) -> dict:
         )
         + f"Held out, it reproduces within 20 % {_q(val)} of the validation set and {_q(test)} of the test set"
         + (
-            f"; the {', '.join(unreached)} force target is out of its reach (the trained gait is the stiffest "
-            "lag, whose force is the closest)"
+            "; "
+            + "; ".join(
+                f"the {g} force target is out of its reach (its trained gait is the lag of the closest force, "
+                f"{psi:.2f} rad)"
+                for g, psi in unreached
+            )
             if unreached
             else ""
         )
@@ -179,8 +187,8 @@ def markdown_blocks(sel: dict) -> dict:
             {
                 "model (`--params`)": f"`{c['name']}`" + (" (default)" if c["name"] == d["name"] else ""),
                 "fit set": c["fit_set"],
-                "validation: quantities reproduced / partly / not": _score_cell(c["validation"]),
-                "test: quantities reproduced / partly / not": _score_cell(c["test"]),
+                "validation: independent quantities reproduced / partly / not (claims)": _score_cell(c["validation"]),
+                "test: independent quantities reproduced / partly / not (claims)": _score_cell(c["test"]),
                 "physical checks": ", ".join(k for k, v in c["checks"].items() if v) or "none",
                 "fails": ", ".join(k for k, v in c["checks"].items() if not v) or "-",
             }

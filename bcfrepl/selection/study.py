@@ -20,21 +20,20 @@ import pandas as pd
 
 from .. import paths
 from ..claims import (
-    ABSORBED,
     FIT_SETS,
     FORCE_TARGETS_N,
-    POWER_FIT_CELL,
     SPEED_TARGET,
     TEST,
     VALIDATION,
     VERDICT_TOLERANCE,
     choose_default,
-    claim_set,
+    headline,
     preset_name,
+    relations_held,
 )
 from ..gaits import EvalConfig
 from ..params import RobotParams, save_params
-from ..replication import quantity_verdict, rows_for, study, verdict
+from ..replication import rows_for, study, verdict
 from .checks import physical_checks
 from .design import (
     FAMILIES,
@@ -56,41 +55,24 @@ ARCHIVE_PATH = paths.DATA / "params" / "model_selection_archive.csv.gz"
 SIM_ARCHIVE_PATH = paths.DATA / "params" / "model_selection_paper_sim_archive.csv.gz"
 
 
-def score(rows: pd.DataFrame, value_col: str, fit_set: str = "forces", tol: float = VERDICT_TOLERANCE) -> dict:
-    """Per held-out set: the claims (n, reproduced within ``tol`` with the same sign, partly, not,
-    median relative error) and the quantities (claims of one ``quantity group`` counted as one:
-    :func:`bcfrepl.replication.quantity_verdict`). Without a ``quantity group`` column every
-    claim's quantity name is its group."""
-    out = {}
-    absorbed = set(ABSORBED[fit_set])
-    groups = rows["quantity group"] if "quantity group" in rows.columns else rows["quantity"]
-    for s in ("validation", "test"):
-        keep = [
-            claim_set(q, k) == s and (q, g) not in absorbed
-            for q, g, k in zip(rows["quantity"], rows["gait"], rows["kind"])
-        ]
-        sel = rows[keep]
-        paper_v, ours = sel["paper"].to_numpy(float), sel[value_col].to_numpy(float)
+def score(
+    rows: pd.DataFrame,
+    value_col: str,
+    fit_set: str = "forces",
+    held: dict | None = None,
+    tol: float = VERDICT_TOLERANCE,
+) -> dict:
+    """Per held-out set: the independent quantities and the claims beside
+    (:func:`bcfrepl.claims.headline`, the one count), from rows keyed by ``id``: each claim's
+    verdict within ``tol`` (same sign) and its relative error; ``held``: the relations the
+    model's study makes exact (:func:`bcfrepl.claims.relations_held`)."""
+    paper_v, ours = rows["paper"].to_numpy(float), rows[value_col].to_numpy(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.abs(ours - paper_v) / np.abs(paper_v)
-        rel = np.where(np.isfinite(rel), rel, np.inf)
-        v = [verdict(a, b, tol) for a, b in zip(paper_v, ours)]
-        by_group: dict = {}
-        for grp, x in zip(groups[keep], v):
-            by_group.setdefault(grp, []).append(x)
-        qv = {grp: quantity_verdict(xs) for grp, xs in by_group.items()}
-        out[s] = {
-            "n": int(len(sel)),
-            "median_rel_error": float(np.median(rel)) if len(rel) else float("nan"),
-            "reproduced": int(v.count("reproduced")),
-            "partly": int(v.count("partly")),
-            "not": int(v.count("not")),
-            "quantities": {
-                "n": len(qv),
-                **{k: sum(x == k for x in qv.values()) for k in ("reproduced", "partly", "not")},
-                "verdicts": qv,
-            },
-        }
-    return out
+    rel = np.where(np.isfinite(rel), rel, np.inf)
+    verdicts = {i: verdict(a, b, tol) for i, a, b in zip(rows["id"], paper_v, ours)}
+    h = headline(verdicts, fit_set, held, dict(zip(rows["id"], rel.tolist())))
+    return {s: h[s] for s in ("validation", "test")}
 
 
 # --- the whole study --------------------------------------------------------------------------
@@ -112,17 +94,15 @@ def assess(p: RobotParams, fit_set: str, config: EvalConfig = EvalConfig()) -> d
     pw = fit_power(s0, p)
     p_fit = p.replace(**{POWER_PARAMETER.key: pw["fitted"]})
     s = with_constant_power(s0, _constant_power_W(p_fit) - _constant_power_W(p))
-    rows = pd.DataFrame(rows_for(s))
-    mark = [
-        (q, g) in set(ABSORBED[fit_set]) or (q.startswith("CoT (J/m) at 1.0") and g == POWER_FIT_CELL[0])
-        for q, g in zip(rows["quantity"], rows["gait"])
-    ]
-    rows.loc[mark, "kind"] = "fitted"
+    rows = pd.DataFrame(rows_for(s, fit_set))
+    rows.loc[rows["set"] == "fitted", "kind"] = "fitted"
+    held = relations_held(s)
     return {
         "params": p_fit,
         "power": pw,
         "rows": rows,
-        "scores": score(rows, "value", fit_set),
+        "relations": held,
+        "scores": score(rows, "value", fit_set, held),
         "physical": physical_checks(s, p_fit, config),
     }
 
@@ -202,6 +182,7 @@ def run(
                 },
                 "leave_one_out": leave_one_out(df, fs),
                 "power": a["power"],
+                "relations": a["relations"],
                 "validation": a["scores"]["validation"],
                 "test": a["scores"]["test"],
                 "checks": a["physical"]["checks"],
@@ -224,6 +205,9 @@ def run(
                     },
                 )
     choice = choose_default([{k: c[k] for k in ("name", "checks", "validation")} for c in candidates])
+    prev_sim = (load_selection() or {}).get("paper_sim")
+    if prev_sim is not None:  # the paper-simulation stage (--paper-sim): its search kept, its optima re-scored
+        prev_sim = reassess_paper_sim(prev_sim, timings)
     # the stored search's time (reused with --assess-only) plus this run's assessment, each counted once
     reused_s = (
         sum(v for k, v in timings.items() if k.startswith(("search_", "polish_"))) if archive is not None else 0.0
@@ -255,8 +239,7 @@ def run(
         "default": choice,
         "timings_s": timings,
     }
-    prev_sim = (load_selection() or {}).get("paper_sim")
-    if prev_sim is not None:  # the paper-simulation stage (--paper-sim) is kept as it was
+    if prev_sim is not None:
         result["paper_sim"] = prev_sim
     if write:
         SELECTED_DIR.mkdir(parents=True, exist_ok=True)
@@ -264,6 +247,31 @@ def run(
             archive.to_csv(ARCHIVE_PATH, index=False, float_format="%.6g")
         SELECTION_PATH.write_text(json.dumps(result, indent=1, default=_json_default) + "\n")
     return result
+
+
+def reassess_paper_sim(sim: dict, timings: dict | None = None) -> dict:
+    """The stored paper-simulation stage with each family's optimum assessed again (its held-out
+    scores, relations, power fit and checks under the current claims and rule; its search, front
+    and verdict as stored)."""
+    out = {**sim, "families": {}}
+    for fam, r in sim.get("families", {}).items():
+        if fam not in FAMILIES:
+            continue
+        t = time.perf_counter()
+        p = FAMILIES[fam].apply([r["fitted"][f.key] for f in FAMILIES[fam].free]).replace(name=r["name"])
+        a = assess(p, "paper-sim")
+        out["families"][fam] = {
+            **r,
+            "power": a["power"],
+            "relations": a["relations"],
+            "validation": a["scores"]["validation"],
+            "test": a["scores"]["test"],
+            "checks": a["physical"]["checks"],
+            "physical": {k: v for k, v in a["physical"].items() if k != "map"},
+        }
+        if timings is not None:
+            timings[f"assess_{r['name']}_s"] = time.perf_counter() - t
+    return out
 
 
 def run_paper_sim(families=tuple(FAMILIES), workers: int = 2, progress: bool = True, write: bool = True) -> dict:
@@ -302,6 +310,7 @@ def run_paper_sim(families=tuple(FAMILIES), workers: int = 2, progress: bool = T
             ],
             "fit": {k: float(opt[k]) for k in ("force_residual", "speed_residual", "max_claim_error", "all_residual")},
             "power": a["power"],
+            "relations": a["relations"],
             "validation": a["scores"]["validation"],
             "test": a["scores"]["test"],
             "checks": a["physical"]["checks"],
