@@ -844,11 +844,11 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
     rel = figures / "table_replication_relations.md"
     if rel.exists():
         parts.append(
-            "<section id='relations'><h3>Which declared relations hold in each model</h3>"
+            "<div id='relations'><h3>Which declared relations hold in each model</h3>"
             "<p>Where a gait's speed is proportional to f, its speeds over the frequencies count as one level "
             "and its growth as the frequency ratio (bcfrepl.claims.RELATIONS).</p>"
             + _md_table_to_html(rel.read_text())
-            + "</section>"
+            + "</div>"
         )
     parts.append(
         "<nav><ul>"

@@ -100,21 +100,17 @@ def test_the_split_is_frozen_on_ids():
 
 def test_renaming_a_label_moves_no_claim(monkeypatch):
     s = fake_study()
-    before = pd_rows(s, "forces+speed")
+    before = rows_for(s, "forces+speed")
     renamed = tuple(dataclasses.replace(c, label=f"renamed {i}") for i, c in enumerate(C.CLAIMS))
     monkeypatch.setattr(C, "CLAIMS", renamed)
     monkeypatch.setattr(C, "BY_ID", {c.id: c for c in renamed})
     import bcfrepl.replication as R
 
     monkeypatch.setattr(R, "CLAIMS", renamed)
-    after = pd_rows(s, "forces+speed")
+    after = rows_for(s, "forces+speed")
     assert [r["quantity"] for r in after] != [r["quantity"] for r in before]
     keep = ("id", "set", "quantity group", "section", "value", "paper")
     assert [{k: r[k] for k in keep} for r in after] == [{k: r[k] for k in keep} for r in before]
-
-
-def pd_rows(s, fit_set):
-    return rows_for(s, fit_set)
 
 
 @pytest.mark.parametrize("fit_set", [None, "forces", "forces+speed", "paper-sim"])

@@ -2,6 +2,7 @@
 from executed notebooks (parsed as a browser would; tests/test_report_browser.py opens it in
 Chromium)."""
 
+import html
 import re
 from html.parser import HTMLParser
 
@@ -312,3 +313,15 @@ def test_opening_figure_draws_one_dot_per_claim_and_model_and_floors_a_sign_chan
     assert len(drawn) == n_rows * len(ms)
     assert (0.05, "v") in drawn  # the sign change sits on the floor, marked
     assert report.replication_figure(t[[c for c in t.columns if not c.startswith("verdict")]]) is None
+
+
+def test_a_claim_lands_in_its_registry_section_whatever_its_label(tmp_path):
+    figs, built = report_fixture.write(tmp_path, True)
+    t = report_fixture.replication_table(True)
+    t["section"] = "sec6_3"  # every claim declared in Sec. 6.3, whatever its label says
+    t.to_csv(figs / "table_replication.csv", index=False)
+    html_text = report.build(out_dir=tmp_path / "report", figures_dir=figs, build_dir=built).read_text()
+    sec = html_text[html_text.index("id='sec6_3'") : html_text.index("id='replication-table'")]
+    first = html_text[html_text.index("id='sec4'") : html_text.index("id='sec6_3'")]
+    label = html.escape(t["quantity"].iloc[0])
+    assert label in sec and f"<td>{label}</td>" not in first

@@ -35,8 +35,9 @@ def test_report_fits_1280_px_without_horizontal_scroll(rendered):
 
 def test_every_figure_renders(rendered):
     r, _ = rendered
-    alts = sorted(i["alt"] for i in r["images"])
+    alts = sorted(i["alt"] for i in r["images"] if i["alt"] != "ours over the paper per claim")
     assert alts == sorted(report_fixture.FIGURES)
+    assert len(r["images"]) == len(alts) + 1  # and the opening figure
     for i in r["images"]:
         assert i["complete"] and i["naturalWidth"] > 0, i
         assert 0 < i["width"] <= 1280, i  # the 3000 px figure is scaled into the page
