@@ -84,8 +84,9 @@ def replication_block(df: pd.DataFrame | None = None) -> str | None:
         if not f.exists():
             return None
         df = pd.read_csv(f)
-    df = df[~df["quantity"].str.contains(OTHER_FREQS, regex=True)].copy()
     models = [c[len("verdict (") : -1] for c in df.columns if c.startswith("verdict (")]
+    every = _why_tags(df["why (where known)"].fillna(""), models)[1] if "why (where known)" in df.columns else {}
+    df = df[~df["quantity"].str.contains(OTHER_FREQS, regex=True)].copy()
     extra = [c for c in ("set",) if c in df.columns]
     also = [c for c in ("also compared with",) if c in df.columns]
     cols = ["quantity", "gait", "paper", *also, *models, *[f"verdict ({m})" for m in models], *extra]
@@ -95,7 +96,45 @@ def replication_block(df: pd.DataFrame | None = None) -> str | None:
     for c in ("why (where known)", *also):
         if c in out:
             out[c] = out[c].fillna("")
-    return _source(f, "notebook 07") + "; CoT and CoTu at 1.0 Hz only\n\n" + out.to_markdown(index=False)
+    causes = ""
+    if "why (where known)" in out:
+        out["why (where known)"], _ = _why_tags(out["why (where known)"], models)
+        shown = {(m, t) for m, t in every if any(f"{m}: {t}" in w for w in out["why (where known)"])}
+        causes = "\n\nThe causes, each once (a row names its model's cause by its tag):\n\n" + "\n".join(
+            f"- {tag}, {m}: {text}" for (m, tag), text in every.items() if (m, tag) in shown
+        )
+    return (
+        _source(f, "notebook 07")
+        + "; CoT and CoTu at 1.0 Hz only\n\n"
+        + out.to_markdown(index=False)
+        + (causes if causes.count("\n- ") else "")
+    )
+
+
+def _why_tags(why: pd.Series, models: list[str]) -> tuple[list[str], dict]:
+    """The why cells with each model's cause cut to its tag (``m: [cause speed]``), and the causes'
+    full texts once each, ``{(model, tag): text}`` (from the cell where the table says it in full)."""
+    from bcfrepl.report import why_by_model
+
+    listed: dict = {}
+    cells = []
+    for w in why:
+        parts = why_by_model(str(w), models)
+        if not parts or set(parts) == {""}:
+            cells.append(str(w))
+            continue
+        short = []
+        for m, text in parts.items():
+            if not m or not text.startswith("[cause "):
+                short.append(f"{m}: {text}" if m else text)
+                continue
+            tag, _, rest = text.partition("] ")
+            tag += "]"
+            if not rest.startswith("(as "):
+                listed.setdefault((m, tag), rest)
+            short.append(f"{m}: {tag}")
+        cells.append("; ".join(short))
+    return cells, listed
 
 
 def replication_summary(df: pd.DataFrame | None = None) -> str | None:
