@@ -54,8 +54,8 @@ def resolve_params(spec: str, fluid: str | None = None, sets: list[str] | None =
 
 def params_spec(args) -> str:
     """--params, or, when --fluid/--set change it, the path of a parameter file holding the
-    resolved set (under data/cache/params/, named by its digest), so that runs, logs and
-    resumed trainings can name it as a string."""
+    resolved set (under data/cache/params/, named by its digest), so that a trial's spec can name it
+    as a string (the log then stores the resolved set whole, as a training run's config does)."""
     fluid, sets = getattr(args, "fluid", None), getattr(args, "set", None)
     if fluid is None and not sets:
         resolve_params(args.params)  # validate

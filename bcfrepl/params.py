@@ -425,3 +425,41 @@ def save_params(p: RobotParams, path: str | Path, provenance: dict | None = None
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(doc, indent=2) + "\n")
     return path
+
+
+def params_from_dict(values: dict, digest: str | None = None, what: str = "stored parameter set") -> RobotParams:
+    """A parameter set stored whole (``RobotParams.to_dict()``, as a training run's config or a trial
+    log records it) back as a RobotParams; nothing is resolved by name.
+
+    Its values go over the uncalibrated set, so a field added since the set was stored takes its
+    default; a field this version does not know is an error. ``digest``: the digest stored beside the
+    values; when given, the values must hash to it (a hand-edited or truncated record is refused).
+    Raises ``ValueError`` with a one-line message.
+    """
+    if not isinstance(values, dict):
+        raise ValueError(f"{what}: expected the set's values (a dict), got {type(values).__name__}")
+    if digest is not None:
+        got = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()[:16]
+        if got != digest:
+            raise ValueError(f"{what}: its values hash to {got}, not to the digest {digest} stored beside them")
+    try:
+        return UNCALIBRATED.replace(**values)
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"{what}: {e}") from None
+
+
+def same_robot(a: RobotParams, b: RobotParams) -> bool:
+    """Whether two sets describe the same robot: every value equal, the set's name aside."""
+    return a.replace(name="") == b.replace(name="")
+
+
+def check_named_set(stored: RobotParams, named: RobotParams, what: str, stored_digest: str | None = None) -> None:
+    """Refuse a set given by name for a saved result made on another: one line naming both digests.
+
+    ``what``: the saved result ("run runs/x"); ``stored_digest``: the digest it records (default:
+    the stored set's own)."""
+    if not same_robot(stored, named):
+        raise ValueError(
+            f"{what} was made on parameter set {stored.name!r} ({stored_digest or stored.digest()}); "
+            f"{named.name!r} is another set ({named.digest()}): leave out --params to use the stored set"
+        )

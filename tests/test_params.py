@@ -9,7 +9,7 @@ import pytest
 
 from bcfrepl.analysis import energetics
 from bcfrepl.model import make_model
-from bcfrepl.params import RobotParams, load_params
+from bcfrepl.params import UNCALIBRATED, RobotParams, load_params
 
 _MODEL_ARRAYS = [
     "geom_size",
@@ -172,11 +172,27 @@ RESOLVING_MODULES = {
     "bcfrepl/video/bench.py": "benchmark main",
     "bcfrepl/tasks/__init__.py": "tasks.load, the dm_control-style public entry",
     "bcfrepl/rig/trials.py": "run_trial resolves its TrialSpec's name once",
-    "bcfrepl/rig/analyze.py": "log_params: the set of a log that records none",
     "bcfrepl/fluid/study.py": "the fluid factor study's entry functions take a base set's name and overrides",
-    "bcfrepl/rl/env.py": "the TorchRL env's config names its set (saved and resumed trainings)",
-    "bcfrepl/rl/evaluate.py": "eval_run loads a saved run: the set its config records by name",
 }
+
+
+#: The modules that take the set ``default`` names when given none (``PRESETS["default"]``): the set
+#: is fixed where the config or the sweep is made and then stored whole with the run.
+DEFAULTING_MODULES = {
+    "bcfrepl/rl/env.py": "EnvConfig.params' default, stored whole in the run's config",
+    "bcfrepl/rl/sweep.py": "sweep(params=None): one set for every job, stored whole in each run",
+}
+
+
+def _modules_that(root, found) -> set:
+    import ast
+
+    out = set()
+    for f in sorted([*(root / "bcfrepl").rglob("*.py"), *(root / "hardware").rglob("*.py")]):
+        rel = f.relative_to(root).as_posix()
+        if rel != "bcfrepl/params.py" and any(found(node) for node in ast.walk(ast.parse(f.read_text()))):
+            out.add(rel)
+    return out
 
 
 def test_only_the_entry_points_resolve_a_parameter_set_by_name():
@@ -184,13 +200,43 @@ def test_only_the_entry_points_resolve_a_parameter_set_by_name():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    calling = set()
-    for f in sorted([*(root / "bcfrepl").rglob("*.py"), *(root / "hardware").rglob("*.py")]):
-        tree = ast.parse(f.read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Call):
-                fn = node.func
-                name = fn.id if isinstance(fn, ast.Name) else fn.attr if isinstance(fn, ast.Attribute) else None
-                if name == "load_params":
-                    calling.add(f.relative_to(root).as_posix())
-    assert calling <= set(RESOLVING_MODULES), sorted(calling - set(RESOLVING_MODULES))
+
+    def calls_load_params(node):
+        if not isinstance(node, ast.Call):
+            return False
+        fn = node.func
+        return (
+            fn.id if isinstance(fn, ast.Name) else fn.attr if isinstance(fn, ast.Attribute) else None
+        ) == "load_params"
+
+    def reads_a_preset(node):
+        v = node.value if isinstance(node, ast.Subscript) else None
+        return (isinstance(v, ast.Name) and v.id == "PRESETS") or (isinstance(v, ast.Attribute) and v.attr == "PRESETS")
+
+    calling = _modules_that(root, calls_load_params)
+    assert calling == set(RESOLVING_MODULES) - {"bcfrepl/params.py"}, (
+        sorted(calling - set(RESOLVING_MODULES)),
+        sorted(set(RESOLVING_MODULES) - calling - {"bcfrepl/params.py"}),
+    )
+    defaulting = _modules_that(root, reads_a_preset)
+    assert defaulting == set(DEFAULTING_MODULES), defaulting
+
+
+def test_a_stored_set_comes_back_whole_and_a_named_other_set_is_refused():
+    from bcfrepl.params import check_named_set, params_from_dict, same_robot
+
+    p = load_params("uncalibrated", big_head_mass_kg=0.4).replace(name="trained-on")
+    values = json.loads(json.dumps(p.to_dict()))  # as a saved config holds it
+    back = params_from_dict(values, p.digest())
+    assert back == p and back.digest() == p.digest()
+    tampered = dict(values, big_head_mass_kg=0.41)
+    with pytest.raises(ValueError, match=p.digest()):
+        params_from_dict(tampered, p.digest())
+    with pytest.raises(ValueError, match="no_such_field"):
+        params_from_dict({**values, "no_such_field": 1})
+    check_named_set(p, p.replace(name="another-name"), "run x")  # the same robot under another name
+    assert same_robot(p, p.replace(name="x")) and not same_robot(p, UNCALIBRATED)
+    with pytest.raises(ValueError) as e:
+        check_named_set(p, UNCALIBRATED, "run x")
+    msg = str(e.value)
+    assert "\n" not in msg and p.digest() in msg and UNCALIBRATED.digest() in msg

@@ -100,3 +100,48 @@ def test_eval_run_reports_the_surface_for_three_lags(tmp_path):
     assert s["reachable"] and iso["lag_distance_rad"] == s["distance_rad"]
     assert len(s["nearest_lags_rad"]) == 3 and s["nearest_rel_residual"] < 2e-3
     assert s["distance_rad"] <= iso["diagonal_shift_distance_rad"] + 1e-3
+
+
+def test_a_run_is_evaluated_on_the_robot_it_was_trained_on(tmp_path, monkeypatch, capsys):
+    """Train, let another set become ``default`` (as ``make calibrate`` may), evaluate: the run's
+    own robot is used; naming the new default is refused with both digests (exit 2), on eval and
+    on --resume; a run that records its set only by name needs --params."""
+    import torch
+
+    from bcfrepl import params as params_mod
+    from bcfrepl.cli import main
+    from bcfrepl.rl.run_files import CHECKPOINT
+    from bcfrepl.rl.train import config_for, train
+
+    run = tmp_path / "run"
+    trained_on = params_mod.PRESETS["default"]
+    train(config_for(TARGET_N, "smoke", seed=0, n_envs=4, max_iterations=1), run, progress=False)
+    before = eval_run(run, TARGET_N, iso_force=False)
+    assert before["params_digest"] == trained_on.digest()
+
+    other = trained_on.replace(name="default", fin_span_m=1.2 * trained_on.fin_span_m)
+    monkeypatch.setitem(params_mod.PRESETS, "default", other)
+    after = eval_run(run, TARGET_N, iso_force=False)
+    assert after == before  # the trained-on robot, not the new default
+    with pytest.raises(ValueError, match=f"{trained_on.digest()}.*{other.digest()}"):
+        eval_run(run, TARGET_N, iso_force=False, params=other)
+    assert eval_run(run, TARGET_N, iso_force=False, params=trained_on.replace(name="same-robot")) == before
+
+    capsys.readouterr()
+    for argv in (["eval", str(run), "--params", "default", "--no-iso-force"], ["train", "--resume", str(run)]):
+        if argv[0] == "train":
+            argv += ["--params", "default", "--no-progress"]
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and trained_on.digest() in err and other.digest() in err, err
+
+    # a run saved before runs stored their set: its config names the set only
+    ck = torch.load(run / CHECKPOINT, weights_only=False)
+    ck["config"]["env"]["params"] = "default"
+    del ck["config"]["env"]["params_digest"]
+    torch.save(ck, run / CHECKPOINT)
+    with pytest.raises(ValueError, match="only by name"):
+        eval_run(run, TARGET_N, iso_force=False)
+    assert eval_run(run, TARGET_N, iso_force=False, params=trained_on) == before
+    # and the new default is another robot indeed: had it been used, the force would differ
+    assert eval_run(run, TARGET_N, iso_force=False, params=other)["mean_force_N"] != before["mean_force_N"]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from bcfrepl.params import load_params
 from bcfrepl.rl.train import CHECKPOINT, TrainConfig, outcome, plateau_reached, train
 
 
@@ -68,7 +69,7 @@ def test_training_moves_the_lag_toward_the_target(tmp_path):
         stop_patience=0,
         plateau_patience_iters=3,
         min_improvement_N=0.02,
-        env_kw={"params": "calibrated"},
+        env_kw={"params": load_params("calibrated")},
     )
     s = train(cfg, tmp_path, progress=False)
     h = torch.load(tmp_path / CHECKPOINT, weights_only=False)["history"]

@@ -20,20 +20,29 @@ from ..analysis import energetics as en
 from ..analysis import kinematics as kin
 from ..logs import TrialLog, read_log
 from ..model import midline_arclength_m
-from ..params import UNCALIBRATED, RobotParams, load_params
+from ..params import UNCALIBRATED, RobotParams, check_named_set
 from .devices import quat_xyzw_to_yaw
 
 
-def log_params(log: TrialLog) -> RobotParams:
+def log_params(log: TrialLog, named: RobotParams | None = None) -> RobotParams:
     """The parameter set recorded in the log (its values over the uncalibrated set's, so a field
-    added since the log was written takes its default); a log that records none: 'default'.
+    added since the log was written takes its default).
 
-    The log analysis's one resolution of a set: the functions below take its result."""
-    d = log.metadata.get("trial", {}).get("params")
-    if isinstance(d, dict):
-        known = {k: v for k, v in d.items() if hasattr(UNCALIBRATED, k)}
-        return UNCALIBRATED.replace(**known)
-    return load_params("default")
+    ``named``: a set given by name (``bcfrepl rig analyze --params``): refused with both digests
+    (``ValueError``) when the log records another robot; a log that records no set needs it."""
+    md = log.metadata.get("trial", {})
+    d = md.get("params")
+    if not isinstance(d, dict):
+        if named is None:
+            raise ValueError(
+                f"{log.path.name} records no parameter set: give --params NAME (the set of the trial's twin)"
+            )
+        return named
+    known = {k: v for k, v in d.items() if hasattr(UNCALIBRATED, k)}
+    stored = UNCALIBRATED.replace(**known)
+    if named is not None:
+        check_named_set(stored, named, f"trial log {log.path.name}", md.get("params_digest"))
+    return stored
 
 
 def joint_angles(j: dict) -> tuple[str, str]:
@@ -104,15 +113,16 @@ def midline_from_log(
     return kin.Midline(t, pts, np.array(midline_arclength_m(p)), xy)
 
 
-def summarize(log_or_path, window_cycles: int | None = None) -> dict:
-    """The trial's numbers: mount forces (thrust), or speed / yaw rate / wavelengths / CoT.
+def summarize(log_or_path, window_cycles: int | None = None, params: RobotParams | None = None) -> dict:
+    """The trial's numbers: mount forces (thrust), or speed / yaw rate / wavelengths / CoT, on
+    the parameter set the log records (``params``: see :func:`log_params`).
 
     Analysed window: the last ``window_cycles`` whole tail beats (default: all but the
     first two, which the CPG's amplitude ramp and the start from rest take; at least the last one).
     """
     log = read_log(log_or_path) if not isinstance(log_or_path, TrialLog) else log_or_path
     md = log.metadata.get("trial", {})
-    p = log_params(log)
+    p = log_params(log, params)
     f = float(md.get("freq_hz", 1.0))
     T = 1.0 / f
     t0 = start_s(log)

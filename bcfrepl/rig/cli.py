@@ -208,8 +208,9 @@ def cmd_gaits(args) -> int:
 def cmd_analyze(args) -> int:
     from .analyze import summarize
 
+    named = None if args.params is None else resolve_params(args.params)
     try:
-        s = summarize(args.file)
+        s = summarize(args.file, params=named)
     except ValueError as e:
         raise UsageError(str(e)) from None
     emit(s, args.json, width=26)
@@ -307,5 +308,10 @@ def register(sub) -> None:
     g.set_defaults(func=cmd_gaits)
     a = s.add_parser("analyze", help="the paper's numbers from one trial log")
     a.add_argument("file")
+    a.add_argument(
+        "--params",
+        default=None,
+        help="the parameter set of the trial's twin (default: the one the log records; another is refused)",
+    )
     a.add_argument("--json", action="store_true")
     a.set_defaults(func=cmd_analyze)

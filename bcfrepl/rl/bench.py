@@ -71,7 +71,7 @@ def bench_gaits(targets=PAPER_TARGETS_N, profile: str = "quick", seed: int = 0) 
 
     rows = []
     for t in targets:
-        s = train(config_for((t, t), profile, seed, 1, "default"), None, progress=False)
+        s = train(config_for((t, t), profile, seed, 1), None, progress=False)
         rows.append(
             {
                 "target_N": t,

@@ -11,7 +11,7 @@ import math
 import time
 from pathlib import Path
 
-from ..cli_args import add_params_args, emit, params_spec
+from ..cli_args import add_params_args, emit, resolve_params
 from ..errors import UsageError
 from .run_files import CHECKPOINT
 
@@ -60,14 +60,19 @@ def cmd_train(args) -> int:
     from .train import TrainConfig, config_for, train  # torch, TorchRL: seconds to import
 
     if args.resume:
-        config = TrainConfig.from_dict(json.loads((run / "config.json").read_text()))
+        named = _named_params(args)
+        try:
+            config = TrainConfig.from_dict(json.loads((run / "config.json").read_text()), named, f"run {run}")
+        except ValueError as e:
+            raise UsageError(f"--resume: {e}") from None
         s = train(config, run, resume=True, progress=not args.no_progress)
     else:
         if args.target is None:
             raise UsageError("--target: required (a force in N, or LOW:HIGH for one goal-conditioned policy)")
         target = _target(args.target)
         extra = {} if args.plateau_patience is None else {"plateau_patience_iters": args.plateau_patience}
-        config = config_for(target, args.profile, args.seed, args.n_lags, params_spec(args), **extra)
+        p = resolve_params(args.params or "default", args.fluid, args.set)
+        config = config_for(target, args.profile, args.seed, args.n_lags, p, **extra)
         tag = f"{target[0]:g}" if target[0] == target[1] else f"{target[0]:g}-{target[1]:g}"
         out = (
             Path(args.out)
@@ -84,6 +89,14 @@ def cmd_train(args) -> int:
     return 0
 
 
+def _named_params(args):
+    """The set --params (with --fluid / --set) names, or None when none was given: a saved run is
+    then loaded on the set it stored."""
+    if args.params is None and args.fluid is None and not args.set:
+        return None
+    return resolve_params(args.params or "default", args.fluid, args.set)
+
+
 def cmd_eval(args) -> int:
     run = Path(args.run_dir)
     if not (run / CHECKPOINT).exists():
@@ -91,9 +104,13 @@ def cmd_eval(args) -> int:
     target = None if args.target is None else _target(args.target)[0]
     if args.freq is not None and not (args.freq > 0 and math.isfinite(args.freq)):
         raise UsageError(f"--freq: must be > 0 Hz, got {args.freq}")
+    named = _named_params(args)
     from .evaluate import eval_run
 
-    res = eval_run(run, target, args.freq, iso_force=not args.no_iso_force)
+    try:
+        res = eval_run(run, target, args.freq, iso_force=not args.no_iso_force, params=named)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     print(json.dumps(res, allow_nan=True) if args.json else "\n".join(f"{k:24s} {v}" for k, v in res.items()))
     return 0
 
@@ -120,6 +137,7 @@ def cmd_sweep(args) -> int:
         n_lags=args.n_lags,
         progress=not args.no_progress,
         cpus_per_job=args.cpus_per_job,
+        params=resolve_params(args.params, args.fluid, args.set),
     )
     if args.json:
         print(json.dumps(rows, allow_nan=True))
@@ -158,8 +176,14 @@ def register(sub) -> None:
         "(default: the profile's; 0: off)",
     )
     add_params_args(t)
+    t.set_defaults(params=None)  # None: 'default' for a new run; with --resume, the set the run stored
     t.add_argument("--out", help="run directory (default runs/thrust__...)")
-    t.add_argument("--resume", metavar="DIR", help="continue a killed run from its last checkpoint")
+    t.add_argument(
+        "--resume",
+        metavar="DIR",
+        help="continue a killed run from its last checkpoint, on the parameter set it stored "
+        "(a --params naming another set is refused)",
+    )
     t.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=cmd_train)
@@ -169,6 +193,8 @@ def register(sub) -> None:
     e.add_argument("--target", help="F_d in N (default: the training target)")
     e.add_argument("--freq", type=float, help="tail-beat frequency in Hz; the learned set point is held")
     e.add_argument("--no-iso-force", action="store_true", help="skip the distance to the iso-force set")
+    add_params_args(e)
+    e.set_defaults(params=None)  # None: the set the run stored (a name for another set is refused)
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=cmd_eval)
 
@@ -181,6 +207,7 @@ def register(sub) -> None:
     s.add_argument("--out", default="runs/sweep", help="folder for the runs and sweep.json")
     s.add_argument("--address", help="Ray cluster address ('auto', 'local' or HOST:PORT); default: run locally")
     s.add_argument("--cpus-per-job", type=int, default=1, help="with --address: CPUs (MuJoCo threads) per Ray task")
+    add_params_args(s)
     s.add_argument("--json", action="store_true")
     s.add_argument("--no-progress", action="store_true")
     s.set_defaults(func=cmd_sweep)

@@ -49,8 +49,9 @@ does not bootstrap past it.
 
 from __future__ import annotations
 
+import dataclasses
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -59,7 +60,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from ..cpg import CPGConfig
-from ..params import load_params
+from ..params import PRESETS, RobotParams
 from ..sim import BatchSim, Trace
 from ..tasks import reward as rw
 
@@ -91,7 +92,10 @@ class EnvConfig:
     #: mean starting at 0 gets no gradient: forward targets use [0, pi], backward [-pi, 0];
     #: (-pi, pi) reproduces the dm_control task's bounds.
     lag_bounds_rad: tuple = (0.0, np.pi)
-    params: str = "default"  #: parameter set (name or JSON file)
+    #: the parameter set, whole (saved with the run, so a run is evaluated on the robot it was trained
+    #: on); default: the set ``default`` names when the config is made. Names are resolved by the
+    #: entry points (``bcfrepl train --params``, notebooks), never here.
+    params: RobotParams = field(default_factory=lambda: PRESETS["default"])
     head: str = ""  #: "" = the parameter set's head; "big" | "small"
     nthread: int = 0  #: MuJoCo threads (0: every core)
     log_joint_cmd: bool = True  #: record the per-physics-step joint commands under joint_cmd_rad
@@ -99,10 +103,15 @@ class EnvConfig:
     #: 15 kg cm hobby servo turns 60 deg in ~0.17 s at no load (~6 rad/s); 0 = no limit
     servo_speed_rad_s: float = 6.0
 
+    def __post_init__(self):
+        if not isinstance(self.params, RobotParams):
+            raise TypeError(
+                f"EnvConfig.params: a RobotParams, got {type(self.params).__name__} {self.params!r} "
+                "(resolve a name once where the run starts: bcfrepl.params.load_params)"
+            )
+
     def with_(self, **kw) -> EnvConfig:
-        d = asdict(self)
-        d.update(kw)
-        return EnvConfig(**d)
+        return dataclasses.replace(self, **kw)
 
     @property
     def target_range(self) -> tuple:
@@ -126,7 +135,7 @@ class ThrustEnv(EnvBase):
             raise ValueError(f"mode must be 'cpg' or 'direct', got {c.mode!r}")
         if c.control not in ("psi", "psi+amp+offset"):
             raise ValueError(f"control must be 'psi' or 'psi+amp+offset', got {c.control!r}")
-        params = load_params(c.params)
+        params = c.params
         if c.head:
             params = params.replace(head=c.head)
         N = params.n_joints

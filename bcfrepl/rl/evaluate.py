@@ -28,7 +28,7 @@ import torch
 from tensordict import TensorDict
 
 from ..gaits import EvalConfig, Gait, evaluate
-from ..params import RobotParams, load_params
+from ..params import RobotParams
 from .env import ThrustEnv
 from .train import TrainConfig, deterministic_action, load_run
 
@@ -351,16 +351,21 @@ def eval_run(
     freq_hz: float | None = None,
     iso_force: bool = True,
     nthread: int = 0,
+    params: RobotParams | None = None,
 ) -> dict:
     """The learned gait for ``target_N`` held at ``freq_hz`` (defaults: the training target and
     frequency), evaluated on the mount and swimming freely (see the module doc). ``nthread``:
-    MuJoCo threads (0: every core; the result does not depend on it)."""
-    config, actor, _ = load_run(run_dir)
+    MuJoCo threads (0: every core; the result does not depend on it).
+
+    The robot is the parameter set the run stored. ``params`` (a set given by name, ``--params``) is
+    refused when it is another robot (``ValueError`` naming both digests); a run saved before runs
+    stored their set needs it."""
+    config, actor, _ = load_run(run_dir, params)
     lo, hi = config.target_force_N
     target = float(lo if target_N is None else target_N)
     f = float(config.env.freq_hz if freq_hz is None else freq_hz)
     env_c = config.env
-    p = load_params(env_c.params)  # the set the run was trained on, by the name its config records
+    p = env_c.params  # the set the run was trained on, as it stored it
     if env_c.head:
         p = p.replace(head=env_c.head)
     psi = learned_setpoint(actor, config, target, p.n_joints)
@@ -383,6 +388,7 @@ def eval_run(
         "power_W": r["power_W"],
         "cot_J_per_m": r["cot_J_per_m"],
         "params": p.name,
+        "params_digest": env_c.params.digest(),
     }
     if iso_force:
         out["iso_force"] = distance_to_iso_force(

@@ -44,7 +44,7 @@ def run_job(
     out_dir: str,
     n_lags: int = 1,
     nthread: int = 0,
-    params: str = "default",
+    params=None,
 ) -> list[dict]:
     """Train one gait, evaluate it at every frequency; the sweep table's rows for this job.
 
@@ -191,18 +191,25 @@ def sweep(
     progress: bool = True,
     cpus_per_job: int = 1,
     ray_num_cpus: int | None = None,
-    params: str = "default",
+    params=None,
 ) -> list[dict]:
     """All (target, seed) jobs, each evaluated at every frequency; also written to out_dir/sweep.json.
 
     ``address``: None runs locally (one job after the other, MuJoCo on every core); else
     see the module doc. ``cpus_per_job``: CPUs a Ray task reserves and MuJoCo threads it
     uses. ``ray_num_cpus``: CPUs of the ``"local"`` instance (default: this process's cores).
+    ``params``: the :class:`~bcfrepl.params.RobotParams` every job trains on (None: the set
+    ``default`` names when the sweep starts, fixed for all its jobs); each run stores it whole and
+    each row carries its digest (``params_digest``).
     """
     if int(cpus_per_job) < 1:
         raise UsageError(f"--cpus-per-job: must be >= 1, got {cpus_per_job}")
     if address and address != "local" and not _import_ray().is_initialized():
         address = _check_reachable(address)  # before anything is built: a bad address is one line
+    if params is None:
+        from ..params import PRESETS
+
+        params = PRESETS["default"]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(float(t), int(s)) for t in targets for s in seeds]

@@ -62,6 +62,7 @@ import numpy as np
 import torch
 
 from .. import paper
+from ..params import RobotParams, check_named_set, params_from_dict
 from .env import EnvConfig, ThrustEnv
 from .run_files import CHECKPOINT
 from .trpo import TRPO, TRPOConfig, make_actor, make_value
@@ -139,12 +140,35 @@ class TrainConfig:
         return (lo,) if hi == lo else (lo, 0.5 * (lo + hi), hi)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The whole config as JSON-ready values; the parameter set whole, its digest beside it."""
+        d = asdict(self)
+        d["env"]["params_digest"] = self.env.params.digest()
+        return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> TrainConfig:
+    def from_dict(cls, d: dict, params: RobotParams | None = None, what: str = "the run") -> TrainConfig:
+        """The config a run saved (``to_dict``), on the parameter set it stored.
+
+        ``params``: a set given by name where the run is loaded (``--params``): refused with both
+        digests when it is another robot than the stored one (``ValueError``). A run saved before
+        runs stored their set (its config names it only) needs it: it is the set that run is then
+        evaluated or resumed on."""
         d = dict(d)
-        d["env"] = EnvConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d["env"].items()})
+        env = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d["env"].items()}
+        digest = env.pop("params_digest", None)
+        stored = env.get("params", "default")
+        if isinstance(stored, str):  # saved before runs stored the whole set
+            if params is None:
+                raise ValueError(
+                    f"{what} records its parameter set only by name ({stored!r}, saved before runs stored the "
+                    f"whole set): give --params NAME (the set it was trained on) to load it"
+                )
+            env["params"] = params
+        else:
+            env["params"] = params_from_dict(d["env"]["params"], digest, f"{what}'s parameter set")
+            if params is not None:
+                check_named_set(env["params"], params, what, digest)
+        d["env"] = EnvConfig(**env)
         trpo = {"kl_rescale_margin": 0.0, "init": "pytorch", **d["trpo"]}  # runs saved before these fields
         d["trpo"] = TRPOConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in trpo.items()})
         for k in ("target_force_N", "eval_targets_N"):
@@ -155,14 +179,14 @@ class TrainConfig:
 
 
 def config_for(
-    target_N, profile: str = "quick", seed: int = 0, n_lags: int = 1, params: str = "default", **env_kw
+    target_N, profile: str = "quick", seed: int = 0, n_lags: int = 1, params: RobotParams | None = None, **env_kw
 ) -> TrainConfig:
     """The config ``bcfrepl train`` uses for a target (number, or (low, high) for one
     goal-conditioned policy). A negative target is the backward mode (Sec. 6.3): head-ward
     waves (lags in [-pi, 0]) and the small head. A range adds a second decision per episode
     with a new F_d drawn from the running gait, so the policy learns to switch."""
     lo, hi = (float(target_N),) * 2 if np.ndim(target_N) == 0 else tuple(float(x) for x in target_N)
-    kw = {"n_lags": n_lags, "params": params}
+    kw = {"n_lags": n_lags} if params is None else {"n_lags": n_lags, "params": params}
     if lo < 0:
         kw.update(lag_bounds_rad=(-np.pi, 0.0), initial_lag_range_rad=(-np.pi / 2, 0.0), head="small")
     extra = {}
@@ -308,7 +332,10 @@ def train(
         if out is None or not (out / CHECKPOINT).exists():
             raise FileNotFoundError(f"nothing to resume: no {CHECKPOINT} in {out}")
         ck = torch.load(out / CHECKPOINT, weights_only=False)
-        saved = TrainConfig.from_dict(ck["config"])
+        try:
+            saved = TrainConfig.from_dict(ck["config"], params=config.env.params)
+        except ValueError:
+            saved = None
         if saved != config:
             raise ValueError("resume: the run directory was made with a different config")
         trpo.load_state_dict(ck["trpo"])
@@ -494,11 +521,12 @@ def outcome(summary: dict, target_N: float) -> str:
     return {"converged": "converged", "max_iterations": "budget spent"}.get(reason, reason)
 
 
-def load_run(run_dir: str | Path):
-    """(config, actor, checkpoint dict) of a run directory."""
+def load_run(run_dir: str | Path, params: RobotParams | None = None):
+    """(config, actor, checkpoint dict) of a run directory, on the parameter set the run stored
+    (``params``: see :meth:`TrainConfig.from_dict`)."""
     run_dir = Path(run_dir)
     ck = torch.load(run_dir / CHECKPOINT, weights_only=False)
-    config = TrainConfig.from_dict(ck["config"])
+    config = TrainConfig.from_dict(ck["config"], params, f"run {run_dir}")
     _, actor, value, trpo = build(dataclasses.replace(config, env=config.env.with_(n_envs=1)))
     trpo.load_state_dict(ck["trpo"])
     return config, actor, ck
