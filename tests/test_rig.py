@@ -298,6 +298,34 @@ def test_rig_analyze_cli(capsys):
     assert s["kind"] == "swim" and np.isfinite(s["speed_cm_s"]) and np.isfinite(s["cot_J_per_m"])
 
 
+def test_rig_analyze_uses_the_logged_set_and_refuses_another(tmp_path, capsys):
+    """The analysis runs on the set the log records; --params naming another robot is one line with
+    both digests (exit 2), the same robot under another name is accepted; a log recording no set
+    needs --params."""
+    import types
+
+    from bcfrepl import paths
+    from bcfrepl.params import save_params
+    from bcfrepl.rig.analyze import log_params
+
+    sample = sorted((paths.DATA / "logs").glob("swim_*.mcap"))[0]
+    assert main(["rig", "analyze", str(sample), "--json"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    logged = log_params(read_log(sample))
+    same = save_params(logged.replace(name="same-robot"), tmp_path / "same.json")
+    assert main(["rig", "analyze", str(sample), "--json", "--params", str(same)]) == 0
+    assert json.loads(capsys.readouterr().out) == plain
+    other = logged.replace(name="other", fin_span_m=1.2 * logged.fin_span_m)
+    assert main(["rig", "analyze", str(sample), "--params", str(save_params(other, tmp_path / "o.json"))]) == 2
+    err = capsys.readouterr().err.strip()
+    digest = read_log(sample).metadata["trial"]["params_digest"]
+    assert len(err.splitlines()) == 1 and digest in err and other.digest() in err, err
+    bare = types.SimpleNamespace(metadata={"trial": {}}, path=sample)
+    with pytest.raises(ValueError, match="records no parameter set"):
+        log_params(bare)
+    assert log_params(bare, other) is other
+
+
 # --- bcfrepl rig fit ----------------------------------------------------------------------
 def test_rig_fit_cli_and_its_bad_input(tmp_path, capsys):
     log = tmp_path / "x.mcap"
