@@ -548,9 +548,11 @@ def test_the_physical_world_keeps_up_and_its_parameters_stay_hidden(tmp_path):
     )
 
 
-def test_pwm_servos_are_logged_as_commanded_and_analyze_says_so(tmp_path, monkeypatch):
-    """PCA9685 servos report nothing back: the trial logs the goal sent, never a measured angle, and
-    ``rig analyze`` names what its kinematics are built from."""
+@pytest.mark.parametrize("control", ["robot", "laptop"])
+def test_pwm_servos_are_logged_as_commanded_and_analyze_says_so(tmp_path, monkeypatch, control):
+    """PCA9685 servos report nothing back: the trial logs the goal sent, never a measured angle,
+    whether the CPG runs on the robot or the laptop streams the targets, and ``rig analyze`` names
+    what its kinematics are built from."""
     import threading
 
     import zmq.auth
@@ -589,16 +591,21 @@ def test_pwm_servos_are_logged_as_commanded_and_analyze_says_so(tmp_path, monkey
     monkeypatch.setattr(trials, "make_rig", make_rig)
     out = tmp_path / "pwm.mcap"
     try:
-        r = trials.run_trial(trials.TrialSpec(kind="swim", seconds=2.0), out, backend="hardware", progress=False)
+        spec = trials.TrialSpec(kind="swim", seconds=2.0, control=control)
+        r = trials.run_trial(spec, out, backend="hardware", progress=False)
     finally:
         d.stop()
         th.join(timeout=5)
     assert r.ok
     log = read_log(out)
-    assert log.metadata["control"]["servo_feedback"] == "commanded" and log.metadata["control"]["cpg_on"] == "robot"
+    assert log.metadata["control"]["servo_feedback"] == "commanded" and log.metadata["control"]["cpg_on"] == control
     j = log.arrays("/servo/joints")
     assert "measured_rad" not in j and set(np.unique(log.arrays("/servo/joints")["feedback"])) == {"commanded"}
     assert np.abs(j["goal_rad"]).max() > 0.2  # the gait ran on the PWM servos
     assert bus.pca9685_pulse_us(0) == pytest.approx(1500, abs=6)  # and ended straight
     s = summarize(out)
     assert s["servo_angles"].startswith("commanded only") and "nothing back" in s["servo_angles"]
+    assert "read back" not in s["servo_angles"]
+    from bcfrepl.rig.analyze import joint_angles  # a log that filed the PWM goal as measured_rad
+
+    assert joint_angles({"measured_rad": j["goal_rad"]}, "commanded")[1].startswith("commanded only")

@@ -45,15 +45,23 @@ def log_params(log: TrialLog, named: RobotParams | None = None) -> RobotParams:
     return stored
 
 
-def joint_angles(j: dict) -> tuple[str, str]:
+def joint_angles(j: dict, servo_feedback: str = "measured") -> tuple[str, str]:
     """Which joint angles a log's ``/servo/joints`` holds: (field, what it is). Servos with no
-    read-back (PWM servos on a PCA9685) log only what was commanded; the kinematics then follow
-    the commanded goal, and the analysis says so."""
-    if "measured_rad" in j:
+    read-back (PWM servos on a PCA9685, ``servo_feedback`` 'commanded' in the log's control
+    metadata) log only what was commanded; the kinematics then follow the commanded goal, and the
+    analysis says so."""
+    if "measured_rad" in j and servo_feedback == "measured":
         return "measured_rad", "measured (read back from the servos)"
+    if "measured_rad" in j:  # a log that filed the goal of PWM servos under measured_rad
+        return "measured_rad", "commanded only: the servos report nothing back (PWM); its measured_rad is the goal sent"
     if "goal_rad" in j:
         return "goal_rad", "commanded only: the servos report nothing back (PWM); kinematics from the goal sent"
     return "command_rad", "commanded only: no angle read back or goal logged; kinematics from the command"
+
+
+def servo_feedback(log: TrialLog) -> str:
+    """'measured' (the servos report their angles) or 'commanded' (PWM: nothing comes back)."""
+    return str((log.metadata.get("control") or {}).get("servo_feedback") or "measured")
 
 
 def start_s(log: TrialLog) -> float:
@@ -98,7 +106,7 @@ def midline_from_log(
     xy = np.stack([m["pose.position.x"][sel], m["pose.position.y"][sel]], -1)
     q = np.stack([m[f"pose.orientation.{c}"][sel] for c in "xyzw"], -1)
     yaw = np.unwrap(quat_xyzw_to_yaw(q))
-    key, _ = joint_angles(j)
+    key, _ = joint_angles(j, servo_feedback(log))
     ang = np.stack([np.interp(t, j["time_s"], j[key][:, i]) for i in range(p.n_joints)], -1)
     if len(t) > 3 and smooth_s > 0:
         from scipy.signal import savgol_filter
@@ -143,7 +151,7 @@ def summarize(log_or_path, window_cycles: int | None = None, params: RobotParams
         "complete": log.complete,
     }
     if "/servo/joints" in log.topics:
-        out["servo_angles"] = joint_angles(log.arrays("/servo/joints"))[1]
+        out["servo_angles"] = joint_angles(log.arrays("/servo/joints"), servo_feedback(log))[1]
     if "/mount/force" in log.topics:
         a = log.arrays("/mount/force")
         s = (a["time_s"] > lo) & (a["time_s"] <= t_end)

@@ -460,6 +460,17 @@ def _start(run: _TrialRun) -> None:
         w.log("INFO", f"gait on the robot: set points {json.dumps(r.get('setpoints'))}", run.t_start)
 
 
+def _joints_msg(run: _TrialRun, cmd, q) -> dict:
+    """One /servo/joints row of the laptop's loop: the command sent and the angles read. Servos
+    that report nothing back (PWM, ``feedback_kind`` 'commanded') return the goal last written:
+    it is logged as ``goal_rad``, never as a measured angle."""
+    key = "measured_rad" if run.feedback_kind == "measured" else "goal_rad"
+    msg = {"name": run.names, "command_rad": [float(x) for x in cmd], key: [float(x) for x in q]}
+    if run.feedback_kind != "measured":
+        msg["feedback"] = run.feedback_kind
+    return msg
+
+
 def _laptop_cpg_loop(run: _TrialRun, interrupt: _DeferredInterrupt) -> None:
     """Each tick: read the servos, send the CPG's output, log joints and CPG state, integrate the
     CPG over the tick, drain the sensors, wait for the next tick on the rig's clock."""
@@ -480,11 +491,7 @@ def _laptop_cpg_loop(run: _TrialRun, interrupt: _DeferredInterrupt) -> None:
         t_meas, q = servos.read_angles()
         cmd = cpg.output()[0]
         servos.set_targets(cmd)
-        w.write(
-            "/servo/joints",
-            {"name": run.names, "command_rad": [float(x) for x in cmd], "measured_rad": [float(x) for x in q]},
-            t_meas,
-        )
+        w.write("/servo/joints", _joints_msg(run, cmd, q), t_meas)
         w.write("/cpg/state", _json_cpg(cpg, gait_name), t)
         cpg.rollout(run.substeps, period / run.substeps)
         mocap_seen, mocap_warned = _drain_and_watch_mocap(rig, w, t, mocap_seen, mocap_warned)
@@ -563,11 +570,7 @@ def _stop(run: _TrialRun) -> None:
                 tq, q = servos.read_angles()
                 cmd = last * max(0.0, 1.0 - (k + 1) / (0.8 * nk))
                 servos.set_targets(cmd)
-                w.write(
-                    "/servo/joints",
-                    {"name": run.names, "command_rad": [float(x) for x in cmd], "measured_rad": [float(x) for x in q]},
-                    tq,
-                )
+                w.write("/servo/joints", _joints_msg(run, cmd, q), tq)
                 _drain(rig, w)
                 clock.wait_until(now + (k + 1) * period)
     except (KeyboardInterrupt, DeviceFault):
