@@ -4,8 +4,9 @@
 ``mujoco.batch.Batch`` of the same model. One call of :meth:`BatchSim.run` integrates
 the CPGs in C for a chunk of physics steps, then hands MuJoCo the per-step commands
 and lets it step every simulation on its thread pool, recording the sensors after each
-step. No Python runs per physics step; the result is bit-identical at any thread count
-and for any chunking of the same total (tests/test_sim.py).
+step. No Python runs per physics step; the sensor records and commands are bit-identical at
+any thread count and for any chunking of the same total, and the time axis agrees to rounding
+(a chunked run adds its chunks' durations: ~1e-16 s) (tests/test_sim.py).
 
 Everything that simulates (the gait evaluator, the dm_control tasks' physics, the
 TorchRL environment, the rig's simulated twin) goes through this one path.
