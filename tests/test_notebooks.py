@@ -56,18 +56,65 @@ def test_notebook_runs_in_smoke_profile(src, tmp_path, monkeypatch):
         assert (figs / "timings" / "sec5_1_trpo_training.csv").exists()
 
 
+def _notebook_code(src):
+    import ast
+
+    import jupytext
+
+    return ast.parse("\n".join(c.source for c in jupytext.read(src).cells if c.cell_type == "code"))
+
+
+def _imported_modules(tree) -> set:
+    """Every module the code imports, at any depth (``from bcfrepl import x``: ``bcfrepl.x`` too)."""
+    import ast
+
+    out = set()
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Import):
+            out |= {a.name for a in n.names}
+        elif isinstance(n, ast.ImportFrom) and n.module and n.level == 0:
+            out.add(n.module)
+            out |= {f"{n.module}.{a.name}" for a in n.names}
+    return out
+
+
 def test_the_training_lane_shares_nothing_with_the_other_notebooks():
     """``run --jobs 2`` runs notebooks.TRAINING_LANE beside the rest: sound only while no other
-    notebook imports bcfrepl.rl (whose cache entries the lane writes) and the lane reads no
-    file another notebook writes (figures/, build/)."""
+    notebook loads bcfrepl.rl (whose cache entries the lane writes), directly or through what it
+    imports, and the lane reads no file (figures/, build/: what other notebooks write)."""
+    import ast
+    import json
+    import subprocess
+    import sys
+
     lane = set(notebooks.TRAINING_LANE)
     assert lane <= {s.stem for s in SOURCES}
+    others = set()
     for s in SOURCES:
-        text = s.read_text()
+        tree = _notebook_code(s)
         if s.stem in lane:
-            assert not re.search(r"read_csv|read_text|json\.load|read_log|glob\(", text), s.name
+            # (torch.load of the checkpoint its own training wrote is no file of another notebook)
+            readers = {"read_csv", "read_text", "read_bytes", "json.load", "read_log", "glob", "rglob", "open"}
+            calls = set()
+            for n in ast.walk(tree):
+                if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute):
+                    calls |= {n.func.attr, f"{getattr(n.func.value, 'id', '?')}.{n.func.attr}"}
+                elif isinstance(n, ast.Call) and isinstance(n.func, ast.Name):
+                    calls.add(n.func.id)
+            assert not calls & readers, (s.name, sorted(calls & readers))
         else:
-            assert not re.search(r"bcfrepl\.rl|rl_train|rl_goal|rl_baseline", text), s.name
+            others |= {m for m in _imported_modules(tree) if m.split(".")[0] == "bcfrepl"}
+    modules = sorted(others)
+    code = (  # an imported name that is no module (from bcfrepl.cache import cached) loads its module
+        "import importlib, json, sys\n"
+        f"for m in {modules!r}:\n"
+        "    try: importlib.import_module(m)\n"
+        "    except ModuleNotFoundError: importlib.import_module(m.rpartition('.')[0])\n"
+        "print(json.dumps(sorted(k for k in sys.modules if k.startswith('bcfrepl.rl') or k == 'torch')))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=paths.ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert len(modules) > 10 and json.loads(r.stdout.splitlines()[-1]) == []
     files = SOURCES[:5]
     one, two = notebooks.lanes(files, 1), notebooks.lanes(files, 2)
     assert one == [files] and sorted(sum(two, [])) == sorted(files) and len(two) == 2

@@ -118,9 +118,22 @@ def test_every_field_documented_with_unit_and_source():
         assert row["source"] in ("paper", "assumption", "mujoco-default", "calibration")
 
 
-def test_paper_values():
-    p = load_params("uncalibrated")
-    assert p.n_joints == 4 and p.joint_spacing_m == 0.065 and p.fin_thickness_m == 0.0007
+def test_the_model_built_from_a_set_has_its_body_plan():
+    """What the model compiles to, not the set's own fields: as many yaw hinges as n_joints,
+    spaced joint_spacing_m, behind the head's half-length; a fin sheet fin_thickness_m thick; for
+    the paper's values (Sec. 4.1: four joints 6.5 cm apart, a 0.7 mm fin) and for changed ones."""
+    for p in (load_params("uncalibrated"), load_params("uncalibrated", joint_spacing_m=0.05, fin_thickness_m=0.001)):
+        m = make_model(p, "swim")
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        hinges = [j for j in range(m.njnt) if m.joint(j).name.startswith("joint")]
+        assert len(hinges) == p.n_joints and all(m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE for j in hinges)
+        x = np.array([d.xanchor[j][0] for j in hinges])
+        np.testing.assert_allclose(-x[0], p.head_semi_axes_m[0], atol=1e-12)
+        np.testing.assert_allclose(-np.diff(x), p.joint_spacing_m, atol=1e-12)
+        assert 2 * m.geom("fin").size.min() == pytest.approx(p.fin_thickness_m, rel=1e-12)
+    paper_plan = load_params("uncalibrated")
+    assert (paper_plan.n_joints, paper_plan.joint_spacing_m, paper_plan.fin_thickness_m) == (4, 0.065, 0.0007)
 
 
 def test_parameter_file_roundtrip_and_errors(tmp_path):
