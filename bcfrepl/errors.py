@@ -1,4 +1,4 @@
-"""Exceptions shared across bcfrepl."""
+"""Bad input as one line and exit code 2: the error every command line raises, and a JSON reader that raises it."""
 
 
 class UsageError(Exception):

@@ -9,6 +9,7 @@ statement: bcfrepl.cli's plugin loading is not counted, and needs no exception).
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import grimp
@@ -128,13 +129,31 @@ def test_one_cli_module_per_package():
     assert not stray
 
 
+#: openings that only say "this is a module" (a template, not what the module is for)
+TEMPLATE_OPENING = re.compile(
+    r"^(this |the )?(module|file|package|script|helpers?|utilities|utils|code)\b|todo|fixme|xxx|placeholder|lorem", re.I
+)
+
+
 def test_every_module_says_what_it_is_for_in_its_first_lines():
-    silent = []
+    """Each module's docstring opens with a sentence of its own: at least five words, a full stop
+    or colon ending it within its first paragraph, not a template opening ("This module ...",
+    "Helpers."), and no other module opening with the same sentence."""
+    bad, openings = [], {}
     for d in PROJECT:
-        for p in (ROOT / d).rglob("*.py"):
-            doc = ast.get_docstring(ast.parse(p.read_text()))
+        for p in sorted((ROOT / d).rglob("*.py")):
             if p.name == "__main__.py":
                 continue
-            if not doc or len(doc.split()) < 4:
-                silent.append(str(p.relative_to(ROOT)))
-    assert not silent, f"modules without a docstring saying what they are for: {silent}"
+            rel = str(p.relative_to(ROOT))
+            doc = ast.get_docstring(ast.parse(p.read_text()))
+            first = " ".join((doc or "").split("\n\n")[0].split())
+            sentence = re.split(r"(?<=\.)\s", first)[0]
+            if not doc:
+                bad.append(f"{rel}: no docstring")
+            elif len(sentence.split()) < 5 or not re.search(r"[.:]$", sentence):
+                bad.append(f"{rel}: first sentence too short or unfinished: {sentence!r}")
+            elif TEMPLATE_OPENING.search(sentence):
+                bad.append(f"{rel}: a template opening: {sentence!r}")
+            openings.setdefault(sentence.lower(), []).append(rel)
+    bad += [f"{', '.join(fs)}: the same opening {s!r}" for s, fs in openings.items() if len(fs) > 1]
+    assert not bad, "modules whose first lines do not say what they are for:\n" + "\n".join(bad)

@@ -3,7 +3,6 @@
 import json
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -73,14 +72,28 @@ def test_cli_gait_json():
         (["--psi", "1", "--offsets", "1,1"], "--offsets"),
     ],
 )
-def test_cli_bad_input_one_line_before_simulating(args, word):
-    t0 = time.perf_counter()
-    p = _cli("gait", *args)
-    assert p.returncode == 2
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and word in lines[0], p.stderr
-    assert "Traceback" not in p.stderr and p.stdout == ""
-    assert time.perf_counter() - t0 < 20
+def test_cli_bad_input_one_line_before_simulating(args, word, monkeypatch, capsys):
+    """Exit 2 with one line naming the argument, and no model built, no physics step taken."""
+    from bcfrepl import cli, gaits, sim
+
+    def no_simulation(*a, **k):
+        raise AssertionError("the command simulated before checking its arguments")
+
+    monkeypatch.setattr(sim.BatchSim, "__init__", no_simulation)
+    monkeypatch.setattr(gaits, "evaluate_one", no_simulation)
+    assert cli.main(["gait", *args]) == 2
+    out, err = capsys.readouterr()
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and word in lines[0], err
+    assert out == ""
+
+
+def test_cli_bad_input_in_a_process_is_one_line_without_traceback():
+    p = _cli("gait", "--psi", "1", "--head", "huge")
+    assert p.returncode == 2 and p.stdout == "" and "Traceback" not in p.stderr
+    assert [ln for ln in p.stderr.splitlines() if ln.strip()] == [
+        "bcfrepl gait: error: --head: must be 'big' or 'small', got 'huge'"
+    ]
 
 
 @pytest.mark.slow  # seven CLI runs with simulation (gait under three fluid models, the rig's twin)

@@ -275,6 +275,7 @@ def test_fuzz_leaves_the_daemon_serving(robot):
     c.ask("hello")
     sent = {"n": 0}
     before = dict(d.counters)
+    state_before, fault_before = d.state, d.fault
     junk = st.one_of(
         st.binary(max_size=300),
         st.binary(min_size=P.MAX_MESSAGE_BYTES + 1, max_size=4000),
@@ -308,7 +309,7 @@ def test_fuzz_leaves_the_daemon_serving(robot):
     assert got == sent["n"]
     assert dropped == sent["n"] and d.counters["oversized"] > before["oversized"]  # none of the junk is valid
     assert c.ask("ping")["ok"]
-    assert d.state in ("idle", "running", "watchdog", "estop")
+    assert (d.state, d.fault) == (state_before, fault_before)  # junk moves the daemon nowhere
     from hardware.measurements import record
 
     record(

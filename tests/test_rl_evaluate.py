@@ -1,7 +1,5 @@
 """The distance to the iso-force set in the 3-lag space (bcfrepl.rl.evaluate), on cases with known answers."""
 
-import time
-
 import numpy as np
 import pytest
 
@@ -25,11 +23,19 @@ def psi_star():
     return iso_force_lag(TARGET_N, P)["psi_rad"]
 
 
-def test_map_is_cached_and_matches_the_simulator():
+def test_map_is_cached_and_matches_the_simulator(monkeypatch):
+    import bcfrepl.mapping
+
     m = lag_force_map(P, n_per_axis=N_MAP)
-    t0 = time.perf_counter()
-    again = lag_force_map(P, n_per_axis=N_MAP)
-    assert time.perf_counter() - t0 < 1.0  # from bcfrepl.cache
+
+    def no_simulation(*a, **k):
+        raise AssertionError("the map was simulated again instead of read from bcfrepl.cache")
+
+    with monkeypatch.context() as mp:
+        mp.setattr(bcfrepl.mapping, "gait_map", no_simulation)
+        again = lag_force_map(P, n_per_axis=N_MAP)
+        with pytest.raises(AssertionError, match="simulated again"):  # another input is no cache hit
+            lag_force_map(P.replace(fin_span_m=1.1 * P.fin_span_m), n_per_axis=N_MAP)
     np.testing.assert_array_equal(m["force_N"], again["force_N"])
     a = m["axis_rad"]
     idx = [(0, 0, 0), (1, 3, 2), (4, 2, 0)]
