@@ -9,6 +9,7 @@ import pytest
 
 from bcfrepl import blocks, claims
 from bcfrepl import selection as S
+from bcfrepl.gaits import EvalConfig
 from bcfrepl.params import PRESETS, load_params
 from bcfrepl.replication import profile_config, rows_for, study
 from bcfrepl.selection import FreeParameter, power
@@ -40,6 +41,44 @@ def test_search_recovers_known_parameters_on_a_synthetic_target():
     # the archive keeps every evaluated point, with its seed and generation
     assert len(df) == 12 * 5 and set(df["seed"]) == {0} and df["generation"].max() == 4
     assert len(pol) == 40 and (pol["generation"] < 0).all()
+
+
+#: a shorter evaluation than the study's (FIT_CONFIG): the same objectives, ~0.2 s a point
+QUICK_FIT = EvalConfig(mount_cycles=2, swim_cycles=4, swim_window_cycles=2, nthread=1)
+
+
+def test_a_small_search_recovers_the_parameters_that_made_its_targets(monkeypatch):
+    """The search and its polish, as the study runs them but small (8 x 3 NSGA-II, 48 CMA-ES, in one
+    process, on a shorter trial): targets made by a known set of the quasi-steady family (fin blunt
+    drag, Kutta lift), found again within 5 % of each range and fitted within 2 % (the slow test
+    below, with the study's trial and a larger budget, within 1 %)."""
+    import sys
+
+    search_module = sys.modules["bcfrepl.selection.search"]
+    real_fit_point = search_module.fit_point
+    monkeypatch.setattr(
+        search_module, "fit_point", lambda p, config=None, targets=None: real_fit_point(p, QUICK_FIT, targets)
+    )
+    fam = S.Family(
+        "synthetic",
+        "synthetic",
+        "quasisteady",
+        (FreeParameter("fin_fluidcoef[0]", 0.25, 2.0, "test"), FreeParameter("all_fluidcoef[3]", 0.25, 3.0, "test")),
+    )
+    truth = np.array([0.9, 2.0])
+    made = real_fit_point(fam.apply(truth), QUICK_FIT)
+    targets = {"forces_N": {g: made[f"force_{g}_N"] for g in S.FORCE_TARGETS_N}, "speed_cm_s": made["speed_sub_cm_s"]}
+    df = S.search(fam, seeds=(0,), pop_size=8, generations=3, workers=1, progress=False, targets=targets)
+    x0 = S.fit_optimum(df, "forces+speed")
+    start = np.array([x0[f.key] for f in fam.free])
+    pol = S.polish(fam, start, "forces+speed", max_evals=48, workers=1, targets=targets)
+    best = S.fit_optimum(pd.concat([df, pol], ignore_index=True), "forces+speed")
+    found = np.array([best[f.key] for f in fam.free])
+    span = fam.upper - fam.lower
+    assert best["all_residual"] < 0.02, best["all_residual"]
+    np.testing.assert_array_less(np.abs(found - truth), 0.05 * span)
+    assert np.abs(start - truth).max() > np.abs(found - truth).max()  # the polish moved it closer
+    assert len(df) == 8 * 3 and len(pol) == 48
 
 
 def test_search_is_deterministic_for_a_seed():
