@@ -19,7 +19,7 @@ the last digit.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -250,10 +250,6 @@ def _metrics(g: Gait, p: RobotParams, mount: Trace, swim: Trace | None, j: int, 
 
 def evaluate_one(gait: Gait, params: RobotParams, config: EvalConfig = EvalConfig()) -> dict:
     return evaluate([gait], params, config)[0]
-
-
-def gait_asdict(g: Gait) -> dict:
-    return asdict(g)
 
 
 def traces(

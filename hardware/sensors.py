@@ -312,9 +312,6 @@ class HX711Pair:
             self.pins.write(self.sck, 0)
         return tuple(v - (1 << 24) if v & 0x800000 else v for v in vals)
 
-    def power_down(self):
-        self.pins.write(self.sck, 1)
-
 
 # ---------------------------------------------------------------- power sensors (I2C)
 def _swap16(v: int) -> int:
