@@ -44,7 +44,7 @@ def run_job(
     out_dir: str,
     n_lags: int = 1,
     nthread: int = 0,
-    params: str = "default",
+    params=None,
 ) -> list[dict]:
     """Train one gait, evaluate it at every frequency; the sweep table's rows for this job.
 
@@ -191,18 +191,25 @@ def sweep(
     progress: bool = True,
     cpus_per_job: int = 1,
     ray_num_cpus: int | None = None,
-    params: str = "default",
+    params=None,
 ) -> list[dict]:
     """All (target, seed) jobs, each evaluated at every frequency; also written to out_dir/sweep.json.
 
     ``address``: None runs locally (one job after the other, MuJoCo on every core); else
     see the module doc. ``cpus_per_job``: CPUs a Ray task reserves and MuJoCo threads it
     uses. ``ray_num_cpus``: CPUs of the ``"local"`` instance (default: this process's cores).
+    ``params``: the :class:`~bcfrepl.params.RobotParams` every job trains on (None: the set
+    ``default`` names when the sweep starts, fixed for all its jobs); each run stores it whole and
+    each row carries its digest (``params_digest``).
     """
     if int(cpus_per_job) < 1:
         raise UsageError(f"--cpus-per-job: must be >= 1, got {cpus_per_job}")
     if address and address != "local" and not _import_ray().is_initialized():
         address = _check_reachable(address)  # before anything is built: a bad address is one line
+    if params is None:
+        from ..params import PRESETS
+
+        params = PRESETS["default"]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(float(t), int(s)) for t in targets for s in seeds]
@@ -240,68 +247,3 @@ def comparable(rows: list[dict]) -> list[dict]:
         )
 
     return [strip(r) for r in rows]
-
-
-def _noop() -> int:
-    return 0
-
-
-def bench_ray(
-    targets=(1.8, 3.0), seeds=(0, 1), freqs=(1.0,), profile: str = "smoke", repeats: int = 2, out_dir: str | None = None
-) -> dict:
-    """Wall time of the same sweep locally and on a local Ray instance, interleaved in one
-    process (imports warm for the local path; Ray's workers start fresh each time, part of
-    its cost), plus Ray's bare start-up (init, one empty task, shutdown). Medians."""
-    import statistics
-
-    ray = _import_ray()
-    own_out = out_dir is None
-    out = Path(out_dir or tempfile.mkdtemp(prefix="bcfsweep-"))
-    startup = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        tmp = tempfile.mkdtemp(prefix="bcfray-")
-        try:
-            ray.init(
-                num_cpus=_available_cpus(),
-                include_dashboard=False,
-                _temp_dir=tmp,
-                log_to_driver=False,
-                logging_level="ERROR",
-                object_store_memory=100 * 1024**2,
-            )
-            t1 = time.perf_counter()
-            ray.get(ray.remote(num_cpus=1)(_noop).remote())
-            t2 = time.perf_counter()
-        finally:
-            ray.shutdown()
-            shutil.rmtree(tmp, ignore_errors=True)
-        startup.append((t1 - t0, t2 - t1, time.perf_counter() - t2))
-    sweep(targets, seeds[:1], freqs, profile, out / "warmup", progress=False)  # imports, caches
-    local, on_ray, same = [], [], True
-    for r in range(repeats):
-        t0 = time.perf_counter()
-        a = sweep(targets, seeds, freqs, profile, out / f"local{r}", progress=False)
-        local.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        b = sweep(targets, seeds, freqs, profile, out / f"ray{r}", address="local", progress=False)
-        on_ray.append(time.perf_counter() - t0)
-        same &= json.dumps(comparable(a), sort_keys=True) == json.dumps(comparable(b), sort_keys=True)
-    if own_out:
-        shutil.rmtree(out, ignore_errors=True)
-    med = statistics.median
-    return {
-        "jobs": len(targets) * len(seeds),
-        "profile": profile,
-        "cpus": _available_cpus(),
-        "repeats": repeats,
-        "ray_init_s": med(s[0] for s in startup),
-        "ray_first_task_s": med(s[1] for s in startup),
-        "ray_shutdown_s": med(s[2] for s in startup),
-        "local_sweep_s": med(local),
-        "ray_sweep_s": med(on_ray),
-        "ray_over_local": med(on_ray) / med(local),
-        "local_all_s": local,
-        "ray_all_s": on_ray,
-        "rows_identical": bool(same),
-    }
