@@ -122,6 +122,7 @@ class RobotLink:
         self.replies: dict = {}
         self.align = RoundTripAligner("robot")
         self._io_thread = None
+        self.io_errors: list = []  #: what went wrong inside the I/O thread (it carries on)
         self._heartbeat = False
         self.heartbeats_sent = 0
         self.hello = self.request("hello", timeout_s=timeout_s)
@@ -159,51 +160,71 @@ class RobotLink:
         self._io_thread.start()
 
     def _emit(self, kind: str, fields: dict) -> int | None:
-        self.seq += 1
-        msg = {"v": P.VERSION, "type": kind, "seq": self.seq, "t_s": time.monotonic(), **fields}
         try:
-            self.sock.send(P.encode(msg), flags=self.zmq.NOBLOCK)
+            data = P.encode({"v": P.VERSION, "type": kind, "seq": self.seq + 1, "t_s": time.monotonic(), **fields})
+        except P.ProtocolError as e:  # checked in send() already: never reached by the caller's messages
+            self.io_errors.append(f"{kind}: {e}")
+            return None
+        self.seq += 1
+        try:
+            self.sock.send(data, flags=self.zmq.NOBLOCK)
         except self.zmq.Again:
             self._send_errors.append(kind)
             return None
         return self.seq
 
     def _io(self) -> None:
+        """The I/O thread: :meth:`_io_once` until :meth:`close`; no error ends it but the context's end."""
         zmq = self.zmq
         poller = zmq.Poller()
         poller.register(self.sock, zmq.POLLIN)
         poller.register(self._pull, zmq.POLLIN)
-        t_hb = time.monotonic()
+        t_hb = [time.monotonic()]
         while not self._io_stop:
-            now = time.monotonic()
-            wait_ms = max(0.0, (t_hb - now) * 1000) if self._heartbeat else 100.0
             try:
-                ready = dict(poller.poll(timeout=wait_ms))
-            except zmq.ZMQError:
-                return
-            if self._pull in ready:
-                while True:
-                    try:
-                        token, kind, fields = self._pull.recv_pyobj(flags=zmq.NOBLOCK)
-                    except zmq.Again:
-                        break
-                    if kind is None:
-                        return
-                    self._seq_of[token] = self._emit(kind, fields)
-            if self.sock in ready:
-                while True:
-                    try:
-                        data = self.sock.recv(flags=zmq.NOBLOCK)
-                    except zmq.Again:
-                        break
-                    self._inbound.append((data, time.monotonic()))
-                self._arrived.set()
-            now = time.monotonic()
-            if self._heartbeat and now >= t_hb:
-                if now - self._main_seen < self.main_liveness_s:
-                    if self._emit("hb", {}) is not None:
-                        self.heartbeats_sent += 1
-                t_hb = max(t_hb + self.heartbeat_period_s, now)
+                if not self._io_once(poller, t_hb):
+                    return
+            except zmq.ZMQError as e:
+                if e.errno == zmq.ETERM:
+                    return
+                self.io_errors.append(f"{type(e).__name__}: {e}")
+            except Exception as e:  # a bug must not silence the heartbeat for the rest of the session
+                self.io_errors.append(f"{type(e).__name__}: {e}")
+                time.sleep(0.001)
+
+    def _io_once(self, poller, t_hb: list) -> bool:
+        """One pass of the I/O thread (False: the thread is asked to end)."""
+        zmq = self.zmq
+        now = time.monotonic()
+        wait_ms = max(0.0, (t_hb[0] - now) * 1000) if self._heartbeat else 100.0
+        try:
+            ready = dict(poller.poll(timeout=wait_ms))
+        except zmq.ZMQError:
+            return False
+        if self._pull in ready:
+            while True:
+                try:
+                    token, kind, fields = self._pull.recv_pyobj(flags=zmq.NOBLOCK)
+                except zmq.Again:
+                    break
+                if kind is None:
+                    return False
+                self._seq_of[token] = self._emit(kind, fields)
+        if self.sock in ready:
+            while True:
+                try:
+                    data = self.sock.recv(flags=zmq.NOBLOCK)
+                except zmq.Again:
+                    break
+                self._inbound.append((data, time.monotonic()))
+            self._arrived.set()
+        now = time.monotonic()
+        if self._heartbeat and now >= t_hb[0]:
+            if now - self._main_seen < self.main_liveness_s:
+                if self._emit("hb", {}) is not None:
+                    self.heartbeats_sent += 1
+            t_hb[0] = max(t_hb[0] + self.heartbeat_period_s, now)
+        return True
 
     def start_heartbeat(self) -> None:
         """Heartbeats from now on, every ``heartbeat_period_s`` (the robot's gait watchdog watches them)."""
@@ -214,7 +235,9 @@ class RobotLink:
 
     # --- the caller's side ------------------------------------------------------------
     def send(self, kind: str, **fields) -> int:
-        """Queue one message; before the I/O thread runs, send it now. Returns its seq (or a token)."""
+        """Queue one message; before the I/O thread runs, send it now. Returns its seq (or a token).
+        A message JSON cannot hold (NaN, inf, an object) is refused here: ProtocolError (a ValueError)."""
+        P.encode({"v": P.VERSION, "type": kind, "seq": 0, "t_s": 0.0, **fields})
         if self._io_thread is None:
             self.seq += 1
             try:
@@ -334,6 +357,14 @@ class RobotLink:
         self.ctx.destroy(linger=0)
 
 
+def _plain(a, scalar: bool = False):
+    """An array or list as a list of plain Python numbers (ints of any size kept as ints, so a
+    huge one is refused by name rather than overflowed); with ``scalar``, a scalar stays one."""
+    if scalar and np.ndim(a) == 0:
+        return a.item() if isinstance(a, np.generic) else a
+    return [v.item() if isinstance(v, np.generic) else v for v in np.asarray(a, dtype=object).ravel()]
+
+
 class RemoteServoBus(ServoBus):
     """The servos through the daemon.
 
@@ -355,10 +386,19 @@ class RemoteServoBus(ServoBus):
         self._first = True
 
     def set_targets(self, angles_rad) -> None:
-        a = np.clip(np.asarray(angles_rad, float).reshape(self.n_joints), -self.joint_range_rad, self.joint_range_rad)
-        if not np.all(np.isfinite(a)):
-            raise DeviceFault(f"servo targets not finite: {a.tolist()}")
-        self.link.send("cmd", targets_rad=[float(x) for x in a])
+        """One ``cmd``: each target finite and within the robot's limit plus its reject margin (else
+        ValueError naming the joint, nothing sent), clamped to :attr:`joint_range_rad`."""
+        x = _plain(angles_rad)
+        if len(x) != self.n_joints:
+            raise ValueError(f"targets_rad: {len(x)} values for {self.n_joints} joints")
+        a = np.array([P.finite_number(v, f"targets_rad[{i}]") for i, v in enumerate(x)])
+        c, m = self.link.config, float(self.link.config.get("reject_margin_rad", 0.0))
+        for i, v in enumerate(a):
+            lo, hi = c["min_rad"][i] - m, c["max_rad"][i] + m
+            if not lo <= v <= hi:
+                raise P.ProtocolError(f"targets_rad[{i}] = {v:+.4g} rad is outside the robot's [{lo:+.3f}, {hi:+.3f}]")
+        a = np.clip(a, -self.joint_range_rad, self.joint_range_rad)
+        self.link.send("cmd", targets_rad=[float(v) for v in a])
 
     def _wait_first(self) -> None:
         if self._first:  # wait for the first feedback
@@ -379,17 +419,41 @@ class RemoteServoBus(ServoBus):
         return t, np.array([np.nan if v is None else v for v in fb["angles_rad"]], float)
 
     # --- the gait on the robot ------------------------------------------------------
+    def check_gait(self, freq_hz, psi_rad, amp_rad, offset_rad, name: str | None = None) -> dict:
+        """The set points checked on the laptop as the robot checks them (:func:`hardware.protocol.check_setpoints`:
+        finite, frequency within the servos' limits, lags in (-pi, pi], amplitudes >= 0) and every
+        joint's swing (offset +- amplitude) within the robot's limits plus its reject margin;
+        ValueError naming the field (one line), nothing sent."""
+        f = np.ravel(freq_hz) if np.ndim(freq_hz) else [freq_hz]
+        if len(f) != 1:
+            raise P.ProtocolError(f"freq_hz must be one number, got {len(f)}")
+        msg = {
+            "name": name,
+            "freq_hz": _plain(f)[0],
+            "psi_rad": _plain(psi_rad, scalar=True),
+            "amp_rad": _plain(amp_rad, scalar=True),
+            "offset_rad": _plain(offset_rad, scalar=True),
+        }
+        sp = P.check_setpoints(msg, self.n_joints)
+        cpg = self.link.config.get("cpg") or {}
+        lo_f, hi_f = cpg.get("min_freq_hz", P.MIN_FREQ_HZ), cpg.get("max_freq_hz", P.MAX_FREQ_HZ)
+        if not lo_f <= sp["freq_hz"] <= hi_f:
+            raise P.ProtocolError(f"freq_hz = {sp['freq_hz']:.6g} is outside the robot's [{lo_f:g}, {hi_f:g}] Hz")
+        c, m = self.link.config, float(self.link.config.get("reject_margin_rad", 0.0))
+        for i, (a, o) in enumerate(zip(sp["amp_rad"], sp["offset_rad"])):
+            lo, hi = c["min_rad"][i] - m, c["max_rad"][i] + m
+            if o - a < lo or o + a > hi:
+                raise P.ProtocolError(
+                    f"amp_rad[{i}] / offset_rad[{i}]: joint {i + 1} swings over [{o - a:+.3f}, {o + a:+.3f}] rad, "
+                    f"outside the robot's [{lo:+.3f}, {hi:+.3f}]"
+                )
+        return {**sp, "name": name}
+
     def set_gait(self, freq_hz, psi_rad, amp_rad, offset_rad, name: str | None = None) -> dict:
-        """New set points for the robot's CPG; waits for the robot's answer (DeviceFault if refused)."""
-        f = lambda a: [float(x) for x in np.ravel(a)]  # noqa: E731
-        r = self.link.request(
-            "gait",
-            name=name,
-            freq_hz=float(freq_hz),
-            psi_rad=f(psi_rad),
-            amp_rad=f(amp_rad),
-            offset_rad=f(offset_rad),
-        )
+        """New set points for the robot's CPG, checked first (:meth:`check_gait`: ValueError naming the
+        field); waits for the robot's answer (DeviceFault if refused)."""
+        sp = self.check_gait(freq_hz, psi_rad, amp_rad, offset_rad, name)
+        r = self.link.request("gait", **sp)
         if not r.get("ok"):
             self.link.errors = [e for e in self.link.errors if e is not r]
             raise DeviceFault(f"robot refused the gait: {r.get('error')}")
@@ -399,6 +463,7 @@ class RemoteServoBus(ServoBus):
         """Start the gait on the robot (from rest: its CPG ramps the amplitudes in) and the heartbeat."""
         self._wait_first()
         self.link.subscribe("*")  # every fb from now on, for the log
+        self.check_gait(freq_hz, psi_rad, amp_rad, offset_rad, name)  # before anything is subscribed or sent
         r = self.set_gait(freq_hz, psi_rad, amp_rad, offset_rad, name)
         self.link.start_heartbeat()
         return r
@@ -599,7 +664,15 @@ def make_rig(mount: str, params: RobotParams, seed: int, config: str | os.PathLi
                 _SITES.pop(k)[0].stop()
             work = Path(tempfile.mkdtemp(prefix="bcfrepl-emulated-"))
             site = EmulatedSite(
-                work, mount=mount, seed=seed, loop_hz=key[2], in_process=False, world=world, head=head, remove_dir=True
+                work,
+                mount=mount,
+                seed=seed,
+                loop_hz=key[2],
+                in_process=False,
+                world=world,
+                head=head,
+                remove_dir=True,
+                log_path=emu.path("log", must_exist=False) if emu.has("log") else None,  # kept after the site stops
             )
             inner = site.start()
             atexit.register(site.stop)

@@ -678,6 +678,8 @@ class EmulatedSite:
         world: str = "physics",
         head: str = "big",
         remove_dir: bool = False,
+        linger_s: float | None = None,
+        log_path: str | os.PathLike | None = None,
     ):
         self.dir = Path(workdir)
         self.remove_dir = remove_dir
@@ -686,10 +688,16 @@ class EmulatedSite:
         self.heartbeat_s, self.gait_ramp_s = heartbeat_s, gait_ramp_s
         self.world_kind, self.head = world, head
         self.proc = None
+        self.echo = None  #: a callable that also gets each of the daemon's log lines (the hosted site's own log)
         self.daemon_log: list = []
         self.bus = self.world = self.natnet = self.logger = None
         self.in_process = in_process
         self.host = None
+        #: hosted apart (``in_process=False``), the site outlives its laptop as a robot does: when the
+        #: process that started it dies (killed, crashed) the daemon keeps running for this long,
+        #: enough for its heartbeat watchdog and the gait's ramp out, then the site stops
+        self.linger_s = heartbeat_s + gait_ramp_s + 2.0 if linger_s is None else float(linger_s)
+        self.log_path = None if log_path is None else Path(log_path)  #: hosted: the site's log is also appended here
 
     def start(self, timeout_s: float = 30.0) -> Path:
         if not self.in_process:  # the emulators in their own process (no GIL shared with the caller)
@@ -822,14 +830,26 @@ timeout_s = 1.0
                 self.world_kind,
                 "--head",
                 self.head,
-            ],
+                "--heartbeat-s",
+                str(self.heartbeat_s),
+                "--gait-ramp-s",
+                str(self.gait_ramp_s),
+                "--watchdog-s",
+                str(self.watchdog_s),
+                "--linger-s",
+                str(self.linger_s),
+                "--parent-pid",
+                str(os.getpid()),
+            ]
+            + (["--remove-dir"] if self.remove_dir else [])
+            + (["--log", str(self.log_path)] if self.log_path else []),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
             env=env,
             cwd=root,
-            preexec_fn=_die_with_parent,
+            start_new_session=True,  # a Ctrl-C or kill of the laptop's process group does not reach the robot
         )
         t_end = time.monotonic() + timeout_s
         lines = []
@@ -858,6 +878,8 @@ timeout_s = 1.0
     def _pump(self):
         for line in self.proc.stdout:
             self.daemon_log.append(line.rstrip())
+            if self.echo is not None:
+                self.echo(line.rstrip())
 
     def stop(self) -> None:
         if self.host is not None and self.host.poll() is None:
@@ -901,13 +923,43 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--world", default="physics", choices=("physics", "toy"))
     ap.add_argument("--head", default="big", choices=("big", "small"))
+    ap.add_argument("--heartbeat-s", type=float, default=0.5)
+    ap.add_argument("--gait-ramp-s", type=float, default=0.5)
+    ap.add_argument("--watchdog-s", type=float, default=0.2)
+    ap.add_argument("--linger-s", type=float, default=3.0, help="how long the site outlives --parent-pid")
+    ap.add_argument("--parent-pid", type=int, default=0, help="the laptop's process (0: none watched)")
+    ap.add_argument("--remove-dir", action="store_true", help="delete --dir when the site stops")
+    ap.add_argument("--log", default=None, help="also append the site's log (the daemon's lines) to this file")
     a = ap.parse_args(argv)
-    site = EmulatedSite(a.dir, a.mount, a.loop_hz, seed=a.seed, world=a.world, head=a.head)
+    log_file = open(a.log, "a", buffering=1) if a.log else None  # noqa: SIM115  (open for the site's life)
+
+    def say(line: str) -> None:
+        """One log line: to the file first (it outlives the laptop), then to stdout while the laptop reads it."""
+        if log_file is not None:
+            log_file.write(f"{time.monotonic():.4f} {line}\n")
+        try:
+            print(line, flush=True)
+        except (BrokenPipeError, OSError):
+            pass  # the laptop is gone; the robot carries on
+
+    site = EmulatedSite(
+        a.dir,
+        a.mount,
+        a.loop_hz,
+        seed=a.seed,
+        world=a.world,
+        head=a.head,
+        watchdog_s=a.watchdog_s,
+        heartbeat_s=a.heartbeat_s,
+        gait_ramp_s=a.gait_ramp_s,
+        remove_dir=a.remove_dir,
+    )
+    site.echo = say
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     cfg = site.start()
-    print(f"SITE {cfg}", flush=True)
+    say(f"SITE {cfg}")
 
     def commands():  # one word a line on stdin: "reset" puts the robot back at the start
         for line in sys.stdin:
@@ -915,13 +967,20 @@ def main(argv=None) -> int:
                 site.world.reset()
 
     threading.Thread(target=commands, daemon=True, name="site-commands").start()
+    t_gone = None
     try:
-        while not stop.wait(0.2):
+        while not stop.wait(0.05):
             if site.proc.poll() is not None:
-                print("robotd exited: " + " | ".join(site.daemon_log[-3:]), flush=True)
+                say("robotd exited: " + " | ".join(site.daemon_log[-3:]))
                 return 1
+            if a.parent_pid and t_gone is None and os.getppid() != a.parent_pid:
+                t_gone = time.monotonic()  # the laptop died: the robot runs on, as a real one does
+                say(f"site: laptop process {a.parent_pid} gone; the site stops in {a.linger_s:g} s")
+            if t_gone is not None and time.monotonic() - t_gone > a.linger_s:
+                break
     finally:
         site.stop()
+        say("site: stopped")
     return 0
 
 

@@ -42,8 +42,12 @@ class ProtocolError(ValueError):
 
 
 def encode(msg: dict) -> bytes:
-    """One message as bytes (compact JSON; NaN/inf are not valid JSON and are refused)."""
-    data = json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
+    """One message as bytes (compact JSON); ProtocolError for NaN/inf (not valid JSON) or a value
+    JSON cannot hold."""
+    try:
+        data = json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
+    except (TypeError, ValueError) as e:
+        raise ProtocolError(f"cannot encode the message: {e}") from None
     if len(data) > MAX_MESSAGE_BYTES * 16:
         raise ProtocolError(f"message of {len(data)} bytes is too large")
     return data
@@ -61,7 +65,7 @@ def decode(data: bytes, allowed_types=CLIENT_TYPES, max_bytes: int = MAX_MESSAGE
         msg = json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
     except ProtocolError:
         raise
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+    except (UnicodeDecodeError, ValueError, RecursionError) as e:  # ValueError: JSON, or an int of > 4300 digits
         raise ProtocolError(f"not UTF-8 JSON ({type(e).__name__})") from None
     if not isinstance(msg, dict):
         raise ProtocolError("not a JSON object")
@@ -72,10 +76,30 @@ def decode(data: bytes, allowed_types=CLIENT_TYPES, max_bytes: int = MAX_MESSAGE
     seq = msg.get("seq")
     if not isinstance(seq, int) or isinstance(seq, bool) or not (0 <= seq < 2**63):
         raise ProtocolError("seq must be an integer in [0, 2^63)")
-    t = msg.get("t_s")
-    if not isinstance(t, (int, float)) or isinstance(t, bool) or not math.isfinite(t):
-        raise ProtocolError("t_s must be a finite number")
+    finite_number(msg.get("t_s"), "t_s")
     return msg
+
+
+MAX_FREQ_HZ = 5.0  #: the servos follow no faster tail beat (the trials refuse more too)
+#: no slower tail beat either: a 20 s cycle is far below any gait of the paper, and a frequency
+#: near zero freezes the CPG into a static bend (its phase no longer moves)
+MIN_FREQ_HZ = 0.05
+MAX_AMP_RAD = math.pi / 2  #: no joint swings more than this either side (each servo's own limits are tighter)
+MAX_OFFSET_RAD = math.pi / 2  #: nor bends further from straight on average
+
+
+def finite_number(v, field: str) -> float:
+    """``v`` as a float when it is a finite JSON number (an int of any size included: one beyond
+    a float's range is refused, not overflowed); else ProtocolError naming ``field``."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ProtocolError(f"{field} is non-numeric (a {type(v).__name__}): a finite number is expected")
+    try:
+        x = float(v)
+    except OverflowError:
+        raise ProtocolError(f"{field} is out of range (an integer of {len(str(abs(v)))} digits)") from None
+    if not math.isfinite(x):
+        raise ProtocolError(f"{field} is non-finite ({x!r})")
+    return x
 
 
 def check_targets(msg: dict, n_joints: int) -> list[float]:
@@ -83,49 +107,50 @@ def check_targets(msg: dict, n_joints: int) -> list[float]:
     x = msg.get("targets_rad")
     if not isinstance(x, list) or len(x) != n_joints:
         raise ProtocolError(f"targets_rad must be a list of {n_joints} numbers")
-    out = []
-    for v in x:
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-            raise ProtocolError("targets_rad holds a non-finite or non-numeric value")
-        out.append(float(v))
-    return out
+    return [finite_number(v, f"targets_rad[{i}]") for i, v in enumerate(x)]
 
 
-def _numbers(msg: dict, key: str, n: int) -> list[float] | None:
+def _numbers(msg: dict, key: str, n: int, lo: float, hi: float, lo_open: bool = False) -> list[float] | None:
+    """``msg[key]``: None, or one number (every joint or lag) or a list of ``n``, each finite and
+    in [lo, hi] ((lo, hi] with ``lo_open``); else ProtocolError naming the field and element."""
     x = msg.get(key)
     if x is None:
         return None
-    if isinstance(x, (int, float)) and not isinstance(x, bool):
-        x = [x] * n  # one number for every joint (or lag)
-    if not isinstance(x, list) or len(x) != n:
+    if not isinstance(x, list):
+        x = [x] * n  # one number for every joint (or lag); a non-number is refused below
+    if len(x) != n:
         raise ProtocolError(f"{key} must be a number or a list of {n} numbers")
-    for v in x:
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-            raise ProtocolError(f"{key} holds a non-finite or non-numeric value")
-    return [float(v) for v in x]
-
-
-MAX_FREQ_HZ = 5.0  #: the servos follow no faster tail beat (the trials refuse more too)
+    out = []
+    for i, v in enumerate(x):
+        name = f"{key}[{i}]" if n > 1 else key
+        f = finite_number(v, name)
+        if f > hi or f < lo or (lo_open and f == lo):
+            raise ProtocolError(f"{name} = {f:.6g} is outside {'(' if lo_open else '['}{lo:.6g}, {hi:.6g}]")
+        out.append(f)
+    return out
 
 
 def check_setpoints(msg: dict, n_joints: int) -> dict:
     """The set points of a ``gait`` message, checked: {name, freq_hz, psi_rad, amp_rad, offset_rad},
-    each None when absent (the daemon keeps its value, or takes the named gait's)."""
+    each None when absent (the daemon keeps its value, or takes the named gait's). Declared
+    ranges: ``freq_hz`` in [:data:`MIN_FREQ_HZ`, :data:`MAX_FREQ_HZ`], each lag ``psi_rad`` in
+    (-pi, pi], ``amp_rad`` in [0, :data:`MAX_AMP_RAD`], ``offset_rad`` within
+    +-:data:`MAX_OFFSET_RAD` (the daemon then checks every joint's swing against its limits)."""
     name = msg.get("name")
-    if name is not None and (not isinstance(name, str) or not name.replace("-", "").replace("_", "").isalnum()):
+    if name is not None and (
+        not isinstance(name, str)
+        or not name.replace("-", "").replace("_", "").isalnum()
+        or not name.isascii()
+        or len(name) > 64
+    ):
         raise ProtocolError("name must be a gait name (letters, digits, - and _)")
     f = msg.get("freq_hz")
-    if f is not None and (
-        not isinstance(f, (int, float)) or isinstance(f, bool) or not math.isfinite(f) or not 0 < f <= MAX_FREQ_HZ
-    ):
-        raise ProtocolError(f"freq_hz must be a number in (0, {MAX_FREQ_HZ:g}] Hz")
-    out = {
+    if isinstance(f, list):
+        raise ProtocolError("freq_hz must be a number, got a list")
+    return {
         "name": name,
-        "freq_hz": None if f is None else float(f),
-        "psi_rad": _numbers(msg, "psi_rad", n_joints - 1),
-        "amp_rad": _numbers(msg, "amp_rad", n_joints),
-        "offset_rad": _numbers(msg, "offset_rad", n_joints),
+        "freq_hz": None if f is None else _numbers(msg, "freq_hz", 1, MIN_FREQ_HZ, MAX_FREQ_HZ)[0],
+        "psi_rad": _numbers(msg, "psi_rad", n_joints - 1, -math.pi, math.pi, lo_open=True),
+        "amp_rad": _numbers(msg, "amp_rad", n_joints, 0.0, MAX_AMP_RAD),
+        "offset_rad": _numbers(msg, "offset_rad", n_joints, -MAX_OFFSET_RAD, MAX_OFFSET_RAD),
     }
-    if out["amp_rad"] is not None and min(out["amp_rad"]) < 0:
-        raise ProtocolError("amp_rad must be >= 0")
-    return out

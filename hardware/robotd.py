@@ -45,6 +45,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
 
 import numpy as np
@@ -264,6 +265,50 @@ def _i2c(bus, kind, driver=None):
     return open_smbus(int(bus))
 
 
+class Phase(Enum):
+    """The daemon's explicit state (rclpy lifecycle-style: named states and :data:`TRANSITIONS`).
+
+    Each value: (its name on the wire, what drives the joints, why a gait ramps out)."""
+
+    IDLE = ("idle", None, None)  #: joints straight, nothing commanded
+    STREAMING = ("running", "stream", None)  #: ``cmd`` targets drive the joints (200 ms watchdog)
+    STREAM_SAFE = ("watchdog", "stream", None)  #: the stream went silent: safe pose until a new command
+    GAIT = ("gait", "cpg", None)  #: the robot's CPG drives the joints (heartbeat watchdog)
+    GAIT_STOPPING = ("gait", "cpg", "stop")  #: a ``stop`` / ``bye`` / SIGTERM: the gait ramps out
+    GAIT_LOST = ("watchdog", "cpg", "heartbeat")  #: the heartbeat was lost: the gait ramps out
+    HELD = ("watchdog", None, None)  #: ramped out after a lost heartbeat: straight until a new command
+    ESTOP = ("estop", None, None)  #: latched until ``release``
+    FAULT = ("fault", None, None)  #: a servo or sensor fault, latched until ``release``
+
+    @property
+    def wire(self) -> str:
+        return self.value[0]
+
+    @property
+    def mode(self) -> str | None:
+        return self.value[1]
+
+    @property
+    def ramping(self) -> str | None:
+        return self.value[2]
+
+
+_MOVE = {Phase.STREAMING, Phase.GAIT}  #: a valid ``cmd`` or ``gait`` starts these from any unlatched state
+_SAFE = {Phase.ESTOP, Phase.FAULT}  #: an e-stop or a fault: from every state
+#: the allowed transitions (any other is a bug: :meth:`Daemon._go` raises)
+TRANSITIONS: dict = {
+    Phase.IDLE: _MOVE | _SAFE,
+    Phase.STREAMING: _MOVE | _SAFE | {Phase.STREAM_SAFE, Phase.IDLE},
+    Phase.STREAM_SAFE: _MOVE | _SAFE | {Phase.IDLE},
+    Phase.GAIT: _MOVE | _SAFE | {Phase.GAIT_STOPPING, Phase.GAIT_LOST},
+    Phase.GAIT_STOPPING: _MOVE | _SAFE | {Phase.IDLE},
+    Phase.GAIT_LOST: _MOVE | _SAFE | {Phase.HELD, Phase.IDLE},
+    Phase.HELD: _MOVE | _SAFE | {Phase.IDLE},
+    Phase.ESTOP: _SAFE | {Phase.IDLE},
+    Phase.FAULT: _SAFE | {Phase.IDLE},
+}
+
+
 class Daemon:
     """The servo loop and the link; :meth:`serve_forever` until :meth:`stop`."""
 
@@ -321,7 +366,7 @@ class Daemon:
         }
         self.last_seq: dict = {}
         self.client = None  # ROUTER identity of the client that gets the feedback
-        self.state = "idle"  # idle | running | watchdog | estop | fault
+        self.phase = Phase.IDLE  #: the explicit state (:class:`Phase`); state, mode, ramping derive from it
         self.fault = None
         self.target = np.zeros(self.n)
         self.goal = np.zeros(self.n)
@@ -329,11 +374,20 @@ class Daemon:
         self.cmd_seq = None
         self.watchdog_latency_s: list = []
         self.heartbeat_latency_s: list = []
-        # the gait on the robot: mode "cpg" (set points + heartbeat) | "stream" (cmd targets) | None
-        self.mode = None
         self.rcpg = RobotCPG(self.n, self.period_s, cfg)
         self.envelope = 1.0  #: the gait's output scale: ramps to 0 on a lost heartbeat or a stop
-        self.ramping = None  #: None | "heartbeat" | "stop"
+        self.handlers = {  #: message type -> its handler (ident, seq, msg, now); estop is handled first
+            "hello": self._on_hello,
+            "ping": self._on_ping,
+            "status": self._on_status,
+            "release": self._on_release,
+            "bye": self._on_bye,
+            "hb": self._on_hb,
+            "stop": self._on_stop,
+            "cmd": self._on_cmd,
+            "gait": self._on_gait,
+            "estop": self._on_estop,
+        }
         self.last_hb_s = None
         self.cpg_cmd = np.zeros(self.n)
         self.setpoints = None
@@ -374,14 +428,37 @@ class Daemon:
                 self._hx_rows.append([time.monotonic(), x, y])
 
     def _set_fault(self, text: str) -> None:
-        if self.state != "fault":
+        if self.phase is not Phase.FAULT:
             self.counters["faults"] += 1
-            self.state, self.fault = "fault", text
-            self.mode, self.ramping = None, None
+            self._go(Phase.FAULT)
+            self.fault = text
             self._event("fault", error=text)
+
+    # --- the state ------------------------------------------------------------------
+    @property
+    def state(self) -> str:
+        """The state's name on the wire (``fb``, ``status``): idle | running | gait | watchdog | estop | fault."""
+        return self.phase.wire
+
+    @property
+    def mode(self) -> str | None:
+        """What drives the joints: "cpg" (set points + heartbeat), "stream" (``cmd`` targets) or None."""
+        return self.phase.mode
+
+    @property
+    def ramping(self) -> str | None:
+        """Why the gait ramps out: "stop" (a ``stop``, ``bye`` or SIGTERM), "heartbeat", or None."""
+        return self.phase.ramping
+
+    def _go(self, new: Phase) -> None:
+        """Move to ``new``; a move the table :data:`TRANSITIONS` does not allow is a bug (RuntimeError)."""
+        if new is not self.phase and new not in TRANSITIONS[self.phase]:
+            raise RuntimeError(f"robotd: transition {self.phase.name} -> {new.name} is not allowed")
+        self.phase = new
 
     # --- messages -------------------------------------------------------------------
     def handle(self, frames, now: float) -> None:
+        """One message: framing, schema, sequence, then its handler in :attr:`handlers`."""
         self.counters["received"] += 1
         ident = frames[0].bytes if len(frames) else b""
         if len(frames) != 2:
@@ -390,198 +467,206 @@ class Daemon:
                 self._reply(ident, None, False, f"malformed: {len(frames) - 1} frames, expected 1")
             return
         user = frames[1].get("User-Id") or "?"
-        data = frames[1].bytes
         try:
-            msg = P.decode(data)
+            msg = P.decode(frames[1].bytes)
         except P.ProtocolError as e:
             self.counters["oversized" if str(e).startswith("oversized") else "malformed"] += 1
             self._reply(ident, None, False, f"malformed: {e}")
             return
         kind, seq = msg["type"], msg["seq"]
         if kind == "estop":  # always obeyed (an authenticated peer; a replay only makes things safer)
-            self.counters["estops"] += 1
-            self.state, self.target = "estop", np.zeros(self.n)
-            self.mode, self.ramping = None, None
             self.last_seq[user] = max(seq, self.last_seq.get(user, -1))
-            self._event("estop", by=user[:8])
-            self._reply(ident, seq, True)
+            self._on_estop(ident, seq, msg, now, user)
             return
         last = self.last_seq.get(user)
         if last is not None and seq <= last:
             self.counters["replayed"] += 1  # replayed or out of order: dropped without effect
             return
         self.last_seq[user] = seq
-        if kind == "hello":
-            self.client = ident
-            self._reply(
-                ident,
-                seq,
-                True,
-                config={
-                    "n_joints": self.n,
-                    "loop_hz": self.cfg.loop_hz,
-                    "watchdog_s": self.cfg.watchdog_s,
-                    "heartbeat_s": self.cfg.heartbeat_s,
-                    "gait_ramp_s": self.cfg.gait_ramp_s,
-                    "cpg": {
-                        "c1_per_s": self.cfg.cpg_c1_per_s,
-                        "coupling_per_s": self.cfg.cpg_coupling_per_s,
-                        "step_s": self.rcpg.dt_s,
-                        "kernel": self.rcpg.kernel,
-                        "gaits": sorted(q.stem for q in Path(self.cfg.gaits_dir).glob("*.json")),
-                    },
-                    "max_slew_rad_s": self.cfg.max_slew_rad_s,
-                    "min_rad": self.lo.tolist(),
-                    "max_rad": self.hi.tolist(),
-                    "reject_margin_rad": self.cfg.reject_margin_rad,
-                    "feedback": self.driver.feedback,
-                    "servo_kind": self.driver.cal.kind,
-                    "power": type(self.power).__name__ if self.power else None,
-                    "load_cell": "hx711" if self.hx else None,
-                    "state": self.state,
-                    "version": P.VERSION,
-                },
-                t_robot_s=now,
-            )
-        elif kind == "ping":
-            self._reply(ident, seq, True, t_robot_s=time.monotonic())
-        elif kind == "status":
-            self._reply(
-                ident,
-                seq,
-                True,
-                counters=dict(self.counters),
-                state=self.state,
-                fault=self.fault,
-                watchdog_latency_s=self.watchdog_latency_s[-20:],
-                heartbeat_latency_s=self.heartbeat_latency_s[-20:],
-                mode=self.mode,
-                endpoint=self.endpoint,
-            )
-        elif kind == "release":
-            if self.state in ("estop", "fault"):
-                self._event("release", previous=self.state)
-                self.state, self.fault = "idle", None
-            self._reply(ident, seq, True)
-        elif kind == "bye":
-            if self.mode == "cpg":
-                self.ramping = self.ramping or "stop"  # the gait ramps out, then straight
-            else:
-                if self.state in ("running", "watchdog"):
-                    self.state = "idle"
-                self.target, self.mode = np.zeros(self.n), None
-            self.client = None if self.client == ident else self.client
-            self.last_cmd_s = None
-            self._reply(ident, seq, True)
-        elif kind == "hb":
-            self.last_hb_s = now
-        elif kind == "stop":
-            if self.mode == "cpg":
-                self.ramping = self.ramping or "stop"
-            elif self.state == "running":
-                self.state, self.target, self.mode = "idle", np.zeros(self.n), None
-            self._reply(ident, seq, True)
-        elif kind == "gait":
-            self._gait(ident, seq, msg, now)
-        elif kind == "cmd":
-            try:
-                x = np.array(P.check_targets(msg, self.n))
-            except P.ProtocolError as e:
-                self.counters["rejected"] += 1
-                self._reply(ident, seq, False, f"rejected: {e}")
-                return
-            m = self.cfg.reject_margin_rad
-            bad = np.nonzero((x < self.lo - m) | (x > self.hi + m))[0]
-            if len(bad):
-                self.counters["rejected"] += 1
-                self._reply(
-                    ident,
-                    seq,
-                    False,
-                    f"rejected: joint {int(bad[0]) + 1} target {x[bad[0]]:+.3f} rad is "
-                    f"outside [{self.lo[bad[0]] - m:+.3f}, {self.hi[bad[0]] + m:+.3f}]",
-                )
-                return
-            if self.state in ("estop", "fault"):
-                self.counters["rejected"] += 1
-                self._reply(ident, seq, False, f"rejected: {self.state} latched ({self.fault or 'send release'})")
-                return
-            self.counters["accepted"] += 1
-            self.client = ident
-            if self.state == "watchdog":
-                self._event("resume")
-            self.mode, self.ramping, self.envelope = "stream", None, 1.0
-            self.state, self.target, self.last_cmd_s, self.cmd_seq = "running", x, now, seq
+        self.handlers[kind](ident, seq, msg, now)
 
-    def _gait(self, ident, seq, msg, now) -> None:
-        """A ``gait`` message: new set points for the robot's CPG (started from rest if it was not running)."""
+    def _rejected(self, ident, seq, text: str) -> None:
+        self.counters["rejected"] += 1
+        self._reply(ident, seq, False, f"rejected: {text}")
+
+    def _latched(self) -> str | None:
+        """Why no motion command is obeyed now (an e-stop or a fault), else None."""
+        if self.phase in (Phase.ESTOP, Phase.FAULT):
+            return f"{self.state} latched ({self.fault or 'send release'})"
+        return None
+
+    def _on_estop(self, ident, seq, msg, now, user="?") -> None:
+        self.counters["estops"] += 1
+        self._go(Phase.ESTOP)
+        self.target = np.zeros(self.n)
+        self._event("estop", by=user[:8])
+        self._reply(ident, seq, True)
+
+    def _on_hello(self, ident, seq, msg, now) -> None:
+        self.client = ident
+        cfg = self.cfg
+        config = {
+            "n_joints": self.n,
+            "loop_hz": cfg.loop_hz,
+            "watchdog_s": cfg.watchdog_s,
+            "heartbeat_s": cfg.heartbeat_s,
+            "gait_ramp_s": cfg.gait_ramp_s,
+            "cpg": {
+                "c1_per_s": cfg.cpg_c1_per_s,
+                "coupling_per_s": cfg.cpg_coupling_per_s,
+                "step_s": self.rcpg.dt_s,
+                "kernel": self.rcpg.kernel,
+                "gaits": sorted(q.stem for q in Path(cfg.gaits_dir).glob("*.json")),
+                "min_freq_hz": P.MIN_FREQ_HZ,
+                "max_freq_hz": P.MAX_FREQ_HZ,
+            },
+            "max_slew_rad_s": cfg.max_slew_rad_s,
+            "min_rad": self.lo.tolist(),
+            "max_rad": self.hi.tolist(),
+            "reject_margin_rad": cfg.reject_margin_rad,
+            "feedback": self.driver.feedback,
+            "servo_kind": self.driver.cal.kind,
+            "power": type(self.power).__name__ if self.power else None,
+            "load_cell": "hx711" if self.hx else None,
+            "state": self.state,
+            "version": P.VERSION,
+        }
+        self._reply(ident, seq, True, config=config, t_robot_s=now)
+
+    def _on_ping(self, ident, seq, msg, now) -> None:
+        self._reply(ident, seq, True, t_robot_s=time.monotonic())
+
+    def _on_status(self, ident, seq, msg, now) -> None:
+        self._reply(
+            ident,
+            seq,
+            True,
+            counters=dict(self.counters),
+            state=self.state,
+            fault=self.fault,
+            watchdog_latency_s=self.watchdog_latency_s[-20:],
+            heartbeat_latency_s=self.heartbeat_latency_s[-20:],
+            mode=self.mode,
+            endpoint=self.endpoint,
+        )
+
+    def _on_release(self, ident, seq, msg, now) -> None:
+        if self.phase in (Phase.ESTOP, Phase.FAULT):
+            self._event("release", previous=self.state)
+            self._go(Phase.IDLE)
+            self.fault = None
+        self._reply(ident, seq, True)
+
+    def _ramp_out(self) -> None:
+        """A running gait ramps out (a lost heartbeat's ramp keeps its reason); a stream stops."""
+        if self.phase is Phase.GAIT:
+            self._go(Phase.GAIT_STOPPING)
+        elif self.phase in (Phase.STREAMING, Phase.STREAM_SAFE, Phase.HELD):
+            self._go(Phase.IDLE)
+            self.target = np.zeros(self.n)
+
+    def _on_bye(self, ident, seq, msg, now) -> None:
+        self._ramp_out()
+        if self.mode != "cpg":
+            self.target = np.zeros(self.n)
+        self.client = None if self.client == ident else self.client
+        self.last_cmd_s = None
+        self._reply(ident, seq, True)
+
+    def _on_hb(self, ident, seq, msg, now) -> None:
+        self.last_hb_s = now
+
+    def _on_stop(self, ident, seq, msg, now) -> None:
+        self._ramp_out()
+        self._reply(ident, seq, True)
+
+    def _on_cmd(self, ident, seq, msg, now) -> None:
+        try:
+            x = np.array(P.check_targets(msg, self.n))
+        except P.ProtocolError as e:
+            return self._rejected(ident, seq, str(e))
+        m = self.cfg.reject_margin_rad
+        bad = np.nonzero((x < self.lo - m) | (x > self.hi + m))[0]
+        if len(bad):
+            i = int(bad[0])
+            return self._rejected(
+                ident,
+                seq,
+                f"joint {i + 1} target {x[i]:+.3f} rad is outside [{self.lo[i] - m:+.3f}, {self.hi[i] + m:+.3f}]",
+            )
+        if why := self._latched():
+            return self._rejected(ident, seq, why)
+        self.counters["accepted"] += 1
+        self.client = ident
+        if self.state == "watchdog":
+            self._event("resume")
+        self._go(Phase.STREAMING)
+        self.envelope = 1.0
+        self.target, self.last_cmd_s, self.cmd_seq = x, now, seq
+
+    def _on_gait(self, ident, seq, msg, now) -> None:
+        """New set points for the robot's CPG (started from rest if it was not running)."""
         try:
             sp = self.rcpg.setpoints(P.check_setpoints(msg, self.n))
         except P.ProtocolError as e:
-            self.counters["rejected"] += 1
-            self._reply(ident, seq, False, f"rejected: {e}")
-            return
+            return self._rejected(ident, seq, str(e))
         reach_hi = np.asarray(sp["offset_rad"]) + np.asarray(sp["amp_rad"])
         reach_lo = np.asarray(sp["offset_rad"]) - np.asarray(sp["amp_rad"])
         m = self.cfg.reject_margin_rad
         bad = np.nonzero((reach_lo < self.lo - m) | (reach_hi > self.hi + m))[0]
         if len(bad):
             i = int(bad[0])
-            self.counters["rejected"] += 1
-            self._reply(
+            return self._rejected(
                 ident,
                 seq,
-                False,
-                f"rejected: joint {i + 1} swings over [{reach_lo[i]:+.3f}, {reach_hi[i]:+.3f}] rad, "
+                f"joint {i + 1} swings over [{reach_lo[i]:+.3f}, {reach_hi[i]:+.3f}] rad, "
                 f"outside [{self.lo[i] - m:+.3f}, {self.hi[i] + m:+.3f}]",
             )
-            return
-        if self.state in ("estop", "fault"):
-            self.counters["rejected"] += 1
-            self._reply(ident, seq, False, f"rejected: {self.state} latched ({self.fault or 'send release'})")
-            return
+        if why := self._latched():
+            return self._rejected(ident, seq, why)
         start = self.mode != "cpg"
         if start:
             self.envelope = 1.0
         if self.state == "watchdog":
             self._event("resume")
         self.rcpg.apply(sp, msg.get("name") or ("custom" if start else self.rcpg.name), start)
+        if start:
+            self.log(
+                f"robotd: gait started {json.dumps({'name': self.rcpg.name, 'freq_hz': sp['freq_hz'], 't_s': now})}"
+            )
         self.counters["accepted"] += 1
         self.counters["gaits"] += 1
         self.client = ident
-        self.mode, self.ramping, self.state, self.last_hb_s, self.cmd_seq = "cpg", None, "gait", now, seq
+        self._go(Phase.GAIT)
+        self.last_hb_s, self.cmd_seq = now, seq
         self.setpoints = sp
         self._reply(ident, seq, True, setpoints=sp, started=start, t_robot_s=now)
 
     # --- the loop -------------------------------------------------------------------
     def tick(self, now: float) -> None:
-        if self.state == "running" and now - self.last_cmd_s > self.cfg.watchdog_s and np.any(self.target != 0):
+        """One servo-loop tick: the watchdogs, the target, the goal to the servos, the feedback."""
+        if self.phase is Phase.STREAMING and now - self.last_cmd_s > self.cfg.watchdog_s and np.any(self.target != 0):
             self.counters["watchdog_trips"] += 1
             lat = now - self.last_cmd_s
             self.watchdog_latency_s.append(lat)
-            self.state, self.target = "watchdog", np.zeros(self.n)
+            self._go(Phase.STREAM_SAFE)
+            self.target = np.zeros(self.n)
             self._event("watchdog", silence_s=lat, last_cmd_s=self.last_cmd_s, t_trip_s=now)
-        if (
-            self.mode == "cpg"
-            and self.state == "gait"
-            and self.ramping is None
-            and now - self.last_hb_s > self.cfg.heartbeat_s
-        ):
+        if self.phase is Phase.GAIT and now - self.last_hb_s > self.cfg.heartbeat_s:
             self.counters["heartbeat_trips"] += 1
             lat = now - self.last_hb_s
             self.heartbeat_latency_s.append(lat)
-            self.state, self.ramping = "watchdog", "heartbeat"
+            self._go(Phase.GAIT_LOST)
             self._event("heartbeat", silence_s=lat, last_hb_s=self.last_hb_s, t_trip_s=now)
-        if self.mode == "cpg" and self.state in ("gait", "watchdog"):
+        if self.mode == "cpg":
             alpha = self.rcpg.step()
             rate = self.period_s / self.cfg.gait_ramp_s if self.cfg.gait_ramp_s > 0 else 1.0
             self.envelope = max(0.0, self.envelope - rate) if self.ramping else min(1.0, self.envelope + rate)
             self.cpg_cmd = self.envelope * alpha
             if self.ramping and self.envelope == 0.0:  # ramped out: hold straight
                 self._event("gait ended", reason=self.ramping, t_s=now)
-                self.mode, self.ramping, self.cpg_cmd = None, None, np.zeros(self.n)
-                if self.state == "gait":
-                    self.state = "idle"
+                self._go(Phase.HELD if self.phase is Phase.GAIT_LOST else Phase.IDLE)
+                self.cpg_cmd = np.zeros(self.n)
             aim = self.cpg_cmd
         else:
             aim = self.target if self.state == "running" else np.zeros(self.n)
@@ -677,15 +762,17 @@ class Daemon:
 
     def shutdown(self):
         try:
-            if self.mode == "cpg" and self.state in ("gait", "watchdog"):  # the gait ramps out first
-                self.ramping = self.ramping or "stop"
+            if self.mode == "cpg":  # the gait ramps out first
+                self._ramp_out()
                 for _ in range(int((self.cfg.gait_ramp_s + 0.1) / self.period_s) + 1):
                     self.tick(time.monotonic())
                     time.sleep(self.period_s)
                     if self.mode != "cpg":
                         break
+            if self.phase is Phase.GAIT_STOPPING or self.phase is Phase.GAIT_LOST:
+                self._go(Phase.IDLE)  # not ramped out in time: straight now
+            self._ramp_out()  # a stream stops
             for _ in range(int(0.5 / self.period_s)):  # ramp to the safe pose
-                self.state = "idle"
                 self.tick(time.monotonic())
                 time.sleep(self.period_s)
                 if np.abs(self.goal).max() < 1e-3:

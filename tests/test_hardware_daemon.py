@@ -5,6 +5,8 @@ clamp and slew limit, the 200 ms watchdog, the e-stop, a fuzz run that leaves it
 from __future__ import annotations
 
 import json
+import math
+import re
 import socket
 import threading
 import time
@@ -474,7 +476,7 @@ def test_the_robot_runs_the_suites_cpg_and_a_set_point_change_is_smooth(robot):
         ({"freq_hz": 0}, "freq_hz"),
         ({"freq_hz": 9.0}, "freq_hz"),
         ({"psi_rad": [0.5, 0.5]}, "psi_rad must be"),
-        ({"amp_rad": -0.1}, "amp_rad must be >= 0"),
+        ({"amp_rad": -0.1}, "amp_rad[0] = -0.1 is outside [0, "),
         ({"amp_rad": 0.5, "offset_rad": 0.4}, "joint 1 swings"),
     ],
 )
@@ -536,3 +538,202 @@ def test_sigterm_ramps_a_running_gait_out_then_straight(robot):
     # ramped, not stepped: the goal never moves by more than the swing allows in one tick
     assert np.abs(np.diff(goals, axis=0)).max() < d.cfg.max_slew_rad_s / d.cfg.loop_hz
     assert any("gait ended" in ln and '"stop"' in ln for ln in robot[5])  # the daemon's log lines
+
+
+# --- bad numbers at both ends of the link -------------------------------------------------
+HUGE = str(10**400)  #: an integer no float holds (float(10**400) overflows)
+BAD_RAW = [  # (message type, JSON text of its fields, what the error names)
+    ("gait", '"freq_hz": NaN', "non-finite"),
+    ("gait", '"freq_hz": Infinity', "non-finite"),
+    ("gait", '"freq_hz": 1e309', "freq_hz is non-finite"),
+    ("gait", f'"freq_hz": {HUGE}', "freq_hz is out of range"),
+    ("gait", '"freq_hz": 1e-300', "freq_hz = 1e-300 is outside"),
+    ("gait", '"freq_hz": [1.0]', "freq_hz must be a number"),
+    ("gait", '"psi_rad": 1e9', "psi_rad[0] = 1e+09 is outside (-3.14159, 3.14159]"),
+    ("gait", '"psi_rad": 1e300', "psi_rad[0] = 1e+300 is outside"),
+    ("gait", '"psi_rad": -3.141592653589793', "psi_rad[0] = -3.14159 is outside"),
+    ("gait", f'"psi_rad": [0.5, {HUGE}, 0.5]', "psi_rad[1] is out of range"),
+    ("gait", '"psi_rad": [0.5, 0.5, NaN]', "non-finite"),
+    ("gait", f'"amp_rad": {HUGE}', "amp_rad[0] is out of range"),
+    ("gait", '"amp_rad": [0.1, 0.1, 0.1, 1e309]', "amp_rad[3] is non-finite"),
+    ("gait", '"offset_rad": -1e308', "offset_rad[0] = -1e+308 is outside"),
+    ("gait", '"name": 7', "name must be"),
+    ("cmd", f'"targets_rad": [{HUGE}, 0, 0, 0]', "targets_rad[0] is out of range"),
+    ("cmd", '"targets_rad": [0, 0, 1e309, 0]', "targets_rad[2] is non-finite"),
+    ("cmd", '"targets_rad": [0, 0, 0, true]', "targets_rad[3] is non-numeric"),
+]
+
+
+@pytest.mark.parametrize("kind,fields,why", BAD_RAW)
+def test_every_bad_number_gets_an_error_reply_naming_its_field(robot, kind, fields, why):
+    """Raw frames with NaN, inf, 1e309, 10**400, 1e-300 Hz and out-of-range lags: each gets an
+    error reply that names the field, nothing moves, and the daemon still serves."""
+    d, emu, c, *_ = robot
+    c.ask("hello")
+    c.seq += 1
+    c.send(None, raw=f'{{"v": 1, "type": "{kind}", "seq": {c.seq}, "t_s": 1.0, {fields}}}'.encode())
+    r = c.recv(2.0)
+    assert r is not None and r["ok"] is False and why in r["error"], r
+    assert d.mode is None and d.counters["accepted"] == 0 and d.counters["gaits"] == 0
+    assert c.ask("ping")["ok"]
+
+
+@pytest.mark.parametrize(
+    "frame,why",
+    [
+        (f'{{"v": 1, "type": "ping", "seq": 1, "t_s": {HUGE}}}', "t_s is out of range"),
+        (f'{{"v": 1, "type": "ping", "seq": {HUGE}, "t_s": 1.0}}', "seq must be"),
+        ('{"v": 1, "type": "ping", "seq": 1, "t_s": 1e309}', "t_s is non-finite"),
+        ('{"v": 1, "type": "ping", "seq": 1, "t_s": ' + "9" * 1900 + "}", "t_s is out of range"),
+    ],
+)
+def test_a_malformed_header_gets_a_reply_too(robot, frame, why):
+    d, emu, c, *_ = robot
+    c.send(None, raw=frame.encode())
+    r = c.recv(2.0)
+    assert r is not None and r["ok"] is False and r["error"].startswith("malformed") and why in r["error"], r
+    assert c.ask("ping")["ok"]
+
+
+def test_the_lag_range_is_half_open():
+    """(-pi, pi]: pi itself is a lag, -pi is refused (the same lag, named once)."""
+    ok = P.check_setpoints({"psi_rad": math.pi}, 4)
+    assert ok["psi_rad"] == [math.pi] * 3
+    with pytest.raises(P.ProtocolError, match=r"psi_rad\[0\]"):
+        P.check_setpoints({"psi_rad": -math.pi}, 4)
+
+
+@pytest.fixture
+def laptop(robot):
+    """The laptop's own client (RobotLink + RemoteServoBus, its I/O thread running) on the robot fixture."""
+    from hardware.backends import HardwareClock, RemoteServoBus, RobotLink
+
+    d, emu, c, keys, spub, logs = robot
+    cpub, csec = zmq.auth.load_certificate(str(keys["client_secret"]))
+    link = RobotLink(d.endpoint, spub, cpub, csec)
+    bus = RemoteServoBus(link, HardwareClock(), 0.6)
+    yield d, link, bus
+    link.close()
+
+
+BAD_CLIENT = [  # set_gait's arguments (freq_hz, psi_rad, amp_rad, offset_rad) -> the field named
+    ((float("nan"), 0.6, 0.3, 0.0), "freq_hz is non-finite"),
+    ((float("inf"), 0.6, 0.3, 0.0), "freq_hz is non-finite"),
+    ((1e309, 0.6, 0.3, 0.0), "freq_hz is non-finite"),
+    ((10**400, 0.6, 0.3, 0.0), "freq_hz is out of range"),
+    ((1e-300, 0.6, 0.3, 0.0), "freq_hz = 1e-300 is outside"),
+    ((7.0, 0.6, 0.3, 0.0), "freq_hz = 7 is outside"),
+    ((1.0, 1e9, 0.3, 0.0), "psi_rad[0] = 1e+09 is outside"),
+    ((1.0, [0.6, 1e300, 0.6], 0.3, 0.0), "psi_rad[1] = 1e+300 is outside"),
+    ((1.0, [0.6, 0.6, 10**400], 0.3, 0.0), "psi_rad[2] is out of range"),
+    ((1.0, [0.6, 0.6, float("nan")], 0.3, 0.0), "psi_rad[2] is non-finite"),
+    ((1.0, -4.0, 0.3, 0.0), "psi_rad[0] = -4 is outside"),
+    ((1.0, 0.6, [0.3, 0.3, 0.3, float("inf")], 0.0), "amp_rad[3] is non-finite"),
+    ((1.0, 0.6, -0.1, 0.0), "amp_rad[0] = -0.1 is outside"),
+    ((1.0, 0.6, 0.5, 0.4), "joint 1 swings over"),
+    ((1.0, 0.6, 0.3, 10**400), "offset_rad[0] is out of range"),
+]
+
+
+@pytest.mark.parametrize("args,why", BAD_CLIENT)
+def test_the_laptop_refuses_bad_set_points_naming_the_field(laptop, args, why):
+    """Checked before anything is sent: a ValueError in one line naming the field; the robot saw
+    nothing, and the link (its I/O thread, its heartbeat) carries on: a good gait then runs."""
+    d, link, bus = laptop
+    with pytest.raises(ValueError) as e:
+        bus.start_gait(*args)
+    assert why in str(e.value) and "\n" not in str(e.value)
+    assert d.counters["rejected"] == 0 and d.counters["gaits"] == 0
+    assert link._io_thread.is_alive() and not link.io_errors
+    assert bus.start_gait(1.3, 0.64, 0.3, 0.0)["ok"] and d.mode == "cpg"
+    bus.stop_gait()
+
+
+def test_the_laptop_refuses_bad_joint_targets_and_its_link_thread_survives(laptop):
+    d, link, bus = laptop
+    for targets, why in [
+        ([float("nan"), 0, 0, 0], "targets_rad[0] is non-finite"),
+        ([0, 10**400, 0, 0], "targets_rad[1] is out of range"),
+        ([0, 0, 1e309, 0], "targets_rad[2] is non-finite"),
+        ([0, 0, 0, 5.0], "targets_rad[3] = +5 rad is outside"),
+        ([0, 0, 0], "3 values for 4 joints"),
+    ]:
+        with pytest.raises(ValueError, match=re.escape(why)):
+            bus.set_targets(targets)
+    with pytest.raises(ValueError, match="cannot encode"):  # the raw send refuses what JSON cannot hold
+        link.send("gait", freq_hz=float("nan"))
+    # a message that reaches the I/O thread unchecked is dropped there; the thread carries on
+    link._push.send_pyobj((-99, "gait", {"freq_hz": float("nan")}))
+    assert link.request("ping")["ok"] and link._io_thread.is_alive()
+    assert link.io_errors and "gait" in link.io_errors[0]
+    assert d.counters["rejected"] == 0 and d.counters["accepted"] == 0
+
+
+NUMBERS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(10**420), max_value=10**420),
+    st.sampled_from([1e-300, 1e309, -1e309, 10**400, math.pi, -math.pi, 5.0, 0.05, 0.0]),
+)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
+@given(freq=NUMBERS, psi=NUMBERS, amp=NUMBERS)
+def test_fuzz_the_laptop_and_the_robot_agree_on_every_set_point(laptop_once, freq, psi, amp):
+    """Any number through the client: the laptop refuses it (ValueError) or the robot accepts it,
+    never a third outcome; whatever the laptop passes, the robot accepts; the same frame sent raw
+    past the laptop's check gets an error reply or an acceptance, never silence."""
+    d, link, bus, c = laptop_once
+    try:
+        sp = bus.check_gait(freq, psi, amp, 0.0)
+    except ValueError:
+        sp = None
+    if sp is not None:
+        r = bus.set_gait(freq, psi, amp, 0.0)
+        assert r["ok"], r
+        bus.stop_gait()
+    assert link._io_thread.is_alive() and not link.io_errors
+    c.seq += 1
+    text = ", ".join(f'"{k}": {_json_number(v)}' for k, v in (("freq_hz", freq), ("psi_rad", psi), ("amp_rad", amp)))
+    c.send(None, raw=f'{{"v": 1, "type": "gait", "seq": {c.seq}, "t_s": 1.0, {text}}}'.encode())
+    r = c.recv(2.0)
+    assert r is not None and r["ok"] is (sp is not None), (r, sp)
+
+
+def _json_number(v) -> str:
+    if isinstance(v, float) and not math.isfinite(v):
+        return "NaN" if v != v else ("Infinity" if v > 0 else "-Infinity")
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+@pytest.fixture(scope="module")
+def laptop_once(tmp_path_factory):
+    """One robot and one laptop for the whole fuzz run (hypothesis calls the test many times)."""
+    from hardware.backends import HardwareClock, RemoteServoBus, RobotLink
+
+    tmp = tmp_path_factory.mktemp("fuzz")
+    keys = generate_keys(tmp / "keys", quiet=True)
+    raw_keys = generate_keys(tmp / "keys", quiet=True, client_name="raw")  # its own sequence numbers
+    emu = DynamixelBusEmulator(tau_s=0.02)
+    endpoint = f"tcp://127.0.0.1:{_port()}"
+    cfg = DaemonConfig(
+        bind=endpoint,
+        server_secret_key=str(keys["server_secret"]),
+        authorized_keys=str(keys["authorized"]),
+        path="test",
+        fault_after_bus_errors=5,
+    )
+    drv = DynamixelDriver(emu.port, 1_000_000, default_calibration(limit_rad=0.6), latency_timer_ms=40)
+    d = Daemon(cfg, drv, log=lambda s: None)
+    th = threading.Thread(target=d.serve_forever, daemon=True)
+    th.start()
+    spub, _ = zmq.auth.load_certificate(str(keys["server_public"]))
+    cpub, csec = zmq.auth.load_certificate(str(keys["client_secret"]))
+    link = RobotLink(endpoint, spub, cpub, csec)
+    bus = RemoteServoBus(link, HardwareClock(), 0.6)
+    c = Client(endpoint, spub, raw_keys["client_secret"])
+    yield d, link, bus, c
+    c.close()
+    link.close()
+    d.stop()
+    th.join(timeout=5)
+    emu.close()
