@@ -657,7 +657,8 @@ def make_rig(mount: str, params: RobotParams, seed: int, config: str | os.PathLi
 
         world = emu.str("world", "physics", ("physics", "toy"))
         head = params.head
-        key = (mount, seed, emu.num("loop_hz", 100.0, 10, 1000), world, head)
+        hidden = str(emu.path("hidden")) if emu.has("hidden") else None  # a fit study's hidden robot
+        key = (mount, seed, emu.num("loop_hz", 100.0, 10, 1000), world, head, hidden)
         site, inner = _SITES.get(key, (None, None))
         if site is None or site.host is None or site.host.poll() is not None:  # none yet, or it died
             for k in [k for k in _SITES if k != key]:  # one emulated site at a time (each steps a physics)
@@ -673,6 +674,7 @@ def make_rig(mount: str, params: RobotParams, seed: int, config: str | os.PathLi
                 head=head,
                 remove_dir=True,
                 log_path=emu.path("log", must_exist=False) if emu.has("log") else None,  # kept after the site stops
+                hidden=hidden,
             )
             inner = site.start()
             atexit.register(site.stop)

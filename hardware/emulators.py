@@ -403,11 +403,13 @@ class PhysicalWorld:
         chunk_s: float = 0.01,
         lag_s: float = 0.0,
         noise: WorldNoise | None = None,
+        params=None,
     ):
         from bcfrepl.sim import BatchSim
 
         self.bus, self.mount, self.head, self.noise = bus, mount, head, noise or WorldNoise()
-        self.params = hidden_params(head)
+        #: the robot's true set: :func:`hidden_params`, or another hidden one (a fit study's draw)
+        self.params = hidden_params(head) if params is None else params.replace(head=head)
         self.sim = BatchSim(self.params, mount, nsim=1, nthread=1)
         #: every physics step's command is interpolated between two servo positions (the bus's own
         #: model is sampled at the end of each chunk, :meth:`advance`): holding the last recorded one
@@ -680,6 +682,7 @@ class EmulatedSite:
         remove_dir: bool = False,
         linger_s: float | None = None,
         log_path: str | os.PathLike | None = None,
+        hidden: str | os.PathLike | None = None,
     ):
         self.dir = Path(workdir)
         self.remove_dir = remove_dir
@@ -698,6 +701,9 @@ class EmulatedSite:
         #: enough for its heartbeat watchdog and the gait's ramp out, then the site stops
         self.linger_s = heartbeat_s + gait_ramp_s + 2.0 if linger_s is None else float(linger_s)
         self.log_path = None if log_path is None else Path(log_path)  #: hosted: the site's log is also appended here
+        #: a parameter file of the robot's true set instead of :data:`HIDDEN_PARAMS` (a fit study's
+        #: hidden draw); only the emulator reads it
+        self.hidden = None if hidden is None else Path(hidden)
 
     def start(self, timeout_s: float = 30.0) -> Path:
         if not self.in_process:  # the emulators in their own process (no GIL shared with the caller)
@@ -708,7 +714,12 @@ class EmulatedSite:
         keys = generate_keys(self.dir / "keys", quiet=True)
         self.bus = DynamixelBusEmulator()
         if self.world_kind == "physics":
-            self.world = PhysicalWorld(self.bus, self.mount, self.head, seed=self.seed)
+            truth = None
+            if self.hidden is not None:
+                from bcfrepl.params import load_params
+
+                truth = load_params(self.hidden)
+            self.world = PhysicalWorld(self.bus, self.mount, self.head, seed=self.seed, params=truth)
             self.natnet = NatNetServerEmulator(
                 self.world,
                 latency_s=self.world.lag_s + self.world.chunk_s + 0.005,  # the world runs behind the wall clock
@@ -842,7 +853,8 @@ timeout_s = 1.0
                 str(os.getpid()),
             ]
             + (["--remove-dir"] if self.remove_dir else [])
-            + (["--log", str(self.log_path)] if self.log_path else []),
+            + (["--log", str(self.log_path)] if self.log_path else [])
+            + (["--hidden", str(self.hidden)] if self.hidden else []),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
@@ -930,6 +942,7 @@ def main(argv=None) -> int:
     ap.add_argument("--parent-pid", type=int, default=0, help="the laptop's process (0: none watched)")
     ap.add_argument("--remove-dir", action="store_true", help="delete --dir when the site stops")
     ap.add_argument("--log", default=None, help="also append the site's log (the daemon's lines) to this file")
+    ap.add_argument("--hidden", default=None, help="the robot's true parameter file (default: HIDDEN_PARAMS)")
     a = ap.parse_args(argv)
     log_file = open(a.log, "a", buffering=1) if a.log else None  # noqa: SIM115  (open for the site's life)
 
@@ -953,6 +966,7 @@ def main(argv=None) -> int:
         heartbeat_s=a.heartbeat_s,
         gait_ramp_s=a.gait_ramp_s,
         remove_dir=a.remove_dir,
+        hidden=a.hidden,
     )
     site.echo = say
     stop = threading.Event()

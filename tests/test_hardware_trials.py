@@ -602,3 +602,71 @@ def test_pwm_servos_are_logged_as_commanded_and_analyze_says_so(tmp_path, monkey
     assert bus.pca9685_pulse_us(0) == pytest.approx(1500, abs=6)  # and ended straight
     s = summarize(out)
     assert s["servo_angles"].startswith("commanded only") and "nothing back" in s["servo_angles"]
+
+
+def test_a_killed_laptop_leaves_the_robot_to_its_heartbeat_watchdog(tmp_path):
+    """The laptop is killed (SIGKILL) mid-trial with both cores busy; the emulated site, hosted
+    apart as a robot is, runs on: the daemon's log shows the heartbeat watchdog trip one
+    heartbeat timeout after the laptop's last heartbeat, the gait's ramp out over gait_ramp_s,
+    then the site stops by itself."""
+    site_log = tmp_path / "site.log"
+    cfg = tmp_path / "emulated.toml"
+    cfg.write_text(EMULATED.read_text() + f'log = "{site_log}"\n')
+    hogs = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(max(2, os.cpu_count() or 2))]
+    laptop = None
+    try:
+        args = ["rig", "run", "thrust", "--backend", "hardware", "--config", str(cfg), "--seconds", "30"]
+        laptop = subprocess.Popen(
+            [sys.executable, "-m", "bcfrepl.cli", *args, "--out", str(tmp_path / "t.mcap"), "--quiet"],
+            env=ENV,
+            cwd=paths.ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        t_end = time.monotonic() + 90
+        while "robotd: gait started" not in (site_log.read_text() if site_log.exists() else ""):
+            assert time.monotonic() < t_end and laptop.poll() is None, "the gait never started"
+            time.sleep(0.05)
+        time.sleep(1.0)  # mid-trial
+        t_kill = time.monotonic()  # CLOCK_MONOTONIC: the daemon's clock on this machine
+        laptop.kill()
+        laptop.wait()
+        t_end = time.monotonic() + 30
+        while "site: stopped" not in site_log.read_text():
+            assert time.monotonic() < t_end, site_log.read_text()[-2000:]
+            time.sleep(0.1)
+        busy = [h.poll() is None for h in hogs]
+    finally:
+        for p in hogs + ([laptop] if laptop else []):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert all(busy)
+    text = site_log.read_text()
+
+    def event(what):
+        rows = [ln.split(f"robotd: {what} ", 1)[1] for ln in text.splitlines() if f"robotd: {what} " in ln]
+        return [json.loads(r) for r in rows]
+
+    trips, ended = event("heartbeat"), event("gait ended")
+    assert len(trips) == 1 and len(ended) == 1, text[-2000:]
+    hb, ramp = 0.5, 0.5  # the emulated site's heartbeat_s and gait_ramp_s (EmulatedSite's defaults)
+    trip = trips[0]
+    assert trip["last_hb_s"] <= t_kill + 0.01  # no heartbeat after the kill
+    assert t_kill - trip["last_hb_s"] < 0.35  # the laptop's heartbeat ran until it died (every 0.1 s)
+    assert hb <= trip["silence_s"] < hb + 0.3
+    ramp_s = ended[0]["t_s"] - trip["t_trip_s"]
+    assert ended[0]["reason"] == "heartbeat" and ramp - 0.02 <= ramp_s < ramp + 0.3
+    counters = json.loads(text.split("robotd: stopped; counters ", 1)[1].splitlines()[0])
+    assert counters["heartbeat_trips"] == 1 and counters["faults"] == 0
+    assert "laptop process" in text and "gone" in text
+    _record(
+        "killed_laptop",
+        {
+            "test": "tests/test_hardware_trials.py::test_a_killed_laptop_leaves_the_robot_to_its_heartbeat_watchdog",
+            "cpu_hogs": len(hogs),
+            "kill_to_trip_ms": round((trip["t_trip_s"] - t_kill) * 1000, 1),
+            "silence_ms": round(trip["silence_s"] * 1000, 1),
+            "ramp_out_ms": round(ramp_s * 1000, 1),
+        },
+    )
