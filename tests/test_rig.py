@@ -304,7 +304,8 @@ def test_rig_fit_cli_and_its_bad_input(tmp_path, capsys):
     assert main(["rig", "fit", str(log)]) == 2
     run_trial(TrialSpec(kind="thrust", seconds=3.0), log, progress=False)
     out, rep = tmp_path / "fitted.json", tmp_path / "report.json"
-    args = ["rig", "fit", str(log), "--only", "fin_fluidcoef[0]", "--max-nfev", "2", "--held-out", "none"]
+    args = ["rig", "fit", str(log), "--only", "fin_fluidcoef[0]", "--screen", "2", "--max-iter", "1"]
+    args += ["--held-out", "none"]
     assert main([*args, "--out", str(out), "--report", str(rep)]) == 0
     text = capsys.readouterr().out
     assert "fin_fluidcoef[0]" in text and f"preset written: {out}" in text
@@ -319,6 +320,8 @@ def test_rig_fit_cli_and_its_bad_input(tmp_path, capsys):
         (["--only", "bogus"], "--only"),
         (["--out", "bad name!"], "--out"),
         (["--starts", "0"], "--starts"),
+        (["--max-iter", "0"], "--max-iter"),
+        (["--screen", "-1"], "--screen"),
     ):
         capsys.readouterr()
         assert main(["rig", "fit", str(log), *args]) == 2
@@ -348,7 +351,7 @@ def test_rig_fit_recovers_a_coefficient_from_twin_logs_and_writes_a_preset(tmp_p
     p = tmp_path / "swim.mcap"
     run_trial(TrialSpec(kind="swim", seconds=5.0, params=str(pfile)), p, progress=False)
     logs.append(p)
-    rep = F.fit(logs, F.FitConfig(only=("fin_fluidcoef[0]", "head_yaw_inertia_rel"), max_nfev=6))
+    rep = F.fit(logs, F.FitConfig(only=("fin_fluidcoef[0]", "head_yaw_inertia_rel"), screen=4, starts=1, max_iter=3))
     row = {r["key"]: r for r in rep["parameters"]}
     start = row["fin_fluidcoef[0]"]["start"]
     assert abs(row["fin_fluidcoef[0]"]["stage1_value"] - true) < 0.5 * abs(start - true)

@@ -1,4 +1,4 @@
-"""``bcfrepl rig run | gaits | analyze | fit | keys | calibrate | estop | emulate``: the paper's hardware
+"""``bcfrepl rig run | gaits | analyze | fit | fit-study | keys | calibrate | estop | emulate``: the paper's hardware
 experiments (Sec. 5.2, 6) on a backend, and the physical rig's set-up (Sec. 4.1 - 4.2, hardware/).
 
 The hardware commands import the sibling ``hardware`` package inside their handlers only.
@@ -55,6 +55,50 @@ def cmd_run(args) -> int:
     return 0 if res.ok else 1
 
 
+def _fit_search_args(f) -> None:
+    from .fit import FitConfig
+
+    d = FitConfig()
+    f.add_argument(
+        "--screen", type=int, default=d.screen, help=f"Sobol points scored over the bounds first (default {d.screen})"
+    )
+    f.add_argument(
+        "--starts", type=int, default=d.starts, help=f"local searches from the screen's best (default {d.starts})"
+    )
+    f.add_argument(
+        "--max-iter",
+        type=int,
+        default=d.max_iter,
+        help=f"Levenberg-Marquardt iterations per local search (default {d.max_iter})",
+    )
+
+
+def cmd_fit_study(args) -> int:
+    from pathlib import Path
+
+    from . import fit as F
+    from . import fit_study as S
+
+    if args.sets < 1 or args.starts < 1 or args.max_iter < 1 or args.screen < 0:
+        raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen: >= 0")
+    root = Path(args.dir) if args.dir else S.STUDY_JSON.parent
+    if args.record:
+        if args.seed is None:
+            raise UsageError("--record: needs --seed (the hidden sets are drawn from it)")
+        hidden = S.draw_hidden(args.sets, args.seed)
+        for k, h in enumerate(hidden):
+            logs = S.record_set(h, root / f"set{k:02d}", seed=k)
+            print(f"set {k}: {len(logs)} logs recorded", flush=True)
+    cfg = F.FitConfig(screen=args.screen, starts=args.starts, max_iter=args.max_iter)
+    try:
+        doc = S.study(root, args.sets, cfg, out=root / "study.json")
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    print(S.format_summary(doc))
+    print(f"wrote {root / 'study.json'}")
+    return 0
+
+
 def cmd_fit(args) -> int:
     from pathlib import Path
 
@@ -72,8 +116,8 @@ def cmd_fit(args) -> int:
     bad = [k for k in only if k not in keys]
     if bad:
         raise UsageError(f"--only: {bad[0]!r} is not a free parameter of {args.family} ({', '.join(keys)})")
-    if args.starts < 1 or args.max_nfev < 1:
-        raise UsageError("--starts and --max-nfev: must be >= 1")
+    if args.starts < 1 or args.max_iter < 1 or args.screen < 0:
+        raise UsageError("--starts and --max-iter: must be >= 1; --screen: >= 0")
     try:
         if args.out:
             F.preset_path(args.out)
@@ -85,8 +129,9 @@ def cmd_fit(args) -> int:
     cfg = F.FitConfig(
         family=args.family,
         held_out=args.held_out,
+        screen=args.screen,
         starts=args.starts,
-        max_nfev=args.max_nfev,
+        max_iter=args.max_iter,
         seed=args.seed,
         only=only,
     )
@@ -258,17 +303,21 @@ def register(sub) -> None:
     f.add_argument("--out", default=None, help="write the fitted set: a preset NAME (--params NAME) or a FILE.json")
     f.add_argument("--held-out", default="auto", help="auto | none | every:K (default auto: free-swim logs held out)")
     f.add_argument("--only", default="", help="fit only these free parameters (comma-separated keys)")
-    f.add_argument("--starts", type=int, default=1, help="least-squares starts (default 1: the default set's values)")
-    f.add_argument(
-        "--max-nfev",
-        type=int,
-        default=30,
-        help="residual evaluations per start and stage, Jacobians apart (default 30)",
-    )
-    f.add_argument("--seed", type=int, default=0, help="seed of the extra starts and the bootstrap (default 0)")
+    _fit_search_args(f)
+    f.add_argument("--seed", type=int, default=0, help="seed of the screen and the bootstrap (default 0)")
     f.add_argument("--report", default=None, help="also write the fit's report as JSON here")
     f.add_argument("--json", action="store_true")
     f.set_defaults(func=cmd_fit)
+    fs = s.add_parser(
+        "fit-study",
+        help="the fit's validation: hidden robots drawn from the bounds, recorded on the emulated rig, fitted blind",
+    )
+    fs.add_argument("--record", action="store_true", help="record the sets first (real time on the emulated rig)")
+    fs.add_argument("--sets", type=int, default=10, help="how many hidden sets (default 10)")
+    fs.add_argument("--seed", type=int, default=None, help="the hidden sets' seed (with --record; required there)")
+    fs.add_argument("--dir", default=None, help="where the sets are (default build/fit_study)")
+    _fit_search_args(fs)
+    fs.set_defaults(func=cmd_fit_study)
     k = s.add_parser("keys", help="generate the CURVE key pairs of the laptop <-> robot link")
     k.add_argument("--dir", default="keys", help="output directory (default ./keys)")
     k.add_argument("--name", default="client", help="the client's key name (default client)")

@@ -23,19 +23,38 @@ The protocol:
    held out (the fit sees thrust alone) and, with four or more thrust logs, every fourth one
    as well; else every third log. ``'every:K'``: every K-th log of each kind (sorted by name).
    The held-out logs are only predicted and scored.
-4. **The fit.** Bounded least squares (``scipy.optimize.least_squares``, trust region, finite
-   differences, steps scaled by the Jacobian) in coordinates scaled to the bounds, from the
-   default parameter set's values (where it is of the family) and ``starts - 1`` seeded random
-   points; the best end point wins.
-5. **Uncertainty.** Per parameter: the local standard error from the Jacobian at the optimum
-   (s^2 (J^T J)^-1), and a bootstrap over the tail-beat cycles (each log's cycles drawn with
-   replacement, :data:`N_BOOT` times, the fit re-solved by one Gauss-Newton step from the optimum,
-   i.e. linearised). A parameter whose effect on the fitted logs is nil, or whose 2-sigma spread
-   (the larger of the two) spans more than :data:`UNIDENTIFIABLE_FRACTION` of its bounds, is
-   reported unidentifiable from these logs and put back at the start's value; the identifiable
-   ones are then fitted again with those fixed (stage 2), and their uncertainties recomputed.
-   A held-out free log's speed is also predicted over :data:`N_PREDICT` of stage 2's bootstrap
-   draws (the range reported; the unidentifiable parameters' uncertainty is not in it).
+4. **The fit** (:func:`global_search`), in coordinates scaled to the bounds: the start (the default
+   set's values where it is of the family) and ``screen`` scrambled Sobol points over the bounds
+   are scored, then a Levenberg-Marquardt search (bounded steps, :func:`local_search`) runs from the
+   ``starts`` best of them, each stopping after ``max_iter`` iterations, when an accepted step
+   lowers the rms residual by less than :data:`FTOL` of it, or when no damped step lowers it; the
+   best end wins. Its Jacobian takes forward differences of :data:`JAC_STEP` of the bounds.
+   **Why so wide a step, and why the screen:** the replayed force is not periodic under a periodic
+   command. The model's position servos (``servo_kv_Nms_per_rad`` 0 in the default set: no
+   damping in the position loop, a natural frequency near 50 Hz on the joint's armature) ring at
+   every kink of the replayed angles (samples at the servo loop's 100 Hz, linearly
+   interpolated), and the ringing's share of each cycle's mean force varies from cycle to cycle;
+   with tiny finite-difference steps the objective looks rough and a local fit stops on noise.
+   :func:`bcfrepl.rig.fit_study.periodicity` measures it on a log: the cycle-to-cycle spread of
+   the mean thrust with the servos as they are, with a damped position loop, and under exact
+   sines (no kinks). The fit itself averages it: the features are means over every analysed
+   cycle, every candidate is replayed from the same start (straight, at rest, the same angles),
+   and the Jacobian's step is far above the roughness.
+5. **Uncertainty.** The residuals' linear response around the fit (:func:`linearise`: per log and
+   per cycle, the residual and its derivative by each parameter) is refitted on
+   :data:`N_BOOT` bootstrap replicates drawn on two levels (:func:`bootstrap`: the logs with
+   replacement, then each drawn log's cycles with replacement, the measured and the simulated
+   cycle paired), a bounded least squares each; the 2.5 and 97.5 % quantiles are the 95 %
+   interval. A parameter whose effect on the fitted logs is nil, or whose interval spans
+   :data:`IDENTIFIABLE_FRACTION` of its bounds or more, is reported unidentifiable from these logs
+   and put back at the start's value; the identifiable ones are then refitted with those fixed
+   (stage 2) and their intervals recomputed. The **noise floor** (:func:`noise_floor`): per
+   thrust log, the standard error of its mean residual features from the cycles' scatter.
+   **Worth fitting:** every log is also predicted by the unfitted default set, and the report says
+   whether the fit beats it on every held-out log (``verdict``). **The design table**
+   (:func:`design_table`): per log and parameter, the rms change of the log's residuals for 10 %
+   of the parameter's bounds over the log's noise: which trials identify which parameter, free
+   swims included (held out or not).
 6. **The preset.** The fitted set is written as a parameter file (``data/params/fitted/NAME.json``,
    which ``--params NAME`` loads; or a path) with the fit's report as its provenance.
 """
@@ -58,9 +77,14 @@ N_HARMONICS = 3  #: a force profile: its mean and this many harmonics of the tai
 N_FEATURES = 2 * (1 + N_HARMONICS)
 SPEED_SCALE_CM_S = 1.0  #: a free log's speed residual is (sim - measured) / this
 YAW_SCALE_DEG_S = 2.0  #: ... its yaw-rate residual likewise
-N_BOOT = 200  #: bootstrap replicates over the tail-beat cycles
-N_PREDICT = 12  #: of those, the parameter draws a held-out free log's speed is also predicted with
-UNIDENTIFIABLE_FRACTION = 0.25  #: uncertainty (2 sigma) over the bound width beyond which a parameter is unidentifiable
+N_BOOT = 400  #: bootstrap replicates over the tail-beat cycles
+CI_LEVEL = 0.95  #: the intervals' level
+#: a parameter is identifiable when its 95 % interval spans less than this fraction of its bounds
+IDENTIFIABLE_FRACTION = 0.3
+#: the Jacobian's forward-difference step in bound units: far above the scale on which the replay's
+#: objective is rough (module doc), far below the bounds
+JAC_STEP = 0.04
+FTOL = 1e-3  #: a local search stops when an accepted step lowers the rms residual by less than this fraction
 PRE_ROLL_S = 0.3  #: the replay starts this long before the trial's start (the robot straight, at rest)
 PHYSICS_DT_S = 0.002
 
@@ -193,8 +217,8 @@ def simulate(params: RobotParams, trials: list[TrialData], series: bool = False)
                 continue
             if kind == "thrust":
                 ncyc = int(round((hi - lo) * tr.freq_hz))
-                prof = _cycle_profiles(t, res.mount_force_N[b], lo, tr.freq_hz, ncyc).mean(axis=0)
-                out[i] = {"profile": prof}
+                cyc = _cycle_profiles(t, res.mount_force_N[b], lo, tr.freq_hz, ncyc)
+                out[i] = {"profile": cyc.mean(axis=0), "cycles": cyc}
                 if series:
                     out[i]["t_s"], out[i]["force_N"] = t, res.mount_force_N[b]
             else:
@@ -257,18 +281,6 @@ def split(trials: list[TrialData], rule: str = "auto") -> tuple[list[int], list[
     return fit, sorted(held, key=order.index)
 
 
-# --- the fit ------------------------------------------------------------------------------
-@dataclass
-class FitConfig:
-    family: str = "ebt"
-    held_out: str = "auto"
-    starts: int = 1  #: least-squares starts: the default set's values, then seeded random points
-    max_nfev: int = 30  #: residual evaluations per start and stage, Jacobians apart (each replays every fitted log)
-    seed: int = 0
-    diff_step: float = 0.02  #: finite-difference step in bound-scaled coordinates
-    only: tuple = ()  #: fit only these free parameters (the others stay at the start's values)
-
-
 def _start_point(fam) -> np.ndarray:
     """The default set's values of the family's free parameters where the default is of this family
     (bcfrepl.selection's provenance), else the bounds' midpoints; scaled to [0, 1]."""
@@ -284,14 +296,221 @@ def _start_point(fam) -> np.ndarray:
     return np.clip((x - fam.lower) / (fam.upper - fam.lower), 0.0, 1.0)
 
 
-def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa: B008
-    """Fit ``config.family``'s free parameters to the logs; returns the report (see the module doc).
+# --- the fit ------------------------------------------------------------------------------
+@dataclass
+class FitConfig:
+    family: str = "ebt"
+    held_out: str = "auto"
+    screen: int = 16  #: scrambled Sobol points over the bounds scored before the local search (0: none)
+    starts: int = 2  #: local searches, from the best distinct points of the screen (the default set's among them)
+    max_iter: int = 4  #: Levenberg-Marquardt iterations per local search (each: one Jacobian, then its step)
+    seed: int = 0  #: the screen's points and the bootstrap
+    only: tuple = ()  #: fit only these free parameters (the others stay at the start's values)
 
-    Two stages: every free parameter from the start (stage 1), their uncertainties, then the
-    unidentifiable ones back at the start's values and the identifiable ones fitted again from
-    stage 1's (stage 2), with their uncertainties recomputed."""
-    from scipy.optimize import least_squares
 
+class Objective:
+    """The residuals of one point of the family (bound units: each free parameter in [0, 1]) on a
+    list of trials; every replay counted (:attr:`nfev`) and kept, so a point is never replayed twice."""
+
+    def __init__(self, fam, trials: list, progress=None):
+        self.fam, self.trials, self.progress = fam, trials, progress
+        self.lo, self.width = fam.lower, fam.upper - fam.lower
+        self.nfev = 0
+        self._cache: dict = {}
+
+    def sims(self, z) -> list[dict]:
+        key = tuple(np.round(np.asarray(z, float), 12))
+        if key not in self._cache:
+            self.nfev += 1
+            self._cache[key] = simulate(self.fam.apply(self.lo + np.asarray(z) * self.width), self.trials)
+            if len(self._cache) > 400:
+                self._cache.pop(next(iter(self._cache)))
+            if self.progress:
+                self.progress(self.nfev, _rms(residuals(self._cache[key], self.trials)))
+        return self._cache[key]
+
+    def __call__(self, z) -> np.ndarray:
+        return residuals(self.sims(z), self.trials)
+
+    def rms(self, z) -> float:
+        return _rms(self(z))
+
+    def cycles(self, z) -> list[np.ndarray]:
+        """Per trial, its residual cycle by cycle (thrust: (cycles, N_FEATURES), the simulated cycle
+        minus the measured one, paired; free: one row): their mean over the cycles is :meth:`__call__`'s."""
+        out = []
+        for s, tr in zip(self.sims(z), self.trials):
+            if s.get("unstable"):
+                out.append(np.full((1, N_FEATURES if tr.kind == "thrust" else 2), 10.0))
+            elif tr.kind == "thrust":
+                c = s["cycles"] - tr.cycle_profiles if s["cycles"].shape == tr.cycle_profiles.shape else None
+                out.append(c if c is not None else (s["profile"] - tr.profile)[None])
+            else:
+                out.append(residuals([s], [tr])[None])
+        return out
+
+
+def _rms(r) -> float:
+    return float(np.sqrt(np.mean(np.square(r)))) if len(r) else 0.0
+
+
+@dataclass
+class Linear:
+    """The residuals' linear response around one point: per trial, the cycle residuals there (``C0``)
+    and their derivatives by each free parameter of ``free`` (``Jc``: (cycles, features, len(free)))."""
+
+    z: np.ndarray
+    free: np.ndarray  #: the indices of the parameters it is taken over
+    C0: list
+    Jc: list
+
+    @property
+    def r0(self) -> np.ndarray:
+        return np.concatenate([c.mean(axis=0).ravel() for c in self.C0])
+
+    @property
+    def J(self) -> np.ndarray:
+        return np.concatenate([j.mean(axis=0) for j in self.Jc], axis=0)
+
+    def subset(self, trials_idx: list[int]) -> Linear:
+        return Linear(self.z, self.free, [self.C0[i] for i in trials_idx], [self.Jc[i] for i in trials_idx])
+
+
+def linearise(obj: Objective, z: np.ndarray, free, step: float = JAC_STEP) -> Linear:
+    """Forward differences of ``step`` (bound units, towards the inside of the bounds) per free parameter."""
+    free = np.asarray(free, int)
+    C0 = obj.cycles(z)
+    cols = []
+    for k in free:
+        h = step if z[k] + step <= 1.0 else -step
+        zk = z.copy()
+        zk[k] += h
+        cols.append([(c - c0) / h for c, c0 in zip(obj.cycles(zk), C0)])
+    Jc = [np.stack([cols[j][t] for j in range(len(free))], axis=-1) for t in range(len(C0))]
+    return Linear(z.copy(), free, C0, Jc)
+
+
+def _bounded_step(J, r, z_free, lam: float) -> np.ndarray:
+    """The damped Gauss-Newton step (Marquardt's scaling) that keeps z in [0, 1]."""
+    from scipy.optimize import lsq_linear
+
+    d = np.sqrt(np.maximum(np.sum(J**2, axis=0), 1e-12))
+    A = np.vstack([J, np.sqrt(lam) * np.diag(d)])
+    b = np.concatenate([-r, np.zeros(len(d))])
+    return lsq_linear(A, b, bounds=(-z_free, 1.0 - z_free)).x
+
+
+def local_search(obj: Objective, z0: np.ndarray, mask: np.ndarray, max_iter: int) -> dict:
+    """Levenberg-Marquardt in bound units from ``z0`` over the parameters of ``mask``, its Jacobian by
+    :func:`linearise`; stops after ``max_iter`` iterations, when an accepted step lowers the rms residual
+    by less than :data:`FTOL` of it, or when no damped step lowers it."""
+    free = np.nonzero(mask)[0]
+    z, cost = z0.copy(), obj.rms(z0)
+    start, lam, reason, it = cost, 1e-2, "max_iter", 0
+    for it in range(1, max_iter + 1):  # noqa: B007  (the count is reported)
+        lin = linearise(obj, z, free)
+        J, r = lin.J, lin.r0
+        for _ in range(4):
+            zt = z.copy()
+            zt[free] = np.clip(z[free] + _bounded_step(J, r, z[free], lam), 0.0, 1.0)
+            ct = obj.rms(zt)
+            if ct < cost:
+                break
+            lam *= 5.0
+        if ct >= cost:
+            reason = "no damped step lowers the residual"
+            break
+        gain = (cost - ct) / cost
+        z, cost, lam = zt, ct, max(lam / 3.0, 1e-4)
+        if gain < FTOL:
+            reason = f"gain below {FTOL:g}"
+            break
+    return {"z": z, "rms": cost, "start_rms": start, "iterations": it, "stop": reason}
+
+
+def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config: FitConfig) -> dict:
+    """The screen (the start and ``config.screen`` scrambled Sobol points over the bounds of ``mask``'s
+    parameters), then :func:`local_search` from the ``config.starts`` best of them; the best end wins."""
+    from scipy.stats import qmc
+
+    pts = [z_start.copy()]
+    if config.screen > 0 and mask.any():
+        u = qmc.Sobol(int(mask.sum()), scramble=True, seed=config.seed).random(config.screen)
+        for row in u:
+            z = z_start.copy()
+            z[mask] = row
+            pts.append(z)
+    scored = sorted(((obj.rms(z), i, z) for i, z in enumerate(pts)), key=lambda t: t[0])
+    runs = [local_search(obj, z, mask, config.max_iter) for _, _, z in scored[: max(1, config.starts)]]
+    best = min(runs, key=lambda r: r["rms"])
+    return {
+        "z": best["z"],
+        "rms": best["rms"],
+        "screen_best_rms": float(scored[0][0]),
+        "screen_start_rms": float(next(c for c, i, _ in scored if i == 0)),
+        "local": [{k: v for k, v in r.items() if k != "z"} for r in runs],
+    }
+
+
+def bootstrap(lin: Linear, cols: np.ndarray, n_boot: int, rng, z: np.ndarray | None = None) -> np.ndarray:
+    """Parameter draws (n_boot, len(cols)) in bound units, two levels: each replicate draws the trials
+    with replacement, then each drawn trial's cycles (paired: the measured and the simulated cycle
+    together), and refits the linear response (bounded least squares) around ``z`` (default: the
+    point of ``lin``). The trials' level carries what differs from trial to trial beyond the cycles'
+    scatter (the replay's systematic error, module doc)."""
+    from scipy.optimize import lsq_linear
+
+    z = lin.z if z is None else z
+    dz0 = z - lin.z
+    sel = [list(lin.free).index(k) for k in cols]
+    out = np.empty((n_boot, len(cols)))
+    nt = len(lin.C0)
+    for b in range(n_boot):
+        rs, Js = [], []
+        for t in rng.integers(0, nt, nt) if nt > 1 else [0]:
+            C0, Jc = lin.C0[t], lin.Jc[t]
+            n = len(C0)
+            w = rng.multinomial(n, np.full(n, 1.0 / n)) / n if n > 1 else np.ones(1)
+            Jw = np.tensordot(w, Jc, axes=1)  # (features, free)
+            rs.append(np.tensordot(w, C0, axes=1).ravel() + Jw @ dz0[lin.free])
+            Js.append(Jw[:, sel])
+        J, r = np.concatenate(Js), np.concatenate(rs)
+        out[b] = z[cols] + lsq_linear(J, -r, bounds=(-z[cols], 1.0 - z[cols])).x
+    return out
+
+
+def noise_floor(C: list, trials: list) -> dict:
+    """Per thrust trial: the standard error of its mean residual features from the cycle-to-cycle scatter
+    (N, rms over the features) and the measured per-cycle mean thrust's SD; and their rms over the trials."""
+    rows = {}
+    for c, tr in zip(C, trials):
+        if tr.kind == "thrust" and len(c) > 1:
+            se = c.std(axis=0, ddof=1) / np.sqrt(len(c))
+            rows[tr.path.name] = {
+                "se_rms_N": _rms(se),
+                "cycle_thrust_sd_N": float(tr.cycle_profiles[:, 0].std(ddof=1)),
+                "cycles": len(c),
+            }
+    floor = _rms([r["se_rms_N"] for r in rows.values()]) if rows else float("nan")
+    return {"rms_N": floor, "trials": rows}
+
+
+def design_table(lin: Linear, trials: list, floors: dict, names: list) -> list[dict]:
+    """Which trial identifies which parameter: per trial and free parameter, the rms change of its
+    residuals for 10 % of the parameter's bounds over the trial's noise (its standard error; for a free
+    log, 1 scaled unit). At or above 1: the trial sees that change above its noise."""
+    rows = []
+    for tr, Jc in zip(trials, lin.Jc):
+        J = Jc.mean(axis=0)
+        noise = floors["trials"].get(tr.path.name, {}).get("se_rms_N", 1.0) if tr.kind == "thrust" else 1.0
+        sn = {names[k]: float(0.1 * np.sqrt(np.mean(J[:, j] ** 2)) / max(noise, 1e-9)) for j, k in enumerate(lin.free)}
+        rows.append(
+            {"file": tr.path.name, "kind": tr.kind, "trial": tr.trial, "freq_hz": tr.freq_hz, "signal_to_noise": sn}
+        )
+    return rows
+
+
+def _prepare(paths, config: FitConfig):
     from bcfrepl.selection import FAMILIES
 
     if config.family not in FAMILIES:
@@ -299,157 +518,121 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     fam = FAMILIES[config.family]
     trials = [p if isinstance(p, TrialData) else load_trial(p) for p in paths]
     fit_i, held_i = split(trials, config.held_out)
-    fit_t = [trials[i] for i in fit_i]
-    lo, hi = fam.lower, fam.upper
-    width = hi - lo
     names = [f.key for f in fam.free]
     chosen = np.array([not config.only or k in config.only for k in names])
     if config.only and not chosen.any():
         raise ValueError(f"--only: none of {list(config.only)} is a free parameter of {fam.name} ({names})")
-    x_start = _start_point(fam)
-    nfev = [0]
+    return fam, trials, fit_i, held_i, names, chosen
+
+
+def _intervals(draws: np.ndarray) -> np.ndarray:
+    a = (1.0 - CI_LEVEL) / 2
+    return np.quantile(draws, [a, 1.0 - a], axis=0).T  # (k, 2)
+
+
+def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa: B008
+    """Fit ``config.family``'s free parameters to the logs; returns the report (see the module doc)."""
     t_wall = time.time()
+    fam, trials, fit_i, held_i, names, chosen = _prepare(paths, config)
+    fit_t = [trials[i] for i in fit_i]
+    obj = Objective(fam, fit_t, progress)
+    every = Objective(fam, trials)  # every log, for the design table and the predictions
+    x_start = _start_point(fam)
+    # stage 1: every chosen parameter, globally
+    g = global_search(obj, x_start, chosen, config)
+    z1 = g["z"]
+    lin_all = linearise(every, z1, np.nonzero(chosen)[0])
+    lin = lin_all.subset(fit_i)
     rng = np.random.default_rng(config.seed)
-
-    def fun(z_free, base_z, mask):
-        nfev[0] += 1
-        z = base_z.copy()
-        z[mask] = z_free
-        r = residuals(simulate(fam.apply(lo + z * width), fit_t), fit_t)
-        if progress:
-            progress(nfev[0], float(np.sqrt(np.mean(r**2))))
-        return r
-
-    def solve(mask, starts):
-        best = None
-        for z0 in starts:
-            sol = least_squares(
-                fun,
-                z0[mask],
-                bounds=(0.0, 1.0),
-                args=(z0, mask),
-                diff_step=config.diff_step,
-                max_nfev=config.max_nfev,
-                method="trf",
-                x_scale="jac",  # the parameters' effects differ by orders: scaled by the Jacobian's columns
-            )
-            if best is None or sol.cost < best[0].cost:
-                best = (sol, z0)
-        sol, z0 = best
-        z = z0.copy()
-        z[mask] = sol.x
-        return sol, z
-
-    def uncertainty(sol, mask):
-        """Per free parameter of ``mask``: (local std, bootstrap std) in bound units, and nil-effect flags."""
-        J = sol.jac
-        m, n = J.shape
-        s2 = 2.0 * sol.cost / max(1, m - n)
-        sens = np.linalg.norm(J, axis=0)
-        nil = sens < 1e-6 * max(sens.max(), 1e-12)
-        Jr = J[:, ~nil]
-        std_l = np.full(n, np.inf)
-        std_b = np.full(n, np.nan)
-        draws = np.zeros((0, n))  #: the bootstrap's parameter shifts (bound units), for the predictions
-        if Jr.shape[1]:
-            std_l[~nil] = np.sqrt(np.clip(np.diag(s2 * np.linalg.pinv(Jr.T @ Jr)), 0, None))
-            if any(t.kind == "thrust" for t in fit_t):  # the cycles' bootstrap, one Gauss-Newton step
-                pinv = np.linalg.pinv(Jr)
-                boot = np.empty((N_BOOT, Jr.shape[1]))
-                for b in range(N_BOOT):
-                    dr = []
-                    for t in fit_t:
-                        if t.kind == "thrust":
-                            c = t.cycle_profiles
-                            dr.append(t.profile - c[rng.integers(0, len(c), len(c))].mean(axis=0))
-                        else:
-                            dr.append(np.zeros(2))
-                    boot[b] = -(pinv @ np.concatenate(dr))
-                std_b[~nil] = boot.std(axis=0)
-                draws = np.zeros((N_BOOT, n))
-                draws[:, ~nil] = boot
-        return std_l, std_b, sens, nil, draws
-
-    starts = [x_start] + [rng.uniform(0.05, 0.95, len(names)) for _ in range(max(0, config.starts - 1))]
-    sol1, z1 = solve(chosen, starts)
-    sl1, sb1, sens1, nil1, _ = uncertainty(sol1, chosen)
-
-    spread = np.fmax(sl1, np.nan_to_num(sb1, nan=0.0))  # in bound units (width 1)
-    ok1 = (~nil1) & (2 * spread < UNIDENTIFIABLE_FRACTION)
-    stage = {}
     ci = np.nonzero(chosen)[0]
-    for j, k in enumerate(ci):
-        stage[k] = {
-            "stage1_value": float(lo[k] + z1[k] * width[k]),
-            "std_local": sl1[j],
-            "std_boot": sb1[j],
-            "sens": sens1[j],
-            "nil": bool(nil1[j]),
-            "identifiable": bool(ok1[j]),
-            "at_bound": False,
-        }
+    draws1 = bootstrap(lin, ci, N_BOOT, rng)
+    iv1 = _intervals(draws1)
+    sens = np.sqrt(np.sum(lin.J**2, axis=0))
+    nil = sens < 1e-6 * max(sens.max(), 1e-12)
+    ident = (~nil) & (iv1[:, 1] - iv1[:, 0] < IDENTIFIABLE_FRACTION)
+    # stage 2: the unidentifiable back at the start's values, the identifiable refitted
     z = x_start.copy()
-    final_sol = sol1
     keep = np.zeros(len(names), bool)
-    keep[ci[ok1]] = True
+    keep[ci[ident]] = True
+    z[keep] = z1[keep]
+    stage2 = None
+    iv = {k: iv1[j] for j, k in enumerate(ci)}
     if keep.any():
-        z[keep] = z1[keep]
-        sol2, z = solve(keep, [z])
-        final_sol = sol2
-        sl2, sb2, sens2, nil2, draws2 = uncertainty(sol2, keep)
-        for j, k in enumerate(np.nonzero(keep)[0]):
-            stage[k].update(
-                {
-                    "std_local": sl2[j],
-                    "std_boot": sb2[j],
-                    "sens": sens2[j],
-                    "at_bound": bool(z[k] < 1e-3 or z[k] > 1 - 1e-3),
-                }
-            )
-    x = lo + z * width
-    report_params = []
+        stage2 = local_search(obj, z, keep, max(1, config.max_iter // 2))
+        z = stage2["z"]
+        kc = np.nonzero(keep)[0]
+        for j, k in enumerate(kc):
+            iv[k] = _intervals(bootstrap(lin, kc, N_BOOT, rng, z=z))[j]
+    floors = noise_floor(obj.cycles(z), fit_t)
+    rep = _report(fam, config, trials, fit_i, held_i, names, chosen, x_start, z1, z, iv, ident, nil, sens, ci)
+    rep.update(_predictions(fam, trials, held_i, fit_i, every, z, obj))
+    rep["search"] = {"stage1": g, "stage2": None if stage2 is None else {k: v for k, v in stage2.items() if k != "z"}}
+    rep["search"]["stage1"] = {k: v for k, v in g.items() if k != "z"}
+    rep["noise_floor"] = floors
+    rep["design"] = design_table(lin_all, trials, noise_floor(lin_all.C0, trials), names)
+    rep["rms_fit"] = obj.rms(z)
+    rep["evaluations"] = obj.nfev + every.nfev
+    rep["wall_s"] = time.time() - t_wall
+    return rep
+
+
+def _report(fam, config, trials, fit_i, held_i, names, chosen, x_start, z1, z, iv, ident, nil, sens, ci) -> dict:
+    lo, width = fam.lower, fam.upper - fam.lower
+    rows = []
+    pos = {k: j for j, k in enumerate(ci)}
     for k, f in enumerate(fam.free):
         row = {"key": f.key, "lower": f.lower, "upper": f.upper, "start": float(lo[k] + x_start[k] * width[k])}
-        row["value"] = float(x[k])
+        row["value"] = float(lo[k] + z[k] * width[k])
         if not chosen[k]:
             row.update({"fitted": False, "identifiable": None, "note": "not fitted (--only)"})
         else:
-            st = stage[k]
+            j = pos[k]
+            a, b = (float(lo[k] + v * width[k]) for v in iv[k])
             row.update(
                 {
                     "fitted": True,
-                    "stage1_value": st["stage1_value"],
-                    "std_local": float(st["std_local"] * width[k]),
-                    "std_bootstrap": float(st["std_boot"] * width[k]),
-                    "sensitivity": float(st["sens"]),
-                    "identifiable": st["identifiable"],
-                    "at_bound": st["at_bound"],
+                    "stage1_value": float(lo[k] + z1[k] * width[k]),
+                    "ci95": [a, b],
+                    "ci95_fraction_of_bounds": (b - a) / width[k],
+                    "std_bootstrap": (b - a) / (2 * 1.96),
+                    "sensitivity": float(sens[j]),
+                    "identifiable": bool(ident[j]),
+                    "at_bound": bool(z[k] < 1e-3 or z[k] > 1 - 1e-3),
                     "note": "no effect on the fitted logs: kept at the start"
-                    if st["nil"]
+                    if nil[j]
                     else (
                         ""
-                        if st["identifiable"]
-                        else f"2 sigma spans > {UNIDENTIFIABLE_FRACTION:.0%} of the bounds: kept at the start"
+                        if ident[j]
+                        else f"95 % interval spans >= {IDENTIFIABLE_FRACTION:.0%} of the bounds: kept at the start"
                     ),
                 }
             )
-        report_params.append(row)
-    sol = final_sol
-    p_fit = fam.apply(x)
-    sim_all = simulate(p_fit, trials)
-    # the held-out free logs' speeds over N_PREDICT of the bootstrap's parameter draws (the
-    # identifiable parameters' uncertainty; the unidentifiable ones stay at the start's values)
-    free_held = [i for i in held_i if trials[i].kind == "free"]
-    spread: dict = {i: [] for i in free_held}
-    if free_held and keep.any() and len(draws2):
-        for b in range(min(N_PREDICT, len(draws2))):
-            zb = z.copy()
-            zb[keep] = np.clip(z[keep] + draws2[b], 0.0, 1.0)
-            for i, r in zip(free_held, simulate(fam.apply(lo + zb * width), [trials[i] for i in free_held])):
-                if not r.get("unstable"):
-                    spread[i].append(r["speed_cm_s"])
+        rows.append(row)
+    return {
+        "family": fam.name,
+        "config": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(config).items()},
+        "protocol": {
+            "n_harmonics": N_HARMONICS,
+            "n_boot": N_BOOT,
+            "ci_level": CI_LEVEL,
+            "identifiable_fraction": IDENTIFIABLE_FRACTION,
+            "jacobian_step": JAC_STEP,
+            "ftol": FTOL,
+            "speed_scale_cm_s": SPEED_SCALE_CM_S,
+            "yaw_scale_deg_s": YAW_SCALE_DEG_S,
+        },
+        "fitted_logs": [trials[i].path.name for i in fit_i],
+        "held_out_logs": [trials[i].path.name for i in held_i],
+        "parameters": rows,
+        "params": fam.apply(lo + z * width),
+    }
+
+
+def log_rows(trials, sims, held_i) -> list[dict]:
+    """Per log: what was measured and what a set's replay predicts (thrust: mean, lateral amplitude,
+    profile rms; free: speed and yaw rate)."""
     rows = []
-    for i, (tr, s) in enumerate(zip(trials, sim_all)):
+    for i, (tr, s) in enumerate(zip(trials, sims)):
         row = {"file": tr.path.name, "trial": tr.trial, "freq_hz": tr.freq_hz, "held_out": i in held_i}
         row["angles"] = tr.angles_source
         if s.get("unstable"):
@@ -462,7 +645,7 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
                     "predicted_mean_thrust_N": float(pred[0]),
                     "measured_lateral_amplitude_N": float(meas[N_HARMONICS + 2]),
                     "predicted_lateral_amplitude_N": float(pred[N_HARMONICS + 2]),
-                    "profile_rms_N": float(np.sqrt(np.mean((pred - meas) ** 2))),
+                    "profile_rms_N": _rms(pred - meas),
                 }
             )
         else:
@@ -475,30 +658,47 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
                     else float("nan"),
                     "measured_yaw_rate_deg_s": tr.yaw_rate_deg_s,
                     "predicted_yaw_rate_deg_s": s["yaw_rate_deg_s"],
-                    "predicted_speed_range_cm_s": [float(np.min(spread[i])), float(np.max(spread[i]))]
-                    if spread.get(i)
-                    else None,
                 }
             )
         rows.append(row)
+    return rows
+
+
+def held_out_score(row: dict) -> float:
+    """One held-out log's error: a thrust log's profile rms (N), a free log's |relative speed error|."""
+    if row.get("unstable"):
+        return float("inf")
+    return row["profile_rms_N"] if "profile_rms_N" in row else abs(row["speed_rel_error"])
+
+
+def _predictions(fam, trials, held_i, fit_i, every: Objective, z, obj: Objective) -> dict:
+    """Every log predicted by the fitted set and by the unfitted default; the held-out ones compared."""
+    from ..params import load_params
+
+    rows = log_rows(trials, every.sims(z), held_i)
+    default = load_params("default")
+    d_rows = log_rows(trials, simulate(default, trials), held_i)
+    comp = []
+    for r, d in zip(rows, d_rows):
+        if r["held_out"]:
+            comp.append({"file": r["file"], "fit": held_out_score(r), "default": held_out_score(d)})
+            r["default_prediction"] = {k: v for k, v in d.items() if k.startswith("predicted_") or k.endswith("_error")}
+    beats = [c["fit"] < c["default"] for c in comp]
+    verdict = (
+        "no held-out log"
+        if not comp
+        else "the fit beats the unfitted default on every held-out log"
+        if all(beats)
+        else f"the fit does NOT beat the unfitted default on {beats.count(False)} of {len(beats)} held-out logs"
+    )
+    d_fit = [d_rows[i] for i in fit_i]
+    rms_default = _rms(residuals(simulate(default, [trials[i] for i in fit_i]), [trials[i] for i in fit_i]))
     return {
-        "family": fam.name,
-        "config": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(config).items()},
-        "protocol": {
-            "n_harmonics": N_HARMONICS,
-            "n_boot": N_BOOT,
-            "unidentifiable_fraction": UNIDENTIFIABLE_FRACTION,
-            "speed_scale_cm_s": SPEED_SCALE_CM_S,
-            "yaw_scale_deg_s": YAW_SCALE_DEG_S,
-        },
         "logs": rows,
-        "fitted_logs": [trials[i].path.name for i in fit_i],
-        "held_out_logs": [trials[i].path.name for i in held_i],
-        "parameters": report_params,
-        "rms_fit": float(np.sqrt(np.mean(sol.fun**2))) if len(sol.fun) else 0.0,
-        "evaluations": nfev[0],
-        "wall_s": time.time() - t_wall,
-        "params": p_fit,
+        "held_out_vs_default": comp,
+        "beats_default": bool(comp) and all(beats),
+        "verdict": verdict,
+        "rms_default": rms_default if d_fit is not None else None,
     }
 
 
@@ -536,18 +736,30 @@ def _jsonable(o):
 
 
 def format_report(rep: dict) -> str:
-    """The fit as text: the parameters (start, fit, uncertainty, identifiable) and every log's prediction."""
+    """The fit as text: the search, the parameters (start, fit, 95 % interval, identifiable), the noise
+    floor, every log's prediction, the held-out logs against the unfitted default, the design table."""
+    st = rep.get("search", {}).get("stage1", {})
     lines = [
         f"family {rep['family']}: {len(rep['fitted_logs'])} logs fitted, {len(rep['held_out_logs'])} held out; "
-        f"rms residual {rep['rms_fit']:.3f}; {rep['evaluations']} evaluations in {rep['wall_s']:.0f} s",
-        f"{'parameter':22s} {'start':>8s} {'fitted':>8s} {'+- local':>9s} {'+- boot':>9s}  identifiable",
+        f"rms residual {rep['rms_fit']:.3f} (the unfitted default: {rep.get('rms_default', float('nan')):.3f}; "
+        f"noise floor {rep.get('noise_floor', {}).get('rms_N', float('nan')):.3f}); "
+        f"{rep['evaluations']} replays in {rep['wall_s']:.0f} s",
     ]
+    if st:
+        lines.append(
+            f"search: the start scores {st['screen_start_rms']:.3f}, the screen's best {st['screen_best_rms']:.3f}; "
+            + "; ".join(
+                f"local {r['start_rms']:.3f} -> {r['rms']:.3f} ({r['iterations']} it, {r['stop']})" for r in st["local"]
+            )
+        )
+    lines.append(f"{'parameter':22s} {'start':>8s} {'fitted':>8s} {'95 % interval':>21s}  identifiable")
     for p in rep["parameters"]:
         if not p["fitted"]:
-            lines.append(f"{p['key']:22s} {p['start']:8.4g} {p['value']:8.4g} {'':>9s} {'':>9s}  {p['note']}")
+            lines.append(f"{p['key']:22s} {p['start']:8.4g} {p['value']:8.4g} {'':>21s}  {p['note']}")
             continue
+        a, b = p["ci95"]
         lines.append(
-            f"{p['key']:22s} {p['start']:8.4g} {p['value']:8.4g} {p['std_local']:9.3g} {p['std_bootstrap']:9.3g}  "
+            f"{p['key']:22s} {p['start']:8.4g} {p['value']:8.4g} {f'[{a:.4g}, {b:.4g}]':>21s}  "
             + ("yes" if p["identifiable"] else f"no: {p['note']}")
         )
     lines.append("")
@@ -565,15 +777,22 @@ def format_report(rep: dict) -> str:
         else:
             lines.append(
                 f"{tag} {r['file']}: speed {r['measured_speed_cm_s']:.2f} cm/s measured, "
-                f"{r['predicted_speed_cm_s']:.2f} "
-                f"predicted ({r['speed_rel_error']:+.1%}"
-                + (
-                    f"; {r['predicted_speed_range_cm_s'][0]:.2f} - {r['predicted_speed_range_cm_s'][1]:.2f} over the "
-                    f"bootstrap's draws"
-                    if r.get("predicted_speed_range_cm_s")
-                    else ""
-                )
-                + f"); yaw rate {r['measured_yaw_rate_deg_s']:+.1f} / "
-                f"{r['predicted_yaw_rate_deg_s']:+.1f} deg/s"
+                f"{r['predicted_speed_cm_s']:.2f} predicted ({r['speed_rel_error']:+.1%}); yaw rate "
+                f"{r['measured_yaw_rate_deg_s']:+.1f} / {r['predicted_yaw_rate_deg_s']:+.1f} deg/s"
             )
+    if rep.get("held_out_vs_default"):
+        lines.append("")
+        lines.append("held out, fitted vs the unfitted default (thrust: profile rms N; free: |speed error|):")
+        for c in rep["held_out_vs_default"]:
+            lines.append(f"  {c['file']}: {c['fit']:.3f} vs {c['default']:.3f}")
+        lines.append(rep["verdict"])
+    if rep.get("design"):
+        keys = list(rep["design"][0]["signal_to_noise"])
+        lines += [
+            "",
+            "design: rms change per 10 % of a parameter's bounds over the log's noise (>= 1: the log sees it)",
+        ]
+        lines.append(f"{'log':40s} " + " ".join(f"{k[:10]:>10s}" for k in keys))
+        for d in rep["design"]:
+            lines.append(f"{d['file'][:40]:40s} " + " ".join(f"{d['signal_to_noise'][k]:10.2f}" for k in keys))
     return "\n".join(lines)

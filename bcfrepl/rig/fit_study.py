@@ -1,0 +1,273 @@
+"""The twin fit's validation study: hidden robots drawn from the family's bounds, fitted blind.
+
+:func:`draw_hidden` draws ``n`` parameter sets uniformly inside the declared bounds of a family
+(:data:`bcfrepl.selection.FAMILIES`) from one seed; :func:`record_set` records one set's trials
+on the emulated rig (``hardware.emulators``: its physical world runs the hidden set; only the
+emulator reads it) through the same path as ``bcfrepl rig run --backend hardware``;
+:func:`evaluate` fits them (:func:`bcfrepl.rig.fit.fit`) and scores the fit against the truth it
+never saw: the objective the truth reaches on the same logs, each identifiable parameter's 95 %
+interval against the truth, and the held-out logs predicted by the fit, by the unfitted default
+and by the truth. :func:`study` runs it over every set and writes one JSON (the README's fit
+block is generated from it: :func:`bcfrepl.blocks`).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import paths
+
+STUDY_JSON = paths.BUILD / "fit_study" / "study.json"
+
+
+@dataclass(frozen=True)
+class Design:
+    """Which trials each hidden robot runs (the emulated rig records them in real time)."""
+
+    thrust_gaits: tuple = ("anguilliform", "sub-carangiform", "carangiform")
+    thrust_freqs_hz: tuple = (1.0, 1.3)
+    thrust_s: float = 8.0
+    swims: tuple = (("sub-carangiform", 1.0), ("carangiform", 1.3))  #: (gait, Hz): free swims, held out
+    swim_s: float = 6.0
+
+
+def draw_hidden(n: int, seed: int, family: str = "ebt") -> list[dict]:
+    """``n`` hidden sets {key: value}, each value uniform within the family's bounds (one seed)."""
+    from bcfrepl.selection import FAMILIES
+
+    fam = FAMILIES[family]
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(0.0, 1.0, (n, len(fam.free)))
+    return [{f.key: float(f.lower + v * (f.upper - f.lower)) for f, v in zip(fam.free, row)} for row in u]
+
+
+def hidden_file(hidden: dict, path: Path, family: str = "ebt") -> Path:
+    """The hidden set as a parameter file (read by the emulator only)."""
+    from bcfrepl.params import save_params
+    from bcfrepl.selection import FAMILIES
+
+    fam = FAMILIES[family]
+    p = fam.apply([hidden[f.key] for f in fam.free]).replace(name="hidden")
+    return save_params(p, path)
+
+
+def record_set(
+    hidden: dict, out_dir: Path, design: Design = Design(), seed: int = 0, family: str = "ebt"
+) -> list[Path]:  # noqa: B008
+    """Record ``design``'s trials of one hidden robot on the emulated rig; the logs in ``out_dir``,
+    the hidden set beside it (``out_dir.parent / (out_dir.name + '.hidden.json')``), never inside."""
+    from .experiments import run_trials
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    hf = hidden_file(hidden, out_dir.parent / f"{out_dir.name}.hidden.json", family)
+    cfg = out_dir.parent / f"{out_dir.name}.rig.toml"
+    base = (paths.ROOT / "hardware" / "EMULATED.toml").read_text()
+    cfg.write_text(base + f'hidden = "{hf}"\n')
+    run = dict(backend="hardware", seed=seed, out_dir=out_dir, hardware_config=str(cfg), progress=False)
+    logs = run_trials("thrust", design.thrust_gaits, design.thrust_freqs_hz, design.thrust_s, **run)
+    for g, f in design.swims:
+        logs += run_trials("swim", [g], [f], design.swim_s, **run)
+    return logs
+
+
+#: the fit "reaches the truth's objective" when its rms residual is at most the truth's times (1 + this)
+REACH_MARGIN = 0.05
+
+
+def set_dirs(root: Path) -> list[Path]:
+    """The recorded sets under ``root`` (``setNN`` with its ``setNN.hidden.json`` beside it), in order."""
+    return sorted(
+        d for d in Path(root).glob("set[0-9][0-9]") if d.is_dir() and (d.parent / f"{d.name}.hidden.json").is_file()
+    )
+
+
+def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
+    """Fit one recorded set blind, then score it against its hidden truth (read only here, after the fit)."""
+    from ..params import load_params
+    from ..selection.fluid_fit import get_value
+    from . import fit as F
+
+    set_dir = Path(set_dir)
+    config = config or F.FitConfig(family=family)
+    trials = [F.load_trial(p) for p in sorted(set_dir.glob("*.mcap"))]
+    rep = F.fit(trials, config)
+    truth = load_params(set_dir.parent / f"{set_dir.name}.hidden.json")  # after the fit, for scoring only
+    fit_i, held_i = F.split(trials, config.held_out)
+    fit_t = [trials[i] for i in fit_i]
+    truth_rms = F._rms(F.residuals(F.simulate(truth, fit_t), fit_t))
+    t_rows = F.log_rows(trials, F.simulate(truth, trials), held_i)
+    params = []
+    for p in rep["parameters"]:
+        if not p["fitted"]:
+            continue
+        v = get_value(truth, p["key"])
+        a, b = p["ci95"]
+        params.append(
+            {
+                "key": p["key"],
+                "truth": v,
+                "value": p["value"],
+                "ci95": [a, b],
+                "covers": bool(a <= v <= b),
+                "identifiable": p["identifiable"],
+                "error_fraction_of_bounds": (p["value"] - v) / (p["upper"] - p["lower"]),
+                "ci95_fraction_of_bounds": p["ci95_fraction_of_bounds"],
+            }
+        )
+    truth_held = {r["file"]: F.held_out_score(r) for r in t_rows if r["held_out"]}
+    held = [{**c, "truth": truth_held[c["file"]]} for c in rep["held_out_vs_default"]]
+    return {
+        "set": set_dir.name,
+        "rms_fit": rep["rms_fit"],
+        "rms_truth": truth_rms,
+        "rms_default": rep["rms_default"],
+        "reaches_truth": bool(rep["rms_fit"] <= truth_rms * (1 + REACH_MARGIN)),
+        "noise_floor_N": rep["noise_floor"]["rms_N"],
+        "evaluations": rep["evaluations"],
+        "wall_s": rep["wall_s"],
+        "parameters": params,
+        "held_out": held,
+        "beats_default": rep["beats_default"],
+        "verdict": rep["verdict"],
+        "design": rep["design"],
+        "search": rep["search"],
+    }
+
+
+def periodicity(trial, params, kv_damped_Nms: float = 0.03) -> dict:
+    """Why the mounted thrust is not periodic under a periodic command: the replay of one thrust log
+    cycle by cycle with the model's servos as they are (``servo_kv_Nms_per_rad`` of the set) and with a
+    damped position loop (``kv_damped_Nms``), each also with 1 g more head mass (a change the mount
+    should hardly see); and the same gait as exact sines at every physics step (no sampled kinks)."""
+    from ..sim import BatchSim
+    from . import fit as F
+
+    out = {"file": trial.path.name, "servo_kv_Nms_per_rad": params.servo_kv_Nms_per_rad}
+    for tag, kv in (("as_is", params.servo_kv_Nms_per_rad), ("damped", kv_damped_Nms)):
+        p = params.replace(servo_kv_Nms_per_rad=kv)
+        a = F.simulate(p, [trial])[0]["cycles"]
+        b = F.simulate(p.replace(big_head_mass_kg=p.big_head_mass_kg + 0.001), [trial])[0]["cycles"]
+        out[tag] = {
+            "kv_Nms_per_rad": kv,
+            "cycle_thrust_sd_N": float(a[:, 0].std(ddof=1)),
+            "profile_change_for_1g_head_N": float(np.abs(a.mean(0) - b.mean(0)).max()),
+            "mean_thrust_N": float(a[:, 0].mean()),
+        }
+    # exact sines at the physics step: the log's own amplitude and lags (from its replayed angles)
+    q = trial.q_rad
+    t = np.arange(len(q)) * F.PHYSICS_DT_S
+    sel = t > t[-1] / 2
+    ph = 2 * np.pi * trial.freq_hz * t
+    X = np.stack([np.cos(ph), np.sin(ph), np.ones_like(ph)], -1)
+    coef, *_ = np.linalg.lstsq(X[sel], q[sel], rcond=None)
+    ramp = np.clip((t - F.PRE_ROLL_S) / 1.0, 0, 1)[:, None]
+    smooth = ramp * (X[:, :2] @ coef[:2])
+    sim = BatchSim(params, "thrust", nsim=1, nthread=1)
+    tr = sim.run(len(q), commands=smooth[None])
+    lo, hi = trial.window_s
+    cyc = F._cycle_profiles(
+        trial.t0_s + tr.time_s, tr.mount_force_N[0], lo, trial.freq_hz, int(round((hi - lo) * trial.freq_hz))
+    )
+    out["exact_sines"] = {"cycle_thrust_sd_N": float(cyc[2:, 0].std(ddof=1)), "after_cycles": 2}
+    return out
+
+
+def summarize(results: list[dict]) -> dict:
+    """The study's numbers over the sets: how often the fit reaches the truth's objective, the 95 %
+    intervals' coverage of the truth (identifiable parameters, and all), the held-out comparison with
+    the unfitted default, and per parameter how often it came out identifiable."""
+    ident = [p for r in results for p in r["parameters"] if p["identifiable"]]
+    allp = [p for r in results for p in r["parameters"]]
+    held = [h for r in results for h in r["held_out"]]
+    keys = [p["key"] for p in results[0]["parameters"]] if results else []
+    per = {}
+    for k in keys:
+        rows = [p for r in results for p in r["parameters"] if p["key"] == k]
+        idr = [p for p in rows if p["identifiable"]]
+        per[k] = {
+            "identifiable_sets": len(idr),
+            "covered_when_identifiable": sum(p["covers"] for p in idr),
+            "median_abs_error_fraction_of_bounds": float(np.median([abs(p["error_fraction_of_bounds"]) for p in rows])),
+            "median_abs_error_fraction_when_identifiable": float(
+                np.median([abs(p["error_fraction_of_bounds"]) for p in idr])
+            )
+            if idr
+            else None,
+        }
+    return {
+        "sets": len(results),
+        "reaches_truth": sum(r["reaches_truth"] for r in results),
+        "reach_margin": REACH_MARGIN,
+        "rms_fit_over_truth_median": float(np.median([r["rms_fit"] / r["rms_truth"] for r in results])),
+        "rms_truth_median_N": float(np.median([r["rms_truth"] for r in results])),
+        "rms_fit_median_N": float(np.median([r["rms_fit"] for r in results])),
+        "rms_default_median_N": float(np.median([r["rms_default"] for r in results])),
+        "noise_floor_median_N": float(np.median([r["noise_floor_N"] for r in results])),
+        "identifiable": len(ident),
+        "coverage_identifiable": float(np.mean([p["covers"] for p in ident])) if ident else None,
+        "coverage_all": float(np.mean([p["covers"] for p in allp])) if allp else None,
+        "parameters": per,
+        "held_out_logs": len(held),
+        "held_out_fit_beats_default": sum(h["fit"] < h["default"] for h in held),
+        "sets_fit_beats_default_everywhere": sum(r["beats_default"] for r in results),
+        "evaluations_median": float(np.median([r["evaluations"] for r in results])),
+        "wall_s_median": float(np.median([r["wall_s"] for r in results])),
+    }
+
+
+def study(root: Path = STUDY_JSON.parent, n_sets: int | None = None, config=None, out: Path = STUDY_JSON) -> dict:
+    """Evaluate every recorded set under ``root`` (or the first ``n_sets``) and write the study's JSON."""
+    from tqdm.auto import tqdm
+
+    from . import fit as F
+
+    dirs = set_dirs(root)[:n_sets]
+    if not dirs:
+        raise ValueError(f"no recorded set under {root} (record them first: bcfrepl rig fit-study --record)")
+    config = config or F.FitConfig()
+    results = []
+    for d in tqdm(dirs, desc="fit study", unit="set"):
+        results.append(evaluate(d, config))
+        doc = {"summary": summarize(results), "results": results, "config": vars(config), "root": str(root)}
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        Path(out).write_text(json.dumps(F._jsonable(doc), indent=1) + "\n")
+    first = F.load_trial(next(p for p in sorted(dirs[0].glob("thrust_sub-carangiform_1.3hz*.mcap"))))
+    from ..params import load_params
+
+    doc["periodicity"] = periodicity(first, load_params(dirs[0].parent / f"{dirs[0].name}.hidden.json"))
+    doc["date"] = time.strftime("%Y-%m-%d")
+    Path(out).write_text(json.dumps(F._jsonable(doc), indent=1) + "\n")
+    return doc
+
+
+def format_summary(doc: dict) -> str:
+    """The study as text: one line per set, then the rates over the sets."""
+    s = doc["summary"]
+    lines = [
+        f"{'set':6s} {'rms fit':>8s} {'truth':>8s} {'default':>8s} {'floor':>7s}  identifiable (covered)  "
+        "held out: fit / default / truth"
+    ]
+    for r in doc["results"]:
+        idp = [p for p in r["parameters"] if p["identifiable"]]
+        held = ", ".join(f"{h['fit']:.3f}/{h['default']:.3f}/{h['truth']:.3f}" for h in r["held_out"])
+        lines.append(
+            f"{r['set']:6s} {r['rms_fit']:8.3f} {r['rms_truth']:8.3f} {r['rms_default']:8.3f} "
+            f"{r['noise_floor_N']:7.3f}  {len(idp)} ({sum(p['covers'] for p in idp)})  {held}"
+        )
+    cov = s["coverage_identifiable"]
+    lines += [
+        f"the fit reaches the truth's objective (within {s['reach_margin']:.0%}) "
+        f"on {s['reaches_truth']} of {s['sets']} sets",
+        f"95 % intervals contain the truth for {cov:.0%} of {s['identifiable']} identifiable parameters"
+        if cov is not None
+        else "no parameter identifiable",
+        f"held out: the fit beats the unfitted default on {s['held_out_fit_beats_default']} "
+        f"of {s['held_out_logs']} logs",
+    ]
+    return "\n".join(lines)
