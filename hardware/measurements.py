@@ -106,9 +106,16 @@ def fit_block(doc: dict) -> str:
             "then python -m hardware.measurements)"
         )
     ident = set(f["identifiable"])
-    rows = ["| parameter | identifiable from the thrust logs | fitted vs hidden (relative error) |", "|---|---|---|"]
+    cov, ci = f.get("covered", {}), f.get("ci95", {})
+    rows = [
+        "| parameter | identifiable from the thrust logs | fitted vs hidden (relative error) "
+        "| 95 % interval | covers the hidden value |",
+        "|---|---|---|---|---|",
+    ]
     for k, e in f["rel_error"].items():
-        rows.append(f"| `{k}` | {'yes' if k in ident else 'no (kept at the default set)'} | {e:+.1%} |")
+        iv = f"{ci[k][0]:.4g} - {ci[k][1]:.4g}" if k in ci else "-"
+        c = ("yes" if cov[k] else "no") if k in cov else "-"
+        rows.append(f"| `{k}` | {'yes' if k in ident else 'no (kept at the default set)'} | {e:+.1%} | {iv} | {c} |")
     rows += [
         "",
         "| held-out free-swimming log | measured speed | predicted (relative error) "
@@ -126,6 +133,8 @@ def fit_block(doc: dict) -> str:
                 else f"| `{k}` | - | ({e:+.1%}) | - |"
             )
     mi, ms = f.get("max_rel_error_identifiable"), f.get("max_speed_rel_error")
+    if f.get("verdict"):
+        rows += ["", f"Held out against the unfitted default set: {f['verdict']}."]
     rows += [
         "",
         f"Identifiable parameters recovered within {mi:.1%} (the largest error); held-out swimming speeds "

@@ -18,9 +18,11 @@
 # frequencies are fitted with the model-selection family's declared free parameters and bounds
 # (`bcfrepl.rig.fit`: the logged servo angles replayed on the mount, the force's mean and
 # tail-beat harmonics compared); free-swimming trials are held out and predicted. Each parameter
-# gets an uncertainty (local and a bootstrap over the tail-beat cycles); the ones the thrust
-# trials cannot pin down are said so and kept at the default's value. The fitted set is written
-# as a parameter preset.
+# gets a 95 % interval (a bootstrap over the logs and their tail-beat cycles, refitted); the ones
+# the thrust trials cannot pin down are said so and kept at the default's value. Every held-out log
+# is also predicted by the unfitted default, and the report says whether the fit beats it. The
+# fitted set is written as a parameter preset. The fit's validation over many hidden robots is
+# `bcfrepl rig fit-study` (docs/logs_and_rig.md).
 #
 # Backend `hardware` with the emulated rig (the default): its load cell and cameras follow a
 # MuJoCo simulation of a robot whose parameters are hidden in the emulator, so the fit can be
@@ -58,7 +60,7 @@ PLAN = {  # thrust frequencies and seconds, free-swim trials, fit budget
         "seconds": 4.0,
         "swim": [("sub-carangiform", 1.0)],
         "swim_s": 6.0,
-        "nfev": 6,
+        "search": {"screen": 2, "starts": 1, "max_iter": 1},
         "only": ("fin_span_m", "fin_chord_m", "fin_fluidcoef[0]"),
     },
     "quick": {
@@ -66,7 +68,7 @@ PLAN = {  # thrust frequencies and seconds, free-swim trials, fit budget
         "seconds": 10.0,
         "swim": [("sub-carangiform", 1.0), ("carangiform", 1.0), ("anguilliform", 1.3)],
         "swim_s": 8.0,
-        "nfev": 30,
+        "search": {"screen": 16, "starts": 2, "max_iter": 3},
         "only": (),
     },
     "full": {
@@ -74,7 +76,7 @@ PLAN = {  # thrust frequencies and seconds, free-swim trials, fit budget
         "seconds": 15.0,
         "swim": [("sub-carangiform", 1.0), ("carangiform", 1.0), ("anguilliform", 1.3), ("sub-carangiform", 1.3)],
         "swim_s": 10.0,
-        "nfev": 40,
+        "search": {"screen": 32, "starts": 3, "max_iter": 4},
         "only": (),
     },
 }[profile]
@@ -106,10 +108,10 @@ print("\n".join(p.name for p in logs))
 # ## The fit (thrust logs; free-swimming logs held out)
 
 # %%
-rep = F.fit(logs, F.FitConfig(family="ebt", max_nfev=PLAN["nfev"], seed=seed, only=PLAN["only"]))
+rep = F.fit(logs, F.FitConfig(family="ebt", seed=seed, only=PLAN["only"], **PLAN["search"]))
 print(F.format_report(rep))
 par = pd.DataFrame(rep["parameters"])
-par[["key", "lower", "upper", "start", "value", "std_local", "std_bootstrap", "identifiable", "note"]]
+par[["key", "lower", "upper", "start", "value", "ci95", "identifiable", "note"]]
 
 # %% [markdown]
 # ## Held out: free-swimming speed predicted from the thrust fit
@@ -122,7 +124,6 @@ cols = [
         "file",
         "measured_speed_cm_s",
         "predicted_speed_cm_s",
-        "predicted_speed_range_cm_s",
         "speed_rel_error",
         "measured_yaw_rate_deg_s",
         "predicted_yaw_rate_deg_s",
@@ -152,11 +153,21 @@ if emulated:
         "max_speed_rel_error": float(speeds.max()) if len(speeds) else None,
         "speed_rel_error": dict(zip(held["file"], held["speed_rel_error"].round(4))) if len(speeds) else {},
         "speed_cm_s": {
-            r["file"]: [r["measured_speed_cm_s"], r["predicted_speed_cm_s"], r.get("predicted_speed_range_cm_s")]
+            r["file"]: [r["measured_speed_cm_s"], r["predicted_speed_cm_s"], None]
             for r in rep["logs"]
             if r["held_out"] and "measured_speed_cm_s" in r
         },
+        "covered": {
+            r["key"]: bool(r["ci95"][0] <= HIDDEN_PARAMS[r["key"]] <= r["ci95"][1])
+            for r in rep["parameters"]
+            if r["fitted"]
+        },
+        "ci95": {r["key"]: r["ci95"] for r in rep["parameters"] if r["fitted"]},
+        "held_out_vs_default": rep["held_out_vs_default"],
+        "verdict": rep["verdict"],
         "rms_fit": rep["rms_fit"],
+        "rms_default": rep["rms_default"],
+        "noise_floor_N": rep["noise_floor"]["rms_N"],
         "evaluations": rep["evaluations"],
     }
     print(json.dumps(check, indent=1))
@@ -171,12 +182,14 @@ fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
 ax = axes[0]
 xs = np.arange(len(par))
 w = par["upper"] - par["lower"]
+fitted = par["fitted"].astype(bool)
+ci = np.array([c if isinstance(c, list) else [np.nan, np.nan] for c in par.get("ci95", [None] * len(par))], float)
 ax.errorbar(
     xs,
     (par["value"] - par["lower"]) / w,
-    yerr=2 * par["std_bootstrap"].fillna(0) / w,
+    yerr=np.nan_to_num(np.abs(np.stack([par["value"] - ci[:, 0], ci[:, 1] - par["value"]]) / w.values)),
     fmt="o",
-    label="fitted (2 sigma, bootstrap)",
+    label="fitted (95 % interval, two-level bootstrap)",
 )
 ax.plot(xs, (par["start"] - par["lower"]) / w, "k+", label="start (the default set)")
 if "hidden" in par:

@@ -86,6 +86,7 @@ def cmd_fit_study(args) -> int:
         if args.seed is None:
             raise UsageError("--record: needs --seed (the hidden sets are drawn from it)")
         hidden = S.draw_hidden(args.sets, args.seed)
+        S.write_record_info(root, args.seed, args.sets)
         for k, h in enumerate(hidden):
             logs = S.record_set(h, root / f"set{k:02d}", seed=k)
             print(f"set {k}: {len(logs)} logs recorded", flush=True)

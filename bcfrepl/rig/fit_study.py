@@ -234,7 +234,14 @@ def study(root: Path = STUDY_JSON.parent, n_sets: int | None = None, config=None
     results = []
     for d in tqdm(dirs, desc="fit study", unit="set"):
         results.append(evaluate(d, config))
-        doc = {"summary": summarize(results), "results": results, "config": vars(config), "root": str(root)}
+        rec = Path(root) / "record.json"
+        doc = {
+            "summary": summarize(results),
+            "results": results,
+            "config": vars(config),
+            "root": str(root),
+            "record": json.loads(rec.read_text()) if rec.is_file() else None,
+        }
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         Path(out).write_text(json.dumps(F._jsonable(doc), indent=1) + "\n")
     first = F.load_trial(next(p for p in sorted(dirs[0].glob("thrust_sub-carangiform_1.3hz*.mcap"))))
@@ -271,3 +278,120 @@ def format_summary(doc: dict) -> str:
         f"of {s['held_out_logs']} logs",
     ]
     return "\n".join(lines)
+
+
+def write_record_info(root: Path, seed: int, n_sets: int, design: Design = Design()) -> Path:  # noqa: B008
+    """What was recorded under ``root``: the hidden sets' seed and count and the trials' design."""
+    from dataclasses import asdict
+
+    p = Path(root) / "record.json"
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps({"seed": seed, "sets": n_sets, "design": asdict(design)}, indent=1) + "\n")
+    return p
+
+
+def block(doc: dict) -> str:
+    """The study as the markdown block of docs/logs_and_rig.md (``make readme``: scripts/update_readme.py)."""
+    s, res = doc["summary"], doc["results"]
+    rec = doc.get("record") or {}
+    cfg = doc.get("config", {})
+    des = rec.get("design") or {}
+    lines = [
+        f"{s['sets']} hidden robots drawn uniformly from the `ebt` family's bounds"
+        + (f" (seed {rec['seed']})" if "seed" in rec else "")
+        + ", each recorded on the emulated rig ("
+        + (
+            f"thrust: {', '.join(des.get('thrust_gaits', []))} at "
+            f"{' and '.join(f'{f:g}' for f in des.get('thrust_freqs_hz', []))} Hz, {des.get('thrust_s', 0):g} s; "
+            f"free swims held out: {', '.join(f'{g} {f:g} Hz' for g, f in des.get('swims', []))}"
+            if des
+            else "see record.json"
+        )
+        + f") and fitted blind (screen {cfg.get('screen')}, starts {cfg.get('starts')}, "
+        f"max_iter {cfg.get('max_iter')}); `bcfrepl rig fit-study`, {doc.get('date', '')}.",
+        "",
+        "| set | rms fit (N) | the truth's (N) | the default's (N) | noise floor (N) "
+        "| identifiable (interval covers the truth) "
+        "| held out: fit beats the default |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in res:
+        idp = [p for p in r["parameters"] if p["identifiable"]]
+        beats = sum(h["fit"] < h["default"] for h in r["held_out"])
+        lines.append(
+            f"| {r['set']} | {r['rms_fit']:.3f} | {r['rms_truth']:.3f} | {r['rms_default']:.3f} | "
+            f"{r['noise_floor_N']:.3f} | {len(idp)} ({sum(p['covers'] for p in idp)}) | "
+            f"{beats} of {len(r['held_out'])} |"
+        )
+    cov = s["coverage_identifiable"]
+    lines += [
+        "",
+        f"The fit reaches the truth's own objective (within {s['reach_margin']:.0%}) on {s['reaches_truth']} of "
+        f"{s['sets']} sets (median rms fit / truth {s['rms_fit_over_truth_median']:.2f}; the noise floor's median "
+        f"{s['noise_floor_median_N']:.3f} N). The 95 % intervals contain the truth for "
+        + (
+            f"{cov:.0%} of the {s['identifiable']} identifiable parameters"
+            if cov is not None
+            else "no identifiable one"
+        )
+        + f" ({s['coverage_all']:.0%} of all fitted ones). On the held-out logs the fit beats the unfitted default "
+        f"on {s['held_out_fit_beats_default']} of {s['held_out_logs']} (on every held-out log of "
+        f"{s['sets_fit_beats_default_everywhere']} of {s['sets']} sets).",
+        "",
+        "| parameter | identifiable in | interval covers the truth when identifiable "
+        "| median error (fraction of bounds) |",
+        "|---|---|---|---|",
+    ]
+    for k, p in s["parameters"].items():
+        lines.append(
+            f"| `{k}` | {p['identifiable_sets']} of {s['sets']} | {p['covered_when_identifiable']} of "
+            f"{p['identifiable_sets']} | {p['median_abs_error_fraction_of_bounds']:.2f} |"
+        )
+    per = doc.get("periodicity")
+    if per:
+        lines += [
+            "",
+            f"Why the mounted thrust is not periodic (`{per['file']}` of {res[0]['set']}, replayed): the spread of "
+            f"the cycles' mean thrust is {per['as_is']['cycle_thrust_sd_N']:.3f} N with the model's servos "
+            f"(position-loop damping {per['as_is']['kv_Nms_per_rad']:g} N m s/rad), "
+            f"{per['damped']['cycle_thrust_sd_N']:.3f} N with {per['damped']['kv_Nms_per_rad']:g} N m s/rad, and "
+            f"{per['exact_sines']['cycle_thrust_sd_N']:.3f} N under exact sines at every physics step; the damping "
+            f"also moves the mean thrust from {per['as_is']['mean_thrust_N']:+.2f} to "
+            f"{per['damped']['mean_thrust_N']:+.2f} N.",
+        ]
+    dt = design_summary(res)
+    if dt:
+        keys = list(next(iter(dt.values())))
+        lines += [
+            "",
+            "Which trials identify which parameter (median over the sets of the rms residual change per 10 % of the "
+            "bounds over the log's noise; >= 1: the log sees it):",
+            "",
+            "| trial | " + " | ".join(f"`{k}`" for k in keys) + " |",
+            "|---|" + "---|" * len(keys),
+        ]
+        for t, row in dt.items():
+            lines.append(f"| {t} | " + " | ".join(f"{row[k]:.1f}" for k in keys) + " |")
+    return "\n".join(lines)
+
+
+def design_summary(results: list[dict]) -> dict:
+    """trial (kind gait frequency) -> parameter -> the median over the sets of the design table's value."""
+    acc: dict = {}
+    for r in results:
+        for d in r["design"]:
+            t = f"{d['kind']} {_gait(d['file'])} {d['freq_hz']:g} Hz"
+            for k, v in d["signal_to_noise"].items():
+                acc.setdefault(t, {}).setdefault(k, []).append(v)
+    return {t: {k: float(np.median(v)) for k, v in row.items()} for t, row in sorted(acc.items())}
+
+
+def _gait(file: str) -> str:
+    parts = file.split("_")
+    return parts[1] if len(parts) > 2 else file
+
+
+def block_from_file(path: Path = STUDY_JSON) -> str | None:
+    """:func:`block` of the study's JSON, or None when the study has not run here."""
+    p = Path(path)
+    return block(json.loads(p.read_text())) if p.is_file() else None
