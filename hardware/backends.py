@@ -644,6 +644,51 @@ class HardwareRig(Rig):
                     pass
 
 
+def _emulated_site(emu: Section, mount: str, seed: int, head: str, closers: list, report: dict) -> dict:
+    """The emulated site of ``[emulate] site = true`` (started, or the running one reused) and its
+    laptop configuration (the TOML document the rig is then made from)."""
+    from .emulators import EmulatedSite
+
+    world = emu.str("world", "physics", ("physics", "toy"))
+    hidden = str(emu.path("hidden")) if emu.has("hidden") else None  # a fit study's hidden robot
+    key = (mount, seed, emu.num("loop_hz", 100.0, 10, 1000), world, head, hidden)
+    site, inner = _SITES.get(key, (None, None))
+    if site is None or site.host is None or site.host.poll() is not None:  # none yet, or it died
+        for k in [k for k in _SITES if k != key]:  # one emulated site at a time (each steps a physics)
+            _SITES.pop(k)[0].stop()
+        work = Path(tempfile.mkdtemp(prefix="bcfrepl-emulated-"))
+        site = EmulatedSite(
+            work,
+            mount=mount,
+            seed=seed,
+            loop_hz=key[2],
+            in_process=False,
+            world=world,
+            head=head,
+            remove_dir=True,
+            log_path=emu.path("log", must_exist=False) if emu.has("log") else None,  # kept after the site stops
+            hidden=hidden,
+        )
+        inner = site.start()
+        atexit.register(site.stop)
+        if emu.bool("reuse", True):  # the next trial of this process reuses the running emulators
+            _SITES[key] = (site, inner)
+    else:
+        site.reset_world()  # the operator puts the robot back at the start
+    if not emu.bool("reuse", True):
+        closers.append(site.stop)
+    doc = read_toml(inner)
+    work = site.dir
+    report["emulated"] = {
+        "workdir": str(work),
+        "devices": "hardware.emulators (Dynamixel pty bus, NatNet UDP, serial logger pty, INA219 fake)",
+        "world": "a MuJoCo simulation of the robot with parameters hidden in the emulator"
+        if world == "physics"
+        else "a kinematic toy (no physics)",
+    }
+    return doc
+
+
 def make_rig(mount: str, params: RobotParams, seed: int, config: str | os.PathLike | None = None) -> Rig:
     """The physical rig (or the emulated one) from a laptop configuration file; ``params`` is the
     trial's set, resolved by :func:`bcfrepl.rig.trials.run_trial`."""
@@ -653,46 +698,7 @@ def make_rig(mount: str, params: RobotParams, seed: int, config: str | os.PathLi
     report = {"config_file": str(path.resolve())}
     emu = Section(doc, "emulate")
     if emu.bool("site", False):
-        from .emulators import EmulatedSite
-
-        world = emu.str("world", "physics", ("physics", "toy"))
-        head = params.head
-        hidden = str(emu.path("hidden")) if emu.has("hidden") else None  # a fit study's hidden robot
-        key = (mount, seed, emu.num("loop_hz", 100.0, 10, 1000), world, head, hidden)
-        site, inner = _SITES.get(key, (None, None))
-        if site is None or site.host is None or site.host.poll() is not None:  # none yet, or it died
-            for k in [k for k in _SITES if k != key]:  # one emulated site at a time (each steps a physics)
-                _SITES.pop(k)[0].stop()
-            work = Path(tempfile.mkdtemp(prefix="bcfrepl-emulated-"))
-            site = EmulatedSite(
-                work,
-                mount=mount,
-                seed=seed,
-                loop_hz=key[2],
-                in_process=False,
-                world=world,
-                head=head,
-                remove_dir=True,
-                log_path=emu.path("log", must_exist=False) if emu.has("log") else None,  # kept after the site stops
-                hidden=hidden,
-            )
-            inner = site.start()
-            atexit.register(site.stop)
-            if emu.bool("reuse", True):  # the next trial of this process reuses the running emulators
-                _SITES[key] = (site, inner)
-        else:
-            site.reset_world()  # the operator puts the robot back at the start
-        if not emu.bool("reuse", True):
-            closers.append(site.stop)
-        doc = read_toml(inner)
-        work = site.dir
-        report["emulated"] = {
-            "workdir": str(work),
-            "devices": "hardware.emulators (Dynamixel pty bus, NatNet UDP, serial logger pty, INA219 fake)",
-            "world": "a MuJoCo simulation of the robot with parameters hidden in the emulator"
-            if world == "physics"
-            else "a kinematic toy (no physics)",
-        }
+        doc = _emulated_site(emu, mount, seed, params.head, closers, report)
     clock = HardwareClock()
     try:
         link_s = Section(doc, "link")

@@ -24,6 +24,12 @@ amplitude ramps to zero, then the joints hold straight), ``cmd`` (the low-level 
 obeyed, even out of sequence: joints to the safe pose, latched), ``release`` (clears
 the e-stop), ``bye``. Robot messages: ``reply`` (``ref`` = the seq answered, ``ok``,
 ``error``), ``fb`` (feedback at the servo-loop rate) and ``event``.
+
+Every number is checked by :func:`finite_number`: finite, and an integer of any size beyond a
+float's range is refused by name, never overflowed; each set point within its declared range
+(:func:`check_setpoints`). The laptop checks the same before it sends
+(:meth:`hardware.backends.RemoteServoBus.check_gait`), and the daemon answers any message it
+refuses, malformed headers included, with an error reply naming the field.
 """
 
 from __future__ import annotations

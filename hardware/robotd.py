@@ -28,6 +28,8 @@ Each tick (period 1 / loop_hz, default 100 Hz):
 4. a ``fb`` message goes to the client: the robot's time, the CPG's command and state, the
    goal, what the servos report.
 
+The daemon's state is explicit (:class:`Phase`, rclpy lifecycle-style, with the allowed moves in
+:data:`TRANSITIONS`); each message kind has its own small handler (:attr:`Daemon.handlers`).
 ``estop`` is obeyed whatever its sequence number: safe pose, latched until ``release``. A
 servo or sensor fault puts the daemon in ``fault`` (safe pose attempted, reported in every
 ``fb``) until ``release``. SIGTERM ramps the joints to straight before the daemon exits.
