@@ -372,6 +372,23 @@ def block(doc: dict) -> str:
         ]
         for t, row in dt.items():
             lines.append(f"| {t} | " + " | ".join(f"{row[k]:.1f}" for k in keys) + " |")
+        unseen = [k for k in keys if max(row[k] for t, row in dt.items() if t.startswith("thrust")) < 1]
+        free = {k: [t for t, row in dt.items() if t.startswith("free") and row[k] >= 1] for k in unseen}
+        if unseen:
+            lines += [
+                "",
+                "No thrust trial sees "
+                + ", ".join(
+                    f"`{k}`" + (f" (the free swims do: {', '.join(free[k])})" if free[k] else " (nor any free swim)")
+                    for k in unseen
+                )
+                + ": to identify "
+                + ("it" if len(unseen) == 1 else "them")
+                + ", record trials that move "
+                + ("it" if len(unseen) == 1 else "them")
+                + " above their noise (turns for the head's yaw inertia, which the mount holds), or fit the free "
+                "swims that see them.",
+            ]
     return "\n".join(lines)
 
 
