@@ -69,7 +69,7 @@ def _fit_search_args(f) -> None:
         "--max-iter",
         type=int,
         default=d.max_iter,
-        help=f"Levenberg-Marquardt iterations per local search (default {d.max_iter})",
+        help=f"Levenberg-Marquardt trial steps per local search (default {d.max_iter})",
     )
 
 

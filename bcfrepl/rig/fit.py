@@ -26,9 +26,10 @@ The protocol:
 4. **The fit** (:func:`global_search`), in coordinates scaled to the bounds: the start (the default
    set's values where it is of the family) and ``screen`` scrambled Sobol points over the bounds
    are scored, then a Levenberg-Marquardt search (bounded steps, :func:`local_search`) runs from the
-   ``starts`` best of them, each stopping after ``max_iter`` iterations, when an accepted step
+   ``starts`` best of them, each stopping after ``max_iter`` trial steps, when an accepted step
    lowers the rms residual by less than :data:`FTOL` of it, or when no damped step lowers it; the
-   best end wins. Its Jacobian takes forward differences of :data:`JAC_STEP` of the bounds.
+   best end wins. Its Jacobian takes forward differences of :data:`JAC_STEP` of the bounds, then
+   Broyden's update after each step (taken afresh when a step fails).
    **Why so wide a step, and why the screen:** the replayed force is not periodic under a periodic
    command. The model's position servos (``servo_kv_Nms_per_rad`` 0 in the default set: no
    damping in the position loop, a natural frequency near 50 Hz on the joint's armature) ring at
@@ -303,7 +304,7 @@ class FitConfig:
     held_out: str = "auto"
     screen: int = 16  #: scrambled Sobol points over the bounds scored before the local search (0: none)
     starts: int = 2  #: local searches, from the best distinct points of the screen (the default set's among them)
-    max_iter: int = 4  #: Levenberg-Marquardt iterations per local search (each: one Jacobian, then its step)
+    max_iter: int = 10  #: trial steps per local search (one replay each; a fresh Jacobian costs one per parameter)
     seed: int = 0  #: the screen's points and the bootstrap
     only: tuple = ()  #: fit only these free parameters (the others stay at the start's values)
 
@@ -401,30 +402,40 @@ def _bounded_step(J, r, z_free, lam: float) -> np.ndarray:
 
 
 def local_search(obj: Objective, z0: np.ndarray, mask: np.ndarray, max_iter: int) -> dict:
-    """Levenberg-Marquardt in bound units from ``z0`` over the parameters of ``mask``, its Jacobian by
-    :func:`linearise`; stops after ``max_iter`` iterations, when an accepted step lowers the rms residual
-    by less than :data:`FTOL` of it, or when no damped step lowers it."""
+    """Levenberg-Marquardt in bound units from ``z0`` over the parameters of ``mask``: its Jacobian by
+    :func:`linearise`, then Broyden's rank-one update after every trial step (one replay a step), taken
+    afresh when a step fails on an updated one. Stops after ``max_iter`` trial steps, when an accepted
+    step lowers the rms residual by less than :data:`FTOL` of it on a fresh Jacobian, or when no
+    damped step lowers it."""
     free = np.nonzero(mask)[0]
-    z, cost = z0.copy(), obj.rms(z0)
-    start, lam, reason, it = cost, 1e-2, "max_iter", 0
-    for it in range(1, max_iter + 1):  # noqa: B007  (the count is reported)
-        lin = linearise(obj, z, free)
-        J, r = lin.J, lin.r0
-        for _ in range(4):
-            zt = z.copy()
-            zt[free] = np.clip(z[free] + _bounded_step(J, r, z[free], lam), 0.0, 1.0)
-            ct = obj.rms(zt)
-            if ct < cost:
-                break
+    z, r = z0.copy(), obj(z0)
+    cost = start = _rms(r)
+    J, fresh = linearise(obj, z, free).J, True
+    lam, reason, it = 1e-2, "max_iter", 0
+    while it < max_iter:
+        it += 1
+        zt = z.copy()
+        zt[free] = np.clip(z[free] + _bounded_step(J, r, z[free], lam), 0.0, 1.0)
+        rt = obj(zt)
+        ct, step = _rms(rt), zt[free] - z[free]
+        if step @ step > 0:
+            J = J + np.outer(rt - r - J @ step, step) / (step @ step)  # Broyden's update
+            fresh = False
+        if ct < cost:
+            gain = (cost - ct) / cost
+            z, r, cost, lam = zt, rt, ct, max(lam / 3.0, 1e-4)
+            if gain < FTOL:
+                if fresh:
+                    reason = f"gain below {FTOL:g}"
+                    break
+                J, fresh = linearise(obj, z, free).J, True  # confirm on a fresh Jacobian before stopping
+        elif not fresh:
+            J, fresh = linearise(obj, z, free).J, True
+        else:
             lam *= 5.0
-        if ct >= cost:
-            reason = "no damped step lowers the residual"
-            break
-        gain = (cost - ct) / cost
-        z, cost, lam = zt, ct, max(lam / 3.0, 1e-4)
-        if gain < FTOL:
-            reason = f"gain below {FTOL:g}"
-            break
+            if lam > 1e4:
+                reason = "no damped step lowers the residual"
+                break
     return {"z": z, "rms": cost, "start_rms": start, "iterations": it, "stop": reason}
 
 
