@@ -737,3 +737,21 @@ def laptop_once(tmp_path_factory):
     d.stop()
     th.join(timeout=5)
     emu.close()
+
+
+def test_the_daemons_state_machine_is_a_declared_table(robot):
+    """Every state has its allowed moves; an e-stop and a fault are reachable from each; the
+    latched states leave only through release (to idle); a move off the table is refused."""
+    from hardware.robotd import TRANSITIONS, Phase
+
+    assert set(TRANSITIONS) == set(Phase)
+    for ph, moves in TRANSITIONS.items():
+        assert {Phase.ESTOP, Phase.FAULT} <= moves | {ph}
+    assert TRANSITIONS[Phase.ESTOP] - {Phase.FAULT, Phase.ESTOP} == {Phase.IDLE}
+    assert TRANSITIONS[Phase.FAULT] - {Phase.FAULT, Phase.ESTOP} == {Phase.IDLE}
+    d, *_ = robot
+    assert set(d.handlers) == set(P.CLIENT_TYPES)
+    d.phase = Phase.ESTOP
+    with pytest.raises(RuntimeError, match="ESTOP -> GAIT"):
+        d._go(Phase.GAIT)
+    d.phase = Phase.IDLE
