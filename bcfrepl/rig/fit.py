@@ -40,22 +40,26 @@ The protocol:
    the mean thrust with the servos as they are, with a damped position loop, and under exact
    sines (no kinks). The fit itself averages it: the features are means over every analysed
    cycle, every candidate is replayed from the same start (straight, at rest, the same angles),
-   and the Jacobian's step is far above the roughness.
+   and the Jacobian's step is far above the roughness. What does not average out: the emulated
+   world rings on its own samples of the servos' path and the replay on the logged ones, so even the
+   truth's replay misses each log by more than the cycles' scatter (the model's error, step 5).
 5. **Uncertainty.** The residuals' linear response around the fit (:func:`linearise`: per log and
-   per cycle, the residual and its derivative by each parameter) is refitted on
-   :data:`N_BOOT` bootstrap replicates drawn on two levels (:func:`bootstrap`: the logs with
-   replacement, then each drawn log's cycles with replacement, the measured and the simulated
-   cycle paired), a bounded least squares each; the 2.5 and 97.5 % quantiles are the 95 %
+   per cycle, the residual and its derivative by each parameter) is refitted on :data:`N_BOOT`
+   bootstrap replicates drawn on two levels (:func:`bootstrap`: the logs with replacement, then each
+   drawn log's cycles with replacement, the measured and the simulated cycle paired) and carrying an
+   error of the model per thrust log (normal, its SD what the held-out thrust logs' residuals at the
+   fit show beyond their noise floor: :func:`discrepancy`; the replay's error does not average out
+   over cycles, see step 4), a bounded least squares each; the 2.5 and 97.5 % quantiles are the 95 %
    interval. A parameter whose effect on the fitted logs is nil, or whose interval spans
    :data:`IDENTIFIABLE_FRACTION` of its bounds or more, is reported unidentifiable from these logs
    and put back at the start's value; the identifiable ones are then refitted with those fixed
-   (stage 2) and their intervals recomputed. The **noise floor** (:func:`noise_floor`): per
-   thrust log, the standard error of its mean residual features from the cycles' scatter.
-   **Worth fitting:** every log is also predicted by the unfitted default set, and the report says
-   whether the fit beats it on every held-out log (``verdict``). **The design table**
-   (:func:`design_table`): per log and parameter, the rms change of the log's residuals for 10 %
-   of the parameter's bounds over the log's noise: which trials identify which parameter, free
-   swims included (held out or not).
+   (stage 2) and their intervals recomputed. The **noise floor** (:func:`noise_floor`): per thrust
+   log, the standard error of its mean residual features from the cycles' scatter. **Worth
+   fitting:** every log is also predicted by the unfitted default set, and the report says whether
+   the fit beats it on every held-out log (``verdict``). **The design table**
+   (:func:`design_table`): per log and parameter, the rms change of the log's residuals for 10 % of
+   the parameter's bounds over the log's noise: which trials identify which parameter, free swims
+   included (held out or not).
 6. **The preset.** The fitted set is written as a parameter file (``data/params/fitted/NAME.json``,
    which ``--params NAME`` loads; or a path) with the fit's report as its provenance.
 """
@@ -463,12 +467,14 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
     }
 
 
-def bootstrap(lin: Linear, cols: np.ndarray, n_boot: int, rng, z: np.ndarray | None = None) -> np.ndarray:
+def bootstrap(
+    lin: Linear, cols: np.ndarray, n_boot: int, rng, z: np.ndarray | None = None, discrepancy_N: float = 0.0
+) -> np.ndarray:
     """Parameter draws (n_boot, len(cols)) in bound units, two levels: each replicate draws the trials
     with replacement, then each drawn trial's cycles (paired: the measured and the simulated cycle
-    together), and refits the linear response (bounded least squares) around ``z`` (default: the
-    point of ``lin``). The trials' level carries what differs from trial to trial beyond the cycles'
-    scatter (the replay's systematic error, module doc)."""
+    together), adds to each drawn thrust trial an error of the model drawn once for it (normal, SD
+    ``discrepancy_N`` per feature: :func:`discrepancy`), and refits the linear response (bounded
+    least squares) around ``z`` (default: the point of ``lin``)."""
     from scipy.optimize import lsq_linear
 
     z = lin.z if z is None else z
@@ -483,11 +489,35 @@ def bootstrap(lin: Linear, cols: np.ndarray, n_boot: int, rng, z: np.ndarray | N
             n = len(C0)
             w = rng.multinomial(n, np.full(n, 1.0 / n)) / n if n > 1 else np.ones(1)
             Jw = np.tensordot(w, Jc, axes=1)  # (features, free)
-            rs.append(np.tensordot(w, C0, axes=1).ravel() + Jw @ dz0[lin.free])
+            r = np.tensordot(w, C0, axes=1).ravel() + Jw @ dz0[lin.free]
+            if discrepancy_N > 0 and C0.shape[1] == N_FEATURES:
+                r = r + rng.normal(0.0, discrepancy_N, r.shape)
+            rs.append(r)
             Js.append(Jw[:, sel])
         J, r = np.concatenate(Js), np.concatenate(rs)
         out[b] = z[cols] + lsq_linear(J, -r, bounds=(-z[cols], 1.0 - z[cols])).x
     return out
+
+
+def discrepancy(lin_all: Linear, trials: list, fit_i: list, held_i: list, n_params: int) -> dict:
+    """The model's error beyond the noise (N per feature): what a replay misses that more cycles would
+    not average out. From the held-out thrust logs' residuals at the fit, sqrt(max(0, mean square -
+    their noise floor squared)); without one, from the fitted thrust logs' residuals over their degrees
+    of freedom (a fit absorbs part of its own logs' error: the held-out estimate is the honest one)."""
+    held = [i for i in held_i if trials[i].kind == "thrust"]
+    use = held or [i for i in fit_i if trials[i].kind == "thrust"]
+    if not use:
+        return {"N": 0.0, "from": "no thrust log"}
+    r = np.concatenate([lin_all.C0[i].mean(axis=0) for i in use])
+    dof = len(r) if held else max(1, len(r) - n_params)
+    floor = noise_floor([lin_all.C0[i] for i in use], [trials[i] for i in use])["rms_N"]
+    ms = float(np.sum(r**2) / dof)
+    return {
+        "N": float(np.sqrt(max(0.0, ms - floor**2))),
+        "from": "held-out thrust logs" if held else "fitted thrust logs",
+        "residual_rms_N": float(np.sqrt(ms)),
+        "noise_floor_N": floor,
+    }
 
 
 def noise_floor(C: list, trials: list) -> dict:
@@ -556,7 +586,8 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     lin = lin_all.subset(fit_i)
     rng = np.random.default_rng(config.seed)
     ci = np.nonzero(chosen)[0]
-    draws1 = bootstrap(lin, ci, N_BOOT, rng)
+    disc = discrepancy(lin_all, trials, fit_i, held_i, int(chosen.sum()))
+    draws1 = bootstrap(lin, ci, N_BOOT, rng, discrepancy_N=disc["N"])
     iv1 = _intervals(draws1)
     sens = np.sqrt(np.sum(lin.J**2, axis=0))
     nil = sens < 1e-6 * max(sens.max(), 1e-12)
@@ -572,14 +603,15 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
         stage2 = local_search(obj, z, keep, max(1, config.max_iter // 2))
         z = stage2["z"]
         kc = np.nonzero(keep)[0]
-        for j, k in enumerate(kc):
-            iv[k] = _intervals(bootstrap(lin, kc, N_BOOT, rng, z=z))[j]
+        iv2 = _intervals(bootstrap(lin, kc, N_BOOT, rng, z=z, discrepancy_N=disc["N"]))
+        iv.update({k: iv2[j] for j, k in enumerate(kc)})
     floors = noise_floor(obj.cycles(z), fit_t)
     rep = _report(fam, config, trials, fit_i, held_i, names, chosen, x_start, z1, z, iv, ident, nil, sens, ci)
     rep.update(_predictions(fam, trials, held_i, fit_i, every, z, obj))
     rep["search"] = {"stage1": g, "stage2": None if stage2 is None else {k: v for k, v in stage2.items() if k != "z"}}
     rep["search"]["stage1"] = {k: v for k, v in g.items() if k != "z"}
     rep["noise_floor"] = floors
+    rep["discrepancy"] = disc
     rep["design"] = design_table(lin_all, trials, noise_floor(lin_all.C0, trials), names)
     rep["rms_fit"] = obj.rms(z)
     rep["evaluations"] = obj.nfev + every.nfev
@@ -753,7 +785,8 @@ def format_report(rep: dict) -> str:
     lines = [
         f"family {rep['family']}: {len(rep['fitted_logs'])} logs fitted, {len(rep['held_out_logs'])} held out; "
         f"rms residual {rep['rms_fit']:.3f} (the unfitted default: {rep.get('rms_default', float('nan')):.3f}; "
-        f"noise floor {rep.get('noise_floor', {}).get('rms_N', float('nan')):.3f}); "
+        f"noise floor {rep.get('noise_floor', {}).get('rms_N', float('nan')):.3f}; the model's error beyond it "
+        f"{rep.get('discrepancy', {}).get('N', float('nan')):.3f}, from the {rep.get('discrepancy', {}).get('from')}); "
         f"{rep['evaluations']} replays in {rep['wall_s']:.0f} s",
     ]
     if st:

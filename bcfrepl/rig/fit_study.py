@@ -129,6 +129,7 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
         "rms_default": rep["rms_default"],
         "reaches_truth": bool(rep["rms_fit"] <= truth_rms * (1 + REACH_MARGIN)),
         "noise_floor_N": rep["noise_floor"]["rms_N"],
+        "discrepancy_N": rep["discrepancy"]["N"],
         "evaluations": rep["evaluations"],
         "wall_s": rep["wall_s"],
         "parameters": params,
@@ -209,6 +210,7 @@ def summarize(results: list[dict]) -> dict:
         "rms_fit_median_N": float(np.median([r["rms_fit"] for r in results])),
         "rms_default_median_N": float(np.median([r["rms_default"] for r in results])),
         "noise_floor_median_N": float(np.median([r["noise_floor_N"] for r in results])),
+        "discrepancy_median_N": float(np.median([r["discrepancy_N"] for r in results])),
         "identifiable": len(ident),
         "coverage_identifiable": float(np.mean([p["covers"] for p in ident])) if ident else None,
         "coverage_all": float(np.mean([p["covers"] for p in allp])) if allp else None,
@@ -328,7 +330,8 @@ def block(doc: dict) -> str:
         "",
         f"The fit reaches the truth's own objective (within {s['reach_margin']:.0%}) on {s['reaches_truth']} of "
         f"{s['sets']} sets (median rms fit / truth {s['rms_fit_over_truth_median']:.2f}; the noise floor's median "
-        f"{s['noise_floor_median_N']:.3f} N). The 95 % intervals contain the truth for "
+        f"{s['noise_floor_median_N']:.3f} N, the model's error beyond it, from the held-out thrust logs, "
+        f"{s['discrepancy_median_N']:.3f} N). The 95 % intervals contain the truth for "
         + (
             f"{cov:.0%} of the {s['identifiable']} identifiable parameters"
             if cov is not None
