@@ -32,8 +32,8 @@ The protocol:
    Broyden's update after each step (taken afresh when a step fails).
    **Why so wide a step, and why the screen:** the replayed force is not periodic under a periodic
    command. The model's position servos (``servo_kv_Nms_per_rad`` 0 in the default set: no
-   damping in the position loop, a natural frequency near 50 Hz on the joint's armature) ring at
-   every kink of the replayed angles (samples at the servo loop's 100 Hz, linearly
+   damping in the position loop) ring at the joint's natural frequency (the servo stiffness over
+   the armature) at every kink of the replayed angles (samples at the servo loop's rate, linearly
    interpolated), and the ringing's share of each cycle's mean force varies from cycle to cycle;
    with tiny finite-difference steps the objective looks rough and a local fit stops on noise.
    :func:`bcfrepl.rig.fit_study.periodicity` measures it on a log: the cycle-to-cycle spread of
