@@ -670,3 +670,13 @@ def test_a_killed_laptop_leaves_the_robot_to_its_heartbeat_watchdog(tmp_path):
             "ramp_out_ms": round(ramp_s * 1000, 1),
         },
     )
+
+
+def test_a_set_point_the_laptop_refuses_is_one_line_and_the_log_says_so(tmp_path):
+    """1e-300 Hz (a frozen gait) through the hardware backend: refused on the laptop before anything
+    is sent, one line naming the field, exit 2; the log is closed with the reason, not 'completed'."""
+    out = tmp_path / "bad.mcap"
+    r = _run(["rig", "run", "thrust", "--backend", "hardware", "--freq", "1e-300", "--seconds", "2", "--out", str(out)])
+    err = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(err) == 1 and "freq_hz = 1e-300 is outside" in err[0], r.stderr
+    assert read_log(out).metadata["end"]["stop_reason"].startswith("refused: freq_hz")

@@ -357,6 +357,9 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
             run.stop = "interrupted"
         except DeviceFault as e:
             run.stop = f"fault: {e}"
+        except ValueError as e:  # a set point the laptop refused before sending (it names the field)
+            run.stop = f"refused: {e}"
+            raise
         finally:
             _stop(run)
     return TrialResult(run.out, run.stop, run.t_run, time.time() - run.wall0, dict(run.w.counts))
