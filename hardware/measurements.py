@@ -115,7 +115,7 @@ def fit_block(doc: dict) -> str:
     for k, e in f["rel_error"].items():
         iv = f"{ci[k][0]:.4g} - {ci[k][1]:.4g}" if k in ci else "-"
         c = ("yes" if cov[k] else "no") if k in cov else "-"
-        rows.append(f"| `{k}` | {'yes' if k in ident else 'no (kept at the default set)'} | {e:+.1%} | {iv} | {c} |")
+        rows.append(f"| `{k}` | {'yes' if k in ident else 'no (not pinned down)'} | {e:+.1%} | {iv} | {c} |")
     rows += [
         "",
         "| held-out free-swimming log | measured speed | predicted (relative error) "

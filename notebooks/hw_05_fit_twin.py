@@ -19,7 +19,7 @@
 # (`bcfrepl.rig.fit`: the logged servo angles replayed on the mount, the force's mean and
 # tail-beat harmonics compared); free-swimming trials are held out and predicted. Each parameter
 # gets a 95 % interval (a bootstrap over the logs and their tail-beat cycles, refitted); the ones
-# the thrust trials cannot pin down are said so and kept at the default's value. Every held-out log
+# the thrust trials cannot pin down are said so. Every held-out log
 # is also predicted by the unfitted default, and the report says whether the fit beats it. The
 # fitted set is written as a parameter preset. The fit's validation over many hidden robots is
 # `bcfrepl rig fit-study` (docs/logs_and_rig.md).

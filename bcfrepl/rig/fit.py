@@ -51,9 +51,9 @@ The protocol:
    fit show beyond their noise floor: :func:`discrepancy`; the replay's error does not average out
    over cycles, see step 4), a bounded least squares each; the 2.5 and 97.5 % quantiles are the 95 %
    interval. A parameter whose effect on the fitted logs is nil, or whose interval spans
-   :data:`IDENTIFIABLE_FRACTION` of its bounds or more, is reported unidentifiable from these logs
-   and put back at the start's value; the identifiable ones are then refitted with those fixed
-   (stage 2) and their intervals recomputed. The **noise floor** (:func:`noise_floor`): per thrust
+   :data:`IDENTIFIABLE_FRACTION` of its bounds or more, is reported unidentifiable from these logs;
+   one without effect goes back to the start's value, the others keep the fit's (put back at the
+   start, the rest would move to compensate). The **noise floor** (:func:`noise_floor`): per thrust
    log, the standard error of its mean residual features from the cycles' scatter. **Worth
    fitting:** every log is also predicted by the unfitted default set, and the report says whether
    the fit beats it on every held-out log (``verdict``). **The design table**
@@ -592,24 +592,16 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     sens = np.sqrt(np.sum(lin.J**2, axis=0))
     nil = sens < 1e-6 * max(sens.max(), 1e-12)
     ident = (~nil) & (iv1[:, 1] - iv1[:, 0] < IDENTIFIABLE_FRACTION)
-    # stage 2: the unidentifiable back at the start's values, the identifiable refitted
-    z = x_start.copy()
-    keep = np.zeros(len(names), bool)
-    keep[ci[ident]] = True
-    z[keep] = z1[keep]
-    stage2 = None
+    # a parameter without effect goes back to the start (the screen moved it at random); the others
+    # keep the fit's values, the unidentifiable ones flagged (put back at the start, the rest would
+    # move to compensate)
+    z = z1.copy()
+    z[ci[nil]] = x_start[ci[nil]]
     iv = {k: iv1[j] for j, k in enumerate(ci)}
-    if keep.any():
-        stage2 = local_search(obj, z, keep, max(1, config.max_iter // 2))
-        z = stage2["z"]
-        kc = np.nonzero(keep)[0]
-        iv2 = _intervals(bootstrap(lin, kc, N_BOOT, rng, z=z, discrepancy_N=disc["N"]))
-        iv.update({k: iv2[j] for j, k in enumerate(kc)})
     floors = noise_floor(obj.cycles(z), fit_t)
     rep = _report(fam, config, trials, fit_i, held_i, names, chosen, x_start, z1, z, iv, ident, nil, sens, ci)
     rep.update(_predictions(fam, trials, held_i, fit_i, every, z, obj))
-    rep["search"] = {"stage1": g, "stage2": None if stage2 is None else {k: v for k, v in stage2.items() if k != "z"}}
-    rep["search"]["stage1"] = {k: v for k, v in g.items() if k != "z"}
+    rep["search"] = {"stage1": {k: v for k, v in g.items() if k != "z"}}
     rep["noise_floor"] = floors
     rep["discrepancy"] = disc
     rep["design"] = design_table(lin_all, trials, noise_floor(lin_all.C0, trials), names)
@@ -646,7 +638,7 @@ def _report(fam, config, trials, fit_i, held_i, names, chosen, x_start, z1, z, i
                     else (
                         ""
                         if ident[j]
-                        else f"95 % interval spans >= {IDENTIFIABLE_FRACTION:.0%} of the bounds: kept at the start"
+                        else f"95 % interval spans >= {IDENTIFIABLE_FRACTION:.0%} of the bounds: not pinned down"
                     ),
                 }
             )
