@@ -53,6 +53,14 @@ def block(doc: dict) -> str:
             f"| {t} | heartbeat trip to all emulated servos within 0.02 rad of straight (gait ramp 500 ms; "
             f"bound: < 700 ms) | {h['trip_to_safe_pose_ms']:.1f} ms |",
         ]
+    k = doc.get("killed_laptop")
+    if k:
+        t = "`test_hardware_trials.py::test_a_killed_laptop_leaves_the_robot_to_its_heartbeat_watchdog`"
+        rows.append(
+            f"| {t} | laptop killed mid-trial beside {k['cpu_hogs']} CPU hogs, the site hosted apart: kill to the "
+            f"heartbeat trip / silence at the trip / the ramp out, from the daemon's log | "
+            f"{k['kill_to_trip_ms']:.0f} / {k['silence_ms']:.0f} / {k['ramp_out_ms']:.0f} ms |"
+        )
     ld = doc.get("loaded_trial")
     if ld:
         t = "`test_hardware_trials.py::test_a_trial_with_both_cores_busy_completes`"
