@@ -92,7 +92,7 @@ def test_silhouette_only(hd_clips):
     assert rel(r["track_wavelength_cm"], truth["track_wavelength_cm"]) < 0.05
     assert rel(r["speed_cm_s"], truth["speed_cm_s"]) < 0.05
     assert rel(r["body_wavelength_cm"], truth["body_wavelength_cm"]) < 0.10
-    assert r["heading_deg"] * truth["heading_deg"] >= 0 or abs(r["heading_deg"] - truth["heading_deg"]) < 3
+    assert abs((r["heading_deg"] - truth["heading_deg"] + 180) % 360 - 180) < 3  # deg
 
 
 def test_silhouette_only_footage_without_markers_small_head(tmp_path):
@@ -254,7 +254,7 @@ def _remux(src, dst, movflags):
 
 def test_truncated_mp4_mov_are_analysed_up_to_the_cut(tmp_path, capsys):
     """Our writer's fragmented MP4 / MOV, and a faststart MP4 (index first), cut at 60 %."""
-    from bcfrepl.video.io import container_cut, iso_boxes
+    from bcfrepl.video.containers import container_cut, iso_boxes
 
     f = tmp_path / "clip.mp4"
     doc = synthesize(

@@ -12,6 +12,7 @@ under ``make test-all`` and must reproduce the saved verdict of every clip.
 from __future__ import annotations
 
 import json
+import warnings
 
 import pytest
 
@@ -59,16 +60,41 @@ def subset_rows(tmp_path_factory):
     )
 
 
+#: the clips of the held-out set that missed targets in the saved run, and the quantities they
+#: missed ('error': the analysis stopped); a clip of the subset missing anything else fails, one
+#: that now meets a target it missed is reported (a warning: update this list and the saved run)
+ALL_FIVE = {"tail_beat_hz", "speed_cm_s", "track_wavelength_cm", "body_wavelength_cm", "amplitude_cm"}
+EXPECTED_MISSES = {
+    2: ALL_FIVE,
+    5: ALL_FIVE,
+    7: {"error"},
+    10: {"amplitude_cm"},
+    13: {"body_wavelength_cm", "amplitude_cm"},
+    18: ALL_FIVE,
+}
+
+
+def test_the_expected_misses_are_the_saved_runs():
+    """The fixed list above is the saved run's (regenerating the run means reviewing the list)."""
+    rows = _saved()["results"]["scenes"]["rows"]
+    saved = {i: accuracy.missed_quantities(r) for i, r in enumerate(rows) if accuracy.missed_quantities(r)}
+    assert saved == EXPECTED_MISSES
+
+
 @pytest.mark.parametrize("i", SUBSET)
-def test_the_subset_meets_the_targets_the_saved_run_met(i, subset_rows):
-    """A clip that met every target in the saved run meets them now; one that missed is an
-    expected failure that names its misses (they are listed in the docs' block too)."""
+def test_the_subset_meets_the_targets_but_the_known_misses(i, subset_rows):
+    """A clip meets every target but those listed in EXPECTED_MISSES; a new miss fails, a known
+    miss that is now met is reported."""
     row = subset_rows[SUBSET.index(i)]
-    saved = _saved()["results"]["scenes"]["rows"][i]
-    bad = accuracy.failures([row], [])
-    if accuracy.failures([saved], []):
-        pytest.xfail("a known miss of the saved run: " + "; ".join(accuracy.failures([saved], [])))
-    assert not bad, "\n".join(bad)
+    missed = accuracy.missed_quantities(row)
+    expected = EXPECTED_MISSES.get(i, set())
+    new = missed - expected
+    assert not new, "new misses: " + "; ".join(b for b in accuracy.failures([row], []) if any(q in b for q in new))
+    fixed = expected - missed
+    if fixed:
+        warnings.warn(
+            f"{row['clip']}: now meets {sorted(fixed)} (missed in the saved run): update EXPECTED_MISSES", stacklevel=1
+        )
 
 
 def test_both_polarities_and_both_methods_are_found_from_the_data(subset_rows):

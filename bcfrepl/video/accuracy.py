@@ -470,3 +470,16 @@ def write_scenes_block(doc: dict) -> None:
     from .. import blocks, paths
 
     blocks.fill_file(paths.ROOT / "docs" / "video.md", {SCENES_BLOCK: scenes_markdown(doc)})
+
+
+def missed_quantities(row: dict) -> set[str]:
+    """The quantities of one row that miss their target (a null counts); {'error'} when the
+    analysis stopped with an error."""
+    if row.get("error"):
+        return {"error"}
+    out = set()
+    for k, tgt in TARGETS_PCT.items():
+        e = row["error_pct"].get(k)
+        if e is None or abs(e) > tgt:
+            out.add(k)
+    return out

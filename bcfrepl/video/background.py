@@ -122,6 +122,24 @@ def _largest_blob(mask: np.ndarray) -> int:
     return int(st[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0
 
 
+def _blob_size(mask: np.ndarray):
+    """(length, width, area) in px of the largest component of a mask (its longer side of the
+    smallest rotated rectangle; width = area / length), None when it has fewer than 6 px."""
+    import cv2
+
+    n, lab, st, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n <= 1:
+        return None
+    i = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+    area = int(st[i, cv2.CC_STAT_AREA])
+    if area < 6:
+        return None
+    ys, xs = np.nonzero(lab == i)
+    (_, _), (w, h), _ = cv2.minAreaRect(np.stack([xs, ys], 1).astype(np.float32))
+    length = max(w, h) + 1.0
+    return length, area / length, area
+
+
 def cv2_resize_nearest(img: np.ndarray, size_wh) -> np.ndarray:
     import cv2
 
@@ -193,16 +211,29 @@ class Background:
         sat_sp = float(np.median(np.linalg.norm(_chroma(spatial[0]) - 1.0 / 3.0, axis=2)))
         # a pixel is the swimmer in a learning frame when it deviates from that frame's
         # spatial background by more than 5 robust sigmas in brightness or colour
-        fg = []
+        fg, sizes = [], []
         for rel, ch in dev:
             zr = np.abs(rel - np.median(rel[::3, ::3])) > max(NOISE_Z * _robust_sigma(rel[::3, ::3]), 0.04)
             zc = ch > max(
                 NOISE_Z * _robust_sigma(ch[::3, ::3]) + np.median(ch[::3, ::3]), 0.25 * max(sat_sp, MIN_SATURATION)
             )
             m = (zr | zc).astype(np.uint8)
+            sizes.append(_blob_size(m))
             fg.append(cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0)
         stack = np.stack([np.where(m[..., None], sp, f.astype(np.float32)) for f, m, sp in zip(frames, fg, spatial)])
         self.S = np.median(stack, axis=0).astype(np.float32) if len(frames) > 1 else stack[0]
+        sizes = np.array([z for z in sizes if z is not None]) if any(z is not None for z in sizes) else None
+        #: the swimmer's size learned from the clip (full-resolution px): the largest compact
+        #: deviation of each learning frame from its spatial background, the median over frames
+        self.swimmer_size_px = (
+            None
+            if sizes is None
+            else {
+                "length_px": float(np.median(sizes[:, 0]) * q),
+                "width_px": float(np.median(sizes[:, 1]) * q),
+                "area_px": float(np.median(sizes[:, 2]) * q * q),
+            }
+        )
         cover = np.mean(np.stack(fg), axis=0)
         self.station_fraction = float(np.mean(cover > 0.8))  # pixels that were the swimmer in (nearly) every frame
         self.S_y = _gray(self.S.astype(np.uint8))
@@ -292,18 +323,18 @@ class Background:
             None if region is None else cv2.resize(region, self.size_learn, interpolation=cv2.INTER_NEAREST)[grid] > 0
         )
         self.body_contrast = None
+        #: the tracker's smoothing of the contrast (a thin swimmer's) scales the noise by this
+        self.noise_factor = 1.0
         self._frame = 0
 
     # --- per frame ----------------------------------------------------------------------------
     def begin_frame(self, bgr: np.ndarray) -> None:
         """Follow exposure and white-balance drift from a sparse grid of the frame."""
-        import cv2
 
         self._frame += 1
         if (self._frame - 1) % DRIFT_EVERY:
             return
-        small = cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA) if self.q_learn > 1 else bgr
-        g = small[self._grid]
+        g = self._grid_sample(bgr)
         if g.ndim == 2:
             g = np.repeat(g[..., None], 3, axis=2)
         keep = self._region_grid
@@ -320,7 +351,24 @@ class Background:
             rel = self.sign * (1.0 - ratio / max(self.gain, 1e-6))
             self.noise = max(_robust_sigma(rel), 1e-3)
             if self.body_contrast is not None:
-                self.thr = max(CONTRAST_FRACTION * self.body_contrast, NOISE_Z * self.noise)
+                self.thr = max(CONTRAST_FRACTION * self.body_contrast, NOISE_Z * self.noise * self.noise_factor)
+
+    def _grid_sample(self, bgr: np.ndarray) -> np.ndarray:
+        """The frame at the learning resolution, on the sparse grid only: each grid cell's block
+        mean (what INTER_AREA gives for a whole scale factor), without resizing the frame."""
+        import cv2
+
+        q = self.q_learn
+        w8, h8 = self.size_learn
+        if q == 1:
+            return bgr[self._grid]
+        if bgr.shape[0] != h8 * q or bgr.shape[1] != w8 * q:  # not a whole factor: resize
+            return cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA)[self._grid]
+        r = ((np.arange(1, h8, 4) * q)[:, None] + np.arange(q)).ravel()
+        c = ((np.arange(1, w8, 4) * q)[:, None] + np.arange(q)).ravel()
+        blk = bgr[r][:, c].astype(np.float32)
+        g = blk.reshape(len(r) // q, q, len(c) // q, q, *blk.shape[2:]).mean(axis=(1, 3))
+        return np.floor(g + 0.5).astype(np.uint8)
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""
@@ -415,4 +463,7 @@ class Background:
                 f"{NOISE_Z:g} x that frame's noise)"
             ),
             "region": "all of the frame" if self.region is None else f"{int(np.count_nonzero(self.region))} px inside",
+            "swimmer_size_learned_px": None
+            if self.swimmer_size_px is None
+            else {k: round(v, 1) for k, v in self.swimmer_size_px.items()},
         }

@@ -233,7 +233,7 @@ def accuracy_table(
 
 def bench_codecs(repeats: int = 3, clip=None) -> dict:
     """Throughput by codec, side by side: the sample as shipped (H.264, x264 ``fastdecode``,
-    fragmented MP4: :mod:`bcfrepl.video.io`), and its frames re-encoded with x264's defaults
+    fragmented MP4: :mod:`bcfrepl.video.containers`), and its frames re-encoded with x264's defaults
     (CABAC and the deblocking filter, as a camera's H.264) and as MPEG-4 part 2 (OpenCV's
     ``mp4v``, the writer before PyAV). One core, OpenCV single-threaded; the clips are timed
     in turn in every repeat, and the medians reported."""

@@ -6,11 +6,14 @@ analyze FILE [--scale CM_PER_PX | --calib FILE] [--body auto|continuous|stations
         [--segment auto|chroma|luma] [--polarity auto|dark|light]
         [--roi U,V;U,V;U,V...] [--mask FILE] [--pick largest|U,V]
         [--flow-speed-cm-s V] [--overlay OUT.mp4] [--json]
+        [--tail-angle-csv OUT.csv]
     track a clip and print tail-beat frequency, speed, heading, fin-track and body
     wavelengths and amplitude, each with its spread over the cycles and in body lengths,
-    and the body mode, geometry, segmentation and markers used; a quantity that cannot be
-    measured is null with a reason. Without --scale, --calib or a sidecar every length is in
-    pixels.
+    the body mode, geometry, segmentation and markers used, and the bouts (rest vs swimming:
+    per bout start, end, frequency, amplitude, distance, speed) and bends (C-starts, turns:
+    maximal tail angle, its time, duration, heading change); the JSON holds the tail angle
+    per frame, --tail-angle-csv writes it as CSV. A quantity that cannot be measured is null
+    with a reason. Without --scale, --calib or a sidecar every length is in pixels.
 compare A B C ...
     analyse several clips and print the fin-track wavelength ratios between consecutive
     ones (lambda1/lambda2, lambda2/lambda3, ...), beside the paper's simulated (Sec. 5.1) and
@@ -119,9 +122,48 @@ def _pick(text):
     return (u, v)
 
 
+def write_tail_angle_csv(path, out: dict) -> None:
+    """The tail angle per frame as CSV (frame, time_s, tail_angle_deg), to lay beside
+    ZebraZoom's or stytra's; a one-line error when the file cannot be written."""
+    import csv
+
+    frames = out.get("tail_angle_frame") or [None] * len(out["tail_angle_deg"])
+    try:
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["frame", "time_s", "tail_angle_deg"])
+            for i, t, a in zip(frames, out["tail_angle_time_s"], out["tail_angle_deg"]):
+                w.writerow(["" if i is None else i, f"{t:.6f}", f"{a:.3f}"])
+    except OSError as e:
+        raise UsageError(f"--tail-angle-csv: cannot write {path}: {e.strerror}") from None
+
+
+def _print_bouts(out: dict, u: str) -> None:
+    s = out.get("bout_summary") or {}
+    print(
+        f"{'bouts':22s} {s.get('bouts', 0)} swimming, {s.get('bends', 0)} bends; in bouts "
+        f"{100 * (s.get('active_share') or 0):.0f} % of the clip"
+        + ("" if out.get("swims_throughout") else " (not throughout: the whole-clip numbers are null)")
+    )
+    for b in out.get("bouts") or []:
+        print(
+            f"  bout {b['start_s']:.4f} - {b['end_s']:.4f} s: {b['tail_beat_hz']:.1f} Hz, "
+            f"{b['beats']:g} beats, tail angle +- {b['tail_angle_amplitude_deg']:.1f} deg, "
+            f"amplitude {b[f'amplitude_{u}']:.3g} {u}, distance {b[f'distance_{u}']:.3g} {u}, "
+            f"speed {b[f'speed_{u}_s']:.3g} {u}/s"
+        )
+    for b in out.get("bends") or []:
+        print(
+            f"  bend {b['start_s']:.4f} - {b['end_s']:.4f} s: max tail angle {b['max_tail_angle_deg']:.1f} deg "
+            f"at {b['time_of_max_s']:.4f} s, heading change {b['heading_change_deg']:.1f} deg"
+        )
+
+
 def cmd_analyze(args) -> int:
     _one_thread()
     out = _analyze(args.file, args, _default_params())
+    if getattr(args, "tail_angle_csv", None):
+        write_tail_angle_csv(args.tail_angle_csv, out)
     if args.json:
         print(json.dumps(out, allow_nan=False, default=str))
         return 0
@@ -162,6 +204,7 @@ def cmd_analyze(args) -> int:
         f"{'frames used':22s} {out['frames_used']} of {out['frames_read']} ({out['cycles']} cycles"
         f"{', on the mount' if out['on_mount'] else ''}; tail point: {out['tail_point']})"
     )
+    _print_bouts(out, u)
     print(f"{'calibration':22s} {out['calibration']}")
     return 0
 
@@ -376,8 +419,8 @@ def register(sub) -> None:
             "--fps",
             type=float,
             default=None,
-            help="the capture's frame rate, overriding the container's rate and presentation times "
-            "(a high-speed file stored at a wrong rate)",
+            help="the capture's frame rate (any, to 10,000 fps), overriding the container's rate and "
+            "presentation times (a high-speed file stored at a playback rate)",
         )
         p.add_argument(
             "--segment",
@@ -401,10 +444,26 @@ def register(sub) -> None:
         )
         p.add_argument("--json", action="store_true", help="print one JSON object")
 
-    a = vs.add_parser("analyze", help="track one clip: frequency, speed, heading, wavelengths, amplitude")
+    a = vs.add_parser(
+        "analyze",
+        help="track one clip: frequency, speed, heading, wavelengths, amplitude, tail angle, bouts, bends",
+        description="Track one clip. Besides the whole-clip numbers, the result holds the tail angle per "
+        "frame (the tail's last tenth against the head's axis, deg), the bouts (rest told from swimming; "
+        "per bout start, end, tail-beat frequency, amplitude, distance, speed) and the bends (a C-start or a "
+        "turn: maximal tail angle, its time, duration, heading change). Where the swimmer does not swim "
+        "throughout, the whole-clip tail-beat numbers are null with the reason. Any frame rate to 10,000 fps "
+        "(--fps for a high-speed file stored at a playback rate).",
+    )
     a.add_argument("file")
     common(a)
     a.add_argument("--overlay", default=None, help="write a video with the detected midline, head and fin track")
+    a.add_argument(
+        "--tail-angle-csv",
+        default=None,
+        metavar="OUT.csv",
+        help="write the tail angle per frame (frame, time_s, tail_angle_deg: the tail's last tenth against "
+        "the head's axis, counterclockwise positive) to lay beside ZebraZoom's or stytra's",
+    )
     a.set_defaults(func=cmd_analyze)
 
     c = vs.add_parser("compare", help="fin-track wavelength ratios between recordings (Sec. 5.2)")

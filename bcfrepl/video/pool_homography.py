@@ -142,13 +142,6 @@ class Calibration:
     def to_px(self, cm: np.ndarray) -> np.ndarray:
         return _apply(self.H_cm_to_px, cm)
 
-    def cm_per_px_at(self, px) -> float:
-        """Local scale (geometric mean of the two axes) at a pixel."""
-        px = np.asarray(px, float)
-        d = np.array([[0, 0], [1, 0], [0, 1]], float) + px
-        c = self.to_cm(d)
-        return float(np.sqrt(abs(np.cross(c[1] - c[0], c[2] - c[0]))))
-
     def to_dict(self) -> dict:
         return {"H_px_to_cm": self.H_px_to_cm.tolist(), "source": self.source}
 

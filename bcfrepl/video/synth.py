@@ -15,7 +15,7 @@ checked on footage rendered from the simulation, where the truth is known:
    ripples (refraction warp and caustic light), specular glints, motion blur (the mean of
    ``blur_subframes`` renders across the exposure; by default this frame's and the previous
    one's: a shutter open for one frame period), uneven light, sensor noise, and the codec's compression
-   (H.264 in a fragmented MP4 that survives truncation, or Motion-JPEG in AVI: :mod:`bcfrepl.video.io`).
+   (H.264 in a fragmented MP4 that survives truncation, or Motion-JPEG in AVI: :mod:`bcfrepl.video.containers`).
 
 The ground truth is :func:`bcfrepl.video.analyze.midline_metrics` on the simulation's own
 :class:`~bcfrepl.analysis.kinematics.Midline` (nose, joints, fin tip at every physics step
@@ -39,7 +39,7 @@ import numpy as np  # noqa: E402
 
 from ..errors import UsageError  # noqa: E402
 from ..params import RobotParams  # noqa: E402
-from .io import CODECS, ClipWriter  # noqa: E402
+from .containers import CODECS, ClipWriter  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,21 @@ import numpy as np
 CONTINUITY_AREA_FRAC = 0.7
 #: a component of at least this share of the swimmer's area counts as an object in view
 OBJECT_AREA_FRAC = 0.15
+#: a swimmer narrower than this (px, as learned from the clip's first frames by the background
+#: model) is thin, a larva a few px wide: segmented at full resolution everywhere, without the
+#: morphological opening (which would cut a 1 - 2 px tail), its contrast smoothed (a Gaussian
+#: of THIN_BLUR_SIGMA_PX) and its silhouette grown from the threshold's pixels into those above
+#: half of it (hysteresis: the faint tail stays attached); its first detection needs
+#: MIN_AREA_OF_LEARNED of the learned area (a robot's 200 px otherwise)
+THIN_WIDTH_PX = 10.0
+THIN_BLUR_SIGMA_PX = 0.7
+#: the Gaussian's reduction of white noise (its kernel's root sum of squares)
+THIN_BLUR_NOISE_FACTOR = 1.0 / (2.0 * math.sqrt(math.pi) * THIN_BLUR_SIGMA_PX)
+MIN_AREA_OF_LEARNED = 0.3
+#: markers not seen for this many frames are searched for only every MARKER_IDLE_EVERY-th frame
+#: (footage without markers; a marker that comes into view is found within that many frames)
+MARKER_IDLE_FRAMES = 15
+MARKER_IDLE_EVERY = 5
 
 
 @dataclass(frozen=True)
@@ -101,6 +116,7 @@ class _Silhouette:
     box: tuple  #: (x, y, w, h) of the component
     seg_corner: tuple  #: (x, y) of its box at the segmentation's resolution
     body_near: np.ndarray  #: the component dilated by 2 px (segmentation resolution): where a marker may lie
+    contrast: np.ndarray = None  #: a thin swimmer's: the crop's smoothed contrast (the centre line is traced on it)
 
 
 @dataclass
@@ -204,6 +220,34 @@ class Tracker:
         # the silhouette is segmented at half resolution on large frames (each midline point
         # still averages hundreds of pixels); markers are always found at full resolution
         self.sil_scale = 0.5 if (config.half_res_from_px and self.W >= config.half_res_from_px) else 1.0
+        # a thin swimmer (a larva, a few px wide): detection sized to it (see THIN_WIDTH_PX)
+        size = getattr(self.bg, "swimmer_size_px", None)
+        self.thin = bool(size is not None and size["width_px"] < THIN_WIDTH_PX)
+        self.min_first_area = 200.0
+        self.need_centre = True  #: the continuous centre line (:func:`_far_end`) is wanted
+        self._frames = 0  # frames searched for markers, and the last with one
+        self._marker_last = 0
+        if self.thin:
+            self.sil_scale = 1.0
+            self.min_first_area = min(200.0, MIN_AREA_OF_LEARNED * size["area_px"])
+            self.bg.noise_factor = THIN_BLUR_NOISE_FACTOR
+
+    # --- segmentation at the swimmer's size -----------------------------------------------
+    def _contrast(self, img, origin, q):
+        """The background model's contrast, smoothed for a thin swimmer."""
+        import cv2
+
+        c = self.bg.contrast(img, origin, q)
+        return cv2.GaussianBlur(c, (0, 0), THIN_BLUR_SIGMA_PX) if self.thin else c
+
+    def _mask(self, img, origin, q):
+        return self.bg.threshold(self._contrast(img, origin, q), origin, q)
+
+    def _open(self, mask):
+        """The morphological opening that removes glints and thin lines (not for a thin swimmer)."""
+        import cv2
+
+        return mask if self.thin else cv2.morphologyEx(mask, cv2.MORPH_OPEN, self.kernel)
 
     # --- search ---------------------------------------------------------------------------
     def _roi(self):
@@ -218,15 +262,15 @@ class Tracker:
         vanish in the opening at 1/4): bounding box of the largest non-water blob."""
         import cv2
 
-        q = 4 if self.W >= 1280 else 2
-        small = cv2.resize(bgr, (self.W // q, self.H // q), interpolation=cv2.INTER_AREA)
-        mask = cv2.morphologyEx(self.bg.mask(small, (0, 0), q), cv2.MORPH_OPEN, self.kernel)
+        q = 1 if self.thin else (4 if self.W >= 1280 else 2)
+        small = cv2.resize(bgr, (self.W // q, self.H // q), interpolation=cv2.INTER_AREA) if q > 1 else bgr
+        mask = self._open(self._mask(small, (0, 0), q))
         n, lab, st, cen = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return None
         areas = st[1:, cv2.CC_STAT_AREA].astype(np.float64)
         i = 1 + int(np.argmax(areas))
-        if st[i, cv2.CC_STAT_AREA] < 48 // q:
+        if st[i, cv2.CC_STAT_AREA] < min(48 // q, self.min_first_area):
             return None
         # the swimmer's size: the reference area once known, else the largest component
         size = (self.ref_area / (q * q)) if self.ref_area is not None else float(areas.max())
@@ -405,9 +449,7 @@ class Tracker:
         x1, y1 = min(int(piv[0] + r) + 1, crop.shape[1]), min(int(piv[1] + r) + 1, crop.shape[0])
         if x1 - x0 < 4 or y1 - y0 < 4:
             return None, None
-        m = cv2.morphologyEx(
-            self.bg.mask(crop[y0:y1, x0:x1], (origin[0] + x0, origin[1] + y0), 1), cv2.MORPH_OPEN, self.kernel
-        )
+        m = self._open(self._mask(crop[y0:y1, x0:x1], (origin[0] + x0, origin[1] + y0), 1))
         n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
         if n <= 1:
             return None, None
@@ -441,7 +483,10 @@ class Tracker:
             head_m, fin_m = self._assign_blobs(ax, blob_list, head_m, fin_m)
         head_m = self._check_head_marker(ax, head_m)
         rough, profile, idx = self._slice_midline(sil.P, ax)
-        centre = self._centre_line(sil, rough, ax.L)
+        traced = None if sil.contrast is None else _trace_thin(sil.contrast, sil.P, 0.5 * self.bg.thr, self.ref_len)
+        if traced is not None:  # a thin swimmer: its centre line traced from the head
+            rough = traced
+        centre = rough if (traced is not None or not self.need_centre) else self._centre_line(sil, rough, ax.L)
         mid, fin_used, centre_m = self._attach_fin_marker(ax, rough, centre, fin_m)
         origin = np.array(sil.origin)
         mid = mid + origin
@@ -472,8 +517,8 @@ class Tracker:
             if f == 1
             else cv2.resize(crop, (max((u1 - u0) // 2, 1), max((v1 - v0) // 2, 1)), interpolation=cv2.INTER_AREA)
         )
-        contrast = self.bg.contrast(small, (u0, v0), 1 / f)
-        mask = cv2.morphologyEx(self.bg.threshold(contrast, (u0, v0), 1 / f), cv2.MORPH_OPEN, self.kernel)
+        contrast = self._contrast(small, (u0, v0), 1 / f)
+        mask = self._open(self.bg.threshold(contrast, (u0, v0), 1 / f))
         n, lab, st, cen = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
             return None
@@ -490,10 +535,13 @@ class Tracker:
         area = int(st[best, cv2.CC_STAT_AREA] / (f * f))
         if self.ref_area is not None and area < self.c.min_area_frac * self.ref_area:
             return None
-        if self.ref_area is None and area < 200:
+        if self.ref_area is None and area < self.min_first_area:
             return None
         x, y, w, h = st[best, :4]
         sub_mask = lab[y : y + h, x : x + w] == best
+        if self.thin:  # hysteresis: grown into the pixels above half the threshold
+            x, y, w, h, sub_mask = _grow(contrast, lab == best, 0.5 * self.bg.thr)
+            area = int(np.count_nonzero(sub_mask))
         self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
         ys, xs = np.nonzero(sub_mask)
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
@@ -506,7 +554,9 @@ class Tracker:
             P = P / f + (1 / f - 1) / 2
             x, y, w, h = int(x / f), int(y / f), int(np.ceil(w / f)), int(np.ceil(h / f))
         body_near = cv2.dilate(sub_mask.astype(np.uint8), np.ones((5, 5), np.uint8))
-        return _Silhouette(crop, (u0, v0), f, P, outline, area, (x, y, w, h), seg_corner, body_near)
+        return _Silhouette(
+            crop, (u0, v0), f, P, outline, area, (x, y, w, h), seg_corner, body_near, contrast if self.thin else None
+        )
 
     def _on_body(self, sil: _Silhouette, pt):
         """``pt`` when it lies on the body's silhouette (a marker is part of it, a glint on the
@@ -525,8 +575,12 @@ class Tracker:
         head_m = fin_m = None
         n_blobs = 0
         blob_list = None
-        if self.use_markers:
+        self._frames += 1
+        idle = self._frames - self._marker_last > MARKER_IDLE_FRAMES
+        if self.use_markers and (not idle or self._frames % MARKER_IDLE_EVERY == 0):
             head_m, fin_m, n_blobs = self._markers(sil.crop, sil.origin)
+            if head_m is not None and (not isinstance(head_m, list) or head_m) or fin_m is not None:
+                self._marker_last = self._frames
             if self.c.blobs:
                 blob_list, head_m = [b for b in head_m if self._on_body(sil, b) is not None], None
             else:  # (the fin-tip marker may float beyond the silhouette: our robot's edge-on fin)
@@ -668,6 +722,96 @@ class Tracker:
             # the marker (the slice-centre line hooks into a bent fan's corner)
             centre_m = _redraw_to(centre, fin_m) if centre is not rough else np.vstack(poly)
         return np.vstack(poly), fin_used, centre_m
+
+
+#: a thin swimmer's centre line is traced in this many steps per body length ...
+TRACE_STEPS = 16
+#: ... each turning by at most this much (deg) from the one before
+TRACE_MAX_TURN_DEG = 75.0
+
+
+def _bilinear(img: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``img`` at the points q (..., 2) (x, y), bilinear; 0 outside."""
+    H, W = img.shape
+    x, y = q[..., 0], q[..., 1]
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    fx, fy = x - x0, y - y0
+    out = np.zeros(x.shape, np.float64)
+    for dx, dy, w in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
+        xi, yi = x0 + dx, y0 + dy
+        ok = (xi >= 0) & (xi < W) & (yi >= 0) & (yi < H)
+        out[ok] += w[ok] * img[yi[ok], xi[ok]]
+    return out
+
+
+def _trace_thin(C: np.ndarray, P: np.ndarray, low: float, ref_len):
+    """A thin swimmer's centre line (crop px, nose -> tail tip), traced on its contrast ``C``
+    (as tail trackers of larvae do): from the head, the centroid of the pixels of highest
+    contrast (a larva's eyes are darkest), along the body in steps of 1/TRACE_STEPS of its
+    length, each step to the contrast's centre of mass along an arc ahead (the run of the arc
+    above ``low`` nearest straight on), until the arc finds no body; the tip where the
+    contrast falls below ``low``; the nose ahead of the head on the body's edge. None when
+    the silhouette is too small to trace."""
+    if len(P) < 12:
+        return None
+    ix = P.astype(int)
+    vals = C[ix[:, 1], ix[:, 0]]
+    k = max(3, int(0.04 * len(P)))
+    eye = P[np.argpartition(-vals, k)[:k]].mean(axis=0)
+    d_all = np.linalg.norm(P - eye, axis=1)
+    L = float(ref_len) if ref_len else 1.1 * float(d_all.max())
+    ring = (d_all > 0.12 * L) & (d_all < 0.3 * L)
+    if ring.sum() < 3:
+        return None
+    d = P[ring].mean(axis=0) - eye
+    d /= np.linalg.norm(d) + 1e-12
+    rel = P - eye
+    ahead = rel @ -d
+    band = np.abs(rel[:, 0] * d[1] - rel[:, 1] * d[0]) < 1.5
+    nose = eye - d * (float(ahead[band].max()) + 0.5 if band.any() else 0.0)
+    ds = L / TRACE_STEPS
+    ang = np.radians(np.arange(-TRACE_MAX_TURN_DEG, TRACE_MAX_TURN_DEG + 0.1, 3.0))
+    pts = [eye]
+    for _ in range(2 * TRACE_STEPS):
+        a0 = math.atan2(d[1], d[0]) + ang
+        q = pts[-1] + ds * np.stack([np.cos(a0), np.sin(a0)], 1)
+        w = np.clip(_bilinear(C, q) - low, 0, None)
+        if w.max() <= 0:
+            break
+        on = w > 0
+        edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+        r0, r1 = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+        mid = len(ang) // 2
+        j = int(np.argmin([0 if a <= mid < b else min(abs(a - mid), abs(b - 1 - mid)) for a, b in zip(r0, r1)]))
+        sl = slice(r0[j], r1[j])
+        a_new = float(np.sum(w[sl] * a0[sl]) / np.sum(w[sl]))
+        d = np.array([math.cos(a_new), math.sin(a_new)])
+        nxt = pts[-1] + ds * d
+        if len(pts) >= 3 and np.min(np.linalg.norm(np.array(pts[:-2]) - nxt, axis=1)) < 0.6 * ds:
+            break  # it would turn back along the body
+        pts.append(nxt)
+    last = pts[-1]
+    step = np.arange(0.5, ds + 0.5, 0.5)
+    v = _bilinear(C, last + step[:, None] * d)
+    below = np.nonzero(v < low)[0]
+    tip = last + d * (step[below[0]] if below.size else step[-1])
+    if len(pts) < 3:
+        return None
+    return np.vstack([nose, *pts, tip])
+
+
+def _grow(contrast: np.ndarray, core: np.ndarray, low: float):
+    """The component of ``contrast > low`` that holds the ``core`` mask's pixels: (x, y, w, h,
+    its mask within that box)."""
+    import cv2
+
+    m = ((contrast > low) | core).astype(np.uint8)
+    n, lab = cv2.connectedComponents(m, connectivity=8)
+    ids = lab[core]
+    k = int(np.bincount(ids[ids > 0]).argmax()) if np.any(ids > 0) else 0
+    sub = lab == k
+    x, y, w, h = cv2.boundingRect(sub.astype(np.uint8))
+    return x, y, w, h, sub[y : y + h, x : x + w]
 
 
 def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.ndarray:
