@@ -330,11 +330,13 @@ class Background:
     # --- per frame ----------------------------------------------------------------------------
     def begin_frame(self, bgr: np.ndarray) -> None:
         """Follow exposure and white-balance drift from a sparse grid of the frame."""
+        import cv2
 
         self._frame += 1
         if (self._frame - 1) % DRIFT_EVERY:
             return
-        g = self._grid_sample(bgr)
+        small = cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA) if self.q_learn > 1 else bgr
+        g = small[self._grid]
         if g.ndim == 2:
             g = np.repeat(g[..., None], 3, axis=2)
         keep = self._region_grid
@@ -352,23 +354,6 @@ class Background:
             self.noise = max(_robust_sigma(rel), 1e-3)
             if self.body_contrast is not None:
                 self.thr = max(CONTRAST_FRACTION * self.body_contrast, NOISE_Z * self.noise * self.noise_factor)
-
-    def _grid_sample(self, bgr: np.ndarray) -> np.ndarray:
-        """The frame at the learning resolution, on the sparse grid only: each grid cell's block
-        mean (what INTER_AREA gives for a whole scale factor), without resizing the frame."""
-        import cv2
-
-        q = self.q_learn
-        w8, h8 = self.size_learn
-        if q == 1:
-            return bgr[self._grid]
-        if bgr.shape[0] != h8 * q or bgr.shape[1] != w8 * q:  # not a whole factor: resize
-            return cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA)[self._grid]
-        r = ((np.arange(1, h8, 4) * q)[:, None] + np.arange(q)).ravel()
-        c = ((np.arange(1, w8, 4) * q)[:, None] + np.arange(q)).ravel()
-        blk = bgr[r][:, c].astype(np.float32)
-        g = blk.reshape(len(r) // q, q, len(c) // q, q, *blk.shape[2:]).mean(axis=(1, 3))
-        return np.floor(g + 0.5).astype(np.uint8)
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""
