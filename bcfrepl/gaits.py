@@ -10,7 +10,9 @@ natively by ``mujoco.batch`` on every core:
 2. swimming freely from rest, straight and at rest with the CPG phase-locked
    (``swim_cycles`` tail beats; metrics over the last ``swim_window_cycles``): signed
    speed along the heading, heading, yaw rate, fin-track and body wavelengths, tail-beat
-   frequency and amplitude, input power, CoT and CoTu.
+   frequency and amplitude, input power, CoT and CoTu, and the amplitude each joint reaches
+   (``joint_amplitudes_rad``, their mean ``joint_amplitude_rad``; on the mount
+   ``joint_amplitude_mount_rad``): what the servos leave of the commanded amplitude.
 
 ``bcfrepl gait`` is this function for one gait, so a gait map and a single run agree to
 the last digit.
@@ -182,6 +184,8 @@ NUMERIC_OUTPUTS = (
     "mechanical_power_W",
     "cot_J_per_m",
     "cotu_J_per_rad",
+    "joint_amplitude_rad",
+    "joint_amplitude_mount_rad",
 )
 
 
@@ -209,6 +213,7 @@ def _metrics(g: Gait, p: RobotParams, mount: Trace, swim: Trace | None, j: int, 
         for k in NUMERIC_OUTPUTS:
             out[k] = float("nan")
         out["measured_lags_rad"] = [float("nan")] * len(g.psi_rad)
+        out["joint_amplitudes_rad"] = out["joint_amplitudes_mount_rad"] = [float("nan")] * len(g.amp_rad)
         return out
     # --- mount ---
     m = mount.select(mount.time_s[-1] - T)
@@ -222,6 +227,8 @@ def _metrics(g: Gait, p: RobotParams, mount: Trace, swim: Trace | None, j: int, 
     out["power_mount_W"] = float(en.input_power_W(mount.servo_torque_Nm[j, m], mount.joint_vel_rad_s[j, m], p).mean())
     out["joint_lag_wavelength_cm"] = kin.joint_lag_wavelength_cm(g.psi_rad, p.joint_spacing_m)
     out["measured_lags_rad"] = [float(x) for x in kin.phase_lags(mount.joint_pos_rad[j, m], mount.time_s[m], g.freq_hz)]
+    out["joint_amplitudes_mount_rad"] = _joint_amplitudes(mount.joint_pos_rad[j, m])
+    out["joint_amplitude_mount_rad"] = float(np.mean(out["joint_amplitudes_mount_rad"]))
     if swim is None:
         return out
     # --- free swimming ---
@@ -245,7 +252,16 @@ def _metrics(g: Gait, p: RobotParams, mount: Trace, swim: Trace | None, j: int, 
     )
     out["cot_J_per_m"] = en.cost_of_transport_J_per_m(out["power_W"], out["speed_cm_s"])
     out["cotu_J_per_rad"] = en.cost_of_turning_J_per_rad(out["power_W"], out["yaw_rate_deg_s"])
+    out["joint_amplitudes_rad"] = _joint_amplitudes(swim.joint_pos_rad[j, w])
+    out["joint_amplitude_rad"] = float(np.mean(out["joint_amplitudes_rad"]))
     return out
+
+
+def _joint_amplitudes(q) -> list:
+    """Amplitude each joint reaches, half its peak-to-peak angle over the window (T, N): what a servo
+    limited in torque, speed or update rate leaves of the commanded amplitude (a rig's trial log reads
+    the same from the servos' positions)."""
+    return [float(x) for x in 0.5 * (q.max(axis=0) - q.min(axis=0))]
 
 
 def evaluate_one(gait: Gait, params: RobotParams, config: EvalConfig = EvalConfig()) -> dict:

@@ -61,12 +61,18 @@ def make_mjcf(params: RobotParams, mount: str = "thrust") -> str:
     n = p.n_joints
     L, w, h = p.joint_spacing_m, p.link_width_m, p.link_height_m
     rng = p.joint_range_rad
-    hc, lc, fc = (_fmt(*p.head_fluidcoef), _fmt(*p.link_fluidcoef), _fmt(*p.fin_fluidcoef))
+    fin_coef = list(p.fin_fluidcoef)
+    if p.foil_lift_coef > 0:  # the foil term (bcfrepl.fluid) replaces the fin's quasi-steady Kutta lift
+        fin_coef[3] = 0.0
+    hc, lc, fc = (_fmt(*p.head_fluidcoef), _fmt(*p.link_fluidcoef), _fmt(*fin_coef))
 
     root = ['<joint name="root_x" type="slide" axis="1 0 0"/>', '<joint name="root_y" type="slide" axis="0 1 0"/>']
     if mount == "swim" or p.mount_yaw == "free":
         root.append('<joint name="root_yaw" type="hinge" axis="0 0 1"/>')
 
+    # the servo's torque-speed line: its back-EMF as damping on each servo joint (implicit in the integrator)
+    b_emf = p.servo_back_emf_damping_Nms_per_rad
+    servo_damping = f' damping="{p.joint_damping_Nms_per_rad + b_emf:.9g}"' if b_emf > 0 else ""
     # links, nested from the tail inwards
     lengths = [L] * (n - 1) + [p.last_link_length_m]
     fin = (
@@ -80,7 +86,7 @@ def make_mjcf(params: RobotParams, mount: str = "thrust") -> str:
         li = lengths[i]
         pos = _fmt(-a, 0, 0) if i == 0 else _fmt(-lengths[i - 1], 0, 0)
         inner = f"""<body name="link{i + 1}" pos="{pos}">
-  <joint name="joint{i + 1}" type="hinge" axis="0 0 1" range="{_fmt(-rng, rng)}"/>
+  <joint name="joint{i + 1}" type="hinge" axis="0 0 1" range="{_fmt(-rng, rng)}"{servo_damping}/>
   <site name="j{i + 1}" size="0.004"/>
   <geom name="joint{i + 1}_cyl" type="cylinder" size="{_fmt(w * 0.6, h * 0.55)}" contype="0" conaffinity="0"
         mass="0" fluidshape="none" group="1" rgba="0.8 0.8 0.85 1"/>
@@ -96,12 +102,26 @@ def make_mjcf(params: RobotParams, mount: str = "thrust") -> str:
         ixx, iyy = max(head_mass * (b * b + c * c) / 5, izz), max(head_mass * (a * a + c * c) / 5, izz)
         head_inertial = f'<inertial pos="0 0 0" mass="{head_mass:.9g}" diaginertia="{_fmt(ixx, iyy, izz)}"/>'
 
-    actuators = [
-        f'<position name="servo{i + 1}" joint="joint{i + 1}" kp="{p.servo_kp_Nm_per_rad:.9g}" '
-        f'kv="{p.servo_kv_Nms_per_rad:.9g}" ctrlrange="{_fmt(-rng, rng)}" '
-        f'forcerange="{_fmt(-p.servo_torque_limit_Nm, p.servo_torque_limit_Nm)}"/>'
-        for i in range(n)
-    ]
+    if p.servo_deadband_rad > 0:  # the dead band needs the actuator plugin bcfrepl.servo (fluid/ebt_plugin.c)
+        if p.servo_kv_Nms_per_rad != 0:
+            raise ValueError(
+                "servo_deadband_rad > 0 models the servo without a velocity gain: set servo_kv_Nms_per_rad 0"
+            )
+        actuators = [
+            f'<plugin name="servo{i + 1}" plugin="bcfrepl.servo" joint="joint{i + 1}" ctrlrange="{_fmt(-rng, rng)}" '
+            f'forcerange="{_fmt(-p.servo_torque_limit_Nm, p.servo_torque_limit_Nm)}">'
+            f'<config key="kp" value="{p.servo_kp_Nm_per_rad:.12g}"/>'
+            f'<config key="stall" value="{p.servo_torque_limit_Nm:.12g}"/>'
+            f'<config key="deadband" value="{p.servo_deadband_rad:.12g}"/></plugin>'
+            for i in range(n)
+        ]
+    else:
+        actuators = [
+            f'<position name="servo{i + 1}" joint="joint{i + 1}" kp="{p.servo_kp_Nm_per_rad:.9g}" '
+            f'kv="{p.servo_kv_Nms_per_rad:.9g}" ctrlrange="{_fmt(-rng, rng)}" '
+            f'forcerange="{_fmt(-p.servo_torque_limit_Nm, p.servo_torque_limit_Nm)}"/>'
+            for i in range(n)
+        ]
     sensors = []
     if mount == "thrust":
         for ax in "xy":
@@ -158,10 +178,19 @@ def make_mjcf(params: RobotParams, mount: str = "thrust") -> str:
   </sensor>
 </mujoco>
 """
-    if p.fluid_model == "ebt":  # Lighthill's reactive forces: bcfrepl.fluid patches the model
+    from .fluid.ebt import needs_plugin
+
+    if needs_plugin(p):  # reactive forces, surface, foil: bcfrepl.fluid's passive plugin patches the model
         from .fluid import patch_mjcf
 
         xml = patch_mjcf(xml, p, mount)
+    if p.servo_deadband_rad > 0:  # MJCF lists every plugin it uses under <extension>
+        from .fluid import load_plugin
+
+        load_plugin()
+        ext = '  <extension>\n    <plugin plugin="bcfrepl.servo"/>\n  </extension>\n'
+        head, sep, rest = xml.partition("  <default>")
+        xml = head + ext + sep + rest
     return xml
 
 

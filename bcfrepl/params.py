@@ -36,12 +36,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-SOURCES = ("paper", "assumption", "mujoco-default", "calibration")
+import numpy as np
+
+SOURCES = ("paper", "assumption", "mujoco-default", "calibration", "datasheet", "literature")
 
 
-def _p(value: Any, unit: str, source: str, doc: str):
+def _p(value: Any, unit: str, source: str, doc: str, bounds: tuple | None = None):
+    """A declared parameter; ``bounds`` (lower, upper) is the range its source allows (what a search may
+    free), while ``value`` may be the ideal limit that leaves the term out (inf, 0)."""
     assert source in SOURCES, source
-    return field(default=value, metadata={"unit": unit, "source": source, "doc": doc})
+    meta = {"unit": unit, "source": source, "doc": doc}
+    if bounds is not None:
+        assert bounds[0] < bounds[1], bounds
+        meta["bounds"] = tuple(bounds)
+    return field(default=value, metadata=meta)
 
 
 #: the fluid models a parameter set can name (``fluid_model``; ``--fluid`` on every command that simulates)
@@ -122,7 +130,46 @@ class RobotParams:
     # --- servos (Sec. 4.1: position servos in every segment) --------------------------
     servo_kp_Nm_per_rad: float = _p(10.0, "N m/rad", "assumption", "Position-servo stiffness.")
     servo_kv_Nms_per_rad: float = _p(0.0, "N m s/rad", "assumption", "Position-servo velocity damping.")
-    servo_torque_limit_Nm: float = _p(1.5, "N m", "assumption", "Servo torque limit (a 15 kg cm class servo).")
+    servo_torque_limit_Nm: float = _p(
+        1.5,
+        "N m",
+        "datasheet",
+        "Servo stall torque: the clamp of the position servo's torque, and with servo_no_load_speed_rad_s its "
+        "torque-speed line (a 15 kg cm class servo). Bounds: standard-size servos that fit a 6.5 cm segment "
+        "(Sec. 4.1): Hitec HS-645MG 0.77 - 0.94 N m (4.8 - 6 V), TowerPro MG996R 0.92 - 1.08 N m, Dynamixel "
+        "AX-12A / XL430-W250 1.4 - 1.5 N m (11.1 - 12 V), waterproof digital servos up to ~2.5 N m.",
+        bounds=(0.75, 2.5),
+    )
+    servo_no_load_speed_rad_s: float = _p(
+        float("inf"),
+        "rad/s",
+        "datasheet",
+        "No-load speed of the servo's output: the torque-speed line tau <= tau_stall (1 - omega / omega_0) of "
+        "a DC-motor servo, modelled as the clamped position servo plus a back-EMF damping tau_stall / omega_0 "
+        "on the joint (implicit in MuJoCo's integrator). inf = the ideal servo (no back-EMF). Bounds: 0.10 - "
+        "0.24 s per 60 deg (HS-645MG 0.24 - 0.20 s at 4.8 - 6 V, MG996R 0.17 - 0.14 s; Dynamixel XL430-W250 "
+        "57 - 61 rpm, AX-12A 59 rpm).",
+        bounds=(4.4, 10.5),
+    )
+    servo_update_rate_hz: float = _p(
+        float("inf"),
+        "Hz",
+        "datasheet",
+        "How often the servo takes a new set point: the command is held between updates (zero-order hold, "
+        "bcfrepl.sim). inf = continuous. Bounds: an analog hobby servo's 50 Hz PWM frame (20 ms; also a PCA9685 "
+        "driver's default on a Raspberry Pi) to the 333 Hz a digital servo accepts.",
+        bounds=(50.0, 333.0),
+    )
+    servo_deadband_rad: float = _p(
+        0.0,
+        "rad",
+        "datasheet",
+        "Dead band of the servo's position loop: no torque while |command - angle| is inside it, the error "
+        "less the band outside (actuator plugin bcfrepl.servo). 0 = none. Bounds: a dead band width of 1 - 8 us "
+        "of pulse (digital servos 1 - 2 us, MG996R 5 us, HS-645MG 8 us) at ~11 us per degree (500 - 2500 us "
+        "over 180 deg).",
+        bounds=(0.0016, 0.0126),
+    )
     joint_range_rad: float = _p(1.2, "rad", "assumption", "Mechanical joint limit, +- (servo travel ~ +-70 deg).")
     joint_armature_kg_m2: float = _p(
         1e-4,
@@ -181,6 +228,47 @@ class RobotParams:
         "assumption",
         "Scale of the head's potential-flow added mass (Lamb's ellipsoid: surge, sway, yaw; anisotropic, "
         "applied by bcfrepl.fluid, not as body mass). 1 = potential flow; 0 = off. Only with 'ebt'.",
+    )
+    surface_depth_m: float = _p(
+        float("inf"),
+        "m",
+        "paper",
+        "Depth of the body's centreline below the free surface; inf = deep water (no wave-making drag). Sec. "
+        "4.2 trims the robot so that 'the robot's body (tail and fin) [is] just under the surface'. Bounds: "
+        "the links' top at the surface (half their height) to about twice their height.",
+        bounds=(0.015, 0.06),
+    )
+    wave_drag_coef: float = _p(
+        1.0,
+        "1",
+        "literature",
+        "Scale of the wave-making drag of a body under a free surface (bcfrepl.fluid.ebt.wave_drag_N_per_m): "
+        "1 = Lamb's (Hydrodynamics Art. 247, Havelock 1926) wave resistance of a submerged 2D section, per unit "
+        "crest-parallel extent, on each head and link section. A 2D strip radiates the most; a finite body "
+        "less, so 1 is the upper bound. At its peak (g h / U^2 = 1.5) the term raises a link's drag a few "
+        "times over its deep-water value, the size of Hertel's (1966) up-to-5x for bodies at half a diameter "
+        "under the surface. Only when surface_depth_m is finite.",
+        bounds=(0.25, 1.0),
+    )
+    foil_lift_coef: float = _p(
+        0.0,
+        "1",
+        "literature",
+        "Scale of the caudal fin's foil lift (bcfrepl.fluid.ebt: thin-aerofoil lift at the 3/4-chord point, "
+        "slope 2 pi AR / (AR + 2), perpendicular to the local flow so that it carries the leading-edge suction, "
+        "with Wagner's unsteady build-up (R.T. Jones' two-exponential approximation, the time-domain form of "
+        "Theodorsen's C(k)); it replaces the fin's quasi-steady Kutta lift). 0 = off; 1 = theory. Bounds: "
+        "measured lift slopes of low-aspect-ratio flat plates lie at 0.6 - 1 of 2 pi AR / (AR + 2) "
+        "(Torres & Mueller 2004).",
+        bounds=(0.6, 1.0),
+    )
+    foil_stall_rad: float = _p(
+        0.6,
+        "rad",
+        "literature",
+        "Effective angle of attack beyond which the foil's lift stops growing (a clamp); low-aspect-ratio plates "
+        "stall late, near 30 - 45 deg (Torres & Mueller 2004).",
+        bounds=(0.5, 0.8),
     )
     ebt_coupling: str = _p(
         "implicit",
@@ -252,7 +340,14 @@ class RobotParams:
             errors.append(f"fluid_model must be one of {', '.join(FLUID_MODELS)}, got {self.fluid_model!r}")
         if self.ebt_coupling not in ("implicit", "explicit"):
             errors.append(f"ebt_coupling must be 'implicit' or 'explicit', got {self.ebt_coupling!r}")
+        if not self.servo_no_load_speed_rad_s > 0 or not self.servo_update_rate_hz > 0:
+            errors.append("servo_no_load_speed_rad_s and servo_update_rate_hz must be > 0 (inf: ideal)")
+        if not self.surface_depth_m > 0:
+            errors.append(f"surface_depth_m must be > 0 (inf: deep water), got {self.surface_depth_m}")
         for k in (
+            "servo_deadband_rad",
+            "wave_drag_coef",
+            "foil_lift_coef",
             "ebt_added_mass_coef",
             "ebt_trailing_edge_coef",
             "ebt_section_coef",
@@ -277,6 +372,16 @@ class RobotParams:
             raise ValueError("invalid parameter set: " + "; ".join(errors))
 
     # --- derived quantities ------------------------------------------------------------
+    @property
+    def servo_back_emf_damping_Nms_per_rad(self) -> float:
+        """tau_stall / omega_0: the slope of the torque-speed line (0 for the ideal servo)."""
+        return self.servo_torque_limit_Nm / self.servo_no_load_speed_rad_s
+
+    @property
+    def surface_term(self) -> bool:
+        """Whether the wave-making drag is on (a finite depth and a nonzero coefficient)."""
+        return bool(np.isfinite(self.surface_depth_m) and self.wave_drag_coef > 0)
+
     @property
     def head_semi_axes_m(self) -> tuple:
         return self.big_head_semi_axes_m if self.head == "big" else self.small_head_semi_axes_m
@@ -319,6 +424,15 @@ class RobotParams:
     def digest(self) -> str:
         """A short hash of every value: cache keys and provenance use it."""
         return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+
+    @staticmethod
+    def declared_bounds() -> dict:
+        """Every parameter declared with bounds: name -> (lower, upper, source, doc)."""
+        return {
+            f.name: (*f.metadata["bounds"], f.metadata["source"], f.metadata["doc"])
+            for f in dataclasses.fields(RobotParams)
+            if "bounds" in f.metadata
+        }
 
     @staticmethod
     def table() -> list[dict]:

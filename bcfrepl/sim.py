@@ -4,7 +4,9 @@
 ``mujoco.batch.Batch`` of the same model. One call of :meth:`BatchSim.run` integrates
 the CPGs in C for a chunk of physics steps, then hands MuJoCo the per-step commands
 and lets it step every simulation on its thread pool, recording the sensors after each
-step. No Python runs per physics step; the result is bit-identical at any thread count
+step. A servo that takes a new set point only every 1 / ``servo_update_rate_hz`` gets its
+commands through a zero-order hold (:meth:`BatchSim.hold`, on the whole command array at once).
+No Python runs per physics step; the result is bit-identical at any thread count
 and for any chunking of the same total (tests/test_sim.py).
 
 Everything that simulates (the gait evaluator, the dm_control tasks' physics, the
@@ -81,7 +83,11 @@ class Trace:
 
     @cached_property
     def servo_torque_Nm(self) -> np.ndarray:
-        return self._joint("tau")
+        """Torque each servo applies to its joint, (B, T, N): its position loop's output less its back-EMF
+        (the torque-speed line's damping, modelled as joint damping; 0 for the ideal servo)."""
+        b = self.params.servo_back_emf_damping_Nms_per_rad
+        tau = self._joint("tau")
+        return tau - b * self.joint_vel_rad_s if b > 0 else tau
 
     @cached_property
     def midline_xyz_m(self) -> np.ndarray:
@@ -149,6 +155,8 @@ class BatchSim:
         self.layout = SensorLayout.of(self.model)
         self.dt_s = float(self.model.opt.timestep)
         self.n_joints = self.params.n_joints
+        rate = self.params.servo_update_rate_hz
+        self.servo_period_s = 1.0 / rate if np.isfinite(rate) else 0.0  #: 0: the servos follow every step
         self.time_s = 0.0
         self.reset()
 
@@ -157,6 +165,8 @@ class BatchSim:
         self.batch.reset()
         self.cpg.reset(warm=warm)
         self.time_s = 0.0
+        self._held = np.zeros((self.nsim, self.n_joints))  #: the servos' set points under a zero-order hold
+        self._held_sample = -1  #: index of the update that set them (-1: none yet)
         self.unstable = np.zeros(self.nsim, bool)  #: simulations MuJoCo stopped (warnings rose)
 
     def run(self, nsteps: int, commands: np.ndarray | None = None) -> Trace:
@@ -173,7 +183,7 @@ class BatchSim:
             if cmds.shape != (self.nsim, nsteps, self.n_joints):
                 raise ValueError(f"commands must be {(self.nsim, nsteps, self.n_joints)}, got {cmds.shape}")
         ctrl = np.zeros((self.nsim, nsteps, self.model.nu))
-        ctrl[..., : self.n_joints] = cmds
+        ctrl[..., : self.n_joints] = self.hold(cmds) if self.servo_period_s > 0 else cmds
         warn0 = np.array(self.batch.warning, copy=True)
         rec = self.batch.rollout(nsteps, ctrl, record=("sensordata",))
         trace = Trace(rec["sensordata"], self.layout, self.params, self.time_s, self.dt_s, cmds)
@@ -183,3 +193,20 @@ class BatchSim:
         trace.unstable = self.unstable.copy()
         self.time_s += nsteps * self.dt_s
         return trace
+
+    def hold(self, cmds: np.ndarray) -> np.ndarray:
+        """The set points the servos act on: ``cmds`` (B, T, N), one per physics step from ``time_s``, held
+        from one servo update (every ``servo_period_s``, at t = 0, T, 2T, ...) to the next (a zero-order
+        hold: a hobby servo reads its pulse once per PWM frame). Vectorised; the held value carries over
+        between calls."""
+        T = cmds.shape[1]
+        t = self.time_s + self.dt_s * np.arange(T)
+        sample = np.floor(t / self.servo_period_s + 1e-9).astype(np.int64)
+        prev = np.concatenate([[self._held_sample], sample[:-1]])
+        new = sample != prev
+        src = np.maximum.accumulate(np.where(new, np.arange(T), -1))
+        out = np.where((src >= 0)[None, :, None], cmds[:, np.maximum(src, 0)], self._held[:, None, :])
+        if T:
+            self._held = out[:, -1].copy()
+            self._held_sample = int(sample[-1])
+        return out

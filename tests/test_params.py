@@ -9,7 +9,7 @@ import pytest
 
 from bcfrepl.analysis import energetics
 from bcfrepl.model import make_model
-from bcfrepl.params import RobotParams, load_params
+from bcfrepl.params import SOURCES, RobotParams, load_params
 
 _MODEL_ARRAYS = [
     "geom_size",
@@ -69,6 +69,16 @@ def _perturbed(p, f):
     }.get(f.name)
 
 
+#: the new terms' parameters default to their ideal / deep-water limit (inf, 0): perturb to a value inside
+#: their bounds, and switch on what a coefficient scales (a finite depth, the foil)
+_FROM_LIMIT = {
+    "servo_no_load_speed_rad_s": 6.0,
+    "servo_update_rate_hz": 50.0,
+    "servo_deadband_rad": 0.005,
+    "surface_depth_m": 0.03,
+    "foil_lift_coef": 0.8,
+}
+_NEEDS = {"wave_drag_coef": {"surface_depth_m": 0.03}, "foil_stall_rad": {"foil_lift_coef": 1.0}}
 _EBT_ONLY = {
     "ebt_added_mass_coef",
     "ebt_trailing_edge_coef",
@@ -83,8 +93,17 @@ _EBT_ONLY = {
 )
 def test_every_parameter_reaches_the_model(field):
     base = load_params("uncalibrated")
-    new_value = _perturbed(base, field)
+    new_value = _FROM_LIMIT.get(field.name, _perturbed(base, field))
     assert new_value is not None, f"no perturbation defined for {field.name}"
+    base = base.replace(**_NEEDS.get(field.name, {}))
+    if field.name == "servo_update_rate_hz":  # a zero-order hold of the commands in bcfrepl.sim, not the model
+        from bcfrepl.sim import BatchSim
+
+        assert (
+            BatchSim(base).servo_period_s == 0
+            and BatchSim(base.replace(servo_update_rate_hz=50.0)).servo_period_s == 0.02
+        )
+        return
     if field.name in _EBT_ONLY:  # these act through the reactive-force plugin (bcfrepl.fluid)
         base = base.replace(fluid_model="ebt")
     if field.name in ("small_head_semi_axes_m", "small_head_mass_kg", "small_head_yaw_inertia_kg_m2"):
@@ -115,7 +134,7 @@ def test_every_parameter_reaches_the_model(field):
 def test_every_field_documented_with_unit_and_source():
     for row in RobotParams.table():
         assert row["unit"] and row["doc"], row["name"]
-        assert row["source"] in ("paper", "assumption", "mujoco-default", "calibration")
+        assert row["source"] in SOURCES
 
 
 def test_paper_values():

@@ -103,8 +103,8 @@ def balance_speed_cm_s(m: kin.Midline, m_te_kg_m: float, drag_coef_N_s2_m2: floa
 def towed_drag(params: RobotParams, speeds_m_s=(0.05, 0.1, 0.2, 0.3, 0.4)) -> dict:
     """Drag of the straight, rigid robot towed head first at constant speeds, measured in MuJoCo
     (the fluid force on root_x at that state; the reactive model adds nothing to a steady glide).
-    Returns the speeds, drags (N), the least-squares k_D of D = k_D U^2 (N s^2/m^2), and each
-    geom's share at the fastest speed."""
+    Returns the speeds, drags (N) and the least-squares k_D of D = k_D U^2 (N s^2/m^2; with the
+    surface term the drag is not quadratic, and k_D is only its best quadratic fit)."""
     import mujoco
 
     from ..model import make_model
@@ -117,7 +117,10 @@ def towed_drag(params: RobotParams, speeds_m_s=(0.05, 0.1, 0.2, 0.3, 0.4)) -> di
         mujoco.mj_resetData(model, d)
         d.qvel[0] = U
         mujoco.mj_forward(model, d)
-        drags.append(-float(d.qfrc_fluid[0]))
+        # MuJoCo's fluid force and the passive plugin's (the surface term's wave drag; at a glide the
+        # reactive and foil terms give nothing)
+        plugin = d.qfrc_passive - d.qfrc_spring - d.qfrc_damper - d.qfrc_gravcomp - d.qfrc_fluid
+        drags.append(-float(d.qfrc_fluid[0] + plugin[0]))
     U = np.asarray(speeds_m_s, float)
     D = np.asarray(drags)
     k = float((D * U**2).sum() / (U**4).sum())

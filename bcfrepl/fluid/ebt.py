@@ -128,6 +128,44 @@ class Section:
     yaw_kg_m2: float
 
 
+GRAVITY_M_S2 = 9.81  #: the free surface's restoring gravity (the planar model itself has gravity off)
+
+
+def wave_drag_N_per_m(speed_m_s, half_height_m: float, depth_m: float, fluid_density_kg_m3: float, coef: float = 1.0):
+    """Wave-making drag per unit crest-parallel extent of a section of half-height ``a`` whose centre runs
+    at ``depth_m`` under a free surface: Lamb's (Hydrodynamics Art. 247; Havelock 1926) submerged
+    cylinder, R' = 4 pi^2 rho g^3 a^4 U^-4 exp(-2 g h / U^2), written as
+    4 pi^2 rho U^2 a (a/h)^3 gam^3 exp(-2 gam), gam = g h / U^2, times ``coef``. It peaks at gam = 1.5
+    and vanishes in deep water and at rest. ``depth_m`` below ``a`` is read as ``a`` (the doublet's
+    validity ends there). The plugin's formula (ebt_plugin.c, 'wave')."""
+    U = np.asarray(speed_m_s, float)
+    h = max(float(depth_m), float(half_height_m))
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        gam = GRAVITY_M_S2 * h / U**2
+        r = coef * 4 * np.pi**2 * fluid_density_kg_m3 * U**2 * half_height_m * (half_height_m / h) ** 3
+        out = r * gam**3 * np.exp(-2 * gam)
+    return np.where(U > 1e-6, np.nan_to_num(out, nan=0.0, posinf=0.0), 0.0)
+
+
+def foil_lift_slope_per_rad(span_m: float, chord_m: float) -> float:
+    """Lift slope of a low-aspect-ratio plate, 2 pi AR / (AR + 2), AR = span / chord (Helmbold's
+    simple form; it tends to 2 pi for a long wing and to pi AR for a short one)."""
+    ar = span_m / chord_m
+    return float(2 * np.pi * ar / (ar + 2))
+
+
+@dataclass(frozen=True)
+class WaveSection:
+    """A section's wave-making geometry: centre (body frame), half-height, length, width."""
+
+    name: str
+    body: int
+    centre_m: tuple
+    half_height_m: float
+    length_m: float
+    width_m: float
+
+
 @dataclass(frozen=True)
 class EbtConfig:
     sections: tuple
@@ -135,6 +173,10 @@ class EbtConfig:
     te_pos_m: tuple
     te_mass_kg: float  #: m_te (kg/m) times the trailing-edge coefficient
     implicit: bool
+    wave: tuple = ()  #: WaveSection's (the surface term; empty: deep water)
+    wave_depth_m: float = float("inf")
+    wave_coef: float = 0.0
+    foil: tuple = ()  #: (body, px, py, chord, area, lift slope, stall, coef) of the fin's foil term; empty: off
 
     def attributes(self) -> dict:
         sec = " ".join(
@@ -148,13 +190,68 @@ class EbtConfig:
             if self.te_mass_kg > 0
             else ""
         )
-        return {"sections": sec, "te": te, "coupling": "implicit" if self.implicit else "explicit"}
+        out = {"sections": sec, "te": te, "coupling": "implicit" if self.implicit else "explicit"}
+        if self.wave:
+            out["wave"] = f"{GRAVITY_M_S2:.12g} {self.wave_depth_m:.12g} {self.wave_coef:.12g} " + " ".join(
+                f"{w.body} {w.centre_m[0]:.12g} {w.centre_m[1]:.12g} {w.half_height_m:.12g} {w.length_m:.12g} "
+                f"{w.width_m:.12g}"
+                for w in self.wave
+            )
+        if self.foil:
+            out["foil"] = " ".join(f"{x:.12g}" for x in self.foil)
+        return out
+
+
+def needs_plugin(p: RobotParams) -> bool:
+    """Whether a parameter set's model carries the passive plugin: the reactive forces (fluid_model
+    'ebt'), the surface term or the foil term."""
+    return p.fluid_model == "ebt" or p.surface_term or p.foil_lift_coef > 0
 
 
 def config_for(p: RobotParams) -> EbtConfig:
     """The plugin's configuration for a parameter set. Body ids follow make_mjcf's nesting:
-    world 0, head 1, link i at 1 + i."""
+    world 0, head 1, link i at 1 + i. The reactive parts only with fluid_model 'ebt'; the surface
+    and foil terms with any fluid model."""
+    cfg = _reactive_config(p)
     n = p.n_joints
+    lengths = [p.joint_spacing_m] * (n - 1) + [p.last_link_length_m]
+    wave = ()
+    if p.surface_term:  # the head and the links; the 0.7 mm fin, edgewise, makes no waves of its own
+        ax, ay, az = p.head_semi_axes_m
+        wave = (WaveSection("head", 1, (0.0, 0.0), az, 2 * ax, 2 * ay),) + tuple(
+            WaveSection(f"link{i + 1}", 2 + i, (-L / 2, 0.0), p.link_height_m / 2, L, p.link_width_m)
+            for i, L in enumerate(lengths)
+        )
+    foil = ()
+    if p.foil_lift_coef > 0:
+        ch, sp = p.fin_chord_m, p.fin_span_m
+        foil = (
+            1 + n,
+            -lengths[-1] - 0.75 * ch,
+            0.0,
+            ch,
+            ch * sp,
+            foil_lift_slope_per_rad(sp, ch),
+            p.foil_stall_rad,
+            p.foil_lift_coef,
+        )
+    return EbtConfig(
+        cfg.sections,
+        cfg.te_body,
+        cfg.te_pos_m,
+        cfg.te_mass_kg,
+        cfg.implicit,
+        wave,
+        p.surface_depth_m,
+        p.wave_drag_coef,
+        foil,
+    )
+
+
+def _reactive_config(p: RobotParams) -> EbtConfig:
+    n = p.n_joints
+    if p.fluid_model != "ebt":
+        return EbtConfig((), 1 + n, (0.0, 0.0), 0.0, p.ebt_coupling == "implicit")
     lengths = [p.joint_spacing_m] * (n - 1) + [p.last_link_length_m]
     head = ellipsoid_added_mass(p.head_semi_axes_m, p.fluid_density_kg_m3)
     k = p.head_added_mass_coef
@@ -188,9 +285,9 @@ def plugin_xml(cfg: EbtConfig) -> str:
 
 
 def patch_mjcf(xml: str, params: RobotParams, mount: str, plugin: bool = True) -> str:
-    """The quasi-steady model's XML with the reactive-force plugin added (``plugin=False``:
-    unchanged, for the numpy reference). Loads the plugin library into MuJoCo."""
-    if not plugin:
+    """The quasi-steady model's XML with the passive plugin added (``plugin=False``: unchanged, for the
+    numpy reference). Loads the plugin library into MuJoCo."""
+    if not plugin or not needs_plugin(params):
         return xml
     load_plugin()
     cfg = config_for(params)

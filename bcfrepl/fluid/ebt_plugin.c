@@ -18,6 +18,19 @@
 //    t the body axis pointing forward, g a ramp 0 -> 1 over u = 0 .. U_GATE (no wake is shed
 //    from the edge when the fluid does not leave the body there).
 //
+// 3. Surface ("wave" attribute, any fluid model): the wave-making drag of a section swimming at a
+//    depth h under a free surface, Lamb's (Hydrodynamics Art. 247) 2D result per unit crest-parallel
+//    extent, R' = coef 4 pi^2 rho U^2 a (a/h)^3 gam^3 exp(-2 gam), gam = g h / U^2, a the section's
+//    half-height, opposite the section centre's velocity, times its extent across that velocity
+//    |sin th| L + |cos th| w. Deep water (h -> inf) makes it vanish exactly (exp underflows).
+// 4. Foil ("foil" attribute): the caudal fin's circulatory lift, thin-aerofoil theory at the
+//    3/4-chord point P: alpha_qs = atan(w/u) of P's velocity in the fin frame, Wagner's build-up by
+//    R.T. Jones' two exponentials (states x1, x2; the time-domain Theodorsen C(k)), lift
+//    coef 1/2 rho |v|^2 S CLa clamp(alpha_eff) perpendicular to P's velocity (so with the leading-edge
+//    suction), gated in like the trailing edge over u = 0 .. U_GATE.
+// A second plugin in this library, "bcfrepl.servo", is an actuator: a position servo with a dead
+// band, tau = clamp(kp dz(ctrl - q), +-tau_stall), dz(e) = sign(e) max(|e| - band, 0).
+//
 // Stability ("coupling" attribute):
 //   implicit (default): the acceleration part is solved together with the rest of the
 //     dynamics. With G the K section rows (a.t, a.n, dW/dt) = G qacc + gdot and f every other
@@ -47,6 +60,10 @@
 
 #define MAXSEC 16
 #define U_GATE 0.01  // m/s: ramp of the trailing-edge gate
+#define NCHAIN (2 * MAXSEC + 2)
+#define PI_SQ 9.8696044010893586
+#define CH_WAVE (MAXSEC + 1)
+#define CH_FOIL (2 * MAXSEC + 1)
 
 typedef struct {
   int nsec;
@@ -60,6 +77,12 @@ typedef struct {
   int te_body;                    // -1: no trailing-edge term
   double te_pos[2], te_mass;
   int implicit;
+  int nwave;                      // surface sections
+  int wbody[MAXSEC];
+  double wc[MAXSEC][2], wa[MAXSEC], wlen[MAXSEC], wwid[MAXSEC];
+  double wg, wdepth, wcoef;
+  int foil_body;                  // -1: no foil term
+  double foil_pos[2], foil_chord, foil_area, foil_cla, foil_stall, foil_coef;
 } EbtConfig;
 
 // Per-MjData state built once at init (geometry-only quantities and workspace), so that a
@@ -68,7 +91,7 @@ typedef struct {
 typedef struct {
   EbtConfig cfg;
   int nv, nbody;
-  int nchain[MAXSEC + 1], *chain[MAXSEC + 1];  // [MAXSEC]: the trailing edge's body
+  int nchain[NCHAIN], *chain[NCHAIN];  // [MAXSEC]: the trailing edge's body, then wave sections, foil
   mjtNum *G;     // K x nv section rows (a.t, a.n, dW/dt) = G qacc + gdot
   mjtNum *Jt;    // 2 x nv trailing-edge point Jacobian (x, y)
   mjtNum *Xt;    // 2 x nv M^-1 Jt'
@@ -79,7 +102,13 @@ typedef struct {
   int *chainbuf;
 } EbtData;
 
-static const char* ATTRS[] = {"sections", "te", "coupling"};
+static const char* ATTRS[] = {"sections", "te", "coupling", "wave", "foil"};
+
+// Jones' approximation of Wagner's function: phi(s) = 1 - A1 exp(-b1 s) - A2 exp(-b2 s), s = 2 U t / c
+#define JONES_A1 0.165
+#define JONES_B1 0.0455
+#define JONES_A2 0.335
+#define JONES_B2 0.3
 
 static int parse(const mjModel* m, int instance, EbtConfig* cfg) {
   memset(cfg, 0, sizeof(*cfg));
@@ -142,13 +171,60 @@ static int parse(const mjModel* m, int instance, EbtConfig* cfg) {
   }
   const char* c = mj_getPluginConfig(m, instance, "coupling");
   if (c && strcmp(c, "explicit") == 0) cfg->implicit = 0;
+  cfg->foil_body = -1;
+  const char* w = mj_getPluginConfig(m, instance, "wave");
+  if (w && strlen(w) > 0) {  // g depth coef, then per section: body cx cy a length width
+    char* end;
+    const char* p = w;
+    double head[3];
+    for (int k = 0; k < 3; k++) {
+      head[k] = strtod(p, &end);
+      if (end == p) {
+        mju_warning("bcfrepl.ebt: 'wave' needs g depth coef, then 6 numbers per section");
+        return -1;
+      }
+      p = end;
+    }
+    cfg->wg = head[0], cfg->wdepth = head[1], cfg->wcoef = head[2];
+    for (;;) {
+      double v[6];
+      int k;
+      for (k = 0; k < 6; k++) {
+        v[k] = strtod(p, &end);
+        if (end == p) break;
+        p = end;
+      }
+      if (k == 0) break;
+      if (k != 6 || cfg->nwave >= MAXSEC || (int)v[0] < 1 || (int)v[0] >= m->nbody) {
+        mju_warning("bcfrepl.ebt: 'wave' section needs 6 numbers (body cx cy a length width), valid body");
+        return -1;
+      }
+      int i = cfg->nwave++;
+      cfg->wbody[i] = (int)v[0];
+      cfg->wc[i][0] = v[1], cfg->wc[i][1] = v[2];
+      cfg->wa[i] = v[3], cfg->wlen[i] = v[4], cfg->wwid[i] = v[5];
+    }
+  }
+  const char* f = mj_getPluginConfig(m, instance, "foil");
+  if (f && strlen(f) > 0) {  // body px py chord area cla stall coef
+    double v[8];
+    if (sscanf(f, "%lf %lf %lf %lf %lf %lf %lf %lf", &v[0], &v[1], &v[2], &v[3], &v[4], &v[5], &v[6], &v[7]) != 8 ||
+        (int)v[0] < 1 || (int)v[0] >= m->nbody) {
+      mju_warning("bcfrepl.ebt: 'foil' needs body px py chord area cla stall coef");
+      return -1;
+    }
+    cfg->foil_body = (int)v[0];
+    cfg->foil_pos[0] = v[1], cfg->foil_pos[1] = v[2];
+    cfg->foil_chord = v[3], cfg->foil_area = v[4], cfg->foil_cla = v[5], cfg->foil_stall = v[6];
+    cfg->foil_coef = v[7];
+  }
   return 0;
 }
 
 static int ebt_nstate(const mjModel* m, int instance) {
   EbtConfig cfg;
   if (parse(m, instance, &cfg)) return 0;
-  return cfg.nrow;  // lam of the previous step
+  return cfg.nrow + (cfg.foil_body > 0 ? 2 : 0);  // lam of the previous step; the foil's Wagner states
 }
 
 // the dofs that move body b, ascending (mj_jac's chain: b's last dof, or its nearest ancestor's,
@@ -170,7 +246,7 @@ static int body_chain(const mjModel* m, int b, int* out) {
 static EbtData* ebt_alloc(const mjModel* m, const EbtConfig* cfg) {
   const int nv = m->nv, K = cfg->nrow, nb = m->nbody;
   size_t nnum = (size_t)K * nv + 4 * (size_t)nv + (size_t)nv * nv + 5 * (size_t)nv + 12 * (size_t)nb;
-  EbtData* e = (EbtData*)calloc(1, sizeof(EbtData) + nnum * sizeof(mjtNum) + (MAXSEC + 1) * (nv + 1) * sizeof(int));
+  EbtData* e = (EbtData*)calloc(1, sizeof(EbtData) + nnum * sizeof(mjtNum) + NCHAIN * (nv + 1) * sizeof(int));
   if (!e) return NULL;
   e->cfg = *cfg;
   e->nv = nv;
@@ -188,9 +264,13 @@ static EbtData* ebt_alloc(const mjModel* m, const EbtConfig* cfg) {
   e->Abias = p, p += 6 * nb;
   e->cfrc = p, p += 6 * nb;
   e->chainbuf = (int*)p;
-  for (int i = 0; i <= MAXSEC; i++) {
+  for (int i = 0; i < NCHAIN; i++) {
     e->chain[i] = e->chainbuf + i * (nv + 1);
-    int b = i < cfg->nsec ? cfg->body[i] : (i == MAXSEC && cfg->te_body > 0 ? cfg->te_body : 0);
+    int b = 0;
+    if (i < cfg->nsec) b = cfg->body[i];
+    else if (i == MAXSEC && cfg->te_body > 0) b = cfg->te_body;
+    else if (i >= CH_WAVE && i < CH_WAVE + cfg->nwave) b = cfg->wbody[i - CH_WAVE];
+    else if (i == CH_FOIL && cfg->foil_body > 0) b = cfg->foil_body;
     e->nchain[i] = b > 0 ? body_chain(m, b, e->chain[i]) : 0;
   }
   return e;
@@ -215,7 +295,8 @@ static void ebt_destroy(mjData* d, int instance) {
 static void ebt_copy(mjData* dest, const mjModel* m, const mjData* src, int instance) {
   const EbtData* s = (const EbtData*)src->plugin_data[instance];
   EbtData* e = (EbtData*)dest->plugin_data[instance];
-  if (e && s && e != s && e->nv == m->nv && e->nbody == m->nbody && e->cfg.nrow == s->cfg.nrow) {
+  if (e && s && e != s && e->nv == m->nv && e->nbody == m->nbody && e->cfg.nrow == s->cfg.nrow &&
+      e->cfg.nwave == s->cfg.nwave && e->cfg.foil_body == s->cfg.foil_body) {
     e->cfg = s->cfg;  // the chains and workspace follow from the model, already built
     return;
   }
@@ -406,6 +487,65 @@ static void ebt_compute(const mjModel* m, mjData* d, int instance, int capabilit
     }
   }
 
+  // --- surface: wave-making drag of each section (explicit: its velocity slope is small) ---
+  for (int i = 0; i < cfg->nwave; i++) {
+    const int b = cfg->wbody[i], *ch = e->chain[CH_WAVE + i], nch = e->nchain[CH_WAVE + i];
+    mjtNum off[3];
+    double t[2], v[2], W;
+    frame(m, d, b, cfg->wc[i], off, t);
+    point_vel(d, b, off, v, &W);
+    const double U2 = v[0] * v[0] + v[1] * v[1];
+    if (U2 < 1e-12) continue;
+    const double U = sqrt(U2), a = cfg->wa[i];
+    const double h = cfg->wdepth > a ? cfg->wdepth : a;
+    const double gam = cfg->wg * h / U2, ah = a / h;
+    const double ex = exp(-2.0 * gam);
+    if (ex == 0.0) continue;  // deep water: nothing, exactly
+    const double Rp = cfg->wcoef * 4.0 * PI_SQ * m->opt.density * U2 * a * ah * ah * ah * gam * gam * gam * ex;
+    const double cs = fabs(v[0] * t[0] + v[1] * t[1]) / U, sn = fabs(-v[0] * t[1] + v[1] * t[0]) / U;
+    const double R = Rp * (sn * cfg->wlen[i] + cs * cfg->wwid[i]);
+    const double F[2] = {-R * v[0] / U, -R * v[1] / U};
+    for (int k = 0; k < nch; k++) {
+      const int j = ch[k];
+      const mjtNum* cd = d->cdof + 6 * j;
+      Q[j] += (cd[3] + (cd[1] * off[2] - cd[2] * off[1])) * F[0] + (cd[4] + (cd[2] * off[0] - cd[0] * off[2])) * F[1];
+    }
+  }
+
+  // --- foil: the fin's circulatory lift with Wagner's build-up ---
+  if (cfg->foil_body > 0) {
+    const int b = cfg->foil_body, *ch = e->chain[CH_FOIL], nch = e->nchain[CH_FOIL];
+    mjtNum* xs = d->plugin_state + m->plugin_stateadr[instance] + K;
+    mjtNum off[3];
+    double t[2], n[2], v[2], W;
+    frame(m, d, b, cfg->foil_pos, off, t);
+    n[0] = -t[1];
+    n[1] = t[0];
+    point_vel(d, b, off, v, &W);
+    const double u = v[0] * t[0] + v[1] * t[1], w = v[0] * n[0] + v[1] * n[1];
+    const double g = u <= 0 ? 0.0 : (u >= U_GATE ? 1.0 : u / U_GATE);
+    if (g > 0) {
+      const double aqs = atan2(w, u);
+      double aeff = (1.0 - JONES_A1 - JONES_A2) * aqs + xs[0] + xs[1];
+      if (aeff > cfg->foil_stall) aeff = cfg->foil_stall;
+      if (aeff < -cfg->foil_stall) aeff = -cfg->foil_stall;
+      const double V2 = u * u + w * w, V = sqrt(V2);
+      const double L = g * cfg->foil_coef * 0.5 * m->opt.density * V2 * cfg->foil_area * cfg->foil_cla * aeff;
+      // perpendicular to P's velocity, against the heave: (w t - u n) / |v|
+      const double F[2] = {L * (w * t[0] - u * n[0]) / V, L * (w * t[1] - u * n[1]) / V};
+      for (int k = 0; k < nch; k++) {
+        const int j = ch[k];
+        const mjtNum* cd = d->cdof + 6 * j;
+        Q[j] += (cd[3] + (cd[1] * off[2] - cd[2] * off[1])) * F[0] + (cd[4] + (cd[2] * off[0] - cd[0] * off[2])) * F[1];
+      }
+      // the states relax towards A_i alpha_qs at rates b_i 2u/c (exact over the step)
+      const double r = 2.0 * u / cfg->foil_chord, h = m->opt.timestep;
+      const double e1 = exp(-JONES_B1 * r * h), e2 = exp(-JONES_B2 * r * h);
+      xs[0] = xs[0] * e1 + JONES_A1 * aqs * (1.0 - e1);
+      xs[1] = xs[1] * e2 + JONES_A2 * aqs * (1.0 - e2);
+    }
+  }
+
   // --- the acceleration (added-mass) part ---
   if (K) {
     double lam[3 * MAXSEC];
@@ -520,12 +660,84 @@ static void ebt_compute(const mjModel* m, mjData* d, int instance, int capabilit
   mju_addTo(d->qfrc_passive, Q, nv);
 }
 
+// --- bcfrepl.servo: a position servo with a dead band (one instance per actuator) ---
+static const char* SERVO_ATTRS[] = {"kp", "stall", "deadband"};
+
+typedef struct {
+  double kp, stall, band;
+  int act;
+} ServoData;
+
+static int servo_init(const mjModel* m, mjData* d, int instance) {
+  ServoData* s = (ServoData*)calloc(1, sizeof(ServoData));
+  if (!s) return -1;
+  const char* k = mj_getPluginConfig(m, instance, "kp");
+  const char* st = mj_getPluginConfig(m, instance, "stall");
+  const char* db = mj_getPluginConfig(m, instance, "deadband");
+  s->kp = k ? strtod(k, NULL) : 0.0;
+  s->stall = st ? strtod(st, NULL) : 0.0;
+  s->band = db ? strtod(db, NULL) : 0.0;
+  s->act = -1;
+  for (int i = 0; i < m->nu; i++)
+    if (m->actuator_plugin[i] == instance) s->act = i;
+  if (s->act < 0 || !(s->kp > 0) || !(s->stall > 0) || s->band < 0) {
+    mju_warning("bcfrepl.servo: needs kp > 0, stall > 0, deadband >= 0 and one actuator");
+    free(s);
+    return -1;
+  }
+  d->plugin_data[instance] = (uintptr_t)s;
+  return 0;
+}
+
+static void servo_destroy(mjData* d, int instance) {
+  free((void*)d->plugin_data[instance]);
+  d->plugin_data[instance] = 0;
+}
+
+static void servo_copy(mjData* dest, const mjModel* m, const mjData* src, int instance) {
+  (void)m;
+  const ServoData* s = (const ServoData*)src->plugin_data[instance];
+  ServoData* e = (ServoData*)dest->plugin_data[instance];
+  if (e && s && e != s) {
+    *e = *s;
+    return;
+  }
+  if (!e && s) {
+    e = (ServoData*)malloc(sizeof(ServoData));
+    if (e) *e = *s;
+    dest->plugin_data[instance] = (uintptr_t)e;
+  }
+}
+
+static int servo_nstate(const mjModel* m, int instance) {
+  (void)m, (void)instance;
+  return 0;
+}
+
+static void servo_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
+  (void)capability_bit;
+  const ServoData* s = (const ServoData*)d->plugin_data[instance];
+  if (!s) return;
+  const int i = s->act;
+  double u = d->ctrl[i];
+  if (m->actuator_ctrllimited[i]) {
+    const double lo = m->actuator_ctrlrange[2 * i], hi = m->actuator_ctrlrange[2 * i + 1];
+    u = u < lo ? lo : (u > hi ? hi : u);
+  }
+  double err = u - d->actuator_length[i];
+  const double mag = fabs(err) - s->band;
+  err = mag <= 0 ? 0.0 : (err > 0 ? mag : -mag);
+  double f = s->kp * err;
+  f = f > s->stall ? s->stall : (f < -s->stall ? -s->stall : f);
+  d->actuator_force[i] = f;
+}
+
 mjPLUGIN_LIB_INIT(bcfrepl_ebt) {
   mjpPlugin p;
   mjp_defaultPlugin(&p);
   p.name = "bcfrepl.ebt";
   p.capabilityflags = mjPLUGIN_PASSIVE;
-  p.nattribute = 3;
+  p.nattribute = 5;
   p.attributes = ATTRS;
   p.nstate = ebt_nstate;
   p.init = ebt_init;
@@ -534,4 +746,17 @@ mjPLUGIN_LIB_INIT(bcfrepl_ebt) {
   p.reset = ebt_reset;
   p.compute = ebt_compute;
   mjp_registerPlugin(&p);
+
+  mjpPlugin sp;
+  mjp_defaultPlugin(&sp);
+  sp.name = "bcfrepl.servo";
+  sp.capabilityflags = mjPLUGIN_ACTUATOR;
+  sp.nattribute = 3;
+  sp.attributes = SERVO_ATTRS;
+  sp.nstate = servo_nstate;
+  sp.init = servo_init;
+  sp.destroy = servo_destroy;
+  sp.copy = servo_copy;
+  sp.compute = servo_compute;
+  mjp_registerPlugin(&sp);
 }
