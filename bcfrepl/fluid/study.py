@@ -8,8 +8,11 @@ and swimming freely (:func:`bcfrepl.gaits.evaluate`), and the free-swimming midl
 :mod:`bcfrepl.fluid.diagnostics` (recoil, fin-edge velocity, slip, Lighthill thrust, U0,
 balance speed). :func:`factor_table` returns one row per (variant, gait); :func:`speed_sweep`
 the speeds over 0.7 - 1.6 Hz; :func:`mechanism_sweep` and :func:`mechanism_summary` what the
-servo's bandwidth and speed limit (:data:`SPEED_FREQUENCY_MECHANISMS`, declared with bounds and
-sources) do to the growth of speed with frequency; :func:`calibrate_ebt` refits the calibration under the
+robot's physics beside the fluid family (:data:`SPEED_FREQUENCY_MECHANISMS`: the servo's torque-speed
+line, update rate and dead band, the wave-making drag under the surface, the fin's foil lift; each
+declared in the parameter set with bounds and sources) does to the growth of speed with frequency, the
+gaits' speed ratio, F_a and the joint amplitudes reached; :func:`fin_stiffness_check` whether the
+0.7 mm fin may be taken rigid under the model's own fin loads; :func:`calibrate_ebt` refits the calibration under the
 physically defensible EBT combination (:data:`DEFENSIBLE`) into ``data/params/calibrated_ebt.json``.
 """
 
@@ -24,7 +27,7 @@ import pandas as pd
 
 from .. import paper, paths
 from ..gaits import EvalConfig, Gait, evaluate
-from ..params import load_params
+from ..params import RobotParams, load_params
 
 BASE = "calibrated"  #: the parameter set every variant starts from
 #: the paper's simulated fin tracks at 1 Hz read as speeds (Sec. 5.1; bcfrepl.paper)
@@ -222,88 +225,138 @@ def calibrate_ebt(restarts: int = 4, seed: int = 0, write: bool = True, progress
     return {"params": p, "fit": result}
 
 
-# --- what bends the speed-frequency curve: the servo's bandwidth and its speed limit ----------------
+# --- what bends the speed-frequency curve: the robot's physics, one term at a time and combined --------
 @dataclass(frozen=True)
 class Mechanism:
-    """A candidate term for the servo's response to the CPG's sinusoidal command, with bounds and
-    their source. ``kind`` ``lag``: a first-order lag of time constant ``value`` s; ``rate``: a rate
-    limit of ``value`` rad/s."""
+    """A physical term of the robot, declared in :class:`bcfrepl.params.RobotParams` with bounds and a
+    source (:meth:`RobotParams.declared_bounds`), swept at ``settings`` (label, parameter overrides)
+    across those bounds. ``params`` are the parameters it sets."""
 
     name: str
-    kind: str
-    unit: str
-    lower: float
-    upper: float
-    source: str
+    params: tuple
+    settings: tuple
 
-    def amplitude_rad(self, value: float, amp_rad: float, freq_hz: float) -> float:
-        """The joint amplitude the servo reaches for a commanded ``amp_rad`` at ``freq_hz``. A first-order
-        lag scales every joint's sinusoid by 1 / sqrt(1 + (2 pi f tau)^2) and delays all alike (the
-        lags between joints and the offsets stay); a rate-limited sinusoid is read as one of amplitude
-        min(U, omega_max / (2 pi f)) (its peak velocity at the limit)."""
-        w = 2 * np.pi * freq_hz
-        if self.kind == "lag":
-            return float(amp_rad / np.sqrt(1.0 + (w * value) ** 2))
-        if self.kind == "rate":
-            return float(min(amp_rad, value / w))
-        raise ValueError(f"unknown mechanism kind {self.kind!r}")
+    def bounds(self) -> dict:
+        """parameter -> (lower, upper) as declared."""
+        b = RobotParams.declared_bounds()
+        return {k: b[k][:2] for k in self.params}
+
+    def source(self) -> str:
+        b = RobotParams.declared_bounds()
+        return " | ".join(f"{k}: {b[k][3]}" for k in self.params)
 
 
-SPEED_FREQUENCY_MECHANISMS = (
-    Mechanism(
-        "servo bandwidth (first-order lag)",
-        "lag",
-        "s",
-        0.02,
-        0.08,
-        "a position servo of this class follows a sinusoidal command with a -3 dB bandwidth of roughly "
-        "2 - 8 Hz (tau = 1 / (2 pi f_c)); an assumption from hobby and Dynamixel servos' slew rates and step "
-        "responses at 5 - 7.4 V, no datasheet states the bandwidth",
-    ),
-    Mechanism(
-        "servo no-load speed (rate limit)",
-        "rate",
-        "rad/s",
-        5.2,
-        10.5,
-        "0.10 - 0.20 s per 60 deg at no load (hobby servos at 6 V; Dynamixel XL/AX at 7.4 - 12 V lie inside)",
-    ),
-)
+def _bound(name: str, end: int) -> float:
+    return RobotParams.declared_bounds()[name][end]
+
+
+def _mechanisms() -> tuple:
+    lo, hi = 0, 1
+    weak = {  # the declared servo class's weakest and slowest member, and its strongest and fastest
+        "servo_torque_limit_Nm": _bound("servo_torque_limit_Nm", lo),
+        "servo_no_load_speed_rad_s": _bound("servo_no_load_speed_rad_s", lo),
+        "servo_update_rate_hz": _bound("servo_update_rate_hz", lo),
+        "servo_deadband_rad": _bound("servo_deadband_rad", hi),
+    }
+    strong = {
+        "servo_torque_limit_Nm": _bound("servo_torque_limit_Nm", hi),
+        "servo_no_load_speed_rad_s": _bound("servo_no_load_speed_rad_s", hi),
+        "servo_update_rate_hz": _bound("servo_update_rate_hz", hi),
+        "servo_deadband_rad": _bound("servo_deadband_rad", lo),
+    }
+    ts = ("servo_torque_limit_Nm", "servo_no_load_speed_rad_s")
+    d_lo, d_hi = _bound("surface_depth_m", lo), _bound("surface_depth_m", hi)
+    surface = lambda d, c=1.0: {"surface_depth_m": d, "wave_drag_coef": c}  # noqa: E731
+    foil = lambda c: {"foil_lift_coef": c}  # noqa: E731
+    return (
+        Mechanism(
+            "servo torque-speed line",
+            ts,
+            (("weakest", {k: weak[k] for k in ts}), ("strongest", {k: strong[k] for k in ts})),
+        ),
+        Mechanism(
+            "servo update rate",
+            ("servo_update_rate_hz",),
+            ((f"{weak['servo_update_rate_hz']:g} Hz", {"servo_update_rate_hz": weak["servo_update_rate_hz"]}),),
+        ),
+        Mechanism(
+            "servo dead band",
+            ("servo_deadband_rad",),
+            ((f"{weak['servo_deadband_rad']:g} rad", {"servo_deadband_rad": weak["servo_deadband_rad"]}),),
+        ),
+        Mechanism(
+            "servo (all four)", tuple(weak), (("weakest class member", weak), ("strongest class member", strong))
+        ),
+        Mechanism(
+            "surface (wave drag)",
+            ("surface_depth_m", "wave_drag_coef"),
+            (
+                (f"depth {d_lo:g} m", surface(d_lo)),
+                (f"depth {2 * d_lo:g} m", surface(2 * d_lo)),
+                (f"depth {d_hi:g} m", surface(d_hi)),
+                (
+                    f"depth {2 * d_lo:g} m, coef {_bound('wave_drag_coef', lo):g}",
+                    surface(2 * d_lo, _bound("wave_drag_coef", lo)),
+                ),
+            ),
+        ),
+        Mechanism(
+            "fin foil lift",
+            ("foil_lift_coef",),
+            tuple((f"coef {c:g}", foil(c)) for c in (_bound("foil_lift_coef", lo), _bound("foil_lift_coef", hi))),
+        ),
+        Mechanism(
+            "combined",
+            tuple(weak) + ("surface_depth_m", "wave_drag_coef", "foil_lift_coef"),
+            (
+                (f"weakest servo, depth {d_lo:g} m, foil 1", {**weak, **surface(d_lo), **foil(1.0)}),
+                (f"strongest servo, depth {2 * d_lo:g} m, foil 1", {**strong, **surface(2 * d_lo), **foil(1.0)}),
+            ),
+        ),
+    )
+
+
+SPEED_FREQUENCY_MECHANISMS = _mechanisms()
 
 
 def mechanism_sweep(
     base: str | None = None,
     mechanisms=SPEED_FREQUENCY_MECHANISMS,
-    n_values: int = 4,
     freqs_hz=paper.FREQS_HZ,
     config: EvalConfig = EvalConfig(),
+    progress: bool = False,
 ) -> pd.DataFrame:
-    """Speeds and turning rates over ``freqs_hz`` of the base set's trained gaits (default: the chosen
-    default set) with each mechanism at ``n_values`` values across its bounds, and without any
-    (``value`` NaN): one row per (mechanism, value, gait, frequency), with the joint amplitude the
-    gait reaches. The lags stay those trained without the mechanism (a policy retrained with it would
-    find others; the slope over frequency is what this reads)."""
+    """Speeds, turning rates and joint amplitudes reached over ``freqs_hz`` of the base set's trained gaits
+    (default: the chosen default set) with each mechanism's settings, and without any (``none``): one row
+    per (mechanism, setting, gait, frequency); and, at the paper's training frequency, F_a at the posture
+    lags of Sec. 5.1 (``posture_force_N``, the same for every frequency of a setting). The lags stay those
+    trained without the terms (a policy retrained with them would find others; the slope over
+    frequency is what this reads)."""
     import warnings
 
+    from ..claims import FITTED_TARGETS
     from ..params import default_name
 
     base = default_name() if base is None else base
     lags = trained_lags_rad(base, config)
-    p = load_params(base)
-    settings = [("none", float("nan"), None)] + [
-        (m.name, float(v), m) for m in mechanisms for v in np.linspace(m.lower, m.upper, n_values)
-    ]
+    p0 = load_params(base)
+    settings = [("none", "-", {})] + [(m.name, lab, ov) for m in mechanisms for lab, ov in m.settings]
+    if progress:
+        from tqdm.auto import tqdm
+
+        settings = tqdm(settings, desc="mechanisms", unit="setting")
     rows = []
-    for name, value, m in settings:
-        amps = {
-            f: (paper.TRAIN_AMPLITUDE_RAD if m is None else m.amplitude_rad(value, paper.TRAIN_AMPLITUDE_RAD, f))
-            for f in freqs_hz
-        }
-        straight = [Gait.make(lags[g], f, amp=amps[f]) for g in lags for f in freqs_hz]
-        turning = [Gait.make(lags[g], f, amp=amps[f], offsets=paper.TURN_OFFSETS_RAD) for g in lags for f in freqs_hz]
+    for name, label, ov in settings:
+        p = p0.replace(**ov)
+        straight = [Gait.make(lags[g], f) for g in lags for f in freqs_hz]
+        turning = [Gait.make(lags[g], f, offsets=paper.TURN_OFFSETS_RAD) for g in lags for f in freqs_hz]
+        posture = [Gait.make(psi, paper.TRAIN_FREQ_HZ) for _, psi, _ in FITTED_TARGETS]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = evaluate(straight + turning, p, config)
+            fa = {
+                g: r["mean_force_N"] for (g, _, _), r in zip(FITTED_TARGETS, evaluate(posture, p, config, swim=False))
+            }
         n = len(straight)
         for k, (gt, r) in enumerate(zip(straight, res[:n])):
             g = list(lags)[k // len(freqs_hz)]
@@ -311,29 +364,43 @@ def mechanism_sweep(
                 {
                     "base": base,
                     "mechanism": name,
-                    "value": value,
+                    "setting": label,
+                    "overrides": json.dumps(ov, sort_keys=True),
                     "gait": g,
                     "freq_hz": gt.freq_hz,
-                    "joint_amplitude_rad": gt.amp_rad[0],
+                    "joint_amplitude_rad": r["joint_amplitude_rad"],
+                    "joint_amplitude_mount_rad": r["joint_amplitude_mount_rad"],
                     "tail_amplitude_cm": r["amplitude_cm"],
                     "speed_cm_s": r["speed_cm_s"],
                     "yaw_rate_deg_s": abs(res[n + k]["yaw_rate_deg_s"]),
+                    "posture_force_N": fa[g],
+                    "unstable": bool(r["unstable"] or res[n + k]["unstable"]),
                 }
             )
     return pd.DataFrame(rows)
 
 
+def _on_bound(overrides: dict) -> bool:
+    b = RobotParams.declared_bounds()
+    return any(k in b and (np.isclose(v, b[k][0]) or np.isclose(v, b[k][1])) for k, v in overrides.items())
+
+
 def mechanism_summary(df: pd.DataFrame, tol: float = 0.2) -> pd.DataFrame:
-    """Per (mechanism, value): the speed's growth from the lowest to the highest frequency per gait
-    (ours, the paper's beside), the speed claims of Sec. 6.1 (min and max per gait) within ``tol`` and
-    the turning maxima of Sec. 6.2 within ``tol``, and whether the value sits on a bound."""
+    """Per (mechanism, setting): the speed's growth from the lowest to the highest frequency per gait
+    (ours, the paper's beside), the carangiform / anguilliform speed ratio at 1 Hz (the paper's simulated
+    fin tracks' and its robot's mid-range ratio beside), the joint amplitude reached at the highest
+    frequency, F_a at the posture lags, the speed claims of Sec. 6.1 (min and max per gait) within
+    ``tol``, the turning maxima of Sec. 6.2 within ``tol``, and whether a value sits on a bound."""
+    from ..claims import FORCE_TARGETS_N
     from ..replication import verdict
 
-    bounds = {m.name: (m.lower, m.upper) for m in SPEED_FREQUENCY_MECHANISMS}
+    sim = {g: paper.sim_speed_1hz_cm_s(g) for g in paper.GAITS}
+    mid = {g: sum(paper.SPEED_RANGE_CM_S[g]) / 2 for g in paper.GAITS}
     out = []
-    for (name, value), d in df.groupby(["mechanism", "value"], dropna=False, sort=False):
-        row = {"mechanism": name, "value": value}
+    for (name, label), d in df.groupby(["mechanism", "setting"], sort=False):
+        row = {"mechanism": name, "setting": label}
         speed_ok = turn_ok = 0
+        v1 = {}
         for g, dg in d.groupby("gait", sort=False):
             dg = dg.sort_values("freq_hz")
             v = dg["speed_cm_s"].to_numpy()
@@ -341,13 +408,135 @@ def mechanism_summary(df: pd.DataFrame, tol: float = 0.2) -> pd.DataFrame:
             row[f"growth {g}"] = v[-1] / v[0] if v[0] > 0 else float("nan")
             row[f"paper growth {g}"] = hi / lo
             row[f"joint amplitude {g} at {dg['freq_hz'].iloc[-1]:g} Hz (rad)"] = dg["joint_amplitude_rad"].iloc[-1]
+            row[f"F_a {g} (N)"] = dg["posture_force_N"].iloc[0]
+            near1 = dg.iloc[int(np.argmin(np.abs(dg["freq_hz"].to_numpy() - 1.0)))]
+            v1[g] = near1["speed_cm_s"]
             speed_ok += (verdict(lo, v.min(), tol) == "reproduced") + (verdict(hi, v.max(), tol) == "reproduced")
             turn_ok += verdict(paper.TURN_MAX_DEG_S[g], dg["yaw_rate_deg_s"].max(), tol) == "reproduced"
+        row["carangiform / anguilliform at 1 Hz"] = v1["carangiform"] / v1["anguilliform"]
+        row["paper sim ratio"] = sim["carangiform"] / sim["anguilliform"]
+        row["paper robot mid-range ratio"] = mid["carangiform"] / mid["anguilliform"]
+        row["F_a rms rel. error"] = float(
+            np.sqrt(np.mean([(row[f"F_a {g} (N)"] / t - 1) ** 2 for g, t in FORCE_TARGETS_N.items()]))
+        )
         row["speed claims reproduced (of 6)"] = int(speed_ok)
         row["turning maxima reproduced (of 3)"] = int(turn_ok)
-        b = bounds.get(name)
-        row["on a bound"] = bool(
-            b is not None and np.isfinite(value) and (np.isclose(value, b[0]) or np.isclose(value, b[1]))
-        )
+        row["on a bound"] = _on_bound(json.loads(d["overrides"].iloc[0]))
+        row["unstable"] = bool(d["unstable"].any())
         out.append(row)
     return pd.DataFrame(out)
+
+
+# --- is the 0.7 mm fin rigid under the model's own loads? -------------------------------------------
+#: woven carbon-fibre / epoxy laminate, in-plane modulus (quasi-isotropic to 0/90 woven): 40 - 70 GPa
+FIN_MODULUS_PA = (40e9, 70e9)
+
+
+def fin_loads(params: RobotParams, psi_rad: float, freq_hz: float, cycles: int = 8, stride: int = 5) -> dict:
+    """The fin's lateral load over the last cycle of free swimming from rest: the fluid force on the fin
+    normal to it (MuJoCo's fluid model on the fin geom, read as the change of the generalized fluid
+    force with the fin's coefficients zeroed; the slide joints' rows are the world force) plus its
+    reactive part (the fin's strip-theory added mass times its centre's lateral acceleration, with
+    fluid_model 'ebt'), and the fin centre's speed. Peak and rms over the cycle, every ``stride`` steps."""
+    import mujoco
+    import mujoco.rollout
+
+    from ..model import make_model
+    from ..sim import BatchSim
+    from .ebt import added_mass_per_length_kg_m
+
+    p = params
+    sim = BatchSim(p, "swim", nsim=1, nthread=1)
+    sim.cpg.set(freq_hz=freq_hz, psi_rad=np.full((1, p.n_joints - 1), psi_rad))
+    sim.reset()
+    nsteps = int(round(cycles / freq_hz / sim.dt_s))
+    cmds = sim.cpg.rollout(nsteps, sim.dt_s)
+    if sim.servo_period_s > 0:
+        cmds = sim.hold(cmds)
+    m = make_model(p, "swim")
+    d = mujoco.MjData(m)
+    ctrl = np.zeros((1, nsteps, m.nu))
+    ctrl[..., : p.n_joints] = cmds
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    s0 = np.zeros(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, s0, spec)
+    states, _ = mujoco.rollout.rollout(m, d, s0[None], ctrl)
+    fin_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "fin")
+    fin_body = int(m.geom_bodyid[fin_geom])
+    m_off = make_model(p, "swim")
+    m_off.geom_fluid[fin_geom, 1:6] = 0.0  # the fin's five coefficients: no fluid force on it
+    d_off = mujoco.MjData(m_off)
+    m_add = added_mass_per_length_kg_m(p.fin_span_m, p) * p.fin_chord_m * p.ebt_section_coef
+    reactive = p.fluid_model == "ebt"
+    per_cycle = int(round(1 / freq_hz / sim.dt_s))
+    loads, speeds = [], []
+    acc = np.zeros(6)
+    for k in range(nsteps - per_cycle, nsteps, stride):
+        for mm, dd in ((m, d), (m_off, d_off)):
+            mujoco.mj_setState(mm, dd, states[0, k], spec)
+            dd.ctrl[:] = ctrl[0, k]
+            mujoco.mj_forward(mm, dd)
+        F = d.qfrc_fluid[:2] - d_off.qfrc_fluid[:2]
+        R = d.xmat[fin_body].reshape(3, 3)
+        n = R[:2, 1]  # the fin's normal in the plane (its body y axis)
+        f_n = float(F @ n)
+        if reactive:
+            mujoco.mj_rnePostConstraint(m, d)
+            mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_GEOM, fin_geom, acc, 0)
+            f_n -= m_add * float(acc[3:5] @ n)
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_GEOM, fin_geom, vel, 0)
+        loads.append(f_n)
+        speeds.append(float(np.hypot(vel[3], vel[4])))
+    loads, speeds = np.abs(np.array(loads)), np.array(speeds)
+    return {
+        "fin_load_peak_N": float(loads.max()),
+        "fin_load_rms_N": float(np.sqrt(np.mean(loads**2))),
+        "fin_speed_peak_m_s": float(speeds.max()),
+        "fin_speed_rms_m_s": float(np.sqrt(np.mean(speeds**2))),
+    }
+
+
+def fin_stiffness_check(
+    base: str | RobotParams | None = None, freqs_hz=paper.FREQS_HZ, modulus_pa=FIN_MODULUS_PA
+) -> pd.DataFrame:
+    """Per gait (the base set's trained lags) and frequency: the model's own peak lateral fin load as a
+    uniform load q per metre of chord, the tip deflection of the fin as a cantilever clamped at the
+    fin's root (q L^4 / 8 EI, L the chord, EI = E s t^3 / 12 over the span s), and the stiffness ratio
+    EI / (rho U^2 L^3 s) at the fin's peak speed U, for the laminate's modulus range. A fin is
+    hydrodynamically flexible where that ratio is near or below 1."""
+    from ..params import default_name
+
+    base = default_name() if base is None else base
+    p = base if isinstance(base, RobotParams) else load_params(base)
+    if isinstance(base, str):
+        lags = trained_lags_rad(base)
+    else:
+        from ..replication import gait_lags
+
+        lags = {g: float(r["psi_rad"] if r["reached"] else r["closest_psi_rad"]) for g, r in gait_lags(p).items()}
+    L, s, t = p.fin_chord_m, p.fin_span_m, p.fin_thickness_m
+    ei = [E * s * t**3 / 12 for E in modulus_pa]
+    rows = []
+    for g, psi in lags.items():
+        for f in freqs_hz:
+            ld = fin_loads(p, psi, f)
+            q = ld["fin_load_peak_N"] / L
+            U = ld["fin_speed_peak_m_s"]
+            ratio = [e / (p.fluid_density_kg_m3 * U**2 * L**3 * s) for e in ei]
+            rows.append(
+                {
+                    "params": p.name,
+                    "gait": g,
+                    "freq_hz": f,
+                    **ld,
+                    "load_per_chord_N_m": q,
+                    "EI_N_m2 (E low - high)": f"{ei[0]:.3g} - {ei[1]:.3g}",
+                    "tip_deflection_mm_max": q * L**4 / (8 * ei[0]) * 1e3,
+                    "tip_deflection_mm_min": q * L**4 / (8 * ei[1]) * 1e3,
+                    "deflection_over_chord_max": q * L**3 / (8 * ei[0]),
+                    "stiffness_ratio_min": min(ratio),
+                    "stiffness_ratio_max": max(ratio),
+                }
+            )
+    return pd.DataFrame(rows)
