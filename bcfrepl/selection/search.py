@@ -5,7 +5,18 @@ sub-carangiform's free speed, or all three speeds for the paper-simulation fit s
 :func:`search` runs NSGA-II (``pymoo``) on (force residual, speed residual) per seed and keeps every
 evaluated point (the archive); :func:`polish` runs CMA-ES (``cma``) on one fit set's objective from
 a search's optimum. Reading an archive: :func:`pareto_front`, :func:`fit_optimum`,
-:func:`leave_one_out`, :func:`paper_sim_verdict`.
+:func:`leave_one_out`, :func:`paper_sim_verdict`, and over several seeds :func:`seed_spread` and
+:func:`stable_verdict` (a verdict of "not within the bounds" only when every seed's best agrees).
+
+The evaluations run on a pool: ``backend='process'`` (spawned processes on this machine) or
+``backend='ray'`` (a local Ray instance, or a user's cluster at ``address``); every evaluation is a
+deterministic function of its point, and the points of a generation come from the seeded
+optimiser, so both give the same archive for the same seeds. :func:`seconds_per_evaluation` times a
+few evaluations and :func:`estimate_s` turns that into a time estimate, printed before a long run.
+:data:`ROBOT_FAMILIES` are the fluid families with the robot's physics freed beside them (the servo's
+torque-speed line and update rate, the surface's depth and wave drag, the fin's foil lift; bounds
+from :meth:`bcfrepl.params.RobotParams.declared_bounds`); they are not in the study's protocol
+(:data:`bcfrepl.selection.design.FAMILIES`) until a full study has run with them.
 """
 
 from __future__ import annotations
@@ -26,6 +37,7 @@ from .design import (
     POSTURE_LAGS_RAD,
     Family,
 )
+from .fluid_fit import FreeParameter
 
 
 def fit_point(p: RobotParams, config: EvalConfig = FIT_CONFIG, targets: dict | None = None) -> dict:
@@ -72,9 +84,19 @@ def _fit_point_all_speeds(p: RobotParams, gaits, config: EvalConfig, targets: di
     return out
 
 
+def _family(family: str | Family) -> Family:
+    if isinstance(family, Family):
+        return family
+    if family in FAMILIES:
+        return FAMILIES[family]
+    if family in ROBOT_FAMILIES:
+        return ROBOT_FAMILIES[family]
+    raise ValueError(f"unknown family {family!r}: one of {', '.join(list(FAMILIES) + list(ROBOT_FAMILIES))}")
+
+
 def _worker_eval(args):
     family, x, targets = (tuple(args) + (None,))[:3]
-    fam = FAMILIES[family] if isinstance(family, str) else family
+    fam = _family(family)
     try:
         return fit_point(fam.apply(x), targets=targets)
     except Exception as e:  # an invalid or unstable set scores worst, never silently best
@@ -101,6 +123,107 @@ class _Pool:
             self.pool.join()
 
 
+class _RayPool:
+    """The same map on Ray: a local instance of ``workers`` CPUs (default), or the cluster at ``address``
+    (``HOST:PORT`` or ``auto``), whose CPUs then run the evaluations. Results come back in input order.
+    An instance already running in this process (a notebook's) is used and left running."""
+
+    def __init__(self, workers: int, address: str | None = None):
+        import os
+        import tempfile
+
+        import ray
+
+        self.ray, self.owned, self.tmp = ray, False, None
+        if not ray.is_initialized():
+            self.owned = True
+            quiet = {"log_to_driver": False, "logging_level": "ERROR"}
+            if address in (None, "local"):
+                self.tmp = tempfile.mkdtemp(prefix="bcfray-")  # short: Ray's socket paths must fit in 107 bytes
+                ray.init(
+                    num_cpus=max(1, int(workers)),
+                    include_dashboard=False,
+                    _temp_dir=self.tmp,
+                    object_store_memory=100 * 1024**2,
+                    runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}},
+                    **quiet,
+                )
+            else:
+                ray.init(address=address, **quiet)
+        self._task = ray.remote(num_cpus=1, max_retries=0)(_worker_eval)
+
+    def map(self, fn, items):
+        assert fn is _worker_eval, "the Ray pool runs the search's evaluator"
+        return self.ray.get([self._task.remote(i) for i in items])
+
+    def close(self):
+        if self.owned:
+            import shutil
+
+            self.ray.shutdown()
+            if self.tmp:
+                shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def make_pool(workers: int, backend: str = "process", address: str | None = None):
+    """A pool for :func:`search` and :func:`polish`: 'process' (workers <= 1: in this process) or 'ray'."""
+    if backend == "ray":
+        return _RayPool(workers, address)
+    if backend != "process":
+        raise ValueError(f"backend must be 'process' or 'ray', got {backend!r}")
+    if address is not None:
+        raise ValueError("a cluster address needs backend='ray'")
+    return _Pool(workers)
+
+
+def seconds_per_evaluation(family: str | Family, n: int = 2, targets: dict | None = None, seed: int = 0) -> float:
+    """Wall seconds of one evaluation here and now (median of ``n`` at random points of the family's
+    box, one thread, after one untimed evaluation for imports and the plugin's build)."""
+    import time
+
+    fam = FAMILIES[family] if isinstance(family, str) else family
+    rng = np.random.default_rng(seed)
+    X = fam.lower + rng.random((n + 1, len(fam.free))) * (fam.upper - fam.lower)
+    _worker_eval((fam, X[0], targets))
+    ts = []
+    for x in X[1:]:
+        t0 = time.perf_counter()
+        _worker_eval((fam, x, targets))
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+
+def estimate_s(n_evals: int, s_per_eval: float, workers: int) -> float:
+    """Wall seconds of ``n_evals`` evaluations on ``workers`` parallel workers (no overlap lost)."""
+    return float(n_evals * s_per_eval / max(1, workers))
+
+
+def _robot_free() -> tuple:
+    b = RobotParams.declared_bounds()
+    keys = (
+        "servo_torque_limit_Nm",
+        "servo_no_load_speed_rad_s",
+        "servo_update_rate_hz",
+        "surface_depth_m",
+        "wave_drag_coef",
+        "foil_lift_coef",
+    )
+    return tuple(FreeParameter(k, b[k][0], b[k][1], f"{b[k][2]}: {b[k][3]}") for k in keys)
+
+
+#: the fluid families with the robot's physics freed beside their own parameters (see the module doc)
+ROBOT_FAMILIES = {
+    f"{name}+robot": Family(
+        f"{name}+robot",
+        f"{FAMILIES[name].label} + robot",
+        FAMILIES[name].fluid_model,
+        FAMILIES[name].free + _robot_free(),
+        dict(FAMILIES[name].base_overrides),
+    )
+    for name in ("quasisteady", "ebt")
+}
+
+
 def search(
     family: str | Family,
     seeds=(0, 1),
@@ -109,19 +232,22 @@ def search(
     workers: int = 2,
     progress: bool = True,
     targets: dict | None = None,
+    backend: str = "process",
+    address: str | None = None,
 ) -> pd.DataFrame:
     """NSGA-II over the family's free parameters (normalised to [0, 1]) on (force residual,
     speed residual), one run per seed; returns the archive of every evaluated point.
-    ``targets``: as :func:`fit_point` (default: the paper's)."""
+    ``targets``: as :func:`fit_point` (default: the paper's); ``backend``, ``address``: the pool
+    (:func:`make_pool`)."""
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.core.evaluator import Evaluator
     from pymoo.core.problem import Problem
     from pymoo.problems.static import StaticProblem
 
-    fam = FAMILIES[family] if isinstance(family, str) else family
+    fam = _family(family)
     lo, hi = fam.lower, fam.upper
     problem = Problem(n_var=len(fam.free), n_obj=2, xl=0.0, xu=1.0)
-    pool = _Pool(workers)
+    pool = make_pool(workers, backend, address)
     rows = []
     bar = None
     if progress:
@@ -137,7 +263,7 @@ def search(
                 pop = algo.ask()
                 U = pop.get("X")
                 X = lo + U * (hi - lo)
-                res = pool.map(_worker_eval, [(family, x, targets) for x in X])
+                res = pool.map(_worker_eval, [(fam, x, targets) for x in X])
                 F = np.array([[r["force_residual"], r["speed_residual"]] for r in res])
                 Evaluator().eval(StaticProblem(problem, F=F), pop)
                 algo.tell(infills=pop)
@@ -170,13 +296,15 @@ def polish(
     workers: int = 2,
     targets: dict | None = None,
     sigma0: float = 0.1,
+    backend: str = "process",
+    address: str | None = None,
 ) -> pd.DataFrame:
     """CMA-ES (``cma``) on one fit set's objective from ``x0`` (a search's optimum), in the
     normalised box [0, 1]^n with sigma0 of the box: NSGA-II spreads its effort along the front,
     a local evolution strategy then converges on one point of it. Returns its archive."""
     import cma
 
-    fam = FAMILIES[family] if isinstance(family, str) else family
+    fam = _family(family)
     lo, hi = fam.lower, fam.upper
     u0 = np.clip((np.asarray(x0, float) - lo) / (hi - lo), 1e-3, 1 - 1e-3)
     es = cma.CMAEvolutionStrategy(
@@ -184,13 +312,13 @@ def polish(
         sigma0,
         {"bounds": [0.0, 1.0], "popsize": 8, "seed": int(seed) + 1, "maxfevals": int(max_evals), "verbose": -9},
     )
-    pool = _Pool(workers)
+    pool = make_pool(workers, backend, address)
     rows, it = [], 0
     try:
         while not es.stop() and len(rows) < max_evals:
             U = np.clip(np.array(es.ask()), 0.0, 1.0)
             X = lo + U * (hi - lo)
-            res = pool.map(_worker_eval, [(family, x, targets) for x in X])
+            res = pool.map(_worker_eval, [(fam, x, targets) for x in X])
             es.tell(U.tolist(), [r[OBJECTIVE[fit_set]] for r in res])
             for x, r in zip(X, res):
                 rows.append(
@@ -254,4 +382,110 @@ def paper_sim_verdict(df: pd.DataFrame, tol: float = VERDICT_TOLERANCE) -> dict:
         "its_speed_residual": float(df.loc[i, "speed_residual"]),
         "its_speeds_cm_s": {g: float(df.loc[i, f"speed_{g}_cm_s"]) for g in paper.GAITS},
         "its_forces_N": {g: float(df.loc[i, f"force_{g}_N"]) for g in paper.GAITS},
+    }
+
+
+def seed_spread(df: pd.DataFrame, column: str) -> dict:
+    """The best (smallest) ``column`` each seed's search found (its polish rows, generation < 0,
+    count with the seed they started from), and the spread across seeds: min, max, max - min and
+    the relative spread (max - min) / min."""
+    best = df.groupby("seed")[column].min()
+    lo, hi = float(best.min()), float(best.max())
+    return {
+        "per_seed": {int(k): float(v) for k, v in best.items()},
+        "n_seeds": int(len(best)),
+        "min": lo,
+        "max": hi,
+        "spread": hi - lo,
+        "rel_spread": (hi - lo) / lo if lo > 0 else float("inf"),
+    }
+
+
+def stable_verdict(
+    df: pd.DataFrame, tol: float = VERDICT_TOLERANCE, min_seeds: int = 3, stable_rel: float = 0.1
+) -> dict:
+    """The paper-simulation verdict over several seeds: each seed's own verdict (its best largest claim
+    error, :func:`paper_sim_verdict`) and the verdict stated only when it is robust: 'holds' if any seed
+    found a set within ``tol`` (a found set is proof enough); 'not within the bounds' only when at least
+    ``min_seeds`` seeds all say 'not' and their best values lie within ``stable_rel`` of each other
+    (relative spread); otherwise 'undecided' with the reason."""
+    per = {int(s): paper_sim_verdict(d, tol) for s, d in df.groupby("seed")}
+    spread = seed_spread(df, "max_claim_error")
+    vs = {s: v["verdict"] for s, v in per.items()}
+    if "holds" in vs.values():
+        verdict, why = "holds", "a seed found a set with all six claims within the tolerance"
+    elif len(vs) < min_seeds:
+        verdict, why = "undecided", f"{len(vs)} seed(s), fewer than {min_seeds}"
+    elif spread["rel_spread"] > stable_rel:
+        verdict, why = (
+            "undecided",
+            (
+                f"the seeds' best largest errors differ by {spread['rel_spread']:.0%} (> {stable_rel:.0%}): the search "
+                "has not converged"
+            ),
+        )
+    elif all(v == "not" for v in vs.values()):
+        verdict, why = "not within the bounds", f"{len(vs)} seeds agree within {spread['rel_spread']:.0%}"
+    else:
+        verdict, why = (
+            "partly",
+            f"{len(vs)} seeds, best within {2 * tol:.0%} in some, spread {spread['rel_spread']:.0%}",
+        )
+    return {"verdict": verdict, "why": why, "per_seed": vs, "best_max_claim_error": spread, "best": per}
+
+
+def multi_seed_study(
+    families=("quasisteady", "ebt", "quasisteady+robot", "ebt+robot"),
+    seeds=(0, 1, 2),
+    pop_size: int = 20,
+    generations: int = 8,
+    workers: int = 2,
+    backend: str = "ray",
+    address: str | None = None,
+    targets: dict | None = None,
+    progress: bool = True,
+    estimate: bool = True,
+) -> dict:
+    """The paper-simulation fit set (default targets: :data:`bcfrepl.selection.design.PAPER_SIM_TARGETS`)
+    searched per family with every seed (NSGA-II, no polish: each seed's result is its own), on Ray by
+    default. Before it starts it times a few evaluations and prints the estimate. Returns the archive,
+    each family's :func:`stable_verdict` and :func:`seed_spread` of its force and speed residuals, and
+    the measured seconds per evaluation and in all."""
+    import sys
+    import time
+
+    from .design import PAPER_SIM_TARGETS
+
+    targets = PAPER_SIM_TARGETS if targets is None else targets
+    n_evals = len(families) * len(seeds) * pop_size * generations
+    spe = None
+    if estimate:
+        spe = seconds_per_evaluation(families[-1], targets=targets)
+        est = estimate_s(n_evals, spe, workers)
+        print(
+            f"multi-seed study: {len(families)} families x {len(seeds)} seeds x {pop_size} x {generations} = {n_evals} "
+            f"evaluations; {spe:.2f} s each here now -> about {est / 60:.1f} min on {workers} worker(s) ({backend})",
+            file=sys.stderr,
+            flush=True,
+        )
+    t0 = time.perf_counter()
+    archives, out = [], {}
+    for fam in families:
+        df = search(fam, seeds, pop_size, generations, workers, progress, targets, backend, address)
+        archives.append(df)
+        out[fam] = {
+            "n_evaluated": int(len(df)),
+            "verdict": stable_verdict(df),
+            "force_residual": seed_spread(df, "force_residual"),
+            "speed_residual": seed_spread(df, "speed_residual"),
+        }
+    wall = time.perf_counter() - t0
+    return {
+        "families": out,
+        "archive": pd.concat(archives, ignore_index=True),
+        "size": {"seeds": list(seeds), "pop_size": pop_size, "generations": generations, "n_evaluations": n_evals},
+        "s_per_evaluation": spe,
+        "wall_s": wall,
+        "backend": backend,
+        "address": address,
     }
