@@ -11,7 +11,7 @@
 # ---
 
 # %% [markdown]
-# # 06.4 What limits the speed: recoil, the heavy head, Lighthill's reactive forces (Sec. 4.1, 5.1, 6.1, 6.3)
+# # 06.4 What limits the speed: recoil, the head, reactive forces, servos, surface, fin (Sec. 4.1 - 6.3)
 #
 # Parameter set: every variant starts from `calibrated` (the two-coefficient quasi-steady fit of
 # notebook 04; `bcfrepl.fluid.study.BASE`), a model comparison; the last table compares the
@@ -120,44 +120,142 @@ if profile != "smoke":
     sw.pivot_table(index=["gait", "freq_hz"], columns="variant", values="speed_cm_s").round(1)
 
 # %% [markdown]
-# ## What could bend the speed-frequency curve: the servo's bandwidth and its speed limit
+# ## What could bend the speed-frequency curve: the robot's own physics
 #
-# At fixed kinematics every model's speed grows about as the frequency; the paper's much less. Two
-# declared servo terms (`bcfrepl.fluid.study.SPEED_FREQUENCY_MECHANISMS`, bounds and sources in the
-# table) change the joint amplitude a gait reaches per frequency; each is swept across its bounds on
-# the chosen default set's trained gaits. The table gives the speed's growth from 0.7 to 1.6 Hz per
-# gait (the paper's beside), the joint amplitude reached at 1.6 Hz, and how many of the held-out
-# speed claims (Sec. 6.1) and turning maxima (Sec. 6.2) each setting reproduces. The lags stay those
-# trained without the term (a policy retrained with it would find others). Wave-making drag (a
-# Froude-number term) is not modelled yet.
+# At fixed kinematics every fluid family's speed grows about as the frequency; the paper's much less.
+# The robot has physics none of the families has, each declared in the parameter set with bounds and a
+# source (`bcfrepl.params.RobotParams.declared_bounds`, the table below) and simulated in the physics
+# step (`bcfrepl.fluid` plugin, `bcfrepl.sim`): its servos' torque-speed line (stall torque, no-load
+# speed), their update rate (a zero-order hold of the command) and dead band; the wave-making drag
+# of a body just under the surface (Sec. 4.2; depth a parameter, deep water its limit); the caudal
+# fin's lift as a foil. `bcfrepl.fluid.study.SPEED_FREQUENCY_MECHANISMS` sweeps each across its
+# bounds, alone and combined, on the chosen default set's trained gaits (the lags stay those trained
+# without the terms). Per setting: the speed's growth from 0.7 to 1.6 Hz per gait, the carangiform /
+# anguilliform speed ratio at 1 Hz, F_a at the posture lags of Sec. 5.1, the joint amplitude reached
+# at 1.6 Hz, and the held-out speed claims (Sec. 6.1) and turning maxima (Sec. 6.2) it reproduces;
+# the first row is the paper's (`bcfrepl.paper`).
 
 # %%
 if profile != "smoke":
+    from bcfrepl.params import RobotParams
+
+    declared = RobotParams.declared_bounds()
     mech = pd.DataFrame(
         [
-            {"mechanism": m.name, "bounds": f"{m.lower:g} - {m.upper:g} {m.unit}", "source": m.source}
+            {
+                "mechanism": m.name,
+                "parameter": k,
+                "bounds": f"{declared[k][0]:g} - {declared[k][1]:g}",
+                "source": declared[k][2],
+            }
             for m in study.SPEED_FREQUENCY_MECHANISMS
+            if m.name != "combined"
+            for k in m.params
         ]
     )
-    sweep = cached("fluid_mechanism_sweep", {"profile": profile}, lambda: study.mechanism_sweep())
+    sweep = cached(
+        "physics_mechanism_sweep",
+        {"profile": profile, "mechanisms": [(m.name, m.settings) for m in study.SPEED_FREQUENCY_MECHANISMS]},
+        lambda: study.mechanism_sweep(),
+    )
     mech_summary = study.mechanism_summary(sweep)
-    mech_summary.to_csv(paths.FIGURES / "table_speed_limits_mechanisms.csv", index=False)
-    (paths.FIGURES / "table_speed_limits_mechanisms.md").write_text(mech_summary.round(3).to_markdown(index=False))
-    fig, axs = plt.subplots(1, 3, figsize=(14, 4), sharey=True)
+    mech_summary.to_csv(paths.FIGURES / "table_speed_limits_mechanisms_full.csv", index=False)
+    mech_table = study.mechanism_docs_table(mech_summary)
+    mech_table.to_csv(paths.FIGURES / "table_speed_limits_mechanisms.csv", index=False)
+    (paths.FIGURES / "table_speed_limits_mechanisms.md").write_text(mech_table.round(3).to_markdown(index=False))
+    display(mech)  # noqa: F821 (IPython)
+    display(mech_table.round(2))  # noqa: F821
+
+# %% [markdown]
+# Speed against frequency per gait, each mechanism's settings beside the paper's range (dashed: the
+# pool's speeds of Sec. 6.1 from the lowest to the highest frequency).
+
+# %%
+if profile != "smoke":
+    fig, axs = plt.subplots(1, 3, figsize=(15, 4.5), sharey=True)
     for ax, g in zip(axs, paper.GAITS):
-        for (name, value), d in sweep[sweep["gait"] == g].groupby(["mechanism", "value"], dropna=False, sort=False):
-            lab = "no term" if name == "none" else f"{name.split(' (')[0]} {value:g}"
-            ax.plot(d["freq_hz"], d["speed_cm_s"], "o-", ms=3, label=lab)
+        for k, ((name, label), d) in enumerate(sweep[sweep["gait"] == g].groupby(["mechanism", "setting"], sort=False)):
+            lab = "no term" if name == "none" else f"{name}: {label}"
+            ax.plot(d["freq_hz"], d["speed_cm_s"], "o-" if k < 10 else "s--", ms=3, color=f"C{k % 10}", label=lab)
         ax.plot(
-            [min(paper.FREQS_HZ), max(paper.FREQS_HZ)], paper.SPEED_RANGE_CM_S[g], "k--", label="paper (pool, Sec. 6.1)"
+            [min(paper.FREQS_HZ), max(paper.FREQS_HZ)],
+            paper.SPEED_RANGE_CM_S[g],
+            "k--",
+            lw=2,
+            label="paper (pool, Sec. 6.1)",
         )
         ax.set(title=f"{g} (set {sweep['base'].iloc[0]!r})", xlabel="tail-beat frequency (Hz)")
     axs[0].set_ylabel("speed (cm/s)")
-    axs[0].legend(fontsize=6)
+    axs[2].legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
     fig.savefig(paths.FIGURES / "fig_speed_limits_mechanisms.png", dpi=120)
-    display(mech)  # noqa: F821 (IPython)
-    mech_summary.round(2)
+
+# %% [markdown]
+# ## Is the 0.7 mm carbon-fibre fin rigid? (Sec. 4.1)
+#
+# `bcfrepl.fluid.study.fin_stiffness_check`: the model's own peak lateral fin load (fluid force normal
+# to the fin, with its added-mass reaction in the elongated-body family) per gait and frequency, read
+# as a uniform load over the chord; the tip deflection of the fin as a cantilever clamped at its root,
+# q L^4 / 8 EI with EI = E s t^3 / 12 for the laminate's modulus range; and the stiffness ratio
+# EI / (rho U^2 L^3 s) at the fin's peak speed. A ratio near or below 1 would make the fin
+# hydrodynamically flexible.
+
+# %%
+if profile != "smoke":
+    fin = cached("fin_stiffness_check", {"profile": profile}, lambda: study.fin_stiffness_check())
+    fin_cols = [
+        "gait",
+        "freq_hz",
+        "fin_load_peak_N",
+        "load_per_chord_N_m",
+        "fin_speed_peak_m_s",
+        "tip_deflection_mm_min",
+        "tip_deflection_mm_max",
+        "stiffness_ratio_min",
+        "stiffness_ratio_max",
+    ]
+    fin[fin_cols].to_csv(paths.FIGURES / "table_fin_stiffness.csv", index=False)
+    print(f"set {fin['params'].iloc[0]!r}; EI (E low - high) = {fin['EI_N_m2 (E low - high)'].iloc[0]} N m^2")
+    display(fin[fin_cols].round(3))  # noqa: F821
+
+# %% [markdown]
+# ## Can any set inside the bounds give the paper's simulation? Several seeds per family
+#
+# `bcfrepl.selection.search.multi_seed_study` searched the paper-simulation fit set (F_a at the three
+# posture lags and the three simulated fin tracks at 1 Hz as speeds) per family, with the robot
+# families (`ROBOT_FAMILIES`: the fluid family and the terms above freed), on Ray, with several seeds;
+# its stored result (`data/physics/multi_seed_paper_sim.json`, its size inside) is read here, not rerun.
+# "not within the bounds" is stated only when at least three seeds agree (`stable_verdict`).
+
+# %%
+import json as _json
+
+_ms_path = paths.DATA / "physics" / "multi_seed_paper_sim.json"
+_span = lambda d: f"{d['min']:.3f} - {d['max']:.3f}"  # noqa: E731
+if _ms_path.exists():
+    ms = _json.loads(_ms_path.read_text())
+    ms_table = pd.DataFrame(
+        [
+            {
+                "family": fam,
+                "evaluated": r["n_evaluated"],
+                "verdict": r["verdict"]["verdict"],
+                "why": r["verdict"]["why"],
+                **{f"best max error, seed {s}": v for s, v in r["verdict"]["best_max_claim_error"]["per_seed"].items()},
+                "relative spread": r["verdict"]["best_max_claim_error"]["rel_spread"],
+                "best force residual (min - max over seeds)": _span(r["force_residual"]),
+                "best speed residual (min - max over seeds)": _span(r["speed_residual"]),
+            }
+            for fam, r in ms["families"].items()
+        ]
+    )
+    ms_table.to_csv(paths.FIGURES / "table_multi_seed_paper_sim.csv", index=False)
+    print(
+        "size:",
+        ms["size"],
+        f"wall {ms['wall_s'] / 60:.1f} min, {ms['s_per_evaluation']:.2f} s per evaluation, {ms['backend']}",
+    )
+    display(ms_table.round(3))  # noqa: F821
 
 # %% [markdown]
 # ## The held-out table, one column per model

@@ -1,4 +1,5 @@
-"""Reactive (added-mass) fluid forces beside MuJoCo's quasi-steady model (paper Sec. 4.1, 5.1, 6.1, 6.3).
+"""Reactive (added-mass) fluid forces beside MuJoCo's quasi-steady model, and the robot's surface, foil and
+servo terms (paper Sec. 4.1, 4.2, 5.1, 6.1, 6.3).
 
 ``fluid_model='ebt'`` in a parameter set makes :func:`bcfrepl.model.make_mjcf` call
 :func:`patch_mjcf`, which adds the MuJoCo passive-force plugin ``bcfrepl.ebt`` (Lighthill's

@@ -26,6 +26,12 @@ accelerations) is kept to show that the fin's added mass, ~50x its own, diverges
 
 :func:`reference_step` is a slow numpy implementation of the same forces (a Python
 ``mjcb_passive`` on one ``MjData``), the test oracle of the C path.
+
+The same plugin carries two terms beside any fluid family (:func:`needs_plugin`): the wave-making
+drag of a body under a free surface (``surface_depth_m``, ``wave_drag_coef``;
+:func:`wave_drag_N_per_m` is its formula, the oracle of the plugin's force) and the caudal fin's
+foil lift (``foil_lift_coef``; :func:`foil_lift_slope_per_rad`). The library also registers the
+actuator plugin ``bcfrepl.servo`` (a position servo with a dead band, ``servo_deadband_rad``).
 """
 
 from __future__ import annotations

@@ -540,3 +540,26 @@ def fin_stiffness_check(
                 }
             )
     return pd.DataFrame(rows)
+
+
+def mechanism_docs_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """The summary's columns the docs show, and a first row with the paper's values (growths from the
+    robot's speed ranges of Sec. 6.1, the ratio from its simulated fin tracks at 1 Hz, Sec. 5.1; the
+    force targets of Sec. 5.1), all from :mod:`bcfrepl.paper`."""
+    from ..claims import FORCE_TARGETS_N
+
+    g3 = paper.GAITS
+    cols = (
+        ["mechanism", "setting"]
+        + [f"growth {g}" for g in g3]
+        + ["carangiform / anguilliform at 1 Hz"]
+        + [f"F_a {g} (N)" for g in g3]
+        + [c for c in summary.columns if c.startswith("joint amplitude")]
+        + ["speed claims reproduced (of 6)", "turning maxima reproduced (of 3)", "on a bound"]
+    )
+    ref = {"mechanism": "paper", "setting": "Sec. 5.1, 6.1"}
+    ref.update({f"growth {g}": summary[f"paper growth {g}"].iloc[0] for g in g3})
+    ref["carangiform / anguilliform at 1 Hz"] = summary["paper sim ratio"].iloc[0]
+    ref.update({f"F_a {g} (N)": FORCE_TARGETS_N[g] for g in g3})
+    out = pd.concat([pd.DataFrame([ref]), summary[cols]], ignore_index=True)[cols]
+    return out.rename(columns=lambda c: c.replace("joint amplitude ", "amplitude ").replace(" (rad)", " rad"))

@@ -129,7 +129,6 @@ class _RayPool:
     An instance already running in this process (a notebook's) is used and left running."""
 
     def __init__(self, workers: int, address: str | None = None):
-        import os
         import tempfile
 
         import ray
@@ -139,15 +138,25 @@ class _RayPool:
             self.owned = True
             quiet = {"log_to_driver": False, "logging_level": "ERROR"}
             if address in (None, "local"):
-                self.tmp = tempfile.mkdtemp(prefix="bcfray-")  # short: Ray's socket paths must fit in 107 bytes
-                ray.init(
-                    num_cpus=max(1, int(workers)),
-                    include_dashboard=False,
-                    _temp_dir=self.tmp,
-                    object_store_memory=100 * 1024**2,
-                    runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}},
-                    **quiet,
-                )
+                for attempt in range(3):  # a loaded machine can time a raylet's start-up out: start afresh
+                    self.tmp = tempfile.mkdtemp(prefix="bcfray-")  # short: Ray's socket paths must fit in 107 bytes
+                    try:
+                        ray.init(
+                            num_cpus=max(1, int(workers)),
+                            include_dashboard=False,
+                            _temp_dir=self.tmp,
+                            object_store_memory=100 * 1024**2,
+                            **quiet,
+                        )
+                        break
+                    except Exception:
+                        import shutil
+
+                        ray.shutdown()
+                        shutil.rmtree(self.tmp, ignore_errors=True)
+                        self.tmp = None
+                        if attempt == 2:
+                            raise
             else:
                 ray.init(address=address, **quiet)
         self._task = ray.remote(num_cpus=1, max_retries=0)(_worker_eval)
@@ -181,7 +190,7 @@ def seconds_per_evaluation(family: str | Family, n: int = 2, targets: dict | Non
     box, one thread, after one untimed evaluation for imports and the plugin's build)."""
     import time
 
-    fam = FAMILIES[family] if isinstance(family, str) else family
+    fam = _family(family)
     rng = np.random.default_rng(seed)
     X = fam.lower + rng.random((n + 1, len(fam.free))) * (fam.upper - fam.lower)
     _worker_eval((fam, X[0], targets))
@@ -470,15 +479,20 @@ def multi_seed_study(
         )
     t0 = time.perf_counter()
     archives, out = [], {}
-    for fam in families:
-        df = search(fam, seeds, pop_size, generations, workers, progress, targets, backend, address)
-        archives.append(df)
-        out[fam] = {
-            "n_evaluated": int(len(df)),
-            "verdict": stable_verdict(df),
-            "force_residual": seed_spread(df, "force_residual"),
-            "speed_residual": seed_spread(df, "speed_residual"),
-        }
+    outer = make_pool(workers, backend, address) if backend == "ray" else None  # one Ray instance for all
+    try:
+        for fam in families:
+            df = search(fam, seeds, pop_size, generations, workers, progress, targets, backend, address)
+            archives.append(df)
+            out[fam] = {
+                "n_evaluated": int(len(df)),
+                "verdict": stable_verdict(df),
+                "force_residual": seed_spread(df, "force_residual"),
+                "speed_residual": seed_spread(df, "speed_residual"),
+            }
+    finally:
+        if outer is not None:
+            outer.close()
     wall = time.perf_counter() - t0
     return {
         "families": out,
