@@ -165,6 +165,23 @@ if profile != "smoke":
     (paths.FIGURES / "table_speed_limits_mechanisms.md").write_text(mech_table.round(3).to_markdown(index=False))
     display(mech)  # noqa: F821 (IPython)
     display(mech_table.round(2))  # noqa: F821
+    # what the table says, computed: which setting brings each gait's growth nearest the paper's, and
+    # which the speed ratio
+    for g in paper.GAITS:
+        lo, hi = paper.SPEED_RANGE_CM_S[g]
+        err = (mech_summary[f"growth {g}"] - hi / lo).abs()
+        b = mech_summary.loc[err.idxmin()]
+        print(
+            f"{g}: growth nearest the paper's x{hi / lo:.2f} is x{b[f'growth {g}']:.2f} ({b['mechanism']}: "
+            f"{b['setting']}; on a bound: {b['on a bound']}); "
+            f"without the terms x{mech_summary[f'growth {g}'].iloc[0]:.2f}"
+        )
+    r = mech_summary["carangiform / anguilliform at 1 Hz"]
+    b = mech_summary.loc[r.idxmax()]
+    print(
+        f"largest carangiform / anguilliform speed ratio at 1 Hz: {r.max():.2f} ({b['mechanism']}: {b['setting']}); "
+        f"without the terms {r.iloc[0]:.2f}; the paper's simulated fin tracks {b['paper sim ratio']:.2f}"
+    )
 
 # %% [markdown]
 # Speed against frequency per gait, each mechanism's settings beside the paper's range (dashed: the

@@ -71,6 +71,7 @@ def test_calibration_block_matches_the_computation(tmp_path, monkeypatch):
         ("drl-baseline", "sec1_3_drl_only_baseline.csv"),
         ("trpo-vs-sb3", "table_trpo_vs_sb3.md"),
         ("speed-mechanisms", "table_speed_limits_mechanisms.csv"),
+        ("fin-stiffness", "table_fin_stiffness.csv"),
     ],
 )
 def test_blocks_from_figures_match_the_current_figures(name, source):
@@ -78,6 +79,15 @@ def test_blocks_from_figures_match_the_current_figures(name, source):
         pytest.skip(f"figures/{source} is written by `make figures`; not run in this clone")
     for page, body in _all_blocks()[name]:
         assert body == update_readme.BLOCKS[name](), f"{page}: run `make readme`"
+
+
+def test_multi_seed_block_matches_the_stored_study():
+    stored = paths.DATA / "physics" / "multi_seed_paper_sim.json"
+    if not stored.exists():
+        pytest.skip("data/physics/multi_seed_paper_sim.json is written by bcfrepl.selection.search.multi_seed_study")
+    expected = update_readme.BLOCKS["multi-seed-paper-sim"]()
+    for page, body in _all_blocks()["multi-seed-paper-sim"]:
+        assert body == expected, f"{page}: run `make readme`"
 
 
 def test_summary_counts_the_held_out_claims_only(table):
