@@ -169,3 +169,21 @@ def test_gait_json_reports_the_joint_amplitudes():
     r = evaluate([Gait.make(0.8, 1.0)], load_params("calibrated"), TINY)[0]
     assert len(r["joint_amplitudes_rad"]) == 4 and 0.2 < r["joint_amplitude_rad"] < 0.4
     assert len(r["joint_amplitudes_mount_rad"]) == 4
+
+
+def test_towed_drag_includes_the_wave_drag():
+    from bcfrepl.fluid.diagnostics import towed_drag
+
+    p = load_params("calibrated")
+    deep = np.array(towed_drag(p)["drag_N"])
+    near = np.array(towed_drag(p.replace(surface_depth_m=0.03))["drag_N"])
+    U = np.array(towed_drag(p)["speeds_m_s"])
+    extra = [
+        sum(
+            float(ebt.wave_drag_N_per_m(u, w.half_height_m, 0.03, p.fluid_density_kg_m3)) * w.width_m
+            for w in ebt.config_for(p.replace(surface_depth_m=0.03)).wave
+        )
+        for u in U
+    ]
+    np.testing.assert_allclose(near - deep, extra, rtol=1e-9, atol=1e-12)
+    assert (near > deep).any()
