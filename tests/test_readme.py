@@ -94,6 +94,15 @@ def test_make_readme_refreshes_the_committed_copies(tmp_path, monkeypatch):
     assert update_readme.BLOCKS["trpo-gaits"]().splitlines()[-1].split() == ["|", "1.8", "|", "1.75", "|"]
 
 
+def test_multi_seed_block_matches_the_stored_study():
+    stored = paths.DATA / "physics" / "multi_seed_paper_sim.json"
+    if not stored.exists():
+        pytest.skip("data/physics/multi_seed_paper_sim.json is written by bcfrepl.selection.search.multi_seed_study")
+    expected = update_readme.BLOCKS["multi-seed-paper-sim"]()
+    for page, body in _all_blocks()["multi-seed-paper-sim"]:
+        assert body == expected, f"{page}: run `make readme`"
+
+
 def test_summary_counts_the_held_out_claims_only(table):
     from bcfrepl.report import claim_set
 
