@@ -22,6 +22,13 @@ observable form one **quantity** (:func:`quantities`, connected components); a s
 quantities (``tests/test_claims.py`` fails when two sets share an observable). :func:`headline`
 is the one count of independent quantities (claims beside) that the README, the report and the
 model-selection tables show.
+
+The API, small on purpose: :data:`CLAIMS` / :func:`claim` (the registry), :func:`claim_set` (a
+claim's declared set), :func:`relations_held` (a study's measured relations), :func:`used_up`,
+:func:`model_set` and :func:`quantities` (one model's sets and quantities, given its fit set and
+relations), :func:`headline` / :func:`tally` (the count), :data:`FIT_TARGETS` (what each fit set
+fits). A new claim is one more :class:`Claim` in :func:`_claims`; its rows, sets, section,
+quantity and verdicts follow, and the protocol's hash changes with it.
 """
 
 from __future__ import annotations

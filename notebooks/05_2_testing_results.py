@@ -67,7 +67,12 @@ for j, (g, r) in enumerate(zip(GAITS, tr)):
     axes[0, j].plot(t, F[:, 0], "b-", label=f"Fx (thrust), mean {F[last, 0].mean():.2f} N")
     axes[0, j].plot(t, F[:, 1], "g--", label=f"Fy, mean {F[last, 1].mean():.2f} N")
     if g == "anguilliform":
-        axes[0, j].axhline(PAPER["hw_mean_thrust_ang_N"], color="grey", ls=":", label="paper Fig. 4: mean Fx ~0.4 N")
+        axes[0, j].axhline(
+            PAPER["hw_mean_thrust_ang_N"],
+            color="grey",
+            ls=":",
+            label=f"paper Fig. 4: mean Fx ~{PAPER['hw_mean_thrust_ang_N']:g} N",
+        )
     axes[0, j].set(title=f"{g} (psi = {st['psi_rad'][g]:.2f} rad, set {DEFAULT!r})", ylabel="force (N)")
     axes[1, j].plot(t, Fc, "k-", label="F_c = sqrt(Fx^2 + Fy^2)")
     axes[1, j].axhline(Fc[last].mean(), color="k", ls="--", label=f"ours: mean {Fc[last].mean():.2f} N")

@@ -15,8 +15,8 @@
 #
 # The backward gait: a head-ward wave (negative lag) whose mount force signed by its mean
 # thrust is -1.0 N, with the small head (the paper swaps the big head for this mode); its
-# mount forces (Fig. 9 left) and its velocities swimming freely (Fig. 9 right; paper
-# ~8 cm/s). Then stills of free swimming for the four modes (Fig. 10).
+# mount forces (Fig. 9 left) and its velocities swimming freely (Fig. 9 right, the paper's
+# average speed dotted). Then stills of free swimming for the four modes (Fig. 10).
 
 # %% tags=["parameters"]
 profile = "quick"

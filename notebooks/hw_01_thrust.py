@@ -110,6 +110,9 @@ for ax, p, g in zip(axes, logs, table["gait"]):
     ax.set_xlabel("time since trial start (s)")
     ax.legend(fontsize=8)
 axes[0].set_ylabel("force on the mount (N)")
-fig.suptitle("Force components over the last 4 s (Fig. 4: anguilliform Fx ~ 0.4 N on hardware; Fig. 7)", fontsize=10)
+fx_paper = ex.PAPER["mean_thrust_N"]["anguilliform"]
+fig.suptitle(
+    f"Force components over the last 4 s (Fig. 4: anguilliform Fx ~ {fx_paper:g} N on hardware; Fig. 7)", fontsize=10
+)
 fig.tight_layout()
 fig.savefig(paths.FIGURES / "fig07_force_components_rig.png", dpi=120)

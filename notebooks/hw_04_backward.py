@@ -15,8 +15,9 @@
 #
 # The named `backward` gait (a negative neighbour lag: a tail-to-head wave, found by the
 # gait-map search on the small head, provenance in `data/gaits/backward.json`) swims freely;
-# speed and path come from the motion capture, read from the MCAP log. The paper reports
-# ~8 cm/s tail first with the small head. Backend `sim` by default; `backend = "hardware"` runs the rig of
+# speed and path come from the motion capture, read from the MCAP log. The paper reports its
+# speed tail first with the small head (the table's `paper_speed_cm_s`). Backend `sim` by
+# default; `backend = "hardware"` runs the rig of
 # `hardware_config` (the emulators by default: their load cell and cameras follow a MuJoCo simulation of a robot
 # with parameters hidden in the emulator).
 

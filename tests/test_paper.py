@@ -83,8 +83,11 @@ def _prose(path: Path) -> list[tuple[int, str]]:
     return out
 
 
-#: "paper 0.5", "paper's 57 deg/s", "paper: 24.5": a number the text itself calls the paper's
-_PAPER_SAYS = re.compile(r"paper(?:'s)?\W{1,3}(?:~\s*)?(\d+(?:\.\d+)?)")
+#: "paper 0.5", "paper's 57 deg/s", "paper: 24.5": a number the text itself calls the paper's; "~0.4 N",
+#: "~8 cm/s": an approximate number with a unit of the paper's quantities
+_PAPER_SAYS = re.compile(
+    r"paper(?:'s)?\W{1,3}(?:~\s*)?(\d+(?:\.\d+)?)|~\s*(\d+(?:\.\d+)?)\s*(?:N|cm/s|deg/s|cm|J/m|J/rad)(?![\w/])"
+)
 
 
 def _reported_values() -> set[float]:
@@ -112,8 +115,9 @@ def _paper_says(path: Path) -> list[str]:
     found = []
     for i, line in _prose(path):
         for m in _PAPER_SAYS.finditer(line):
-            if float(m.group(1)) in vals:
-                found.append(f"line {i}: paper {m.group(1)}")
+            v = m.group(1) or m.group(2)
+            if float(v) in vals:
+                found.append(f"line {i}: paper {v}")
     return found
 
 
@@ -196,6 +200,8 @@ def test_the_scanner_finds_a_typed_copy(tmp_path):
         'title = "dotted: paper\'s mean F_c (~1.7 / 2.9 / 4.1 N)"\n'
     )
     assert len(copies_in(f)) == 4, copies_in(f)
+    f.write_text('label = "paper Fig. 4: mean Fx ~0.4 N"\n# the paper reports ~8 cm/s backward\n')
+    assert len(copies_in(f)) == 2, copies_in(f)
     # a date, a version, a frame size and a paper number the code reads are not copies
     f.write_text('d = "2026-12-17"\nv = "v12.17"\ns = "1280x720, 30 fps; 45 cm"\nt = f"paper {P[\'x\']:g}"\n')
     assert copies_in(f) == [], copies_in(f)
