@@ -52,21 +52,6 @@ def resolve_params(spec: str, fluid: str | None = None, sets: list[str] | None =
     return p
 
 
-def params_spec(args) -> str:
-    """--params, or, when --fluid/--set change it, the path of a parameter file holding the
-    resolved set (under data/cache/params/, named by its digest), so that a trial's spec can name it
-    as a string (the log then stores the resolved set whole, as a training run's config does)."""
-    fluid, sets = getattr(args, "fluid", None), getattr(args, "set", None)
-    if fluid is None and not sets:
-        resolve_params(args.params)  # validate
-        return args.params
-    from . import paths
-    from .params import save_params
-
-    p = resolve_params(args.params, fluid, sets)
-    return str(save_params(p, paths.CACHE / "params" / f"{p.name}-{p.digest()}.json"))
-
-
 def add_params_args(parser) -> None:
     """--params, --fluid and --set, shared by every command that simulates."""
     parser.add_argument(

@@ -387,7 +387,7 @@ def load_params(spec: str | Path | RobotParams | None = None, **overrides) -> Ro
     """Resolve a parameter set: a preset name, a JSON file, or a RobotParams; then overrides.
 
     For the entry points (the command lines through ``bcfrepl.cli_args.resolve_params``, the
-    notebooks, benchmark mains, ``tasks.load``, ``rig.trials.run_trial``, the fluid factor study):
+    notebooks, benchmark mains, ``tasks.load``, the fluid factor study):
     they resolve a set once and pass the RobotParams down; the library functions below them take
     ``params: RobotParams`` and use it as is. tests/test_params.py lists the modules that call
     this, each with the reason.

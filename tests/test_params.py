@@ -184,7 +184,6 @@ RESOLVING_MODULES = {
     "bcfrepl/rl/bench.py": "benchmark main",
     "bcfrepl/video/bench.py": "benchmark main",
     "bcfrepl/tasks/__init__.py": "tasks.load, the dm_control-style public entry",
-    "bcfrepl/rig/trials.py": "run_trial resolves its TrialSpec's name once",
     "bcfrepl/fluid/study.py": "the fluid factor study's entry functions take a base set's name and overrides",
 }
 
@@ -194,6 +193,7 @@ RESOLVING_MODULES = {
 DEFAULTING_MODULES = {
     "bcfrepl/rl/env.py": "EnvConfig.params' default, stored whole in the run's config",
     "bcfrepl/rl/sweep.py": "sweep(params=None): one set for every job, stored whole in each run",
+    "bcfrepl/rig/trials.py": "TrialSpec.params' default, stored whole in the trial's log",
 }
 
 

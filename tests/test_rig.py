@@ -371,10 +371,10 @@ def test_rig_fit_recovers_a_coefficient_from_twin_logs_and_writes_a_preset(tmp_p
     logs = []
     for g in ("anguilliform", "carangiform"):
         p = tmp_path / f"thrust_{g}.mcap"
-        run_trial(TrialSpec(kind="thrust", gait=g, seconds=4.0, params=str(pfile)), p, progress=False)
+        run_trial(TrialSpec(kind="thrust", gait=g, seconds=4.0, params=load_params(pfile)), p, progress=False)
         logs.append(p)
     p = tmp_path / "swim.mcap"
-    run_trial(TrialSpec(kind="swim", seconds=5.0, params=str(pfile)), p, progress=False)
+    run_trial(TrialSpec(kind="swim", seconds=5.0, params=load_params(pfile)), p, progress=False)
     logs.append(p)
     rep = F.fit(logs, F.FitConfig(only=("fin_fluidcoef[0]", "head_yaw_inertia_rel"), max_nfev=6))
     row = {r["key"]: r for r in rep["parameters"]}

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import sys
 
-from ..cli_args import add_params_args, emit, params_spec, resolve_params
+from ..cli_args import add_params_args, emit, resolve_params
 from ..errors import UsageError
 
 
@@ -24,7 +24,7 @@ def cmd_run(args) -> int:
         seconds=args.seconds,
         control_hz=args.control_hz,
         seed=args.seed,
-        params=params_spec(args),
+        params=resolve_params(args.params, args.fluid, args.set),
         switch_to=args.switch_to or "",
         switch_at_s=args.switch_at if args.switch_at is not None else math.inf,
         realtime=args.realtime,

@@ -55,7 +55,7 @@ from ..cpg import CPG, CPGConfig
 from ..errors import UsageError
 from ..gaits import Gait
 from ..logs import TrialWriter
-from ..params import load_params
+from ..params import PRESETS, RobotParams
 from ..provenance import git_commit
 from .devices import DeviceFault, HardwareNotImplemented, Rig
 from .named_gaits import NamedGait, load_gait
@@ -85,7 +85,10 @@ class TrialSpec:
     #: first-order servo response.
     control_hz: float = 100.0
     seed: int = 0  #: every random draw of the twin's devices
-    params: str = "default"  #: parameter set of the twin
+    #: the parameter set of the twin, whole (the log stores it with its digest); default: the set
+    #: ``default`` names when the spec is made. Names are resolved where a trial starts (``bcfrepl
+    #: rig run --params``, a notebook), never here.
+    params: RobotParams = field(default_factory=lambda: PRESETS["default"])
     tare_s: float = 0.5  #: load-cell zeroing at rest before the trial (mount only)
     switch_to: str = ""  #: optional gait to switch to ...
     switch_at_s: float = math.inf  #: ... at this trial time (s after start)
@@ -99,6 +102,11 @@ class TrialSpec:
     cpg: dict = field(default_factory=lambda: asdict(CPGConfig()))
 
     def validate(self) -> None:
+        if not isinstance(self.params, RobotParams):
+            raise TypeError(
+                f"TrialSpec.params: a RobotParams, got {type(self.params).__name__} {self.params!r} "
+                "(resolve a name once where the trial starts: bcfrepl.params.load_params)"
+            )
         if self.kind not in KINDS:
             raise UsageError(f"kind: must be one of {', '.join(KINDS)}, got {self.kind!r}")
         if self.control not in CONTROLS:
@@ -368,7 +376,7 @@ def _prepare(spec: TrialSpec, out: Path, backend: str) -> _TrialRun:
     ng = resolve_gait(spec)
     ng_switch = resolve_gait(spec, "switch") if spec.switch_to else None
     g = ng.gait
-    params = load_params(spec.params)
+    params = spec.params
     try:
         g.validate(params)
     except ValueError as e:
@@ -382,7 +390,7 @@ def _prepare(spec: TrialSpec, out: Path, backend: str) -> _TrialRun:
     meta = {
         "kind": spec.kind,
         "backend": backend,
-        "spec": asdict(spec),
+        "spec": {**asdict(spec), "params": {"name": spec.params.name, "digest": spec.params.digest()}},
         "gait": ng.to_json(),
         "switch_gait": ng_switch.to_json() if ng_switch else None,
         "freq_hz": spec.freq_hz,
