@@ -20,5 +20,5 @@ cli and cli_args, errors, bench, notebooks, render.
 
 torch, torchrl and tensordict are imported only under :mod:`bcfrepl.rl`; no module imports
 another in a circle (function-local imports counted: tests/test_architecture.py). The sibling
-package ``hardware`` (the rig's drivers and robot daemon) is reached only through ``importlib``.
+package ``hardware`` (the rig's robot side and laptop side) is imported by the rig's command line only.
 """

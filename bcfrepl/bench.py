@@ -140,7 +140,7 @@ def physics_probe_us(nsteps: int = 2500, reps: int = 5) -> float:
     return _median(per_step)
 
 
-PLUGINS = ("bcfrepl.rl.bench", "bcfrepl.video.bench", "bcfrepl.logs.bench", "bcfrepl.fluid.bench")
+PLUGINS = ("bcfrepl.rl.bench", "bcfrepl.video.bench", "bcfrepl.rig.bench", "bcfrepl.speed_limits.bench")
 
 
 def rl_lines(record: dict) -> dict:

@@ -10,7 +10,7 @@ bcfrepl/video/README.md) marks each generated part as::
 A block's body is what lies between the line of its BEGIN marker and the newline before its
 END marker; writing a body puts exactly one newline between it and END. Every writer
 (``scripts/update_readme.py``, the model-selection study, the video accuracy runs,
-``hardware/measurements.py``) goes through :func:`fill`, so a page reads the same whoever filled it.
+``hardware/laptop/measurements.py``) goes through :func:`fill`, so a page reads the same whoever filled it.
 """
 
 from __future__ import annotations

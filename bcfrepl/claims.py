@@ -696,7 +696,7 @@ def registry_record() -> dict:
 
 
 # --- families and presets -------------------------------------------------------------------
-#: the fluid model families of the study, by name (their free parameters: :data:`bcfrepl.selection.FAMILIES`)
+#: the fluid model families of the study, by name (their free parameters: :data:`bcfrepl.selection.design.FAMILIES`)
 FAMILY_NAMES = ("inertia", "quasisteady", "ebt")
 
 
@@ -729,7 +729,7 @@ def _fractions(v: dict) -> tuple[float, float]:
 def choose_default(candidates: list[dict]) -> dict:
     """The default among candidates ``{"name", "checks": {...: bool}, "validation": {"n",
     "reproduced", "median_rel_error", "quantities": {"n", "reproduced", ...}}}`` (the protocol's
-    rule, :func:`bcfrepl.selection.protocol`): among those passing every check, the largest
+    rule, :func:`bcfrepl.selection.design.protocol`): among those passing every check, the largest
     *fraction* of validation quantities reproduced (fit sets leave different numbers of claims held
     out), then the largest fraction of validation claims, then the lower median error, then the
     name; if none passes every check, most checks passed first. Returns ``{"name", "all_checks_passed", "reason"}``."""

@@ -37,14 +37,14 @@ import numpy as np
 import pandas as pd
 
 from bcfrepl import paths
-from bcfrepl import selection as sel_mod
+from bcfrepl.selection import design, docs, search, study
 
 paths.ensure(paths.FIGURES)
 pd.set_option("display.max_colwidth", 120)
-sel = sel_mod.load_selection()
-archive = sel_mod.load_archive()
+sel = study.load_selection()
+archive = study.load_archive()
 print(f"default: {sel['default']['name']}: {sel['default']['reason']}")
-print(f"protocol {sel.get('protocol_sha256', '?')[:12]} (the code's: {sel_mod.protocol_sha256()[:12]})")
+print(f"protocol {sel.get('protocol_sha256', '?')[:12]} (the code's: {design.protocol_sha256()[:12]})")
 print("search:", sel["config"], f"({sum(f['n_evaluated'] for f in sel['families'].values())} parameter sets evaluated)")
 
 # %% [markdown]
@@ -70,7 +70,7 @@ for ax, fam in zip(np.atleast_1d(axes), fams):
     ax.scatter(
         d["force_residual"].clip(upper=1.5), d["speed_residual"].clip(upper=1.5), s=4, c="0.75", label="evaluated"
     )
-    fr = sel_mod.pareto_front(d)
+    fr = search.pareto_front(d)
     ax.step(fr["force_residual"], fr["speed_residual"], where="post", color="C3", label="Pareto front")
     for c, m in zip([c for c in sel["candidates"] if c["family"] == fam], ("o", "s")):
         ax.plot(
@@ -99,7 +99,7 @@ fig.savefig(paths.FIGURES / "fig_model_selection_pareto.png", dpi=120)
 # ## The paper's simulation as a target: Sec. 5.1 in full
 #
 # The third fit set: the three mount forces and the three simulated fin tracks at 1 Hz read as speeds
-# (`bcfrepl.selection.PAPER_SIM_TARGETS`), each gait at its posture lag. x: rms relative force error; y: rms
+# (`bcfrepl.selection.design.PAPER_SIM_TARGETS`), each gait at its posture lag. x: rms relative force error; y: rms
 # relative speed error over the three gaits. Dotted: 20 %. The verdict per family reads its whole archive:
 # *holds* when some set meets all six numbers within 20 % (partly: 40 %). Its optimum is scored on the
 # claims the paper measured on its robot only (its fit uses up the simulated tracks and their ratios) and
@@ -110,14 +110,14 @@ sim = sel.get("paper_sim")
 if sim is None:
     print("not run yet: python -m bcfrepl.selection --paper-sim")
 else:
-    sim_archive = pd.read_csv(sel_mod.SIM_ARCHIVE_PATH)
+    sim_archive = pd.read_csv(study.SIM_ARCHIVE_PATH)
     fig, axes = plt.subplots(1, len(sim["families"]), figsize=(5 * len(sim["families"]), 4.2), sharey=True)
     for ax, (fam, r) in zip(np.atleast_1d(axes), sim["families"].items()):
         d = sim_archive[sim_archive["family"] == fam]
         ax.scatter(
             d["force_residual"].clip(upper=1.5), d["speed_residual"].clip(upper=1.5), s=4, c="0.75", label="evaluated"
         )
-        fr = sel_mod.pareto_front(d)
+        fr = search.pareto_front(d)
         ax.step(fr["force_residual"], fr["speed_residual"], where="post", color="C3", label="Pareto front")
         ax.plot(r["fit"]["force_residual"], r["fit"]["speed_residual"], "o", mfc="none", mec="k", ms=9, label="optimum")
         ax.plot(0, 0, "*", color="C1", ms=12, label="paper (Sec. 5.1)")
@@ -136,7 +136,7 @@ else:
     fig.suptitle("Fit set 'the paper's simulation': forces and the three simulated fin tracks at 1 Hz")
     fig.tight_layout()
     fig.savefig(paths.FIGURES / "fig_model_selection_paper_sim.png", dpi=120)
-    sim_table = sel_mod.paper_sim_table(sel)
+    sim_table = docs.paper_sim_table(sel)
     sim_table.to_csv(paths.FIGURES / "table_model_selection_paper_sim.csv", index=False)
     (paths.FIGURES / "table_model_selection_paper_sim.md").write_text(sim_table.to_markdown(index=False))
 
@@ -150,7 +150,7 @@ sim_table if sim is not None else None
 # right sign. A parameter "on a bound" sits within 1 % of its range of a bound.
 
 # %%
-table = sel_mod.candidate_table(sel)
+table = docs.candidate_table(sel)
 table.to_csv(paths.FIGURES / "table_model_selection.csv", index=False)
 (paths.FIGURES / "table_model_selection.md").write_text(table.round(3).to_markdown(index=False))
 table.round(3)

@@ -14,12 +14,12 @@
 # # 06.4 What limits the speed: recoil, the head, reactive forces, servos, surface, fin (Sec. 4.1 - 6.3)
 #
 # Parameter set: every variant starts from `calibrated` (the two-coefficient quasi-steady fit of
-# notebook 04; `bcfrepl.fluid.study.BASE`), a model comparison; the last table compares the
+# notebook 04; `bcfrepl.speed_limits.study.BASE`), a model comparison; the last table compares the
 # selected models. The three gaits are held at that set's trained lags (computed below, 1 Hz,
 # U = 0.3 rad) while one factor at a time changes: the elongated-body reactive forces
 # (`fluid_model='ebt'`, parts switched separately), the head's mass and yaw inertia, the servos'
 # stiffness and torque limit, then the physically defensible combination. Mount forces beside
-# speeds; the diagnostics of `bcfrepl.fluid.diagnostics` say why. The paper's fin tracks at 1 Hz
+# speeds; the diagnostics of `bcfrepl.speed_limits.diagnostics` say why. The paper's fin tracks at 1 Hz
 # (Sec. 5.1) and speeds over 0.7 - 1.6 Hz (Sec. 6.1) are drawn beside ours (`bcfrepl.paper`).
 
 # %% tags=["parameters"]
@@ -38,7 +38,7 @@ import pandas as pd
 
 from bcfrepl import paper, paths
 from bcfrepl.cache import cached
-from bcfrepl.fluid import study
+from bcfrepl.speed_limits import study
 
 paths.ensure(paths.FIGURES)
 LAGS = study.trained_lags_rad()
@@ -128,7 +128,7 @@ if profile != "smoke":
 # step (`bcfrepl.fluid` plugin, `bcfrepl.sim`): its servos' torque-speed line (stall torque, no-load
 # speed), their update rate (a zero-order hold of the command) and dead band; the wave-making drag
 # of a body just under the surface (Sec. 4.2; depth a parameter, deep water its limit); the caudal
-# fin's lift as a foil. `bcfrepl.fluid.study.SPEED_FREQUENCY_MECHANISMS` sweeps each across its
+# fin's lift as a foil. `bcfrepl.speed_limits.study.SPEED_FREQUENCY_MECHANISMS` sweeps each across its
 # bounds, alone and combined, on the chosen default set's trained gaits (the lags stay those trained
 # without the terms). Per setting: the speed's growth from 0.7 to 1.6 Hz per gait, the carangiform /
 # anguilliform speed ratio at 1 Hz, F_a at the posture lags of Sec. 5.1, the joint amplitude reached
@@ -210,7 +210,7 @@ if profile != "smoke":
 # %% [markdown]
 # ## Is the 0.7 mm carbon-fibre fin rigid? (Sec. 4.1)
 #
-# `bcfrepl.fluid.study.fin_stiffness_check`: the model's own peak lateral fin load (fluid force normal
+# `bcfrepl.speed_limits.study.fin_stiffness_check`: the model's own peak lateral fin load (fluid force normal
 # to the fin, with its added-mass reaction in the elongated-body family) per gait and frequency, read
 # as a uniform load over the chord; the tip deflection of the fin as a cantilever clamped at its root,
 # q L^4 / 8 EI with EI = E s t^3 / 12 for the laminate's modulus range; and the stiffness ratio
@@ -278,7 +278,7 @@ if _ms_path.exists():
 # ## The held-out table, one column per model
 #
 # `data/params/calibrated_ebt.json` is the calibration refitted under the defensible combination
-# (`bcfrepl.fluid.study.calibrate_ebt`); the default calibration is left alone. The same
+# (`bcfrepl.speed_limits.study.calibrate_ebt`); the default calibration is left alone. The same
 # studies feed the replication table of notebook 07.
 
 # %%

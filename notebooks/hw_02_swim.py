@@ -24,7 +24,7 @@
 profile = "quick"
 seed = 0
 backend = "sim"  # "hardware": the physical rig described by hardware_config
-hardware_config = ""  # the rig TOML; empty: hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
+hardware_config = ""  # rig TOML; empty: hardware/laptop/EMULATED.toml (every device emulated); the robot: its rig.toml
 logs_dir = ""
 
 # %%
@@ -37,6 +37,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+import hardware.laptop  # noqa: F401  (registers the rig's hardware backend)
 from bcfrepl import paths
 from bcfrepl.logs import read_log
 from bcfrepl.rig import analyze

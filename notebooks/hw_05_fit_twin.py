@@ -33,7 +33,7 @@
 profile = "quick"
 seed = 0
 backend = "hardware"  # "hardware": the rig of hardware_config (the emulated one by default); "sim": the twin
-hardware_config = ""  # empty: hardware/EMULATED.toml (every device emulated); the robot: its rig.toml
+hardware_config = ""  # empty: hardware/laptop/EMULATED.toml (every device emulated); the robot: its rig.toml
 logs_dir = ""
 
 # %%
@@ -139,7 +139,7 @@ held[cols]
 # %%
 check = None
 if emulated:
-    from hardware.emulators import HIDDEN_PARAMS
+    from hardware.laptop.emulators import HIDDEN_PARAMS
 
     par["hidden"] = [HIDDEN_PARAMS[k] for k in par["key"]]
     par["error_rel"] = (par["value"] - par["hidden"]) / par["hidden"]
@@ -171,8 +171,8 @@ if emulated:
         "evaluations": rep["evaluations"],
     }
     print(json.dumps(check, indent=1))
-    if profile != "smoke":  # the measured block of hardware/README.md (python -m hardware.measurements)
-        from hardware.measurements import record
+    if profile != "smoke":  # the measured block of hardware/README.md (python -m hardware.laptop.measurements)
+        from hardware.laptop.measurements import record
 
         record("fit_check", {**check, "notebook": "hw_05_fit_twin", "trials": [p.name for p in logs]})
 par[[c for c in ("key", "start", "value", "hidden", "error_rel", "identifiable") if c in par]]

@@ -488,6 +488,22 @@ def plan_moves(rep: Report) -> dict[Path, Path]:
     return moves
 
 
+def settled_moves() -> dict[Path, Path]:
+    """old path -> new path of the files already moved (by an earlier run), so that names of the
+    old places that came in since (a merge of work begun before the moves) are still rewritten."""
+    out: dict[Path, Path] = {}
+    for side in ("robot", "laptop"):
+        for p in sorted((ROOT / "hardware" / side).glob("*")) if (ROOT / "hardware" / side).is_dir() else []:
+            if p.is_file() and p.name != "__init__.py" and p.name != "__main__.py":
+                out[Path("hardware", p.name)] = p.relative_to(ROOT)
+    for p in sorted((ROOT / "bcfrepl" / "speed_limits").glob("*.py")):
+        if p.name != "__init__.py":
+            out[Path("bcfrepl", "fluid", p.name)] = p.relative_to(ROOT)
+    if (ROOT / "bcfrepl" / "rig" / "bench.py").exists() and not (ROOT / "bcfrepl" / "logs" / "bench.py").exists():
+        out[Path("bcfrepl", "logs", "bench.py")] = Path("bcfrepl", "rig", "bench.py")
+    return out
+
+
 def module_map(moves: dict[Path, Path]) -> dict[str, str]:
     out = {}
     for old, new in moves.items():
@@ -706,6 +722,12 @@ def text_rules(moves: dict[Path, Path], mods: dict[str, str], exports: dict[str,
     rules = []
     for old, new in sorted(mods.items(), key=lambda kv: -len(kv[0])):
         rules.append((re.compile(rf"(?<![\w.]){re.escape(old)}(?![\w(])"), new))
+        # ``from PACKAGE import MODULE`` written in prose or a shell line (docs, README)
+        (op, on), (np_, nn) = old.rsplit(".", 1), new.rsplit(".", 1)
+        if on == nn and op != np_:
+            rules.append(
+                (re.compile(rf"\bfrom {re.escape(op)} import {re.escape(on)}\b(?!\s*,)"), f"from {np_} import {nn}")
+            )
     for old, new in sorted(moves.items(), key=lambda kv: -len(str(kv[0]))):
         o, n = old.as_posix(), new.as_posix()
         rules.append((re.compile(rf"(?<![\w/.-]){re.escape(o)}(?![\w])"), n))
@@ -1065,7 +1087,8 @@ def main(argv=None) -> int:
         return subprocess.run([sys.executable, "tests/test_architecture.py"], cwd=ROOT).returncode
     rep = Report(args.dry_run)
     moves = plan_moves(rep)
-    mods = module_map(moves)
+    settled = {o: n for o, n in settled_moves().items() if o not in moves}
+    mods = module_map(moves) | {module_of(o): module_of(n) for o, n in settled.items() if o.suffix == ".py"}
     exports = selection_exports()
     _EXPORTS.update(exports)
     known = _all_modules()
@@ -1116,7 +1139,7 @@ def main(argv=None) -> int:
         subprocess.run(["git", "add", "--", *INIT_TEXT], cwd=ROOT, capture_output=True)
 
     # 3: dotted names and paths in text
-    rules = text_rules(moves, mods, exports)
+    rules = text_rules(moves | settled, mods, exports)
     for f in text_files() if not rep.dry else []:
         try:
             text = f.read_text()

@@ -312,10 +312,10 @@ def _model_selection(name: str):
     """A block of bcfrepl.selection's stored study (data/params/model_selection.json, `make calibrate`)."""
 
     def block() -> str | None:
-        from bcfrepl import selection
+        from bcfrepl.selection import docs, study
 
-        sel = selection.load_selection()
-        return None if sel is None else selection.markdown_blocks(sel)[name]
+        sel = study.load_selection()
+        return None if sel is None else docs.markdown_blocks(sel)[name]
 
     return block
 

@@ -3,9 +3,8 @@ only in the RL package, a robot side free of simulation, one CLI module per pack
 
 The import graph is grimp's (the library behind import-linter): every ``import`` statement of
 every module, function-local ones included. ``importlib.import_module`` is no import statement:
-each such call is declared in :data:`DYNAMIC_IMPORTS` with what it loads, and the package-level
-contract (:data:`FLOORS`) counts those edges too. Today's breaches of that contract are listed
-(:data:`KNOWN_UPWARD`, :data:`KNOWN_CIRCLES`); any other fails, and so does a listed one once gone.
+each such call is declared with what it loads, and the package-level contract (the floors, in the
+block written by scripts/restructure.py) counts those edges too.
 """
 
 from __future__ import annotations
@@ -21,17 +20,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PROJECT = ("bcfrepl", "hardware")
 #: third-party packages that only bcfrepl.rl (the TRPO loop and its baselines) may import
 TORCH = ("torch", "torchrl", "tensordict")
-#: the modules that run on the robot's Raspberry Pi (hardware/README.md): no simulation, no torch
-ROBOT_SIDE = (
-    "hardware.robotd",
-    "hardware.protocol",
-    "hardware.servos",
-    "hardware.sensors",
-    "hardware.clock",
-    "hardware.keys",
-    "hardware.config",
-    "hardware.fakes",
-    "hardware.rig_calibration",
+#: the modules that run on the robot's Raspberry Pi (the folder hardware/robot/): no simulation, no torch
+ROBOT_SIDE = tuple(
+    sorted(f"hardware.robot.{p.stem}" for p in (ROOT / "hardware" / "robot").glob("*.py") if p.stem != "__init__")
 )
 SIMULATION = ("mujoco", "dm_control", *TORCH)
 
@@ -161,20 +152,23 @@ def test_every_module_says_what_it_is_for_in_its_first_lines():
     assert not bad, "modules whose first lines do not say what they are for:\n" + "\n".join(bad)
 
 
-# --- the packages' floors ------------------------------------------------------------------------
-#: The floors of the house (/work/shared/DESIGN.md; README's architecture section), declared once.
-#: A unit is a package of bcfrepl (``bcfrepl.rig``, every module under it folded in, its cli.py
-#: and bench.py too) or a top-level module (``bcfrepl.sim``); hardware/ is two units, its robot
-#: side (:data:`ROBOT_SIDE`) and the laptop side (the rest). A unit imports units on its own
-#: floor or below, never above; no two units import each other, directly or round a circle.
-FLOORS = {
-    7: ("bcfrepl.cli", "bcfrepl.notebooks", "bcfrepl.bench"),  # command lines, the notebook runner, benchmarks
-    6: ("bcfrepl.replication", "bcfrepl.selection", "bcfrepl.report"),  # studies: ours beside the paper's
-    5: ("bcfrepl.rl", "bcfrepl.video", "bcfrepl.rig", "hardware.laptop"),  # training, footage, trials
-    4: ("bcfrepl.gaits", "bcfrepl.tasks", "bcfrepl.mapping", "bcfrepl.render"),  # gaits -> metrics, tasks
-    3: ("bcfrepl.sim",),  # the physics core
-    2: ("bcfrepl.model", "bcfrepl.fluid"),  # MJCF from a parameter set; fluid forces
-    1: (  # typed parameter sets, the paper's numbers, claims, the CPG, analysis, logs, utilities; the robot side
+# ---- package layers (written by scripts/restructure.py; edit LAYERS_BLOCK there) ----
+#: The floors of the house, top to bottom (DESIGN.md): a package imports packages on its own floor
+#: or below, never above; among the packages no circle. A package is a subpackage or a top-level
+#: module of bcfrepl, or a side of hardware/; every ``cli`` and ``__main__`` module is on the top
+#: floor (the command lines). A package missing from this table fails the test: place it here.
+FLOORS = (
+    ("command lines", "bcfrepl.cli", "bcfrepl.bench", "bcfrepl.notebooks"),
+    ("laptop", "hardware", "hardware.laptop"),
+    ("learning, video, rig", "bcfrepl.rl", "bcfrepl.video", "bcfrepl.rig"),
+    ("studies", "bcfrepl.replication", "bcfrepl.selection", "bcfrepl.speed_limits"),
+    ("gaits", "bcfrepl.gaits", "bcfrepl.tasks", "bcfrepl.mapping", "bcfrepl.render"),
+    ("physics core", "bcfrepl.sim"),
+    ("model", "bcfrepl.model", "bcfrepl.fluid"),
+    ("robot", "hardware.robot"),
+    (
+        "base",
+        "bcfrepl",
         "bcfrepl.params",
         "bcfrepl.paper",
         "bcfrepl.claims",
@@ -185,136 +179,167 @@ FLOORS = {
         "bcfrepl.cache",
         "bcfrepl.blocks",
         "bcfrepl.provenance",
-        "bcfrepl.errors",
+        "bcfrepl.report",
         "bcfrepl.paths",
+        "bcfrepl.errors",
         "bcfrepl.cli_args",
-        "hardware.robot",
     ),
-}
-
-#: Imports that are no import statement (``importlib.import_module``), declared here with what
-#: they load: the contract counts them as edges like any other. A project module calling
-#: importlib that is not declared here fails the test.
-DYNAMIC_IMPORTS = {
-    "bcfrepl.cli": (
-        "bcfrepl.mapping.cli",
-        "bcfrepl.logs.cli",
-        "bcfrepl.rig.cli",
-        "bcfrepl.video.cli",
-        "bcfrepl.rl.cli",
-    ),
-    "bcfrepl.bench": ("bcfrepl.rl.bench", "bcfrepl.video.bench", "bcfrepl.logs.bench", "bcfrepl.fluid.bench"),
-    "bcfrepl.rig.trials": ("hardware.backends", "hardware.config"),  # the hardware backend
-    "bcfrepl.rig.cli": ("hardware.keys", "hardware.rig_calibration", "hardware.emulators"),  # via _hardware(NAME)
-    "bcfrepl.video.bench": (),  # an earlier commit's bcfrepl/video read from git, loaded under another name
-}
-
-#: Today's breaches of the floors, each an edge (importer unit, imported unit) with the modules that
-#: make it. The test fails on any edge not listed here, and on a listed one that is gone (then
-#: remove it): the list only shrinks.
-KNOWN_UPWARD = {
-    ("bcfrepl.fluid", "bcfrepl.gaits"): "fluid.study (the fluid factor study, a study above the physics)",
-    ("bcfrepl.fluid", "bcfrepl.sim"): "fluid.study",
-    ("bcfrepl.fluid", "bcfrepl.replication"): "fluid.study",
-    ("bcfrepl.fluid", "bcfrepl.selection"): "fluid.study -> selection.fluid_fit",
-    ("bcfrepl.logs", "bcfrepl.rig"): "logs.bench -> rig.trials (the twin's benchmark)",
-    ("bcfrepl.rig", "bcfrepl.selection"): "rig.cli and rig.fit -> selection (FAMILIES and the fit helpers)",
-    ("hardware.laptop", "bcfrepl.selection"): "hardware.emulators -> selection (a family's parameters)",
-}
-#: Today's package circles, each a strongly connected group of units (every import counted:
-#: function-local ones and DYNAMIC_IMPORTS).
-KNOWN_CIRCLES = (
-    # model -> fluid (the plugin), fluid.study -> gaits, replication, selection.fluid_fit, sim -> model
-    ("bcfrepl.fluid", "bcfrepl.gaits", "bcfrepl.mapping", "bcfrepl.model", "bcfrepl.replication")
-    + ("bcfrepl.selection", "bcfrepl.sim"),
-    # logs.bench -> rig.trials; rig.trials loads hardware.backends by importlib, which imports rig.devices
-    ("bcfrepl.logs", "bcfrepl.rig", "hardware.laptop"),
 )
+#: Imports no ``import`` statement shows, declared here and counted as edges: (importer, imported,
+#: how). Every module that calls ``importlib.import_module`` (or loads a module from a file) must
+#: be listed, with every module it can load; a registration point is listed the same way.
+DYNAMIC_EDGES = (
+    ("bcfrepl.cli", "bcfrepl.rl.cli", "importlib: the subcommands' CLI modules"),
+    ("bcfrepl.cli", "bcfrepl.rig.cli", "importlib: the subcommands' CLI modules"),
+    ("bcfrepl.cli", "bcfrepl.logs.cli", "importlib: the subcommands' CLI modules"),
+    ("bcfrepl.cli", "bcfrepl.video.cli", "importlib: the subcommands' CLI modules"),
+    ("bcfrepl.cli", "bcfrepl.mapping.cli", "importlib: the subcommands' CLI modules"),
+    ("bcfrepl.bench", "bcfrepl.rl.bench", "importlib: make bench's plugins"),
+    ("bcfrepl.bench", "bcfrepl.video.bench", "importlib: make bench's plugins"),
+    ("bcfrepl.bench", "bcfrepl.rig.bench", "importlib: make bench's plugins"),
+    ("bcfrepl.bench", "bcfrepl.speed_limits.bench", "importlib: make bench's plugins"),
+    ("bcfrepl.video.bench", "bcfrepl.video.analyze", "importlib: another commit's video package, from its files"),
+    ("hardware.laptop", "bcfrepl.rig.registry", "registration point: the rig's hardware backend"),
+)
+#: the modules allowed to load modules by name (each one's loads are declared above)
+DYNAMIC_LOADERS = ("bcfrepl.cli", "bcfrepl.bench", "bcfrepl.video.bench")
+_LOADS = re.compile(r"importlib\.import_module\(|spec_from_file_location\(|__import__\(")
 
 
-def _unit(module: str) -> str | None:
+def _package(module: str) -> str:
+    """The node of the package graph that ``module`` belongs to."""
     parts = module.split(".")
-    if module in PROJECT:
-        return None
+    if parts[-1] in ("cli", "__main__") and len(parts) > 2:
+        return module
     if parts[0] == "hardware":
-        return "hardware.robot" if module in ROBOT_SIDE else "hardware.laptop"
+        return ".".join(parts[:2]) if len(parts) > 1 and parts[1] in ("robot", "laptop") else "hardware"
     return ".".join(parts[:2])
 
 
-def _dynamic_import_calls() -> dict[str, set]:
-    """Per project module, the string literals its importlib calls name ('?' for a computed name)."""
-    out: dict[str, set] = {}
-    for d in PROJECT:
-        for p in sorted((ROOT / d).rglob("*.py")):
-            mod = ".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
-            for n in ast.walk(ast.parse(p.read_text())):
-                if not isinstance(n, ast.Call):
-                    continue
-                name = n.func.attr if isinstance(n.func, ast.Attribute) else getattr(n.func, "id", "")
-                if name in ("import_module", "__import__", "spec_from_file_location"):
-                    arg = n.args[0] if n.args else None
-                    lit = arg.value if isinstance(arg, ast.Constant) and isinstance(arg.value, str) else "?"
-                    out.setdefault(mod, set()).add(lit)
+def _floor_of() -> dict[str, int]:
+    return {p: i for i, (_, *pkgs) in enumerate(FLOORS) for p in pkgs}
+
+
+def _floor(floors: dict[str, int], package: str) -> int | None:
+    """A package's floor; the command-line modules are on the top floor."""
+    return 0 if package.endswith((".cli", ".__main__")) else floors.get(package)
+
+
+def package_edges(graph) -> dict[str, dict[str, tuple[str, str]]]:
+    """package -> {package it imports: (one module edge that shows it)}, the declared dynamic edges
+    included; edges inside a package left out."""
+    out: dict[str, dict[str, tuple[str, str]]] = {}
+    pairs = [(m, d) for m in _ours(graph) for d in graph.find_modules_directly_imported_by(m)]
+    pairs += [(a, b) for a, b, _ in DYNAMIC_EDGES]
+    for m in _ours(graph):
+        out.setdefault(_package(m), {})
+    for m, d in pairs:
+        if d.split(".")[0] not in PROJECT:
+            continue
+        a, b = _package(m), _package(d)
+        out.setdefault(a, {})
+        out.setdefault(b, {})
+        if a != b:
+            out[a].setdefault(b, (m, d))
     return out
 
 
-def _unit_edges(graph) -> dict[str, dict[str, list[str]]]:
-    """unit -> unit -> the module edges behind it, import statements and DYNAMIC_IMPORTS."""
-    pairs = [(m, d) for m in _ours(graph) for d in graph.find_modules_directly_imported_by(m)]
-    pairs += [(m, d) for m, targets in DYNAMIC_IMPORTS.items() for d in targets]
-    edges: dict[str, dict[str, list[str]]] = {}
-    for m, d in pairs:
-        u, v = _unit(m), _unit(d) if d.split(".")[0] in PROJECT else None
-        if u is not None:
-            edges.setdefault(u, {})
-            if v is not None and v != u:
-                edges[u].setdefault(v, []).append(f"{m} -> {d}")
-    return edges
+def test_every_package_has_a_floor(graph):
+    floors = _floor_of()
+    loose = sorted(p for p in package_edges(graph) if p not in floors and not p.endswith((".cli", ".__main__")))
+    assert not loose, f"packages on no floor (add them to FLOORS in tests/test_architecture.py): {loose}"
 
 
-def test_every_unit_has_one_floor(graph):
-    placed = [u for units in FLOORS.values() for u in units]
-    assert len(placed) == len(set(placed)), "a unit on two floors"
-    units = {_unit(m) for m in _ours(graph)} - {None}
-    assert units == set(placed), (sorted(units - set(placed)), sorted(set(placed) - units))
+def _upward(edges: dict[str, dict[str, tuple[str, str]]]) -> list[str]:
+    """Every package edge that points to a higher floor, with one module edge showing it."""
+    floors = _floor_of()
+    up = []
+    for a, deps in edges.items():
+        for b, (m, d) in deps.items():
+            fa, fb = _floor(floors, a), _floor(floors, b)
+            if fa is not None and fb is not None and fb < fa:
+                up.append(f"{a} ({FLOORS[fa][0]}) imports {b} ({FLOORS[fb][0]}): {m} -> {d}")
+    return sorted(up)
 
 
-def test_every_importlib_call_is_declared_and_loads_what_is_declared():
-    from bcfrepl import bench, cli
-
-    calls = _dynamic_import_calls()
-    assert set(calls) == set(DYNAMIC_IMPORTS), sorted(set(calls) ^ set(DYNAMIC_IMPORTS))
-    for mod, literals in calls.items():
-        assert literals - {"?"} <= set(DYNAMIC_IMPORTS[mod]), (mod, literals)
-    assert set(DYNAMIC_IMPORTS["bcfrepl.cli"]) == set(cli.PLUGINS)
-    assert set(DYNAMIC_IMPORTS["bcfrepl.bench"]) == set(bench.PLUGINS)
-    rig_cli = (ROOT / "bcfrepl" / "rig" / "cli.py").read_text()
-    assert {f"hardware.{n}" for n in re.findall(r'_hardware\("(\w+)"\)', rig_cli)} == set(
-        DYNAMIC_IMPORTS["bcfrepl.rig.cli"]
-    )
-    for targets in DYNAMIC_IMPORTS.values():
-        for t in targets:
-            assert (ROOT / Path(*t.split("."))).with_suffix(".py").is_file(), t
+def test_no_package_imports_a_package_above_it(graph):
+    up = _upward(package_edges(graph))
+    assert not up, "imports pointing up:\n" + "\n".join(up)
 
 
-def test_the_packages_keep_their_floors(graph):
-    floor = {u: f for f, units in FLOORS.items() for u in units}
-    edges = _unit_edges(graph)
-    upward = {
-        (u, v): chains for u, vs in edges.items() for v, chains in vs.items() if floor.get(v, 0) > floor.get(u, 0)
+def test_no_package_circles(graph):
+    edges = {a: set(deps) for a, deps in package_edges(graph).items()}
+    assert not _cycles(edges), f"package circles (imports folded to packages, importlib counted): {_cycles(edges)}"
+
+
+def test_every_dynamic_import_is_declared():
+    """A module that loads modules by name is a declared loader, and what it loads is declared:
+    the loaders' name lists hold only modules declared as its edges."""
+    loaders = set()
+    for d in PROJECT:
+        for p in (ROOT / d).rglob("*.py"):
+            if _LOADS.search(p.read_text()):
+                rel = p.relative_to(ROOT).with_suffix("")
+                loaders.add(".".join(rel.parts[:-1] if rel.name == "__init__" else rel.parts))
+    assert loaders == set(DYNAMIC_LOADERS), f"modules loading modules by name: {sorted(loaders)}"
+    declared = {(a, b) for a, b, _ in DYNAMIC_EDGES}
+    for loader in DYNAMIC_LOADERS:
+        text = (ROOT / (loader.replace(".", "/") + ".py")).read_text()
+        named = set(re.findall(r"[\"'](bcfrepl(?:\.\w+)+|hardware(?:\.\w+)+)[\"']", text))
+        loads = sorted(n for n in named if n.rsplit(".", 1)[-1] in ("bench", "cli"))
+        undeclared = [n for n in loads if (loader, n) not in declared]
+        assert not undeclared, f"{loader} loads modules not in DYNAMIC_EDGES: {undeclared}"
+    for _, b, _ in DYNAMIC_EDGES:
+        assert (ROOT / (b.replace(".", "/") + ".py")).exists() or (ROOT / b.replace(".", "/")).is_dir(), b
+
+
+def test_the_hardware_backend_registers_itself_with_the_rig():
+    """bcfrepl.rig names no hardware module; hardware.laptop registers the backend on import."""
+    import hardware.laptop  # noqa: F401
+    from bcfrepl.rig import registry
+
+    entry = registry.lookup("hardware")
+    assert entry is not None and entry.provider == "hardware.laptop"
+    rig_text = "".join(p.read_text() for p in (ROOT / "bcfrepl" / "rig").glob("*.py") if p.name != "cli.py")
+    assert "import_module" not in rig_text
+    graph = grimp.build_graph(*PROJECT)
+    up = [b for b in package_edges(graph).get("bcfrepl.rig", {}) if b.split(".")[0] == "hardware"]
+    assert not up, f"bcfrepl.rig imports {up}"
+
+
+def test_the_layers_check_finds_a_planted_upward_import():
+    fake = {
+        "bcfrepl.params": {"bcfrepl.sim": ("bcfrepl.params", "bcfrepl.sim")},
+        "bcfrepl.sim": {"bcfrepl.params": ("bcfrepl.sim", "bcfrepl.params")},
+        "bcfrepl.gaits": {"bcfrepl.rig.cli": ("bcfrepl.gaits", "bcfrepl.rig.cli")},
     }
-    new = {k: v for k, v in upward.items() if k not in KNOWN_UPWARD}
-    gone = sorted(set(KNOWN_UPWARD) - set(upward))
-    assert not new, "imports that point up a floor:\n" + "\n".join(f"{k}: {v}" for k, v in new.items())
-    assert not gone, f"no longer breaches, remove from KNOWN_UPWARD: {gone}"
+    assert _upward(fake) == [
+        "bcfrepl.gaits (gaits) imports bcfrepl.rig.cli (command lines): bcfrepl.gaits -> bcfrepl.rig.cli",
+        "bcfrepl.params (base) imports bcfrepl.sim (physics core): bcfrepl.params -> bcfrepl.sim",
+    ]
+    assert _package("hardware.laptop.emulators") == "hardware.laptop"
+    assert _package("bcfrepl.fluid.ebt") == "bcfrepl.fluid" and _package("bcfrepl.rig.cli") == "bcfrepl.rig.cli"
 
 
-def test_the_package_circles_are_the_known_ones(graph):
-    edges = {u: set(vs) for u, vs in _unit_edges(graph).items()}
-    for vs in list(edges.values()):
-        for v in vs:
-            edges.setdefault(v, set())
-    circles = {tuple(c) for c in _cycles(edges)}
-    known = {tuple(sorted(c)) for c in KNOWN_CIRCLES}
-    assert circles - known == set(), f"new package circles: {sorted(circles - known)}"
-    assert known - circles == set(), f"circles that are gone, remove from KNOWN_CIRCLES: {sorted(known - circles)}"
+def print_package_graph() -> None:
+    """``python tests/test_architecture.py``: the package graph's strongly connected groups and each
+    package's floor (what the tests above check)."""
+    import sys
+
+    sys.path.insert(0, str(ROOT))
+    graph = grimp.build_graph(*PROJECT, include_external_packages=True)
+    edges = package_edges(graph)
+    circles = _cycles({a: set(d) for a, d in edges.items()})
+    print("package circles:", circles or "none")
+    for c in circles:
+        for a in c:
+            print("  ", a, "->", ", ".join(f"{b} ({' -> '.join(edges[a][b])})" for b in sorted(edges[a]) if b in c))
+    floors = _floor_of()
+    for p in sorted(edges, key=lambda p: (_floor(floors, p) if _floor(floors, p) is not None else -1, p)):
+        name = FLOORS[_floor(floors, p)][0] if _floor(floors, p) is not None else "ON NO FLOOR"
+        print(f"{name:21s} {p:28s} -> {', '.join(sorted(edges[p]))}")
+
+
+if __name__ == "__main__":
+    print_package_graph()
+# ---- end of package layers ----

@@ -10,11 +10,11 @@ import pytest
 
 from bcfrepl.analysis.kinematics import Midline
 from bcfrepl.cpg import CPG
-from bcfrepl.fluid import diagnostics as dg
 from bcfrepl.fluid import ebt
 from bcfrepl.gaits import Gait, evaluate
 from bcfrepl.model import make_mjcf, make_model
 from bcfrepl.params import load_params
+from bcfrepl.speed_limits import diagnostics as dg
 
 NO_QS = {f"{g}_fluidcoef": (0.0, 0.0, 0.0, 0.0, 0.0) for g in ("head", "link", "fin")}  # reactive forces alone
 
@@ -250,7 +250,7 @@ def test_gait_cli_with_ebt_and_head_parameters():
 
 
 def test_bench_runs_and_reports_both_clocks():
-    from bcfrepl.fluid.bench import bench
+    from bcfrepl.speed_limits.bench import bench
 
     out = bench(reps=1, nsteps=50, nsim=2)
     for mount in ("thrust", "swim"):

@@ -18,14 +18,14 @@ import zmq.auth
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hardware import protocol as P
-from hardware.config import ConfigError
-from hardware.emulators import DynamixelBusEmulator
-from hardware.fakes import FakeSMBus
-from hardware.keys import generate_keys
-from hardware.robotd import Daemon, DaemonConfig, load_daemon_config
-from hardware.sensors import INA219
-from hardware.servos import DynamixelDriver, default_calibration
+from hardware.laptop.emulators import DynamixelBusEmulator
+from hardware.robot import protocol as P
+from hardware.robot.config import ConfigError
+from hardware.robot.fakes import FakeSMBus
+from hardware.robot.keys import generate_keys
+from hardware.robot.robotd import Daemon, DaemonConfig, load_daemon_config
+from hardware.robot.sensors import INA219
+from hardware.robot.servos import DynamixelDriver, default_calibration
 
 
 def _port():
@@ -312,7 +312,7 @@ def test_fuzz_leaves_the_daemon_serving(robot):
     assert dropped == sent["n"] and d.counters["oversized"] > before["oversized"]  # none of the junk is valid
     assert c.ask("ping")["ok"]
     assert (d.state, d.fault) == (state_before, fault_before)  # junk moves the daemon nowhere
-    from hardware.measurements import record
+    from hardware.laptop.measurements import record
 
     record(
         "fuzz",
@@ -360,7 +360,7 @@ def test_listens_only_on_the_configured_interface(robot):
 def test_refused_command_stops_the_laptop_side_and_stop_ramps_to_straight(robot):
     d, emu, c, keys, spub, _ = robot
     from bcfrepl.rig.devices import DeviceFault
-    from hardware.backends import RobotLink
+    from hardware.laptop.backends import RobotLink
 
     pub, sec = zmq.auth.load_certificate(str(keys["client_secret"]))
     link = RobotLink(d.endpoint, spub, pub, sec)
@@ -383,9 +383,9 @@ def test_refused_command_stops_the_laptop_side_and_stop_ramps_to_straight(robot)
 
 
 def test_hx711_on_the_robot_streams_to_the_laptop(tmp_path):
-    from hardware.backends import HardwareClock, RemoteLoadCell, RobotLink
-    from hardware.fakes import FakeHX711Pins
-    from hardware.sensors import HX711Pair, LoadCellCalibration
+    from hardware.laptop.backends import HardwareClock, RemoteLoadCell, RobotLink
+    from hardware.robot.fakes import FakeHX711Pins
+    from hardware.robot.sensors import HX711Pair, LoadCellCalibration
 
     keys = generate_keys(tmp_path / "keys", quiet=True)
     emu = DynamixelBusEmulator()
@@ -607,7 +607,7 @@ def test_the_lag_range_is_half_open():
 @pytest.fixture
 def laptop(robot):
     """The laptop's own client (RobotLink + RemoteServoBus, its I/O thread running) on the robot fixture."""
-    from hardware.backends import HardwareClock, RemoteServoBus, RobotLink
+    from hardware.laptop.backends import HardwareClock, RemoteServoBus, RobotLink
 
     d, emu, c, keys, spub, logs = robot
     cpub, csec = zmq.auth.load_certificate(str(keys["client_secret"]))
@@ -709,7 +709,7 @@ def _json_number(v) -> str:
 @pytest.fixture(scope="module")
 def laptop_once(tmp_path_factory):
     """One robot and one laptop for the whole fuzz run (hypothesis calls the test many times)."""
-    from hardware.backends import HardwareClock, RemoteServoBus, RobotLink
+    from hardware.laptop.backends import HardwareClock, RemoteServoBus, RobotLink
 
     tmp = tmp_path_factory.mktemp("fuzz")
     keys = generate_keys(tmp / "keys", quiet=True)
@@ -743,7 +743,7 @@ def laptop_once(tmp_path_factory):
 def test_the_daemons_state_machine_is_a_declared_table(robot):
     """Every state has its allowed moves; an e-stop and a fault are reachable from each; the
     latched states leave only through release (to idle); a move off the table is refused."""
-    from hardware.robotd import TRANSITIONS, Phase
+    from hardware.robot.robotd import TRANSITIONS, Phase
 
     assert set(TRANSITIONS) == set(Phase)
     for ph, moves in TRANSITIONS.items():

@@ -10,10 +10,8 @@ import time
 import numpy as np
 import pytest
 
-from hardware import natnet
-from hardware.clock import EnvelopeAligner, RoundTripAligner
-from hardware.config import ConfigError, check_bind
-from hardware.emulators import (
+from hardware.laptop import natnet
+from hardware.laptop.emulators import (
     DynamixelBusEmulator,
     NatNetServerEmulator,
     SerialLoggerEmulator,
@@ -23,8 +21,10 @@ from hardware.emulators import (
     stuff,
     unstuff,
 )
-from hardware.fakes import FakeHX711Pins, FakeSMBus
-from hardware.sensors import (
+from hardware.robot.clock import EnvelopeAligner, RoundTripAligner
+from hardware.robot.config import ConfigError, check_bind
+from hardware.robot.fakes import FakeHX711Pins, FakeSMBus
+from hardware.robot.sensors import (
     INA219,
     INA226,
     DaqmxReader,
@@ -36,7 +36,7 @@ from hardware.sensors import (
     load_load_cell_calibration,
     save_load_cell_calibration,
 )
-from hardware.servos import (
+from hardware.robot.servos import (
     DynamixelDriver,
     JointCalibration,
     PCA9685Driver,
@@ -228,7 +228,7 @@ def test_natnet_client_and_server_on_loopback(bus):
     # Motive's y-up frame: pool (x, y, z) = (x, -z, y)
     assert np.allclose(p[0], [1.0, 0.03, -2.0], atol=1e-6)
     from bcfrepl.rig.devices import quat_xyzw_to_yaw
-    from hardware.backends import NatNetMocap
+    from hardware.laptop.backends import NatNetMocap
 
     pp, qq = NatNetMocap(c, None, 100.0, "y")._to_pool(p[:1], q[:1])
     assert np.allclose(pp, [[1.0, 2.0, 0.03]], atol=1e-6) and quat_xyzw_to_yaw(qq)[0] == pytest.approx(0.5, abs=1e-6)

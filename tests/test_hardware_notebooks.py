@@ -6,6 +6,7 @@ its trials run in real time)."""
 import nbformat
 import pytest
 
+import hardware.laptop  # noqa: F401  (registers the rig's hardware backend)
 from bcfrepl import notebooks, paths
 
 HW = [s for s in notebooks.sources() if s.stem.startswith("hw_")]
@@ -34,7 +35,7 @@ def test_hardware_notebook_runs_against_the_emulators(src, tmp_path, monkeypatch
     outs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     assert not [o for o in outs if o.get("output_type") == "error"]
     text = "".join(o.get("text", "") for o in outs if o.get("output_type") == "stream")
-    assert "backend 'hardware' (hardware/EMULATED.toml)" in text
+    assert "backend 'hardware' (hardware/laptop/EMULATED.toml)" in text
     assert any(f.suffix == ".png" for f in (tmp_path / "figures").iterdir())
 
 

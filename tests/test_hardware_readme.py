@@ -68,13 +68,13 @@ def test_measured_block_is_generated_and_within_the_bounds():
     assert 200.0 < v["trip_ms"] <= 230.0 and v["reach_ms"] < 200.0
     assert 500.0 < v["hb_ms"] <= 530.0 and v["ramp_ms"] < 700.0
     assert v["hogs"] >= 1 and v["sent"] >= 100 and v["dropped"] == v["sent"] and v["corr"] > 0.97
-    assert "regenerate with `pytest tests/test_hardware_*.py && python -m hardware.measurements`" in b
+    assert "regenerate with `pytest tests/test_hardware_*.py && python -m hardware.laptop.measurements`" in b
 
 
 def test_the_measured_block_shows_what_was_recorded():
-    """hardware.measurements.block renders a record; the numbers read back are the ones recorded
+    """hardware.laptop.measurements.block renders a record; the numbers read back are the ones recorded
     (so the README check above reads what the tests measured, not a stale or mislabelled row)."""
-    from hardware.measurements import block
+    from hardware.laptop.measurements import block
 
     al = {"robot": {"residual_s": 1.2e-4}, "load_cell": {"residual_p95_s": 3e-3}, "mocap": {"residual_p95_s": 4e-3}}
     doc = {
@@ -105,28 +105,29 @@ def test_the_measured_block_shows_what_was_recorded():
 
 
 def test_example_configurations_load(tmp_path):
-    from hardware.config import Section, read_toml
-    from hardware.keys import generate_keys
-    from hardware.robotd import load_daemon_config
+    from hardware.robot.config import Section, read_toml
+    from hardware.robot.keys import generate_keys
+    from hardware.robot.robotd import load_daemon_config
 
     generate_keys(tmp_path / "keys", quiet=True)
-    text = (paths.ROOT / "hardware" / "robotd.example.toml").read_text()
+    text = (paths.ROOT / "hardware" / "robot" / "robotd.example.toml").read_text()
     (tmp_path / "robotd.toml").write_text(text.replace('"keys/', f'"{tmp_path}/keys/'))
     cfg = load_daemon_config(tmp_path / "robotd.toml")
     assert cfg.bind == "tcp://192.168.50.2:5555" and cfg.loop_hz == 100 and cfg.watchdog_s == 0.2
     assert Section(cfg.doc, "servos").str("kind") == "dynamixel"
-    rig = read_toml(paths.ROOT / "hardware" / "rig.example.toml")
+    rig = read_toml(paths.ROOT / "hardware" / "laptop" / "rig.example.toml")
     assert Section(rig, "link").num("link_timeout_s") == 0.3
     assert Section(rig, "mocap").str("up_axis", choices=("y", "z")) == "y"
-    emu = read_toml(paths.ROOT / "hardware" / "EMULATED.toml")
+    emu = read_toml(paths.ROOT / "hardware" / "laptop" / "EMULATED.toml")
     assert Section(emu, "emulate").bool("site") is True
-    unit = (paths.ROOT / "hardware" / "bcfrepl-robotd.service").read_text()
+    unit = (paths.ROOT / "hardware" / "robot" / "bcfrepl-robotd.service").read_text()
     assert "ExecStart=/opt/bcfrepl/.venv/bin/bcfrepl-robotd --config /etc/bcfrepl/robotd.toml" in unit
 
 
 def test_the_daemon_imports_only_the_suites_cpg():
     code = (
-        "import sys, hardware.robotd as r, hardware.rig_calibration; r.RobotCPG(4, 0.01, r.DaemonConfig()).step(); "
+        "import sys, hardware.robot.robotd as r, hardware.robot.rig_calibration; "
+        "r.RobotCPG(4, 0.01, r.DaemonConfig()).step(); "
         "bad = [m for m in sys.modules if m.startswith(('mujoco', 'torch', 'scipy')) or "
         "(m.startswith('bcfrepl') and m not in ('bcfrepl', 'bcfrepl.cpg', 'bcfrepl.native'))]; "
         "sys.exit(f'imported {bad}' if bad else 0)"
@@ -134,7 +135,7 @@ def test_the_daemon_imports_only_the_suites_cpg():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=paths.ROOT, timeout=60)
     assert r.returncode == 0, r.stderr + r.stdout
     r = subprocess.run(
-        [sys.executable, "-m", "hardware.robotd", "--config", "/nonexistent.toml"],
+        [sys.executable, "-m", "hardware.robot.robotd", "--config", "/nonexistent.toml"],
         capture_output=True,
         text=True,
         cwd=paths.ROOT,
@@ -166,7 +167,7 @@ def test_fit_check_block_is_generated_and_consistent():
 
 
 def test_the_fit_check_block_shows_what_the_fit_recorded():
-    from hardware.measurements import fit_block
+    from hardware.laptop.measurements import fit_block
 
     f = {
         "identifiable": ["fin_span_m"],

@@ -18,15 +18,15 @@ import pytest
 from bcfrepl import paths
 from bcfrepl.cli import main
 from bcfrepl.logs import read_log
-from hardware.emulators import (
+from hardware.laptop.emulators import (
     DynamixelBusEmulator,
     EmulatedSite,
     SerialLoggerEmulator,
     ToyWorld,
 )
-from hardware.measurements import record as _record
+from hardware.laptop.measurements import record as _record
 
-EMULATED = paths.ROOT / "hardware" / "EMULATED.toml"
+EMULATED = paths.ROOT / "hardware" / "laptop" / "EMULATED.toml"
 ENV = {**os.environ, "MUJOCO_GL": "egl"}
 
 
@@ -108,7 +108,7 @@ def test_thrust_trial_through_the_daemon(tmp_path):
     _record(
         "thrust_trial",
         {
-            "command": "bcfrepl rig run thrust --backend hardware --config hardware/EMULATED.toml",
+            "command": "bcfrepl rig run thrust --backend hardware --config hardware/laptop/EMULATED.toml",
             "servo_rate_hz": float(1 / np.median(dt)),
             "force_rate_hz": float(1 / np.median(np.diff(f["time_s"]))),
             "mocap_rate_hz": float(1 / np.median(np.diff(m["time_s"]))),
@@ -296,8 +296,8 @@ def test_device_fault_closes_the_log_with_the_fault(tmp_path, fault):
 
 
 def test_calibrate_servos_guided(tmp_path, monkeypatch):
-    from hardware.keys import generate_keys
-    from hardware.servos import load_calibration
+    from hardware.robot.keys import generate_keys
+    from hardware.robot.servos import load_calibration
 
     keys = generate_keys(tmp_path / "k", quiet=True)
     bus = DynamixelBusEmulator()
@@ -315,7 +315,7 @@ def test_calibrate_servos_guided(tmp_path, monkeypatch):
         bus.set_position_rad(i, zeros[i] + (0.0 if "straight" in prompt else 0.5 * dirs[i]))
         return ""
 
-    import hardware.rig_calibration as hc
+    import hardware.robot.rig_calibration as hc
 
     monkeypatch.setattr(hc, "input", answer, raising=False)
     monkeypatch.setattr("builtins.input", answer)
@@ -361,7 +361,7 @@ def test_calibrate_load_cell_from_known_weights(tmp_path, monkeypatch):
         emu.close()
         bus.close()
     assert rc == 0
-    from hardware.sensors import load_load_cell_calibration
+    from hardware.robot.sensors import load_load_cell_calibration
 
     cal = load_load_cell_calibration(tmp_path / "lc.toml")
     assert cal.n_per_unit == pytest.approx([2e-4, 1.5e-4], rel=0.01)
@@ -411,7 +411,7 @@ def test_bad_config_is_one_line(tmp_path):
 
 
 def test_a_laptop_not_on_the_allowlist_fails_in_one_line(tmp_path):
-    from hardware.keys import generate_keys
+    from hardware.robot.keys import generate_keys
 
     site, cfg = _site(tmp_path, "thrust")
     try:
@@ -501,10 +501,10 @@ def test_a_trial_with_both_cores_busy_completes(tmp_path):
 
 def test_the_physical_world_keeps_up_and_its_parameters_stay_hidden(tmp_path):
     """The emulated load cell and cameras follow a MuJoCo simulation of a robot whose parameters
-    (hardware.emulators.HIDDEN_PARAMS) differ from the suite's default; the simulation keeps up with
+    (hardware.laptop.emulators.HIDDEN_PARAMS) differ from the suite's default; the simulation keeps up with
     the wall clock on one core; no log and no file of the site holds those parameters."""
     from bcfrepl.params import load_params
-    from hardware.emulators import HIDDEN_PARAMS, hidden_params
+    from hardware.laptop.emulators import HIDDEN_PARAMS, hidden_params
 
     site = EmulatedSite(tmp_path / "site", mount="thrust", in_process=True)
     cfg = site.start()
@@ -559,11 +559,11 @@ def test_pwm_servos_are_logged_as_commanded_and_analyze_says_so(tmp_path, monkey
 
     from bcfrepl.rig import trials
     from bcfrepl.rig.analyze import summarize
-    from hardware.backends import HardwareClock, HardwareRig, RemoteServoBus, RobotLink
-    from hardware.fakes import FakeSMBus
-    from hardware.keys import generate_keys
-    from hardware.robotd import Daemon, DaemonConfig
-    from hardware.servos import PCA9685Driver, default_calibration
+    from hardware.laptop.backends import HardwareClock, HardwareRig, RemoteServoBus, RobotLink
+    from hardware.robot.fakes import FakeSMBus
+    from hardware.robot.keys import generate_keys
+    from hardware.robot.robotd import Daemon, DaemonConfig
+    from hardware.robot.servos import PCA9685Driver, default_calibration
 
     keys = generate_keys(tmp_path / "keys", quiet=True)
     import socket

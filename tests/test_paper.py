@@ -217,7 +217,7 @@ def test_no_paper_number_is_typed_outside_bcfrepl_paper():
     files = _scanned()
     names = {f.relative_to(paths.ROOT).as_posix() for f in files}
     # every notebook (the hardware ones too) and the robot's side are scanned
-    assert {"notebooks/hw_01_thrust.py", "notebooks/07_conclusions.py", "hardware/robotd.py"} <= names
+    assert {"notebooks/hw_01_thrust.py", "notebooks/07_conclusions.py", "hardware/robot/robotd.py"} <= names
     found = {f.relative_to(paths.ROOT).as_posix(): copies_in(f) for f in files}
     bad, fixed = _unlisted_and_fixed(found, KNOWN_COPIES)
     assert not bad, f"import these from bcfrepl.paper: {bad}"
@@ -248,7 +248,7 @@ _PROSE_FILES = (
     "bcfrepl/claims.py",
     *sorted(f"bcfrepl/selection/{p.name}" for p in (paths.ROOT / "bcfrepl" / "selection").glob("*.py")),
     "bcfrepl/report.py",
-    "bcfrepl/fluid/study.py",
+    "bcfrepl/speed_limits/study.py",
     "docs/model_selection.md",
     "docs/replication.md",
     "docs/physics.md",

@@ -172,7 +172,7 @@ def test_gait_json_reports_the_joint_amplitudes():
 
 
 def test_towed_drag_includes_the_wave_drag():
-    from bcfrepl.fluid.diagnostics import towed_drag
+    from bcfrepl.speed_limits.diagnostics import towed_drag
 
     p = load_params("calibrated")
     deep = np.array(towed_drag(p)["drag_N"])

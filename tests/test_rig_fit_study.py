@@ -16,7 +16,7 @@ import pytest
 
 from bcfrepl.rig import fit as F
 from bcfrepl.rig import fit_study as S
-from bcfrepl.selection import FAMILIES
+from bcfrepl.selection.design import FAMILIES
 
 
 def test_hidden_sets_are_drawn_inside_the_bounds_from_their_seed():

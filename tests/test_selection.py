@@ -12,8 +12,12 @@ from bcfrepl import selection as S
 from bcfrepl.gaits import EvalConfig
 from bcfrepl.params import PRESETS, load_params
 from bcfrepl.replication import profile_config, rows_for, study
-from bcfrepl.selection import FreeParameter, power
+from bcfrepl.selection import checks as selection_checks
 from bcfrepl.selection import cli as selection_cli
+from bcfrepl.selection import design, power, search
+from bcfrepl.selection import docs as selection_docs
+from bcfrepl.selection import study as selection_study
+from bcfrepl.selection.fluid_fit import FreeParameter
 
 
 # --- the search ---------------------------------------------------------------------------------
@@ -22,19 +26,22 @@ def test_search_recovers_known_parameters_on_a_synthetic_target():
     # two free parameters of the quasi-steady family (fin blunt drag, Kutta lift), the targets made by a
     # known set inside the bounds: the search must find that set again (within 5 % of each range) and fit
     # its targets within 1 %
-    fam = S.Family(
+    fam = design.Family(
         "synthetic",
         "synthetic",
         "quasisteady",
         (FreeParameter("fin_fluidcoef[0]", 0.25, 2.0, "test"), FreeParameter("all_fluidcoef[3]", 0.25, 3.0, "test")),
     )
     truth = np.array([0.9, 2.0])
-    made = S.fit_point(fam.apply(truth))
-    targets = {"forces_N": {g: made[f"force_{g}_N"] for g in S.FORCE_TARGETS_N}, "speed_cm_s": made["speed_sub_cm_s"]}
-    df = S.search(fam, seeds=(0,), pop_size=12, generations=5, workers=2, progress=False, targets=targets)
-    x0 = S.fit_optimum(df, "forces+speed")
-    pol = S.polish(fam, [x0[f.key] for f in fam.free], "forces+speed", max_evals=40, targets=targets)
-    best = S.fit_optimum(pd.concat([df, pol], ignore_index=True), "forces+speed")
+    made = search.fit_point(fam.apply(truth))
+    targets = {
+        "forces_N": {g: made[f"force_{g}_N"] for g in design.FORCE_TARGETS_N},
+        "speed_cm_s": made["speed_sub_cm_s"],
+    }
+    df = search.search(fam, seeds=(0,), pop_size=12, generations=5, workers=2, progress=False, targets=targets)
+    x0 = search.fit_optimum(df, "forces+speed")
+    pol = search.polish(fam, [x0[f.key] for f in fam.free], "forces+speed", max_evals=40, targets=targets)
+    best = search.fit_optimum(pd.concat([df, pol], ignore_index=True), "forces+speed")
     assert best["all_residual"] < 0.01
     span = fam.upper - fam.lower
     np.testing.assert_array_less(np.abs(np.array([best[f.key] for f in fam.free]) - truth), 0.05 * span)
@@ -59,7 +66,7 @@ def test_a_small_search_recovers_the_parameters_that_made_its_targets(monkeypatc
     monkeypatch.setattr(
         search_module, "fit_point", lambda p, config=None, targets=None: real_fit_point(p, QUICK_FIT, targets)
     )
-    fam = S.Family(
+    fam = design.Family(
         "synthetic",
         "synthetic",
         "quasisteady",
@@ -67,12 +74,15 @@ def test_a_small_search_recovers_the_parameters_that_made_its_targets(monkeypatc
     )
     truth = np.array([0.9, 2.0])
     made = real_fit_point(fam.apply(truth), QUICK_FIT)
-    targets = {"forces_N": {g: made[f"force_{g}_N"] for g in S.FORCE_TARGETS_N}, "speed_cm_s": made["speed_sub_cm_s"]}
-    df = S.search(fam, seeds=(0,), pop_size=8, generations=3, workers=1, progress=False, targets=targets)
-    x0 = S.fit_optimum(df, "forces+speed")
+    targets = {
+        "forces_N": {g: made[f"force_{g}_N"] for g in design.FORCE_TARGETS_N},
+        "speed_cm_s": made["speed_sub_cm_s"],
+    }
+    df = search.search(fam, seeds=(0,), pop_size=8, generations=3, workers=1, progress=False, targets=targets)
+    x0 = search.fit_optimum(df, "forces+speed")
     start = np.array([x0[f.key] for f in fam.free])
-    pol = S.polish(fam, start, "forces+speed", max_evals=48, workers=1, targets=targets)
-    best = S.fit_optimum(pd.concat([df, pol], ignore_index=True), "forces+speed")
+    pol = search.polish(fam, start, "forces+speed", max_evals=48, workers=1, targets=targets)
+    best = search.fit_optimum(pd.concat([df, pol], ignore_index=True), "forces+speed")
     found = np.array([best[f.key] for f in fam.free])
     span = fam.upper - fam.lower
     assert best["all_residual"] < 0.02, best["all_residual"]
@@ -82,18 +92,20 @@ def test_a_small_search_recovers_the_parameters_that_made_its_targets(monkeypatc
 
 
 def test_search_is_deterministic_for_a_seed():
-    fam = S.Family("synthetic", "synthetic", "inertia", (FreeParameter("fluid_density_kg_m3", 1000.0, 5000.0, "test"),))
-    a = S.search(fam, seeds=(3,), pop_size=4, generations=2, workers=1, progress=False)
-    b = S.search(fam, seeds=(3,), pop_size=4, generations=2, workers=2, progress=False)
+    fam = design.Family(
+        "synthetic", "synthetic", "inertia", (FreeParameter("fluid_density_kg_m3", 1000.0, 5000.0, "test"),)
+    )
+    a = search.search(fam, seeds=(3,), pop_size=4, generations=2, workers=1, progress=False)
+    b = search.search(fam, seeds=(3,), pop_size=4, generations=2, workers=2, progress=False)
     pd.testing.assert_frame_equal(a, b)
 
 
 def test_pareto_front_and_fit_optima_on_a_known_archive():
     df = pd.DataFrame({"force_residual": [0.0, 0.1, 0.2, 0.05, 0.3], "speed_residual": [0.9, 0.4, 0.1, 0.95, 0.5]})
     df["all_residual"] = np.sqrt((3 * df.force_residual**2 + df.speed_residual**2) / 4)
-    front = S.pareto_front(df)
+    front = search.pareto_front(df)
     assert front.index.tolist() == [0, 1, 2]  # row 3 is dominated by row 0, row 4 by row 2
-    assert S.fit_optimum(df, "forces").name == 0 and S.fit_optimum(df, "forces+speed").name == 2
+    assert search.fit_optimum(df, "forces").name == 0 and search.fit_optimum(df, "forces+speed").name == 2
 
 
 def test_leave_one_out_uses_the_other_claims():
@@ -105,11 +117,11 @@ def test_leave_one_out_uses_the_other_claims():
             "speed_sub_cm_s": [24.5, 24.5],
         }
     )
-    loo = {r["left_out"]: r for r in S.leave_one_out(df, "forces")}
+    loo = {r["left_out"]: r for r in search.leave_one_out(df, "forces")}
     # leaving out the carangiform force, row 0 fits the rest exactly: its carangiform error is 0.8 / 4.2
     assert loo["carangiform"]["left_out_rel_error"] == pytest.approx(0.8 / 4.2)
     assert loo["carangiform"]["others_rms"] == pytest.approx(0.0)
-    assert len(S.leave_one_out(df, "forces+speed")) == 4
+    assert len(search.leave_one_out(df, "forces+speed")) == 4
 
 
 # --- the held-out split, declared once (the registry's own tests: tests/test_claims.py) ---------------
@@ -154,7 +166,7 @@ def test_replication_table_quantities_never_span_two_sets(smoke_study):
 def test_score_is_the_registry_headline():
     ids = ["sim-track-anguilliform", "sim-track-sub-carangiform", "turn-max-anguilliform", "posture-force-carangiform"]
     rows = pd.DataFrame({"id": ids, "paper": [10.0, 20.0, 30.0, 4.0], "value": [11.0, -20.0, 100.0, 4.0]})
-    a = S.score(rows, "value", "forces")
+    a = selection_study.score(rows, "value", "forces")
     v = a["validation"]
     assert (v["n"], v["reproduced"], v["partly"], v["not"]) == (2, 1, 0, 1)
     assert v["median_rel_error"] == pytest.approx(1.05)
@@ -166,7 +178,7 @@ def test_score_is_the_registry_headline():
         "not": 1,
     }
     assert a["test"]["reproduced"] == 0 and a["test"]["n"] == 1 and a["test"]["quantities"]["not"] == 1
-    b = S.score(rows, "value", "forces+speed")  # the sub-carangiform track is (b)'s fitted speed
+    b = selection_study.score(rows, "value", "forces+speed")  # the sub-carangiform track is (b)'s fitted speed
     assert b["validation"]["n"] == 1 and b["validation"]["reproduced"] == 1
     assert b["validation"]["quantities"]["reproduced"] == 1
 
@@ -215,7 +227,7 @@ def test_constant_power_change_equals_resimulating_and_fit_hits_its_cell(smoke_s
     p = load_params("calibrated")
     cfg = profile_config("smoke")
     s5 = study(p.replace(servo_idle_current_A=0.3), cfg)
-    adj = S.with_constant_power(
+    adj = power.with_constant_power(
         smoke_study, power._constant_power_W(p.replace(servo_idle_current_A=0.3)) - power._constant_power_W(p)
     )
     for g in ("anguilliform", "carangiform"):
@@ -225,11 +237,11 @@ def test_constant_power_change_equals_resimulating_and_fit_hits_its_cell(smoke_s
         ):
             for k in ("power_W", "cot_J_per_m", "cotu_J_per_rad"):
                 assert a[k] == pytest.approx(b[k], rel=1e-9)
-    pw = S.fit_power(smoke_study, p)
+    pw = power.fit_power(smoke_study, p)
     assert pw["bounds"][0] <= pw["fitted"] <= pw["bounds"][1]
     assert pw["at_bound"] == (pw["fitted"] != pytest.approx(pw["needed"]))
     need = p.replace(servo_idle_current_A=pw["needed"])
-    fitted = S.with_constant_power(smoke_study, power._constant_power_W(need) - power._constant_power_W(p))
+    fitted = power.with_constant_power(smoke_study, power._constant_power_W(need) - power._constant_power_W(p))
     r = fitted["by_gait"]["sub-carangiform"]["straight"][1]  # 1.0 Hz
     assert r["cot_J_per_m"] == pytest.approx(pw["target_J_per_m"], rel=1e-9)
 
@@ -239,20 +251,20 @@ def test_pushed_starts_change_the_initial_speed_but_not_a_stable_branch():
     p = load_params("inertia-dmc-swimmer")
     cfg = profile_config("smoke")
     lags = np.array([0.5, 1.0])
-    rest = S.speed_map(p, lags, config=cfg)
-    fwd = S.speed_map(p, lags, push_m_s=0.2, config=cfg)
+    rest = selection_checks.speed_map(p, lags, config=cfg)
+    fwd = selection_checks.speed_map(p, lags, push_m_s=0.2, config=cfg)
     assert np.all(np.isfinite(fwd)) and np.all(rest > 0)
     np.testing.assert_allclose(fwd, rest, atol=1.0)  # the inertia model's gaits have one branch here
 
 
 # --- the stored study --------------------------------------------------------------------------------
 def test_stored_selection_is_complete_and_its_presets_load():
-    sel = S.load_selection()
+    sel = selection_study.load_selection()
     assert sel is not None, "data/params/model_selection.json missing: run make calibrate"
     names = {c["name"] for c in sel["candidates"]}
-    assert names == {S.preset_name(f, fs) for f in sel["config"]["families"] for fs in S.FIT_SETS}
+    assert names == {claims.preset_name(f, fs) for f in sel["config"]["families"] for fs in claims.FIT_SETS}
     for n in names:
-        assert n in PRESETS and load_params(n).fluid_model == S.FAMILIES[n.split("-")[1]].fluid_model
+        assert n in PRESETS and load_params(n).fluid_model == design.FAMILIES[n.split("-")[1]].fluid_model
     assert sel["default"]["name"] in names
     assert load_params("default").digest() == load_params(sel["default"]["name"]).replace(name="default").digest()
     # the default follows the declared rule from the stored candidates
@@ -260,7 +272,7 @@ def test_stored_selection_is_complete_and_its_presets_load():
         S.choose_default([{k: c[k] for k in ("name", "checks", "validation")} for c in sel["candidates"]])["name"]
         == sel["default"]["name"]
     )
-    archive = S.load_archive()
+    archive = selection_study.load_archive()
     assert set(archive["family"]) == set(sel["config"]["families"]) and len(archive) == sum(
         f["n_evaluated"] for f in sel["families"].values()
     )
@@ -268,22 +280,22 @@ def test_stored_selection_is_complete_and_its_presets_load():
 
 
 def test_the_stored_study_ran_the_declared_protocol():
-    sel = S.load_selection()
-    assert sel.get("protocol_sha256") == S.protocol_sha256(), (
-        "the protocol (bcfrepl.selection.protocol) differs from the one the stored study ran: add a "
+    sel = selection_study.load_selection()
+    assert sel.get("protocol_sha256") == design.protocol_sha256(), (
+        "the protocol (bcfrepl.selection.design.protocol) differs from the one the stored study ran: add a "
         "PROTOCOL_CHANGES entry saying which result it follows, then rerun make calibrate"
     )
-    assert sel["protocol"] == json.loads(json.dumps(S.protocol()))
+    assert sel["protocol"] == json.loads(json.dumps(design.protocol()))
     # the changelog ends with the current protocol, so no change goes unlisted
-    assert S.PROTOCOL_CHANGES[-1]["protocol_sha256"] == S.protocol_sha256()
-    assert all(c["change"] and c["followed"] for c in S.PROTOCOL_CHANGES)
+    assert design.PROTOCOL_CHANGES[-1]["protocol_sha256"] == design.protocol_sha256()
+    assert all(c["change"] and c["followed"] for c in design.PROTOCOL_CHANGES)
     # any change of a bound, a fit set, the split or the rule changes the hash
-    p = S.protocol()
+    p = design.protocol()
     p["free_parameters"]["ebt"][0]["upper"] += 0.01
-    assert S.protocol_sha256(p) != S.protocol_sha256()
-    p = S.protocol()
+    assert design.protocol_sha256(p) != design.protocol_sha256()
+    p = design.protocol()
     p["split"]["speed-min-carangiform"] = "test"
-    assert S.protocol_sha256(p) != S.protocol_sha256()
+    assert design.protocol_sha256(p) != design.protocol_sha256()
     # and so does anything else the rule reads: a claim's observables, a relation, the trials, a scale
     for path, value in (
         (("registry", "claims", 0, "reads"), ["mount: anguilliform 1 Hz F_a"]),
@@ -293,16 +305,16 @@ def test_the_stored_study_ran_the_declared_protocol():
         (("assessment", "backward_target_N"), -2.0),
         (("rule", "code", "verdict"), "changed"),
     ):
-        p = S.protocol()
+        p = design.protocol()
         d = p
         for k in path[:-1]:
             d = d[k]
         d[path[-1]] = value
-        assert S.protocol_sha256(p) != S.protocol_sha256(), path
+        assert design.protocol_sha256(p) != design.protocol_sha256(), path
 
 
 def test_study_time_counts_each_step_once():
-    t = S.load_selection()["timings_s"]
+    t = selection_study.load_selection()["timings_s"]
     steps = sum(v for k, v in t.items() if k != "total_s")
     # the total is the steps plus the small overhead between them, never the assessment twice
     assess = sum(v for k, v in t.items() if k.startswith("assess_"))
@@ -318,10 +330,10 @@ def test_selection_cli_rejects_bad_arguments(capsys):
 
 
 def test_docs_page_blocks_are_the_stored_study():
-    page = (S.DOCS_PATH).read_text()
-    made = S.markdown_blocks(S.load_selection())
+    page = (selection_docs.DOCS_PATH).read_text()
+    made = selection_docs.markdown_blocks(selection_study.load_selection())
     assert len(set(blocks.names(page)) & set(made)) >= 6 and blocks.fill(page, made, missing="skip") == page, (
-        "run: python -c 'from bcfrepl import selection; selection.write_docs()'"
+        "run: python -c 'from bcfrepl.selection.docs import write_docs; write_docs()'"
     )
 
 
@@ -335,17 +347,17 @@ def test_the_study_writes_no_docs_page_and_the_cli_does(tmp_path, monkeypatch):
     monkeypatch.setattr(cli, "DOCS_PATH", page)
     monkeypatch.setattr(docs, "DOCS_PATH", page)
     monkeypatch.setattr(cli, "write_docs", lambda sel: docs.write_docs(sel, page))
-    monkeypatch.setattr(cli, "run", lambda *a, **k: S.load_selection())
+    monkeypatch.setattr(cli, "run", lambda *a, **k: selection_study.load_selection())
     assert "write_docs" not in S.run.__code__.co_names and "DOCS_PATH" not in S.run.__code__.co_names
     assert cli.main(["--assess-only", "--no-progress"]) == 0
     assert (
         blocks.read_file(page, "model-selection-verdict")
-        == S.markdown_blocks(S.load_selection())["model-selection-verdict"]
+        == selection_docs.markdown_blocks(selection_study.load_selection())["model-selection-verdict"]
     )
 
 
 def test_the_claims_module_names_the_studys_families():
-    assert tuple(S.FAMILIES) == claims.FAMILY_NAMES
+    assert tuple(design.FAMILIES) == claims.FAMILY_NAMES
 
 
 def test_why_column_is_computed_from_the_study_and_says_each_cause_once(smoke_study):
@@ -402,43 +414,43 @@ def test_paper_sim_verdict_reads_the_largest_claim_error_of_the_best_set():
             **{f"force_{x}_N": [1.0, 2.0, 3.0] for x in g},
         }
     )
-    v = S.paper_sim_verdict(df)
+    v = search.paper_sim_verdict(df)
     assert v["verdict"] == "partly" and v["best_max_claim_error"] == 0.3 and v["its_forces_N"][g[0]] == 2.0
-    assert S.paper_sim_verdict(df.assign(max_claim_error=[0.5, 0.15, 0.9]))["verdict"] == "holds"
-    assert S.paper_sim_verdict(df.assign(max_claim_error=[0.5, 0.45, 0.9]))["verdict"] == "not"
+    assert search.paper_sim_verdict(df.assign(max_claim_error=[0.5, 0.15, 0.9]))["verdict"] == "holds"
+    assert search.paper_sim_verdict(df.assign(max_claim_error=[0.5, 0.45, 0.9]))["verdict"] == "not"
 
 
 def test_paper_sim_objectives_cover_all_three_speeds():
     p = load_params("calibrated")
     cfg = profile_config("smoke")
-    r = S.fit_point(p, cfg, S.PAPER_SIM_TARGETS)
-    speeds = [r[f"speed_{g}_cm_s"] for g in S.FORCE_TARGETS_N]
+    r = search.fit_point(p, cfg, design.PAPER_SIM_TARGETS)
+    speeds = [r[f"speed_{g}_cm_s"] for g in design.FORCE_TARGETS_N]
     rel = [
-        (v - S.PAPER_SIM_TARGETS["speeds_cm_s"][g]) / S.PAPER_SIM_TARGETS["speeds_cm_s"][g]
-        for v, g in zip(speeds, S.FORCE_TARGETS_N)
+        (v - design.PAPER_SIM_TARGETS["speeds_cm_s"][g]) / design.PAPER_SIM_TARGETS["speeds_cm_s"][g]
+        for v, g in zip(speeds, design.FORCE_TARGETS_N)
     ]
     assert r["speed_residual"] == pytest.approx(float(np.sqrt(np.mean(np.square(rel)))))
     assert r["max_claim_error"] >= max(abs(x) for x in rel)
     # the paper-sim fit uses up every simulated fin track and both ratios: only the robot's claims stay held out
     held = {k: True for k in claims.RELATIONS}
-    assert {f"sim-track-{g}" for g in S.FORCE_TARGETS_N} | {"sim-ratio-ang-sub", "sim-ratio-sub-car"} <= set(
+    assert {f"sim-track-{g}" for g in design.FORCE_TARGETS_N} | {"sim-ratio-ang-sub", "sim-ratio-sub-car"} <= set(
         claims.used_up("paper-sim", held)
     )
 
 
 def test_stored_paper_sim_stage_is_complete():
-    sel = S.load_selection()
+    sel = selection_study.load_selection()
     sim = sel.get("paper_sim")
     assert sim is not None, "run: python -m bcfrepl.selection --paper-sim"
     assert set(sim["families"]) == set(sel["config"]["families"])
     for fam, r in sim["families"].items():
         assert r["verdict"]["verdict"] in ("holds", "partly", "not")
-        assert r["name"] in PRESETS and load_params(r["name"]).fluid_model == S.FAMILIES[fam].fluid_model
+        assert r["name"] in PRESETS and load_params(r["name"]).fluid_model == design.FAMILIES[fam].fluid_model
         # scored on what its fit leaves: the registry's headline under its own relations
         rows = pd.DataFrame(
             [{"id": c.id, "paper": c.paper_value(), "value": 1.0} for c in claims.CLAIMS]
         )  # values do not matter for the counts of claims and quantities
-        h = S.score(rows, "value", "paper-sim", r["relations"])
+        h = selection_study.score(rows, "value", "paper-sim", r["relations"])
         for st in ("validation", "test"):
             assert r[st]["n"] == h[st]["n"] and r[st]["quantities"]["n"] == h[st]["quantities"]["n"], (fam, st)
         assert not any(i.startswith("sim-") for i in claims.quantities("paper-sim", r["relations"]))

@@ -1,4 +1,4 @@
-"""The speed-frequency mechanisms of bcfrepl.fluid.study: physical terms of the robot declared with bounds and
+"""The speed-frequency mechanisms of bcfrepl.speed_limits.study: physical terms of the robot declared with bounds and
 sources, swept in the physics (not as a rescaled command), and the sweep and its summary on a tiny budget."""
 
 import json
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from bcfrepl import paper
-from bcfrepl.fluid import study
 from bcfrepl.params import RobotParams, load_params
 from bcfrepl.replication import profile_config
+from bcfrepl.speed_limits import study
 
 
 def test_mechanisms_are_declared_parameters_swept_inside_their_bounds():

@@ -2,9 +2,9 @@
 
 :mod:`~bcfrepl.logs.mcap_io` (writer, readers to numpy arrays / pandas frames),
 :mod:`~bcfrepl.logs.schemas` (the topics' JSON schemas), :mod:`~bcfrepl.logs.cli`
-(``bcfrepl log``), :mod:`~bcfrepl.logs.bench` (``make bench``). Imports mcap, numpy and pandas
-and of bcfrepl only :mod:`bcfrepl.errors`, but for the benchmark, which also runs the rig's
-(:func:`bcfrepl.rig.trials.bench`, imported inside its function). Never mujoco or torch itself,
+(``bcfrepl log``). Imports mcap, numpy and pandas
+and of bcfrepl only :mod:`bcfrepl.errors`
+(the writer's benchmark runs beside the twin's, :mod:`bcfrepl.rig.bench`). Never mujoco or torch itself,
 never torch through what it imports.
 """
 

@@ -10,6 +10,7 @@
 
 Imports numpy (scipy, pandas and tqdm inside functions) and of bcfrepl: analysis, cpg, gaits,
 logs, model, params, paper, paths, provenance, sim, errors, cli_args and (inside functions) the
-model selection; mujoco only through sim and model, never torch. The physical backend, the sibling
-package ``hardware``, is loaded by ``importlib`` in trials and cli only.
+model selection; mujoco only through sim and model, never torch.
+The physical backend registers itself in :mod:`~bcfrepl.rig.registry` (``hardware.laptop``
+does, when imported); the command line imports it, nothing else here names the hardware package.
 """

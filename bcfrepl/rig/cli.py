@@ -14,6 +14,8 @@ from ..errors import UsageError
 
 
 def cmd_run(args) -> int:
+    if args.backend == "hardware":
+        _hardware()  # registers the rig's hardware backend (hardware.laptop)
     from .devices import DeviceFault, HardwareNotImplemented
     from .trials import TrialSpec, default_out, run_trial
 
@@ -108,7 +110,7 @@ def cmd_fit(args) -> int:
     for f in args.logs:  # bad input ends here, before any simulation
         if not Path(f).is_file():
             raise UsageError(f"LOGS: {f} does not exist")
-    from bcfrepl.selection import FAMILIES
+    from bcfrepl.selection.design import FAMILIES
 
     if args.family not in FAMILIES:
         raise UsageError(f"--family: one of {', '.join(FAMILIES)}, got {args.family!r}")
@@ -162,18 +164,26 @@ def cmd_fit(args) -> int:
     return 0
 
 
-def _hardware(module: str):
-    import importlib
+def _hardware():
+    """The sibling package hardware/, imported statically (importing its laptop side registers the
+    rig's hardware backend with bcfrepl.rig.registry); the set-up commands use modules of both sides."""
+    import types
 
     from .. import paths
 
     if str(paths.ROOT) not in sys.path:
         sys.path.insert(0, str(paths.ROOT))
-    return importlib.import_module(f"hardware.{module}")
+    try:
+        import hardware.laptop  # noqa: F401  (registers the backend)
+        from hardware.laptop import emulators
+        from hardware.robot import keys, rig_calibration
+    except ImportError as e:
+        raise UsageError(f"the hardware package does not import ({e})") from None
+    return types.SimpleNamespace(emulators=emulators, keys=keys, rig_calibration=rig_calibration)
 
 
 def cmd_keys(args) -> int:
-    out = _hardware("keys").generate_keys(args.dir, force=args.force, client_name=args.name)
+    out = _hardware().keys.generate_keys(args.dir, force=args.force, client_name=args.name)
     print(
         f"daemon: server_secret_key = {out['server_secret']}, authorized_keys = {out['authorized']}\n"
         f"laptop: server_public_key = {out['server_public']}, client_secret_key = {out['client_secret']}"
@@ -182,7 +192,7 @@ def cmd_keys(args) -> int:
 
 
 def cmd_calibrate_servos(args) -> int:
-    cal = _hardware("rig_calibration")
+    cal = _hardware().rig_calibration
     try:
         path = cal.calibrate_servos(args.config, args.out, args.limit)
     except (ValueError, RuntimeError) as e:
@@ -194,7 +204,7 @@ def cmd_calibrate_servos(args) -> int:
 def cmd_calibrate_load_cell(args) -> int:
     from ..cli_args import floats as _floats
 
-    cal = _hardware("rig_calibration")
+    cal = _hardware().rig_calibration
     w = _floats(args.weights, "weights")
     try:
         path = cal.calibrate_load_cell(args.config, args.out, w, args.seconds)
@@ -205,7 +215,7 @@ def cmd_calibrate_load_cell(args) -> int:
 
 
 def cmd_estop(args) -> int:
-    cal = _hardware("rig_calibration")
+    cal = _hardware().rig_calibration
     try:
         r = cal.send_estop(args.config, release=args.release)
     except (ValueError, RuntimeError) as e:
@@ -217,7 +227,7 @@ def cmd_estop(args) -> int:
 def cmd_emulate(args) -> int:
     import time
 
-    emu = _hardware("emulators")
+    emu = _hardware().emulators
     site = emu.EmulatedSite(args.dir, mount=args.mount)
     cfg = site.start()
     print(f"emulated rig running; use: bcfrepl rig run {args.mount} --backend hardware --config {cfg}", flush=True)
@@ -294,7 +304,7 @@ def register(sub) -> None:
     r.add_argument(
         "--config",
         default=None,
-        help="hardware backend: the laptop's rig TOML (default hardware/EMULATED.toml: every device emulated)",
+        help="hardware backend: the laptop's rig TOML (default hardware/laptop/EMULATED.toml: every device emulated)",
     )
     r.set_defaults(func=cmd_run)
     f = s.add_parser("fit", help="fit the twin's declared free parameters to trial logs (thrust, swim)")

@@ -34,7 +34,7 @@ PROFILE_SECONDS = {"smoke": 4.0, "quick": 8.0, "full": 15.0}
 
 def setup_line(backend: str, hardware_config: str, profile: str, logs_dir: str = "") -> str:
     """What a hardware notebook runs on, in one line (backend and its config, trial length, logs)."""
-    cfg = f" ({hardware_config or 'hardware/EMULATED.toml'})" if backend == "hardware" else ""
+    cfg = f" ({hardware_config or 'hardware/laptop/EMULATED.toml'})" if backend == "hardware" else ""
     logs = f" | recorded logs from {logs_dir}" if logs_dir else ""
     return f"backend {backend!r}{cfg} profile {profile}, {PROFILE_SECONDS[profile]} s per trial{logs}"
 
@@ -53,7 +53,7 @@ def run_trials(
 ) -> list[Path]:
     """One log per (gait, frequency): fresh trials on ``backend``, or the recorded logs in
     ``logs_dir`` named as ``bcfrepl rig run`` names them (KIND_GAIT_FREQhz_seedN.mcap).
-    ``hardware_config``: the rig TOML of the hardware backend ('' = hardware/EMULATED.toml)."""
+    ``hardware_config``: the rig TOML of the hardware backend ('' = hardware/laptop/EMULATED.toml)."""
     out = []
     todo = [(g, f) for g in gaits for f in freqs_hz]
     if logs_dir:

@@ -1,7 +1,7 @@
 """The twin fitted to a lab's own trial logs: ``bcfrepl rig fit LOGS... [--family ebt] [--out NAME]``.
 
 The model-selection study (:mod:`bcfrepl.selection`) fits the paper's numbers; this module fits the
-same declared free parameters (a family of :data:`bcfrepl.selection.FAMILIES`, with its bounds and
+same declared free parameters (a family of :data:`bcfrepl.selection.design.FAMILIES`, with its bounds and
 reasons) to what a rig recorded: the mount-force profiles of thrust trials at several lags and
 frequencies and, where asked, the free-swimming speed and turning rate from motion capture.
 
@@ -552,7 +552,7 @@ def design_table(lin: Linear, trials: list, floors: dict, names: list) -> list[d
 
 
 def _prepare(paths, config: FitConfig):
-    from bcfrepl.selection import FAMILIES
+    from bcfrepl.selection.design import FAMILIES
 
     if config.family not in FAMILIES:
         raise ValueError(f"--family: one of {', '.join(FAMILIES)}, got {config.family!r}")

@@ -1,8 +1,8 @@
 """The twin fit's validation study: hidden robots drawn from the family's bounds, fitted blind.
 
 :func:`draw_hidden` draws ``n`` parameter sets uniformly inside the declared bounds of a family
-(:data:`bcfrepl.selection.FAMILIES`) from one seed; :func:`record_set` records one set's trials
-on the emulated rig (``hardware.emulators``: its physical world runs the hidden set; only the
+(:data:`bcfrepl.selection.design.FAMILIES`) from one seed; :func:`record_set` records one set's trials
+on the emulated rig (``hardware.laptop.emulators``: its physical world runs the hidden set; only the
 emulator reads it) through the same path as ``bcfrepl rig run --backend hardware``;
 :func:`evaluate` fits them (:func:`bcfrepl.rig.fit.fit`) and scores the fit against the truth it
 never saw: the objective the truth reaches on the same logs, each identifiable parameter's 95 %
@@ -38,7 +38,7 @@ class Design:
 
 def draw_hidden(n: int, seed: int, family: str = "ebt") -> list[dict]:
     """``n`` hidden sets {key: value}, each value uniform within the family's bounds (one seed)."""
-    from bcfrepl.selection import FAMILIES
+    from bcfrepl.selection.design import FAMILIES
 
     fam = FAMILIES[family]
     rng = np.random.default_rng(seed)
@@ -49,7 +49,7 @@ def draw_hidden(n: int, seed: int, family: str = "ebt") -> list[dict]:
 def hidden_file(hidden: dict, path: Path, family: str = "ebt") -> Path:
     """The hidden set as a parameter file (read by the emulator only)."""
     from bcfrepl.params import save_params
-    from bcfrepl.selection import FAMILIES
+    from bcfrepl.selection.design import FAMILIES
 
     fam = FAMILIES[family]
     p = fam.apply([hidden[f.key] for f in fam.free]).replace(name="hidden")
@@ -67,7 +67,7 @@ def record_set(
     out_dir.mkdir(parents=True, exist_ok=True)
     hf = hidden_file(hidden, out_dir.parent / f"{out_dir.name}.hidden.json", family)
     cfg = out_dir.parent / f"{out_dir.name}.rig.toml"
-    base = (paths.ROOT / "hardware" / "EMULATED.toml").read_text()
+    base = (paths.ROOT / "hardware" / "laptop" / "EMULATED.toml").read_text()
     cfg.write_text(base + f'hidden = "{hf}"\n')
     run = dict(backend="hardware", seed=seed, out_dir=out_dir, hardware_config=str(cfg), progress=False)
     logs = run_trials("thrust", design.thrust_gaits, design.thrust_freqs_hz, design.thrust_s, **run)

@@ -35,14 +35,11 @@ event, the file finished.
 from __future__ import annotations
 
 import gc
-import importlib
-import importlib.util
 import json
 import math
 import os
 import platform
 import signal
-import sys
 import threading
 import time
 from dataclasses import asdict, dataclass, field
@@ -50,7 +47,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import paths
 from ..cpg import CPG, CPGConfig
 from ..errors import UsageError
 from ..gaits import Gait
@@ -81,7 +77,7 @@ class TrialSpec:
     freq_hz: float = 1.0  #: tail-beat frequency f (Hz); the gait's own frequency is replaced
     seconds: float = 10.0  #: duration of the CPG run (after the tare)
     #: control rate of the Pi (assumption; the paper gives none), the rate of the robot's
-    #: daemon (hardware/robotd.py). The servos hold each target and follow it with the twin's
+    #: daemon (hardware/robot/robotd.py). The servos hold each target and follow it with the twin's
     #: first-order servo response.
     control_hz: float = 100.0
     seed: int = 0  #: every random draw of the twin's devices
@@ -94,7 +90,7 @@ class TrialSpec:
     switch_at_s: float = math.inf  #: ... at this trial time (s after start)
     safe_pose_s: float = 0.5  #: the end: targets ramp to 0 over 80 % of this, then hold
     realtime: bool = False  #: pace the twin at wall-clock speed (hardware always is)
-    #: the hardware backend's laptop configuration (TOML, hardware/README.md); '' = hardware/EMULATED.toml
+    #: the hardware backend's laptop configuration (TOML, hardware/README.md); '' = hardware/laptop/EMULATED.toml
     hardware_config: str = ""
     #: where the CPG runs: 'robot' (the daemon, set points + heartbeat), 'laptop' (joint targets
     #: streamed every tick), 'auto' (the robot where its daemon runs the CPG, else the laptop)
@@ -154,18 +150,16 @@ def make_rig(backend: str, mount: str, params, seed: int, hardware_config: str =
 
         return make_sim_rig(mount, params, seed)
     if backend == "hardware":
-        # hardware/ is a sibling package (the Pi's daemon and the device drivers); imported here
-        # only, so nothing in bcfrepl depends on it at import time
-        if str(paths.ROOT) not in sys.path and importlib.util.find_spec("hardware") is None:
-            sys.path.insert(0, str(paths.ROOT))
+        # the physical backend registers itself (hardware.laptop, imported by the command line,
+        # the notebooks and the tests): bcfrepl.rig imports nothing of the hardware package
+        from .registry import lookup, missing
+
+        found = lookup(backend)
+        if found is None:
+            raise HardwareNotImplemented(missing(backend))
         try:
-            backends = importlib.import_module("hardware.backends")
-            config_error = importlib.import_module("hardware.config").ConfigError
-        except ImportError as e:
-            raise HardwareNotImplemented(f"the hardware package does not import ({e})") from None
-        try:
-            return backends.make_rig(mount, params, seed, hardware_config or None)
-        except config_error as e:
+            return found.make_rig(mount, params, seed, hardware_config or None)
+        except found.config_error as e:
             raise UsageError(f"--config: {e}") from None
     raise UsageError(f"--backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
 

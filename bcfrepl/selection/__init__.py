@@ -73,124 +73,19 @@ the replication table reads too; neither imports anything from here. Beyond them
 :mod:`bcfrepl.analysis`, :mod:`bcfrepl.blocks` and :mod:`bcfrepl.paths`.
 """
 
-from ..claims import (
-    ABSORBED,
-    FAMILY_NAMES,
-    FIT_SETS,
-    FIT_TARGETS,
-    FITTED_TARGETS,
-    POWER_FIT_CELL,
-    TEST,
-    VALIDATION,
-    VERDICT_TOLERANCE,
-    choose_default,
-    claim_set,
-    fit_set_of,
-    headline,
-    preset_name,
-    used_up,
-)
-from .checks import physical_checks, speed_map
-from .design import (
-    CONTINUITY_LAGS_RAD,
-    FAMILIES,
-    FIT_CONFIG,
-    FORCE_TARGETS_N,
-    FREQ_HZ,
-    JUMP_CM_S,
-    OBJECTIVE,
-    PAPER_FIT_TARGETS,
-    PAPER_SIM,
-    PAPER_SIM_TARGETS,
-    POSTURE_LAGS_RAD,
-    POWER_PARAMETER,
-    PROTOCOL_CHANGES,
-    PUSH_M_S,
-    SPEED_TARGET,
-    STROUHAL_RANGE,
-    Family,
-    protocol,
-    protocol_sha256,
-)
-from .docs import DOCS_PATH, candidate_table, markdown_blocks, paper_sim_table, write_docs
-from .fluid_fit import FreeParameter
-from .power import fit_power, with_constant_power
-from .search import fit_optimum, fit_point, leave_one_out, paper_sim_verdict, pareto_front, polish, search
-from .study import (
-    ARCHIVE_PATH,
-    SELECTED_DIR,
-    SELECTION_PATH,
-    SIM_ARCHIVE_PATH,
-    SelectionConfig,
-    assess,
-    load_archive,
-    load_selection,
-    run,
-    run_paper_sim,
-    score,
-)
+# The package exports its run and its rule only, and loads neither until asked (importing
+# bcfrepl.selection.design does not load the study): every other name is imported from the
+# submodule that defines it (tests/test_architecture.py).
+__all__ = ["choose_default", "run"]
 
-__all__ = [
-    "ABSORBED",
-    "ARCHIVE_PATH",
-    "CONTINUITY_LAGS_RAD",
-    "DOCS_PATH",
-    "FAMILIES",
-    "FAMILY_NAMES",
-    "FIT_CONFIG",
-    "FIT_SETS",
-    "FIT_TARGETS",
-    "FITTED_TARGETS",
-    "FORCE_TARGETS_N",
-    "FREQ_HZ",
-    "Family",
-    "FreeParameter",
-    "JUMP_CM_S",
-    "OBJECTIVE",
-    "PAPER_FIT_TARGETS",
-    "PAPER_SIM",
-    "PAPER_SIM_TARGETS",
-    "POSTURE_LAGS_RAD",
-    "POWER_FIT_CELL",
-    "POWER_PARAMETER",
-    "PROTOCOL_CHANGES",
-    "PUSH_M_S",
-    "SELECTED_DIR",
-    "SELECTION_PATH",
-    "SIM_ARCHIVE_PATH",
-    "SPEED_TARGET",
-    "STROUHAL_RANGE",
-    "SelectionConfig",
-    "TEST",
-    "VALIDATION",
-    "VERDICT_TOLERANCE",
-    "assess",
-    "candidate_table",
-    "choose_default",
-    "claim_set",
-    "headline",
-    "used_up",
-    "fit_optimum",
-    "fit_point",
-    "fit_power",
-    "fit_set_of",
-    "leave_one_out",
-    "load_archive",
-    "load_selection",
-    "markdown_blocks",
-    "paper_sim_table",
-    "paper_sim_verdict",
-    "pareto_front",
-    "physical_checks",
-    "polish",
-    "preset_name",
-    "protocol",
-    "protocol_sha256",
-    "run",
-    "run_paper_sim",
-    "score",
-    "search",
-    "speed_map",
-    "with_constant_power",
-    "write_docs",
-]
+
+def __getattr__(name: str):
+    if name == "run":
+        from .study import run
+
+        return run
+    if name == "choose_default":
+        from ..claims import choose_default
+
+        return choose_default
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r} (import it from its submodule)")

@@ -212,7 +212,7 @@ def markdown_blocks(sel: dict) -> dict:
         changes.to_markdown(index=False)
         + "\n\n"
         + (
-            f"The stored study ran protocol `{stored[:12]}` (sha256 of `bcfrepl.selection.protocol()`)."
+            f"The stored study ran protocol `{stored[:12]}` (sha256 of `bcfrepl.selection.design.protocol()`)."
             if stored
             else "The stored study predates the protocol's hash."
         )

@@ -1,23 +1,23 @@
 """The physical rig behind the device interfaces of ``bcfrepl.rig.devices`` (paper Sec. 4.1 - 4.2).
 
 ``bcfrepl rig run KIND --backend hardware --config RIG.toml`` calls :func:`make_rig`, which
-reads the laptop's configuration (``hardware/rig.example.toml`` documents every key):
+reads the laptop's configuration (``hardware/laptop/rig.example.toml`` documents every key):
 
 - ``[link]``: the robot daemon (``bcfrepl-robotd`` on the Pi) over ZeroMQ with CURVE
   (endpoint, the daemon's public key, the laptop's key pair). The daemon carries the
   **servos** (:class:`RemoteServoBus`), the **power sensor** on the servo rail
   (:class:`RemotePower`) and, when the HX711s sit on the Pi, the **load cell**;
-- ``[load_cell]``: ``serial`` (a data recorder, :class:`hardware.sensors.SerialLogger`),
+- ``[load_cell]``: ``serial`` (a data recorder, :class:`hardware.robot.sensors.SerialLogger`),
   ``daqmx`` (NI-DAQmx), ``robotd`` (HX711 on the Pi) or ``none``; with a calibration TOML
   (``bcfrepl rig calibrate load-cell``);
-- ``[mocap]``: ``natnet`` (OptiTrack, :mod:`hardware.natnet`) or ``none``; the rigid body
+- ``[mocap]``: ``natnet`` (OptiTrack, :mod:`hardware.laptop.natnet`) or ``none``; the rigid body
   of the head markers, Motive's up axis and the pool origin;
-- ``[emulate]``: ``site = true`` starts :class:`hardware.emulators.EmulatedSite` (every
+- ``[emulate]``: ``site = true`` starts :class:`hardware.laptop.emulators.EmulatedSite` (every
   device emulated, the daemon as a subprocess) and uses its configuration instead
-  (``hardware/EMULATED.toml``).
+  (``hardware/laptop/EMULATED.toml``).
 
 Times: the rig's clock is the laptop's ``time.monotonic`` minus the trial's origin; every
-stream's device times are mapped onto it (:mod:`hardware.clock`: round trip for the
+stream's device times are mapped onto it (:mod:`hardware.robot.clock`: round trip for the
 daemon, lower envelope for the load cell and the cameras) and the alignment with its
 residual goes into the log's ``rig.clock_alignment``. Faults (a servo error or the
 watchdog reported by the daemon, no feedback for ``link_timeout_s``, no mocap frame for
@@ -47,10 +47,10 @@ from bcfrepl.rig.devices import (
     ServoBus,
 )
 
-from . import protocol as P
-from .clock import EnvelopeAligner, RoundTripAligner
-from .config import ConfigError, Section, read_toml
-from .keys import load_key
+from ..robot import protocol as P
+from ..robot.clock import EnvelopeAligner, RoundTripAligner
+from ..robot.config import ConfigError, Section, read_toml
+from ..robot.keys import load_key
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "EMULATED.toml"
 _SITES: dict = {}  #: emulated sites kept running between the trials of one process (stopped at exit)
@@ -111,7 +111,7 @@ class RobotLink:
         s.setsockopt(zmq.SNDTIMEO, 1000)  # no authenticated connection (refused key, daemon down): fail, not hang
         s.connect(endpoint)
         self.sock, self.endpoint = s, endpoint
-        self.seq = int(time.time() * 1e6)  # see hardware.protocol: strictly increasing across restarts
+        self.seq = int(time.time() * 1e6)  # see hardware.robot.protocol: strictly increasing across restarts
         self.link_timeout_s = float(link_timeout_s)
         self.heartbeat_period_s, self.main_liveness_s = float(heartbeat_period_s), float(main_liveness_s)
         self.queues: dict = {}  # fb entry -> [(value, arrival)] for each consumer registered
@@ -420,7 +420,8 @@ class RemoteServoBus(ServoBus):
 
     # --- the gait on the robot ------------------------------------------------------
     def check_gait(self, freq_hz, psi_rad, amp_rad, offset_rad, name: str | None = None) -> dict:
-        """The set points checked on the laptop as the robot checks them (:func:`hardware.protocol.check_setpoints`:
+        """The set points checked on the laptop as the robot checks them
+        (:func:`hardware.robot.protocol.check_setpoints`:
         finite, frequency within the servos' limits, lags in (-pi, pi], amplitudes >= 0) and every
         joint's swing (offset +- amplitude) within the robot's limits plus its reject margin;
         ValueError naming the field (one line), nothing sent."""
@@ -681,7 +682,7 @@ def _emulated_site(emu: Section, mount: str, seed: int, head: str, closers: list
     work = site.dir
     report["emulated"] = {
         "workdir": str(work),
-        "devices": "hardware.emulators (Dynamixel pty bus, NatNet UDP, serial logger pty, INA219 fake)",
+        "devices": "hardware.laptop.emulators (Dynamixel pty bus, NatNet UDP, serial logger pty, INA219 fake)",
         "world": "a MuJoCo simulation of the robot with parameters hidden in the emulator"
         if world == "physics"
         else "a kinematic toy (no physics)",
@@ -721,11 +722,11 @@ def make_rig(mount: str, params: RobotParams, seed: int, config: str | os.PathLi
         lc = Section(doc, "load_cell")
         kind = lc.str("kind", "none", ("none", "serial", "daqmx", "robotd"))
         if mount == "thrust" and kind != "none":
-            from .sensors import LoadCellCalibration, load_load_cell_calibration
+            from ..robot.sensors import LoadCellCalibration, load_load_cell_calibration
 
             cal = load_load_cell_calibration(lc.path("calibration")) if lc.has("calibration") else LoadCellCalibration()
             if kind == "serial":
-                from .sensors import SerialLogger
+                from ..robot.sensors import SerialLogger
 
                 load_cell = StreamLoadCell(
                     SerialLogger(
@@ -737,7 +738,7 @@ def make_rig(mount: str, params: RobotParams, seed: int, config: str | os.PathLi
                 )
                 load_cell.timeout_s = lc.num("timeout_s", 0.5, 0.05, 10)
             elif kind == "daqmx":
-                from .sensors import DaqmxReader
+                from ..robot.sensors import DaqmxReader
 
                 load_cell = StreamLoadCell(
                     DaqmxReader(lc.str("channels", "Dev1/ai0:1"), lc.num("rate_hz", 1000.0, 1, 1e6)),

@@ -9,7 +9,7 @@
 - :func:`calibrate_load_cell` (``bcfrepl rig calibrate load-cell``): per axis, for each known
   mass, the user hangs it on the cable over the pulley in +x (then +y) and the mean raw
   reading over ``seconds`` is taken; a least-squares line gives N per unit and zero
-  (:func:`hardware.sensors.fit_calibration`) with its residual.
+  (:func:`hardware.robot.sensors.fit_calibration`) with its residual.
 - :func:`send_estop`: one ``estop`` (or ``release``) message to the daemon.
 
 Prompts go through ``ask`` (``input`` by default), so the tests drive them.
@@ -149,7 +149,7 @@ def send_estop(rig_config, release: bool = False, timeout_s: float = 2.0) -> dic
 
 
 def main(argv=None) -> int:
-    """``python -m hardware.rig_calibration servos --config robotd.toml --out cal.toml``: on the Pi,
+    """``python -m hardware.robot.rig_calibration servos --config robotd.toml --out cal.toml``: on the Pi,
     without the suite."""
     import argparse
     import sys
@@ -157,7 +157,7 @@ def main(argv=None) -> int:
     from .config import ConfigError
     from .servos import ServoFault
 
-    ap = argparse.ArgumentParser(prog="python -m hardware.rig_calibration")
+    ap = argparse.ArgumentParser(prog="python -m hardware.robot.rig_calibration")
     sub = ap.add_subparsers(dest="what", required=True)
     s = sub.add_parser("servos")
     s.add_argument("--config", required=True)

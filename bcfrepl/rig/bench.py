@@ -22,7 +22,7 @@ def _msgs(n):
 def bench(n: int = 20000, reps: int = 5) -> dict:
     from mcap.writer import Writer
 
-    from .mcap_io import TrialWriter, read_log
+    from ..logs.mcap_io import TrialWriter, read_log
 
     msgs = _msgs(n)
     ours, default, read = [], [], []
@@ -61,7 +61,7 @@ def bench(n: int = 20000, reps: int = 5) -> dict:
     out["trialwriter_vs_default_ratio"] = out["trialwriter_msgs_per_s"] / out["default_mcap_writer_msgs_per_s"]
     for k, v in out.items():
         print(f"  {k:36s} {v:12.3g}")
-    from ..rig.trials import bench as rig_bench
+    from .trials import bench as rig_bench
 
     out.update(rig_bench())
     return out

@@ -5,7 +5,7 @@ each giving blocks of raw samples with the device's own timestamps:
 
 - :class:`HX711Pair`: two HX711 amplifiers (one per axis) on the Pi's GPIO sharing one
   clock line, bit-banged through a small pin interface (:class:`GpiodPins` on the Pi,
-  :class:`hardware.fakes.FakeHX711Pins` in tests); 24-bit two's complement, channel
+  :class:`hardware.robot.fakes.FakeHX711Pins` in tests); 24-bit two's complement, channel
   A, gain 128; 10 or 80 Hz by the chip's RATE pin;
 - :class:`SerialLogger`: a data recorder streaming ASCII lines ``t_ms,raw_x,raw_y`` over
   a serial port (``pyserial``): its clock in ms, one line per sample;

@@ -1,13 +1,13 @@
 """I2C and GPIO fakes the daemon can run on: ``bus = "emulated"`` and ``chip = "emulated"`` in robotd.toml.
 
 - :class:`FakeSMBus`: an ``smbus2.SMBus`` stand-in with one device's registers (INA219 / INA226
-  power monitors, PCA9685 PWM), behind the interface :mod:`hardware.sensors` and
-  :mod:`hardware.servos` use;
+  power monitors, PCA9685 PWM), behind the interface :mod:`hardware.robot.sensors` and
+  :mod:`hardware.robot.servos` use;
 - :class:`FakeHX711Pins`: two HX711 chips at the pin level (DOUT low when a conversion is
-  ready, bits on SCK pulses), behind :class:`hardware.sensors.HX711Pair`'s pin interface.
+  ready, bits on SCK pulses), behind :class:`hardware.robot.sensors.HX711Pair`'s pin interface.
 
-Robot side (``hardware.robotd`` imports it): numpy only, none of the laptop's emulators
-(:mod:`hardware.emulators`, whose physical world runs MuJoCo).
+Robot side (``hardware.robot.robotd`` imports it): numpy only, none of the laptop's emulators
+(:mod:`hardware.laptop.emulators`, whose physical world runs MuJoCo).
 """
 
 from __future__ import annotations

@@ -129,7 +129,7 @@ def towed_drag(params: RobotParams, speeds_m_s=(0.05, 0.1, 0.2, 0.3, 0.4)) -> di
 
 def diagnose(m: kin.Midline, freq_hz: float, speed_cm_s: float, params: RobotParams, drag: dict | None = None) -> dict:
     """Every diagnostic of one steady trial in one flat dict (for tables)."""
-    from .ebt import added_mass_per_length_kg_m
+    from ..fluid.ebt import added_mass_per_length_kg_m
 
     p = params
     m_te = added_mass_per_length_kg_m(p.fin_span_m, p)

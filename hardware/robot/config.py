@@ -3,8 +3,8 @@
 One file per side; relative paths inside a file are relative to that file. Every value is
 checked when the file is read and a bad one fails with one line naming file, key and
 what was expected (:class:`ConfigError`). See hardware/README.md for every key; the files
-``hardware/robotd.example.toml``, ``hardware/rig.example.toml`` and
-``hardware/EMULATED.toml`` are complete examples.
+``hardware/robot/robotd.example.toml``, ``hardware/laptop/rig.example.toml`` and
+``hardware/laptop/EMULATED.toml`` are complete examples.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@
 measured (no number typed by hand); ``fit-check``: notebook hw_05_fit_twin's fit against the
 emulated robot's hidden parameters. The tests and the notebook call :func:`record` (watchdog
 latency, trial rates, fuzz counts, clock-alignment residuals, the fit's errors) into
-``build/hardware_measurements.json``; ``python -m hardware.measurements`` renders that file into
+``build/hardware_measurements.json``; ``python -m hardware.laptop.measurements`` renders that file into
 the README's blocks through :mod:`bcfrepl.blocks`, and ``tests/test_hardware_readme.py`` checks
 the numbers against the bounds the tests assert.
 """
@@ -18,9 +18,9 @@ from pathlib import Path
 
 from bcfrepl import blocks
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MEASUREMENTS = ROOT / "build" / "hardware_measurements.json"
-README = Path(__file__).resolve().parent / "README.md"
+README = Path(__file__).resolve().parents[1] / "README.md"
 
 
 def record(name: str, values: dict) -> None:
@@ -98,8 +98,8 @@ def block(doc: dict) -> str:
         ]
     dates = sorted(v["date"] for v in doc.values() if isinstance(v, dict) and "date" in v)
     note = (
-        f"Measured on the emulators of `hardware/emulators.py` ({dates[-1][:10] if dates else 'never'}); "
-        "regenerate with `pytest tests/test_hardware_*.py && python -m hardware.measurements`."
+        f"Measured on the emulators of `hardware/laptop/emulators.py` ({dates[-1][:10] if dates else 'never'}); "
+        "regenerate with `pytest tests/test_hardware_*.py && python -m hardware.laptop.measurements`."
     )
     return "\n".join(rows + ["", note])
 
@@ -111,7 +111,7 @@ def fit_block(doc: dict) -> str:
     if not f:
         return (
             "(not measured yet: run notebook hw_05_fit_twin with the quick profile, "
-            "then python -m hardware.measurements)"
+            "then python -m hardware.laptop.measurements)"
         )
     ident = set(f["identifiable"])
     cov, ci = f.get("covered", {}), f.get("ci95", {})

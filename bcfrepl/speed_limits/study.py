@@ -5,7 +5,7 @@ lags where the base set's F_a equals the paper's training targets, computed from
 default the two-coefficient quasi-steady calibration ``calibrated``), so a factor changes the
 robot and the fluid, not the command. Each variant of :data:`VARIANTS` is evaluated on the mount
 and swimming freely (:func:`bcfrepl.gaits.evaluate`), and the free-swimming midline is read by
-:mod:`bcfrepl.fluid.diagnostics` (recoil, fin-edge velocity, slip, Lighthill thrust, U0,
+:mod:`bcfrepl.speed_limits.diagnostics` (recoil, fin-edge velocity, slip, Lighthill thrust, U0,
 balance speed). :func:`factor_table` returns one row per (variant, gait); :func:`speed_sweep`
 the speeds over 0.7 - 1.6 Hz; :func:`mechanism_sweep` and :func:`mechanism_summary` what the
 robot's physics beside the fluid family (:data:`SPEED_FREQUENCY_MECHANISMS`: the servo's torque-speed
@@ -215,7 +215,7 @@ def calibrate_ebt(restarts: int = 4, seed: int = 0, write: bool = True, progress
                 "declared": {**CALIBRATED_BASE_OVERRIDES, **DEFENSIBLE},
                 "best_rel_residuals": result["best_rel_residuals"],
                 "best_at_bound": result["best_at_bound"],
-                "by": "bcfrepl.fluid.study.calibrate_ebt",
+                "by": "bcfrepl.speed_limits.study.calibrate_ebt",
                 "date": time.strftime("%Y-%m-%d"),
             },
             "values": values,
@@ -441,9 +441,9 @@ def fin_loads(params: RobotParams, psi_rad: float, freq_hz: float, cycles: int =
     import mujoco
     import mujoco.rollout
 
+    from ..fluid.ebt import added_mass_per_length_kg_m
     from ..model import make_model
     from ..sim import BatchSim
-    from .ebt import added_mass_per_length_kg_m
 
     p = params
     sim = BatchSim(p, "swim", nsim=1, nthread=1)

@@ -9,7 +9,7 @@ amplitudes and offsets follow eq. 9c / 9d), so the gait changes smoothly. Stream
 targets (``cmd``) stays available as a low-level mode. One ZeroMQ ROUTER socket bound to one
 configured interface (never a wildcard unless asked), CURVE encryption and authentication with
 a ZAP allowlist of client public keys (``bcfrepl rig keys``); messages follow
-:mod:`hardware.protocol`.
+:mod:`hardware.robot.protocol`.
 
 Each tick (period 1 / loop_hz, default 100 Hz):
 
@@ -76,7 +76,7 @@ class DaemonConfig:
     cpg_c1_per_s: float = 10.0  #: the CPG's amplitude gain (bcfrepl.cpg.CPGConfig's default)
     cpg_coupling_per_s: float = 20.0  #: the CPG's phase coupling (bcfrepl.cpg.CPGConfig's default)
     cpg_step_s: float = 0.002  #: the CPG's RK4 step (the suite's physics step): loop period / whole steps
-    gaits_dir: str = str(Path(__file__).resolve().parent.parent / "data" / "gaits")  #: named gaits (JSON)
+    gaits_dir: str = str(Path(__file__).resolve().parents[2] / "data" / "gaits")  #: named gaits (JSON)
     path: str = ""
     doc: dict = field(default_factory=dict)
 
@@ -790,7 +790,7 @@ class Daemon:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bcfrepl-robotd", description="the BCFbot's servo daemon (runs on the Pi)")
-    ap.add_argument("--config", required=True, help="daemon TOML (see hardware/robotd.example.toml)")
+    ap.add_argument("--config", required=True, help="daemon TOML (see hardware/robot/robotd.example.toml)")
     args = ap.parse_args(argv)
     log = lambda s: print(s, flush=True)  # noqa: E731  (journald keeps stdout)
     try:

@@ -28,7 +28,7 @@ the e-stop), ``bye``. Robot messages: ``reply`` (``ref`` = the seq answered, ``o
 Every number is checked by :func:`finite_number`: finite, and an integer of any size beyond a
 float's range is refused by name, never overflowed; each set point within its declared range
 (:func:`check_setpoints`). The laptop checks the same before it sends
-(:meth:`hardware.backends.RemoteServoBus.check_gait`), and the daemon answers any message it
+(:meth:`hardware.laptop.backends.RemoteServoBus.check_gait`), and the daemon answers any message it
 refuses, malformed headers included, with an error reply naming the field.
 """
 
