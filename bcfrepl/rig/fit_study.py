@@ -63,7 +63,7 @@ def record_set(
     the hidden set beside it (``out_dir.parent / (out_dir.name + '.hidden.json')``), never inside."""
     from .experiments import run_trials
 
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir).resolve()  # the rig TOML names the hidden file: an absolute path
     out_dir.mkdir(parents=True, exist_ok=True)
     hf = hidden_file(hidden, out_dir.parent / f"{out_dir.name}.hidden.json", family)
     cfg = out_dir.parent / f"{out_dir.name}.rig.toml"
