@@ -108,7 +108,7 @@ def test_a_hidden_robot_drawn_per_run_is_fitted_to_its_own_objective(tmp_path):
     hidden = S.draw_hidden(1, seed)[0]
     design = S.Design(thrust_gaits=("anguilliform", "carangiform"), thrust_freqs_hz=(1.0, 1.3), thrust_s=6.0, swims=())
     S.record_set(hidden, tmp_path / "set00", design, seed=seed % 1000)
-    r = S.evaluate(tmp_path / "set00", F.FitConfig(seed=seed % 1000))  # the default search
+    r = S.evaluate(tmp_path / "set00", F.FitConfig(screen=32, starts=3, max_iter=15, seed=seed % 1000))
     print(f"rms fit {r['rms_fit']:.3f} N, truth {r['rms_truth']:.3f} N, default {r['rms_default']:.3f} N")
     assert r["rms_fit"] <= r["rms_truth"] * (1 + S.REACH_MARGIN)
     assert r["rms_fit"] < r["rms_default"]

@@ -339,7 +339,14 @@ def block(doc: dict) -> str:
         )
         + f" ({s['coverage_all']:.0%} of all fitted ones). On the held-out logs the fit beats the unfitted default "
         f"on {s['held_out_fit_beats_default']} of {s['held_out_logs']} (on every held-out log of "
-        f"{s['sets_fit_beats_default_everywhere']} of {s['sets']} sets).",
+        f"{s['sets_fit_beats_default_everywhere']} of {s['sets']} sets)."
+        + (
+            " The coverage is below the intervals' 95 %: they carry the cycles' noise, the logs' scatter and "
+            "the model's error the held-out thrust logs show, not an error the replay makes alike in every log "
+            "(`bcfrepl/rig/fit.py`, step 4), which the fit absorbs into its parameters."
+            if cov is not None and cov < 0.9
+            else ""
+        ),
         "",
         "| parameter | identifiable in | interval covers the truth when identifiable "
         "| median error (fraction of bounds) |",
