@@ -652,8 +652,8 @@ def test_a_killed_laptop_leaves_the_robot_to_its_heartbeat_watchdog(tmp_path):
     assert len(trips) == 1 and len(ended) == 1, text[-2000:]
     hb, ramp = 0.5, 0.5  # the emulated site's heartbeat_s and gait_ramp_s (EmulatedSite's defaults)
     trip = trips[0]
-    assert trip["last_hb_s"] <= t_kill + 0.01  # no heartbeat after the kill
-    assert t_kill - trip["last_hb_s"] < 0.35  # the laptop's heartbeat ran until it died (every 0.1 s)
+    assert trip["t_trip_s"] > t_kill  # the heartbeat ran until the laptop died: no trip before
+    assert trip["last_hb_s"] <= t_kill + 0.1  # none after (one in flight at the kill is handled a tick later)
     assert hb <= trip["silence_s"] < hb + 0.3
     ramp_s = ended[0]["t_s"] - trip["t_trip_s"]
     assert ended[0]["reason"] == "heartbeat" and ramp - 0.02 <= ramp_s < ramp + 0.3
