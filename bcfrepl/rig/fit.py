@@ -31,18 +31,20 @@ The protocol:
    best end wins. Its Jacobian takes forward differences of :data:`JAC_STEP` of the bounds, then
    Broyden's update after each step (taken afresh when a step fails).
    **Why so wide a step, and why the screen:** the replayed force is not periodic under a periodic
-   command. The model's position servos (``servo_kv_Nms_per_rad`` 0 in the default set: no
-   damping in the position loop) ring at the joint's natural frequency (the servo stiffness over
-   the armature) at every kink of the replayed angles (samples at the servo loop's rate, linearly
-   interpolated), and the ringing's share of each cycle's mean force varies from cycle to cycle;
-   with tiny finite-difference steps the objective looks rough and a local fit stops on noise.
-   :func:`bcfrepl.rig.fit_study.periodicity` measures it on a log: the cycle-to-cycle spread of
-   the mean thrust with the servos as they are, with a damped position loop, and under exact
-   sines (no kinks). The fit itself averages it: the features are means over every analysed
-   cycle, every candidate is replayed from the same start (straight, at rest, the same angles),
-   and the Jacobian's step is far above the roughness. What does not average out: the emulated
-   world rings on its own samples of the servos' path and the replay on the logged ones, so even the
-   truth's replay misses each log by more than the cycles' scatter (the model's error, step 5).
+   command, for two reasons that :func:`bcfrepl.rig.fit_study.periodicity` measures on a log (the
+   cycles' spread of the mean thrust replayed as logged, with a damped position loop, and under
+   exact sines at every physics step). The logged servo path itself is not periodic: the servo
+   loop's samples carry its jitter and a loaded machine's stalls, interpolated linearly between
+   samples; exact sines are periodic to a small fraction of it. And the model's position servos
+   (``servo_kv_Nms_per_rad`` 0 in the default set: no damping in the position loop) ring at the
+   joint's natural frequency (the servo stiffness over the armature) at every kink of that path,
+   which a damped loop mostly but not always reduces. With tiny finite-difference steps the
+   objective then looks rough and a local fit stops on noise. The fit averages it: the features
+   are means over every analysed cycle, every candidate is replayed from the same start
+   (straight, at rest, the same angles), and the Jacobian's step is far above the roughness. What
+   does not average out: the emulated world rings on its own samples of the servos' path and the
+   replay on the logged ones, so even the truth's replay misses each log by more than the cycles'
+   scatter (the model's error, step 5).
 5. **Uncertainty.** The residuals' linear response around the fit (:func:`linearise`: per log and
    per cycle, the residual and its derivative by each parameter) is refitted on :data:`N_BOOT`
    bootstrap replicates drawn on two levels (:func:`bootstrap`: the logs with replacement, then each

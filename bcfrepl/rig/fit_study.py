@@ -179,6 +179,24 @@ def periodicity(trial, params, kv_damped_Nms: float = 0.03) -> dict:
     return out
 
 
+def periodicity_over(dirs: list[Path], pattern: str = "thrust_sub-carangiform_1.3hz*.mcap") -> dict:
+    """:func:`periodicity` on one thrust log of every set (each on its own hidden set), and the medians."""
+    from ..params import load_params
+    from . import fit as F
+
+    rows = []
+    for d in dirs:
+        logs = sorted(d.glob(pattern))
+        if logs:
+            rows.append(
+                {"set": d.name, **periodicity(F.load_trial(logs[0]), load_params(d.parent / f"{d.name}.hidden.json"))}
+            )
+    med = {
+        tag: float(np.median([r[tag]["cycle_thrust_sd_N"] for r in rows])) for tag in ("as_is", "damped", "exact_sines")
+    }
+    return {"pattern": pattern, "sets": rows, "median_cycle_thrust_sd_N": med}
+
+
 def summarize(results: list[dict]) -> dict:
     """The study's numbers over the sets: how often the fit reaches the truth's objective, the 95 %
     intervals' coverage of the truth (identifiable parameters, and all), the held-out comparison with
@@ -246,10 +264,7 @@ def study(root: Path = STUDY_JSON.parent, n_sets: int | None = None, config=None
         }
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         Path(out).write_text(json.dumps(F._jsonable(doc), indent=1) + "\n")
-    first = F.load_trial(next(p for p in sorted(dirs[0].glob("thrust_sub-carangiform_1.3hz*.mcap"))))
-    from ..params import load_params
-
-    doc["periodicity"] = periodicity(first, load_params(dirs[0].parent / f"{dirs[0].name}.hidden.json"))
+    doc["periodicity"] = periodicity_over(dirs)
     doc["date"] = time.strftime("%Y-%m-%d")
     Path(out).write_text(json.dumps(F._jsonable(doc), indent=1) + "\n")
     return doc
@@ -358,16 +373,18 @@ def block(doc: dict) -> str:
             f"{p['identifiable_sets']} | {p['median_abs_error_fraction_of_bounds']:.2f} |"
         )
     per = doc.get("periodicity")
-    if per:
+    if per and "median_cycle_thrust_sd_N" in per:
+        m, rows = per["median_cycle_thrust_sd_N"], per["sets"]
+        kv = rows[0]["damped"]["kv_Nms_per_rad"]
+        worse = sum(r["damped"]["cycle_thrust_sd_N"] > r["as_is"]["cycle_thrust_sd_N"] for r in rows)
         lines += [
             "",
-            f"Why the mounted thrust is not periodic (`{per['file']}` of {res[0]['set']}, replayed): the spread of "
-            f"the cycles' mean thrust is {per['as_is']['cycle_thrust_sd_N']:.3f} N with the model's servos "
-            f"(position-loop damping {per['as_is']['kv_Nms_per_rad']:g} N m s/rad), "
-            f"{per['damped']['cycle_thrust_sd_N']:.3f} N with {per['damped']['kv_Nms_per_rad']:g} N m s/rad, and "
-            f"{per['exact_sines']['cycle_thrust_sd_N']:.3f} N under exact sines at every physics step; the damping "
-            f"also moves the mean thrust from {per['as_is']['mean_thrust_N']:+.2f} to "
-            f"{per['damped']['mean_thrust_N']:+.2f} N.",
+            f"Why the mounted thrust is not periodic (one log per set, `{per['pattern']}`, replayed on its own "
+            f"hidden set): the spread of the cycles' mean thrust, median over {len(rows)} sets, is "
+            f"{m['as_is']:.3f} N with the model's servos (position-loop damping "
+            f"{rows[0]['as_is']['kv_Nms_per_rad']:g} N m s/rad), {m['damped']:.3f} N with {kv:g} N m s/rad "
+            f"(larger than without on {worse} of {len(rows)} sets), and {m['exact_sines']:.3f} N under exact "
+            "sines at every physics step (no sampled kinks).",
         ]
     dt = design_summary(res)
     if dt:
