@@ -73,3 +73,37 @@ def test_search_on_ray_gives_the_process_archive():
     cols = [c for c in a.columns if c != "error"]
     pd.testing.assert_frame_equal(a[cols], b[cols])
     assert np.isfinite(a["force_residual"]).all()
+
+
+def test_multi_seed_command_line_refuses_bad_input(capsys):
+    from bcfrepl.selection.cli import main
+
+    for argv, msg in (
+        (["--multi-seed", "--seeds", "0,1"], "at least 3 distinct seeds"),
+        (["--address", "x:1"], "only with --multi-seed"),
+        (["--multi-seed", "--families", "nope", "--seeds", "0,1,2"], "unknown nope"),
+    ):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2, argv
+        assert msg in capsys.readouterr().err
+
+
+@pytest.mark.slow  # 3 seeds x 4 evaluations in this process
+def test_multi_seed_command_line_writes_its_study(tmp_path, monkeypatch, capsys):
+    from bcfrepl.selection.cli import main
+
+    monkeypatch.setattr(se, "multi_seed_paths", lambda: (tmp_path / "ms.json", tmp_path / "ms.csv.gz"))
+    argv = ["--multi-seed", "--families", "inertia", "--seeds", "0,1,2", "--pop", "4", "--generations", "1"]
+    assert main(argv + ["--backend", "process", "--workers", "1", "--no-progress"]) == 0
+    import json
+
+    r = json.loads((tmp_path / "ms.json").read_text())
+    assert r["size"]["n_evaluations"] == 12 and r["families"]["inertia"]["verdict"]["verdict"] in (
+        "holds",
+        "partly",
+        "undecided",
+        "not within the bounds",
+    )
+    assert len(pd.read_csv(tmp_path / "ms.csv.gz")) == 12
+    assert "inertia:" in capsys.readouterr().out

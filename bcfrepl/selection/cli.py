@@ -2,8 +2,10 @@
 
 The package's only command line. Without a subcommand it runs the study (or, with
 ``--assess-only``, reassesses the stored search; with ``--paper-sim``, runs the third fit set) and
-then fills docs/model_selection.md from the stored result; ``fluid-fit`` runs the two-coefficient
-quasi-steady fit (``data/params/calibrated.json``, :mod:`bcfrepl.selection.fluid_fit`).
+then fills docs/model_selection.md from the stored result; with ``--multi-seed``, the paper-simulation
+fit set searched with several seeds per family (robot families allowed) on Ray or local processes
+(:func:`bcfrepl.selection.search.multi_seed_study`, stored in ``data/physics/``); ``fluid-fit`` runs
+the two-coefficient quasi-steady fit (``data/params/calibrated.json``, :mod:`bcfrepl.selection.fluid_fit`).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import json
 from . import fluid_fit
 from .design import FAMILIES
 from .docs import DOCS_PATH, candidate_table, paper_sim_table, write_docs
+from .search import ROBOT_FAMILIES, multi_seed_study, write_multi_seed
 from .study import (
     ARCHIVE_PATH,
     SELECTED_DIR,
@@ -78,6 +81,15 @@ def main(argv=None) -> int:
         action="store_true",
         help="reuse the stored search archive; rerun the held-out studies, checks and the choice",
     )
+    ap.add_argument(
+        "--multi-seed",
+        action="store_true",
+        help="the paper-simulation fit set with every seed per family (>= 3 seeds; robot families allowed: "
+        + ", ".join(ROBOT_FAMILIES)
+        + "), no polish; prints a time estimate first; stored in data/physics/",
+    )
+    ap.add_argument("--backend", choices=("ray", "process"), default="ray", help="--multi-seed: the evaluators' pool")
+    ap.add_argument("--address", default=None, help="--multi-seed: a Ray cluster (HOST:PORT or auto); default local")
     sub = ap.add_subparsers(dest="command", metavar="{fluid-fit}")
     fit_ap = sub.add_parser("fluid-fit", help="the two-coefficient quasi-steady fit: data/params/calibrated.json")
     fit_ap.add_argument("--restarts", type=int, default=4)
@@ -86,15 +98,36 @@ def main(argv=None) -> int:
     if args.command == "fluid-fit":
         return fluid_fit_main(args)
     fams = tuple(f.strip() for f in args.families.split(",") if f.strip())
-    bad = [f for f in fams if f not in FAMILIES]
+    known = list(FAMILIES) + (list(ROBOT_FAMILIES) if args.multi_seed else [])
+    bad = [f for f in fams if f not in known]
     if bad or not fams:
-        ap.error(f"--families: unknown {', '.join(bad) or '(none given)'}; choose from {', '.join(FAMILIES)}")
+        ap.error(f"--families: unknown {', '.join(bad) or '(none given)'}; choose from {', '.join(known)}")
     try:
         seeds = tuple(int(s) for s in args.seeds.split(","))
     except ValueError:
         ap.error(f"--seeds: expected comma-separated integers, got {args.seeds!r}")
     if args.pop < 4 or args.generations < 1 or args.workers < 1 or args.polish < 8:
         ap.error("--pop must be >= 4, --polish >= 8, --generations and --workers >= 1")
+    if args.address is not None and (not args.multi_seed or args.backend != "ray"):
+        ap.error("--address: only with --multi-seed on the ray backend")
+    if args.multi_seed:
+        if len(set(seeds)) < 3:
+            ap.error(f"--multi-seed: needs at least 3 distinct seeds (a verdict across seeds), got {args.seeds!r}")
+        r = multi_seed_study(
+            fams,
+            seeds,
+            args.pop,
+            args.generations,
+            args.workers,
+            args.backend,
+            args.address,
+            progress=not args.no_progress,
+        )
+        js, arch = write_multi_seed(r)
+        for fam, x in r["families"].items():
+            print(f"{fam}: {x['verdict']['verdict']} ({x['verdict']['why']})")
+        print(f"wrote {js}, {arch} in {r['wall_s']:.0f} s")
+        return 0
     if args.paper_sim:
         if not SELECTION_PATH.exists():
             ap.error(f"--paper-sim: no stored study {SELECTION_PATH}; run without it first")

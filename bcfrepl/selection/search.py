@@ -503,3 +503,31 @@ def multi_seed_study(
         "backend": backend,
         "address": address,
     }
+
+
+def multi_seed_paths():
+    """Where :func:`write_multi_seed` stores a study: ``data/physics/multi_seed_paper_sim.json`` and its archive."""
+    from .. import paths
+
+    d = paths.DATA / "physics"
+    return d / "multi_seed_paper_sim.json", d / "multi_seed_paper_sim_archive.csv.gz"
+
+
+def write_multi_seed(result: dict) -> tuple:
+    """Store a :func:`multi_seed_study` result (the archive beside it); return both paths."""
+    import json
+
+    js, arch = multi_seed_paths()
+    js.parent.mkdir(parents=True, exist_ok=True)
+    r = dict(result)
+    r.pop("archive").to_csv(arch, index=False, float_format="%.6g")
+
+    def conv(o):
+        if isinstance(o, (np.floating, np.integer)):
+            return o.item()
+        if isinstance(o, np.bool_):
+            return bool(o)
+        return str(o)
+
+    js.write_text(json.dumps(r, indent=1, default=conv) + "\n")
+    return js, arch
