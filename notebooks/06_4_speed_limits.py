@@ -184,6 +184,21 @@ if profile != "smoke":
     )
 
 # %% [markdown]
+# The held-out scores per setting: the whole replication study with the term (its gait lags trained
+# again with it), scored as the model-selection study scores a candidate
+# (`bcfrepl.fluid.study.mechanism_held_out`; the claims the default set's fit set used up are left out).
+
+# %%
+if profile != "smoke":
+    held = cached(
+        "physics_mechanism_held_out",
+        {"profile": profile, "mechanisms": [(m.name, m.settings) for m in study.SPEED_FREQUENCY_MECHANISMS]},
+        lambda: study.mechanism_held_out(profile=profile),
+    )
+    held.to_csv(paths.FIGURES / "table_speed_limits_held_out.csv", index=False)
+    display(held.round(3))  # noqa: F821
+
+# %% [markdown]
 # Speed against frequency per gait, each mechanism's settings beside the paper's range (dashed: the
 # pool's speeds of Sec. 6.1 from the lowest to the highest frequency).
 

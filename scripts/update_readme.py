@@ -108,6 +108,10 @@ def speed_mechanisms() -> str | None:
     return _csv_block("table_speed_limits_mechanisms.csv", "notebook 06_4")
 
 
+def speed_mechanisms_held_out() -> str | None:
+    return _csv_block("table_speed_limits_held_out.csv", "notebook 06_4")
+
+
 def fin_stiffness() -> str | None:
     return _csv_block("table_fin_stiffness.csv", "notebook 06_4")
 
@@ -326,6 +330,7 @@ BLOCKS = {
     "calibration-summary": calibration_summary,
     "trpo-gaits": trpo_gaits,
     "speed-mechanisms": speed_mechanisms,
+    "speed-mechanisms-held-out": speed_mechanisms_held_out,
     "fin-stiffness": fin_stiffness,
     "multi-seed-paper-sim": multi_seed_paper_sim,
     "trpo-vs-sb3": trpo_vs_sb3,

@@ -72,6 +72,7 @@ def test_calibration_block_matches_the_computation(tmp_path, monkeypatch):
         ("trpo-vs-sb3", "table_trpo_vs_sb3.md"),
         ("speed-mechanisms", "table_speed_limits_mechanisms.csv"),
         ("fin-stiffness", "table_fin_stiffness.csv"),
+        ("speed-mechanisms-held-out", "table_speed_limits_held_out.csv"),
     ],
 )
 def test_blocks_from_figures_match_the_current_figures(name, source):

@@ -69,3 +69,16 @@ def test_fin_stiffness_check_from_the_model_loads():
     )
     assert (df["tip_deflection_mm_max"] > df["tip_deflection_mm_min"]).all()
     assert (df["stiffness_ratio_max"] > df["stiffness_ratio_min"]).all()
+
+
+@pytest.mark.slow  # two whole replication studies at the smoke profile
+def test_mechanism_held_out_scores_each_setting():
+    ts = next(m for m in study.SPEED_FREQUENCY_MECHANISMS if m.name == "surface (wave drag)")
+    one = study.Mechanism(ts.name, ts.params, ts.settings[:1])
+    df = study.mechanism_held_out("calibrated", (one,), profile="smoke")
+    assert df["mechanism"].tolist() == ["none", ts.name] and df["on a bound"].tolist() == [False, True]
+    for k in ("validation", "test"):
+        for cell in df[f"{k}: claims reproduced"]:
+            got, n = (int(x) for x in cell.split(" of "))
+            assert 0 <= got <= n and n > 0
+        assert np.isfinite(df[f"{k}: median rel. error"]).all()

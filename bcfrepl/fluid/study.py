@@ -563,3 +563,40 @@ def mechanism_docs_table(summary: pd.DataFrame) -> pd.DataFrame:
     ref.update({f"F_a {g} (N)": FORCE_TARGETS_N[g] for g in g3})
     out = pd.concat([pd.DataFrame([ref]), summary[cols]], ignore_index=True)[cols]
     return out.rename(columns=lambda c: c.replace("joint amplitude ", "amplitude ").replace(" (rad)", " rad"))
+
+
+def mechanism_held_out(
+    base: str | None = None,
+    mechanisms=SPEED_FREQUENCY_MECHANISMS,
+    fit_set: str = "forces+speed",
+    profile: str = "quick",
+    progress: bool = False,
+) -> pd.DataFrame:
+    """The held-out scores of the default set (or ``base``) with each mechanism's settings: the whole
+    replication study per setting (:func:`bcfrepl.replication.cached_study`; its gait lags trained again
+    with the term, unlike :func:`mechanism_sweep`), scored as the model-selection study scores a
+    candidate (:func:`bcfrepl.selection.study.score`, the claims ``fit_set`` used up left out): per
+    held-out set, quantities and claims reproduced of all, and the median relative error."""
+    from ..params import default_name
+    from ..replication import cached_study, rows_for
+    from ..selection.study import score
+
+    base = default_name() if base is None else base
+    settings = [("none", "-", {})] + [(m.name, lab, ov) for m in mechanisms for lab, ov in m.settings]
+    if progress:
+        from tqdm.auto import tqdm
+
+        settings = tqdm(settings, desc="held-out per setting", unit="setting")
+    rows = []
+    for name, label, ov in settings:
+        p = load_params(base, **ov)
+        sc = score(pd.DataFrame(rows_for(cached_study(p, profile))), "value", fit_set)
+        row = {"mechanism": name, "setting": label}
+        for k in ("validation", "test"):
+            q = sc[k]["quantities"]
+            row[f"{k}: quantities reproduced"] = f"{q['reproduced']} of {q['n']}"
+            row[f"{k}: claims reproduced"] = f"{sc[k]['reproduced']} of {sc[k]['n']}"
+            row[f"{k}: median rel. error"] = sc[k]["median_rel_error"]
+        row["on a bound"] = _on_bound(ov)
+        rows.append(row)
+    return pd.DataFrame(rows)
