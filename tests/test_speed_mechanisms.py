@@ -59,7 +59,8 @@ def test_mechanism_sweep_and_summary_on_a_tiny_budget():
 
 
 def test_fin_stiffness_check_from_the_model_loads():
-    df = study.fin_stiffness_check(load_params("calibrated"), freqs_hz=(1.6,))
+    lags = {"anguilliform": 1.2, "sub-carangiform": 0.8, "carangiform": 0.3}
+    df = study.fin_stiffness_check(load_params("calibrated"), freqs_hz=(1.6,), lags=lags)
     assert len(df) == 3 and (df["fin_load_peak_N"] > 0).all()
     p = load_params("calibrated")
     ei_low = study.FIN_MODULUS_PA[0] * p.fin_span_m * p.fin_thickness_m**3 / 12

@@ -498,20 +498,24 @@ def fin_loads(params: RobotParams, psi_rad: float, freq_hz: float, cycles: int =
 
 
 def fin_stiffness_check(
-    base: str | RobotParams | None = None, freqs_hz=paper.FREQS_HZ, modulus_pa=FIN_MODULUS_PA
+    base: str | RobotParams | None = None,
+    freqs_hz=paper.FREQS_HZ,
+    modulus_pa=FIN_MODULUS_PA,
+    lags: dict | None = None,
 ) -> pd.DataFrame:
     """Per gait (the base set's trained lags) and frequency: the model's own peak lateral fin load as a
     uniform load q per metre of chord, the tip deflection of the fin as a cantilever clamped at the
     fin's root (q L^4 / 8 EI, L the chord, EI = E s t^3 / 12 over the span s), and the stiffness ratio
     EI / (rho U^2 L^3 s) at the fin's peak speed U, for the laminate's modulus range. A fin is
-    hydrodynamically flexible where that ratio is near or below 1."""
+    hydrodynamically flexible where that ratio is near or below 1. ``lags``: gait -> shared lag (rad)
+    instead of the trained ones."""
     from ..params import default_name
 
     base = default_name() if base is None else base
     p = base if isinstance(base, RobotParams) else load_params(base)
-    if isinstance(base, str):
+    if lags is None and isinstance(base, str):
         lags = trained_lags_rad(base)
-    else:
+    elif lags is None:
         from ..replication import gait_lags
 
         lags = {g: float(r["psi_rad"] if r["reached"] else r["closest_psi_rad"]) for g, r in gait_lags(p).items()}
