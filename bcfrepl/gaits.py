@@ -21,7 +21,7 @@ the last digit.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -266,10 +266,6 @@ def _joint_amplitudes(q) -> list:
 
 def evaluate_one(gait: Gait, params: RobotParams, config: EvalConfig = EvalConfig()) -> dict:
     return evaluate([gait], params, config)[0]
-
-
-def gait_asdict(g: Gait) -> dict:
-    return asdict(g)
 
 
 def traces(

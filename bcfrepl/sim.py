@@ -6,8 +6,9 @@ the CPGs in C for a chunk of physics steps, then hands MuJoCo the per-step comma
 and lets it step every simulation on its thread pool, recording the sensors after each
 step. A servo that takes a new set point only every 1 / ``servo_update_rate_hz`` gets its
 commands through a zero-order hold (:meth:`BatchSim.hold`, on the whole command array at once).
-No Python runs per physics step; the result is bit-identical at any thread count
-and for any chunking of the same total (tests/test_sim.py).
+No Python runs per physics step; the sensor records and commands are bit-identical at
+any thread count and for any chunking of the same total, and the time axis agrees to rounding
+(a chunked run adds its chunks' durations: ~1e-16 s) (tests/test_sim.py).
 
 Everything that simulates (the gait evaluator, the dm_control tasks' physics, the
 TorchRL environment, the rig's simulated twin) goes through this one path.

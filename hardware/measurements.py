@@ -53,6 +53,14 @@ def block(doc: dict) -> str:
             f"| {t} | heartbeat trip to all emulated servos within 0.02 rad of straight (gait ramp 500 ms; "
             f"bound: < 700 ms) | {h['trip_to_safe_pose_ms']:.1f} ms |",
         ]
+    k = doc.get("killed_laptop")
+    if k:
+        t = "`test_hardware_trials.py::test_a_killed_laptop_leaves_the_robot_to_its_heartbeat_watchdog`"
+        rows.append(
+            f"| {t} | laptop killed mid-trial beside {k['cpu_hogs']} CPU hogs, the site hosted apart: kill to the "
+            f"heartbeat trip / silence at the trip / the ramp out, from the daemon's log | "
+            f"{k['kill_to_trip_ms']:.0f} / {k['silence_ms']:.0f} / {k['ramp_out_ms']:.0f} ms |"
+        )
     ld = doc.get("loaded_trial")
     if ld:
         t = "`test_hardware_trials.py::test_a_trial_with_both_cores_busy_completes`"
@@ -106,9 +114,16 @@ def fit_block(doc: dict) -> str:
             "then python -m hardware.measurements)"
         )
     ident = set(f["identifiable"])
-    rows = ["| parameter | identifiable from the thrust logs | fitted vs hidden (relative error) |", "|---|---|---|"]
+    cov, ci = f.get("covered", {}), f.get("ci95", {})
+    rows = [
+        "| parameter | identifiable from the thrust logs | fitted vs hidden (relative error) "
+        "| 95 % interval | covers the hidden value |",
+        "|---|---|---|---|---|",
+    ]
     for k, e in f["rel_error"].items():
-        rows.append(f"| `{k}` | {'yes' if k in ident else 'no (kept at the default set)'} | {e:+.1%} |")
+        iv = f"{ci[k][0]:.4g} - {ci[k][1]:.4g}" if k in ci else "-"
+        c = ("yes" if cov[k] else "no") if k in cov else "-"
+        rows.append(f"| `{k}` | {'yes' if k in ident else 'no (not pinned down)'} | {e:+.1%} | {iv} | {c} |")
     rows += [
         "",
         "| held-out free-swimming log | measured speed | predicted (relative error) "
@@ -126,6 +141,8 @@ def fit_block(doc: dict) -> str:
                 else f"| `{k}` | - | ({e:+.1%}) | - |"
             )
     mi, ms = f.get("max_rel_error_identifiable"), f.get("max_speed_rel_error")
+    if f.get("verdict"):
+        rows += ["", f"Held out against the unfitted default set: {f['verdict']}."]
     rows += [
         "",
         f"Identifiable parameters recovered within {mi:.1%} (the largest error); held-out swimming speeds "

@@ -15,8 +15,8 @@
 #
 # The backward gait: a head-ward wave (negative lag) whose mount force signed by its mean
 # thrust is -1.0 N, with the small head (the paper swaps the big head for this mode); its
-# mount forces (Fig. 9 left) and its velocities swimming freely (Fig. 9 right; paper
-# ~8 cm/s). Then stills of free swimming for the four modes (Fig. 10).
+# mount forces (Fig. 9 left) and its velocities swimming freely (Fig. 9 right, the paper's
+# average speed dotted). Then stills of free swimming for the four modes (Fig. 10).
 
 # %% tags=["parameters"]
 profile = "quick"
@@ -66,7 +66,12 @@ for row, (name, p) in enumerate(MODELS.items()):
     smooth = np.array([np.convolve(v[:, i], np.ones(k) / k, mode="same") for i in range(2)]).T
     axes[row, 1].plot(tt, smooth[:, 0], "b-", label="Vx (world)")
     axes[row, 1].plot(tt, smooth[:, 1], "g--", label="Vy (world)")
-    axes[row, 1].axhline(-PAPER["backward_speed_cm_s"], color="grey", ls=":", label="paper: ~8 cm/s backward")
+    axes[row, 1].axhline(
+        -PAPER["backward_speed_cm_s"],
+        color="grey",
+        ls=":",
+        label=f"paper: ~{PAPER['backward_speed_cm_s']:g} cm/s backward",
+    )
     axes[row, 1].set(
         xlabel="time (s)",
         ylabel="velocity (cm/s, 0.1 s mean)",

@@ -9,7 +9,7 @@ import pytest
 
 from bcfrepl.analysis import energetics
 from bcfrepl.model import make_model
-from bcfrepl.params import SOURCES, RobotParams, load_params
+from bcfrepl.params import SOURCES, UNCALIBRATED, RobotParams, load_params
 
 _MODEL_ARRAYS = [
     "geom_size",
@@ -137,9 +137,22 @@ def test_every_field_documented_with_unit_and_source():
         assert row["source"] in SOURCES
 
 
-def test_paper_values():
-    p = load_params("uncalibrated")
-    assert p.n_joints == 4 and p.joint_spacing_m == 0.065 and p.fin_thickness_m == 0.0007
+def test_the_model_built_from_a_set_has_its_body_plan():
+    """What the model compiles to, not the set's own fields: as many yaw hinges as n_joints,
+    spaced joint_spacing_m, behind the head's half-length; a fin sheet fin_thickness_m thick; for
+    the paper's values (Sec. 4.1: four joints 6.5 cm apart, a 0.7 mm fin) and for changed ones."""
+    for p in (load_params("uncalibrated"), load_params("uncalibrated", joint_spacing_m=0.05, fin_thickness_m=0.001)):
+        m = make_model(p, "swim")
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        hinges = [j for j in range(m.njnt) if m.joint(j).name.startswith("joint")]
+        assert len(hinges) == p.n_joints and all(m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE for j in hinges)
+        x = np.array([d.xanchor[j][0] for j in hinges])
+        np.testing.assert_allclose(-x[0], p.head_semi_axes_m[0], atol=1e-12)
+        np.testing.assert_allclose(-np.diff(x), p.joint_spacing_m, atol=1e-12)
+        assert 2 * m.geom("fin").size.min() == pytest.approx(p.fin_thickness_m, rel=1e-12)
+    paper_plan = load_params("uncalibrated")
+    assert (paper_plan.n_joints, paper_plan.joint_spacing_m, paper_plan.fin_thickness_m) == (4, 0.065, 0.0007)
 
 
 def test_parameter_file_roundtrip_and_errors(tmp_path):
@@ -190,12 +203,28 @@ RESOLVING_MODULES = {
     "bcfrepl/rl/bench.py": "benchmark main",
     "bcfrepl/video/bench.py": "benchmark main",
     "bcfrepl/tasks/__init__.py": "tasks.load, the dm_control-style public entry",
-    "bcfrepl/rig/trials.py": "run_trial resolves its TrialSpec's name once",
-    "bcfrepl/rig/analyze.py": "log_params: the set of a log that records none",
     "bcfrepl/fluid/study.py": "the fluid factor study's entry functions take a base set's name and overrides",
-    "bcfrepl/rl/env.py": "the TorchRL env's config names its set (saved and resumed trainings)",
-    "bcfrepl/rl/evaluate.py": "eval_run loads a saved run: the set its config records by name",
 }
+
+
+#: The modules that take the set ``default`` names when given none (``PRESETS["default"]``): the set
+#: is fixed where the config or the sweep is made and then stored whole with the run.
+DEFAULTING_MODULES = {
+    "bcfrepl/rl/env.py": "EnvConfig.params' default, stored whole in the run's config",
+    "bcfrepl/rl/sweep.py": "sweep(params=None): one set for every job, stored whole in each run",
+    "bcfrepl/rig/trials.py": "TrialSpec.params' default, stored whole in the trial's log",
+}
+
+
+def _modules_that(root, found) -> set:
+    import ast
+
+    out = set()
+    for f in sorted([*(root / "bcfrepl").rglob("*.py"), *(root / "hardware").rglob("*.py")]):
+        rel = f.relative_to(root).as_posix()
+        if rel != "bcfrepl/params.py" and any(found(node) for node in ast.walk(ast.parse(f.read_text()))):
+            out.add(rel)
+    return out
 
 
 def test_only_the_entry_points_resolve_a_parameter_set_by_name():
@@ -203,13 +232,43 @@ def test_only_the_entry_points_resolve_a_parameter_set_by_name():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    calling = set()
-    for f in sorted([*(root / "bcfrepl").rglob("*.py"), *(root / "hardware").rglob("*.py")]):
-        tree = ast.parse(f.read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Call):
-                fn = node.func
-                name = fn.id if isinstance(fn, ast.Name) else fn.attr if isinstance(fn, ast.Attribute) else None
-                if name == "load_params":
-                    calling.add(f.relative_to(root).as_posix())
-    assert calling <= set(RESOLVING_MODULES), sorted(calling - set(RESOLVING_MODULES))
+
+    def calls_load_params(node):
+        if not isinstance(node, ast.Call):
+            return False
+        fn = node.func
+        return (
+            fn.id if isinstance(fn, ast.Name) else fn.attr if isinstance(fn, ast.Attribute) else None
+        ) == "load_params"
+
+    def reads_a_preset(node):
+        v = node.value if isinstance(node, ast.Subscript) else None
+        return (isinstance(v, ast.Name) and v.id == "PRESETS") or (isinstance(v, ast.Attribute) and v.attr == "PRESETS")
+
+    calling = _modules_that(root, calls_load_params)
+    assert calling == set(RESOLVING_MODULES) - {"bcfrepl/params.py"}, (
+        sorted(calling - set(RESOLVING_MODULES)),
+        sorted(set(RESOLVING_MODULES) - calling - {"bcfrepl/params.py"}),
+    )
+    defaulting = _modules_that(root, reads_a_preset)
+    assert defaulting == set(DEFAULTING_MODULES), defaulting
+
+
+def test_a_stored_set_comes_back_whole_and_a_named_other_set_is_refused():
+    from bcfrepl.params import check_named_set, params_from_dict, same_robot
+
+    p = load_params("uncalibrated", big_head_mass_kg=0.4).replace(name="trained-on")
+    values = json.loads(json.dumps(p.to_dict()))  # as a saved config holds it
+    back = params_from_dict(values, p.digest())
+    assert back == p and back.digest() == p.digest()
+    tampered = dict(values, big_head_mass_kg=0.41)
+    with pytest.raises(ValueError, match=p.digest()):
+        params_from_dict(tampered, p.digest())
+    with pytest.raises(ValueError, match="no_such_field"):
+        params_from_dict({**values, "no_such_field": 1})
+    check_named_set(p, p.replace(name="another-name"), "run x")  # the same robot under another name
+    assert same_robot(p, p.replace(name="x")) and not same_robot(p, UNCALIBRATED)
+    with pytest.raises(ValueError) as e:
+        check_named_set(p, UNCALIBRATED, "run x")
+    msg = str(e.value)
+    assert "\n" not in msg and p.digest() in msg and UNCALIBRATED.digest() in msg

@@ -298,13 +298,42 @@ def test_rig_analyze_cli(capsys):
     assert s["kind"] == "swim" and np.isfinite(s["speed_cm_s"]) and np.isfinite(s["cot_J_per_m"])
 
 
+def test_rig_analyze_uses_the_logged_set_and_refuses_another(tmp_path, capsys):
+    """The analysis runs on the set the log records; --params naming another robot is one line with
+    both digests (exit 2), the same robot under another name is accepted; a log recording no set
+    needs --params."""
+    import types
+
+    from bcfrepl import paths
+    from bcfrepl.params import save_params
+    from bcfrepl.rig.analyze import log_params
+
+    sample = sorted((paths.DATA / "logs").glob("swim_*.mcap"))[0]
+    assert main(["rig", "analyze", str(sample), "--json"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    logged = log_params(read_log(sample))
+    same = save_params(logged.replace(name="same-robot"), tmp_path / "same.json")
+    assert main(["rig", "analyze", str(sample), "--json", "--params", str(same)]) == 0
+    assert json.loads(capsys.readouterr().out) == plain
+    other = logged.replace(name="other", fin_span_m=1.2 * logged.fin_span_m)
+    assert main(["rig", "analyze", str(sample), "--params", str(save_params(other, tmp_path / "o.json"))]) == 2
+    err = capsys.readouterr().err.strip()
+    digest = read_log(sample).metadata["trial"]["params_digest"]
+    assert len(err.splitlines()) == 1 and digest in err and other.digest() in err, err
+    bare = types.SimpleNamespace(metadata={"trial": {}}, path=sample)
+    with pytest.raises(ValueError, match="records no parameter set"):
+        log_params(bare)
+    assert log_params(bare, other) is other
+
+
 # --- bcfrepl rig fit ----------------------------------------------------------------------
 def test_rig_fit_cli_and_its_bad_input(tmp_path, capsys):
     log = tmp_path / "x.mcap"
     assert main(["rig", "fit", str(log)]) == 2
     run_trial(TrialSpec(kind="thrust", seconds=3.0), log, progress=False)
     out, rep = tmp_path / "fitted.json", tmp_path / "report.json"
-    args = ["rig", "fit", str(log), "--only", "fin_fluidcoef[0]", "--max-nfev", "2", "--held-out", "none"]
+    args = ["rig", "fit", str(log), "--only", "fin_fluidcoef[0]", "--screen", "2", "--max-iter", "1"]
+    args += ["--held-out", "none"]
     assert main([*args, "--out", str(out), "--report", str(rep)]) == 0
     text = capsys.readouterr().out
     assert "fin_fluidcoef[0]" in text and f"preset written: {out}" in text
@@ -319,6 +348,8 @@ def test_rig_fit_cli_and_its_bad_input(tmp_path, capsys):
         (["--only", "bogus"], "--only"),
         (["--out", "bad name!"], "--out"),
         (["--starts", "0"], "--starts"),
+        (["--max-iter", "0"], "--max-iter"),
+        (["--screen", "-1"], "--screen"),
     ):
         capsys.readouterr()
         assert main(["rig", "fit", str(log), *args]) == 2
@@ -343,12 +374,12 @@ def test_rig_fit_recovers_a_coefficient_from_twin_logs_and_writes_a_preset(tmp_p
     logs = []
     for g in ("anguilliform", "carangiform"):
         p = tmp_path / f"thrust_{g}.mcap"
-        run_trial(TrialSpec(kind="thrust", gait=g, seconds=4.0, params=str(pfile)), p, progress=False)
+        run_trial(TrialSpec(kind="thrust", gait=g, seconds=4.0, params=load_params(pfile)), p, progress=False)
         logs.append(p)
     p = tmp_path / "swim.mcap"
-    run_trial(TrialSpec(kind="swim", seconds=5.0, params=str(pfile)), p, progress=False)
+    run_trial(TrialSpec(kind="swim", seconds=5.0, params=load_params(pfile)), p, progress=False)
     logs.append(p)
-    rep = F.fit(logs, F.FitConfig(only=("fin_fluidcoef[0]", "head_yaw_inertia_rel"), max_nfev=6))
+    rep = F.fit(logs, F.FitConfig(only=("fin_fluidcoef[0]", "head_yaw_inertia_rel"), screen=4, starts=1, max_iter=3))
     row = {r["key"]: r for r in rep["parameters"]}
     start = row["fin_fluidcoef[0]"]["start"]
     assert abs(row["fin_fluidcoef[0]"]["stage1_value"] - true) < 0.5 * abs(start - true)

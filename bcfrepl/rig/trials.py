@@ -55,7 +55,7 @@ from ..cpg import CPG, CPGConfig
 from ..errors import UsageError
 from ..gaits import Gait
 from ..logs import TrialWriter
-from ..params import load_params
+from ..params import PRESETS, RobotParams
 from ..provenance import git_commit
 from .devices import DeviceFault, HardwareNotImplemented, Rig
 from .named_gaits import NamedGait, load_gait
@@ -85,7 +85,10 @@ class TrialSpec:
     #: first-order servo response.
     control_hz: float = 100.0
     seed: int = 0  #: every random draw of the twin's devices
-    params: str = "default"  #: parameter set of the twin
+    #: the parameter set of the twin, whole (the log stores it with its digest); default: the set
+    #: ``default`` names when the spec is made. Names are resolved where a trial starts (``bcfrepl
+    #: rig run --params``, a notebook), never here.
+    params: RobotParams = field(default_factory=lambda: PRESETS["default"])
     tare_s: float = 0.5  #: load-cell zeroing at rest before the trial (mount only)
     switch_to: str = ""  #: optional gait to switch to ...
     switch_at_s: float = math.inf  #: ... at this trial time (s after start)
@@ -99,6 +102,11 @@ class TrialSpec:
     cpg: dict = field(default_factory=lambda: asdict(CPGConfig()))
 
     def validate(self) -> None:
+        if not isinstance(self.params, RobotParams):
+            raise TypeError(
+                f"TrialSpec.params: a RobotParams, got {type(self.params).__name__} {self.params!r} "
+                "(resolve a name once where the trial starts: bcfrepl.params.load_params)"
+            )
         if self.kind not in KINDS:
             raise UsageError(f"kind: must be one of {', '.join(KINDS)}, got {self.kind!r}")
         if self.control not in CONTROLS:
@@ -357,6 +365,9 @@ def run_trial(spec: TrialSpec, out, backend: str = "sim", progress: bool = True)
             run.stop = "interrupted"
         except DeviceFault as e:
             run.stop = f"fault: {e}"
+        except ValueError as e:  # a set point the laptop refused before sending (it names the field)
+            run.stop = f"refused: {e}"
+            raise
         finally:
             _stop(run)
     return TrialResult(run.out, run.stop, run.t_run, time.time() - run.wall0, dict(run.w.counts))
@@ -368,7 +379,7 @@ def _prepare(spec: TrialSpec, out: Path, backend: str) -> _TrialRun:
     ng = resolve_gait(spec)
     ng_switch = resolve_gait(spec, "switch") if spec.switch_to else None
     g = ng.gait
-    params = load_params(spec.params)
+    params = spec.params
     try:
         g.validate(params)
     except ValueError as e:
@@ -382,7 +393,7 @@ def _prepare(spec: TrialSpec, out: Path, backend: str) -> _TrialRun:
     meta = {
         "kind": spec.kind,
         "backend": backend,
-        "spec": asdict(spec),
+        "spec": {**asdict(spec), "params": {"name": spec.params.name, "digest": spec.params.digest()}},
         "gait": ng.to_json(),
         "switch_gait": ng_switch.to_json() if ng_switch else None,
         "freq_hz": spec.freq_hz,
@@ -460,6 +471,17 @@ def _start(run: _TrialRun) -> None:
         w.log("INFO", f"gait on the robot: set points {json.dumps(r.get('setpoints'))}", run.t_start)
 
 
+def _joints_msg(run: _TrialRun, cmd, q) -> dict:
+    """One /servo/joints row of the laptop's loop: the command sent and the angles read. Servos
+    that report nothing back (PWM, ``feedback_kind`` 'commanded') return the goal last written:
+    it is logged as ``goal_rad``, never as a measured angle."""
+    key = "measured_rad" if run.feedback_kind == "measured" else "goal_rad"
+    msg = {"name": run.names, "command_rad": [float(x) for x in cmd], key: [float(x) for x in q]}
+    if run.feedback_kind != "measured":
+        msg["feedback"] = run.feedback_kind
+    return msg
+
+
 def _laptop_cpg_loop(run: _TrialRun, interrupt: _DeferredInterrupt) -> None:
     """Each tick: read the servos, send the CPG's output, log joints and CPG state, integrate the
     CPG over the tick, drain the sensors, wait for the next tick on the rig's clock."""
@@ -480,11 +502,7 @@ def _laptop_cpg_loop(run: _TrialRun, interrupt: _DeferredInterrupt) -> None:
         t_meas, q = servos.read_angles()
         cmd = cpg.output()[0]
         servos.set_targets(cmd)
-        w.write(
-            "/servo/joints",
-            {"name": run.names, "command_rad": [float(x) for x in cmd], "measured_rad": [float(x) for x in q]},
-            t_meas,
-        )
+        w.write("/servo/joints", _joints_msg(run, cmd, q), t_meas)
         w.write("/cpg/state", _json_cpg(cpg, gait_name), t)
         cpg.rollout(run.substeps, period / run.substeps)
         mocap_seen, mocap_warned = _drain_and_watch_mocap(rig, w, t, mocap_seen, mocap_warned)
@@ -563,11 +581,7 @@ def _stop(run: _TrialRun) -> None:
                 tq, q = servos.read_angles()
                 cmd = last * max(0.0, 1.0 - (k + 1) / (0.8 * nk))
                 servos.set_targets(cmd)
-                w.write(
-                    "/servo/joints",
-                    {"name": run.names, "command_rad": [float(x) for x in cmd], "measured_rad": [float(x) for x in q]},
-                    tq,
-                )
+                w.write("/servo/joints", _joints_msg(run, cmd, q), tq)
                 _drain(rig, w)
                 clock.wait_until(now + (k + 1) * period)
     except (KeyboardInterrupt, DeviceFault):

@@ -122,6 +122,24 @@ def _largest_blob(mask: np.ndarray) -> int:
     return int(st[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0
 
 
+def _blob_size(mask: np.ndarray):
+    """(length, width, area) in px of the largest component of a mask (its longer side of the
+    smallest rotated rectangle; width = area / length), None when it has fewer than 6 px."""
+    import cv2
+
+    n, lab, st, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n <= 1:
+        return None
+    i = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+    area = int(st[i, cv2.CC_STAT_AREA])
+    if area < 6:
+        return None
+    ys, xs = np.nonzero(lab == i)
+    (_, _), (w, h), _ = cv2.minAreaRect(np.stack([xs, ys], 1).astype(np.float32))
+    length = max(w, h) + 1.0
+    return length, area / length, area
+
+
 def cv2_resize_nearest(img: np.ndarray, size_wh) -> np.ndarray:
     import cv2
 
@@ -193,16 +211,29 @@ class Background:
         sat_sp = float(np.median(np.linalg.norm(_chroma(spatial[0]) - 1.0 / 3.0, axis=2)))
         # a pixel is the swimmer in a learning frame when it deviates from that frame's
         # spatial background by more than 5 robust sigmas in brightness or colour
-        fg = []
+        fg, sizes = [], []
         for rel, ch in dev:
             zr = np.abs(rel - np.median(rel[::3, ::3])) > max(NOISE_Z * _robust_sigma(rel[::3, ::3]), 0.04)
             zc = ch > max(
                 NOISE_Z * _robust_sigma(ch[::3, ::3]) + np.median(ch[::3, ::3]), 0.25 * max(sat_sp, MIN_SATURATION)
             )
             m = (zr | zc).astype(np.uint8)
+            sizes.append(_blob_size(m))
             fg.append(cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0)
         stack = np.stack([np.where(m[..., None], sp, f.astype(np.float32)) for f, m, sp in zip(frames, fg, spatial)])
         self.S = np.median(stack, axis=0).astype(np.float32) if len(frames) > 1 else stack[0]
+        sizes = np.array([z for z in sizes if z is not None]) if any(z is not None for z in sizes) else None
+        #: the swimmer's size learned from the clip (full-resolution px): the largest compact
+        #: deviation of each learning frame from its spatial background, the median over frames
+        self.swimmer_size_px = (
+            None
+            if sizes is None
+            else {
+                "length_px": float(np.median(sizes[:, 0]) * q),
+                "width_px": float(np.median(sizes[:, 1]) * q),
+                "area_px": float(np.median(sizes[:, 2]) * q * q),
+            }
+        )
         cover = np.mean(np.stack(fg), axis=0)
         self.station_fraction = float(np.mean(cover > 0.8))  # pixels that were the swimmer in (nearly) every frame
         self.S_y = _gray(self.S.astype(np.uint8))
@@ -292,6 +323,8 @@ class Background:
             None if region is None else cv2.resize(region, self.size_learn, interpolation=cv2.INTER_NEAREST)[grid] > 0
         )
         self.body_contrast = None
+        #: the tracker's smoothing of the contrast (a thin swimmer's) scales the noise by this
+        self.noise_factor = 1.0
         self._frame = 0
 
     # --- per frame ----------------------------------------------------------------------------
@@ -320,7 +353,7 @@ class Background:
             rel = self.sign * (1.0 - ratio / max(self.gain, 1e-6))
             self.noise = max(_robust_sigma(rel), 1e-3)
             if self.body_contrast is not None:
-                self.thr = max(CONTRAST_FRACTION * self.body_contrast, NOISE_Z * self.noise)
+                self.thr = max(CONTRAST_FRACTION * self.body_contrast, NOISE_Z * self.noise * self.noise_factor)
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""
@@ -415,4 +448,7 @@ class Background:
                 f"{NOISE_Z:g} x that frame's noise)"
             ),
             "region": "all of the frame" if self.region is None else f"{int(np.count_nonzero(self.region))} px inside",
+            "swimmer_size_learned_px": None
+            if self.swimmer_size_px is None
+            else {k: round(v, 1) for k, v in self.swimmer_size_px.items()},
         }
