@@ -267,7 +267,7 @@ class RobotParams:
         "rad",
         "literature",
         "Effective angle of attack beyond which the foil's lift stops growing (a clamp); low-aspect-ratio plates "
-        "stall late, near 30 - 45 deg (Torres & Mueller 2004).",
+        "stall late, near 0.5 - 0.8 rad of incidence (Torres & Mueller 2004).",
         bounds=(0.5, 0.8),
     )
     ebt_coupling: str = _p(
