@@ -33,6 +33,7 @@ FIGURE_SOURCES = {
     "trpo-vs-sb3": "table_trpo_vs_sb3.md",
     "speed-mechanisms": "table_speed_limits_mechanisms.csv",
     "fin-stiffness": "table_fin_stiffness.csv",
+    "speed-mechanisms-held-out": "table_speed_limits_held_out.csv",
 }
 sys.path.insert(0, str(ROOT))
 
@@ -157,6 +158,10 @@ def _csv_block(name: str, by: str) -> str | None:
 
 def speed_mechanisms() -> str | None:
     return _csv_block("table_speed_limits_mechanisms.csv", "notebook 06_4")
+
+
+def speed_mechanisms_held_out() -> str | None:
+    return _csv_block("table_speed_limits_held_out.csv", "notebook 06_4")
 
 
 def fin_stiffness() -> str | None:
@@ -383,6 +388,7 @@ BLOCKS = {
     "calibration-summary": calibration_summary,
     "trpo-gaits": trpo_gaits,
     "speed-mechanisms": speed_mechanisms,
+    "speed-mechanisms-held-out": speed_mechanisms_held_out,
     "fin-stiffness": fin_stiffness,
     "multi-seed-paper-sim": multi_seed_paper_sim,
     "trpo-vs-sb3": trpo_vs_sb3,

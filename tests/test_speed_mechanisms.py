@@ -59,7 +59,8 @@ def test_mechanism_sweep_and_summary_on_a_tiny_budget():
 
 
 def test_fin_stiffness_check_from_the_model_loads():
-    df = study.fin_stiffness_check(load_params("calibrated"), freqs_hz=(1.6,))
+    lags = {"anguilliform": 1.2, "sub-carangiform": 0.8, "carangiform": 0.3}
+    df = study.fin_stiffness_check(load_params("calibrated"), freqs_hz=(1.6,), lags=lags)
     assert len(df) == 3 and (df["fin_load_peak_N"] > 0).all()
     p = load_params("calibrated")
     ei_low = study.FIN_MODULUS_PA[0] * p.fin_span_m * p.fin_thickness_m**3 / 12
@@ -69,3 +70,16 @@ def test_fin_stiffness_check_from_the_model_loads():
     )
     assert (df["tip_deflection_mm_max"] > df["tip_deflection_mm_min"]).all()
     assert (df["stiffness_ratio_max"] > df["stiffness_ratio_min"]).all()
+
+
+@pytest.mark.slow  # two whole replication studies at the smoke profile
+def test_mechanism_held_out_scores_each_setting():
+    ts = next(m for m in study.SPEED_FREQUENCY_MECHANISMS if m.name == "surface (wave drag)")
+    one = study.Mechanism(ts.name, ts.params, ts.settings[:1])
+    df = study.mechanism_held_out("calibrated", (one,), profile="smoke")
+    assert df["mechanism"].tolist() == ["none", ts.name] and df["on a bound"].tolist() == [False, True]
+    for k in ("validation", "test"):
+        for cell in df[f"{k}: claims reproduced"]:
+            got, n = (int(x) for x in cell.split(" of "))
+            assert 0 <= got <= n and n > 0
+        assert np.isfinite(df[f"{k}: median rel. error"]).all()
