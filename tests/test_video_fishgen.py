@@ -51,18 +51,30 @@ from bcfrepl.video.fishgen import (
 )
 
 FISHGEN = Path(accuracy.__file__).with_name("fishgen.py")
+FOOTAGE = Path(accuracy.__file__).with_name("footage")
 
 
-def test_generator_shares_no_code_with_the_analysis():
-    tree = ast.parse(FISHGEN.read_text())
-    mods = set()
-    for node in ast.walk(tree):
+def _imports(path: Path) -> tuple[set, set]:
+    """(top-level modules imported, relative modules imported) of a file."""
+    mods, rel = set(), set()
+    for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             mods |= {a.name.split(".")[0] for a in node.names}
         elif isinstance(node, ast.ImportFrom):
-            assert node.level == 0, "fishgen must not import from the package"
-            mods.add(node.module.split(".")[0])
-    assert mods <= {"__future__", "json", "math", "dataclasses", "pathlib", "numpy", "cv2"}, mods
+            (rel if node.level else mods).add((node.level, node.module) if node.level else node.module.split(".")[0])
+    return mods, rel
+
+
+def test_generator_shares_no_code_with_the_analysis():
+    """The generators (bcfrepl/video/footage/) import only the standard library, numpy and
+    OpenCV, and one another; fishgen.py only re-exports them."""
+    allowed = {"__future__", "json", "math", "dataclasses", "pathlib", "types", "numpy", "cv2"}
+    for f in sorted(FOOTAGE.glob("*.py")):
+        mods, rel = _imports(f)
+        assert mods <= allowed, (f.name, mods)
+        assert all(level == 1 and (FOOTAGE / f"{m}.py").is_file() for level, m in rel), (f.name, rel)
+    mods, rel = _imports(FISHGEN)
+    assert mods <= {"__future__"} and all(level == 1 and m.startswith("footage.") for level, m in rel), rel
     assert TEST_SEED != TUNE_SEED
 
 

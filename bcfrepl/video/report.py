@@ -222,7 +222,7 @@ def null_for_bouts(out: dict, null_reasons: dict, ta: dict) -> None:
         f"{s['bouts']} bouts, {s['bends']} bends): see bouts and bends"
     )
     for k in _WHOLE_CLIP:
-        null_reasons[k] = why
+        null_reasons[k] = f"{null_reasons[k]}; and {why}" if k in null_reasons else why
         out[k] = float("nan")
         if k + "_std" in out:
             out[k + "_std"] = float("nan")

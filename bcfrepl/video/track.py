@@ -62,8 +62,8 @@ THIN_BLUR_NOISE_FACTOR = 1.0 / (2.0 * math.sqrt(math.pi) * THIN_BLUR_SIGMA_PX)
 MIN_AREA_OF_LEARNED = 0.3
 #: markers not seen for this many frames are searched for only every MARKER_IDLE_EVERY-th frame
 #: (footage without markers; a marker that comes into view is found within that many frames)
-MARKER_IDLE_FRAMES = 15
-MARKER_IDLE_EVERY = 5
+MARKER_IDLE_FRAMES = 5
+MARKER_IDLE_EVERY = 10
 
 
 @dataclass(frozen=True)
