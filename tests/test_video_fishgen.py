@@ -603,3 +603,12 @@ def test_bench_loads_the_code_before_issue_14():
     old = reference_analyze()
     r = old(paths.DATA / "video" / "sample_swim.mp4", progress=False, max_frames=40)
     assert "body_mode" not in r and r["frames_used"] > 0  # the old result, without the body-mode keys
+
+
+def test_bench_block_is_the_saved_record():
+    """docs/video.md's throughput block is what ``python -m bcfrepl.video.bench --write`` saved."""
+    from bcfrepl.video import bench
+
+    doc = json.loads((paths.DATA / "video" / bench.BENCH_JSON).read_text())
+    assert blocks.read_file(paths.ROOT / "docs" / "video.md", bench.BLOCK) == bench.render_block(doc)
+    assert doc["record"]["target_x_realtime"] == 4.0 and doc["repeats"] >= 3

@@ -69,7 +69,7 @@ def _default_params():
 
 
 def _analyze(path, args, params) -> dict:
-    from .analyze import analyze_video, public
+    from .analyze import AnalyzeOptions, analyze_video, public
 
     if str(path).lower().endswith(".json"):
         p = Path(path)
@@ -77,10 +77,7 @@ def _analyze(path, args, params) -> dict:
         if "track_wavelength_cm" not in doc:
             raise UsageError(f"{p}: not a result of 'bcfrepl video analyze --json' (no track_wavelength_cm)")
         return doc
-    res = analyze_video(
-        path,
-        _calibration(args),
-        params=params,
+    opts = AnalyzeOptions(
         body=args.body,
         body_length_cm=args.body_length_cm,
         head_length_cm=args.head_length_cm,
@@ -96,7 +93,7 @@ def _analyze(path, args, params) -> dict:
         pick=_pick(args.pick),
         flow_speed_cm_s=args.flow_speed_cm_s,
     )
-    return public(res)
+    return public(analyze_video(path, _calibration(args), params=params, options=opts))
 
 
 def _polygon(text):
