@@ -89,8 +89,13 @@ def _gray(bgr: np.ndarray) -> np.ndarray:
 def _chroma(bgr: np.ndarray) -> np.ndarray:
     """(H, W, 3) chromaticity (B, G, R) / (B + G + R) in float32 (grey = 1/3 each)."""
     f = bgr.astype(np.float32)
-    s = f.sum(axis=2, keepdims=True) + 3.0
+    s = (f[..., 0] + f[..., 1] + f[..., 2])[..., None] + 3.0  # (the sum over the channels, faster)
     return (f + 1.0) / s
+
+
+def _norm3(d: np.ndarray) -> np.ndarray:
+    """The length of the last axis (3 channels): ``np.linalg.norm(d, axis=2)``, the same numbers, faster."""
+    return np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
 
 
 def _spatial(bgr: np.ndarray) -> np.ndarray:
@@ -206,9 +211,9 @@ class Background:
         for f, sp, cf in zip(frames, spatial, chroma_f):
             y, ys = _gray(f), _gray(sp.astype(np.uint8))
             rel = 1.0 - y / np.maximum(ys, 1.0)
-            ch = np.linalg.norm(cf - _chroma(sp), axis=2)
+            ch = _norm3(cf - _chroma(sp))
             dev.append((rel, ch))
-        sat_sp = float(np.median(np.linalg.norm(_chroma(spatial[0]) - 1.0 / 3.0, axis=2)))
+        sat_sp = float(np.median(_norm3(_chroma(spatial[0]) - 1.0 / 3.0)))
         # a pixel is the swimmer in a learning frame when it deviates from that frame's
         # spatial background by more than 5 robust sigmas in brightness or colour
         fg, sizes = [], []
@@ -238,7 +243,7 @@ class Background:
         self.station_fraction = float(np.mean(cover > 0.8))  # pixels that were the swimmer in (nearly) every frame
         self.S_y = _gray(self.S.astype(np.uint8))
         self.S_ch = _chroma(self.S)
-        sat_map = np.linalg.norm(self.S_ch - 1.0 / 3.0, axis=2)
+        sat_map = _norm3(self.S_ch - 1.0 / 3.0)
         self.saturation = float(np.median(sat_map))
         # --- luma: polarity and noise in the learning frames against S (each frame's exposure
         # gain, the median of Y / S_Y, taken off first)
@@ -269,7 +274,7 @@ class Background:
             for cf in chroma_f:
                 d = cf - self.S_ch
                 d -= np.median(d[::4, ::4].reshape(-1, 3), axis=0)  # the frame's white-balance offset
-                chd.append(np.linalg.norm(d, axis=2) / self.chroma_scale)
+                chd.append(_norm3(d) / self.chroma_scale)
             chd = np.stack(chd)
             self.chroma_sigma = max(_robust_sigma(chd[:, ::2, ::2].ravel()), 1e-3)
             self.chroma_peak = float(np.percentile(chd, 99.8))
