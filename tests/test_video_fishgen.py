@@ -576,10 +576,13 @@ def test_stations_mode_is_kept_for_our_robot():
 @pytest.mark.slow
 def test_full_resolution_accuracy_on_both_generators():
     """What ``bcfrepl video accuracy`` measures for the docs, held to the targets (1280x720,
-    40 held-out clips of the independent generator and our MuJoCo renders): the saved run met
-    every one, so any miss fails (no expected failure)."""
+    40 held-out clips of the independent generator and our MuJoCo renders), afresh: the saved
+    run met every target, so any miss fails (no expected failure)."""
     saved = json.loads((paths.DATA / "video" / "accuracy.json").read_text())
     assert not [b for res in saved["results"].values() for b in accuracy.failures(res["rows"], res["ratios"])]
+    doc = accuracy.run(write=False, progress=False, params=load_params("default"))
+    bad = [b for res in doc["results"].values() for b in accuracy.failures(res["rows"], res["ratios"])]
+    assert not bad, "\n".join(bad)
     doc = accuracy.run(write=False, progress=False, params=load_params("default"))
     bad = [b for res in doc["results"].values() for b in accuracy.failures(res["rows"], res["ratios"])]
     assert not bad, "\n".join(bad)

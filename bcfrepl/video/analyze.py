@@ -195,7 +195,9 @@ def analyze_video(path, calibration=None, *, params: RobotParams, options: Analy
     null_reasons, holds_station = _null_quantities(
         out, q, bd, opt.min_confidence, opt.flow_speed_cm_s, clip.length_unit
     )
-    ta = tail_angle_and_bouts(ml, axis_heading, tr.frame_idx if resampled is None else None, bd.head_length_cm)
+    used = [tr.frame_idx[i] for i in np.nonzero(tr.fin_seen)[0]] if bd.fin_tip else list(tr.frame_idx)
+    frames = used if resampled is None and len(used) == len(ml.time_s) else None  # the clip's frame of each sample
+    ta = tail_angle_and_bouts(ml, axis_heading, frames, bd.head_length_cm)
     null_for_bouts(out, null_reasons, ta)
     out.update(ta)
     out.update(_report(

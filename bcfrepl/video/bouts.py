@@ -264,6 +264,8 @@ def tail_angle_and_bouts(ml: kin.Midline, heading_rad: np.ndarray, frame_idx, he
     rest_min = max(REST_WINDOWS * w, int(round(REST_MIN_S / dt)))
     rests = [b - a + 1 for a, b in _runs(~info["active"])] if len(t) else []
     throughout = not (any(r >= rest_min for r in rests) or (bends and share < SWIMS_THROUGHOUT_SHARE))
+    if w == 0:  # too few frames to tell rest from swimming: the whole-clip numbers stand as they are
+        throughout = True
     return {
         "tail_angle_deg": [round(float(v), 3) for v in np.degrees(np.angle(np.exp(1j * theta)))],
         "tail_angle_time_s": [round(float(v), 6) for v in t],
