@@ -93,6 +93,14 @@ def _chroma(bgr: np.ndarray) -> np.ndarray:
     return (f + 1.0) / s
 
 
+def _median0(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=0)`` for a few frames, the same numbers, by a sort (faster than the
+    partition ``np.median`` does along a non-contiguous axis)."""
+    s = np.sort(a, axis=0)
+    n = len(s)
+    return s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2
+
+
 def _norm3(d: np.ndarray) -> np.ndarray:
     """The length of the last axis (3 channels): ``np.linalg.norm(d, axis=2)``, the same numbers, faster."""
     return np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
@@ -226,7 +234,7 @@ class Background:
             sizes.append(_blob_size(m))
             fg.append(cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0)
         stack = np.stack([np.where(m[..., None], sp, f.astype(np.float32)) for f, m, sp in zip(frames, fg, spatial)])
-        self.S = np.median(stack, axis=0).astype(np.float32) if len(frames) > 1 else stack[0]
+        self.S = _median0(stack).astype(np.float32) if len(frames) > 1 else stack[0]
         sizes = np.array([z for z in sizes if z is not None]) if any(z is not None for z in sizes) else None
         #: the swimmer's size learned from the clip (full-resolution px): the largest compact
         #: deviation of each learning frame from its spatial background, the median over frames
