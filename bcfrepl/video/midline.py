@@ -221,7 +221,7 @@ def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarra
     cand = np.clip(bins[:, None] + np.array([-1, 0, 1, 2])[None], 0, nseg - 1)  # (N, 4)
     rel = P[:, None, :] - Q[cand]  # (N, 4, 2)
     uc = u[cand]
-    t = (rel * uc).sum(-1)
+    t = rel[..., 0] * uc[..., 0] + rel[..., 1] * uc[..., 1]  # (the dot product, written out: faster)
     lnc = ln[cand]
     tc = np.clip(t, 0.0, lnc)
     first, last = cand == 0, cand == nseg - 1
