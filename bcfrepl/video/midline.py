@@ -20,18 +20,20 @@ TRACE_STEPS = 16
 TRACE_MAX_TURN_DEG = 75.0
 
 
-def _bilinear(img: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """``img`` at the points q (..., 2) (x, y), bilinear; 0 outside."""
-    H, W = img.shape
-    x, y = q[..., 0], q[..., 1]
-    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+def _bilinear(img: np.ndarray, q: np.ndarray, padded: np.ndarray | None = None) -> np.ndarray:
+    """``img`` at the points q (..., 2) (x, y), bilinear; 0 outside. ``padded``: ``img`` with a
+    border of 2 zero pixels, when the caller samples it many times."""
+    if padded is None:
+        padded = np.pad(img, 2)
+    H, W = padded.shape
+    x, y = q[..., 0] + 2.0, q[..., 1] + 2.0
+    x = np.clip(x, 0.0, W - 1.001)
+    y = np.clip(y, 0.0, H - 1.001)
+    x0, y0 = x.astype(int), y.astype(int)
     fx, fy = x - x0, y - y0
-    out = np.zeros(x.shape, np.float64)
-    for dx, dy, w in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
-        xi, yi = x0 + dx, y0 + dy
-        ok = (xi >= 0) & (xi < W) & (yi >= 0) & (yi < H)
-        out[ok] += w[ok] * img[yi[ok], xi[ok]]
-    return out
+    a, b = padded[y0, x0], padded[y0, x0 + 1]
+    c, d = padded[y0 + 1, x0], padded[y0 + 1, x0 + 1]
+    return (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * c + fx * d)
 
 
 def _trace_thin(C: np.ndarray, P: np.ndarray, low: float, ref_len):
@@ -44,6 +46,7 @@ def _trace_thin(C: np.ndarray, P: np.ndarray, low: float, ref_len):
     the silhouette is too small to trace."""
     if len(P) < 12:
         return None
+    Cp = np.pad(C, 2)  # sampled many times below
     ix = P.astype(int)
     vals = C[ix[:, 1], ix[:, 0]]
     k = max(3, int(0.04 * len(P)))
@@ -65,7 +68,7 @@ def _trace_thin(C: np.ndarray, P: np.ndarray, low: float, ref_len):
     for _ in range(2 * TRACE_STEPS):
         a0 = math.atan2(d[1], d[0]) + ang
         q = pts[-1] + ds * np.stack([np.cos(a0), np.sin(a0)], 1)
-        w = np.clip(_bilinear(C, q) - low, 0, None)
+        w = np.clip(_bilinear(C, q, Cp) - low, 0, None)
         if w.max() <= 0:
             break
         on = w > 0
@@ -82,7 +85,7 @@ def _trace_thin(C: np.ndarray, P: np.ndarray, low: float, ref_len):
         pts.append(nxt)
     last = pts[-1]
     step = np.arange(0.5, ds + 0.5, 0.5)
-    v = _bilinear(C, last + step[:, None] * d)
+    v = _bilinear(C, last + step[:, None] * d, Cp)
     below = np.nonzero(v < low)[0]
     tip = last + d * (step[below[0]] if below.size else step[-1])
     if len(pts) < 3:
