@@ -609,9 +609,9 @@ def test_bench_loads_the_code_before_issue_14():
 
 
 def test_bench_block_is_the_saved_record():
-    """docs/video.md's throughput block is what ``python -m bcfrepl.video.bench --write`` saved."""
+    """bcfrepl/video/README.md's throughput block is what ``python -m bcfrepl.video.bench --write`` saved."""
     from bcfrepl.video import bench
 
     doc = json.loads((paths.DATA / "video" / bench.BENCH_JSON).read_text())
-    assert blocks.read_file(paths.ROOT / "docs" / "video.md", bench.BLOCK) == bench.render_block(doc)
+    assert blocks.read_file(Path(bench.__file__).with_name("README.md"), bench.BLOCK) == bench.render_block(doc)
     assert doc["record"]["target_x_realtime"] == 4.0 and doc["repeats"] >= 3

@@ -4,7 +4,7 @@ version's speed on the same clips in the same run), and the older MuJoCo-only ac
 (Sec. 5.2, Fig. 6).
 
 ``python -m bcfrepl.video.bench --write`` runs :func:`bench` alone, saves its record
-(``data/video/bench.json``) and fills the ``video-bench`` block of ``docs/video.md``
+(``data/video/bench.json``) and fills the ``video-bench`` block of ``bcfrepl/video/README.md``
 (:func:`render_block`; ``tests/test_video_fishgen.py`` checks the block is the saved record's).
 """
 
@@ -366,7 +366,7 @@ def main(argv=None) -> int:
     print(render_block(doc))
     if a.write:
         (paths.DATA / "video" / BENCH_JSON).write_text(json.dumps(doc, indent=1))
-        page = paths.ROOT / "docs" / "video.md"
+        page = Path(__file__).with_name("README.md")
         page.write_text(blocks.fill(page.read_text(), {BLOCK: render_block(doc)}))
     return 0
 
