@@ -51,18 +51,30 @@ from bcfrepl.video.fishgen import (
 )
 
 FISHGEN = Path(accuracy.__file__).with_name("fishgen.py")
+FOOTAGE = Path(accuracy.__file__).with_name("footage")
 
 
-def test_generator_shares_no_code_with_the_analysis():
-    tree = ast.parse(FISHGEN.read_text())
-    mods = set()
-    for node in ast.walk(tree):
+def _imports(path: Path) -> tuple[set, set]:
+    """(top-level modules imported, relative modules imported) of a file."""
+    mods, rel = set(), set()
+    for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             mods |= {a.name.split(".")[0] for a in node.names}
         elif isinstance(node, ast.ImportFrom):
-            assert node.level == 0, "fishgen must not import from the package"
-            mods.add(node.module.split(".")[0])
-    assert mods <= {"__future__", "json", "math", "dataclasses", "pathlib", "numpy", "cv2"}, mods
+            (rel if node.level else mods).add((node.level, node.module) if node.level else node.module.split(".")[0])
+    return mods, rel
+
+
+def test_generator_shares_no_code_with_the_analysis():
+    """The generators (bcfrepl/video/footage/) import only the standard library, numpy and
+    OpenCV, and one another; fishgen.py only re-exports them."""
+    allowed = {"__future__", "json", "math", "dataclasses", "pathlib", "types", "numpy", "cv2"}
+    for f in sorted(FOOTAGE.glob("*.py")):
+        mods, rel = _imports(f)
+        assert mods <= allowed, (f.name, mods)
+        assert all(level == 1 and (FOOTAGE / f"{m}.py").is_file() for level, m in rel), (f.name, rel)
+    mods, rel = _imports(FISHGEN)
+    assert mods <= {"__future__"} and all(level == 1 and m.startswith("footage.") for level, m in rel), rel
     assert TEST_SEED != TUNE_SEED
 
 
@@ -564,10 +576,13 @@ def test_stations_mode_is_kept_for_our_robot():
 @pytest.mark.slow
 def test_full_resolution_accuracy_on_both_generators():
     """What ``bcfrepl video accuracy`` measures for the docs, held to the targets (1280x720,
-    40 held-out clips of the independent generator and our MuJoCo renders): the saved run met
-    every one, so any miss fails (no expected failure)."""
+    40 held-out clips of the independent generator and our MuJoCo renders), afresh: the saved
+    run met every target, so any miss fails (no expected failure)."""
     saved = json.loads((paths.DATA / "video" / "accuracy.json").read_text())
     assert not [b for res in saved["results"].values() for b in accuracy.failures(res["rows"], res["ratios"])]
+    doc = accuracy.run(write=False, progress=False, params=load_params("default"))
+    bad = [b for res in doc["results"].values() for b in accuracy.failures(res["rows"], res["ratios"])]
+    assert not bad, "\n".join(bad)
     doc = accuracy.run(write=False, progress=False, params=load_params("default"))
     bad = [b for res in doc["results"].values() for b in accuracy.failures(res["rows"], res["ratios"])]
     assert not bad, "\n".join(bad)
@@ -591,3 +606,12 @@ def test_bench_loads_the_code_before_issue_14():
     old = reference_analyze()
     r = old(paths.DATA / "video" / "sample_swim.mp4", progress=False, max_frames=40)
     assert "body_mode" not in r and r["frames_used"] > 0  # the old result, without the body-mode keys
+
+
+def test_bench_block_is_the_saved_record():
+    """bcfrepl/video/README.md's throughput block is what ``python -m bcfrepl.video.bench --write`` saved."""
+    from bcfrepl.video import bench
+
+    doc = json.loads((paths.DATA / "video" / bench.BENCH_JSON).read_text())
+    assert blocks.read_file(Path(bench.__file__).with_name("README.md"), bench.BLOCK) == bench.render_block(doc)
+    assert doc["record"]["target_x_realtime"] == 4.0 and doc["repeats"] >= 3

@@ -89,8 +89,21 @@ def _gray(bgr: np.ndarray) -> np.ndarray:
 def _chroma(bgr: np.ndarray) -> np.ndarray:
     """(H, W, 3) chromaticity (B, G, R) / (B + G + R) in float32 (grey = 1/3 each)."""
     f = bgr.astype(np.float32)
-    s = f.sum(axis=2, keepdims=True) + 3.0
+    s = (f[..., 0] + f[..., 1] + f[..., 2])[..., None] + 3.0  # (the sum over the channels, faster)
     return (f + 1.0) / s
+
+
+def _median0(a: np.ndarray) -> np.ndarray:
+    """``np.median(a, axis=0)`` for a few frames, the same numbers, by a sort (faster than the
+    partition ``np.median`` does along a non-contiguous axis)."""
+    s = np.sort(a, axis=0)
+    n = len(s)
+    return s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2
+
+
+def _norm3(d: np.ndarray) -> np.ndarray:
+    """The length of the last axis (3 channels): ``np.linalg.norm(d, axis=2)``, the same numbers, faster."""
+    return np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
 
 
 def _spatial(bgr: np.ndarray) -> np.ndarray:
@@ -206,9 +219,9 @@ class Background:
         for f, sp, cf in zip(frames, spatial, chroma_f):
             y, ys = _gray(f), _gray(sp.astype(np.uint8))
             rel = 1.0 - y / np.maximum(ys, 1.0)
-            ch = np.linalg.norm(cf - _chroma(sp), axis=2)
+            ch = _norm3(cf - _chroma(sp))
             dev.append((rel, ch))
-        sat_sp = float(np.median(np.linalg.norm(_chroma(spatial[0]) - 1.0 / 3.0, axis=2)))
+        sat_sp = float(np.median(_norm3(_chroma(spatial[0]) - 1.0 / 3.0)))
         # a pixel is the swimmer in a learning frame when it deviates from that frame's
         # spatial background by more than 5 robust sigmas in brightness or colour
         fg, sizes = [], []
@@ -221,7 +234,7 @@ class Background:
             sizes.append(_blob_size(m))
             fg.append(cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0)
         stack = np.stack([np.where(m[..., None], sp, f.astype(np.float32)) for f, m, sp in zip(frames, fg, spatial)])
-        self.S = np.median(stack, axis=0).astype(np.float32) if len(frames) > 1 else stack[0]
+        self.S = _median0(stack).astype(np.float32) if len(frames) > 1 else stack[0]
         sizes = np.array([z for z in sizes if z is not None]) if any(z is not None for z in sizes) else None
         #: the swimmer's size learned from the clip (full-resolution px): the largest compact
         #: deviation of each learning frame from its spatial background, the median over frames
@@ -238,7 +251,7 @@ class Background:
         self.station_fraction = float(np.mean(cover > 0.8))  # pixels that were the swimmer in (nearly) every frame
         self.S_y = _gray(self.S.astype(np.uint8))
         self.S_ch = _chroma(self.S)
-        sat_map = np.linalg.norm(self.S_ch - 1.0 / 3.0, axis=2)
+        sat_map = _norm3(self.S_ch - 1.0 / 3.0)
         self.saturation = float(np.median(sat_map))
         # --- luma: polarity and noise in the learning frames against S (each frame's exposure
         # gain, the median of Y / S_Y, taken off first)
@@ -269,7 +282,7 @@ class Background:
             for cf in chroma_f:
                 d = cf - self.S_ch
                 d -= np.median(d[::4, ::4].reshape(-1, 3), axis=0)  # the frame's white-balance offset
-                chd.append(np.linalg.norm(d, axis=2) / self.chroma_scale)
+                chd.append(_norm3(d) / self.chroma_scale)
             chd = np.stack(chd)
             self.chroma_sigma = max(_robust_sigma(chd[:, ::2, ::2].ravel()), 1e-3)
             self.chroma_peak = float(np.percentile(chd, 99.8))
