@@ -186,7 +186,7 @@ if profile != "smoke":
 # %% [markdown]
 # The held-out scores per setting: the whole replication study with the term (its gait lags trained
 # again with it), scored as the model-selection study scores a candidate
-# (`bcfrepl.fluid.study.mechanism_held_out`; the claims the default set's fit set used up are left out).
+# (`bcfrepl.speed_limits.study.mechanism_held_out`; the claims the default set's fit set used up are left out).
 
 # %%
 if profile != "smoke":
