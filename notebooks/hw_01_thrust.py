@@ -36,7 +36,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-import hardware.laptop  # noqa: F401  (registers the rig's hardware backend)
 from bcfrepl import paths
 from bcfrepl.logs import read_log
 from bcfrepl.rig import analyze

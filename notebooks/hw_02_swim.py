@@ -37,7 +37,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-import hardware.laptop  # noqa: F401  (registers the rig's hardware backend)
 from bcfrepl import paths
 from bcfrepl.logs import read_log
 from bcfrepl.rig import analyze

@@ -3,8 +3,8 @@ only in the RL package, a robot side free of simulation, one CLI module per pack
 
 The import graph is grimp's (the library behind import-linter): every ``import`` statement of
 every module, function-local ones included. ``importlib.import_module`` is no import statement:
-each such call is declared with what it loads, and the package-level contract (the floors, in the
-block written by scripts/restructure.py) counts those edges too.
+each such call is declared with what it loads (:data:`DYNAMIC_EDGES`), and the package-level
+contract (the floors, :data:`FLOORS`) counts those edges too.
 """
 
 from __future__ import annotations
@@ -152,7 +152,7 @@ def test_every_module_says_what_it_is_for_in_its_first_lines():
     assert not bad, "modules whose first lines do not say what they are for:\n" + "\n".join(bad)
 
 
-# ---- package layers (written by scripts/restructure.py; edit LAYERS_BLOCK there) ----
+# ---- package layers ----
 #: The floors of the house, top to bottom (DESIGN.md): a package imports packages on its own floor
 #: or below, never above; among the packages no circle. A package is a subpackage or a top-level
 #: module of bcfrepl, or a side of hardware/; every ``cli`` and ``__main__`` module is on the top
@@ -294,12 +294,21 @@ def test_every_dynamic_import_is_declared():
 
 
 def test_the_hardware_backend_registers_itself_with_the_rig():
-    """bcfrepl.rig names no hardware module; hardware.laptop registers the backend on import."""
-    import hardware.laptop  # noqa: F401
-    from bcfrepl.rig import registry
+    """bcfrepl.rig names no hardware module; hardware.laptop, declared as the entry point of the
+    backend in pyproject.toml, is loaded on the first lookup and registers the backend: a fresh
+    interpreter that never imported it finds the backend."""
+    import subprocess
+    import sys
 
-    entry = registry.lookup("hardware")
-    assert entry is not None and entry.provider == "hardware.laptop"
+    probe = (
+        "import sys; from bcfrepl.rig import registry; assert 'hardware.laptop' not in sys.modules; "
+        "e = registry.lookup('hardware'); print(e.provider if e else None); "
+        "print(registry.lookup('no-such-backend'), registry.missing('no-such-backend'))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, check=True).stdout
+    found, unknown = out.splitlines()
+    assert found == "hardware.laptop"
+    assert unknown.startswith("None no 'no-such-backend' backend") and "bcfrepl.rig_backends" in unknown
     rig_text = "".join(p.read_text() for p in (ROOT / "bcfrepl" / "rig").glob("*.py") if p.name != "cli.py")
     assert "import_module" not in rig_text
     graph = grimp.build_graph(*PROJECT)

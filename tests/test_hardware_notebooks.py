@@ -6,7 +6,6 @@ its trials run in real time)."""
 import nbformat
 import pytest
 
-import hardware.laptop  # noqa: F401  (registers the rig's hardware backend)
 from bcfrepl import notebooks, paths
 
 HW = [s for s in notebooks.sources() if s.stem.startswith("hw_")]

@@ -12,7 +12,6 @@ import time
 import numpy as np
 import pytest
 
-import hardware.laptop  # noqa: F401  (registers the rig's hardware backend)
 from bcfrepl.cli import main
 from bcfrepl.logs import read_log
 from bcfrepl.params import load_params

@@ -2,8 +2,10 @@
 
 bcfrepl.rig names no package above it. The laptop side of the hardware package
 (:mod:`hardware.laptop`) registers its rig factory when imported (its ``__init__`` is the
-registration point, declared in tests/test_architecture.py); the command line
-(:mod:`bcfrepl.rig.cli`), the notebooks and the tests import it before a trial on ``--backend
+registration point, declared in tests/test_architecture.py). A backend's package is declared as
+a plugin, an entry point of the group ``bcfrepl.rig_backends`` in pyproject.toml (the standard
+Python plugin declaration), so the first lookup of a backend not yet registered loads the package
+its entry point names: a user's script needs no import of its own before a trial on ``--backend
 hardware``. Imports nothing of bcfrepl.
 """
 
@@ -12,8 +14,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-#: the package that registers each physical backend when imported (never imported from here)
-PROVIDERS = {"hardware": "hardware.laptop"}
+#: the entry-point group under which a package declares the physical backend it registers
+ENTRY_POINT_GROUP = "bcfrepl.rig_backends"
 
 
 @dataclass(frozen=True)
@@ -36,13 +38,27 @@ def register(name: str, make_rig: Callable, config_error: type[Exception] = Valu
     return entry
 
 
+def _declared(name: str):
+    """The entry point declaring backend ``name`` (pyproject.toml's group), or None."""
+    from importlib.metadata import entry_points
+
+    return next(iter(entry_points(group=ENTRY_POINT_GROUP, name=name)), None)
+
+
 def lookup(name: str) -> Backend | None:
-    """The registered backend ``name``, or None when its provider was not imported."""
+    """The registered backend ``name``; a backend declared as an entry point is loaded (and so
+    registered) on its first lookup. None when no package declares it or its package fails to load."""
+    if name not in _BACKENDS and (ep := _declared(name)) is not None:
+        try:
+            ep.load()
+        except ImportError:
+            return None
     return _BACKENDS.get(name)
 
 
 def missing(name: str) -> str:
     """One line saying why backend ``name`` is unavailable and what registers it."""
-    who = PROVIDERS.get(name)
-    how = f"import {who} first (bcfrepl rig does)" if who else "no package provides it"
-    return f"no {name!r} backend registered: {how}"
+    ep = _declared(name)
+    if ep is None:
+        return f"no {name!r} backend: no installed package declares it (entry point group {ENTRY_POINT_GROUP!r})"
+    return f"no {name!r} backend: its package {ep.value!r} could not be imported (is the project installed whole?)"
