@@ -120,13 +120,21 @@ clips = {
     )
     for g in GAITS
 }
+
+
+def cm(v: dict, key: str) -> str:
+    """A measured length for a title, or why the analysis could not measure it."""
+    x = v[key]
+    return f"{x:.1f} cm" if x is not None else f"none ({(v.get('null_reasons') or {}).get(key, 'not measured')})"
+
+
 fig, axes = plt.subplots(1, 3, figsize=(16, 3.6))
 for ax, g in zip(axes, GAITS):
     xy = np.array(clips[g]["fin_track_cm"])
     ax.plot(xy[:, 0] - xy[0, 0], xy[:, 1] - xy[0, 1], "-", lw=1.2)
     v, tru = clips[g]["video"], clips[g]["truth"]
     ax.set(
-        title=f"{g}: video {v['track_wavelength_cm']:.1f} cm, simulation {tru['track_wavelength_cm']:.1f} cm, "
+        title=f"{g}: video {cm(v, 'track_wavelength_cm')}, simulation {tru['track_wavelength_cm']:.1f} cm, "
         f"paper hw {PAPER['hw_track_wavelength_cm'][g]:.0f} cm",
         xlabel="pool x (cm)",
         ylabel="pool y (cm)",
@@ -138,7 +146,7 @@ fig.tight_layout()
 fig.savefig(paths.FIGURES / "fig06b_fin_tracks_video.png", dpi=110)
 
 # %%
-lam = {g: clips[g]["video"]["track_wavelength_cm"] for g in GAITS}
+lam = {g: clips[g]["video"]["track_wavelength_cm"] or np.nan for g in GAITS}  # NaN: not measured (titles above)
 lam_true = {g: clips[g]["truth"]["track_wavelength_cm"] for g in GAITS}
 ratios = pd.DataFrame(
     [
