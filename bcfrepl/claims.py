@@ -27,8 +27,8 @@ The API, small on purpose: :data:`CLAIMS` / :func:`claim` (the registry), :func:
 claim's declared set), :func:`relations_held` (a study's measured relations), :func:`used_up`,
 :func:`model_set` and :func:`quantities` (one model's sets and quantities, given its fit set and
 relations), :func:`headline` / :func:`tally` (the count), :data:`FIT_TARGETS` (what each fit set
-fits). A new claim is one more :class:`Claim` in :func:`_claims`; its rows, sets, section,
-quantity and verdicts follow, and the protocol's hash changes with it.
+fits). A new claim is one more :class:`Claim` in its section's function (:func:`_claims` joins
+them); its rows, sets, section, quantity and verdicts follow, and the protocol's hash changes with it.
 """
 
 from __future__ import annotations
@@ -153,7 +153,8 @@ _X100 = lambda v: round(v * paper.TABLE1_SCALE, 9)  # noqa: E731  (Table 1's x10
 _SHORT = {"anguilliform": "ang", "sub-carangiform": "sub", "carangiform": "car"}
 
 
-def _claims() -> tuple:
+def _claims_sec4() -> list:
+    """The claims of Sec. 4 (the mount): the force at the posture lag and the trained lag, per gait."""
     out = []
     for g in GAITS:
         out.append(
@@ -197,6 +198,12 @@ def _claims() -> tuple:
                 ),
             )
         )
+    return out
+
+
+def _claims_sec5() -> list:
+    """The claims of Sec. 5 (sim and rig, 1 Hz): fin-track wavelengths and their ratios, the rig's forces."""
+    out = []
     for g in GAITS:
         out.append(
             Claim(
@@ -266,6 +273,12 @@ def _claims() -> tuple:
             note=lambda s: "hardware",
         )
     )
+    return out
+
+
+def _claims_sec6_1() -> list:
+    """The claims of Sec. 6.1 (straight swimming in the pool): speeds, speed growth, CoT."""
+    out = []
     for g in GAITS:
         for which, idx, fn in (("min", 0, min), ("max", 1, max)):
             out.append(
@@ -326,6 +339,12 @@ def _claims() -> tuple:
                     note=lambda s, g=g, i=i: f"text's x1 reading: {paper.TABLE1_COT_PRINTED[g][i]} J/m",
                 )
             )
+    return out
+
+
+def _claims_sec6_2_3() -> list:
+    """The claims of Sec. 6.2 - 6.3 (turning and backward swimming): turning rates, CoTu, backward speed."""
+    out = []
     for g in GAITS:
         out.append(
             Claim(
@@ -413,7 +432,12 @@ def _claims() -> tuple:
             note=lambda s: f"psi = {s['backward']['psi_rad'][0]:.3f} rad",
         )
     )
-    return tuple(out)
+    return out
+
+
+def _claims() -> tuple:
+    """Every claim, section by section, in the replication table's order."""
+    return tuple([*_claims_sec4(), *_claims_sec5(), *_claims_sec6_1(), *_claims_sec6_2_3()])
 
 
 #: every claim, in the replication table's order
