@@ -21,17 +21,18 @@ from typing import Any
 
 from . import paths
 
-_NOT_RESULTS = {"report.py"}
+#: the report package (bcfrepl/report/): it reads results and computes none
+_NOT_RESULTS = ("report/",)
 
 
 @lru_cache(maxsize=1)
 def code_version() -> str:
     """Hash of every .py and .c file of the bcfrepl package but the report's layout
-    (report.py reads results and computes none, so editing it keeps the cache)."""
+    (bcfrepl/report/ reads results and computes none, so editing it keeps the cache)."""
     h = hashlib.sha256()
     pkg = Path(__file__).resolve().parent
     for f in sorted(list(pkg.rglob("*.py")) + list(pkg.rglob("*.c"))):
-        if f.relative_to(pkg).as_posix() in _NOT_RESULTS:
+        if f.relative_to(pkg).as_posix().startswith(_NOT_RESULTS):
             continue
         h.update(str(f.relative_to(pkg)).encode())
         h.update(f.read_bytes())

@@ -247,7 +247,7 @@ _PROSE_FILES = (
     "bcfrepl/replication.py",
     "bcfrepl/claims.py",
     *sorted(f"bcfrepl/selection/{p.name}" for p in (paths.ROOT / "bcfrepl" / "selection").glob("*.py")),
-    "bcfrepl/report.py",
+    *sorted(f"bcfrepl/report/{p.name}" for p in (paths.ROOT / "bcfrepl" / "report").glob("*.py")),
     "bcfrepl/speed_limits/study.py",
     "docs/model_selection.md",
     "docs/replication.md",

@@ -211,7 +211,7 @@ def test_report_from_executed_notebooks(tmp_path, monkeypatch):
     ],
 )
 def test_markdown_cells_keep_what_they_carry(cell, out):
-    assert report._cell_number(cell) == out
+    assert report.table._cell_number(cell) == out
 
 
 def test_why_is_split_per_model_and_the_summary_keeps_the_best_models_own():
@@ -244,7 +244,7 @@ def test_why_is_split_per_model_and_the_summary_keeps_the_best_models_own():
             ],
         }
     )
-    html_text = report._families_html(t, "calibrated-ebt-speed", t)
+    html_text = report.page._families_html(t, "calibrated-ebt-speed", t)
     assert ">fast<" in html_text and "swims backward" not in html_text
 
 
@@ -254,7 +254,7 @@ def test_summary_counts_the_best_models_own_held_out_split():
     own = t["set"].copy()
     own[own.eq("validation").idxmax()] = "fitted"  # its fit used up one validation claim
     t[f"set ({best})"] = own
-    html_text = report._summary_html(t)
+    html_text = report.page._summary_html(t)
     n_val, n_test = int(own.eq("validation").sum()), int(own.eq("test").sum())
     assert f"The paper's <b>{n_val + n_test}</b> held-out quantitative claims ({n_val} validation, {n_test} test)" in (
         html_text
@@ -268,7 +268,7 @@ def test_section_causes_gather_every_gait_row_per_model():
             "why (where known)": ["a: lags 0.7 / 0.2", "a: lags 0.7 / 0.2; b: lags 0.9 / 0.6"],
         }
     )
-    html_text = report._section_causes_html(t, ["a", "b"], "why (where known)")
+    html_text = report.page._section_causes_html(t, ["a", "b"], "why (where known)")
     assert html_text.count("lags 0.7 / 0.2") == 1 and "<li>b: lags 0.9 / 0.6</li>" in html_text
 
 
@@ -288,7 +288,7 @@ def test_summary_says_whether_the_papers_simulation_can_hold_per_family(tmp_path
     fams["a"]["verdict"] = {"verdict": "holds", "best_max_claim_error": 0.1}
     f.write_text(__import__("json").dumps({"paper_sim": {"families": fams}}))
     assert "Yes in fam-a" in report.paper_sim_sentence()
-    assert "Yes in fam-a" in report._summary_html(report_fixture.replication_table())
+    assert "Yes in fam-a" in report.page._summary_html(report_fixture.replication_table())
 
 
 def test_opening_figure_draws_one_dot_per_claim_and_model_and_floors_a_sign_change(monkeypatch):

@@ -1,22 +1,7 @@
-"""The replication report: one HTML page a person opens in a browser (build/report/index.html).
+"""The report's HTML page (build/report/index.html): its styles, tables, sections and provenance (:func:`build`).
 
-Laid out as a ReScience C replication reads: the summary first (how many of the paper's
-held-out claims each model reproduces, partly reproduces or does not, per validation and
-test set, the fitted claims counted apart; what was reproduced, what was not and why), then
-one section per paper section with its figures and a compact table (paper, ours, verdict),
-the full replication table, the other tables, and the provenance (commit, environment.lock
-hash, seeds, machine, per-notebook durations, the ``make verify`` result).
-
-Built from what the notebooks wrote: ``figures/table_replication.csv`` (notebook 07,
-:func:`bcfrepl.replication.replication_table`), the other figures and tables in figures/,
-the executed notebooks in build/ (each converted with nbconvert, code hidden, linked), and
-build/durations.json, build/verify.json. ``python -m bcfrepl.report`` (``make report``; run
-at the end of ``make figures``).
-
-The replication table's columns, read generically: ``quantity``, ``gait``, ``paper``, one
-value column per model and its ``verdict (<model>)``, ``kind``, optionally ``set`` (fitted,
-derived, by construction, validation, test) and ``why (where known)``. Without a ``set``
-column the held-out claims are those of ``kind == "held out"``.
+The page reads the replication table through :mod:`bcfrepl.report.table` and draws its opening figure
+with :mod:`bcfrepl.report.figure`; :mod:`bcfrepl.report` describes the layout.
 """
 
 from __future__ import annotations
@@ -25,283 +10,32 @@ import base64
 import html
 import json
 import math
-import re
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
-from . import paths
-from .claims import quantity_verdict, tally
-from .provenance import git_state, lock_sha256, machine
-
-VERDICTS = ("reproduced", "partly", "not")
-HELD_OUT_SETS = ("validation", "test")
-
-
-# --- reading the replication table -------------------------------------------------------
-
-
-def models_of(table) -> list[str]:
-    """The models of a replication table, in column order (from its ``verdict (<model>)`` columns)."""
-    return [c[len("verdict (") : -1] for c in table.columns if c.startswith("verdict (") and c.endswith(")")]
-
-
-def claim_set(table, model: str | None = None):
-    """Each row's set: for ``model``, its ``set (<model>)`` column where there is one (a claim one
-    model's fit used up), else the ``set`` column where there is one, else ``held out`` /
-    ``fitted`` / ``derived`` from ``kind``."""
-    if model is not None and f"set ({model})" in table.columns:
-        return table[f"set ({model})"].fillna("").astype(str)
-    if "set" in table.columns:
-        return table["set"].fillna("").astype(str)
-    return table["kind"].fillna("").astype(str)
-
-
-def held_out_sets(table) -> list[str]:
-    """The held-out sets present, in order: validation, test (or the single ``held out``)."""
-    s = set(claim_set(table))
-    if "set" in table.columns:
-        return [x for x in HELD_OUT_SETS if x in s]
-    return ["held out"] if "held out" in s else []
-
-
-def quantity_groups(table, model: str | None = None):
-    """Each row's quantity: for ``model``, its ``quantity (<model>)`` column where there is one (the
-    independent quantity under that model's fit and relations, :func:`bcfrepl.claims.quantities`),
-    else the ``quantity group`` column, else the quantity without its frequency or min / max (:func:`family`)."""
-    if model is not None and f"quantity ({model})" in table.columns:
-        return table[f"quantity ({model})"].fillna("").astype(str)
-    if "quantity group" in table.columns:
-        return table["quantity group"].fillna("").astype(str)
-    return table["quantity"].astype(str).map(family)
-
-
-def verdict_counts(table):
-    """Counts per model and set: a DataFrame with one row per (model, set) for the held-out sets,
-    then ``fitted`` (counted apart), with columns model, set, n, reproduced, partly, not (claims)
-    and q_n, q_reproduced, q_partly, q_not (quantities), each model's from
-    :func:`bcfrepl.claims.tally` (the one count) over its own sets and quantities."""
-    import pandas as pd
-
-    rows = []
-    for m in models_of(table):
-        groups = quantity_groups(table, m)
-        sets = claim_set(table, m)
-        keys = list(range(len(table)))
-        verdicts = dict(zip(keys, table[f"verdict ({m})"]))
-        held = held_out_sets(table)
-        t = tally(dict(zip(keys, sets)), {k: g or "-" for k, g in zip(keys, groups)}, verdicts)
-        for s in [*held, "fitted"]:
-            if s == "fitted":
-                x = t["fitted"]
-                if not x["n"]:
-                    continue
-                q = {"n": 0, **{k: 0 for k in VERDICTS}}
-            elif s in t:
-                x, q = t[s], t[s]["quantities"]
-            else:  # a table without validation / test: its single held-out set
-                single = tally(
-                    {k: "validation" if v == s else "" for k, v in zip(keys, sets)}, dict(zip(keys, groups)), verdicts
-                )
-                x, q = single["validation"], single["validation"]["quantities"]
-            rows.append(
-                {
-                    "model": m,
-                    "set": s,
-                    "n": x["n"],
-                    **{k: x[k] for k in VERDICTS},
-                    "q_n": q["n"],
-                    **{f"q_{k}": q[k] for k in VERDICTS},
-                }
-            )
-    return pd.DataFrame(rows, columns=["model", "set", "n", *VERDICTS, "q_n", *[f"q_{k}" for k in VERDICTS]])
-
-
-def best_model(table) -> str | None:
-    """The model with the largest fraction of quantities reproduced on the first held-out set
-    (validation when the table has one), then of claims reproduced, then of claims partly
-    reproduced, then by column order."""
-    c = verdict_counts(table)
-    sets = held_out_sets(table)
-    if c.empty or not sets:
-        return None
-    first = c[c["set"] == sets[0]]
-    order = {m: i for i, m in enumerate(models_of(table))}
-
-    def frac(a, b):
-        return a / b if b else 0.0
-
-    return max(
-        first.itertuples(),
-        key=lambda r: (
-            frac(r.q_reproduced, r.q_n),
-            frac(r.reproduced, r.n),
-            frac(r.partly, r.n),
-            -order[r.model],
-        ),
-    ).model
-
-
-def summary_markdown(table) -> str:
-    """The verdict summary as markdown (README and docs): one row per model, a column per
-    held-out set with the quantities reproduced / partly / not and the claims beside, and one
-    for the fitted claims."""
-    c = verdict_counts(table)
-    sets = [*held_out_sets(table), *(["fitted"] if (c["set"] == "fitted").any() else [])]
-    head = ["model", *[f"{s}: independent quantities (claims)" if s != "fitted" else "fitted: claims" for s in sets]]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for m in models_of(table):
-        cells = [m]
-        for s in sets:
-            r = c[(c["model"] == m) & (c["set"] == s)].iloc[0]
-            claims = f"{r.reproduced} / {r.partly} / {r['not']} of {r.n}"
-            cells.append(
-                claims if s == "fitted" else f"{r.q_reproduced} / {r.q_partly} / {r.q_not} of {r.q_n} ({claims} claims)"
-            )
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-# --- numbers ------------------------------------------------------------------------------
-
-
-def sig(v, digits: int = 3) -> str:
-    """A number rounded to ``digits`` significant figures, without exponent for the magnitudes
-    of this suite (1420, 0.937, -0.00034); text passes through."""
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return "" if v is None else str(v)
-    if math.isnan(x):
-        return ""
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    if x == 0:
-        return "0"
-    if abs(x) >= 1e7 or abs(x) < 1e-5:
-        return f"{x:.{digits - 1}e}"
-    decimals = digits - 1 - math.floor(math.log10(abs(x)))
-    r = round(x, decimals)
-    if r != 0 and math.floor(math.log10(abs(r))) != math.floor(math.log10(abs(x))):
-        decimals -= 1  # 9.996 -> 10.0
-        r = round(x, decimals)
-    return f"{r:.{max(decimals, 0)}f}"
-
-
-def _cell_number(text: str) -> str:
-    """Round a markdown table cell that is a plain decimal number to 3 significant figures when
-    it has more; one written with fewer (0.003) keeps what it carries."""
-    t = text.strip()
-    m = re.fullmatch(r"[-+]?(\d+\.\d*|\.\d+|\d+)([eE][-+]?\d+)?", t)
-    if not m or not ("." in t or "e" in t.lower()):
-        return t
-    digits = m.group(1).replace(".", "").lstrip("0")
-    return sig(t) if len(digits) > 3 else t
-
-
-# --- paper sections -----------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Section:
-    """One section of the report: the paper's section, the claims (by quantity) and the figures
-    and tables (by file name) that belong to it."""
-
-    id: str
-    title: str
-    claims: str  #: regex on the replication table's ``quantity``
-    files: str  #: regex on a figure or table's file name
-
-
-SECTIONS = (
-    Section("sec1", "Sec. 1: BCF locomotion and the DRL-only baseline", r"(?!)", r"^(fig01|sec1_)"),
-    Section(
-        "sec3",
-        "Sec. 3: TRPO, the robot model, the CPG and training",
-        r"(?!)",
-        r"^(fig02|fig03|sec3_|table_model_parameters|table_trpo)",
-    ),
-    Section(
-        "sec4",
-        "Sec. 4: calibration and model selection",
-        r"posture lag|shared lag",
-        r"^(fig_calibration|fig_iso_force|fig_model_selection|fig_pareto|table_calibration|table_sensitivity"
-        r"|table_model_selection)",
-    ),
-    Section(
-        "sec5_1",
-        "Sec. 5.1: simulation results (Fig. 5)",
-        r"^sim |^track wavelength ratio",
-        r"^(fig05|sec5_1|table_sec5_1)",
-    ),
-    Section(
-        "sec5_2",
-        "Sec. 5.2: testing results on the rig (Fig. 4, 6, 7)",
-        r"rig|hw |combined force|mean thrust",
-        r"^(fig04|fig06|fig07|sec5_2|table_sec5_2)",
-    ),
-    Section(
-        "sec6_1",
-        "Sec. 6.1: straight swimming (Fig. 8a, Table 1 CoT)",
-        r"^speed|^CoT \(",
-        r"^(fig08a|sec6_1|table1_cot(?!u))",
-    ),
-    Section(
-        "sec6_2",
-        "Sec. 6.2: turning (Fig. 8b, c, Table 1 CoTu)",
-        r"turning|^CoTu",
-        r"^(fig08b|fig08c|sec6_2|table1_cotu)",
-    ),
-    Section("sec6_3", "Sec. 6.3: backward and free swimming (Fig. 9, 10)", r"backward", r"^(fig09|fig10|sec6_3)"),
-    Section(
-        "sec6_4",
-        "What limits the speed (fluid models, head, servos)",
-        r"(?!)",
-        r"^(fig_speed_limits|table_speed_limits|table_held_out_per_fluid|sec6_4)",
-    ),
+from .. import paths
+from ..claims import quantity_verdict
+from .figure import replication_figure
+from .table import (
+    _SKIP_TABLES,
+    OTHER,
+    SECTIONS,
+    VERDICTS,
+    _cell_number,
+    _default_name,
+    best_model,
+    claim_set,
+    held_out_sets,
+    models_of,
+    paper_sim_sentence,
+    provenance,
+    quantity_groups,
+    section_of_claim,
+    section_of_file,
+    sig,
+    verdict_counts,
+    verify_sentence,
+    why_by_model,
 )
-OTHER = Section("other", "Other claims, figures and tables", r".", r".")
-_SKIP_TABLES = {"table_replication.md", "table_replication_summary.md", "table_replication_relations.md"}
-
-
-def section_of_claim(quantity: str) -> Section:
-    for s in SECTIONS:
-        if re.search(s.claims, quantity):
-            return s
-    return OTHER
-
-
-def section_of_file(name: str) -> Section:
-    for s in SECTIONS:
-        if re.search(s.files, name):
-            return s
-    return OTHER
-
-
-# --- provenance ---------------------------------------------------------------------------
-
-
-def provenance(build_dir: Path | None = None) -> dict:
-    """Commit, environment.lock hash, Python, machine, profile, seed and the notebooks'
-    durations (build/durations.json, written by ``python -m bcfrepl.notebooks run``)."""
-    built = Path(build_dir or paths.BUILD)
-    runs = {}
-    f = built / "durations.json"
-    if f.exists():
-        runs = json.loads(f.read_text())
-    here = machine()
-    return {
-        "commit of the results (notebooks run)": runs.get("commit", "not recorded"),
-        "notebooks finished": runs.get("finished", "not recorded"),
-        "commit of the report": git_state().label(),
-        "environment.lock sha256": lock_sha256(),
-        **{k: here[k] for k in ("python", "machine", "cores")},
-        "built": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "profile": runs.get("profile", "?"),
-        "seed": runs.get("seed", "?"),
-        "notebook durations (s)": runs.get("durations", {}),
-    }
-
 
 # --- HTML ---------------------------------------------------------------------------------
 
@@ -370,124 +104,6 @@ def _md_table_to_html(md: str) -> str:
     head = [brk(c) for c in cells(lines[0])]
     rows = [[brk(_cell_number(c)) for c in cells(ln)] for ln in lines[2:]]
     return "<div class='scroll'>" + _table(head, rows, cls="many" if len(head) > 14 else "") + "</div>"
-
-
-def _default_name() -> str | None:
-    """The chosen default parameter set's name (bcfrepl.params), or None where it cannot be read."""
-    try:
-        from .params import default_name
-
-        return default_name()
-    except Exception:  # the report still builds from its tables alone
-        return None
-
-
-def paper_sim_sentence() -> str:
-    """One sentence on whether the paper's simulation section (Sec. 5.1: forces and fin tracks together)
-    can hold in each fluid model family within its bounds (bcfrepl.selection's third fit set, from the
-    stored study), or "" before that stage ran."""
-    try:
-        from .params import SELECTION_FILE
-
-        sim = json.loads(SELECTION_FILE.read_text()).get("paper_sim") or {}
-    except (OSError, ValueError, ImportError):
-        return ""
-    fams = sim.get("families") or {}
-    if not fams:
-        return ""
-    parts = [
-        f"{r['label']} {r['verdict']['verdict']} "
-        f"(the best set's worst claim {r['verdict']['best_max_claim_error']:.0%} off)"
-        for r in fams.values()
-    ]
-    held = [r["label"] for r in fams.values() if r["verdict"]["verdict"] == "holds"]
-    return (
-        "Can the paper's simulation section (Sec. 5.1: the three forces and the three fin tracks together) hold "
-        "in a fluid model family within its bounds? "
-        + ("Yes in " + ", ".join(held) if held else "In none of them within 20 %")
-        + ": "
-        + "; ".join(parts)
-        + " (the model-selection study's third fit set, section 4)."
-    )
-
-
-# --- the opening figure --------------------------------------------------------------------------
-SET_MARKERS = {"validation": "o", "test": "s", "fitted": "x"}  #: how the figure marks a claim's set
-
-
-def replication_figure(table, default: str | None = None, floor: float = 0.05) -> bytes | None:
-    """The report's opening figure (PNG bytes): per quantity (the default's grouping, the fitted
-    claims apart), ours over the paper's on a log scale with the +-20 % band shaded, one dot per
-    claim and model, the set marked by the marker (:data:`SET_MARKERS`), the default in colour beside
-    the other models in grey. A ratio at or below ``floor`` (a sign change, a gait that barely
-    swims) is drawn on the floor with a downward triangle. None without models or held-out claims."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    ms = models_of(table)
-    if not ms:
-        return None
-    default = default if default in ms else ms[0]
-    order = [default, *(m for m in ms if m != default)]
-    q_default = quantity_groups(table, default)
-    sets_default = claim_set(table, default)
-    keep = sets_default.isin([*HELD_OUT_SETS, "held out", "fitted"])
-    if not keep.any():
-        return None
-    groups = [
-        (q if s in (*HELD_OUT_SETS, "held out") and q else f"fitted ({default})")
-        for q, s in zip(q_default[keep], sets_default[keep])
-    ]
-    names = list(dict.fromkeys(groups))
-    x_of = {n: i for i, n in enumerate(names)}
-    sub = table[keep]
-    fig, ax = plt.subplots(figsize=(max(7.0, 0.9 * len(names) + 2.5) + 3.0, 4.6))
-    ax.axhspan(0.8, 1.2, color="#2e7d32", alpha=0.15, lw=0, label="within 20 %")
-    ax.axhline(1.0, color="#2e7d32", lw=0.8)
-    width = 0.7
-    for k, m in enumerate(order):
-        off = (k - (len(order) - 1) / 2) * width / max(len(order), 1)
-        sets_m = claim_set(table, m)[keep]
-        ratio = (sub[m].astype(float) / sub["paper"].astype(float)).to_numpy()
-        for s, mk in SET_MARKERS.items():
-            for xg, r, sm in zip(groups, ratio, sets_m):
-                if sm != s and not (s == "validation" and sm == "held out"):
-                    continue
-                low = not np.isfinite(r) or r <= floor
-                ax.scatter(
-                    x_of[xg] + off,
-                    floor if low else r,
-                    marker="v" if low else mk,
-                    s=28 if m == default else 16,
-                    color="C3" if m == default else "0.55",
-                    alpha=0.9 if m == default else 0.6,
-                    linewidths=1.2,
-                    zorder=3 if m == default else 2,
-                )
-    for s, mk in SET_MARKERS.items():
-        ax.scatter([], [], marker=mk, color="0.3", label=s)
-    ax.scatter([], [], marker="o", color="C3", label=f"default: {default}")
-    ax.scatter([], [], marker="o", color="0.55", label="other models, left to right:\n" + "\n".join(order[1:]))
-    ax.scatter([], [], marker="v", color="0.3", label=f"ratio <= {floor:g} (or another sign)")
-    ax.set_yscale("log")
-    all_r = np.abs(sub[order].astype(float).to_numpy().T / sub["paper"].astype(float).to_numpy())
-    top = float(np.nanmax(np.where(np.isfinite(all_r), all_r, np.nan))) if np.isfinite(all_r).any() else 1.0
-    ax.set_ylim(floor * 0.8, max(10.0, 1.3 * top))
-    ax.set_xticks(range(len(names)), [n.replace("; ", "\n") for n in names], rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("ours / paper")
-    ax.set_title("Each claim: ours over the paper's, per quantity (the default's grouping)", fontsize=10)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    ax.grid(axis="y", alpha=0.3, which="both")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    return buf.getvalue()
 
 
 def _opening_figure_html(table) -> str:
@@ -593,29 +209,6 @@ def _summary_html(table) -> str:
     parts.append(_families_html(held, best, table))
     parts.append("</section>")
     return "".join(parts)
-
-
-def family(quantity: str) -> str:
-    """A claim's quantity without its frequency or min / max: ``CoT (J/m) at 1.0 Hz`` -> ``CoT (J/m)``."""
-    q = re.sub(r"\s+at \d+(\.\d+)? Hz", "", quantity)
-    return re.sub(r",\s*(min|max)$", "", q).strip()
-
-
-def why_by_model(why: str, models: list[str]) -> dict[str, str]:
-    """A replication-table "why" cell split per model: ``"a: x; y; b: z"`` -> ``{"a": "x; y", "b": "z"}``
-    (a model's own phrase may hold "; "); text with no model prefix is kept under ``""``."""
-    if not why:
-        return {}
-    names = sorted(models, key=len, reverse=True)  # "calibrated-ebt-speed" before "calibrated-ebt"
-    pat = re.compile(r"(?:^|;\s+)(" + "|".join(re.escape(m) for m in names) + r"): ") if names else None
-    marks = list(pat.finditer(why)) if pat else []
-    if not marks:
-        return {"": why}
-    out = {"": why[: marks[0].start()].strip("; ")} if marks[0].start() > 0 else {}
-    for i, m in enumerate(marks):
-        end = marks[i + 1].start() if i + 1 < len(marks) else len(why)
-        out[m.group(1)] = why[m.end() : end].strip()
-    return out
 
 
 def _families_html(held, model: str, table) -> str:
@@ -730,33 +323,6 @@ def _provenance_html(prov: dict, verify: dict | None, figures: Path | None = Non
         out.append("<p>Not run on this build (<code>make verify</code> writes build/verify.json).</p>")
     out.append("</section>")
     return "".join(out)
-
-
-def verify_sentence(v: dict) -> str:
-    """One sentence for the result of ``make verify`` (build/verify.json)."""
-    n = v.get("n_files", 0)
-    when = f"on {v.get('date', '?')}, commit {v.get('commit', '?')}, profile {v.get('profile', '?')}"
-    nums = (
-        f"{v.get('n_numbers_differing', '?')} of the {v.get('n_numbers', '?')} numbers of the replication table differ"
-    )
-    pngs = f" {v['png_identical']} of the {v['n_png']} figures (PNG) are byte-identical too." if "n_png" in v else ""
-    t = v.get("timings") or {}
-    timings = (
-        f" The {len(t)} wall-clock timing tables (figures/timings/) are kept apart: they differ by nature "
-        f"({sum(d != 'identical' for d in t.values())} of {len(t)} did)."
-        if t
-        else ""
-    )
-    if v.get("identical"):
-        return (
-            f"Two runs from an empty cache {when} gave byte-identical outputs: all {n} result tables under figures/ "
-            f"(CSV and markdown) and all {v.get('n_numbers', 0)} numbers of the replication table.{pngs}{timings}"
-        )
-    d = len(v.get("differing", {})) + len(v.get("only_in_first", [])) + len(v.get("only_in_second", []))
-    return (
-        f"Two runs from an empty cache {when}: {d} of the {n} result tables under figures/ differ (listed); "
-        f"{nums}.{pngs}{timings}"
-    )
 
 
 def timing_tables_html(figures: Path) -> str:
@@ -893,7 +459,3 @@ def build(out_dir: Path | None = None, figures_dir: Path | None = None, build_di
     index = out_dir / "index.html"
     index.write_text("\n".join(parts))
     return index
-
-
-if __name__ == "__main__":
-    print(build())
