@@ -204,7 +204,7 @@ RESOLVING_MODULES = {
     "bcfrepl/video/bench.py": "benchmark main",
     "bcfrepl/tasks/__init__.py": "tasks.load, the dm_control-style public entry",
     "bcfrepl/speed_limits/study.py": "the fluid factor study's entry functions take a base set's name and overrides",
-    "bcfrepl/rig/fit.py": "the unfitted default, the baseline each fit's held-out prediction is compared with",
+    "bcfrepl/rig/fit_report.py": "the unfitted default, the baseline each fit's held-out prediction is compared with",
     "bcfrepl/rig/fit_study.py": "the fit study's hidden sets, read from their files after the blind fit",
     "hardware/laptop/emulators.py": "the emulated rig's hidden set, from the file its configuration names",
 }

@@ -1,0 +1,121 @@
+"""The search of the twin's fit (:mod:`bcfrepl.rig.fit`, step 4): bounded Levenberg-Marquardt from a Sobol screen.
+
+:func:`linearise` (forward differences, :class:`Linear`), :func:`local_search` (damped bounded steps with
+Broyden's update) and :func:`global_search` (the screen, then local searches from its best points).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .fit_replay import FTOL, JAC_STEP, FitConfig, Objective, _rms
+
+
+@dataclass
+class Linear:
+    """The residuals' linear response around one point: per trial, the cycle residuals there (``C0``)
+    and their derivatives by each free parameter of ``free`` (``Jc``: (cycles, features, len(free)))."""
+
+    z: np.ndarray
+    free: np.ndarray  #: the indices of the parameters it is taken over
+    C0: list
+    Jc: list
+
+    @property
+    def r0(self) -> np.ndarray:
+        return np.concatenate([c.mean(axis=0).ravel() for c in self.C0])
+
+    @property
+    def J(self) -> np.ndarray:
+        return np.concatenate([j.mean(axis=0) for j in self.Jc], axis=0)
+
+    def subset(self, trials_idx: list[int]) -> Linear:
+        return Linear(self.z, self.free, [self.C0[i] for i in trials_idx], [self.Jc[i] for i in trials_idx])
+
+
+def linearise(obj: Objective, z: np.ndarray, free, step: float = JAC_STEP) -> Linear:
+    """Forward differences of ``step`` (bound units, towards the inside of the bounds) per free parameter."""
+    free = np.asarray(free, int)
+    C0 = obj.cycles(z)
+    cols = []
+    for k in free:
+        h = step if z[k] + step <= 1.0 else -step
+        zk = z.copy()
+        zk[k] += h
+        cols.append([(c - c0) / h for c, c0 in zip(obj.cycles(zk), C0)])
+    Jc = [np.stack([cols[j][t] for j in range(len(free))], axis=-1) for t in range(len(C0))]
+    return Linear(z.copy(), free, C0, Jc)
+
+
+def _bounded_step(J, r, z_free, lam: float) -> np.ndarray:
+    """The damped Gauss-Newton step (Marquardt's scaling) that keeps z in [0, 1]."""
+    from scipy.optimize import lsq_linear
+
+    d = np.sqrt(np.maximum(np.sum(J**2, axis=0), 1e-12))
+    A = np.vstack([J, np.sqrt(lam) * np.diag(d)])
+    b = np.concatenate([-r, np.zeros(len(d))])
+    return lsq_linear(A, b, bounds=(-z_free, 1.0 - z_free)).x
+
+
+def local_search(obj: Objective, z0: np.ndarray, mask: np.ndarray, max_iter: int) -> dict:
+    """Levenberg-Marquardt in bound units from ``z0`` over the parameters of ``mask``: its Jacobian by
+    :func:`linearise`, then Broyden's rank-one update after every trial step (one replay a step), taken
+    afresh when a step fails on an updated one. Stops after ``max_iter`` trial steps, when an accepted
+    step lowers the rms residual by less than :data:`FTOL` of it on a fresh Jacobian, or when no
+    damped step lowers it."""
+    free = np.nonzero(mask)[0]
+    z, r = z0.copy(), obj(z0)
+    cost = start = _rms(r)
+    J, fresh = linearise(obj, z, free).J, True
+    lam, reason, it = 1e-2, "max_iter", 0
+    while it < max_iter:
+        it += 1
+        zt = z.copy()
+        zt[free] = np.clip(z[free] + _bounded_step(J, r, z[free], lam), 0.0, 1.0)
+        rt = obj(zt)
+        ct, step = _rms(rt), zt[free] - z[free]
+        if step @ step > 0:
+            J = J + np.outer(rt - r - J @ step, step) / (step @ step)  # Broyden's update
+            fresh = False
+        if ct < cost:
+            gain = (cost - ct) / cost
+            z, r, cost, lam = zt, rt, ct, max(lam / 3.0, 1e-4)
+            if gain < FTOL:
+                if fresh:
+                    reason = f"gain below {FTOL:g}"
+                    break
+                J, fresh = linearise(obj, z, free).J, True  # confirm on a fresh Jacobian before stopping
+        elif not fresh:
+            J, fresh = linearise(obj, z, free).J, True
+        else:
+            lam *= 5.0
+            if lam > 1e4:
+                reason = "no damped step lowers the residual"
+                break
+    return {"z": z, "rms": cost, "start_rms": start, "iterations": it, "stop": reason}
+
+
+def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config: FitConfig) -> dict:
+    """The screen (the start and ``config.screen`` scrambled Sobol points over the bounds of ``mask``'s
+    parameters), then :func:`local_search` from the ``config.starts`` best of them; the best end wins."""
+    from scipy.stats import qmc
+
+    pts = [z_start.copy()]
+    if config.screen > 0 and mask.any():
+        u = qmc.Sobol(int(mask.sum()), scramble=True, seed=config.seed).random(config.screen)
+        for row in u:
+            z = z_start.copy()
+            z[mask] = row
+            pts.append(z)
+    scored = sorted(((obj.rms(z), i, z) for i, z in enumerate(pts)), key=lambda t: t[0])
+    runs = [local_search(obj, z, mask, config.max_iter) for _, _, z in scored[: max(1, config.starts)]]
+    best = min(runs, key=lambda r: r["rms"])
+    return {
+        "z": best["z"],
+        "rms": best["rms"],
+        "screen_best_rms": float(scored[0][0]),
+        "screen_start_rms": float(next(c for c, i, _ in scored if i == 0)),
+        "local": [{k: v for k, v in r.items() if k != "z"} for r in runs],
+    }
