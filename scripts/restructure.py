@@ -59,7 +59,7 @@ TEXT_SUFFIXES = {".py", ".md", ".toml", ".service", ".txt", ".cfg", ".ini", ""}
 SKIP_DIRS = {"node", "node_modules", "__pycache__", ".venv", ".git"}
 
 #: the robot side (the Raspberry Pi) and the laptop side of hardware/, by module stem
-ROBOT = ("robotd", "protocol", "servos", "sensors", "clock", "keys", "config", "fakes", "rig_calibration")
+ROBOT = ("robotd", "messages", "protocol", "servos", "sensors", "clock", "keys", "config", "fakes", "rig_calibration")
 LAPTOP = ("backends", "link", "natnet", "emulators", "emulated_devices", "emulated_world", "measurements")
 #: data files of hardware/ and the side they belong to (README.md stays: it covers both sides)
 HARDWARE_DATA = {
