@@ -35,6 +35,7 @@ The devices live in :mod:`hardware.laptop.emulated_devices`, the worlds in
 from __future__ import annotations
 
 import os
+import queue
 import shutil
 import socket
 import subprocess
@@ -290,19 +291,34 @@ timeout_s = 1.0
             start_new_session=True,  # a Ctrl-C or kill of the laptop's process group does not reach the robot
         )
         t_end = time.monotonic() + timeout_s
+        said: queue.Queue = queue.Queue()  # the site's lines, read by one thread for the site's life
+
+        def read_site():
+            for x in self.host.stdout:
+                said.put(x)
+            said.put("")
+
+        threading.Thread(target=read_site, daemon=True, name="site-stdout").start()
         lines = []
         while True:
-            line = self.host.stdout.readline()
-            if line.startswith("SITE "):
+            try:  # a timeout, not a blocking readline: a site that never says SITE must not hang the laptop
+                line = said.get(timeout=max(0.01, t_end - time.monotonic()))
+            except queue.Empty:
+                line = None
+            if line and line.startswith("SITE "):
                 break
-            lines.append(line.rstrip())
-            if (not line and self.host.poll() is not None) or time.monotonic() > t_end:
+            if line:
+                lines.append(line.rstrip())
+            if line is None or (not line and self.host.poll() is not None) or time.monotonic() > t_end:
                 self.stop()
                 raise RuntimeError("emulated site did not start: " + " | ".join(lines[-5:]))
         self.proc = None
-        threading.Thread(
-            target=lambda: [self.daemon_log.append(x.rstrip()) for x in self.host.stdout], daemon=True
-        ).start()
+
+        def keep_log():
+            while line := said.get():
+                self.daemon_log.append(line.rstrip())
+
+        threading.Thread(target=keep_log, daemon=True, name="site-log").start()
         return Path(line.split(" ", 1)[1].strip())
 
     def reset_world(self) -> None:
@@ -373,14 +389,20 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     log_file = open(a.log, "a", buffering=1) if a.log else None  # noqa: SIM115  (open for the site's life)
 
+    said = threading.Lock()  # the daemon's log thread and the main thread both say lines
+
     def say(line: str) -> None:
-        """One log line: to the file first (it outlives the laptop), then to stdout while the laptop reads it."""
-        if log_file is not None:
-            log_file.write(f"{time.monotonic():.4f} {line}\n")
-        try:
-            print(line, flush=True)
-        except (BrokenPipeError, OSError):
-            pass  # the laptop is gone; the robot carries on
+        """One log line: to the file first (it outlives the laptop), then to stdout while the laptop
+        reads it; whole lines under a lock (print writes a line and its end apart, so two threads
+        could glue a daemon line to the 'SITE' line the laptop waits for)."""
+        with said:
+            if log_file is not None:
+                log_file.write(f"{time.monotonic():.4f} {line}\n")
+            try:
+                sys.stdout.write(line + "\n")
+                sys.stdout.flush()
+            except (BrokenPipeError, OSError):
+                pass  # the laptop is gone; the robot carries on
 
     site = EmulatedSite(
         a.dir,
