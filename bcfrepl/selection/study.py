@@ -107,6 +107,19 @@ def assess(p: RobotParams, fit_set: str, config: EvalConfig = EvalConfig()) -> d
     }
 
 
+def assessed(a: dict) -> dict:
+    """What a stored candidate keeps of its :func:`assess`: power fit, relations, held-out scores
+    and physical checks (the gait map left out)."""
+    return {
+        "power": a["power"],
+        "relations": a["relations"],
+        "validation": a["scores"]["validation"],
+        "test": a["scores"]["test"],
+        "checks": a["physical"]["checks"],
+        "physical": {k: v for k, v in a["physical"].items() if k != "map"},
+    }
+
+
 def run(
     cfg: SelectionConfig | None = None,
     progress: bool = True,
@@ -181,12 +194,8 @@ def run(
                     + tuple(f"force_{g}_N" for g in FORCE_TARGETS_N)
                 },
                 "leave_one_out": leave_one_out(df, fs),
-                "power": a["power"],
-                "relations": a["relations"],
-                "validation": a["scores"]["validation"],
-                "test": a["scores"]["test"],
-                "checks": a["physical"]["checks"],
-                "physical": a["physical"],
+                **assessed(a),
+                "physical": a["physical"],  # with the gait map
                 "rows": a["rows"].to_dict("records"),
             }
             candidates.append(cand)
@@ -262,12 +271,7 @@ def reassess_paper_sim(sim: dict, timings: dict | None = None) -> dict:
         a = assess(p, "paper-sim")
         out["families"][fam] = {
             **r,
-            "power": a["power"],
-            "relations": a["relations"],
-            "validation": a["scores"]["validation"],
-            "test": a["scores"]["test"],
-            "checks": a["physical"]["checks"],
-            "physical": {k: v for k, v in a["physical"].items() if k != "map"},
+            **assessed(a),
         }
         if timings is not None:
             timings[f"assess_{r['name']}_s"] = time.perf_counter() - t
@@ -309,12 +313,7 @@ def run_paper_sim(families=tuple(FAMILIES), workers: int = 2, progress: bool = T
                 if min(v - f.lower, f.upper - v) <= 0.01 * (f.upper - f.lower)
             ],
             "fit": {k: float(opt[k]) for k in ("force_residual", "speed_residual", "max_claim_error", "all_residual")},
-            "power": a["power"],
-            "relations": a["relations"],
-            "validation": a["scores"]["validation"],
-            "test": a["scores"]["test"],
-            "checks": a["physical"]["checks"],
-            "physical": {k: v for k, v in a["physical"].items() if k != "map"},
+            **assessed(a),
         }
         timings[f"assess_{name}_s"] = time.perf_counter() - t
         archives.append(df)
