@@ -85,9 +85,8 @@ class Client:
         self.ctx.destroy(linger=0)
 
 
-@pytest.fixture
-def robot(tmp_path):
-    keys = generate_keys(tmp_path / "keys", quiet=True)
+def _emulated_robot(keys):
+    """An emulated Dynamixel bus, a free endpoint, the daemon's config with these keys, its driver."""
     emu = DynamixelBusEmulator(tau_s=0.02)
     endpoint = f"tcp://127.0.0.1:{_port()}"
     cfg = DaemonConfig(
@@ -98,6 +97,13 @@ def robot(tmp_path):
         fault_after_bus_errors=5,
     )
     drv = DynamixelDriver(emu.port, 1_000_000, default_calibration(limit_rad=0.6), latency_timer_ms=40)
+    return emu, endpoint, cfg, drv
+
+
+@pytest.fixture
+def robot(tmp_path):
+    keys = generate_keys(tmp_path / "keys", quiet=True)
+    emu, endpoint, cfg, drv = _emulated_robot(keys)
     logs = []
     d = Daemon(cfg, drv, INA219(FakeSMBus.for_device("ina219", drv)), log=logs.append)
     th = threading.Thread(target=d.serve_forever, daemon=True)
@@ -714,16 +720,7 @@ def laptop_once(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("fuzz")
     keys = generate_keys(tmp / "keys", quiet=True)
     raw_keys = generate_keys(tmp / "keys", quiet=True, client_name="raw")  # its own sequence numbers
-    emu = DynamixelBusEmulator(tau_s=0.02)
-    endpoint = f"tcp://127.0.0.1:{_port()}"
-    cfg = DaemonConfig(
-        bind=endpoint,
-        server_secret_key=str(keys["server_secret"]),
-        authorized_keys=str(keys["authorized"]),
-        path="test",
-        fault_after_bus_errors=5,
-    )
-    drv = DynamixelDriver(emu.port, 1_000_000, default_calibration(limit_rad=0.6), latency_timer_ms=40)
+    emu, endpoint, cfg, drv = _emulated_robot(keys)
     d = Daemon(cfg, drv, log=lambda s: None)
     th = threading.Thread(target=d.serve_forever, daemon=True)
     th.start()
