@@ -74,6 +74,77 @@ def lanes(files: list[Path], jobs: int) -> list[list[Path]]:
     return [lane for lane in (training, rest) if lane]
 
 
+#: How much more work the full profile does than quick, per notebook, read off each notebook's
+#: ``parameters``-driven settings (1 where the two profiles run the same); the estimate of a full run
+#: scales quick's recorded durations by these until a full run of its own is recorded.
+FULL_WORK_VS_QUICK = {
+    "01_bcf_locomotion": 81 / 33,  # 81 lags on the continuum, not 33
+    "03_1_trpo": 3 * 2.0,  # three seeds, not one; up to 600 TRPO iterations to 1 %, not 300 to 5 %
+    "03_4_training": 2.0 * 1.5,  # up to 600 iterations to 1 %; the DRL-only baseline 300 iterations, not 60
+    "04_calibration": 81 / 33,  # 81-point maps, 25-point grids, 8 restarts: each about 2 - 2.5x
+    "05_2_testing_results": 4 * 4 / 3,  # 1280 x 720 for 4 s, not 640 x 360 for 3 s
+    "hw_01_thrust": 15 / 8,  # 15 s per trial, not 8
+    "hw_02_swim": 15 / 8,
+    "hw_03_turn": 15 / 8,
+    "hw_04_backward": 15 / 8,
+    "hw_05_fit_twin": 3.0,  # longer trials, a fourth swim, twice the screen, 3 starts of 4 iterations
+}
+
+
+def durations_record(profile: str) -> dict | None:
+    """The last recorded run of ``profile`` on this machine (``build/durations.json``, when it is of
+    that profile), else the one kept with the code (``data/profiles/durations_<profile>.json``, a
+    run on the project's 2-core machines), else None."""
+    import json
+
+    for f in (paths.BUILD / "durations.json", paths.DATA / "profiles" / f"durations_{profile}.json"):
+        if f.exists():
+            try:
+                d = json.loads(f.read_text())
+            except ValueError:
+                continue
+            if d.get("profile") == profile and d.get("durations"):
+                return {**d, "source": str(f.relative_to(paths.ROOT) if f.is_relative_to(paths.ROOT) else f)}
+    return None
+
+
+def estimate(profile: str, files: list[Path], jobs: int = 1) -> dict | None:
+    """How long a run of ``files`` will take: each notebook's duration from the last recorded run of
+    the profile (:func:`durations_record`), or for a full profile never recorded, quick's scaled by
+    :data:`FULL_WORK_VS_QUICK`; the wall clock is the longest lane's sum (:func:`lanes`). None when
+    nothing is recorded."""
+    rec, how = durations_record(profile), "recorded"
+    if rec is None and profile == "full":
+        rec, how = durations_record("quick"), "quick's record x the declared work factors"
+    if rec is None:
+        return None
+    dur = rec["durations"]
+    scale = FULL_WORK_VS_QUICK if how != "recorded" else {}
+    known = [f for f in files if f.stem in dur]
+    per = {f.stem: float(dur[f.stem]) * scale.get(f.stem, 1.0) for f in known}
+    wall = max((sum(per.get(f.stem, 0.0) for f in lane) for lane in lanes(files, jobs)), default=0.0)
+    return {
+        "wall_s": wall,
+        "per_notebook_s": per,
+        "unknown": [f.stem for f in files if f.stem not in dur],
+        "how": how,
+        "source": rec["source"],
+        "commit": rec.get("commit"),
+    }
+
+
+def estimate_line(profile: str, files: list[Path], jobs: int = 1) -> str:
+    """One line saying :func:`estimate`'s answer (or that there is none) before a run."""
+    e = estimate(profile, files, jobs)
+    if e is None:
+        return f"estimate: none (no recorded run of profile {profile} or quick on this machine)"
+    extra = f"; {len(e['unknown'])} notebook(s) never timed" if e["unknown"] else ""
+    return (
+        f"estimate: about {e['wall_s'] / 60:.0f} min wall for {len(files)} notebooks, profile {profile} "
+        f"({e['how']}: {e['source']}{', ' + e['commit'] if e.get('commit') else ''}{extra}; machines differ up to 2x)"
+    )
+
+
 class _Failed(Exception):
     pass
 
@@ -176,6 +247,7 @@ def run(
         print("no notebooks found", file=sys.stderr)
         return 2
     nbs = dict(zip(files, sync(files)))
+    print(estimate_line(profile, files, jobs), flush=True)
     cache_entries = sum(1 for _ in paths.CACHE.iterdir()) if paths.CACHE.is_dir() else 0
     probe = {"start": _probe()} if not only else {}
     t_start = time.time()
@@ -272,9 +344,16 @@ def main(argv=None) -> int:
     )
     sub.add_parser("sync")
     sub.add_parser("list")
+    e = sub.add_parser("estimate", help="how long a run would take, from the recorded runs (nothing is run)")
+    e.add_argument("--profile", default="quick", choices=PROFILES)
+    e.add_argument("--only", nargs="*", help="notebook name prefixes")
+    e.add_argument("--jobs", type=int, default=1, metavar="N")
     args = ap.parse_args(argv)
     if args.cmd == "run":
         return run(args.profile, args.only, args.seed, jobs=args.jobs)
+    if args.cmd == "estimate":
+        print(estimate_line(args.profile, sources(args.only), args.jobs))
+        return 0
     if args.cmd == "sync":
         for p in sync():
             print(p)

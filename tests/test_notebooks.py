@@ -184,3 +184,31 @@ def test_the_runner_records_each_notebooks_cpu_seconds(tmp_path, monkeypatch):
     assert set(rec["cpu_s"]) == {"01_busy", "02_idle"}
     assert 1.9 <= rec["cpu_s"]["01_busy"] <= rec["durations"]["01_busy"] + 2.0
     assert rec["cpu_s"]["02_idle"] < rec["durations"]["02_idle"] - 1.0
+
+
+def test_the_estimate_reads_the_record_and_scales_quick_for_a_full_run_never_recorded(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setattr(paths, "BUILD", tmp_path / "build")
+    monkeypatch.setattr(paths, "DATA", tmp_path / "data")
+    monkeypatch.setattr(paths, "ROOT", tmp_path)
+    files = [s for s in SOURCES if s.stem in ("03_1_trpo", "03_2_model_and_cpg", "hw_01_thrust")]
+    assert notebooks.estimate("full", files, 2) is None  # nothing recorded: no estimate, not a guess
+    (tmp_path / "data" / "profiles").mkdir(parents=True)
+    quick = {"profile": "quick", "durations": {"03_1_trpo": 100.0, "03_2_model_and_cpg": 10.0, "hw_01_thrust": 8.0}}
+    (tmp_path / "data" / "profiles" / "durations_quick.json").write_text(json.dumps(quick))
+    e = notebooks.estimate("quick", files, 2)
+    assert e["how"] == "recorded" and e["wall_s"] == 100.0  # the training lane beside the other two (18 s)
+    assert notebooks.estimate("quick", files, 1)["wall_s"] == 118.0
+    full = notebooks.estimate("full", files, 1)
+    w = notebooks.FULL_WORK_VS_QUICK
+    assert full["how"].startswith("quick's record")
+    assert full["wall_s"] == 100.0 * w["03_1_trpo"] + 10.0 + 8.0 * w["hw_01_thrust"]
+    # a recorded full run replaces the scaled guess; a notebook it never timed is named
+    (tmp_path / "data" / "profiles" / "durations_full.json").write_text(
+        json.dumps({"profile": "full", "durations": {"03_1_trpo": 500.0, "hw_01_thrust": 9.0}})
+    )
+    full = notebooks.estimate("full", files, 1)
+    assert full["how"] == "recorded" and full["wall_s"] == 509.0 and full["unknown"] == ["03_2_model_and_cpg"]
+    assert "03_2_model_and_cpg" not in full["per_notebook_s"]
+    assert "never timed" in notebooks.estimate_line("full", files, 1)
