@@ -721,7 +721,7 @@ def registry_record() -> dict:
 
 # --- families and presets -------------------------------------------------------------------
 #: the fluid model families of the study, by name (their free parameters: :data:`bcfrepl.selection.design.FAMILIES`)
-FAMILY_NAMES = ("inertia", "quasisteady", "ebt")
+FAMILY_NAMES = ("inertia", "quasisteady", "ebt", "quasisteady+robot", "ebt+robot")
 
 
 def preset_name(family: str, fit_set: str) -> str:

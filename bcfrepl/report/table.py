@@ -309,12 +309,15 @@ def paper_sim_sentence() -> str:
     fams = sim.get("families") or {}
     if not fams:
         return ""
+
+    def _v(r):  # the verdict over the seeds where the stage has seeds, else the one search's
+        return (r.get("over_seeds") or r["verdict"])["verdict"]
+
     parts = [
-        f"{r['label']} {r['verdict']['verdict']} "
-        f"(the best set's worst claim {r['verdict']['best_max_claim_error']:.0%} off)"
+        f"{r['label']} {_v(r)} (the best set's worst claim {r['verdict']['best_max_claim_error']:.0%} off)"
         for r in fams.values()
     ]
-    held = [r["label"] for r in fams.values() if r["verdict"]["verdict"] == "holds"]
+    held = [r["label"] for r in fams.values() if _v(r) == "holds"]
     return (
         "Can the paper's simulation section (Sec. 5.1: the three forces and the three fin tracks together) hold "
         "in a fluid model family within its bounds? "

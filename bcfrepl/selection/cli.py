@@ -60,7 +60,11 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m bcfrepl.selection", description=main.__doc__)
     ap.add_argument("--families", default=",".join(FAMILIES), help="comma-separated: " + ", ".join(FAMILIES))
-    ap.add_argument("--seeds", default="0,1", help="NSGA-II seeds (one run each), e.g. 0,1")
+    ap.add_argument(
+        "--seeds",
+        default=",".join(str(s) for s in SelectionConfig.seeds),
+        help="NSGA-II seeds (one run each), e.g. 0,1,2",
+    )
     ap.add_argument("--pop", type=int, default=SelectionConfig.pop_size, help="population size")
     ap.add_argument("--generations", type=int, default=SelectionConfig.generations)
     ap.add_argument(
@@ -84,9 +88,16 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--multi-seed",
         action="store_true",
-        help="the paper-simulation fit set with every seed per family (>= 3 seeds; robot families allowed: "
+        help="the paper-simulation fit set with every seed per family (>= 3 seeds; the robot families "
         + ", ".join(ROBOT_FAMILIES)
-        + "), no polish; prints a time estimate first; stored in data/physics/",
+        + " among them), no polish; prints a time estimate first; stored in data/physics/",
+    )
+    ap.add_argument(
+        "--from-multi-seed",
+        action="store_true",
+        help="--paper-sim: take each family's search from the stored --multi-seed study (data/physics/; the same "
+        "points, to the stored 6 digits, when it ran at the paper-simulation fit set's size) instead of "
+        "searching again",
     )
     ap.add_argument("--backend", choices=("ray", "process"), default="ray", help="--multi-seed: the evaluators' pool")
     ap.add_argument("--address", default=None, help="--multi-seed: a Ray cluster (HOST:PORT or auto); default local")
@@ -98,7 +109,7 @@ def main(argv=None) -> int:
     if args.command == "fluid-fit":
         return fluid_fit_main(args)
     fams = tuple(f.strip() for f in args.families.split(",") if f.strip())
-    known = list(FAMILIES) + (list(ROBOT_FAMILIES) if args.multi_seed else [])
+    known = list(FAMILIES)
     bad = [f for f in fams if f not in known]
     if bad or not fams:
         ap.error(f"--families: unknown {', '.join(bad) or '(none given)'}; choose from {', '.join(known)}")
@@ -131,7 +142,23 @@ def main(argv=None) -> int:
     if args.paper_sim:
         if not SELECTION_PATH.exists():
             ap.error(f"--paper-sim: no stored study {SELECTION_PATH}; run without it first")
-        r = run_paper_sim(fams, args.workers, progress=not args.no_progress)
+        searched = None
+        if args.from_multi_seed:
+            import pandas as pd
+
+            from .search import multi_seed_paths
+
+            js, arch = multi_seed_paths()
+            if not arch.exists():
+                ap.error(f"--from-multi-seed: no stored study {arch}; run --multi-seed first")
+            searched = pd.read_csv(arch)
+            missing = [f for f in fams if f not in set(searched["family"])]
+            if missing:
+                ap.error(f"--from-multi-seed: the stored study has no {', '.join(missing)}")
+        try:
+            r = run_paper_sim(fams, args.workers, progress=not args.no_progress, searched=searched)
+        except ValueError as e:
+            ap.error(f"--from-multi-seed: {e}")
         _write_docs()
         print(paper_sim_table(load_selection()).to_string(index=False))
         print(f"wrote {SELECTION_PATH} (paper_sim), {SIM_ARCHIVE_PATH} in {sum(r['timings_s'].values()):.0f} s")

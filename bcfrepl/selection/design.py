@@ -33,8 +33,10 @@ PAPER_SIM = {
     "name": "paper-sim",
     "description": "F_a at the three posture lags and the three simulated fin tracks at 1 Hz read as speeds "
     "(Sec. 5.1 in full)",
-    "search": {"seeds": [0], "pop_size": 20, "generations": 8, "polish_evals": 24},
-    "verdict": "holds: some evaluated set has all six claims within 20 %; partly: within 40 %; else not",
+    "search": {"seeds": [0, 1, 2], "pop_size": 32, "generations": 14, "polish_evals": 24},
+    "verdict": "per seed: holds when some evaluated set has all six claims within 20 %, partly within 40 %, else "
+    "not; over the seeds (bcfrepl.selection.search.stable_verdict): holds when any seed holds, 'not within the "
+    "bounds' only when every seed says not and their best values agree within 10 %, else partly or undecided",
 }
 
 # --- free parameters ------------------------------------------------------------------
@@ -151,6 +153,38 @@ FAMILIES = {
         ),
     ),
 }
+
+
+def _robot_free() -> tuple:
+    """The robot's physics beside a fluid family's own parameters: the servo's torque-speed line and
+    update rate, the surface's depth and wave drag, the fin's foil lift (bounds and sources:
+    :meth:`bcfrepl.params.RobotParams.declared_bounds`)."""
+    b = RobotParams.declared_bounds()
+    keys = (
+        "servo_torque_limit_Nm",
+        "servo_no_load_speed_rad_s",
+        "servo_update_rate_hz",
+        "surface_depth_m",
+        "wave_drag_coef",
+        "foil_lift_coef",
+    )
+    return tuple(FreeParameter(k, b[k][0], b[k][1], f"{b[k][2]}: {b[k][3]}") for k in keys)
+
+
+#: the quasi-steady and elongated-body families with the robot's physics freed beside them
+#: (:func:`_robot_free`); searched, assessed and chosen from like the three fluid families
+FAMILIES.update(
+    {
+        f"{name}+robot": Family(
+            f"{name}+robot",
+            f"{FAMILIES[name].label} + robot",
+            FAMILIES[name].fluid_model,
+            FAMILIES[name].free + _robot_free(),
+            dict(FAMILIES[name].base_overrides),
+        )
+        for name in ("quasisteady", "ebt")
+    }
+)
 
 
 # --- the fit objectives -----------------------------------------------------------------
@@ -354,7 +388,7 @@ PROTOCOL_CHANGES = (
         "protocol_sha256": "912508609253ad4be7c31c9092b5c7c586d8581278f130050c4e281ed800364f",
     },
     {
-        "commit": "(this version)",
+        "commit": "5499d2e",
         "date": "2026-12-24",
         "change": "one claim registry (bcfrepl.claims.CLAIMS): each claim by id with its observables; quantities "
         "from declared relations (fin track = speed / f, CoT = power / speed, CoTu = power / yaw rate, one power "
@@ -367,6 +401,19 @@ PROTOCOL_CHANGES = (
         "found the validation quantities resting on three swims and the test set re-testing the validation "
         "speeds through every CoT cell",
         "protocol_sha256": "1ce60cf6bdc107d0bf714125261949106c925b4fe3db5c912d75caceefe10927",
+    },
+    {
+        "commit": "(this version)",
+        "date": "2026-12-24",
+        "change": "two families more, quasisteady+robot and ebt+robot (the fluid family's parameters and the robot's "
+        "physics: the servo's torque-speed line and update rate, the surface's depth and wave drag, the fin's foil "
+        "lift, with declared bounds and sources); the main study searches three seeds per family (was two); the "
+        "paper-simulation fit set searches at the main study's size per seed with three seeds (was one seed of "
+        "160) and states its verdict over the seeds (stable_verdict)",
+        "followed": "the stored study of 1ce60cf6bdc1 (default calibrated-ebt-speed) and a multi-seed "
+        "paper-simulation search of the five families (data/physics/multi_seed_paper_sim.json) whose result was "
+        "seen before this change",
+        "protocol_sha256": "576aef57234da2ed21fed31dd574d1f5e78f8893510f6fb87c12ed1d4155a4e0",
     },
 )
 

@@ -29,16 +29,28 @@ def _worst_claim(v: dict) -> str:
     return max(errs, key=errs.get)
 
 
+def _over_seeds_cell(seeds: dict | None) -> str:
+    """A :func:`bcfrepl.selection.search.stable_verdict` in one cell: the verdict, each seed's best
+    largest claim error and their relative spread; "-" for a study stored before it had seeds."""
+    if not seeds:
+        return "- (one seed)"
+    b = seeds["best_max_claim_error"]
+    per = " / ".join(f"{x:.0%}" for x in b["per_seed"].values())
+    return f"{seeds['verdict']} (seeds' best {per}, spread {b['rel_spread']:.0%})"
+
+
 def paper_sim_table(sel: dict) -> pd.DataFrame:
     """One row per family of the paper-simulation fit set: the verdict, its best set, its candidate's
     scores on the robot's claims and its checks."""
     rows = []
     for r in (sel.get("paper_sim") or {}).get("families", {}).values():
         v = r["verdict"]
+        seeds = r.get("over_seeds")
         rows.append(
             {
                 "family": r["label"],
-                "Sec. 5.1 within the bounds": v["verdict"],
+                "Sec. 5.1 within the bounds, over the seeds": _over_seeds_cell(seeds),
+                "best of all evaluated": v["verdict"],
                 "best set: largest error of the six claims": f"{v['best_max_claim_error']:.0%}",
                 "its speeds at 1 Hz (cm/s)": " / ".join(f"{x:.1f}" for x in v["its_speeds_cm_s"].values()),
                 "its forces (N)": " / ".join(f"{x:.2f}" for x in v["its_forces_N"].values()),
@@ -221,9 +233,14 @@ def markdown_blocks(sel: dict) -> dict:
     sim_md = (
         sim.to_markdown(index=False)
         + "\n\n"
-        + "; ".join(f"{r['label']}: {r['verdict']['verdict']}" for r in sel["paper_sim"]["families"].values())
-        + ". A verdict reads the family's whole archive of this fit set: *holds* when some set meets all six "
-        "numbers of Sec. 5.1 within 20 %."
+        + "; ".join(
+            f"{r['label']}: {(r.get('over_seeds') or r['verdict'])['verdict']}"
+            for r in sel["paper_sim"]["families"].values()
+        )
+        + ". A seed's verdict reads its search: *holds* when some set meets all six numbers of Sec. 5.1 within "
+        "20 %, *partly* within 40 %; over the seeds, *not within the bounds* only when every seed says *not* and "
+        "their best values agree within 10 % (else *undecided*); *best of all evaluated* adds the polish from the "
+        "best seed's optimum."
         if len(sim)
         else "Not run yet (`python -m bcfrepl.selection --paper-sim`)."
     )

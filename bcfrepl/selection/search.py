@@ -15,8 +15,8 @@ optimiser, so both give the same archive for the same seeds. :func:`seconds_per_
 few evaluations and :func:`estimate_s` turns that into a time estimate, printed before a long run.
 :data:`ROBOT_FAMILIES` are the fluid families with the robot's physics freed beside them (the servo's
 torque-speed line and update rate, the surface's depth and wave drag, the fin's foil lift; bounds
-from :meth:`bcfrepl.params.RobotParams.declared_bounds`); they are not in the study's protocol
-(:data:`bcfrepl.selection.design.FAMILIES`) until a full study has run with them.
+from :meth:`bcfrepl.params.RobotParams.declared_bounds`), part of the study's protocol
+(:data:`bcfrepl.selection.design.FAMILIES`) like the three fluid families.
 """
 
 from __future__ import annotations
@@ -34,10 +34,10 @@ from .design import (
     FREQ_HZ,
     OBJECTIVE,
     PAPER_FIT_TARGETS,
+    PAPER_SIM,
     POSTURE_LAGS_RAD,
     Family,
 )
-from .fluid_fit import FreeParameter
 
 
 def fit_point(p: RobotParams, config: EvalConfig = FIT_CONFIG, targets: dict | None = None) -> dict:
@@ -89,9 +89,7 @@ def _family(family: str | Family) -> Family:
         return family
     if family in FAMILIES:
         return FAMILIES[family]
-    if family in ROBOT_FAMILIES:
-        return ROBOT_FAMILIES[family]
-    raise ValueError(f"unknown family {family!r}: one of {', '.join(list(FAMILIES) + list(ROBOT_FAMILIES))}")
+    raise ValueError(f"unknown family {family!r}: one of {', '.join(FAMILIES)}")
 
 
 def _worker_eval(args):
@@ -138,6 +136,11 @@ class _RayPool:
             self.owned = True
             quiet = {"log_to_driver": False, "logging_level": "ERROR"}
             if address in (None, "local"):
+                import os
+
+                # Ray nices its workers by 15 on top of the driver's: on a shared machine the search would
+                # then wait for every other job; a local instance's workers run at the driver's priority
+                os.environ.setdefault("RAY_worker_niceness", "0")
                 for attempt in range(3):  # a loaded machine can time a raylet's start-up out: start afresh
                     self.tmp = tempfile.mkdtemp(prefix="bcfray-")  # short: Ray's socket paths must fit in 107 bytes
                     try:
@@ -207,30 +210,8 @@ def estimate_s(n_evals: int, s_per_eval: float, workers: int) -> float:
     return float(n_evals * s_per_eval / max(1, workers))
 
 
-def _robot_free() -> tuple:
-    b = RobotParams.declared_bounds()
-    keys = (
-        "servo_torque_limit_Nm",
-        "servo_no_load_speed_rad_s",
-        "servo_update_rate_hz",
-        "surface_depth_m",
-        "wave_drag_coef",
-        "foil_lift_coef",
-    )
-    return tuple(FreeParameter(k, b[k][0], b[k][1], f"{b[k][2]}: {b[k][3]}") for k in keys)
-
-
-#: the fluid families with the robot's physics freed beside their own parameters (see the module doc)
-ROBOT_FAMILIES = {
-    f"{name}+robot": Family(
-        f"{name}+robot",
-        f"{FAMILIES[name].label} + robot",
-        FAMILIES[name].fluid_model,
-        FAMILIES[name].free + _robot_free(),
-        dict(FAMILIES[name].base_overrides),
-    )
-    for name in ("quasisteady", "ebt")
-}
+#: the families with the robot's physics freed beside the fluid family's (:data:`bcfrepl.selection.design.FAMILIES`)
+ROBOT_FAMILIES = {k: v for k, v in FAMILIES.items() if k.endswith("+robot")}
 
 
 def search(
@@ -444,10 +425,10 @@ def stable_verdict(
 
 
 def multi_seed_study(
-    families=("quasisteady", "ebt", "quasisteady+robot", "ebt+robot"),
-    seeds=(0, 1, 2),
-    pop_size: int = 20,
-    generations: int = 8,
+    families=tuple(FAMILIES),
+    seeds=tuple(PAPER_SIM["search"]["seeds"]),
+    pop_size: int = PAPER_SIM["search"]["pop_size"],
+    generations: int = PAPER_SIM["search"]["generations"],
     workers: int = 2,
     backend: str = "ray",
     address: str | None = None,
@@ -519,8 +500,11 @@ def write_multi_seed(result: dict) -> tuple:
 
     js, arch = multi_seed_paths()
     js.parent.mkdir(parents=True, exist_ok=True)
+    from ..provenance import git_state
+
     r = dict(result)
     r.pop("archive").to_csv(arch, index=False, float_format="%.6g")
+    r.setdefault("commit", git_state().label())  # the code that evaluated the points
 
     def conv(o):
         if isinstance(o, (np.floating, np.integer)):

@@ -47,7 +47,7 @@ from .design import (
     protocol_sha256,
 )
 from .power import _constant_power_W, fit_power, with_constant_power
-from .search import fit_optimum, leave_one_out, paper_sim_verdict, pareto_front, polish, search
+from .search import fit_optimum, leave_one_out, paper_sim_verdict, pareto_front, polish, search, stable_verdict
 
 SELECTED_DIR = paths.DATA / "params" / "selected"
 SELECTION_PATH = paths.DATA / "params" / "model_selection.json"
@@ -81,7 +81,7 @@ class SelectionConfig:
     """Search sizes (the defaults are ``make calibrate``'s); ``families`` limits the study."""
 
     families: tuple = tuple(FAMILIES)
-    seeds: tuple = (0, 1)
+    seeds: tuple = (0, 1, 2)
     pop_size: int = 32
     generations: int = 14
     polish_evals: int = 48  #: CMA-ES evaluations per fit set after the search
@@ -278,17 +278,39 @@ def reassess_paper_sim(sim: dict, timings: dict | None = None) -> dict:
     return out
 
 
-def run_paper_sim(families=tuple(FAMILIES), workers: int = 2, progress: bool = True, write: bool = True) -> dict:
-    """The third fit set, the paper's simulation (:data:`PAPER_SIM`): per family a search on (force
-    residual, speed residual over the three gaits), its front, the verdict (:func:`paper_sim_verdict`)
-    and its optimum assessed on the claims the paper measured on its robot (the simulated fin tracks
-    and their ratios are used up by the fit). Stored under ``paper_sim`` of the study's file and as
-    presets ``calibrated-<family>-sim``; never a candidate for the default. Writes no docs page."""
+def run_paper_sim(
+    families=tuple(FAMILIES),
+    workers: int = 2,
+    progress: bool = True,
+    write: bool = True,
+    searched: pd.DataFrame | None = None,
+) -> dict:
+    """The third fit set, the paper's simulation (:data:`PAPER_SIM`): per family a search with every
+    seed on (force residual, speed residual over the three gaits), its front, the verdict over the
+    seeds (:func:`stable_verdict`, each seed's own beside it) and its optimum (after a polish from the
+    best seed's) assessed on the claims the paper measured on its robot (the simulated fin tracks and
+    their ratios are used up by the fit). Stored under ``paper_sim`` of the study's file and as
+    presets ``calibrated-<family>-sim``; never a candidate for the default. Writes no docs page.
+    ``searched``: an archive of the same search already run (:func:`bcfrepl.selection.search.multi_seed_study`
+    at :data:`PAPER_SIM`'s size: the same points, since every evaluation is deterministic), whose
+    rows of each family are used instead of searching again."""
     cfg = PAPER_SIM["search"]
     out, archives, timings = {}, [], {}
     for fam in families:
         t = time.perf_counter()
-        df = search(fam, cfg["seeds"], cfg["pop_size"], cfg["generations"], workers, progress, PAPER_SIM_TARGETS)
+        if searched is not None:
+            df = searched[searched["family"] == fam].reset_index(drop=True)
+            if (
+                sorted(df["seed"].unique()) != sorted(cfg["seeds"])
+                or len(df) != len(cfg["seeds"]) * cfg["pop_size"] * cfg["generations"]
+            ):
+                raise ValueError(
+                    f"the given search of {fam} ({len(df)} rows, seeds {sorted(df['seed'].unique())}) is not "
+                    f"PAPER_SIM's ({cfg['seeds']} x {cfg['pop_size']} x {cfg['generations']})"
+                )
+        else:
+            df = search(fam, cfg["seeds"], cfg["pop_size"], cfg["generations"], workers, progress, PAPER_SIM_TARGETS)
+        searched_df = df
         x0 = [fit_optimum(df, "paper-sim")[f.key] for f in FAMILIES[fam].free]
         pol = polish(fam, x0, "paper-sim", cfg["seeds"][0], cfg["polish_evals"], workers, PAPER_SIM_TARGETS)
         df = pd.concat([df, pol], ignore_index=True)
@@ -306,6 +328,7 @@ def run_paper_sim(families=tuple(FAMILIES), workers: int = 2, progress: bool = T
             "n_evaluated": int(len(df)),
             "front": front[["force_residual", "speed_residual", "max_claim_error"]].to_dict("list"),
             "verdict": paper_sim_verdict(df),
+            "over_seeds": stable_verdict(searched_df),
             "fitted": {f.key: v for f, v in zip(FAMILIES[fam].free, x)},
             "at_bound": [
                 f.key
