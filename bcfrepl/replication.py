@@ -314,9 +314,15 @@ def _facts(s: dict, name: str = "") -> dict:
                 paper.GAITS,
                 key=lambda g: abs(v["its_speeds_cm_s"][g] - paper.sim_speed_1hz_cm_s(g)) / paper.sim_speed_1hz_cm_s(g),
             )
+            over = ps.get("over_seeds")  # the verdict over the seeds, where the stage searched several
+            said = (
+                f"{over['verdict']} over {len(over['per_seed'])} seeds"
+                if over
+                else f"{v['verdict']} within the bounds (one seed)"
+            )
             sim_cause = (
                 f"its family's search for the paper's simulation (forces and all three fin tracks): "
-                f"{v['verdict']} within the bounds, the best set's worst claim {v['best_max_claim_error']:.0%} off "
+                f"{said}, the best set's worst claim {v['best_max_claim_error']:.0%} off "
                 f"(its farthest speed: the {worst} at {v['its_speeds_cm_s'][worst]:.1f} cm/s, 1 Hz); "
             )
     return {  # most specific key first: a row takes the first key its id starts with
