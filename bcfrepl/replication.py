@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from . import paper
+from .analysis import energetics as en
 from .claims import (
     CLAIMS,
     FITTED_TARGETS,
@@ -102,6 +103,7 @@ def study(params: RobotParams, config: EvalConfig = EvalConfig(), progress: bool
     out = {
         "params": p.name,
         "digest": p.digest(),
+        "constant_power_W": en.constant_power_W(p),  # of every power sample: electronics and servo idle
         "lags": lags,
         "psi_rad": psi,
         "by_gait": by,
@@ -290,6 +292,13 @@ def _facts(s: dict, name: str = "") -> dict:
         )
         + f"; {swim}"
     )
+    c_W = s.get("constant_power_W")  # a study cached before it was recorded has none
+    const = (
+        ""
+        if c_W is None
+        else f", {c_W:.1f} W of it constant (electronics and servo idle: {c_W / max(power):.0%} - "
+        f"{c_W / min(power):.0%} of the draw)"
+    )
     cand = _candidate(name) if name else None
     pw_cause = ""
     fit_cause = ""
@@ -328,8 +337,9 @@ def _facts(s: dict, name: str = "") -> dict:
     return {  # most specific key first: a row takes the first key its id starts with
         "backward": f"backward lag {s['backward']['psi_rad'][0]:.2f} rad swims {-s['backward']['speed_cm_s']:.1f} cm/s",
         "cotu": pw_cause
-        + f"power model draws {min(power):.1f} - {max(power):.1f} W; max turning rates {_list(rates)} deg/s",
-        "cot": pw_cause + f"power model draws {min(power):.1f} - {max(power):.1f} W; speeds at 1 Hz {_list(v1)} cm/s",
+        + f"power model draws {min(power):.1f} - {max(power):.1f} W{const}; max turning rates {_list(rates)} deg/s",
+        "cot": pw_cause
+        + f"power model draws {min(power):.1f} - {max(power):.1f} W{const}; speeds at 1 Hz {_list(v1)} cm/s",
         "turn": f"max turning rates {_list(rates)} deg/s",
         "rig-thrust": f"mean mount thrust {s['one_hz']['anguilliform']['mean_thrust_N']:.2f} N (anguilliform)",
         "posture-force": fit_cause

@@ -237,6 +237,7 @@ def test_constant_power_change_equals_resimulating_and_fit_hits_its_cell(smoke_s
         ):
             for k in ("power_W", "cot_J_per_m", "cotu_J_per_rad"):
                 assert a[k] == pytest.approx(b[k], rel=1e-9)
+    assert adj["constant_power_W"] == pytest.approx(s5["constant_power_W"], rel=1e-12)  # the causes' share
     pw = power.fit_power(smoke_study, p)
     assert pw["bounds"][0] <= pw["fitted"] <= pw["bounds"][1]
     assert pw["at_bound"] == (pw["fitted"] != pytest.approx(pw["needed"]))

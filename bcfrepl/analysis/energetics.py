@@ -25,6 +25,12 @@ def mechanical_power_W(torque_Nm: np.ndarray, joint_vel_rad_s: np.ndarray) -> np
     return np.abs(torque_Nm * joint_vel_rad_s).sum(axis=-1)
 
 
+def constant_power_W(p: RobotParams) -> float:
+    """The part of :func:`input_power_W` that does not depend on the motion (W): the electronics and
+    every servo's idle draw."""
+    return p.electronics_power_W + p.n_joints * p.servo_supply_V * p.servo_idle_current_A
+
+
 def input_power_W(torque_Nm: np.ndarray, joint_vel_rad_s: np.ndarray, p: RobotParams) -> np.ndarray:
     """Electrical input power of the robot at each sample (W); inputs (..., N)."""
     current = np.abs(torque_Nm) / p.servo_torque_constant_Nm_per_A

@@ -8,6 +8,7 @@ and a study's power, CoT and CoTu follow from a change of it without new simulat
 from __future__ import annotations
 
 from .. import paper
+from ..analysis.energetics import constant_power_W
 from ..claims import POWER_FIT_CELL
 from ..params import RobotParams
 from .design import POWER_PARAMETER
@@ -15,7 +16,7 @@ from .design import POWER_PARAMETER
 
 def _constant_power_W(p: RobotParams) -> float:
     """The part of the input power that does not depend on the motion (W): electronics and servo idle."""
-    return p.electronics_power_W + p.n_joints * p.servo_supply_V * p.servo_idle_current_A
+    return constant_power_W(p)
 
 
 def fit_power(study: dict, p: RobotParams) -> dict:
@@ -61,4 +62,6 @@ def with_constant_power(study: dict, delta_W: float) -> dict:
         r["power_W"] = r["power_W"] + delta_W
         r["cot_J_per_m"] = cost_of_transport_J_per_m(r["power_W"], r["speed_cm_s"])
         r["cotu_J_per_rad"] = cost_of_turning_J_per_rad(r["power_W"], r["yaw_rate_deg_s"])
+    if "constant_power_W" in s:
+        s["constant_power_W"] = s["constant_power_W"] + delta_W
     return s
