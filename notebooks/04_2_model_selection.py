@@ -14,8 +14,9 @@
 # # 04.2 Model selection: which fluid model and parameters reproduce the paper (Sec. 3.4, 4.1, 5.1, 6, Table 1)
 #
 # The paper names no fluid model and no fluid coefficients, fin size or head mass. For each of
-# three fluid model families (MuJoCo's inertia-box model, its quasi-steady ellipsoid model, the
-# ellipsoid model plus elongated-body reactive forces) a global search (NSGA-II, two seeds) moves
+# five model families (MuJoCo's inertia-box model, its quasi-steady ellipsoid model, the
+# ellipsoid model plus elongated-body reactive forces, and the last two with the robot's servo,
+# surface and foil physics freed beside them) a global search (NSGA-II, three seeds) moves
 # declared free parameters inside bounds argued from the hardware and the literature, on two
 # objectives: the paper's three mount forces and the sub-carangiform's free speed. The Pareto
 # front between them says whether forces and speed can both hold in a family. The fit-set optima

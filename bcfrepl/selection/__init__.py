@@ -1,8 +1,10 @@
 """Model selection: which fluid model and robot parameters reproduce the paper (Sec. 3.4, 4.1, 5.1, 6, Table 1).
 
 The paper gives no fluid model, fin size, head mass or coefficients. This package asks, for
-each fluid model family (:data:`FAMILIES`: MuJoCo's inertia-box model, its quasi-steady
-ellipsoid model, and the ellipsoid model plus elongated-body reactive forces), whether
+each model family (:data:`FAMILIES`: MuJoCo's inertia-box model, its quasi-steady
+ellipsoid model, the ellipsoid model plus elongated-body reactive forces, and the last two with
+the robot's physics freed beside them: the servo's torque-speed line and update rate, the
+surface's depth and wave drag, the fin's foil lift), whether
 *some* parameter set inside declared, physically argued bounds reproduces the paper, and
 which family does best on claims that no fit ever saw.
 
