@@ -10,10 +10,11 @@ export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: help venv test test-all figures notebooks bench lock native readme report calibrate verify lint fmt chromium clean distclean
+.PHONY: help venv test test-all figures keep-profile notebooks bench lock native readme report calibrate verify lint fmt chromium clean distclean
 
 help:
 	@echo "make figures [PROFILE=quick|full] [JOBS=1|2]  every notebook with papermill, write figures/"
+	@echo "make keep-profile                  keep the last make figures run's record and replication table in data/profiles/"
 	@echo "make test                          install from environment.lock if needed, run the tests (both cores)"
 	@echo "make test-all                      the tests with the slow end-to-end checks"
 	@echo "make calibrate                     the model-selection study (bcfrepl.selection): data/params/selected/, model_selection.json"
@@ -101,6 +102,14 @@ test-all:
 JOBS ?= 2
 figures: $(STAMP)
 	$(PY) -m bcfrepl.notebooks run --profile $(PROFILE) --jobs $(JOBS)
+
+# the last `make figures` run's record (build/durations.json, its profile inside) and replication
+# table, kept with the code in data/profiles/: the estimate of the next run and docs/reproducibility.md read them
+keep-profile:
+	@prof=$$($(PY) -c "import json; print(json.load(open('build/durations.json'))['profile'])") && \
+	mkdir -p data/profiles && cp build/durations.json data/profiles/durations_$$prof.json && \
+	cp figures/table_replication.csv data/profiles/replication_$$prof.csv && \
+	echo "kept profile $$prof in data/profiles/"
 
 notebooks: $(STAMP)
 	$(PY) -m bcfrepl.notebooks sync
