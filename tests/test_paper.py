@@ -11,10 +11,7 @@ from bcfrepl import paper, paths
 
 #: files outside the replication's area that still type a copy, each with its owner's plan; the test
 #: below fails once a file here no longer does (then drop it from the list)
-KNOWN_COPIES: dict = {
-    "bcfrepl/rig/named_gaits.py": "its module docstring writes the force targets; the rig's owner reads them "
-    "from bcfrepl.paper in the docstring's next edit",
-}
+KNOWN_COPIES: dict = {}
 
 
 def _signatures() -> list[tuple]:

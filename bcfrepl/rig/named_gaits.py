@@ -5,14 +5,14 @@ set point comes from a **gait-map search** on a declared parameter set with
 :func:`bcfrepl.gaits.evaluate`, exactly as the paper's targets define the gaits:
 at f = 1 Hz and U = 0.3 rad (held during training, Table 2), the shared neighbour lag
 psi whose mount force F_a (eq. 10b, mean |F| over the last cycle) is closest to the
-target F_d = 1.8 / 3.0 / 4.2 N (anguilliform / sub-carangiform / carangiform). The
-backward gait (Sec. 6.3) uses the small head and a negative lag (a tail-to-head wave),
+target F_d of :data:`bcfrepl.paper.FORCE_TARGETS_N` (anguilliform / sub-carangiform /
+carangiform). The backward gait (Sec. 6.3) uses the small head and a negative lag (a tail-to-head wave),
 the one whose signed F_a (|F| signed by the mean thrust, as the ``thrust_backward``
-task reads a negative target) is closest to -1.0 N.
+task reads a negative target) is closest to :data:`BACKWARD_TARGET_N`.
 
 :func:`regenerate` writes one JSON file per gait with its provenance: parameter set name
 and digest, the search grid, the criterion, what was reached (and whether the target is
-within 5 %: with the uncalibrated defaults 4.2 N is out of reach, FACTS.md), the date and
+within 5 %: with the uncalibrated defaults the carangiform's target is out of reach, FACTS.md), the date and
 the commit. Re-run it after the calibration (``bcfrepl rig gaits --regenerate``).
 
 A gait *file* (``--gait FILE``) has the same layout; a trained policy exports its CPG set
