@@ -250,6 +250,9 @@ def run(
     print(estimate_line(profile, files, jobs), flush=True)
     cache_entries = sum(1 for _ in paths.CACHE.iterdir()) if paths.CACHE.is_dir() else 0
     probe = {"start": _probe()} if not only else {}
+    # what else the machine did: its load average and this run's niceness (a wall clock beside other
+    # work, or niced under it, is longer than alone; the CPU seconds are not)
+    load = {"start": round(os.getloadavg()[0], 2)}
     t_start = time.time()
     durations: dict[str, float] = {}
     cpu_s: dict[str, float] = {}
@@ -278,6 +281,7 @@ def run(
     wall_s = time.time() - t_start
     if probe:
         probe["end"] = _probe()
+    load["end"] = round(os.getloadavg()[0], 2)
     import json
 
     f = paths.BUILD / "durations.json"
@@ -307,6 +311,8 @@ def run(
                             "cache_entries_at_start": cache_entries,
                             # the machine's speed before and after (bcfrepl.bench.physics_probe_us)
                             "probe_us_per_step": probe,
+                            "load_average_1min": load,
+                            "nice": os.nice(0),
                         }
                     ),
                     "commit": git_state().label(),

@@ -348,6 +348,14 @@ def profile_full_block() -> str | None:
             f"| **wall clock, {full.get('jobs', 1)} lane(s)** | {_num(quick.get('wall_s'))} | "
             f"**{float(full['wall_s']):.0f}** | | |"
         )
+    for name, d in (("quick", quick), ("full", full)):
+        la = d.get("load_average_1min")
+        if la:
+            lines.append(
+                f"\nThe {name} run: niceness {d.get('nice', 0)}, load average {la['start']:g} at its start and "
+                f"{la['end']:g} at its end (a run niced or beside other work takes longer than alone; its CPU "
+                "seconds do not)."
+            )
     rf, rq = PROFILES_DIR / "replication_full.csv", PROFILES_DIR / "replication_quick.csv"
     if rf.exists() and rq.exists():
         (a, models), (b, _) = _numbers(pd.read_csv(rq)), _numbers(pd.read_csv(rf))
