@@ -330,6 +330,7 @@ class Background:
         self.noise = self.luma_sigma if self.method == "luma" else self.chroma_sigma
         grid = (slice(1, None, 4), slice(1, None, 4))  # of the learning resolution
         self._grid = grid
+        self._grid_rows = None
         self._S_y_grid = self.S_y[grid]
         self._S_ch_grid = self.S_ch[grid]
         self._region_grid = (
@@ -343,13 +344,11 @@ class Background:
     # --- per frame ----------------------------------------------------------------------------
     def begin_frame(self, bgr: np.ndarray) -> None:
         """Follow exposure and white-balance drift from a sparse grid of the frame."""
-        import cv2
 
         self._frame += 1
         if (self._frame - 1) % DRIFT_EVERY:
             return
-        small = cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA) if self.q_learn > 1 else bgr
-        g = small[self._grid]
+        g = self._grid_pixels(bgr)
         if g.ndim == 2:
             g = np.repeat(g[..., None], 3, axis=2)
         keep = self._region_grid
@@ -367,6 +366,24 @@ class Background:
             self.noise = max(_robust_sigma(rel), 1e-3)
             if self.body_contrast is not None:
                 self.thr = max(CONTRAST_FRACTION * self.body_contrast, NOISE_Z * self.noise * self.noise_factor)
+
+    def _grid_pixels(self, bgr: np.ndarray) -> np.ndarray:
+        """The frame at the learning resolution (INTER_AREA), at the grid's pixels only. Where the
+        frame divides into the learning resolution's blocks, only the rows of blocks the grid
+        holds are averaged (the same numbers, a quarter of the work)."""
+        import cv2
+
+        q = self.q_learn
+        if q == 1:
+            return bgr[self._grid]
+        H, W = bgr.shape[:2]
+        if (W // q, H // q) != self.size_learn or W % q or H % q:
+            return cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA)[self._grid]
+        if self._grid_rows is None:  # the full-resolution rows of the grid's blocks
+            r = np.arange(H // q)[self._grid[0]]
+            self._grid_rows = (q * r[:, None] + np.arange(q)[None]).ravel()
+        band = bgr[self._grid_rows]
+        return cv2.resize(band, (W // q, len(band) // q), interpolation=cv2.INTER_AREA)[:, self._grid[1]]
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""
@@ -401,27 +418,32 @@ class Background:
         fit = by.shape[:2] == (h, w)
         if not fit:  # a crop at the frame's edge rounded differently
             by = cv2.resize(sy[v0:, u0:] if by.size else sy, (w, h), interpolation=cv2.INTER_LINEAR)
-        if self.method == "luma":
-            y = _gray(img)
-            return self.sign * (1.0 - y / np.maximum(self.gain * by, 1.0))
+        if self.method == "luma":  # (OpenCV's arithmetic: the same numbers as numpy's, several times faster)
+            y = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            ratio = cv2.divide(y, cv2.max(by * np.float32(self.gain), 1.0), dtype=cv2.CV_32F)
+            return 1.0 - ratio if self.sign > 0 else ratio - 1.0
         if img.ndim == 2:
             img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-        b, g, r = cv2.split(img.astype(np.float32))
-        inv = 1.0 / (b + g + r + 3.0)
         if fit:
-            bb, bg_, br = (p[v0 : v0 + h, u0 : u0 + w] for p in planes)
+            bgc = [p[v0 : v0 + h, u0 : u0 + w] for p in planes]
         else:
             bc = cv2.resize(sc[v0:, u0:] if sc[v0:, u0:].size else sc, (w, h), interpolation=cv2.INTER_LINEAR)
-            bb, bg_, br = cv2.split(bc)
-        ob, og, orr = (float(v) for v in self.ch_offset)
-        db = (b + 1.0) * inv - bb - ob
-        dg = (g + 1.0) * inv - bg_ - og
-        dr = (r + 1.0) * inv - br - orr
-        return cv2.sqrt(db * db + dg * dg + dr * dr) * (1.0 / self.chroma_scale)
+            bgc = cv2.split(bc)
+        chans = cv2.split(img)
+        inv = cv2.divide(1.0, cv2.add(cv2.add(chans[0], chans[1], dtype=cv2.CV_32F), chans[2], dtype=cv2.CV_32F) + 3.0)
+        acc = None
+        for ch, k, o in zip(chans, bgc, self.ch_offset):
+            # (c + 1) / (B + G + R + 3) - the background's chromaticity - the frame's offset
+            d = cv2.subtract(cv2.add(cv2.multiply(ch, inv, dtype=cv2.CV_32F), inv), k)
+            d -= np.float32(o)
+            acc = cv2.multiply(d, d) if acc is None else cv2.add(acc, cv2.multiply(d, d))
+        return cv2.sqrt(acc) * np.float32(1.0 / self.chroma_scale)
 
     def threshold(self, contrast: np.ndarray, origin_uv=(0, 0), q: float = 1.0) -> np.ndarray:
         """uint8 mask (255 = swimmer) of a :meth:`contrast` image, outside the region zeroed."""
-        m = ((contrast > self.thr) * 255).astype(np.uint8)
+        import cv2
+
+        m = cv2.compare(contrast, float(self.thr), cv2.CMP_GT)
         rg = self._level(q)[2]
         if rg is not None:
             h, w = m.shape
