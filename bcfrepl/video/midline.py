@@ -196,17 +196,15 @@ def _longest_far_run(mask: np.ndarray, C: np.ndarray, pivot: np.ndarray, ax: np.
     n = len(mask)
     if not mask.any() or mask.all():
         return None
-    start = int(np.nonzero(~mask)[0][0])  # rotate so the loop starts outside a run
+    start = int(np.argmin(mask))  # rotate so the loop starts outside a run
     m2 = np.roll(mask, -start)
     edges = np.diff(np.concatenate([[0], m2.astype(np.int8), [0]]))
     r0, r1 = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
-    best, reach = None, -np.inf
-    for a, b in zip(r0, r1):
-        idx = (np.arange(a, b) + start) % n
-        far = float(np.max((C[idx] - pivot) @ ax)) + 0.01 * len(idx)
-        if far > reach:
-            best, reach = idx, far
-    return best
+    # each run's reach (its farthest point along ax) at once: maxima over [r0, r1) by reduceat
+    proj = np.append(np.roll((C - pivot) @ ax, -start), -np.inf)
+    far = np.maximum.reduceat(proj, np.stack([r0, r1], 1).ravel())[::2] + 0.01 * (r1 - r0)
+    j = int(np.argmax(far))  # (the first of equal reaches)
+    return (np.arange(r0[j], r1[j]) + start) % n
 
 
 def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarray:

@@ -395,17 +395,24 @@ class Tracker:
         n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
         if n <= 1:
             return None, None
-        # the component nearest the centre line's far end
+        # the component nearest the centre line's far end (the one under it, when it is on one)
         end = np.round(Q[-1] - [x0, y0]).astype(int)
-        ys, xs = np.nonzero(lab)
-        j = int(np.argmin((xs - end[0]) ** 2 + (ys - end[1]) ** 2))
-        sub = (lab == lab[ys[j], xs[j]]).astype(np.uint8)
+        if 0 <= end[1] < lab.shape[0] and 0 <= end[0] < lab.shape[1] and lab[end[1], end[0]] > 0:
+            k = int(lab[end[1], end[0]])
+        else:
+            ys, xs = np.nonzero(lab)
+            j = int(np.argmin((xs - end[0]) ** 2 + (ys - end[1]) ** 2))
+            k = int(lab[ys[j], xs[j]])
+        # within its box (and a pixel around it, inside the window): the same pixels and outline
+        bx, by, bw, bh = st[k, :4]
+        bx0, by0 = max(bx - 1, 0), max(by - 1, 0)
+        sub = (lab[by0 : by + bh + 1, bx0 : bx + bw + 1] == k).astype(np.uint8)
         ys, xs = np.nonzero(sub)
         cnts, _ = cv2.findContours(sub, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not cnts:
             return None, None
-        out = max(cnts, key=len)[:, 0].astype(np.float64) + [x0, y0]
-        return np.stack([xs + x0, ys + y0], 1).astype(np.float64), out
+        out = max(cnts, key=len)[:, 0].astype(np.float64) + [x0 + bx0, y0 + by0]
+        return np.stack([xs + (x0 + bx0), ys + (y0 + by0)], 1).astype(np.float64), out
 
     def _detect(self, bgr, roi) -> FrameTrack | None:
         """One frame's detection inside ``roi``, in steps: :meth:`_silhouette` (the swimmer's
