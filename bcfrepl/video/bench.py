@@ -109,8 +109,8 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
     frames = {}
     dec = []
     try:
-        for fn in codes.values():  # warm-up (imports, caches), not timed
-            fn(clip, progress=False, max_frames=10)
+        for fn in codes.values():  # warm-up (imports, caches: a whole clip, so every lazy import is done), not timed
+            fn(clip, progress=False)
         for _ in range(repeats):
             for k, f in clips.items():
                 for c, fn in codes.items():

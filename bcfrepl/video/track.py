@@ -39,6 +39,7 @@ fish's, ``analyze --body auto``).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -114,12 +115,30 @@ class _Silhouette:
     origin: tuple  #: (u0, v0) of the crop in the frame
     scale: float  #: the segmentation's resolution (``Tracker.sil_scale``)
     P: np.ndarray  #: (N, 2) the component's pixels
-    outline: np.ndarray  #: its outer contour, or None
     area: int  #: its area in full-resolution pixels
     box: tuple  #: (x, y, w, h) of the component
     seg_corner: tuple  #: (x, y) of its box at the segmentation's resolution
-    body_near: np.ndarray  #: the component dilated by 2 px (segmentation resolution): where a marker may lie
+    sub_mask: np.ndarray  #: the component within that box (segmentation resolution)
     contrast: np.ndarray = None  #: a thin swimmer's: the crop's smoothed contrast (the centre line is traced on it)
+
+    @functools.cached_property
+    def outline(self) -> np.ndarray | None:
+        """Its outer contour (crop pixels, full resolution), or None (found when first asked for)."""
+        import cv2
+
+        cnts, _ = cv2.findContours(self.sub_mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not cnts:
+            return None
+        out = max(cnts, key=len)[:, 0].astype(np.float64) + np.array(self.seg_corner)
+        f = self.scale
+        return out / f + (1 / f - 1) / 2 if f != 1 else out
+
+    @functools.cached_property
+    def body_near(self) -> np.ndarray:
+        """The component dilated by 2 px (segmentation resolution): where a marker may lie."""
+        import cv2
+
+        return cv2.dilate(self.sub_mask.astype(np.uint8), np.ones((5, 5), np.uint8))
 
 
 @dataclass
@@ -494,17 +513,12 @@ class Tracker:
         self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
         ys, xs = np.nonzero(sub_mask)
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
-        cnts, _ = cv2.findContours(sub_mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        outline = max(cnts, key=len)[:, 0].astype(np.float64) + np.array([x, y]) if cnts else None
-        if f != 1 and outline is not None:
-            outline = outline / f + (1 / f - 1) / 2
         seg_corner = (x, y)  # the body's box at the segmentation's resolution
         if f != 1:  # centres of the half-resolution pixels in full-resolution pixels
             P = P / f + (1 / f - 1) / 2
             x, y, w, h = int(x / f), int(y / f), int(np.ceil(w / f)), int(np.ceil(h / f))
-        body_near = cv2.dilate(sub_mask.astype(np.uint8), np.ones((5, 5), np.uint8))
         return _Silhouette(
-            crop, (u0, v0), f, P, outline, area, (x, y, w, h), seg_corner, body_near, contrast if self.thin else None
+            crop, (u0, v0), f, P, area, (x, y, w, h), seg_corner, sub_mask, contrast if self.thin else None
         )
 
     def _on_body(self, sil: _Silhouette, pt):
