@@ -93,12 +93,19 @@ def _chroma(bgr: np.ndarray) -> np.ndarray:
     return (f + 1.0) / s
 
 
-def _median0(a: np.ndarray) -> np.ndarray:
-    """``np.median(a, axis=0)`` for a few frames, the same numbers, by a sort (faster than the
-    partition ``np.median`` does along a non-contiguous axis)."""
-    s = np.sort(a, axis=0)
-    n = len(s)
-    return s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2
+def _median_images(images: list) -> np.ndarray:
+    """The per-pixel median (float32) of a few images of one shape: ``np.median`` over
+    them stacked, the same numbers, by a sorting network of per-pixel minima and maxima
+    (a sort along a short axis of a large array is many times slower)."""
+    import cv2
+
+    a = list(images)
+    n = len(a)
+    for i in range(n):  # odd-even transposition: after n rounds every pixel's values are sorted
+        for j in range(i % 2, n - 1, 2):
+            a[j], a[j + 1] = cv2.min(a[j], a[j + 1]), cv2.max(a[j], a[j + 1])
+    mid = a[n // 2].astype(np.float32)
+    return mid if n % 2 else (a[n // 2 - 1].astype(np.float32) + mid) / 2
 
 
 def _norm3(d: np.ndarray) -> np.ndarray:
@@ -109,7 +116,7 @@ def _norm3(d: np.ndarray) -> np.ndarray:
 def _spatial(bgr: np.ndarray) -> np.ndarray:
     """A frame's spatial background: a median filter far wider than a body, at half of the
     given resolution (a swimmer narrower than a third of the window is removed), back at the
-    given size (float32)."""
+    given size (the frame's dtype)."""
     import cv2
 
     H, W = bgr.shape[:2]
@@ -117,7 +124,7 @@ def _spatial(bgr: np.ndarray) -> np.ndarray:
     small = cv2.resize(bgr, (w8, h8), interpolation=cv2.INTER_AREA)
     k = max(5, (min(h8, w8) // 3) | 1)
     med = cv2.medianBlur(small, min(k, 255 if small.dtype == np.uint8 else 5))
-    return cv2.resize(med, (W, H), interpolation=cv2.INTER_LINEAR).astype(np.float32)
+    return cv2.resize(med, (W, H), interpolation=cv2.INTER_LINEAR)
 
 
 def _robust_sigma(x: np.ndarray) -> float:
@@ -233,8 +240,8 @@ class Background:
             m = (zr | zc).astype(np.uint8)
             sizes.append(_blob_size(m))
             fg.append(cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0)
-        stack = np.stack([np.where(m[..., None], sp, f.astype(np.float32)) for f, m, sp in zip(frames, fg, spatial)])
-        self.S = _median0(stack).astype(np.float32) if len(frames) > 1 else stack[0]
+        replaced = [np.where(m[..., None], sp, f) for f, m, sp in zip(frames, fg, spatial)]
+        self.S = _median_images(replaced) if len(frames) > 1 else replaced[0].astype(np.float32)
         sizes = np.array([z for z in sizes if z is not None]) if any(z is not None for z in sizes) else None
         #: the swimmer's size learned from the clip (full-resolution px): the largest compact
         #: deviation of each learning frame from its spatial background, the median over frames
