@@ -107,6 +107,11 @@ def _grow(contrast: np.ndarray, core: np.ndarray, low: float):
     return x, y, w, h, sub[y : y + h, x : x + w]
 
 
+def _roll(a: np.ndarray, k: int) -> np.ndarray:
+    """``np.roll(a, -k, axis=0)`` for 0 <= k < len(a) (a loop's points from the k-th on), faster."""
+    return np.concatenate((a[k:], a[:k]))
+
+
 def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.ndarray:
     """The centre line's last part redrawn to the tail's tip, whatever the tail's shape.
 
@@ -139,8 +144,10 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
     ax = rel[ahead].mean(axis=0)
     ax /= np.linalg.norm(ax) + 1e-12
     # outward normals of the outline (tangent over +-3 points, turned away from the inside)
-    tan = np.roll(C, -3, axis=0) - np.roll(C, 3, axis=0)
-    area2 = float(np.sum(C[:, 0] * np.roll(C[:, 1], -1) - np.roll(C[:, 0], -1) * C[:, 1]))
+    n = len(C)
+    tan = _roll(C, 3 % n) - _roll(C, (n - 3) % n)
+    C1 = _roll(C, 1 % n)
+    area2 = float(np.sum(C[:, 0] * C1[:, 1] - C1[:, 0] * C[:, 1]))
     sgn = 1.0 if area2 > 0 else -1.0  # orientation of the loop (image axes: v down)
     nrm = sgn * np.stack([tan[:, 1], -tan[:, 0]], 1)
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True) + 1e-12
@@ -197,11 +204,11 @@ def _longest_far_run(mask: np.ndarray, C: np.ndarray, pivot: np.ndarray, ax: np.
     if not mask.any() or mask.all():
         return None
     start = int(np.argmin(mask))  # rotate so the loop starts outside a run
-    m2 = np.roll(mask, -start)
+    m2 = _roll(mask, start)
     edges = np.diff(np.concatenate([[0], m2.astype(np.int8), [0]]))
     r0, r1 = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
     # each run's reach (its farthest point along ax) at once: maxima over [r0, r1) by reduceat
-    proj = np.append(np.roll((C - pivot) @ ax, -start), -np.inf)
+    proj = np.append(_roll((C - pivot) @ ax, start), -np.inf)
     far = np.maximum.reduceat(proj, np.stack([r0, r1], 1).ravel())[::2] + 0.01 * (r1 - r0)
     j = int(np.argmax(far))  # (the first of equal reaches)
     return (np.arange(r0[j], r1[j]) + start) % n

@@ -411,19 +411,21 @@ class Tracker:
         if x1 - x0 < 4 or y1 - y0 < 4:
             return None, None
         m = self._open(self._mask(crop[y0:y1, x0:x1], (origin[0] + x0, origin[1] + y0), 1))
-        n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-        if n <= 1:
-            return None, None
-        # the component nearest the centre line's far end (the one under it, when it is on one)
+        # the component nearest the centre line's far end: the one under it, when it is on one
+        # (filled from there: its pixels only are visited), else by labelling the window
         end = np.round(Q[-1] - [x0, y0]).astype(int)
-        if 0 <= end[1] < lab.shape[0] and 0 <= end[0] < lab.shape[1] and lab[end[1], end[0]] > 0:
-            k = int(lab[end[1], end[0]])
+        if 0 <= end[1] < m.shape[0] and 0 <= end[0] < m.shape[1] and m[end[1], end[0]] > 0:
+            _, _, _, (bx, by, bw, bh) = cv2.floodFill(m, None, (int(end[0]), int(end[1])), 128, flags=8)
+            lab, k = m, 128
         else:
+            n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+            if n <= 1:
+                return None, None
             ys, xs = np.nonzero(lab)
             j = int(np.argmin((xs - end[0]) ** 2 + (ys - end[1]) ** 2))
             k = int(lab[ys[j], xs[j]])
+            bx, by, bw, bh = st[k, :4]
         # within its box (and a pixel around it, inside the window): the same pixels and outline
-        bx, by, bw, bh = st[k, :4]
         bx0, by0 = max(bx - 1, 0), max(by - 1, 0)
         sub = (lab[by0 : by + bh + 1, bx0 : bx + bw + 1] == k).astype(np.uint8)
         ys, xs = np.nonzero(sub)
