@@ -38,7 +38,10 @@ class VideoSource:
             raise UsageError(f"{p}: empty file (0 bytes), no frames")
         from .containers import mp4_has_index
 
-        cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
+        # FFmpeg's decoding threads: as many as the cores this process may run on (FFmpeg's own
+        # count ignores the process's CPU affinity; extra threads on one core only cost)
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG, [cv2.CAP_PROP_N_THREADS, max(1, cores)])
         if not cap.isOpened():
             if mp4_has_index(p) is False:
                 raise UsageError(
