@@ -229,15 +229,43 @@ def _is_float(v) -> bool:
     return bool(re.fullmatch(r"[-+]?\d+\.\d+([eE][-+]?\d+)?", str(v).strip()))
 
 
+VIDEO_BENCH = ROOT / "data" / "video" / "bench.json"
+VIDEO_BENCH_KEY = "bcfrepl.video.bench"
+
+
+def video_bench_line() -> str | None:
+    """The video analysis's line of the bench block, from the record ``python -m bcfrepl.video.bench
+    --write`` saves (``data/video/bench.json``, committed: newer than a ``make bench`` run's line)."""
+    if not VIDEO_BENCH.exists():
+        return None
+    from bcfrepl.video.bench import summary_line
+
+    return f"- **{VIDEO_BENCH_KEY}**: {summary_line(json.loads(VIDEO_BENCH.read_text()))}"
+
+
 def bench_block() -> str | None:
     f = BUILD / "bench.json"
-    if not f.exists():
-        return None
+    video = video_bench_line()
+    if not f.exists():  # no make bench here: the block as it is, its video line from data/video
+        page = ROOT / "docs" / "benchmarks.md"
+        old = blocks.read_file(page, "bench") if page.exists() else None
+        if old is None or video is None:
+            return None
+        rows = old.strip("\n").splitlines()
+        mine = [i for i, ln in enumerate(rows) if ln.startswith(f"- **{VIDEO_BENCH_KEY}**:")]
+        if mine:
+            rows[mine[0]] = video
+        else:
+            rows.append(video)
+        return "\n".join(rows)
     b = json.loads(f.read_text())
     lines = [f"Measured {b.get('date', '')} on {b.get('cores', '?')} cores (`make bench`, `build/bench.json`):", ""]
     for k, v in b.get("lines", {}).items():
         if str(v).startswith(("{", "[", "/")) or len(str(v)) > 400:
             continue  # raw records of the plugins' bench() are kept in build/bench.json only
+        if k == VIDEO_BENCH_KEY and video is not None:
+            lines.append(video)
+            continue
         lines.append(f"- **{k}**: {v}")
     return "\n".join(lines)
 

@@ -615,3 +615,16 @@ def test_bench_block_is_the_saved_record():
     doc = json.loads((paths.DATA / "video" / bench.BENCH_JSON).read_text())
     assert blocks.read_file(Path(bench.__file__).with_name("README.md"), bench.BLOCK) == bench.render_block(doc)
     assert doc["record"]["target_x_realtime"] == 4.0 and doc["repeats"] >= 3
+
+
+def test_docs_bench_block_has_the_saved_record_line():
+    """docs/benchmarks.md's bench block carries the video line of the same saved record (``make readme``)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("update_readme", paths.ROOT / "scripts" / "update_readme.py")
+    update_readme = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(update_readme)
+    line = update_readme.video_bench_line()
+    assert line is not None and "new/old" in line
+    body = blocks.read_file(paths.ROOT / "docs" / "benchmarks.md", "bench")
+    assert line in body.splitlines(), "docs/benchmarks.md: run `make readme`"

@@ -350,6 +350,27 @@ def render_block(doc: dict) -> str:
     return "\n".join(lines)
 
 
+def summary_line(doc: dict) -> str:
+    """One line of a saved record of :func:`bench` (``docs/benchmarks.md``'s bench block)."""
+    r = doc["record"]
+    parts = []
+    for k in ("robot sample", "fishgen", "fishgen grey floor"):
+        new = r.get(f"new {k} x_realtime_median")
+        if new is None:
+            continue
+        part = f"{k} new {new:.2f} x real time"
+        if r.get(f"old {k} x_realtime_median") is not None:
+            part += f", old {r[f'old {k} x_realtime_median']:.2f} x, new/old {r[f'new/old {k} median ratio']:.2f}"
+        parts.append(part)
+    return (
+        f"{doc['date']}, `python -m bcfrepl.video.bench --write` (`data/video/bench.json`; {r['size']}, "
+        f"{r['fps']:g} fps, one core, medians of {doc['repeats']} interleaved repeats, old = "
+        f"{r['reference_commit'][:7]}): " + "; ".join(parts) + f"; decoding alone "
+        f"{r['decode_only_x_realtime_median']:.1f} x (target >= {r['target_x_realtime']:g} x, new/old >= 1)"
+        + (f"; load average {doc['load_average']:.2f}" if doc.get("load_average") is not None else "")
+    )
+
+
 def main(argv=None) -> int:
     import argparse
     import json
@@ -362,7 +383,8 @@ def main(argv=None) -> int:
     ap.add_argument("--write", action="store_true", help="save data/video/bench.json and fill the docs' block")
     a = ap.parse_args(argv)
     rec = bench(repeats=a.repeats)
-    doc = {"date": time.strftime("%Y-%m-%d"), "repeats": a.repeats, "record": rec}
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # the machine's other work, beside the rates
+    doc = {"date": time.strftime("%Y-%m-%d"), "repeats": a.repeats, "load_average": load, "record": rec}
     print(render_block(doc))
     if a.write:
         (paths.DATA / "video" / BENCH_JSON).write_text(json.dumps(doc, indent=1))
