@@ -66,7 +66,8 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
     shipped robot sample (``data/video``; the new code picks the robot's stations there) and
     on a clip of the independent generator (``fishgen``, a 45 cm swimmer; the new code's
     continuous centre line). Medians over ``repeats`` of the real-time factor (clip length /
-    wall time), and the decode-only factor of the sample."""
+    wall time; and clip length / CPU time, which the machine's other jobs inflate less), and the
+    decode-only factor of the sample."""
     import tempfile
     import time
 
@@ -106,6 +107,7 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
     if affinity:  # one core, restored afterwards
         os.sched_setaffinity(0, {min(affinity)})
     times = {(c, k): [] for c in codes for k in clips}
+    cpu = {(c, k): [] for c in codes for k in clips}  # CPU seconds: what the machine's other jobs do not inflate
     frames = {}
     dec = []
     try:
@@ -116,12 +118,13 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
                 for c, fn in codes.items():
                     if c == "old" and k in blue_only:
                         continue
-                    t = time.perf_counter()
+                    t, tc = time.perf_counter(), time.process_time()
                     try:
                         r = fn(f, progress=False)
                     except UsageError:  # the old code stops on some footage after reading it all
                         r = None
                     times[(c, k)].append(time.perf_counter() - t)
+                    cpu[(c, k)].append(time.process_time() - tc)
                     if r is not None and c == "new":
                         frames[k] = (r["frames_read"], r["fps"])
             cap = cv2.VideoCapture(str(clip))
@@ -139,10 +142,14 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
             continue
         n, fps = frames[k]
         out[f"{c} {k} x_realtime_median"] = float(n / fps / np.median(ts))
+        out[f"{c} {k} x_realtime_cpu_median"] = float(n / fps / np.median(cpu[(c, k)]))
     if "old" in codes:
         for k in clips.keys() - blue_only:
             out[f"new/old {k} median ratio"] = float(
                 np.median([o / n for o, n in zip(times[("old", k)], times[("new", k)])])
+            )
+            out[f"new/old {k} cpu median ratio"] = float(
+                np.median([o / n for o, n in zip(cpu[("old", k)], cpu[("new", k)])])
             )
     n, fps = frames["robot sample"]
     out["decode_only_x_realtime_median"] = float(n / fps / np.median(dec))
@@ -152,7 +159,7 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
         if "old" in codes and k not in blue_only:
             line += (
                 f", old ({REFERENCE_COMMIT[:7]}) {out[f'old {k} x_realtime_median']:.1f} x, new/old speed "
-                f"{out[f'new/old {k} median ratio']:.2f}"
+                f"{out[f'new/old {k} median ratio']:.2f} (by CPU time {out[f'new/old {k} cpu median ratio']:.2f})"
             )
         print(line + " (1280x720 @ 30 fps, one core; target 4 x)")
     print(f"decoding alone {out['decode_only_x_realtime_median']:.1f} x")
@@ -333,8 +340,8 @@ def render_block(doc: dict) -> str:
         f"rates are lower than on an idle machine; rows in `data/video/bench.json`)",
         "",
         f"| clip ({r['size']}, {r['fps']:g} fps) | new x real time | old ({r['reference_commit'][:7]}) x real time "
-        "| new / old | target |",
-        "|---|---|---|---|---|",
+        "| new / old | by CPU time: new x, new / old | target |",
+        "|---|---|---|---|---|---|",
     ]
     for k in ("robot sample", "fishgen", "fishgen grey floor"):
         new = r.get(f"new {k} x_realtime_median")
@@ -342,11 +349,18 @@ def render_block(doc: dict) -> str:
             continue
         old = r.get(f"old {k} x_realtime_median")
         ratio = r.get(f"new/old {k} median ratio")
+        new_cpu, ratio_cpu = r.get(f"new {k} x_realtime_cpu_median"), r.get(f"new/old {k} cpu median ratio")
+        by_cpu = "-" if new_cpu is None else f"{new_cpu:.2f}" + ("" if ratio_cpu is None else f", {ratio_cpu:.2f}")
         lines.append(
             f"| {k} | {new:.2f} | {'-' if old is None else f'{old:.2f}'} | "
-            f"{'-' if ratio is None else f'{ratio:.2f}'} | >= {r['target_x_realtime']:g} x, new / old >= 1 |"
+            f"{'-' if ratio is None else f'{ratio:.2f}'} | {by_cpu} | >= {r['target_x_realtime']:g} x, new / old >= 1 |"
         )
-    lines += ["", f"Decoding alone: {r['decode_only_x_realtime_median']:.1f} x real time (the robot sample)."]
+    load = doc.get("load_average")
+    lines += [
+        "",
+        f"Decoding alone: {r['decode_only_x_realtime_median']:.1f} x real time (the robot sample)."
+        + ("" if load is None else f" Load average (1 min) at the end: {load:.2f} on {doc.get('cores', '?')} cores."),
+    ]
     return "\n".join(lines)
 
 
@@ -361,6 +375,8 @@ def summary_line(doc: dict) -> str:
         part = f"{k} new {new:.2f} x real time"
         if r.get(f"old {k} x_realtime_median") is not None:
             part += f", old {r[f'old {k} x_realtime_median']:.2f} x, new/old {r[f'new/old {k} median ratio']:.2f}"
+            if r.get(f"new/old {k} cpu median ratio") is not None:
+                part += f" (by CPU time {r[f'new/old {k} cpu median ratio']:.2f})"
         parts.append(part)
     return (
         f"{doc['date']}, `python -m bcfrepl.video.bench --write` (`data/video/bench.json`; {r['size']}, "
@@ -384,7 +400,13 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     rec = bench(repeats=a.repeats)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None  # the machine's other work, beside the rates
-    doc = {"date": time.strftime("%Y-%m-%d"), "repeats": a.repeats, "load_average": load, "record": rec}
+    doc = {
+        "date": time.strftime("%Y-%m-%d"),
+        "repeats": a.repeats,
+        "load_average": load,
+        "cores": os.cpu_count(),
+        "record": rec,
+    }
     print(render_block(doc))
     if a.write:
         (paths.DATA / "video" / BENCH_JSON).write_text(json.dumps(doc, indent=1))
