@@ -93,12 +93,19 @@ def _chroma(bgr: np.ndarray) -> np.ndarray:
     return (f + 1.0) / s
 
 
-def _median0(a: np.ndarray) -> np.ndarray:
-    """``np.median(a, axis=0)`` for a few frames, the same numbers, by a sort (faster than the
-    partition ``np.median`` does along a non-contiguous axis)."""
-    s = np.sort(a, axis=0)
-    n = len(s)
-    return s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2
+def _median_images(images: list) -> np.ndarray:
+    """The per-pixel median (float32) of a few images of one shape: ``np.median`` over
+    them stacked, the same numbers, by a sorting network of per-pixel minima and maxima
+    (a sort along a short axis of a large array is many times slower)."""
+    import cv2
+
+    a = list(images)
+    n = len(a)
+    for i in range(n):  # odd-even transposition: after n rounds every pixel's values are sorted
+        for j in range(i % 2, n - 1, 2):
+            a[j], a[j + 1] = cv2.min(a[j], a[j + 1]), cv2.max(a[j], a[j + 1])
+    mid = a[n // 2].astype(np.float32)
+    return mid if n % 2 else (a[n // 2 - 1].astype(np.float32) + mid) / 2
 
 
 def _norm3(d: np.ndarray) -> np.ndarray:
@@ -109,7 +116,7 @@ def _norm3(d: np.ndarray) -> np.ndarray:
 def _spatial(bgr: np.ndarray) -> np.ndarray:
     """A frame's spatial background: a median filter far wider than a body, at half of the
     given resolution (a swimmer narrower than a third of the window is removed), back at the
-    given size (float32)."""
+    given size (the frame's dtype)."""
     import cv2
 
     H, W = bgr.shape[:2]
@@ -117,7 +124,7 @@ def _spatial(bgr: np.ndarray) -> np.ndarray:
     small = cv2.resize(bgr, (w8, h8), interpolation=cv2.INTER_AREA)
     k = max(5, (min(h8, w8) // 3) | 1)
     med = cv2.medianBlur(small, min(k, 255 if small.dtype == np.uint8 else 5))
-    return cv2.resize(med, (W, H), interpolation=cv2.INTER_LINEAR).astype(np.float32)
+    return cv2.resize(med, (W, H), interpolation=cv2.INTER_LINEAR)
 
 
 def _robust_sigma(x: np.ndarray) -> float:
@@ -233,8 +240,8 @@ class Background:
             m = (zr | zc).astype(np.uint8)
             sizes.append(_blob_size(m))
             fg.append(cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0)
-        stack = np.stack([np.where(m[..., None], sp, f.astype(np.float32)) for f, m, sp in zip(frames, fg, spatial)])
-        self.S = _median0(stack).astype(np.float32) if len(frames) > 1 else stack[0]
+        replaced = [np.where(m[..., None], sp, f) for f, m, sp in zip(frames, fg, spatial)]
+        self.S = _median_images(replaced) if len(frames) > 1 else replaced[0].astype(np.float32)
         sizes = np.array([z for z in sizes if z is not None]) if any(z is not None for z in sizes) else None
         #: the swimmer's size learned from the clip (full-resolution px): the largest compact
         #: deviation of each learning frame from its spatial background, the median over frames
@@ -330,6 +337,7 @@ class Background:
         self.noise = self.luma_sigma if self.method == "luma" else self.chroma_sigma
         grid = (slice(1, None, 4), slice(1, None, 4))  # of the learning resolution
         self._grid = grid
+        self._grid_rows = None
         self._S_y_grid = self.S_y[grid]
         self._S_ch_grid = self.S_ch[grid]
         self._region_grid = (
@@ -343,13 +351,11 @@ class Background:
     # --- per frame ----------------------------------------------------------------------------
     def begin_frame(self, bgr: np.ndarray) -> None:
         """Follow exposure and white-balance drift from a sparse grid of the frame."""
-        import cv2
 
         self._frame += 1
         if (self._frame - 1) % DRIFT_EVERY:
             return
-        small = cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA) if self.q_learn > 1 else bgr
-        g = small[self._grid]
+        g = self._grid_pixels(bgr)
         if g.ndim == 2:
             g = np.repeat(g[..., None], 3, axis=2)
         keep = self._region_grid
@@ -367,6 +373,24 @@ class Background:
             self.noise = max(_robust_sigma(rel), 1e-3)
             if self.body_contrast is not None:
                 self.thr = max(CONTRAST_FRACTION * self.body_contrast, NOISE_Z * self.noise * self.noise_factor)
+
+    def _grid_pixels(self, bgr: np.ndarray) -> np.ndarray:
+        """The frame at the learning resolution (INTER_AREA), at the grid's pixels only. Where the
+        frame divides into the learning resolution's blocks, only the rows of blocks the grid
+        holds are averaged (the same numbers, a quarter of the work)."""
+        import cv2
+
+        q = self.q_learn
+        if q == 1:
+            return bgr[self._grid]
+        H, W = bgr.shape[:2]
+        if (W // q, H // q) != self.size_learn or W % q or H % q:
+            return cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA)[self._grid]
+        if self._grid_rows is None:  # the full-resolution rows of the grid's blocks
+            r = np.arange(H // q)[self._grid[0]]
+            self._grid_rows = (q * r[:, None] + np.arange(q)[None]).ravel()
+        band = bgr[self._grid_rows]
+        return cv2.resize(band, (W // q, len(band) // q), interpolation=cv2.INTER_AREA)[:, self._grid[1]]
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""
@@ -401,27 +425,32 @@ class Background:
         fit = by.shape[:2] == (h, w)
         if not fit:  # a crop at the frame's edge rounded differently
             by = cv2.resize(sy[v0:, u0:] if by.size else sy, (w, h), interpolation=cv2.INTER_LINEAR)
-        if self.method == "luma":
-            y = _gray(img)
-            return self.sign * (1.0 - y / np.maximum(self.gain * by, 1.0))
+        if self.method == "luma":  # (OpenCV's arithmetic: the same numbers as numpy's, several times faster)
+            y = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+            ratio = cv2.divide(y, cv2.max(by * np.float32(self.gain), 1.0), dtype=cv2.CV_32F)
+            return 1.0 - ratio if self.sign > 0 else ratio - 1.0
         if img.ndim == 2:
             img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-        b, g, r = cv2.split(img.astype(np.float32))
-        inv = 1.0 / (b + g + r + 3.0)
         if fit:
-            bb, bg_, br = (p[v0 : v0 + h, u0 : u0 + w] for p in planes)
+            bgc = [p[v0 : v0 + h, u0 : u0 + w] for p in planes]
         else:
             bc = cv2.resize(sc[v0:, u0:] if sc[v0:, u0:].size else sc, (w, h), interpolation=cv2.INTER_LINEAR)
-            bb, bg_, br = cv2.split(bc)
-        ob, og, orr = (float(v) for v in self.ch_offset)
-        db = (b + 1.0) * inv - bb - ob
-        dg = (g + 1.0) * inv - bg_ - og
-        dr = (r + 1.0) * inv - br - orr
-        return cv2.sqrt(db * db + dg * dg + dr * dr) * (1.0 / self.chroma_scale)
+            bgc = cv2.split(bc)
+        chans = cv2.split(img)
+        inv = cv2.divide(1.0, cv2.add(cv2.add(chans[0], chans[1], dtype=cv2.CV_32F), chans[2], dtype=cv2.CV_32F) + 3.0)
+        acc = None
+        for ch, k, o in zip(chans, bgc, self.ch_offset):
+            # (c + 1) / (B + G + R + 3) - the background's chromaticity - the frame's offset
+            d = cv2.subtract(cv2.add(cv2.multiply(ch, inv, dtype=cv2.CV_32F), inv), k)
+            d -= np.float32(o)
+            acc = cv2.multiply(d, d) if acc is None else cv2.add(acc, cv2.multiply(d, d))
+        return cv2.sqrt(acc) * np.float32(1.0 / self.chroma_scale)
 
     def threshold(self, contrast: np.ndarray, origin_uv=(0, 0), q: float = 1.0) -> np.ndarray:
         """uint8 mask (255 = swimmer) of a :meth:`contrast` image, outside the region zeroed."""
-        m = ((contrast > self.thr) * 255).astype(np.uint8)
+        import cv2
+
+        m = cv2.compare(contrast, float(self.thr), cv2.CMP_GT)
         rg = self._level(q)[2]
         if rg is not None:
             h, w = m.shape

@@ -39,6 +39,7 @@ fish's, ``analyze --body auto``).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -114,12 +115,30 @@ class _Silhouette:
     origin: tuple  #: (u0, v0) of the crop in the frame
     scale: float  #: the segmentation's resolution (``Tracker.sil_scale``)
     P: np.ndarray  #: (N, 2) the component's pixels
-    outline: np.ndarray  #: its outer contour, or None
     area: int  #: its area in full-resolution pixels
     box: tuple  #: (x, y, w, h) of the component
     seg_corner: tuple  #: (x, y) of its box at the segmentation's resolution
-    body_near: np.ndarray  #: the component dilated by 2 px (segmentation resolution): where a marker may lie
+    sub_mask: np.ndarray  #: the component within that box (segmentation resolution)
     contrast: np.ndarray = None  #: a thin swimmer's: the crop's smoothed contrast (the centre line is traced on it)
+
+    @functools.cached_property
+    def outline(self) -> np.ndarray | None:
+        """Its outer contour (crop pixels, full resolution), or None (found when first asked for)."""
+        import cv2
+
+        cnts, _ = cv2.findContours(self.sub_mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not cnts:
+            return None
+        out = max(cnts, key=len)[:, 0].astype(np.float64) + np.array(self.seg_corner)
+        f = self.scale
+        return out / f + (1 / f - 1) / 2 if f != 1 else out
+
+    @functools.cached_property
+    def body_near(self) -> np.ndarray:
+        """The component dilated by 2 px (segmentation resolution): where a marker may lie."""
+        import cv2
+
+        return cv2.dilate(self.sub_mask.astype(np.uint8), np.ones((5, 5), np.uint8))
 
 
 @dataclass
@@ -392,20 +411,29 @@ class Tracker:
         if x1 - x0 < 4 or y1 - y0 < 4:
             return None, None
         m = self._open(self._mask(crop[y0:y1, x0:x1], (origin[0] + x0, origin[1] + y0), 1))
-        n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-        if n <= 1:
-            return None, None
-        # the component nearest the centre line's far end
+        # the component nearest the centre line's far end: the one under it, when it is on one
+        # (filled from there: its pixels only are visited), else by labelling the window
         end = np.round(Q[-1] - [x0, y0]).astype(int)
-        ys, xs = np.nonzero(lab)
-        j = int(np.argmin((xs - end[0]) ** 2 + (ys - end[1]) ** 2))
-        sub = (lab == lab[ys[j], xs[j]]).astype(np.uint8)
+        if 0 <= end[1] < m.shape[0] and 0 <= end[0] < m.shape[1] and m[end[1], end[0]] > 0:
+            _, _, _, (bx, by, bw, bh) = cv2.floodFill(m, None, (int(end[0]), int(end[1])), 128, flags=8)
+            lab, k = m, 128
+        else:
+            n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+            if n <= 1:
+                return None, None
+            ys, xs = np.nonzero(lab)
+            j = int(np.argmin((xs - end[0]) ** 2 + (ys - end[1]) ** 2))
+            k = int(lab[ys[j], xs[j]])
+            bx, by, bw, bh = st[k, :4]
+        # within its box (and a pixel around it, inside the window): the same pixels and outline
+        bx0, by0 = max(bx - 1, 0), max(by - 1, 0)
+        sub = (lab[by0 : by + bh + 1, bx0 : bx + bw + 1] == k).astype(np.uint8)
         ys, xs = np.nonzero(sub)
         cnts, _ = cv2.findContours(sub, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not cnts:
             return None, None
-        out = max(cnts, key=len)[:, 0].astype(np.float64) + [x0, y0]
-        return np.stack([xs + x0, ys + y0], 1).astype(np.float64), out
+        out = max(cnts, key=len)[:, 0].astype(np.float64) + [x0 + bx0, y0 + by0]
+        return np.stack([xs + (x0 + bx0), ys + (y0 + by0)], 1).astype(np.float64), out
 
     def _detect(self, bgr, roi) -> FrameTrack | None:
         """One frame's detection inside ``roi``, in steps: :meth:`_silhouette` (the swimmer's
@@ -487,17 +515,12 @@ class Tracker:
         self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
         ys, xs = np.nonzero(sub_mask)
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
-        cnts, _ = cv2.findContours(sub_mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-        outline = max(cnts, key=len)[:, 0].astype(np.float64) + np.array([x, y]) if cnts else None
-        if f != 1 and outline is not None:
-            outline = outline / f + (1 / f - 1) / 2
         seg_corner = (x, y)  # the body's box at the segmentation's resolution
         if f != 1:  # centres of the half-resolution pixels in full-resolution pixels
             P = P / f + (1 / f - 1) / 2
             x, y, w, h = int(x / f), int(y / f), int(np.ceil(w / f)), int(np.ceil(h / f))
-        body_near = cv2.dilate(sub_mask.astype(np.uint8), np.ones((5, 5), np.uint8))
         return _Silhouette(
-            crop, (u0, v0), f, P, outline, area, (x, y, w, h), seg_corner, body_near, contrast if self.thin else None
+            crop, (u0, v0), f, P, area, (x, y, w, h), seg_corner, sub_mask, contrast if self.thin else None
         )
 
     def _on_body(self, sil: _Silhouette, pt):
