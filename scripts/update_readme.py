@@ -372,9 +372,9 @@ def paper_numbers() -> str:
 
 
 def fit_study_block() -> str | None:
-    from bcfrepl.rig.fit_study import block_from_file
+    from bcfrepl.rig.fit_study import STUDY_JSON, block_from_file
 
-    return block_from_file(BUILD / "fit_study" / "study.json")
+    return block_from_file(STUDY_JSON)
 
 
 BLOCKS = {

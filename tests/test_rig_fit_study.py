@@ -98,6 +98,57 @@ def test_two_level_bootstrap_intervals_cover_a_known_truth():
     assert 0.85 <= rate <= 1.0
 
 
+def test_the_replay_lowpass_keeps_the_gait_and_removes_the_servo_loops_kinks():
+    """The low-pass the fit replays the logged path through: the tail beat's harmonics pass unchanged and
+    in phase (zero phase), a 100 Hz sawtooth (the servo loop's samples joined by straight lines) goes."""
+    t = np.arange(0, 6, F.PHYSICS_DT_S)
+    gait = 0.3 * np.sin(2 * np.pi * 1.3 * t) + 0.05 * np.sin(2 * np.pi * 3.9 * t + 0.4)
+    kinks = 0.001 * (np.arange(len(t)) % 5 - 2.0)  # a 10 ms sawtooth on the 2 ms physics step, mean 0
+    out = F.lowpass_path((gait + kinks)[:, None])[:, 0]
+    mid = slice(500, -500)  # away from the ends' padding
+    assert np.max(np.abs(out[mid] - gait[mid])) < 1e-4
+    assert np.std(np.diff(out[mid] - gait[mid], 2)) < 0.01 * np.std(np.diff(kinks[mid], 2))
+
+
+def _record_twin(tmp_path, hidden: dict, trials=(("anguilliform", 1.0), ("carangiform", 1.3)), seconds=4.0):
+    """Thrust trials of a hidden set on the simulated twin (the rig's sim backend): fast, no emulator."""
+    from bcfrepl.rig.trials import TrialSpec, default_out, run_trial
+
+    fam = FAMILIES["ebt"]
+    params = fam.apply([hidden[f.key] for f in fam.free]).replace(name="hidden")
+    logs = []
+    for g, f in trials:
+        spec = TrialSpec(kind="thrust", gait=g, freq_hz=f, seconds=seconds, params=params)
+        logs.append(run_trial(spec, tmp_path / default_out(spec).name, progress=False).path)
+    return params, logs
+
+
+def test_a_small_blind_fit_reaches_the_truths_objective_and_its_intervals_are_consistent(tmp_path):
+    """A hidden robot that differs from the fit's start in two of the family's parameters (drawn from
+    their bounds by a fixed seed), two short thrust trials on the twin, those two fitted blind: the fit
+    reaches the truth's own objective within fit_study.REACH_MARGIN, beats its start, and each fitted
+    parameter's interval holds its value inside the bounds."""
+    fam = FAMILIES["ebt"]
+    only = ("fin_span_m", "fin_fluidcoef[0]")
+    x0 = fam.lower + F._start_point(fam) * (fam.upper - fam.lower)
+    hidden = {f.key: float(v) for f, v in zip(fam.free, x0)}
+    draw = S.draw_hidden(1, seed=20261224)[0]
+    hidden.update({k: draw[k] for k in only})
+    truth, logs = _record_twin(tmp_path, hidden)
+    trials = [F.load_trial(p) for p in logs]
+    rep = F.fit(trials, F.FitConfig(held_out="none", screen=6, starts=1, max_iter=6, only=only))
+    rms_truth = F._rms(F.residuals(F.simulate(truth, trials), trials))
+    start = rep["search"]["stage1"]["screen_start_rms"]
+    print(f"\nrms fit {rep['rms_fit']:.4f} N, truth {rms_truth:.4f} N, start {start:.4f} N")
+    assert rep["rms_fit"] <= rms_truth * (1 + S.REACH_MARGIN)
+    assert rep["rms_fit"] < start
+    rows = [p for p in rep["parameters"] if p["fitted"]]
+    assert [p["key"] for p in rows] == list(only)
+    for p in rows:
+        a, b = p["ci95"]
+        assert p["lower"] - 1e-9 <= a <= p["value"] <= b <= p["upper"] + 1e-9
+
+
 @pytest.mark.slow
 def test_a_hidden_robot_drawn_per_run_is_fitted_to_its_own_objective(tmp_path):
     """A hidden set drawn from a seed chosen at run time (printed, so a failure can be rerun with

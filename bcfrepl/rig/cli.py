@@ -83,22 +83,42 @@ def cmd_fit_study(args) -> int:
 
     if args.sets < 1 or args.starts < 1 or args.max_iter < 1 or args.screen < 0:
         raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen: >= 0")
-    root = Path(args.dir) if args.dir else S.STUDY_JSON.parent
+    root = Path(args.dir) if args.dir else S.SETS_DIR
+    out = Path(args.out) if args.out else S.STUDY_JSON
+    if args.merge:
+        missing = [m for m in args.merge if not Path(m).is_file()]
+        if missing:
+            raise UsageError(f"--merge: {missing[0]} does not exist")
+        try:
+            doc = S.merge(args.merge, out)
+        except ValueError as e:
+            raise UsageError(str(e)) from None
+        print(S.format_summary(doc))
+        print(f"wrote {out}")
+        return 0
     if args.record:
         if args.seed is None:
             raise UsageError("--record: needs --seed (the hidden sets are drawn from it)")
         hidden = S.draw_hidden(args.sets, args.seed)
         S.write_record_info(root, args.seed, args.sets)
+        import time
+
+        t0 = time.time()
         for k, h in enumerate(hidden):
             logs = S.record_set(h, root / f"set{k:02d}", seed=k)
-            print(f"set {k}: {len(logs)} logs recorded", flush=True)
+            per = (time.time() - t0) / (k + 1)
+            print(
+                f"set {k + 1} of {len(hidden)}: {len(logs)} logs recorded ({per:.0f} s a set, "
+                f"~{per * (len(hidden) - k - 1) / 60:.0f} min of recording left)",
+                flush=True,
+            )
     cfg = F.FitConfig(screen=args.screen, starts=args.starts, max_iter=args.max_iter)
     try:
-        doc = S.study(root, args.sets, cfg, out=root / "study.json")
+        doc = S.study(root, args.sets, cfg, out=out)
     except ValueError as e:
         raise UsageError(str(e)) from None
     print(S.format_summary(doc))
-    print(f"wrote {root / 'study.json'}")
+    print(f"wrote {out}")
     return 0
 
 
@@ -328,6 +348,18 @@ def register(sub) -> None:
     fs.add_argument("--sets", type=int, default=10, help="how many hidden sets (default 10)")
     fs.add_argument("--seed", type=int, default=None, help="the hidden sets' seed (with --record; required there)")
     fs.add_argument("--dir", default=None, help="where the sets are (default build/fit_study)")
+    fs.add_argument(
+        "--merge",
+        nargs="+",
+        default=None,
+        metavar="STUDY",
+        help="combine the JSONs of runs over disjoint sets of one recording into --out (no fitting)",
+    )
+    fs.add_argument(
+        "--out",
+        default=None,
+        help="the study's JSON (default data/rig/fit_study.json, which make readme turns into the docs' block)",
+    )
     _fit_search_args(fs)
     fs.set_defaults(func=cmd_fit_study)
     k = s.add_parser("keys", help="generate the CURVE key pairs of the laptop <-> robot link")

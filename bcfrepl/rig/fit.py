@@ -8,10 +8,12 @@ frequencies and, where asked, the free-swimming speed and turning rate from moti
 The protocol:
 
 1. **Replay, not re-simulate the servos.** Each log's joint angles as the servos reached them
-   (``measured_rad``; the goal written where the servos report nothing back) drive the model's
-   joints, from the straight pose at rest before the trial's start, on the mount or free
-   (:class:`bcfrepl.sim.BatchSim` with ``commands``). What is fitted is then the body and the
-   fluid, not the servo model.
+   (``measured_rad``; the goal written where the servos report nothing back), interpolated onto the
+   physics step and low-passed with zero phase at :data:`REPLAY_LOWPASS_HZ` (:func:`lowpass_path`:
+   the servo loop's samples joined by straight lines have a kink at every sample, on which the
+   model's undamped position servos ring), drive the model's joints, from the straight pose at rest
+   before the trial's start, on the mount or free (:class:`bcfrepl.sim.BatchSim` with
+   ``commands``). What is fitted is then the body and the fluid, not the servo model.
 2. **What is compared.** Thrust logs: the force over a tail-beat cycle, Fx and Fy, as their means
    and the amplitudes of their first :data:`N_HARMONICS` harmonics of the tail beat (N;
    :func:`_cycle_profiles`), averaged over the analysed cycles (the window of
@@ -30,32 +32,36 @@ The protocol:
    lowers the rms residual by less than :data:`FTOL` of it, or when no damped step lowers it; the
    best end wins. Its Jacobian takes forward differences of :data:`JAC_STEP` of the bounds, then
    Broyden's update after each step (taken afresh when a step fails).
+   The best point replayed anywhere (a search's end or a point on its way) is the fit.
    **Why so wide a step, and why the screen:** the replayed force is not periodic under a periodic
-   command, for two reasons that :func:`bcfrepl.rig.fit_study.periodicity` measures on a log (the
-   cycles' spread of the mean thrust replayed as logged, with a damped position loop, and under
-   exact sines at every physics step). The logged servo path itself is not periodic: the servo
-   loop's samples carry its jitter and a loaded machine's stalls, interpolated linearly between
-   samples; exact sines are periodic to a small fraction of it. And the model's position servos
-   (``servo_kv_Nms_per_rad`` 0 in the default set: no damping in the position loop) ring at the
-   joint's natural frequency (the servo stiffness over the armature) at every kink of that path,
-   which a damped loop mostly but not always reduces. With tiny finite-difference steps the
-   objective then looks rough and a local fit stops on noise. The fit averages it: the features
-   are means over every analysed cycle, every candidate is replayed from the same start
-   (straight, at rest, the same angles), and the Jacobian's step is far above the roughness. What
-   does not average out: the emulated world rings on its own samples of the servos' path and the
-   replay on the logged ones, so even the truth's replay misses each log by more than the cycles'
-   scatter (the model's error, step 5).
-5. **Uncertainty.** The residuals' linear response around the fit (:func:`linearise`: per log and
-   per cycle, the residual and its derivative by each parameter) is refitted on :data:`N_BOOT`
-   bootstrap replicates drawn on two levels (:func:`bootstrap`: the logs with replacement, then each
-   drawn log's cycles with replacement, the measured and the simulated cycle paired) and carrying an
-   error of the model per thrust log (normal, its SD what the held-out thrust logs' residuals at the
-   fit show beyond their noise floor: :func:`discrepancy`; the replay's error does not average out
-   over cycles, see step 4), a bounded least squares each; the 2.5 and 97.5 % quantiles are the 95 %
-   interval. A parameter whose effect on the fitted logs is nil, or whose interval spans
-   :data:`IDENTIFIABLE_FRACTION` of its bounds or more, is reported unidentifiable from these logs;
-   one without effect goes back to the start's value, the others keep the fit's (put back at the
-   start, the rest would move to compensate). The **noise floor** (:func:`noise_floor`): per thrust
+   command, and its objective is rough on small scales, which :func:`bcfrepl.rig.fit_study.periodicity`
+   measures on a log (the cycles' spread of the mean thrust replayed on the path as logged, low-passed,
+   through a damped position loop, and under exact sines at every physics step; and the profile's
+   change for 1 g of head mass, which the mount hardly sees). The logged servo path is not periodic
+   (the servo loop's jitter, a loaded machine's stalls, the position ticks), and the model's position
+   servos (``servo_kv_Nms_per_rad`` 0 in the default set: no damping in the loop) ring at every kink
+   of it, with a slow build-up the fin's added mass makes resonant near the tail beat's harmonics.
+   The low-pass removes the kinks; a damped loop would remove the ringing too, but it is another
+   robot (its profiles miss the measured ones several times more: the study's block), so the replay
+   keeps the model's servos, and the roughness that is left is carried into the intervals (step 5)
+   as part of the residuals' scale. The fit averages it: the features are means over every analysed
+   cycle, every candidate is replayed from the same start (straight, at rest, the same angles), and
+   the Jacobian's step is far above the roughness.
+5. **Uncertainty.** A parametric bootstrap of the fit, linearised at its optimum
+   (:func:`parametric_draws`): each of :data:`N_BOOT` replicates adds to the fitted model a residual
+   drawn afresh for every feature of every fitted log (normal), and refits it as the fit does (an
+   unweighted bounded least squares on the residuals' linear response at the optimum,
+   :func:`linearise`); the 2.5 and 97.5 % quantiles are the 95 % interval. The residuals' scale is
+   estimated from the data at the fit (:func:`residual_scale`): per feature, its mean square over
+   the fitted logs times N / (N - p) (the fit absorbs p of the N residuals), never below the
+   cycles' noise floor of that feature; so it carries the cycles' noise, the model's error and the
+   objective's roughness alike, with no factor tuned to a coverage. (The earlier two-level bootstrap,
+   :func:`bootstrap`: logs and cycles with replacement plus a model error from the held-out thrust
+   logs, is computed beside it; the study's block compares their coverage.) A parameter whose
+   effect on the fitted logs is nil, or whose interval spans :data:`IDENTIFIABLE_FRACTION` of its
+   bounds or more, is reported unidentifiable from these logs; one without effect goes back to the
+   start's value, the others keep the fit's (put back at the start, the rest would move to
+   compensate). The **noise floor** (:func:`noise_floor`): per thrust
    log, the standard error of its mean residual features from the cycles' scatter. **Worth
    fitting:** every log is also predicted by the unfitted default set, and the report says whether
    the fit beats it on every held-out log (``verdict``). **The design table**
@@ -88,6 +94,7 @@ from .fit_replay import (
     N_HARMONICS,
     PHYSICS_DT_S,
     PRE_ROLL_S,
+    REPLAY_LOWPASS_HZ,
     SPEED_SCALE_CM_S,
     YAW_SCALE_DEG_S,
     FitConfig,
@@ -99,6 +106,7 @@ from .fit_replay import (
     _window,
     check_rule,
     load_trial,
+    lowpass_path,
     residuals,
     simulate,
     split,
@@ -126,6 +134,9 @@ from .fit_uncertainty import (
     design_table,
     discrepancy,
     noise_floor,
+    parametric_draws,
+    replay_error,
+    residual_scale,
 )
 
 #: every name of the fit's modules, importable from here
@@ -143,6 +154,7 @@ __all__ = [
     "Objective",
     "PHYSICS_DT_S",
     "PRE_ROLL_S",
+    "REPLAY_LOWPASS_HZ",
     "SPEED_SCALE_CM_S",
     "TrialData",
     "YAW_SCALE_DEG_S",
@@ -167,8 +179,12 @@ __all__ = [
     "load_trial",
     "local_search",
     "log_rows",
+    "lowpass_path",
     "noise_floor",
+    "parametric_draws",
     "preset_path",
+    "replay_error",
+    "residual_scale",
     "residuals",
     "simulate",
     "split",
@@ -207,8 +223,11 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     rng = np.random.default_rng(config.seed)
     ci = np.nonzero(chosen)[0]
     disc = discrepancy(lin_all, trials, fit_i, held_i, int(chosen.sum()))
-    draws1 = bootstrap(lin, ci, N_BOOT, rng, discrepancy_N=disc["N"])
-    iv1 = _intervals(draws1)
+    rerr = replay_error(fam, z1, fit_t, rng, lin)
+    scale = residual_scale(lin, fit_t, int(chosen.sum()), rerr["sd_N"])
+    iv1 = _intervals(parametric_draws(lin, ci, N_BOOT, rng, scale["sd_N"]))
+    # the earlier two-level bootstrap (logs, cycles, the held-out logs' model error), for comparison only
+    iv_old = _intervals(bootstrap(lin, ci, N_BOOT, rng, discrepancy_N=disc["N"]))
     sens = np.sqrt(np.sum(lin.J**2, axis=0))
     nil = sens < 1e-6 * max(sens.max(), 1e-12)
     ident = (~nil) & (iv1[:, 1] - iv1[:, 0] < IDENTIFIABLE_FRACTION)
@@ -217,6 +236,7 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     # move to compensate)
     z = z1.copy()
     z[ci[nil]] = x_start[ci[nil]]
+    iv1[nil] = [0.0, 1.0]  # without effect: the bounds
     iv = {k: iv1[j] for j, k in enumerate(ci)}
     floors = noise_floor(obj.cycles(z), fit_t)
     rep = _report(fam, config, trials, fit_i, held_i, names, chosen, x_start, z1, z, iv, ident, nil, sens, ci)
@@ -224,6 +244,16 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     rep["search"] = {"stage1": {k: v for k, v in g.items() if k != "z"}}
     rep["noise_floor"] = floors
     rep["discrepancy"] = disc
+    rep["residual_scale"] = scale
+    rep["replay_error"] = {
+        "members": rerr.get("members"),
+        "sd_rms_N": _rms(np.concatenate(list(rerr["sd_N"].values()))) if rerr["sd_N"] else 0.0,
+        "mean_rms_N": _rms(np.concatenate(list(rerr["mean_N"].values()))) if rerr["mean_N"] else 0.0,
+    }
+    lo, width = fam.lower, fam.upper - fam.lower
+    for j, k in enumerate(ci):
+        row = rep["parameters"][k]
+        row["ci95_two_level_bootstrap"] = [float(lo[k] + v * width[k]) for v in iv_old[j]]
     rep["design"] = design_table(lin_all, trials, noise_floor(lin_all.C0, trials), names)
     rep["rms_fit"] = obj.rms(z)
     rep["evaluations"] = obj.nfev + every.nfev

@@ -33,6 +33,19 @@ JAC_STEP = 0.04
 FTOL = 1e-3  #: a local search stops when an accepted step lowers the rms residual by less than this fraction
 PRE_ROLL_S = 0.3  #: the replay starts this long before the trial's start (the robot straight, at rest)
 PHYSICS_DT_S = 0.002
+#: the logged servo path is low-passed at this cut-off (zero phase: 4th-order Butterworth forwards and
+#: backwards) before the replay: far above the tail beat's third harmonic (3.9 Hz at 1.3 Hz), far below
+#: the servo loop's sampling (100 Hz), whose kinks (linear interpolation between samples, jitter, ticks)
+#: make the model's undamped position servos ring (module doc of :mod:`bcfrepl.rig.fit`, step 1)
+REPLAY_LOWPASS_HZ = 12.0
+
+
+def lowpass_path(q_rad: np.ndarray, cutoff_hz: float = REPLAY_LOWPASS_HZ, dt_s: float = PHYSICS_DT_S) -> np.ndarray:
+    """The joint path (T, N) on the physics grid low-passed with zero phase (no lag); as is when too short."""
+    from scipy.signal import butter, filtfilt
+
+    b, a = butter(4, cutoff_hz * 2 * dt_s)
+    return filtfilt(b, a, q_rad, axis=0) if len(q_rad) > 3 * max(len(a), len(b)) else q_rad
 
 
 @dataclass
@@ -45,11 +58,13 @@ class TrialData:
     head: str
     freq_hz: float
     t0_s: float  #: rig time of the replay's first step
-    q_rad: np.ndarray  #: joint angles at every physics step of the replay, (T, N)
+    q_rad: np.ndarray  #: joint angles at every physics step of the replay, (T, N): the logged path low-passed
     window_s: tuple  #: the analysed window (rig time)
     angles_source: str  #: 'measured_rad' | 'goal_rad' | 'command_rad'
     cycle_profiles: np.ndarray | None = None  #: thrust: (cycles, N_FEATURES) force profiles (N)
 
+    q_logged_rad: np.ndarray | None = None  #: the logged path on the same grid before the low-pass
+    t_samples_s: np.ndarray | None = None  #: the servo loop's sample times (rig time) ...
     speed_cm_s: float | None = None  #: free: the mocap's forward speed over the window
     yaw_rate_deg_s: float | None = None
 
@@ -97,7 +112,9 @@ def load_trial(path) -> TrialData:
     qg[grid < tj[0]] = 0.0
     head = (md.get("params") or {}).get("head", "big")
     kind = "thrust" if "/mount/force" in log.topics else "free"
-    td = TrialData(path, kind, md.get("kind", kind), head, f, t0, qg, (lo, hi), src)
+    td = TrialData(
+        path, kind, md.get("kind", kind), head, f, t0, lowpass_path(qg), (lo, hi), src, q_logged_rad=qg, t_samples_s=tj
+    )
     if kind == "thrust":
         a = log.arrays("/mount/force")
         td.cycle_profiles = _cycle_profiles(a["time_s"], np.stack([a["force_N.x"], a["force_N.y"]], -1), lo, f, nwin)
@@ -247,9 +264,9 @@ def _start_point(fam) -> np.ndarray:
 class FitConfig:
     family: str = "ebt"
     held_out: str = "auto"
-    screen: int = 16  #: scrambled Sobol points over the bounds scored before the local search (0: none)
-    starts: int = 2  #: local searches, from the best distinct points of the screen (the default set's among them)
-    max_iter: int = 10  #: trial steps per local search (one replay each; a fresh Jacobian costs one per parameter)
+    screen: int = 24  #: scrambled Sobol points over the bounds scored before the local search (0: none)
+    starts: int = 3  #: local searches, from the best distinct points of the screen (the default set's among them)
+    max_iter: int = 15  #: trial steps per local search (one replay each; a fresh Jacobian costs one per parameter)
     seed: int = 0  #: the screen's points and the bootstrap
     only: tuple = ()  #: fit only these free parameters (the others stay at the start's values)
 
@@ -263,6 +280,7 @@ class Objective:
         self.lo, self.width = fam.lower, fam.upper - fam.lower
         self.nfev = 0
         self._cache: dict = {}
+        self.best: tuple = (float("inf"), None)  #: (rms, z) of the best point replayed so far
 
     def sims(self, z) -> list[dict]:
         key = tuple(np.round(np.asarray(z, float), 12))
@@ -271,8 +289,11 @@ class Objective:
             self._cache[key] = simulate(self.fam.apply(self.lo + np.asarray(z) * self.width), self.trials)
             if len(self._cache) > 400:
                 self._cache.pop(next(iter(self._cache)))
+            cost = _rms(residuals(self._cache[key], self.trials))
+            if cost < self.best[0]:
+                self.best = (cost, np.asarray(z, float).copy())
             if self.progress:
-                self.progress(self.nfev, _rms(residuals(self._cache[key], self.trials)))
+                self.progress(self.nfev, cost)
         return self._cache[key]
 
     def __call__(self, z) -> np.ndarray:

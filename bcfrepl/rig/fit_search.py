@@ -99,7 +99,8 @@ def local_search(obj: Objective, z0: np.ndarray, mask: np.ndarray, max_iter: int
 
 def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config: FitConfig) -> dict:
     """The screen (the start and ``config.screen`` scrambled Sobol points over the bounds of ``mask``'s
-    parameters), then :func:`local_search` from the ``config.starts`` best of them; the best end wins."""
+    parameters), then :func:`local_search` from the ``config.starts`` best of them; the best point replayed
+    (a search's end, or any point it replayed on the way) wins."""
     from scipy.stats import qmc
 
     pts = [z_start.copy()]
@@ -112,9 +113,15 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
     scored = sorted(((obj.rms(z), i, z) for i, z in enumerate(pts)), key=lambda t: t[0])
     runs = [local_search(obj, z, mask, config.max_iter) for _, _, z in scored[: max(1, config.starts)]]
     best = min(runs, key=lambda r: r["rms"])
+    z_best, rms_best = best["z"], best["rms"]
+    # the best point replayed anywhere (a Jacobian's probe included) wins: on a rough objective a
+    # probe can score below the end of every local search
+    if getattr(obj, "best", (np.inf, None))[0] < rms_best:
+        rms_best, z_best = obj.best[0], obj.best[1].copy()
     return {
-        "z": best["z"],
-        "rms": best["rms"],
+        "z": z_best,
+        "rms": rms_best,
+        "local_best_rms": best["rms"],
         "screen_best_rms": float(scored[0][0]),
         "screen_start_rms": float(next(c for c, i, _ in scored if i == 0)),
         "local": [{k: v for k, v in r.items() if k != "z"} for r in runs],

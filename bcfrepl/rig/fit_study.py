@@ -7,8 +7,8 @@ emulator reads it) through the same path as ``bcfrepl rig run --backend hardware
 :func:`evaluate` fits them (:func:`bcfrepl.rig.fit.fit`) and scores the fit against the truth it
 never saw: the objective the truth reaches on the same logs, each identifiable parameter's 95 %
 interval against the truth, and the held-out logs predicted by the fit, by the unfitted default
-and by the truth. :func:`study` runs it over every set and writes one JSON (the README's fit
-block is generated from it: :func:`bcfrepl.blocks`).
+and by the truth. :func:`study` runs it over every set and writes one JSON (:data:`STUDY_JSON`,
+committed; the docs' fit-study block is generated from it by ``make readme``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,10 @@ import numpy as np
 
 from .. import paths
 
-STUDY_JSON = paths.BUILD / "fit_study" / "study.json"
+#: where the sets are recorded (untracked: the logs and the hidden files)
+SETS_DIR = paths.BUILD / "fit_study"
+#: the study's result (committed: docs/logs_and_rig.md's fit-study block is generated from it)
+STUDY_JSON = paths.DATA / "rig" / "fit_study.json"
 
 
 @dataclass(frozen=True)
@@ -115,6 +118,11 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
                 "value": p["value"],
                 "ci95": [a, b],
                 "covers": bool(a <= v <= b),
+                "covers_two_level_bootstrap": bool(
+                    p["ci95_two_level_bootstrap"][0] <= v <= p["ci95_two_level_bootstrap"][1]
+                )
+                if p.get("ci95_two_level_bootstrap")
+                else None,
                 "identifiable": p["identifiable"],
                 "error_fraction_of_bounds": (p["value"] - v) / (p["upper"] - p["lower"]),
                 "ci95_fraction_of_bounds": p["ci95_fraction_of_bounds"],
@@ -129,6 +137,9 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
         "rms_default": rep["rms_default"],
         "reaches_truth": bool(rep["rms_fit"] <= truth_rms * (1 + REACH_MARGIN)),
         "noise_floor_N": rep["noise_floor"]["rms_N"],
+        "replay_error_sd_N": rep["replay_error"]["sd_rms_N"],
+        "birge_ratio": rep["residual_scale"]["birge_ratio"],
+        "chi2_per_dof": rep["residual_scale"]["chi2_per_dof"],
         "discrepancy_N": rep["discrepancy"]["N"],
         "evaluations": rep["evaluations"],
         "wall_s": rep["wall_s"],
@@ -142,21 +153,42 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
 
 
 def periodicity(trial, params, kv_damped_Nms: float = 0.03) -> dict:
-    """Why the mounted thrust is not periodic under a periodic command: the replay of one thrust log
-    cycle by cycle with the model's servos as they are (``servo_kv_Nms_per_rad`` of the set) and with a
-    damped position loop (``kv_damped_Nms``), each also with 1 g more head mass (a change the mount
-    should hardly see); and the same gait as exact sines at every physics step (no sampled kinks)."""
+    """Why the mounted thrust is not periodic under a periodic command, measured on one thrust log: the
+    spread (SD) of the cycles' mean thrust of the replay, and of the replayed minus the measured cycle
+    (paired: what the fit's residuals see), with the logged servo path as sampled (linear between the
+    servo loop's samples), with the path the fit replays (low-passed at
+    :data:`~bcfrepl.rig.fit_replay.REPLAY_LOWPASS_HZ`),
+    the low-passed path through a damped position loop (``kv_damped_Nms``, the command led by kv / kp
+    times its rate, so that the loop tracks the path without lag: kp (q_c - q) + kv (dq_c - dq)), and the
+    same gait as exact sines at every physics step (no sampled kinks); each also with 1 g more head mass
+    (a change the mount should hardly see: the objective's roughness) and its profile's rms miss of the
+    measured one; and the measured cycles' own spread."""
+    import copy
+
     from ..sim import BatchSim
     from . import fit as F
 
-    out = {"file": trial.path.name, "servo_kv_Nms_per_rad": params.servo_kv_Nms_per_rad}
-    for tag, kv in (("as_is", params.servo_kv_Nms_per_rad), ("damped", kv_damped_Nms)):
-        p = params.replace(servo_kv_Nms_per_rad=kv)
-        a = F.simulate(p, [trial])[0]["cycles"]
-        b = F.simulate(p.replace(big_head_mass_kg=p.big_head_mass_kg + 0.001), [trial])[0]["cycles"]
+    meas = trial.cycle_profiles[:, 0]
+    out = {
+        "file": trial.path.name,
+        "measured_cycle_thrust_sd_N": float(meas.std(ddof=1)),
+        "kv_damped_Nms_per_rad": kv_damped_Nms,
+    }
+    kp = params.servo_kp_Nm_per_rad
+    damped_q = trial.q_rad + kv_damped_Nms / kp * np.gradient(trial.q_rad, F.PHYSICS_DT_S, axis=0)
+    for tag, q, p in (
+        ("logged", trial.q_logged_rad, params),
+        ("lowpassed", trial.q_rad, params),
+        ("damped", damped_q, params.replace(servo_kv_Nms_per_rad=kv_damped_Nms)),
+    ):
+        tr = copy.copy(trial)
+        tr.q_rad = q
+        a = F.simulate(p, [tr])[0]["cycles"]
+        b = F.simulate(p.replace(big_head_mass_kg=p.big_head_mass_kg + 0.001), [tr])[0]["cycles"]
         out[tag] = {
-            "kv_Nms_per_rad": kv,
+            "profile_rms_vs_measured_N": F._rms(a.mean(0) - trial.profile),
             "cycle_thrust_sd_N": float(a[:, 0].std(ddof=1)),
+            "paired_cycle_thrust_sd_N": float((a[:, 0] - meas).std(ddof=1)) if len(a) == len(meas) else None,
             "profile_change_for_1g_head_N": float(np.abs(a.mean(0) - b.mean(0)).max()),
             "mean_thrust_N": float(a[:, 0].mean()),
         }
@@ -175,7 +207,10 @@ def periodicity(trial, params, kv_damped_Nms: float = 0.03) -> dict:
     cyc = F._cycle_profiles(
         trial.t0_s + tr.time_s, tr.mount_force_N[0], lo, trial.freq_hz, int(round((hi - lo) * trial.freq_hz))
     )
-    out["exact_sines"] = {"cycle_thrust_sd_N": float(cyc[2:, 0].std(ddof=1)), "after_cycles": 2}
+    out["exact_sines"] = {
+        "cycle_thrust_sd_N": float(cyc[:, 0].std(ddof=1)),
+        "cycle_thrust_sd_after_2_cycles_N": float(cyc[2:, 0].std(ddof=1)),
+    }
     return out
 
 
@@ -191,10 +226,48 @@ def periodicity_over(dirs: list[Path], pattern: str = "thrust_sub-carangiform_1.
             rows.append(
                 {"set": d.name, **periodicity(F.load_trial(logs[0]), load_params(d.parent / f"{d.name}.hidden.json"))}
             )
+    return _periodicity_medians(rows, pattern)
+
+
+def _periodicity_medians(rows: list[dict], pattern: str) -> dict:
+    """:func:`periodicity`'s rows of every set and their medians per variant."""
     med = {
-        tag: float(np.median([r[tag]["cycle_thrust_sd_N"] for r in rows])) for tag in ("as_is", "damped", "exact_sines")
+        tag: float(np.median([r[tag]["cycle_thrust_sd_N"] for r in rows]))
+        for tag in ("logged", "lowpassed", "damped", "exact_sines")
     }
-    return {"pattern": pattern, "sets": rows, "median_cycle_thrust_sd_N": med}
+    med["measured"] = float(np.median([r["measured_cycle_thrust_sd_N"] for r in rows]))
+    paired = {
+        tag: float(np.median([r[tag]["paired_cycle_thrust_sd_N"] for r in rows if r[tag]["paired_cycle_thrust_sd_N"]]))
+        for tag in ("logged", "lowpassed", "damped")
+    }
+    head = {
+        tag: float(np.median([r[tag]["profile_change_for_1g_head_N"] for r in rows]))
+        for tag in ("logged", "lowpassed", "damped")
+    }
+    miss = {
+        tag: float(np.median([r[tag]["profile_rms_vs_measured_N"] for r in rows]))
+        for tag in ("logged", "lowpassed", "damped")
+    }
+    return {
+        "pattern": pattern,
+        "sets": rows,
+        "median_cycle_thrust_sd_N": med,
+        "median_paired_cycle_thrust_sd_N": paired,
+        "median_profile_change_for_1g_head_N": head,
+        "median_profile_rms_vs_measured_N": miss,
+        "kv_damped_Nms_per_rad": rows[0]["kv_damped_Nms_per_rad"] if rows else None,
+    }
+
+
+def _wilson(k: int, n: int, z: float = 1.96) -> list | None:
+    """The Wilson score interval (95 %) of a rate k / n: how far a coverage over n parameters may fall
+    from its true rate by chance."""
+    if n == 0:
+        return None
+    p = k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [float(c - h), float(c + h)]
 
 
 def summarize(results: list[dict]) -> dict:
@@ -231,6 +304,15 @@ def summarize(results: list[dict]) -> dict:
         "discrepancy_median_N": float(np.median([r["discrepancy_N"] for r in results])),
         "identifiable": len(ident),
         "coverage_identifiable": float(np.mean([p["covers"] for p in ident])) if ident else None,
+        "coverage_identifiable_wilson95": _wilson(sum(p["covers"] for p in ident), len(ident)),
+        "coverage_identifiable_two_level_bootstrap": float(
+            np.mean([bool(p.get("covers_two_level_bootstrap")) for p in ident])
+        )
+        if ident
+        else None,
+        "replay_error_sd_median_N": float(np.median([r["replay_error_sd_N"] for r in results])),
+        "birge_ratio_median": float(np.median([r["birge_ratio"] for r in results])),
+        "birge_ratio_above_1": sum(r["birge_ratio"] > 1 for r in results),
         "coverage_all": float(np.mean([p["covers"] for p in allp])) if allp else None,
         "parameters": per,
         "held_out_logs": len(held),
@@ -241,7 +323,7 @@ def summarize(results: list[dict]) -> dict:
     }
 
 
-def study(root: Path = STUDY_JSON.parent, n_sets: int | None = None, config=None, out: Path = STUDY_JSON) -> dict:
+def study(root: Path = SETS_DIR, n_sets: int | None = None, config=None, out: Path = STUDY_JSON) -> dict:
     """Evaluate every recorded set under ``root`` (or the first ``n_sets``) and write the study's JSON."""
     from tqdm.auto import tqdm
 
@@ -252,13 +334,26 @@ def study(root: Path = STUDY_JSON.parent, n_sets: int | None = None, config=None
         raise ValueError(f"no recorded set under {root} (record them first: bcfrepl rig fit-study --record)")
     config = config or F.FitConfig()
     results = []
-    for d in tqdm(dirs, desc="fit study", unit="set"):
+    protocol = {
+        "replay_lowpass_hz": F.REPLAY_LOWPASS_HZ,
+        "intervals": "parametric bootstrap linearised at the fit, residual scale per feature from the data",
+        "n_boot": F.N_BOOT,
+        "ci_level": F.CI_LEVEL,
+        "identifiable_fraction": F.IDENTIFIABLE_FRACTION,
+        "jacobian_step": F.JAC_STEP,
+        "ftol": F.FTOL,
+        "reach_margin": REACH_MARGIN,
+    }
+    bar = tqdm(dirs, desc="fit study", unit="set")
+    for d in bar:
         results.append(evaluate(d, config))
+        bar.set_postfix_str(f"last set {results[-1]['wall_s']:.0f} s")
         rec = Path(root) / "record.json"
         doc = {
             "summary": summarize(results),
             "results": results,
             "config": vars(config),
+            "protocol": protocol,
             "root": str(root),
             "record": json.loads(rec.read_text()) if rec.is_file() else None,
         }
@@ -267,6 +362,28 @@ def study(root: Path = STUDY_JSON.parent, n_sets: int | None = None, config=None
     doc["periodicity"] = periodicity_over(dirs)
     doc["date"] = time.strftime("%Y-%m-%d")
     Path(out).write_text(json.dumps(F._jsonable(doc), indent=1) + "\n")
+    return doc
+
+
+def merge(paths_in: list, out: Path = STUDY_JSON) -> dict:
+    """One study from several runs over disjoint sets of one recording (run side by side, each under
+    the time budget): their results in set order, the rates recomputed over all, the periodicity rows
+    pooled. The runs must share the fit's configuration and protocol."""
+    docs = [json.loads(Path(p).read_text()) for p in paths_in]
+    keys = [(d.get("config"), d.get("protocol"), (d.get("record") or {}).get("seed")) for d in docs]
+    if any(k != keys[0] for k in keys):
+        raise ValueError("--merge: the studies differ in their fit's configuration, protocol or hidden seed")
+    results = sorted((r for d in docs for r in d["results"]), key=lambda r: r["set"])
+    names = [r["set"] for r in results]
+    if len(set(names)) != len(names):
+        raise ValueError(f"--merge: a set appears twice ({names})")
+    doc = {**docs[0], "results": results, "summary": summarize(results), "merged_from": [str(p) for p in paths_in]}
+    rows = [row for d in docs for row in (d.get("periodicity") or {}).get("sets", [])]
+    if rows:
+        doc["periodicity"] = _periodicity_medians(rows, docs[0]["periodicity"]["pattern"])
+    doc["wall_s_total"] = sum(r["wall_s"] for r in results)
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    Path(out).write_text(json.dumps(doc, indent=1) + "\n")
     return doc
 
 
@@ -354,14 +471,7 @@ def block(doc: dict) -> str:
         )
         + f" ({s['coverage_all']:.0%} of all fitted ones). On the held-out logs the fit beats the unfitted default "
         f"on {s['held_out_fit_beats_default']} of {s['held_out_logs']} (on every held-out log of "
-        f"{s['sets_fit_beats_default_everywhere']} of {s['sets']} sets)."
-        + (
-            " The coverage is below the intervals' 95 %: they carry the cycles' noise, the logs' scatter and "
-            "the model's error the held-out thrust logs show, not an error the replay makes alike in every log "
-            "(`bcfrepl/rig/fit.py`, step 4), which the fit absorbs into its parameters."
-            if cov is not None and cov < 0.9
-            else ""
-        ),
+        f"{s['sets_fit_beats_default_everywhere']} of {s['sets']} sets)." + _coverage_sentence(s),
         "",
         "| parameter | identifiable in | interval covers the truth when identifiable "
         "| median error (fraction of bounds) |",
@@ -373,18 +483,29 @@ def block(doc: dict) -> str:
             f"{p['identifiable_sets']} | {p['median_abs_error_fraction_of_bounds']:.2f} |"
         )
     per = doc.get("periodicity")
-    if per and "median_cycle_thrust_sd_N" in per:
-        m, rows = per["median_cycle_thrust_sd_N"], per["sets"]
-        kv = rows[0]["damped"]["kv_Nms_per_rad"]
-        worse = sum(r["damped"]["cycle_thrust_sd_N"] > r["as_is"]["cycle_thrust_sd_N"] for r in rows)
+    if per and "median_paired_cycle_thrust_sd_N" in per:
+        m, pr, miss = (
+            per["median_cycle_thrust_sd_N"],
+            per["median_paired_cycle_thrust_sd_N"],
+            per["median_profile_rms_vs_measured_N"],
+        )
         lines += [
             "",
-            f"Why the mounted thrust is not periodic (one log per set, `{per['pattern']}`, replayed on its own "
-            f"hidden set): the spread of the cycles' mean thrust, median over {len(rows)} sets, is "
-            f"{m['as_is']:.3f} N with the model's servos (position-loop damping "
-            f"{rows[0]['as_is']['kv_Nms_per_rad']:g} N m s/rad), {m['damped']:.3f} N with {kv:g} N m s/rad "
-            f"(larger than without on {worse} of {len(rows)} sets), and {m['exact_sines']:.3f} N under exact "
-            "sines at every physics step (no sampled kinks).",
+            f"Why the mounted thrust is not periodic, and what the replay does about it (one log per set, "
+            f"`{per['pattern']}`, replayed on its own hidden set; medians over {len(per['sets'])} sets): the spread "
+            f"(SD) of the cycles' mean thrust is {m['measured']:.3f} N in the logs; replayed, "
+            f"{m['logged']:.3f} N on the servo path as logged (linear between the servo loop's samples; "
+            f"{pr['logged']:.3f} N replayed minus measured, cycle by cycle), {m['lowpassed']:.3f} N on the path "
+            f"low-passed at {doc.get('protocol', {}).get('replay_lowpass_hz', float('nan')):g} Hz, as the fit replays "
+            f"it ({pr['lowpassed']:.3f} N paired), and {m['exact_sines']:.3f} N under exact sines at every physics "
+            f"step. A damped position loop ({per['kv_damped_Nms_per_rad']:g} N m s/rad, led to track without lag) "
+            f"would leave {m['damped']:.3f} N, but it is another robot: the truth's profile then misses the "
+            f"measured one by {miss['damped']:.3f} N rms (undamped, low-passed: {miss['lowpassed']:.3f} N; as "
+            f"logged: {miss['logged']:.3f} N), so the replay keeps the model's undamped servos. 1 g more head "
+            f"mass (which the mount hardly sees) moves the replayed profile by up to "
+            f"{per['median_profile_change_for_1g_head_N']['logged']:.3f} N as logged, "
+            f"{per['median_profile_change_for_1g_head_N']['lowpassed']:.3f} N low-passed: the objective's "
+            "roughness that the residuals' scale carries into the intervals.",
         ]
     dt = design_summary(res)
     if dt:
@@ -417,6 +538,33 @@ def block(doc: dict) -> str:
                 "swims that see them.",
             ]
     return "\n".join(lines)
+
+
+def _coverage_sentence(s: dict) -> str:
+    """What the coverage says, against chance (its Wilson interval) and against the earlier intervals."""
+    cov, w = s.get("coverage_identifiable"), s.get("coverage_identifiable_wilson95")
+    if cov is None or not w:
+        return ""
+    old = s.get("coverage_identifiable_two_level_bootstrap")
+    txt = (
+        f" Over {s['identifiable']} parameters a coverage of {cov:.0%} says the true rate lies in "
+        f"{w[0]:.0%} - {w[1]:.0%} (Wilson, 95 %): "
+        + (
+            "consistent with the stated 95 %."
+            if w[0] <= 0.95 <= w[1]
+            else ("the intervals are too wide." if w[0] > 0.95 else "the intervals are too narrow.")
+        )
+        + f" The intervals' residual SD carries the cycles' noise and the replay's own error (median "
+        f"{s['replay_error_sd_median_N']:.3f} N, from the ensemble of paths the logs allow); the residuals at the "
+        f"fit exceeded them on {s['birge_ratio_above_1']} of {s['sets']} sets (median Birge ratio "
+        f"{s['birge_ratio_median']:.2f}), which then widens them."
+    )
+    if old is not None:
+        txt += (
+            f" The earlier two-level bootstrap (logs and cycles, the held-out logs' model error) covers "
+            f"{old:.0%} of the same parameters."
+        )
+    return txt
 
 
 def design_summary(results: list[dict]) -> dict:

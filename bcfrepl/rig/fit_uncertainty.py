@@ -1,6 +1,10 @@
-"""The uncertainty of the twin's fit (:mod:`bcfrepl.rig.fit`, step 5): the two-level bootstrap and the noise floor.
+"""The uncertainty of the twin's fit (:mod:`bcfrepl.rig.fit`, step 5): the intervals and the noise floor.
 
-:func:`bootstrap` (logs, then cycles, with the model's error of :func:`discrepancy`), :func:`_intervals`,
+:func:`replay_error` (the replay's own error, from an ensemble of paths the log allows),
+:func:`residual_scale` (the residuals' SD per log and feature, with the Birge ratio of the data) and
+:func:`parametric_draws` (the parametric bootstrap of the fit, linearised at its optimum) give the
+intervals (:func:`_intervals`); :func:`bootstrap` (logs, then cycles, with the model's error of
+:func:`discrepancy`) is the earlier two-level bootstrap, kept for comparison;
 :func:`noise_floor` (per thrust log, from the cycles' scatter) and :func:`design_table` (which trials
 identify which parameter).
 """
@@ -9,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fit_replay import CI_LEVEL, N_FEATURES, _rms
+from .fit_replay import CI_LEVEL, N_FEATURES, PHYSICS_DT_S, _rms, simulate
 from .fit_search import Linear
 
 
@@ -42,6 +46,123 @@ def bootstrap(
             Js.append(Jw[:, sel])
         J, r = np.concatenate(Js), np.concatenate(rs)
         out[b] = z[cols] + lsq_linear(J, -r, bounds=(-z[cols], 1.0 - z[cols])).x
+    return out
+
+
+#: members of the replay-error ensemble (:func:`replay_error`)
+N_REPLAY_MEMBERS = 8
+#: ... each joins the replayed path's values at the log's sample times, all shifted by one offset drawn
+#: uniformly within +- this (half the servo loop's 10 ms period: where the world's kinks fall between
+#: the log's samples is not known) ...
+REPLAY_JITTER_S = 0.005
+#: ... each value dithered uniformly within +- half a position tick (Dynamixel: 4096 per turn) ...
+REPLAY_TICK_RAD = 2 * np.pi / 4096
+#: ... and each fitted parameter moved uniformly within +- this fraction of its bounds (far below any
+#: interval the fit calls identifiable, at the scale on which the replayed force is rough)
+REPLAY_PARAM_JITTER = 0.005
+
+
+def _kinked(tr, rng):
+    """A path the world may have seen, consistent with the log: the replayed (low-passed) path taken at
+    the log's sample times shifted by one common offset and dithered by the ticks, joined by straight
+    lines (the world joins the servos' samples so: its kinks fall there)."""
+    import copy
+
+    grid = tr.t0_s + PHYSICS_DT_S * np.arange(len(tr.q_rad))
+    ts = tr.t_samples_s + rng.uniform(-REPLAY_JITTER_S, REPLAY_JITTER_S)
+    qs = np.stack([np.interp(ts, grid, tr.q_rad[:, i]) for i in range(tr.q_rad.shape[1])], -1)
+    qs = qs + rng.uniform(-0.5, 0.5, qs.shape) * REPLAY_TICK_RAD
+    qg = np.stack([np.interp(grid, ts, qs[:, i]) for i in range(qs.shape[1])], -1)
+    qg[grid < ts[0]] = 0.0
+    out = copy.copy(tr)
+    out.q_rad = qg
+    return out
+
+
+def replay_error(fam, z: np.ndarray, trials: list, rng, lin: Linear | None = None, n_members: int = N_REPLAY_MEMBERS):
+    """The replay's own error per thrust log and feature (N, SD): what the log does not say about the path
+    the world's servos took (the kinks' places, the ticks: :func:`_kinked`) and where within
+    :data:`REPLAY_PARAM_JITTER` of its bounds each parameter is (a scale no search resolves, on which
+    the undamped model's force is rough) both move the replayed profile. Measured as the spread over
+    :data:`N_REPLAY_MEMBERS` replays, each on such a path at such a point, of the profile minus the
+    replay at ``z`` on the low-passed path, less the linear response to the point's step (``lin``'s
+    Jacobian, so the smooth part of the step does not count). Also their mean (a bias, reported)."""
+    th = [k for k, tr in enumerate(trials) if tr.kind == "thrust" and tr.t_samples_s is not None]
+    if not th:
+        return {"sd_N": {}, "mean_N": {}, "members": 0}
+    x = lambda zz: fam.apply(fam.lower + np.clip(zz, 0.0, 1.0) * (fam.upper - fam.lower))  # noqa: E731
+    base = simulate(x(z), [trials[k] for k in th])
+    D = []
+    for _ in range(n_members):
+        dz = np.zeros_like(z)
+        if lin is not None:
+            dz[lin.free] = rng.uniform(-REPLAY_PARAM_JITTER, REPLAY_PARAM_JITTER, len(lin.free))
+            dz = np.clip(z + dz, 0.0, 1.0) - z
+        sims = simulate(x(z + dz), [_kinked(trials[k], rng) for k in th])
+        row = []
+        for j, (sm, b) in enumerate(zip(sims, base)):
+            if "profile" not in sm or "profile" not in b:
+                row.append(None)
+                continue
+            d = sm["profile"] - b["profile"]
+            if lin is not None:
+                d = d - lin.Jc[th[j]].mean(axis=0) @ dz[lin.free]
+            row.append(d)
+        D.append(row)
+    sd, mean = {}, {}
+    for j, k in enumerate(th):
+        rows = [d[j] for d in D if d[j] is not None]
+        if len(rows) > 1:
+            sd[k], mean[k] = np.std(rows, axis=0, ddof=1), np.mean(rows, axis=0)
+    return {"sd_N": sd, "mean_N": mean, "members": n_members}
+
+
+def residual_scale(lin: Linear, trials: list, n_params: int, replay_sd: dict | None = None) -> dict:
+    """The residuals' SD per fitted log and feature (N): the cycles' standard error of the log's mean
+    feature (the noise floor) and the replay's own error (:func:`replay_error`) in quadrature, times
+    the Birge ratio when the residuals at the fit exceed them: s = sqrt(max(1, sum((r / sd)^2) / (N -
+    p))) (N residuals, p fitted parameters): what the residuals show beyond the modelled scale (the
+    model's error) is carried, never less. A free log's scaled residuals have SD 1 before the ratio."""
+    replay_sd = replay_sd or {}
+    sds, rs = [], []
+    for k, (tr, c) in enumerate(zip(trials, lin.C0)):
+        r = c.mean(axis=0)
+        if tr.kind == "thrust":
+            se2 = c.var(axis=0, ddof=1) / len(c) if len(c) > 1 else np.zeros(len(r))
+            sd = np.sqrt(se2 + np.square(replay_sd.get(k, np.zeros(len(r)))))
+        else:
+            sd = np.ones(len(r))
+        sds.append(np.maximum(sd, 1e-6))
+        rs.append(r)
+    r, sd = np.concatenate(rs), np.concatenate(sds)
+    dof = max(1, len(r) - n_params)
+    chi2 = float(np.sum((r / sd) ** 2))
+    birge = float(np.sqrt(max(1.0, chi2 / dof)))
+    return {
+        "sd_N": [(x * birge).tolist() for x in sds],
+        "birge_ratio": birge,
+        "chi2_per_dof": chi2 / dof,
+        "modelled_sd_rms_N": _rms(sd),
+        "residual_rms_N": _rms(r),
+    }
+
+
+def parametric_draws(lin: Linear, cols: np.ndarray, n_boot: int, rng, sd: list) -> np.ndarray:
+    """Parameter draws (n_boot, len(cols)) in bound units: the parametric bootstrap of the fit, linearised
+    at its optimum. Each replicate is the fitted model plus a residual drawn afresh for every feature of
+    every fitted log (normal, SD ``sd`` of that log and feature: :func:`residual_scale`), refitted as the
+    fit does (unweighted bounded least squares) on the residuals' linear response at the optimum
+    (:func:`bcfrepl.rig.fit_search.linearise`)."""
+    from scipy.optimize import lsq_linear
+
+    z = lin.z
+    sel = [list(lin.free).index(k) for k in cols]
+    J = lin.J[:, sel]
+    sdv = np.concatenate([np.asarray(x, float) for x in sd])
+    out = np.empty((n_boot, len(cols)))
+    for b in range(n_boot):
+        e = rng.normal(0.0, sdv)
+        out[b] = z[cols] + lsq_linear(J, -e, bounds=(-z[cols], 1.0 - z[cols])).x
     return out
 
 
