@@ -149,6 +149,73 @@ def test_a_small_blind_fit_reaches_the_truths_objective_and_its_intervals_are_co
         assert p["lower"] - 1e-9 <= a <= p["value"] <= b <= p["upper"] + 1e-9
 
 
+def test_parametric_intervals_cover_a_known_truth_with_structured_replay_errors():
+    """A linear problem whose residuals carry cycle noise and a replay error shaped like the parameters'
+    own directions (an ensemble of it known, as replay_error measures one): the intervals drawn from the
+    ensemble cover the truth at about the stated rate, and independent draws of the same SD miss more."""
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(1)
+    cov_s, cov_i = [], []
+    for _ in range(40):
+        k, nt, nf, nc = 2, 5, 8, 6
+        truth = rng.uniform(0.3, 0.7, k)
+        C0, Jc, dev = [], [], {}
+        for t in range(nt):
+            J = rng.normal(size=(nf, k))
+            shape = J @ rng.normal(size=k) + 0.3 * rng.normal(size=nf)  # the replay's error, along J mostly
+            members = np.outer(rng.normal(size=8), shape) * 0.05
+            dev[t] = members - members.mean(axis=0)
+            err = 0.05 * rng.normal() * shape  # this world's replay error: one more member
+            C0.append(err + rng.normal(0, 0.02, (nc, nf)))
+            Jc.append(np.repeat(J[None], nc, axis=0))
+        lin0 = F.Linear(truth, np.arange(k), C0, Jc)
+        zf = truth + lsq_linear(lin0.J, -lin0.r0, bounds=(-truth, 1 - truth)).x
+        C_fit = [c + j.mean(axis=0) @ (zf - truth) for c, j in zip(C0, Jc)]
+        lin = F.Linear(zf, np.arange(k), C_fit, Jc)
+        floor = [np.full(nf, 0.02 / np.sqrt(nc)) for _ in range(nt)]
+        sd = [np.sqrt(f**2 + dev[t].std(axis=0, ddof=1) ** 2) for t, f in enumerate(floor)]
+        s_iv = F._intervals(F.parametric_draws(lin, np.arange(k), 200, rng, sd, dev, floor, 1.0))
+        i_iv = F._intervals(F.parametric_draws(lin, np.arange(k), 200, rng, sd))
+        cov_s += [bool(a <= x <= b) for (a, b), x in zip(s_iv, truth)]
+        cov_i += [bool(a <= x <= b) for (a, b), x in zip(i_iv, truth)]
+    print(f"\ncoverage: ensemble draws {np.mean(cov_s):.1%}, independent draws {np.mean(cov_i):.1%}")
+    assert 0.85 <= np.mean(cov_s) <= 1.0
+    assert np.mean(cov_i) < np.mean(cov_s)
+
+
+def _result(name: str, covers: bool) -> dict:
+    par = {"key": "fin_span_m", "identifiable": True, "covers": covers, "error_fraction_of_bounds": 0.1}
+    par.update({"covers_independent": False, "covers_two_level_bootstrap": False})
+    return {
+        "set": name,
+        "parameters": [par],
+        "held_out": [{"file": "a", "fit": 0.1, "default": 0.2, "truth": 0.05}],
+        "reaches_truth": True,
+        "beats_default": True,
+        **dict.fromkeys(("rms_fit", "rms_truth", "rms_default", "noise_floor_N", "discrepancy_N"), 0.1),
+        **{"replay_error_sd_N": 0.04, "birge_ratio": 1.5, "evaluations": 10, "wall_s": 5.0},
+    }
+
+
+def test_the_coverage_rate_comes_with_its_chance_interval_and_studies_merge(tmp_path):
+    lo, hi = S._wilson(38, 40)
+    assert lo < 0.95 < hi and 0.8 < lo
+    assert S._wilson(20, 40)[1] < 0.95 and S._wilson(0, 0) is None
+    import json
+
+    base = {"config": {"screen": 2}, "protocol": {"n_boot": 4}, "record": {"seed": 7}}
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps({**base, "results": [_result("set01", True)]}))
+    b.write_text(json.dumps({**base, "results": [_result("set00", False), _result("set02", True)]}))
+    doc = S.merge([a, b], tmp_path / "m.json")
+    assert [r["set"] for r in doc["results"]] == ["set00", "set01", "set02"]
+    assert doc["summary"]["sets"] == 3 and doc["summary"]["coverage_identifiable"] == 2 / 3
+    b.write_text(json.dumps({**base, "record": {"seed": 8}, "results": [_result("set03", True)]}))
+    with pytest.raises(ValueError, match="hidden seed"):
+        S.merge([a, b], tmp_path / "m.json")
+
+
 @pytest.mark.slow
 def test_a_hidden_robot_drawn_per_run_is_fitted_to_its_own_objective(tmp_path):
     """A hidden set drawn from a seed chosen at run time (printed, so a failure can be rerun with

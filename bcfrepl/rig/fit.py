@@ -225,7 +225,14 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     disc = discrepancy(lin_all, trials, fit_i, held_i, int(chosen.sum()))
     rerr = replay_error(fam, z1, fit_t, rng, lin)
     scale = residual_scale(lin, fit_t, int(chosen.sum()), rerr["sd_N"])
-    iv1 = _intervals(parametric_draws(lin, ci, N_BOOT, rng, scale["sd_N"]))
+    # the intervals: the replay's error drawn from its ensemble (structured); independent normal draws of
+    # the same SD beside them, for comparison
+    iv1 = _intervals(
+        parametric_draws(
+            lin, ci, N_BOOT, rng, scale["sd_N"], rerr["deviations_N"], scale["floor_sd_N"], scale["birge_ratio"]
+        )
+    )
+    iv_ind = _intervals(parametric_draws(lin, ci, N_BOOT, rng, scale["sd_N"]))
     # the earlier two-level bootstrap (logs, cycles, the held-out logs' model error), for comparison only
     iv_old = _intervals(bootstrap(lin, ci, N_BOOT, rng, discrepancy_N=disc["N"]))
     sens = np.sqrt(np.sum(lin.J**2, axis=0))
@@ -254,6 +261,9 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     for j, k in enumerate(ci):
         row = rep["parameters"][k]
         row["ci95_two_level_bootstrap"] = [float(lo[k] + v * width[k]) for v in iv_old[j]]
+        row["ci95_independent"] = (
+            [float(lo[k]), float(lo[k] + width[k])] if nil[j] else [float(lo[k] + v * width[k]) for v in iv_ind[j]]
+        )
     rep["design"] = design_table(lin_all, trials, noise_floor(lin_all.C0, trials), names)
     rep["rms_fit"] = obj.rms(z)
     rep["evaluations"] = obj.nfev + every.nfev

@@ -118,6 +118,9 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
                 "value": p["value"],
                 "ci95": [a, b],
                 "covers": bool(a <= v <= b),
+                "covers_independent": bool(p["ci95_independent"][0] <= v <= p["ci95_independent"][1])
+                if p.get("ci95_independent")
+                else None,
                 "covers_two_level_bootstrap": bool(
                     p["ci95_two_level_bootstrap"][0] <= v <= p["ci95_two_level_bootstrap"][1]
                 )
@@ -305,6 +308,9 @@ def summarize(results: list[dict]) -> dict:
         "identifiable": len(ident),
         "coverage_identifiable": float(np.mean([p["covers"] for p in ident])) if ident else None,
         "coverage_identifiable_wilson95": _wilson(sum(p["covers"] for p in ident), len(ident)),
+        "coverage_identifiable_independent": float(np.mean([bool(p.get("covers_independent")) for p in ident]))
+        if ident
+        else None,
         "coverage_identifiable_two_level_bootstrap": float(
             np.mean([bool(p.get("covers_two_level_bootstrap")) for p in ident])
         )
@@ -559,10 +565,16 @@ def _coverage_sentence(s: dict) -> str:
         f"fit exceeded them on {s['birge_ratio_above_1']} of {s['sets']} sets (median Birge ratio "
         f"{s['birge_ratio_median']:.2f}), which then widens them."
     )
-    if old is not None:
+    ind = s.get("coverage_identifiable_independent")
+    if ind is not None:
         txt += (
-            f" The earlier two-level bootstrap (logs and cycles, the held-out logs' model error) covers "
-            f"{old:.0%} of the same parameters."
+            f" Drawn independently per feature with the same SD (not from the ensemble), the intervals cover "
+            f"{ind:.0%} of the same parameters"
+            + (
+                f"; the earlier two-level bootstrap (logs and cycles, the held-out logs' model error) {old:.0%}."
+                if old is not None
+                else "."
+            )
         )
     return txt
 

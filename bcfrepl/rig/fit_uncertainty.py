@@ -109,12 +109,13 @@ def replay_error(fam, z: np.ndarray, trials: list, rng, lin: Linear | None = Non
                 d = d - lin.Jc[th[j]].mean(axis=0) @ dz[lin.free]
             row.append(d)
         D.append(row)
-    sd, mean = {}, {}
+    sd, mean, dev = {}, {}, {}
     for j, k in enumerate(th):
         rows = [d[j] for d in D if d[j] is not None]
         if len(rows) > 1:
             sd[k], mean[k] = np.std(rows, axis=0, ddof=1), np.mean(rows, axis=0)
-    return {"sd_N": sd, "mean_N": mean, "members": n_members}
+            dev[k] = np.asarray(rows) - mean[k]  # (members, features): each member's error, centred
+    return {"sd_N": sd, "mean_N": mean, "deviations_N": dev, "members": n_members}
 
 
 def residual_scale(lin: Linear, trials: list, n_params: int, replay_sd: dict | None = None) -> dict:
@@ -124,15 +125,17 @@ def residual_scale(lin: Linear, trials: list, n_params: int, replay_sd: dict | N
     p))) (N residuals, p fitted parameters): what the residuals show beyond the modelled scale (the
     model's error) is carried, never less. A free log's scaled residuals have SD 1 before the ratio."""
     replay_sd = replay_sd or {}
-    sds, rs = [], []
+    sds, rs, floors = [], [], []
     for k, (tr, c) in enumerate(zip(trials, lin.C0)):
         r = c.mean(axis=0)
         if tr.kind == "thrust":
             se2 = c.var(axis=0, ddof=1) / len(c) if len(c) > 1 else np.zeros(len(r))
             sd = np.sqrt(se2 + np.square(replay_sd.get(k, np.zeros(len(r)))))
         else:
+            se2 = np.ones(len(r))
             sd = np.ones(len(r))
         sds.append(np.maximum(sd, 1e-6))
+        floors.append(np.sqrt(se2))
         rs.append(r)
     r, sd = np.concatenate(rs), np.concatenate(sds)
     dof = max(1, len(r) - n_params)
@@ -140,6 +143,7 @@ def residual_scale(lin: Linear, trials: list, n_params: int, replay_sd: dict | N
     birge = float(np.sqrt(max(1.0, chi2 / dof)))
     return {
         "sd_N": [(x * birge).tolist() for x in sds],
+        "floor_sd_N": [x.tolist() for x in floors],
         "birge_ratio": birge,
         "chi2_per_dof": chi2 / dof,
         "modelled_sd_rms_N": _rms(sd),
@@ -147,22 +151,41 @@ def residual_scale(lin: Linear, trials: list, n_params: int, replay_sd: dict | N
     }
 
 
-def parametric_draws(lin: Linear, cols: np.ndarray, n_boot: int, rng, sd: list) -> np.ndarray:
+def parametric_draws(
+    lin: Linear,
+    cols: np.ndarray,
+    n_boot: int,
+    rng,
+    sd: list,
+    deviations: dict | None = None,
+    floor_sd: list | None = None,
+    birge: float = 1.0,
+) -> np.ndarray:
     """Parameter draws (n_boot, len(cols)) in bound units: the parametric bootstrap of the fit, linearised
-    at its optimum. Each replicate is the fitted model plus a residual drawn afresh for every feature of
-    every fitted log (normal, SD ``sd`` of that log and feature: :func:`residual_scale`), refitted as the
-    fit does (unweighted bounded least squares) on the residuals' linear response at the optimum
-    (:func:`bcfrepl.rig.fit_search.linearise`)."""
+    at its optimum. Each replicate is the fitted model plus a residual drawn afresh for every fitted
+    log, refitted as the fit does (unweighted bounded least squares) on the residuals' linear response
+    at the optimum (:func:`bcfrepl.rig.fit_search.linearise`). Independent: normal per feature, SD
+    ``sd`` of that log and feature (:func:`residual_scale`). Structured (``deviations``: per log, the
+    replay-error ensemble's centred members, :func:`replay_error`): one member of the log's ensemble
+    drawn at random, with a random sign, plus the cycles' noise (normal, ``floor_sd``), both times the
+    Birge ratio; the replay's error then keeps its shape across the features (it moves them together,
+    partly along the parameters' own directions, which independent draws would not)."""
     from scipy.optimize import lsq_linear
 
     z = lin.z
     sel = [list(lin.free).index(k) for k in cols]
     J = lin.J[:, sel]
-    sdv = np.concatenate([np.asarray(x, float) for x in sd])
     out = np.empty((n_boot, len(cols)))
     for b in range(n_boot):
-        e = rng.normal(0.0, sdv)
-        out[b] = z[cols] + lsq_linear(J, -e, bounds=(-z[cols], 1.0 - z[cols])).x
+        e = []
+        for k, s in enumerate(sd):
+            dev = None if deviations is None else deviations.get(k)
+            if dev is None or floor_sd is None:
+                e.append(rng.normal(0.0, np.asarray(s, float)))
+            else:
+                m = dev[rng.integers(len(dev))] * rng.choice((-1.0, 1.0))
+                e.append(birge * (m + rng.normal(0.0, np.asarray(floor_sd[k], float))))
+        out[b] = z[cols] + lsq_linear(J, -np.concatenate(e), bounds=(-z[cols], 1.0 - z[cols])).x
     return out
 
 
