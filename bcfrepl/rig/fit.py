@@ -49,13 +49,20 @@ The protocol:
    the Jacobian's step is far above the roughness.
 5. **Uncertainty.** A parametric bootstrap of the fit, linearised at its optimum
    (:func:`parametric_draws`): each of :data:`N_BOOT` replicates adds to the fitted model a residual
-   drawn afresh for every feature of every fitted log (normal), and refits it as the fit does (an
-   unweighted bounded least squares on the residuals' linear response at the optimum,
-   :func:`linearise`); the 2.5 and 97.5 % quantiles are the 95 % interval. The residuals' scale is
-   estimated from the data at the fit (:func:`residual_scale`): per feature, its mean square over
-   the fitted logs times N / (N - p) (the fit absorbs p of the N residuals), never below the
-   cycles' noise floor of that feature; so it carries the cycles' noise, the model's error and the
-   objective's roughness alike, with no factor tuned to a coverage. (The earlier two-level bootstrap,
+   drawn afresh for every fitted log and refits it as the fit does (an unweighted bounded least
+   squares on the residuals' linear response at the optimum, :func:`linearise`); the 2.5 and
+   97.5 % quantiles are the 95 % interval. A log's drawn residual is the cycles' noise (normal, the
+   standard error of each mean feature from the cycles' scatter) plus the replay's own error: one
+   member, with a random sign, of an ensemble that measures it (:func:`replay_error`: the fitted
+   set replayed on paths the log allows, its samples joined by straight lines where the world's
+   kinks may fall and dithered by the ticks, at points within
+   :data:`~bcfrepl.rig.fit_uncertainty.REPLAY_PARAM_JITTER` of the bounds, each minus the replay
+   on the low-passed path and its linear response to the step), which keeps the error's shape
+   across the features; both times the Birge ratio of the data (:func:`residual_scale`:
+   sqrt(chi^2 / (N - p)) of the residuals at the fit over the modelled SD, when above 1), so that
+   what the residuals show beyond the model of the error is carried too, with no factor tuned to
+   a coverage. Independent normal draws of the same SD per feature give a second interval, kept
+   for comparison. (The earlier two-level bootstrap,
    :func:`bootstrap`: logs and cycles with replacement plus a model error from the held-out thrust
    logs, is computed beside it; the study's block compares their coverage.) A parameter whose
    effect on the fitted logs is nil, or whose interval spans :data:`IDENTIFIABLE_FRACTION` of its
