@@ -90,7 +90,7 @@ def cmd_fit_study(args) -> int:
         if missing:
             raise UsageError(f"--merge: {missing[0]} does not exist")
         try:
-            doc = S.merge(args.merge, out)
+            doc = S.merge(args.merge, out, root if args.dir else None)
         except ValueError as e:
             raise UsageError(str(e)) from None
         print(S.format_summary(doc))
@@ -353,7 +353,8 @@ def register(sub) -> None:
         nargs="+",
         default=None,
         metavar="STUDY",
-        help="combine the JSONs of runs over disjoint sets of one recording into --out (no fitting)",
+        help="combine the JSONs of runs over disjoint sets of one recording into --out (no fitting; with --dir, "
+        "the periodicity measured afresh on its sets)",
     )
     fs.add_argument(
         "--out",

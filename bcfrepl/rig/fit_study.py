@@ -371,10 +371,11 @@ def study(root: Path = SETS_DIR, n_sets: int | None = None, config=None, out: Pa
     return doc
 
 
-def merge(paths_in: list, out: Path = STUDY_JSON) -> dict:
+def merge(paths_in: list, out: Path = STUDY_JSON, root: Path | None = None) -> dict:
     """One study from several runs over disjoint sets of one recording (run side by side, each under
-    the time budget): their results in set order, the rates recomputed over all, the periodicity rows
-    pooled. The runs must share the fit's configuration and protocol."""
+    the time budget; a run stopped early keeps the sets it finished): their results in set order, the
+    rates recomputed over all, the periodicity rows pooled, or measured afresh on every merged set
+    recorded under ``root``. The runs must share the fit's configuration, protocol and hidden seed."""
     docs = [json.loads(Path(p).read_text()) for p in paths_in]
     keys = [(d.get("config"), d.get("protocol"), (d.get("record") or {}).get("seed")) for d in docs]
     if any(k != keys[0] for k in keys):
@@ -385,8 +386,13 @@ def merge(paths_in: list, out: Path = STUDY_JSON) -> dict:
         raise ValueError(f"--merge: a set appears twice ({names})")
     doc = {**docs[0], "results": results, "summary": summarize(results), "merged_from": [str(p) for p in paths_in]}
     rows = [row for d in docs for row in (d.get("periodicity") or {}).get("sets", [])]
-    if rows:
-        doc["periodicity"] = _periodicity_medians(rows, docs[0]["periodicity"]["pattern"])
+    if root is not None:
+        doc["periodicity"] = periodicity_over([d for d in set_dirs(root) if d.name in names])
+    elif rows:
+        pattern = next(d["periodicity"]["pattern"] for d in docs if d.get("periodicity"))
+        doc["periodicity"] = _periodicity_medians(rows, pattern)
+    dates = [d["date"] for d in docs if d.get("date")]
+    doc["date"] = max(dates) if dates else time.strftime("%Y-%m-%d")
     doc["wall_s_total"] = sum(r["wall_s"] for r in results)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_text(json.dumps(doc, indent=1) + "\n")
