@@ -216,6 +216,26 @@ def test_the_coverage_rate_comes_with_its_chance_interval_and_studies_merge(tmp_
         S.merge([a, b], tmp_path / "m.json")
 
 
+def test_the_docs_fit_block_is_the_stored_study_of_ten_or_more_hidden_sets():
+    """docs/logs_and_rig.md's fit-study block is what the committed study (data/rig/fit_study.json)
+    renders, and that study covers at least 10 hidden sets drawn from one recorded seed."""
+    import json
+
+    from bcfrepl import blocks, paths
+
+    doc = json.loads(S.STUDY_JSON.read_text())
+    assert doc["summary"]["sets"] >= 10 and len(doc["results"]) == doc["summary"]["sets"]
+    assert isinstance(doc["record"]["seed"], int)
+    d = F.FitConfig()  # the numbers are for the fit a user gets by default
+    assert (doc["config"]["screen"], doc["config"]["starts"], doc["config"]["max_iter"]) == (
+        d.screen,
+        d.starts,
+        d.max_iter,
+    )
+    text = (paths.ROOT / "docs" / "logs_and_rig.md").read_text()
+    assert blocks.read(text, "fit-study") == S.block(doc)
+
+
 @pytest.mark.slow
 def test_a_hidden_robot_drawn_per_run_is_fitted_to_its_own_objective(tmp_path):
     """A hidden set drawn from a seed chosen at run time (printed, so a failure can be rerun with
@@ -226,7 +246,7 @@ def test_a_hidden_robot_drawn_per_run_is_fitted_to_its_own_objective(tmp_path):
     hidden = S.draw_hidden(1, seed)[0]
     design = S.Design(thrust_gaits=("anguilliform", "carangiform"), thrust_freqs_hz=(1.0, 1.3), thrust_s=6.0, swims=())
     S.record_set(hidden, tmp_path / "set00", design, seed=seed % 1000)
-    r = S.evaluate(tmp_path / "set00", F.FitConfig(screen=32, starts=3, max_iter=15, seed=seed % 1000))
+    r = S.evaluate(tmp_path / "set00", F.FitConfig(seed=seed % 1000))  # the default search, as the study
     print(f"rms fit {r['rms_fit']:.3f} N, truth {r['rms_truth']:.3f} N, default {r['rms_default']:.3f} N")
     assert r["rms_fit"] <= r["rms_truth"] * (1 + S.REACH_MARGIN)
     assert r["rms_fit"] < r["rms_default"]

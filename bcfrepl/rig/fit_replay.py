@@ -264,9 +264,10 @@ def _start_point(fam) -> np.ndarray:
 class FitConfig:
     family: str = "ebt"
     held_out: str = "auto"
-    screen: int = 24  #: scrambled Sobol points over the bounds scored before the local search (0: none)
+    #: the search's defaults are those the fit study validates (docs/logs_and_rig.md, fit-study block)
+    screen: int = 32  #: scrambled Sobol points over the bounds scored before the local search (0: none)
     starts: int = 3  #: local searches, from the best distinct points of the screen (the default set's among them)
-    max_iter: int = 15  #: trial steps per local search (one replay each; a fresh Jacobian costs one per parameter)
+    max_iter: int = 30  #: trial steps per local search (one replay each; a fresh Jacobian costs one per parameter)
     seed: int = 0  #: the screen's points and the bootstrap
     only: tuple = ()  #: fit only these free parameters (the others stay at the start's values)
 

@@ -300,6 +300,7 @@ def summarize(results: list[dict]) -> dict:
         "reaches_truth": sum(r["reaches_truth"] for r in results),
         "reach_margin": REACH_MARGIN,
         "rms_fit_over_truth_median": float(np.median([r["rms_fit"] / r["rms_truth"] for r in results])),
+        "fit_below_truth": sum(r["rms_fit"] < r["rms_truth"] for r in results),
         "rms_truth_median_N": float(np.median([r["rms_truth"] for r in results])),
         "rms_fit_median_N": float(np.median([r["rms_fit"] for r in results])),
         "rms_default_median_N": float(np.median([r["rms_default"] for r in results])),
@@ -570,6 +571,13 @@ def _coverage_sentence(s: dict) -> str:
         f"{s['replay_error_sd_median_N']:.3f} N, from the ensemble of paths the logs allow); the residuals at the "
         f"fit exceeded them on {s['birge_ratio_above_1']} of {s['sets']} sets (median Birge ratio "
         f"{s['birge_ratio_median']:.2f}), which then widens them."
+        + (
+            f" The fit's residual is below the truth's own on {s['fit_below_truth']} of {s['sets']} sets: it "
+            "absorbs part of the replay's error into the parameters, an error no draw around the fit reproduces "
+            "in full."
+            if s.get("fit_below_truth") and w[1] < 0.95
+            else ""
+        )
     )
     ind = s.get("coverage_identifiable_independent")
     if ind is not None:
