@@ -98,6 +98,144 @@ def test_two_level_bootstrap_intervals_cover_a_known_truth():
     assert 0.85 <= rate <= 1.0
 
 
+def test_the_replay_lowpass_keeps_the_gait_and_removes_the_servo_loops_kinks():
+    """The low-pass the fit replays the logged path through: the tail beat's harmonics pass unchanged and
+    in phase (zero phase), a 100 Hz sawtooth (the servo loop's samples joined by straight lines) goes."""
+    t = np.arange(0, 6, F.PHYSICS_DT_S)
+    gait = 0.3 * np.sin(2 * np.pi * 1.3 * t) + 0.05 * np.sin(2 * np.pi * 3.9 * t + 0.4)
+    kinks = 0.001 * (np.arange(len(t)) % 5 - 2.0)  # a 10 ms sawtooth on the 2 ms physics step, mean 0
+    out = F.lowpass_path((gait + kinks)[:, None])[:, 0]
+    mid = slice(500, -500)  # away from the ends' padding
+    assert np.max(np.abs(out[mid] - gait[mid])) < 1e-4
+    assert np.std(np.diff(out[mid] - gait[mid], 2)) < 0.01 * np.std(np.diff(kinks[mid], 2))
+
+
+def _record_twin(tmp_path, hidden: dict, trials=(("anguilliform", 1.0), ("carangiform", 1.3)), seconds=4.0):
+    """Thrust trials of a hidden set on the simulated twin (the rig's sim backend): fast, no emulator."""
+    from bcfrepl.rig.trials import TrialSpec, default_out, run_trial
+
+    fam = FAMILIES["ebt"]
+    params = fam.apply([hidden[f.key] for f in fam.free]).replace(name="hidden")
+    logs = []
+    for g, f in trials:
+        spec = TrialSpec(kind="thrust", gait=g, freq_hz=f, seconds=seconds, params=params)
+        logs.append(run_trial(spec, tmp_path / default_out(spec).name, progress=False).path)
+    return params, logs
+
+
+def test_a_small_blind_fit_reaches_the_truths_objective_and_its_intervals_are_consistent(tmp_path):
+    """A hidden robot that differs from the fit's start in two of the family's parameters (drawn from
+    their bounds by a fixed seed), two short thrust trials on the twin, those two fitted blind: the fit
+    reaches the truth's own objective within fit_study.REACH_MARGIN, beats its start, and each fitted
+    parameter's interval holds its value inside the bounds."""
+    fam = FAMILIES["ebt"]
+    only = ("fin_span_m", "fin_fluidcoef[0]")
+    x0 = fam.lower + F._start_point(fam) * (fam.upper - fam.lower)
+    hidden = {f.key: float(v) for f, v in zip(fam.free, x0)}
+    draw = S.draw_hidden(1, seed=20261224)[0]
+    hidden.update({k: draw[k] for k in only})
+    truth, logs = _record_twin(tmp_path, hidden)
+    trials = [F.load_trial(p) for p in logs]
+    rep = F.fit(trials, F.FitConfig(held_out="none", screen=6, starts=1, max_iter=6, only=only))
+    rms_truth = F._rms(F.residuals(F.simulate(truth, trials), trials))
+    start = rep["search"]["stage1"]["screen_start_rms"]
+    print(f"\nrms fit {rep['rms_fit']:.4f} N, truth {rms_truth:.4f} N, start {start:.4f} N")
+    assert rep["rms_fit"] <= rms_truth * (1 + S.REACH_MARGIN)
+    assert rep["rms_fit"] < start
+    rows = [p for p in rep["parameters"] if p["fitted"]]
+    assert [p["key"] for p in rows] == list(only)
+    for p in rows:
+        a, b = p["ci95"]
+        assert p["lower"] - 1e-9 <= a <= p["value"] <= b <= p["upper"] + 1e-9
+
+
+def test_parametric_intervals_cover_a_known_truth_with_structured_replay_errors():
+    """A linear problem whose residuals carry cycle noise and a replay error shaped like the parameters'
+    own directions (an ensemble of it known, as replay_error measures one): the intervals drawn from the
+    ensemble cover the truth at about the stated rate, and independent draws of the same SD miss more."""
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(1)
+    cov_s, cov_i = [], []
+    for _ in range(40):
+        k, nt, nf, nc = 2, 5, 8, 6
+        truth = rng.uniform(0.3, 0.7, k)
+        C0, Jc, dev = [], [], {}
+        for t in range(nt):
+            J = rng.normal(size=(nf, k))
+            shape = J @ rng.normal(size=k) + 0.3 * rng.normal(size=nf)  # the replay's error, along J mostly
+            members = np.outer(rng.normal(size=8), shape) * 0.05
+            dev[t] = members - members.mean(axis=0)
+            err = 0.05 * rng.normal() * shape  # this world's replay error: one more member
+            C0.append(err + rng.normal(0, 0.02, (nc, nf)))
+            Jc.append(np.repeat(J[None], nc, axis=0))
+        lin0 = F.Linear(truth, np.arange(k), C0, Jc)
+        zf = truth + lsq_linear(lin0.J, -lin0.r0, bounds=(-truth, 1 - truth)).x
+        C_fit = [c + j.mean(axis=0) @ (zf - truth) for c, j in zip(C0, Jc)]
+        lin = F.Linear(zf, np.arange(k), C_fit, Jc)
+        floor = [np.full(nf, 0.02 / np.sqrt(nc)) for _ in range(nt)]
+        sd = [np.sqrt(f**2 + dev[t].std(axis=0, ddof=1) ** 2) for t, f in enumerate(floor)]
+        s_iv = F._intervals(F.parametric_draws(lin, np.arange(k), 200, rng, sd, dev, floor, 1.0))
+        i_iv = F._intervals(F.parametric_draws(lin, np.arange(k), 200, rng, sd))
+        cov_s += [bool(a <= x <= b) for (a, b), x in zip(s_iv, truth)]
+        cov_i += [bool(a <= x <= b) for (a, b), x in zip(i_iv, truth)]
+    print(f"\ncoverage: ensemble draws {np.mean(cov_s):.1%}, independent draws {np.mean(cov_i):.1%}")
+    assert 0.85 <= np.mean(cov_s) <= 1.0
+    assert np.mean(cov_i) < np.mean(cov_s)
+
+
+def _result(name: str, covers: bool) -> dict:
+    par = {"key": "fin_span_m", "identifiable": True, "covers": covers, "error_fraction_of_bounds": 0.1}
+    par.update({"covers_independent": False, "covers_two_level_bootstrap": False})
+    return {
+        "set": name,
+        "parameters": [par],
+        "held_out": [{"file": "a", "fit": 0.1, "default": 0.2, "truth": 0.05}],
+        "reaches_truth": True,
+        "beats_default": True,
+        **dict.fromkeys(("rms_fit", "rms_truth", "rms_default", "noise_floor_N", "discrepancy_N"), 0.1),
+        **{"replay_error_sd_N": 0.04, "birge_ratio": 1.5, "evaluations": 10, "wall_s": 5.0},
+    }
+
+
+def test_the_coverage_rate_comes_with_its_chance_interval_and_studies_merge(tmp_path):
+    lo, hi = S._wilson(38, 40)
+    assert lo < 0.95 < hi and 0.8 < lo
+    assert S._wilson(20, 40)[1] < 0.95 and S._wilson(0, 0) is None
+    import json
+
+    base = {"config": {"screen": 2}, "protocol": {"n_boot": 4}, "record": {"seed": 7}}
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps({**base, "results": [_result("set01", True)]}))
+    b.write_text(json.dumps({**base, "results": [_result("set00", False), _result("set02", True)]}))
+    doc = S.merge([a, b], tmp_path / "m.json")
+    assert [r["set"] for r in doc["results"]] == ["set00", "set01", "set02"]
+    assert doc["summary"]["sets"] == 3 and doc["summary"]["coverage_identifiable"] == 2 / 3
+    b.write_text(json.dumps({**base, "record": {"seed": 8}, "results": [_result("set03", True)]}))
+    with pytest.raises(ValueError, match="hidden seed"):
+        S.merge([a, b], tmp_path / "m.json")
+
+
+def test_the_docs_fit_block_is_the_stored_study_of_ten_or_more_hidden_sets():
+    """docs/logs_and_rig.md's fit-study block is what the committed study (data/rig/fit_study.json)
+    renders, and that study covers at least 10 hidden sets drawn from one recorded seed."""
+    import json
+
+    from bcfrepl import blocks, paths
+
+    doc = json.loads(S.STUDY_JSON.read_text())
+    assert doc["summary"]["sets"] >= 10 and len(doc["results"]) == doc["summary"]["sets"]
+    assert isinstance(doc["record"]["seed"], int)
+    d = F.FitConfig()  # the numbers are for the fit a user gets by default
+    assert (doc["config"]["screen"], doc["config"]["starts"], doc["config"]["max_iter"]) == (
+        d.screen,
+        d.starts,
+        d.max_iter,
+    )
+    text = (paths.ROOT / "docs" / "logs_and_rig.md").read_text()
+    assert blocks.read(text, "fit-study") == S.block(doc)
+
+
 @pytest.mark.slow
 def test_a_hidden_robot_drawn_per_run_is_fitted_to_its_own_objective(tmp_path):
     """A hidden set drawn from a seed chosen at run time (printed, so a failure can be rerun with
@@ -108,7 +246,7 @@ def test_a_hidden_robot_drawn_per_run_is_fitted_to_its_own_objective(tmp_path):
     hidden = S.draw_hidden(1, seed)[0]
     design = S.Design(thrust_gaits=("anguilliform", "carangiform"), thrust_freqs_hz=(1.0, 1.3), thrust_s=6.0, swims=())
     S.record_set(hidden, tmp_path / "set00", design, seed=seed % 1000)
-    r = S.evaluate(tmp_path / "set00", F.FitConfig(screen=32, starts=3, max_iter=15, seed=seed % 1000))
+    r = S.evaluate(tmp_path / "set00", F.FitConfig(seed=seed % 1000))  # the default search, as the study
     print(f"rms fit {r['rms_fit']:.3f} N, truth {r['rms_truth']:.3f} N, default {r['rms_default']:.3f} N")
     assert r["rms_fit"] <= r["rms_truth"] * (1 + S.REACH_MARGIN)
     assert r["rms_fit"] < r["rms_default"]
