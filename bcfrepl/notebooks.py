@@ -229,6 +229,12 @@ def _probe() -> float | None:
         return None
 
 
+def kernel_pythonpath() -> str:
+    """The ``PYTHONPATH`` the notebooks' kernels get: this tree's root first, then what was set."""
+    rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != str(paths.ROOT)]
+    return os.pathsep.join([str(paths.ROOT), *rest])
+
+
 def run(
     profile: str = "quick", only: list[str] | None = None, seed: int = 0, extra: dict | None = None, jobs: int = 1
 ) -> int:
@@ -241,6 +247,9 @@ def run(
         print(f"unknown profile {profile!r}; one of {PROFILES}", file=sys.stderr)
         return 2
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # the kernels run this tree's package: the kernel's own path has the notebooks' folder, not the
+    # tree, and an editable install of another clone in the same environment would win otherwise
+    os.environ["PYTHONPATH"] = kernel_pythonpath()
     paths.ensure(paths.BUILD, paths.FIGURES)
     files = sources(only)
     if not files:

@@ -2,6 +2,7 @@
 keeps its wall-clock timings out of its result tables (``make verify`` compares those byte for
 byte)."""
 
+import os
 import re
 
 import pytest
@@ -212,3 +213,23 @@ def test_the_estimate_reads_the_record_and_scales_quick_for_a_full_run_never_rec
     assert full["how"] == "recorded" and full["wall_s"] == 509.0 and full["unknown"] == ["03_2_model_and_cpg"]
     assert "03_2_model_and_cpg" not in full["per_notebook_s"]
     assert "never timed" in notebooks.estimate_line("full", files, 1)
+
+
+def test_the_kernels_import_the_tree_that_runs_them(monkeypatch, tmp_path):
+    """A second clone using an environment whose editable install points at another tree runs its
+    own package in the kernels (the kernel's path has the notebooks' folder, not the tree)."""
+    import subprocess
+    import sys
+
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(["/elsewhere", str(paths.ROOT)]))
+    pp = notebooks.kernel_pythonpath()
+    assert pp.split(os.pathsep) == [str(paths.ROOT), "/elsewhere"]
+    out = subprocess.run(
+        [sys.executable, "-c", "import bcfrepl, pathlib; print(pathlib.Path(bcfrepl.__file__).parents[1])"],
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": pp},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.strip() == str(paths.ROOT)
