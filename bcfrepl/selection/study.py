@@ -218,9 +218,7 @@ def run(
     if prev_sim is not None:  # the paper-simulation stage (--paper-sim): its search kept, its optima re-scored
         prev_sim = reassess_paper_sim(prev_sim, timings)
     # the stored search's time (reused with --assess-only) plus this run's assessment, each counted once
-    reused_s = (
-        sum(v for k, v in timings.items() if k.startswith(("search_", "polish_"))) if reused else 0.0
-    )
+    reused_s = sum(v for k, v in timings.items() if k.startswith(("search_", "polish_"))) if reused else 0.0
     timings["total_s"] = time.perf_counter() - t0 + reused_s
     result = {
         "assessed_on_a_stored_search": reused,
