@@ -377,6 +377,16 @@ def _track_frames(path, clip: _Clip, tracker, first, rest, opt: AnalyzeOptions, 
     )
     tr = _Tracked()
     fin_track_px: list = []
+    # ``--body auto``: the centre lines wait until the body mode is known (skipped for stations)
+    tracker.defer_centre = opt.body == "auto" and not force_centre and tracker.need_centre
+    pending: list = []  # (index in tr.centres, its detection's centre_later)
+
+    def centres_now():
+        for k, later in pending:
+            c, cm = later()
+            tr.centres[k] = (calibration.to_cm(c) / 100.0, None if cm is None else calibration.to_cm(cm) / 100.0)
+        pending.clear()
+        tracker.defer_centre = False
 
     def all_frames():
         yield from first
@@ -390,11 +400,15 @@ def _track_frames(path, clip: _Clip, tracker, first, rest, opt: AnalyzeOptions, 
             tr.n_frames += 1
             res = tracker.track(frame)
             if tracker.need_centre and not force_centre and _stations_already(opt.body, tr.profiles):
-                tracker.need_centre, tr.centre_skipped = False, True
+                tracker.need_centre, tr.centre_skipped, tracker.defer_centre = False, True, False
+                pending.clear()
+            decided = tracker.defer_centre and len(tr.profiles) >= EARLY_PROFILES
             tr.tracked.append(res is not None)
             if res is not None:
                 tr.frame_idx.append(i)
                 tr.polys.append(calibration.to_cm(res.midline_px) / 100.0)
+                if res.centre_later is not None:
+                    pending.append((len(tr.centres), res.centre_later))
                 tr.centres.append(
                     (
                         calibration.to_cm(res.centre_px) / 100.0,
@@ -413,9 +427,13 @@ def _track_frames(path, clip: _Clip, tracker, first, rest, opt: AnalyzeOptions, 
                 tr.per_frame.append([int(res.head_marker), int(res.fin_marker), int(res.blobs)])
             else:
                 tr.per_frame.append([0, 0, 0])
+            if decided:  # the continuous centre lines wanted after all: those waiting, now
+                centres_now()
             if writer is not None:
                 writer.write(draw_overlay(frame, res, fin_track_px, i / src.fps, clip.length_unit))
             bar.update(1)
+        if pending:  # fewer outlines than the early guess needs: the centre lines of them all
+            centres_now()
     finally:
         bar.close()
         src.close()

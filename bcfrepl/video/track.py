@@ -105,6 +105,9 @@ class FrameTrack:
     centre_px: np.ndarray = None  #: (K', 2) the centre line with the far end found as the tail's tip
     #: (:func:`_far_end`); what ``analyze --body continuous`` uses
     centre_marker_px: np.ndarray = None  #: the same redrawn to end at the fin-tip marker, when seen
+    #: with :attr:`Tracker.defer_centre`: a function returning (centre_px, centre_marker_px),
+    #: the same numbers computed later (then ``centre_px`` is the slice-centre midline meanwhile)
+    centre_later: object = None
 
 
 @dataclass
@@ -186,6 +189,10 @@ class Tracker:
         self.thin = bool(size is not None and size["width_px"] < THIN_WIDTH_PX)
         self.min_first_area = 200.0
         self.need_centre = True  #: the continuous centre line (:func:`_far_end`) is wanted
+        #: while it is not known whether the centre line is wanted: it is not computed, each
+        #: detection carries :attr:`FrameTrack.centre_later` instead (the background's drift
+        #: state of its frame kept with it)
+        self.defer_centre = False
         self._frames = 0  # frames searched for markers, and the last with one
         self._marker_last = 0
         if self.thin:
@@ -456,7 +463,13 @@ class Tracker:
         traced = None if sil.contrast is None else _trace_thin(sil.contrast, sil.P, 0.5 * self.bg.thr, self.ref_len)
         if traced is not None:  # a thin swimmer: its centre line traced from the head
             rough = traced
-        centre = rough if (traced is not None or not self.need_centre) else self._centre_line(sil, rough, ax.L)
+        later = None
+        if traced is not None or not self.need_centre:
+            centre = rough
+        elif self.defer_centre:
+            centre, later = rough, self._centre_later(sil, rough, ax, fin_m)
+        else:
+            centre = self._centre_line(sil, rough, ax.L)
         mid, fin_used, centre_m = self._attach_fin_marker(ax, rough, centre, fin_m)
         origin = np.array(sil.origin)
         mid = mid + origin
@@ -469,7 +482,29 @@ class Tracker:
         if fin_used:
             fu, fv = mid[-1]
             bx = (min(bx[0], int(fu)), min(bx[1], int(fv)), max(bx[2], int(fu) + 1), max(bx[3], int(fv) + 1))
-        return FrameTrack(mid, head, head_m is not None, fin_used, sil.area, bx, profile, n_blobs, centre, centre_m)
+        return FrameTrack(
+            mid, head, head_m is not None, fin_used, sil.area, bx, profile, n_blobs, centre, centre_m, later
+        )
+
+    def _centre_later(self, sil: _Silhouette, rough: np.ndarray, ax: _Axis, fin_m):
+        """A function computing this frame's (centre line, centre line to the fin marker or
+        None) in frame pixels later, as :meth:`_detect` would now: the background's drift state
+        (gain, white-balance offset, threshold) of this frame restored meanwhile."""
+        bg = self.bg
+        state = (bg.gain, bg.ch_offset, bg.thr)
+
+        def later():
+            now = (bg.gain, bg.ch_offset, bg.thr)
+            bg.gain, bg.ch_offset, bg.thr = state
+            try:
+                centre = self._centre_line(sil, rough, ax.L)
+            finally:
+                bg.gain, bg.ch_offset, bg.thr = now
+            centre_m = self._attach_fin_marker(ax, rough, centre, fin_m)[2]
+            origin = np.array(sil.origin)
+            return centre + origin, (centre_m + origin if centre_m is not None else None)
+
+        return later
 
     def _silhouette(self, bgr, roi) -> _Silhouette | None:
         """The swimmer's connected component inside ``roi`` (segmented at ``sil_scale``): the
@@ -512,7 +547,8 @@ class Tracker:
         if self.thin:  # hysteresis: grown into the pixels above half the threshold
             x, y, w, h, sub_mask = _grow(contrast, lab == best, 0.5 * self.bg.thr)
             area = int(np.count_nonzero(sub_mask))
-        self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
+        if self.bg.method == "luma":  # (only the luma threshold follows the body's contrast)
+            self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
         ys, xs = np.nonzero(sub_mask)
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
         seg_corner = (x, y)  # the body's box at the segmentation's resolution
