@@ -107,6 +107,14 @@ def _grow(contrast: np.ndarray, core: np.ndarray, low: float):
     return x, y, w, h, sub[y : y + h, x : x + w]
 
 
+def _mean_rows(a: np.ndarray) -> np.ndarray:
+    """``a.mean(axis=0)`` of an (N, 2) float64 array, N > 0: the same numbers (both add the
+    rows in order), several times faster (numpy reduces a short last axis slowly)."""
+    import cv2
+
+    return cv2.reduce(np.ascontiguousarray(a, dtype=np.float64), 0, cv2.REDUCE_SUM, dtype=cv2.CV_64F)[0] / len(a)
+
+
 def _roll(a: np.ndarray, k: int) -> np.ndarray:
     """``np.roll(a, -k, axis=0)`` for 0 <= k < len(a) (a loop's points from the k-th on), faster."""
     return np.concatenate((a[k:], a[:k]))
@@ -141,7 +149,7 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
     ahead = rel @ t > 0
     if ahead.sum() < 3:
         return Q
-    ax = rel[ahead].mean(axis=0)
+    ax = _mean_rows(rel[ahead])
     ax /= np.linalg.norm(ax) + 1e-12
     # outward normals of the outline (tangent over +-3 points, turned away from the inside)
     n = len(C)
@@ -159,7 +167,7 @@ def _far_end(P: np.ndarray, Q: np.ndarray, frac: float, C: np.ndarray) -> np.nda
         if run is None:
             break
         pts = C[run]
-        ax = nrm[run].mean(axis=0)
+        ax = _mean_rows(nrm[run])
         ax /= np.linalg.norm(ax) + 1e-12
     if pts is None:
         return Q
@@ -226,12 +234,13 @@ def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarra
     u = d / ln[:, None]
     S = np.concatenate([[0.0], np.cumsum(ln)])
     nseg = len(u)
-    cand = np.clip(bins[:, None] + np.array([-1, 0, 1, 2])[None], 0, nseg - 1)  # (N, 4)
+    # (np.minimum / np.maximum in place of np.clip: the same numbers, less overhead per call)
+    cand = np.minimum(np.maximum(bins[:, None] + np.array([-1, 0, 1, 2])[None], 0), nseg - 1)  # (N, 4)
     rel = P[:, None, :] - Q[cand]  # (N, 4, 2)
     uc = u[cand]
     t = rel[..., 0] * uc[..., 0] + rel[..., 1] * uc[..., 1]  # (the dot product, written out: faster)
     lnc = ln[cand]
-    tc = np.clip(t, 0.0, lnc)
+    tc = np.minimum(np.maximum(t, 0.0), lnc)
     first, last = cand == 0, cand == nseg - 1
     tc = np.where(first, np.minimum(t, lnc), tc)  # before the nose: extend the first segment
     tc = np.where(last, np.maximum(t, 0.0), tc)  # beyond the tail: extend the last
@@ -251,7 +260,7 @@ def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarra
     la = np.bincount(idx, weights=lat, minlength=K)[ok] / cnt[ok]
 
     def at(a, off):
-        k = np.clip(np.searchsorted(S, a, side="right") - 1, 0, nseg - 1)
+        k = np.minimum(np.maximum(np.searchsorted(S, a, side="right") - 1, 0), nseg - 1)
         base = Q[k] + (a - S[k])[:, None] * u[k]
         nrm = np.stack([-u[k, 1], u[k, 0]], 1)
         return base + off[:, None] * nrm

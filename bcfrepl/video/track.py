@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .markers import BLOB_LAB_DISTANCE, NAMED_HSV, parse_markers  # noqa: F401 (the tracker's names)
-from .midline import _far_end, _grow, _redraw_to, _refine, _trace_thin
+from .midline import _far_end, _grow, _mean_rows, _redraw_to, _refine, _trace_thin
 
 #: components at least this share of the swimmer's area compete by nearness to its last place
 #: (smaller ones, a part of the body or a smaller second swimmer, never displace the largest)
@@ -418,20 +418,20 @@ class Tracker:
         if x1 - x0 < 4 or y1 - y0 < 4:
             return None, None
         m = self._open(self._mask(crop[y0:y1, x0:x1], (origin[0] + x0, origin[1] + y0), 1))
-        # the component nearest the centre line's far end: the one under it, when it is on one
-        # (filled from there: its pixels only are visited), else by labelling the window
+        # the component nearest the centre line's far end: the one under it, else the one of
+        # the mask's pixel nearest it (the first in row order of equally near ones), filled
+        # from there (8-connected: the component labelling would give, its pixels only visited)
         end = np.round(Q[-1] - [x0, y0]).astype(int)
         if 0 <= end[1] < m.shape[0] and 0 <= end[0] < m.shape[1] and m[end[1], end[0]] > 0:
-            _, _, _, (bx, by, bw, bh) = cv2.floodFill(m, None, (int(end[0]), int(end[1])), 128, flags=8)
-            lab, k = m, 128
+            seed = (int(end[0]), int(end[1]))
         else:
-            n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-            if n <= 1:
+            ys, xs = np.nonzero(m)
+            if xs.size == 0:
                 return None, None
-            ys, xs = np.nonzero(lab)
             j = int(np.argmin((xs - end[0]) ** 2 + (ys - end[1]) ** 2))
-            k = int(lab[ys[j], xs[j]])
-            bx, by, bw, bh = st[k, :4]
+            seed = (int(xs[j]), int(ys[j]))
+        _, _, _, (bx, by, bw, bh) = cv2.floodFill(m, None, seed, 128, flags=8)
+        lab, k = m, 128
         # within its box (and a pixel around it, inside the window): the same pixels and outline
         bx0, by0 = max(bx - 1, 0), max(by - 1, 0)
         sub = (lab[by0 : by + bh + 1, bx0 : bx + bw + 1] == k).astype(np.uint8)
@@ -591,8 +591,12 @@ class Tracker:
     @staticmethod
     def _axis(P: np.ndarray) -> _Axis | None:
         """The principal axis of the silhouette's pixels; None for a body shorter than 8 px."""
-        mean = P.mean(axis=0)
-        C = np.cov((P - mean).T)
+        mean = _mean_rows(P)
+        # np.cov((P - mean).T), its steps written out (the same numbers, less overhead)
+        X = np.array((P - mean).T, dtype=np.float64)
+        X -= X.mean(axis=1)[:, None]
+        C = np.dot(X, X.T)
+        C *= np.true_divide(1, len(P) - 1)
         evals, evecs = np.linalg.eigh(C)
         e = evecs[:, 1]
         s = (P - mean) @ e
