@@ -380,3 +380,35 @@ def test_synth_is_seeded():
     c = synthesize(Gait.make(1.0), DEFAULT, SynthConfig(**{**cfg.__dict__, "seed": 7}), progress=False)["frames"]
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
     assert not all(np.array_equal(x, y) for x, y in zip(a, c))
+
+
+def test_background_fast_paths_give_numpy_and_opencv_numbers():
+    """The background's faster routines return exactly what they stand in for: the high
+    percentile (numpy's, with ties, NaN and inf) and the components' labels, areas, boxes and
+    centroids (OpenCV's labelling with statistics)."""
+    import cv2
+
+    from bcfrepl.video.background import _percentile_top, component_box, component_centroids, components
+
+    rng = np.random.default_rng(7)
+    for i in range(60):
+        x = rng.normal(size=(int(rng.integers(1, 6)), int(rng.integers(20, 120)), int(rng.integers(20, 200))))
+        x = np.round(x * 3) if i % 3 == 1 else x  # ties
+        x = x.astype(np.float32) if i % 2 else x
+        if i % 10 == 4:
+            x.flat[int(rng.integers(0, x.size))] = np.nan
+        if i % 10 == 7:
+            x.flat[int(rng.integers(0, x.size))] = np.inf
+        q = (99.8, 99.0, 95.0)[i % 3]
+        want, got = float(np.percentile(x, q)), _percentile_top(x, q)
+        assert want == got or (np.isnan(want) and np.isnan(got)), (i, want, got)
+    for _ in range(40):
+        m = (rng.random((int(rng.integers(1, 90)), int(rng.integers(1, 90)))) < rng.uniform(0.05, 0.8)).astype(np.uint8)
+        m *= 255
+        n0, lab0, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
+        n, lab, areas = components(m)
+        assert n == n0 and np.array_equal(lab, lab0) and np.array_equal(areas, st[:, cv2.CC_STAT_AREA])
+        if n > 1:
+            assert np.array_equal(component_centroids(lab, n, areas)[1:], cen[1:])
+            k = 1 + int(np.argmax(areas[1:]))
+            assert tuple(component_box(lab, k)) == tuple(int(v) for v in st[k, :4])

@@ -407,7 +407,7 @@ def _track_frames(path, clip: _Clip, tracker, first, rest, opt: AnalyzeOptions, 
             if res is not None:
                 tr.frame_idx.append(i)
                 tr.polys.append(calibration.to_cm(res.midline_px) / 100.0)
-                if res.centre_later is not None:
+                if res.centre_later is not None and tracker.defer_centre:  # (not once stations are certain)
                     pending.append((len(tr.centres), res.centre_later))
                 tr.centres.append(
                     (

@@ -127,6 +127,31 @@ def _spatial(bgr: np.ndarray) -> np.ndarray:
     return cv2.resize(med, (W, H), interpolation=cv2.INTER_LINEAR)
 
 
+def _percentile_top(x: np.ndarray, q: float) -> float:
+    """``float(np.percentile(x, q))`` for a high ``q``: the same number (numpy's linear
+    interpolation between the two order statistics around ``(n - 1) q / 100``, in the array's
+    dtype), found among the array's top values only (a threshold from a sparse sample, checked
+    to keep them all) instead of partitioning all of it; numpy's own with NaN or inf."""
+    flat = x.ravel()
+    n = flat.size
+    v = (n - 1) * np.true_divide(q, 100)
+    lo = int(np.floor(v))
+    if n < 1000 or lo + 1 >= n or not np.isfinite(flat).all():
+        return float(np.percentile(x, q))
+    k_top = n - lo  # the values at ranks lo ... n - 1
+    sample = flat[::16]
+    j = max(0, sample.size - 1 - 4 * (k_top // 16 + 1))
+    cand = flat[flat >= np.partition(sample, j)[j]]
+    if cand.size < k_top:  # the sample's threshold too high: numpy's own
+        return float(np.percentile(x, q))
+    i = cand.size - k_top  # (every value left out ranks below lo)
+    part = np.partition(cand, [i, i + 1])
+    a, b = part[i], part[i + 1]
+    g = float(v - lo)
+    d = b - a
+    return float(b - d * (1 - g) if g >= 0.5 else a + d * g)
+
+
 def _robust_sigma(x: np.ndarray) -> float:
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -134,12 +159,44 @@ def _robust_sigma(x: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(x - np.median(x))))
 
 
+def components(mask: np.ndarray):
+    """The 8-connected components of a uint8 mask: (count with the background, labels, each
+    label's area in px): the labels, count and areas ``cv2.connectedComponentsWithStats``
+    gives, several times faster (OpenCV's labelling with statistics is slow; the boxes and
+    centroids, when wanted, from :func:`component_box` and :func:`component_centroids`)."""
+    import cv2
+
+    n, lab = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    return n, lab, np.bincount(lab.ravel(), minlength=n)
+
+
+def component_box(lab: np.ndarray, k: int) -> tuple:
+    """(x, y, w, h) of label ``k`` (``cv2.CC_STAT_LEFT`` ... ``HEIGHT``)."""
+    import cv2
+
+    return cv2.boundingRect((lab == k).view(np.uint8))
+
+
+def component_centroids(lab: np.ndarray, n: int, areas: np.ndarray) -> np.ndarray:
+    """(n, 2) centroids (u, v) of the labels 1 ... n - 1 (row 0, the background's, is 0): the
+    same numbers as ``cv2.connectedComponentsWithStats`` (exact sums of pixel indices over
+    the area)."""
+    vs, us = np.nonzero(lab)
+    k = lab[vs, us]
+    a = np.maximum(areas, 1)
+    su = np.bincount(k, weights=us.astype(np.float64), minlength=n)
+    sv = np.bincount(k, weights=vs.astype(np.float64), minlength=n)
+    out = np.stack([su / a, sv / a], 1)
+    out[0] = 0.0
+    return out
+
+
 def _largest_blob(mask: np.ndarray) -> int:
     import cv2
 
     m = cv2.morphologyEx(mask.astype(np.uint8) * 255, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    n, _, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-    return int(st[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0
+    n, _, areas = components(m)
+    return int(areas[1:].max()) if n > 1 else 0
 
 
 def _blob_size(mask: np.ndarray):
@@ -147,11 +204,11 @@ def _blob_size(mask: np.ndarray):
     smallest rotated rectangle; width = area / length), None when it has fewer than 6 px."""
     import cv2
 
-    n, lab, st, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    n, lab, areas = components(mask)
     if n <= 1:
         return None
-    i = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-    area = int(st[i, cv2.CC_STAT_AREA])
+    i = 1 + int(np.argmax(areas[1:]))
+    area = int(areas[i])
     if area < 6:
         return None
     ys, xs = np.nonzero(lab == i)
@@ -240,7 +297,9 @@ class Background:
             m = (zr | zc).astype(np.uint8)
             sizes.append(_blob_size(m))
             fg.append(cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0)
-        replaced = [np.where(m[..., None], sp, f) for f, m, sp in zip(frames, fg, spatial)]
+        replaced = [f.copy() for f in frames]  # each frame, its swimmer's pixels from its spatial background
+        for r, m, sp in zip(replaced, fg, spatial):
+            cv2.copyTo(sp, m.view(np.uint8), r)  # (np.where(m[..., None], sp, f): the same, faster)
         self.S = _median_images(replaced) if len(frames) > 1 else replaced[0].astype(np.float32)
         sizes = np.array([z for z in sizes if z is not None]) if any(z is not None for z in sizes) else None
         #: the swimmer's size learned from the clip (full-resolution px): the largest compact
@@ -279,7 +338,7 @@ class Background:
         self.sign = 1.0 if self.polarity == "dark" else -1.0
         lum = np.stack([self.sign * r for r in rel])
         self.luma_sigma = max(_robust_sigma(lum[:, ::2, ::2].ravel()), 1e-3)
-        self.luma_peak = float(np.percentile(lum, 99.8))
+        self.luma_peak = _percentile_top(lum, 99.8)
         # --- chroma: distance from S's chromaticity in units of its saturation (of MIN_SATURATION
         # on grey: a coloured swimmer on a grey floor stands out in colour alone)
         self.chroma_scale = max(self.saturation, MIN_SATURATION)
@@ -292,7 +351,7 @@ class Background:
                 chd.append(_norm3(d) / self.chroma_scale)
             chd = np.stack(chd)
             self.chroma_sigma = max(_robust_sigma(chd[:, ::2, ::2].ravel()), 1e-3)
-            self.chroma_peak = float(np.percentile(chd, 99.8))
+            self.chroma_peak = _percentile_top(chd, 99.8)
             # the chroma threshold (fixed, 1 - water_fraction) must clear the noise to be usable
             cnr_c = self.chroma_peak / self.chroma_sigma if self.chroma_peak > 1.0 - config.water_fraction else 0.0
         else:
@@ -337,7 +396,6 @@ class Background:
         self.noise = self.luma_sigma if self.method == "luma" else self.chroma_sigma
         grid = (slice(1, None, 4), slice(1, None, 4))  # of the learning resolution
         self._grid = grid
-        self._grid_rows = None
         self._S_y_grid = self.S_y[grid]
         self._S_ch_grid = self.S_ch[grid]
         self._region_grid = (
@@ -376,8 +434,8 @@ class Background:
 
     def _grid_pixels(self, bgr: np.ndarray) -> np.ndarray:
         """The frame at the learning resolution (INTER_AREA), at the grid's pixels only. Where the
-        frame divides into the learning resolution's blocks, only the rows of blocks the grid
-        holds are averaged (the same numbers, a quarter of the work)."""
+        frame divides into the learning resolution's blocks, only the blocks the grid holds are
+        gathered (side by side) and averaged (the same numbers, a sixteenth of the work)."""
         import cv2
 
         q = self.q_learn
@@ -386,11 +444,10 @@ class Background:
         H, W = bgr.shape[:2]
         if (W // q, H // q) != self.size_learn or W % q or H % q:
             return cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA)[self._grid]
-        if self._grid_rows is None:  # the full-resolution rows of the grid's blocks
-            r = np.arange(H // q)[self._grid[0]]
-            self._grid_rows = (q * r[:, None] + np.arange(q)[None]).ravel()
-        band = bgr[self._grid_rows]
-        return cv2.resize(band, (W // q, len(band) // q), interpolation=cv2.INTER_AREA)[:, self._grid[1]]
+        blocks = bgr.reshape(H // q, q, W // q, q, -1)[self._grid[0], :, self._grid[1]]
+        hb, wb = blocks.shape[0], blocks.shape[2]
+        blocks = np.ascontiguousarray(blocks).reshape((hb * q, wb * q) + bgr.shape[2:])
+        return cv2.resize(blocks, (wb, hb), interpolation=cv2.INTER_AREA)
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""

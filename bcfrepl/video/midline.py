@@ -236,21 +236,22 @@ def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarra
     nseg = len(u)
     # (np.minimum / np.maximum in place of np.clip: the same numbers, less overhead per call)
     cand = np.minimum(np.maximum(bins[:, None] + np.array([-1, 0, 1, 2])[None], 0), nseg - 1)  # (N, 4)
-    rel = P[:, None, :] - Q[cand]  # (N, 4, 2)
-    uc = u[cand]
-    t = rel[..., 0] * uc[..., 0] + rel[..., 1] * uc[..., 1]  # (the dot product, written out: faster)
+    # each pixel relative to its candidate segments' starts, u and v apart (contiguous (N, 4) arrays)
+    rx = P[:, 0:1] - Q[:, 0][cand]
+    ry = P[:, 1:2] - Q[:, 1][cand]
+    ux, uy = u[:, 0][cand], u[:, 1][cand]
+    t = rx * ux + ry * uy  # (the dot product, written out: faster)
     lnc = ln[cand]
     tc = np.minimum(np.maximum(t, 0.0), lnc)
     first, last = cand == 0, cand == nseg - 1
     tc = np.where(first, np.minimum(t, lnc), tc)  # before the nose: extend the first segment
     tc = np.where(last, np.maximum(t, 0.0), tc)  # beyond the tail: extend the last
-    lat_all = rel[..., 1] * uc[..., 0] - rel[..., 0] * uc[..., 1]
+    lat_all = ry * ux - rx * uy
     dist2 = (t - tc) ** 2 + lat_all**2
-    j = np.argmin(dist2, axis=1)
-    r = np.arange(len(P))
-    seg = cand[r, j]
-    arc = S[seg] + tc[r, j]
-    lat = lat_all[r, j]
+    j = np.argmin(dist2, axis=1)[:, None]
+    seg = np.take_along_axis(cand, j, 1)[:, 0]
+    arc = S[seg] + np.take_along_axis(tc, j, 1)[:, 0]
+    lat = np.take_along_axis(lat_all, j, 1)[:, 0]
     a0, a1 = arc.min(), arc.max()
     span = max(a1 - a0, 1e-6)
     idx = np.minimum(((arc - a0) / span * K).astype(np.int64), K - 1)

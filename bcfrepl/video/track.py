@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .background import component_box, component_centroids, components
 from .markers import BLOB_LAB_DISTANCE, NAMED_HSV, parse_markers  # noqa: F401 (the tracker's names)
 from .midline import _far_end, _grow, _mean_rows, _redraw_to, _refine, _trace_thin
 
@@ -347,23 +348,24 @@ class Tracker:
         whose centroid lies within 3 px of ``exclude`` is skipped."""
         import cv2
 
-        n, lab, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
+        n, lab, all_areas = components(m)
         if n <= 1:
             return None
-        areas = st[1:, cv2.CC_STAT_AREA].astype(float)
+        areas = all_areas[1:].astype(float)
         if exclude is not None:
+            cen = component_centroids(lab, n, all_areas)
             areas[np.linalg.norm(cen[1:] - exclude, axis=1) < 3.0] = -1
             if areas.max() < 0:
                 return None
         i = 1 + int(np.argmax(areas))
-        a = st[i, cv2.CC_STAT_AREA]
+        a = all_areas[i]
+        x, y, w, h = component_box(lab, i)
         # a disc is a compact blob; the thin green fringe that 4:2:0 chroma (H.264) leaves
         # where an orange link meets blue water is not, nor is the body itself
-        if a < 12 or a < 0.4 * st[i, 2] * st[i, 3]:
+        if a < 12 or a < 0.4 * w * h:
             return None
         if self.ref_area is not None and a > 0.1 * self.ref_area:
             return None
-        x, y, w, h = st[i, :4]
         sub = (lab[y : y + h, x : x + w] == i).astype(np.float32)
         if weight is not None:  # saturation-weighted (the disc's antialiased rim counts less)
             sub = sub * weight[y : y + h, x : x + w].astype(np.float32)
@@ -524,10 +526,10 @@ class Tracker:
         )
         contrast = self._contrast(small, (u0, v0), 1 / f)
         mask = self._open(self.bg.threshold(contrast, (u0, v0), 1 / f))
-        n, lab, st, cen = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        n, lab, all_areas = components(mask)
         if n <= 1:
             return None
-        areas = st[1:, cv2.CC_STAT_AREA]
+        areas = all_areas[1:]
         best = 1 + int(np.argmax(areas))
         if self.prev is not None and self.ref_area is not None and n > 2:
             # continuity: of the components of the swimmer's size, the one nearest where it was
@@ -536,16 +538,18 @@ class Tracker:
             if big.size > 1:
                 pb = self.prev.bbox
                 pc = (np.array([(pb[0] + pb[2]) / 2, (pb[1] + pb[3]) / 2]) - [u0, v0]) * f
+                cen = component_centroids(lab, n, all_areas)
                 best = 1 + int(big[np.argmin(np.linalg.norm(cen[1 + big] - pc, axis=1))])
-        area = int(st[best, cv2.CC_STAT_AREA] / (f * f))
+        area = int(all_areas[best] / (f * f))
         if self.ref_area is not None and area < self.c.min_area_frac * self.ref_area:
             return None
         if self.ref_area is None and area < self.min_first_area:
             return None
-        x, y, w, h = st[best, :4]
-        sub_mask = lab[y : y + h, x : x + w] == best
+        body = lab == best
+        x, y, w, h = cv2.boundingRect(body.view(np.uint8))
+        sub_mask = body[y : y + h, x : x + w]
         if self.thin:  # hysteresis: grown into the pixels above half the threshold
-            x, y, w, h, sub_mask = _grow(contrast, lab == best, 0.5 * self.bg.thr)
+            x, y, w, h, sub_mask = _grow(contrast, body, 0.5 * self.bg.thr)
             area = int(np.count_nonzero(sub_mask))
         if self.bg.method == "luma":  # (only the luma threshold follows the body's contrast)
             self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
