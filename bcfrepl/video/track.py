@@ -45,8 +45,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .background import component_box, component_centroids, components
 from .markers import BLOB_LAB_DISTANCE, NAMED_HSV, parse_markers  # noqa: F401 (the tracker's names)
-from .midline import _far_end, _grow, _redraw_to, _refine, _trace_thin
+from .midline import _far_end, _grow, _mean_rows, _redraw_to, _refine, _trace_thin
 
 #: components at least this share of the swimmer's area compete by nearness to its last place
 #: (smaller ones, a part of the body or a smaller second swimmer, never displace the largest)
@@ -105,6 +106,9 @@ class FrameTrack:
     centre_px: np.ndarray = None  #: (K', 2) the centre line with the far end found as the tail's tip
     #: (:func:`_far_end`); what ``analyze --body continuous`` uses
     centre_marker_px: np.ndarray = None  #: the same redrawn to end at the fin-tip marker, when seen
+    #: with :attr:`Tracker.defer_centre`: a function returning (centre_px, centre_marker_px),
+    #: the same numbers computed later (then ``centre_px`` is the slice-centre midline meanwhile)
+    centre_later: object = None
 
 
 @dataclass
@@ -186,6 +190,10 @@ class Tracker:
         self.thin = bool(size is not None and size["width_px"] < THIN_WIDTH_PX)
         self.min_first_area = 200.0
         self.need_centre = True  #: the continuous centre line (:func:`_far_end`) is wanted
+        #: while it is not known whether the centre line is wanted: it is not computed, each
+        #: detection carries :attr:`FrameTrack.centre_later` instead (the background's drift
+        #: state of its frame kept with it)
+        self.defer_centre = False
         self._frames = 0  # frames searched for markers, and the last with one
         self._marker_last = 0
         if self.thin:
@@ -340,23 +348,24 @@ class Tracker:
         whose centroid lies within 3 px of ``exclude`` is skipped."""
         import cv2
 
-        n, lab, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
+        n, lab, all_areas = components(m)
         if n <= 1:
             return None
-        areas = st[1:, cv2.CC_STAT_AREA].astype(float)
+        areas = all_areas[1:].astype(float)
         if exclude is not None:
+            cen = component_centroids(lab, n, all_areas)
             areas[np.linalg.norm(cen[1:] - exclude, axis=1) < 3.0] = -1
             if areas.max() < 0:
                 return None
         i = 1 + int(np.argmax(areas))
-        a = st[i, cv2.CC_STAT_AREA]
+        a = all_areas[i]
+        x, y, w, h = component_box(lab, i)
         # a disc is a compact blob; the thin green fringe that 4:2:0 chroma (H.264) leaves
         # where an orange link meets blue water is not, nor is the body itself
-        if a < 12 or a < 0.4 * st[i, 2] * st[i, 3]:
+        if a < 12 or a < 0.4 * w * h:
             return None
         if self.ref_area is not None and a > 0.1 * self.ref_area:
             return None
-        x, y, w, h = st[i, :4]
         sub = (lab[y : y + h, x : x + w] == i).astype(np.float32)
         if weight is not None:  # saturation-weighted (the disc's antialiased rim counts less)
             sub = sub * weight[y : y + h, x : x + w].astype(np.float32)
@@ -411,20 +420,20 @@ class Tracker:
         if x1 - x0 < 4 or y1 - y0 < 4:
             return None, None
         m = self._open(self._mask(crop[y0:y1, x0:x1], (origin[0] + x0, origin[1] + y0), 1))
-        # the component nearest the centre line's far end: the one under it, when it is on one
-        # (filled from there: its pixels only are visited), else by labelling the window
+        # the component nearest the centre line's far end: the one under it, else the one of
+        # the mask's pixel nearest it (the first in row order of equally near ones), filled
+        # from there (8-connected: the component labelling would give, its pixels only visited)
         end = np.round(Q[-1] - [x0, y0]).astype(int)
         if 0 <= end[1] < m.shape[0] and 0 <= end[0] < m.shape[1] and m[end[1], end[0]] > 0:
-            _, _, _, (bx, by, bw, bh) = cv2.floodFill(m, None, (int(end[0]), int(end[1])), 128, flags=8)
-            lab, k = m, 128
+            seed = (int(end[0]), int(end[1]))
         else:
-            n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-            if n <= 1:
+            ys, xs = np.nonzero(m)
+            if xs.size == 0:
                 return None, None
-            ys, xs = np.nonzero(lab)
             j = int(np.argmin((xs - end[0]) ** 2 + (ys - end[1]) ** 2))
-            k = int(lab[ys[j], xs[j]])
-            bx, by, bw, bh = st[k, :4]
+            seed = (int(xs[j]), int(ys[j]))
+        _, _, _, (bx, by, bw, bh) = cv2.floodFill(m, None, seed, 128, flags=8)
+        lab, k = m, 128
         # within its box (and a pixel around it, inside the window): the same pixels and outline
         bx0, by0 = max(bx - 1, 0), max(by - 1, 0)
         sub = (lab[by0 : by + bh + 1, bx0 : bx + bw + 1] == k).astype(np.uint8)
@@ -456,7 +465,13 @@ class Tracker:
         traced = None if sil.contrast is None else _trace_thin(sil.contrast, sil.P, 0.5 * self.bg.thr, self.ref_len)
         if traced is not None:  # a thin swimmer: its centre line traced from the head
             rough = traced
-        centre = rough if (traced is not None or not self.need_centre) else self._centre_line(sil, rough, ax.L)
+        later = None
+        if traced is not None or not self.need_centre:
+            centre = rough
+        elif self.defer_centre:
+            centre, later = rough, self._centre_later(sil, rough, ax, fin_m)
+        else:
+            centre = self._centre_line(sil, rough, ax.L)
         mid, fin_used, centre_m = self._attach_fin_marker(ax, rough, centre, fin_m)
         origin = np.array(sil.origin)
         mid = mid + origin
@@ -469,7 +484,29 @@ class Tracker:
         if fin_used:
             fu, fv = mid[-1]
             bx = (min(bx[0], int(fu)), min(bx[1], int(fv)), max(bx[2], int(fu) + 1), max(bx[3], int(fv) + 1))
-        return FrameTrack(mid, head, head_m is not None, fin_used, sil.area, bx, profile, n_blobs, centre, centre_m)
+        return FrameTrack(
+            mid, head, head_m is not None, fin_used, sil.area, bx, profile, n_blobs, centre, centre_m, later
+        )
+
+    def _centre_later(self, sil: _Silhouette, rough: np.ndarray, ax: _Axis, fin_m):
+        """A function computing this frame's (centre line, centre line to the fin marker or
+        None) in frame pixels later, as :meth:`_detect` would now: the background's drift state
+        (gain, white-balance offset, threshold) of this frame restored meanwhile."""
+        bg = self.bg
+        state = (bg.gain, bg.ch_offset, bg.thr)
+
+        def later():
+            now = (bg.gain, bg.ch_offset, bg.thr)
+            bg.gain, bg.ch_offset, bg.thr = state
+            try:
+                centre = self._centre_line(sil, rough, ax.L)
+            finally:
+                bg.gain, bg.ch_offset, bg.thr = now
+            centre_m = self._attach_fin_marker(ax, rough, centre, fin_m)[2]
+            origin = np.array(sil.origin)
+            return centre + origin, (centre_m + origin if centre_m is not None else None)
+
+        return later
 
     def _silhouette(self, bgr, roi) -> _Silhouette | None:
         """The swimmer's connected component inside ``roi`` (segmented at ``sil_scale``): the
@@ -489,10 +526,10 @@ class Tracker:
         )
         contrast = self._contrast(small, (u0, v0), 1 / f)
         mask = self._open(self.bg.threshold(contrast, (u0, v0), 1 / f))
-        n, lab, st, cen = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        n, lab, all_areas = components(mask)
         if n <= 1:
             return None
-        areas = st[1:, cv2.CC_STAT_AREA]
+        areas = all_areas[1:]
         best = 1 + int(np.argmax(areas))
         if self.prev is not None and self.ref_area is not None and n > 2:
             # continuity: of the components of the swimmer's size, the one nearest where it was
@@ -501,18 +538,21 @@ class Tracker:
             if big.size > 1:
                 pb = self.prev.bbox
                 pc = (np.array([(pb[0] + pb[2]) / 2, (pb[1] + pb[3]) / 2]) - [u0, v0]) * f
+                cen = component_centroids(lab, n, all_areas)
                 best = 1 + int(big[np.argmin(np.linalg.norm(cen[1 + big] - pc, axis=1))])
-        area = int(st[best, cv2.CC_STAT_AREA] / (f * f))
+        area = int(all_areas[best] / (f * f))
         if self.ref_area is not None and area < self.c.min_area_frac * self.ref_area:
             return None
         if self.ref_area is None and area < self.min_first_area:
             return None
-        x, y, w, h = st[best, :4]
-        sub_mask = lab[y : y + h, x : x + w] == best
+        body = lab == best
+        x, y, w, h = cv2.boundingRect(body.view(np.uint8))
+        sub_mask = body[y : y + h, x : x + w]
         if self.thin:  # hysteresis: grown into the pixels above half the threshold
-            x, y, w, h, sub_mask = _grow(contrast, lab == best, 0.5 * self.bg.thr)
+            x, y, w, h, sub_mask = _grow(contrast, body, 0.5 * self.bg.thr)
             area = int(np.count_nonzero(sub_mask))
-        self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
+        if self.bg.method == "luma":  # (only the luma threshold follows the body's contrast)
+            self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
         ys, xs = np.nonzero(sub_mask)
         P = np.stack([xs + x, ys + y], 1).astype(np.float64)
         seg_corner = (x, y)  # the body's box at the segmentation's resolution
@@ -555,8 +595,12 @@ class Tracker:
     @staticmethod
     def _axis(P: np.ndarray) -> _Axis | None:
         """The principal axis of the silhouette's pixels; None for a body shorter than 8 px."""
-        mean = P.mean(axis=0)
-        C = np.cov((P - mean).T)
+        mean = _mean_rows(P)
+        # np.cov((P - mean).T), its steps written out (the same numbers, less overhead)
+        X = np.array((P - mean).T, dtype=np.float64)
+        X -= X.mean(axis=1)[:, None]
+        C = np.dot(X, X.T)
+        C *= np.true_divide(1, len(P) - 1)
         evals, evecs = np.linalg.eigh(C)
         e = evecs[:, 1]
         s = (P - mean) @ e
