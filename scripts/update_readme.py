@@ -382,7 +382,7 @@ def profile_full_block() -> str | None:
             lines.append(
                 f"\nThe {name} run: niceness {d.get('nice', 0)}, load average {la['start']:g} at its start and "
                 f"{la['end']:g} at its end (a run niced or beside other work takes longer than alone; its CPU "
-                "seconds do not)."
+                "seconds do not)." + (f" {d['note']}" if d.get("note") else "")
             )
     rf, rq = PROFILES_DIR / "replication_full.csv", PROFILES_DIR / "replication_quick.csv"
     if rf.exists() and rq.exists():
@@ -402,7 +402,7 @@ def profile_full_block() -> str | None:
                 verdicts += va != vb
                 if rel > 1e-9:
                     changed.append((rel, i, m, x, y, va, vb))
-        same_commit = full.get("commit") == quick.get("commit")
+        same_commit = str(full.get("commit")).split()[0] == str(quick.get("commit")).split()[0]
         lines += [
             "",
             f"The replication table, full against quick: {len(changed)} of {n} numbers differ, {verdicts} verdicts "
