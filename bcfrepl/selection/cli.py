@@ -99,8 +99,8 @@ def main(argv=None) -> int:
         "points, to the stored 6 digits, when it ran at the paper-simulation fit set's size) instead of "
         "searching again",
     )
-    ap.add_argument("--backend", choices=("ray", "process"), default="ray", help="--multi-seed: the evaluators' pool")
-    ap.add_argument("--address", default=None, help="--multi-seed: a Ray cluster (HOST:PORT or auto); default local")
+    ap.add_argument("--backend", choices=("ray", "process"), default="ray", help="the search's evaluators' pool")
+    ap.add_argument("--address", default=None, help="a Ray cluster for the search (HOST:PORT or auto); default local")
     sub = ap.add_subparsers(dest="command", metavar="{fluid-fit}")
     fit_ap = sub.add_parser("fluid-fit", help="the two-coefficient quasi-steady fit: data/params/calibrated.json")
     fit_ap.add_argument("--restarts", type=int, default=4)
@@ -119,8 +119,8 @@ def main(argv=None) -> int:
         ap.error(f"--seeds: expected comma-separated integers, got {args.seeds!r}")
     if args.pop < 4 or args.generations < 1 or args.workers < 1 or args.polish < 8:
         ap.error("--pop must be >= 4, --polish >= 8, --generations and --workers >= 1")
-    if args.address is not None and (not args.multi_seed or args.backend != "ray"):
-        ap.error("--address: only with --multi-seed on the ray backend")
+    if args.address is not None and args.backend != "ray":
+        ap.error("--address: only on the ray backend")
     if args.multi_seed:
         if len(set(seeds)) < 3:
             ap.error(f"--multi-seed: needs at least 3 distinct seeds (a verdict across seeds), got {args.seeds!r}")
@@ -172,7 +172,7 @@ def main(argv=None) -> int:
         if missing:
             ap.error(f"--assess-only: the stored archive has no {', '.join(missing)}")
     res = run(
-        SelectionConfig(fams, seeds, args.pop, args.generations, args.polish, args.workers),
+        SelectionConfig(fams, seeds, args.pop, args.generations, args.polish, args.workers, args.backend, args.address),
         progress=not args.no_progress,
         archive=archive,
     )

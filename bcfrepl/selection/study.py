@@ -47,7 +47,18 @@ from .design import (
     protocol_sha256,
 )
 from .power import _constant_power_W, fit_power, with_constant_power
-from .search import fit_optimum, leave_one_out, paper_sim_verdict, pareto_front, polish, search, stable_verdict
+from .search import (
+    estimate_s,
+    fit_optimum,
+    leave_one_out,
+    make_pool,
+    paper_sim_verdict,
+    pareto_front,
+    polish,
+    search,
+    seconds_per_evaluation,
+    stable_verdict,
+)
 
 SELECTED_DIR = paths.DATA / "params" / "selected"
 SELECTION_PATH = paths.DATA / "params" / "model_selection.json"
@@ -86,6 +97,10 @@ class SelectionConfig:
     generations: int = 14
     polish_evals: int = 48  #: CMA-ES evaluations per fit set after the search
     workers: int = 2
+    #: the evaluators' pool: a local Ray instance (``address`` None) or a user's cluster (``HOST:PORT`` or
+    #: ``auto``), or ``process`` (spawned processes); the same archive for the same seeds on either
+    backend: str = "ray"
+    address: str | None = None
 
 
 def assess(p: RobotParams, fit_set: str, config: EvalConfig = EvalConfig()) -> dict:
@@ -120,6 +135,34 @@ def assessed(a: dict) -> dict:
     }
 
 
+def _search_and_polish(cfg: SelectionConfig, progress: bool) -> list:
+    """Each family's NSGA-II search over every seed and the CMA-ES polish of each fit set's optimum
+    from it, on the config's pool: (family, archive, polish archives, (search s, polish s)) per family."""
+    out = []
+    for fam in cfg.families:
+        t = time.perf_counter()
+        df = search(
+            fam, cfg.seeds, cfg.pop_size, cfg.generations, cfg.workers, progress, None, cfg.backend, cfg.address
+        )
+        t_search = time.perf_counter() - t
+        t = time.perf_counter()
+        polished = [
+            polish(
+                fam,
+                [fit_optimum(df, fs)[f.key] for f in FAMILIES[fam].free],
+                fs,
+                cfg.seeds[0],
+                cfg.polish_evals,
+                cfg.workers,
+                backend=cfg.backend,
+                address=cfg.address,
+            )
+            for fs in FIT_SETS
+        ]
+        out.append((fam, df, polished, (t_search, time.perf_counter() - t)))
+    return out
+
+
 def run(
     cfg: SelectionConfig | None = None,
     progress: bool = True,
@@ -136,23 +179,29 @@ def run(
         prev = load_selection() or {}
         timings = {k: v for k, v in prev.get("timings_s", {}).items() if k.startswith(("search_", "polish_"))}
         archives = [archive[archive["family"] == f] for f in cfg.families]
-    for fam in cfg.families if archive is None else ():
-        t = time.perf_counter()
-        df = search(fam, cfg.seeds, cfg.pop_size, cfg.generations, cfg.workers, progress)
-        timings[f"search_{fam}_s"] = time.perf_counter() - t
-        t = time.perf_counter()
-        polished = [
-            polish(
-                fam,
-                [fit_optimum(df, fs)[f.key] for f in FAMILIES[fam].free],
-                fs,
-                cfg.seeds[0],
-                cfg.polish_evals,
-                cfg.workers,
+    outer = None
+    if archive is None:
+        if progress:  # the estimate before a long run: a few evaluations timed here and now
+            import sys
+
+            n = len(cfg.families) * (len(cfg.seeds) * cfg.pop_size * cfg.generations + len(FIT_SETS) * cfg.polish_evals)
+            spe = seconds_per_evaluation(cfg.families[-1])
+            print(
+                f"model-selection study: {len(cfg.families)} families, {n} evaluations; {spe:.2f} s each here now -> "
+                f"about {estimate_s(n, spe, cfg.workers) / 60:.0f} min of search on {cfg.workers} worker(s) "
+                f"({cfg.backend}), then the assessment of {len(cfg.families) * len(FIT_SETS)} candidates",
+                file=sys.stderr,
+                flush=True,
             )
-            for fs in FIT_SETS
-        ]
-        timings[f"polish_{fam}_s"] = time.perf_counter() - t
+        if cfg.backend == "ray":  # one instance for every search and polish of the study
+            outer = make_pool(cfg.workers, cfg.backend, cfg.address)
+    try:
+        searched = _search_and_polish(cfg, progress) if archive is None else []
+    finally:
+        if outer is not None:
+            outer.close()
+    for fam, df, polished, dt in searched:
+        timings[f"search_{fam}_s"], timings[f"polish_{fam}_s"] = dt
         archives.append(pd.concat([df] + polished, ignore_index=True))
     reused = archive is not None
     archive = pd.concat(archives, ignore_index=True)
