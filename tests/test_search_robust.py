@@ -80,7 +80,7 @@ def test_multi_seed_command_line_refuses_bad_input(capsys):
 
     for argv, msg in (
         (["--multi-seed", "--seeds", "0,1"], "at least 3 distinct seeds"),
-        (["--address", "x:1"], "only with --multi-seed"),
+        (["--address", "x:1", "--backend", "process"], "only on the ray backend"),
         (["--multi-seed", "--families", "nope", "--seeds", "0,1,2"], "unknown nope"),
     ):
         with pytest.raises(SystemExit) as e:
