@@ -58,7 +58,7 @@ def cmd_run(args) -> int:
 
 
 def _fit_search_args(f) -> None:
-    from .fit import FitConfig
+    from .fit import AGREE_FRACTION, FitConfig
 
     d = FitConfig()
     f.add_argument(
@@ -73,6 +73,13 @@ def _fit_search_args(f) -> None:
         default=d.max_iter,
         help=f"Levenberg-Marquardt trial steps per local search (default {d.max_iter})",
     )
+    f.add_argument(
+        "--max-starts",
+        type=int,
+        default=d.max_starts,
+        help="local searches at most: after --starts, more from the next-best screen points until two end "
+        f"within {AGREE_FRACTION:g} of the best end (default {d.max_starts})",
+    )
 
 
 def cmd_fit_study(args) -> int:
@@ -81,8 +88,8 @@ def cmd_fit_study(args) -> int:
     from . import fit as F
     from . import fit_study as S
 
-    if args.sets < 1 or args.starts < 1 or args.max_iter < 1 or args.screen < 0:
-        raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen: >= 0")
+    if args.sets < 1 or args.starts < 1 or args.max_iter < 1 or args.screen < 0 or args.first < 0:
+        raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen, --first: >= 0")
     root = Path(args.dir) if args.dir else S.SETS_DIR
     out = Path(args.out) if args.out else S.STUDY_JSON
     if args.merge:
@@ -112,9 +119,11 @@ def cmd_fit_study(args) -> int:
                 f"~{per * (len(hidden) - k - 1) / 60:.0f} min of recording left)",
                 flush=True,
             )
-    cfg = F.FitConfig(screen=args.screen, starts=args.starts, max_iter=args.max_iter)
+    cfg = F.FitConfig(
+        screen=args.screen, starts=args.starts, max_iter=args.max_iter, max_starts=max(args.starts, args.max_starts)
+    )
     try:
-        doc = S.study(root, args.sets, cfg, out=out)
+        doc = S.study(root, args.sets, cfg, out=out, first=args.first)
     except ValueError as e:
         raise UsageError(str(e)) from None
     print(S.format_summary(doc))
@@ -155,6 +164,7 @@ def cmd_fit(args) -> int:
         screen=args.screen,
         starts=args.starts,
         max_iter=args.max_iter,
+        max_starts=max(args.starts, args.max_starts),
         seed=args.seed,
         only=only,
     )
@@ -347,6 +357,13 @@ def register(sub) -> None:
     fs.add_argument("--record", action="store_true", help="record the sets first (real time on the emulated rig)")
     fs.add_argument("--sets", type=int, default=10, help="how many hidden sets (default 10)")
     fs.add_argument("--seed", type=int, default=None, help="the hidden sets' seed (with --record; required there)")
+    fs.add_argument(
+        "--first",
+        type=int,
+        default=0,
+        help="fit the recorded sets from this one (0-based; with --sets, how many): runs side by side over "
+        "disjoint sets, joined by --merge",
+    )
     fs.add_argument("--dir", default=None, help="where the sets are (default build/fit_study)")
     fs.add_argument(
         "--merge",

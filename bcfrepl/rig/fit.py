@@ -47,11 +47,26 @@ The protocol:
    as part of the residuals' scale. The fit averages it: the features are means over every analysed
    cycle, every candidate is replayed from the same start (straight, at rest, the same angles), and
    the Jacobian's step is far above the roughness.
-5. **Uncertainty.** A parametric bootstrap of the fit, linearised at its optimum
+5. **Uncertainty.** The reported 95 % interval (``ci95``, :data:`INTERVAL_METHOD`) is cluster-robust
+   with the fitted logs as the clusters, in its delete-one-log jackknife form (CR3 / CV3:
+   :func:`cluster_jackknife`, :func:`jackknife_intervals`): the fit refitted without each fitted log in
+   turn, on the residuals' linear response at the optimum (:func:`linearise`: the Jacobian there, an
+   unweighted bounded least squares as the fit), the variance (G - 1) / G times the sum of the refits'
+   squared deviations, the interval the fit's value +- the t quantile with G - 1 degrees of freedom (G
+   fitted logs) times its square root. **Why this one (the principle, stated before the study scored
+   it):** the model's error is not noise of a known form: it lies partly along the parameters' own
+   directions (so the fit absorbs it, and the residuals at the fit, from which any Birge ratio is taken,
+   do not show it), and it differs from trial to trial. The one assumption about it that the design
+   itself supports is that the trials are recorded apart: errors independent between logs, of any
+   shape within one. A cluster-robust interval needs that and nothing more; the jackknife is its form
+   with the least downward bias for few clusters, and the t quantile with G - 1 degrees of freedom
+   carries its variance's own uncertainty with so few. Its price is width (few logs: few parameters come
+   out identifiable), which is the honest price of knowing the model's error only through G trials.
+   Beside it, for comparison (``ci95_NAME``, :data:`INTERVAL_METHODS`), and not used for the
+   identifiable flags: ``parametric``, a parametric bootstrap of the fit linearised at its optimum
    (:func:`parametric_draws`): each of :data:`N_BOOT` replicates adds to the fitted model a residual
-   drawn afresh for every fitted log and refits it as the fit does (an unweighted bounded least
-   squares on the residuals' linear response at the optimum, :func:`linearise`); the 2.5 and
-   97.5 % quantiles are the 95 % interval. A log's drawn residual is the cycles' noise (normal, the
+   drawn afresh for every fitted log and refits it as the fit does; the 2.5 and
+   97.5 % quantiles are the interval. A log's drawn residual is the cycles' noise (normal, the
    standard error of each mean feature from the cycles' scatter) plus the replay's own error: one
    member, with a random sign, of an ensemble that measures it (:func:`replay_error`: the fitted
    set replayed on paths the log allows, its samples joined by straight lines where the world's
@@ -59,12 +74,17 @@ The protocol:
    :data:`~bcfrepl.rig.fit_uncertainty.REPLAY_PARAM_JITTER` of the bounds, each minus the replay
    on the low-passed path and its linear response to the step), which keeps the error's shape
    across the features; both times the Birge ratio of the data (:func:`residual_scale`:
-   sqrt(chi^2 / (N - p)) of the residuals at the fit over the modelled SD, when above 1), so that
-   what the residuals show beyond the model of the error is carried too, with no factor tuned to
-   a coverage. Independent normal draws of the same SD per feature give a second interval, kept
-   for comparison. (The earlier two-level bootstrap,
-   :func:`bootstrap`: logs and cycles with replacement plus a model error from the held-out thrust
-   logs, is computed beside it; the study's block compares their coverage.) A parameter whose
+   sqrt(chi^2 / (N - p)) of the residuals at the fit over the modelled SD, when above 1). It holds
+   only as far as that model of the error is the world's. ``combined``: the parametric intervals
+   widened about the fit by the square root of the jackknife's between-log variance measured in the
+   bootstrap's covariance (:func:`jackknife_inflation`, :func:`inflated_intervals`), when above 1:
+   the two do not estimate different things (the jackknife's spread contains the noise the bootstrap
+   draws), so their variances are not added; the bootstrap gives the shape, the jackknife pooled over
+   the parameters the scale. ``profile``: the profile likelihood of the linearised model, weighted by
+   the Birge-scaled SD, cut at the chi^2 quantile (:func:`profile_intervals`). ``independent``:
+   normal draws of the same SD per feature. ``two_level_bootstrap``: the earlier two-level
+   bootstrap (:func:`bootstrap`: logs and cycles with replacement plus a model error from the
+   held-out thrust logs). The study's block compares their coverage. A parameter whose
    effect on the fitted logs is nil, or whose interval spans :data:`IDENTIFIABLE_FRACTION` of its
    bounds or more, is reported unidentifiable from these logs; one without effect goes back to the
    start's value, the others keep the fit's (put back at the start, the rest would move to
@@ -92,6 +112,7 @@ import numpy as np
 
 from ..params import FITTED_DIR
 from .fit_replay import (
+    AGREE_FRACTION,
     CI_LEVEL,
     FTOL,
     IDENTIFIABLE_FRACTION,
@@ -138,17 +159,26 @@ from .fit_search import (
 from .fit_uncertainty import (
     _intervals,
     bootstrap,
+    cluster_jackknife,
     design_table,
     discrepancy,
+    inflated_intervals,
+    interval_methods,
+    jackknife_inflation,
+    jackknife_intervals,
     noise_floor,
     parametric_draws,
+    profile_intervals,
     replay_error,
     residual_scale,
 )
 
 #: every name of the fit's modules, importable from here
 __all__ = [
+    "AGREE_FRACTION",
     "CI_LEVEL",
+    "INTERVAL_METHOD",
+    "INTERVAL_METHODS",
     "FITTED_DIR",
     "FTOL",
     "FitConfig",
@@ -177,6 +207,7 @@ __all__ = [
     "bootstrap",
     "check_rule",
     "design_table",
+    "cluster_jackknife",
     "discrepancy",
     "fit",
     "format_report",
@@ -188,7 +219,12 @@ __all__ = [
     "log_rows",
     "lowpass_path",
     "noise_floor",
+    "inflated_intervals",
+    "interval_methods",
+    "jackknife_inflation",
+    "jackknife_intervals",
     "parametric_draws",
+    "profile_intervals",
     "preset_path",
     "replay_error",
     "residual_scale",
@@ -214,8 +250,18 @@ def _prepare(paths, config: FitConfig):
     return fam, trials, fit_i, held_i, names, chosen
 
 
-def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa: B008
-    """Fit ``config.family``'s free parameters to the logs; returns the report (see the module doc)."""
+#: the intervals the fit computes, by the name of their report field (``ci95_NAME``); ``ci95`` is
+#: :data:`INTERVAL_METHOD`'s (the module doc, step 5: why)
+INTERVAL_METHODS = ("jackknife", "parametric", "combined", "profile", "independent", "two_level_bootstrap")
+#: the interval the fit reports (``ci95``) and calls parameters identifiable by
+INTERVAL_METHOD = "jackknife"
+
+
+def fit(paths, config: FitConfig = FitConfig(), progress=None, keep_state: dict | None = None) -> dict:  # noqa: B008
+    """Fit ``config.family``'s free parameters to the logs; returns the report (see the module doc).
+    ``keep_state``, a dict, receives what the intervals are computed from (the linear response at the fit
+    over every log, the split, the replay-error ensemble, the residuals' scale), so that they can be
+    recomputed without refitting (:func:`bcfrepl.rig.fit_study.interval_state`)."""
     t_wall = time.time()
     fam, trials, fit_i, held_i, names, chosen = _prepare(paths, config)
     fit_t = [trials[i] for i in fit_i]
@@ -232,16 +278,12 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     disc = discrepancy(lin_all, trials, fit_i, held_i, int(chosen.sum()))
     rerr = replay_error(fam, z1, fit_t, rng, lin)
     scale = residual_scale(lin, fit_t, int(chosen.sum()), rerr["sd_N"])
-    # the intervals: the replay's error drawn from its ensemble (structured); independent normal draws of
-    # the same SD beside them, for comparison
-    iv1 = _intervals(
-        parametric_draws(
-            lin, ci, N_BOOT, rng, scale["sd_N"], rerr["deviations_N"], scale["floor_sd_N"], scale["birge_ratio"]
-        )
-    )
-    iv_ind = _intervals(parametric_draws(lin, ci, N_BOOT, rng, scale["sd_N"]))
-    # the earlier two-level bootstrap (logs, cycles, the held-out logs' model error), for comparison only
-    iv_old = _intervals(bootstrap(lin, ci, N_BOOT, rng, discrepancy_N=disc["N"]))
+    # the intervals (module doc, step 5): the parametric bootstrap with the replay's error drawn from its
+    # ensemble (structured), independent normal draws of the same SD, the delete-one-log jackknife
+    # (cluster-robust: the one reported), the bootstrap widened by the jackknife's between-log scale, the
+    # profile likelihood of the linearised model, and the earlier two-level bootstrap
+    ivs, jk, kappa = interval_methods(lin, ci, scale, rerr.get("deviations_N", {}), disc["N"], rng, N_BOOT)
+    iv1 = ivs[INTERVAL_METHOD].copy()
     sens = np.sqrt(np.sum(lin.J**2, axis=0))
     nil = sens < 1e-6 * max(sens.max(), 1e-12)
     ident = (~nil) & (iv1[:, 1] - iv1[:, 0] < IDENTIFIABLE_FRACTION)
@@ -259,6 +301,8 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     rep["noise_floor"] = floors
     rep["discrepancy"] = disc
     rep["residual_scale"] = scale
+    rep["interval_method"] = INTERVAL_METHOD
+    rep["jackknife"] = {"logs": jk["G"], "inflation_over_parametric": kappa}
     rep["replay_error"] = {
         "members": rerr.get("members"),
         "sd_rms_N": _rms(np.concatenate(list(rerr["sd_N"].values()))) if rerr["sd_N"] else 0.0,
@@ -267,12 +311,36 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None) -> dict:  # noqa:
     lo, width = fam.lower, fam.upper - fam.lower
     for j, k in enumerate(ci):
         row = rep["parameters"][k]
-        row["ci95_two_level_bootstrap"] = [float(lo[k] + v * width[k]) for v in iv_old[j]]
-        row["ci95_independent"] = (
-            [float(lo[k]), float(lo[k] + width[k])] if nil[j] else [float(lo[k] + v * width[k]) for v in iv_ind[j]]
-        )
+        for m, v in ivs.items():
+            row[f"ci95_{m}"] = (
+                [float(lo[k]), float(lo[k] + width[k])] if nil[j] else [float(lo[k] + x * width[k]) for x in v[j]]
+            )
     rep["design"] = design_table(lin_all, trials, noise_floor(lin_all.C0, trials), names)
     rep["rms_fit"] = obj.rms(z)
     rep["evaluations"] = obj.nfev + every.nfev
     rep["wall_s"] = time.time() - t_wall
+    if keep_state is not None:
+        keep_state.update(
+            {
+                "z_fit": z1,
+                "free": lin_all.free,
+                "cols": ci,
+                "nil": nil,
+                "fit_i": np.asarray(fit_i, int),
+                "held_i": np.asarray(held_i, int),
+                "kinds": np.array([t.kind for t in trials]),
+                "files": np.array([t.path.name for t in trials]),
+                "names": np.array(names),
+                "lower": fam.lower,
+                "upper": fam.upper,
+                "birge_ratio": scale["birge_ratio"],
+                "discrepancy_N": disc["N"],
+                "seed": config.seed,
+                **{f"C0_{i}": c for i, c in enumerate(lin_all.C0)},
+                **{f"Jc_{i}": c for i, c in enumerate(lin_all.Jc)},
+                **{f"sd_{i}": np.asarray(v) for i, v in enumerate(scale["sd_N"])},
+                **{f"floor_sd_{i}": np.asarray(v) for i, v in enumerate(scale["floor_sd_N"])},
+                **{f"replay_dev_{i}": v for i, v in rerr.get("deviations_N", {}).items()},
+            }
+        )
     return rep

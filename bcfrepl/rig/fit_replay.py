@@ -30,6 +30,10 @@ IDENTIFIABLE_FRACTION = 0.3
 #: the Jacobian's forward-difference step in bound units: far above the scale on which the replay's
 #: objective is rough (module doc), far below the bounds
 JAC_STEP = 0.04
+#: the global search stops when two local searches' ends lie within this fraction of the best end's rms
+#: (:func:`bcfrepl.rig.fit_search.global_search`): ten times :data:`FTOL`, the resolution of one search's
+#: end on an objective rough on small scales, far below the 5 % by which a fit is judged to reach an optimum
+AGREE_FRACTION = 0.01
 FTOL = 1e-3  #: a local search stops when an accepted step lowers the rms residual by less than this fraction
 PRE_ROLL_S = 0.3  #: the replay starts this long before the trial's start (the robot straight, at rest)
 PHYSICS_DT_S = 0.002
@@ -267,6 +271,9 @@ class FitConfig:
     #: the search's defaults are those the fit study validates (docs/logs_and_rig.md, fit-study block)
     screen: int = 32  #: scrambled Sobol points over the bounds scored before the local search (0: none)
     starts: int = 3  #: local searches, from the best distinct points of the screen (the default set's among them)
+    #: ... then more, from the next-best screen points, until two of them end within :data:`AGREE_FRACTION`
+    #: of the best end (the best reached twice, from independent starts) or this many have run
+    max_starts: int = 8
     max_iter: int = 30  #: trial steps per local search (one replay each; a fresh Jacobian costs one per parameter)
     seed: int = 0  #: the screen's points and the bootstrap
     only: tuple = ()  #: fit only these free parameters (the others stay at the start's values)

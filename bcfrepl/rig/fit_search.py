@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fit_replay import FTOL, JAC_STEP, FitConfig, Objective, _rms
+from .fit_replay import AGREE_FRACTION, FTOL, JAC_STEP, FitConfig, Objective, _rms
 
 
 @dataclass
@@ -76,6 +76,9 @@ def local_search(obj: Objective, z0: np.ndarray, mask: np.ndarray, max_iter: int
         zt[free] = np.clip(z[free] + _bounded_step(J, r, z[free], lam), 0.0, 1.0)
         rt = obj(zt)
         ct, step = _rms(rt), zt[free] - z[free]
+        # whether this step was taken on a fresh Jacobian decides what a small gain or a failure means
+        # (Broyden's update below makes the Jacobian not fresh)
+        was_fresh, J_step = fresh, J
         if step @ step > 0:
             J = J + np.outer(rt - r - J @ step, step) / (step @ step)  # Broyden's update
             fresh = False
@@ -83,13 +86,14 @@ def local_search(obj: Objective, z0: np.ndarray, mask: np.ndarray, max_iter: int
             gain = (cost - ct) / cost
             z, r, cost, lam = zt, rt, ct, max(lam / 3.0, 1e-4)
             if gain < FTOL:
-                if fresh:
+                if was_fresh:
                     reason = f"gain below {FTOL:g}"
                     break
                 J, fresh = linearise(obj, z, free).J, True  # confirm on a fresh Jacobian before stopping
-        elif not fresh:
-            J, fresh = linearise(obj, z, free).J, True
+        elif not was_fresh:
+            J, fresh = linearise(obj, z, free).J, True  # failed on an updated Jacobian: take it afresh
         else:
+            J, fresh = J_step, True  # failed on a fresh one (still the one at z): damp more
             lam *= 5.0
             if lam > 1e4:
                 reason = "no damped step lowers the residual"
@@ -99,8 +103,14 @@ def local_search(obj: Objective, z0: np.ndarray, mask: np.ndarray, max_iter: int
 
 def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config: FitConfig) -> dict:
     """The screen (the start and ``config.screen`` scrambled Sobol points over the bounds of ``mask``'s
-    parameters), then :func:`local_search` from the ``config.starts`` best of them; the best point replayed
-    (a search's end, or any point it replayed on the way) wins."""
+    parameters), then :func:`local_search` from the ``config.starts`` best of them, then, one at a time,
+    either on from the best end when its search ran out of steps (``max_iter``) before its own stop, or
+    from the next-best screen point, until the best end has been reached twice: two local searches from
+    different points of the screen, both stopped by their own rule (not out of steps), end within
+    :data:`~bcfrepl.rig.fit_replay.AGREE_FRACTION` of the best end's rms (a declared stopping rule that
+    needs no truth), or ``config.max_starts`` local searches (continuations counted) have run. The best
+    point replayed (a search's end, or any point it replayed on the way) wins. What the first
+    ``config.starts`` searches alone reached is kept (``after_first_starts_rms``)."""
     from scipy.stats import qmc
 
     pts = [z_start.copy()]
@@ -111,7 +121,39 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
             z[mask] = row
             pts.append(z)
     scored = sorted(((obj.rms(z), i, z) for i, z in enumerate(pts)), key=lambda t: t[0])
-    runs = [local_search(obj, z, mask, config.max_iter) for _, _, z in scored[: max(1, config.starts)]]
+    n_first = max(1, config.starts)
+    n_max = max(n_first, getattr(config, "max_starts", n_first))
+    runs, first_rms, stop, k_next, n_runs = [], None, "budget of local searches spent", 0, 0
+
+    def converged(r):
+        return r["stop"] != "max_iter"
+
+    while n_runs < n_max:
+        best = min(runs, key=lambda r: r["rms"]) if len(runs) >= n_first else None
+        if best is not None and not converged(best):
+            # the best search ran out of steps before its own stop: go on from its end
+            more = local_search(obj, best["z"], mask, config.max_iter)
+            best.update(
+                z=more["z"], rms=more["rms"], stop=more["stop"], iterations=best["iterations"] + more["iterations"]
+            )
+            best["continued"] = best.get("continued", 0) + 1
+        elif k_next < len(scored):
+            runs.append(local_search(obj, scored[k_next][2], mask, config.max_iter))
+            k_next += 1
+        else:
+            stop = "every screen point searched"
+            break
+        n_runs += 1
+        if len(runs) == n_first and first_rms is None:
+            first_rms = min(min(r["rms"] for r in runs), getattr(obj, "best", (np.inf, None))[0])
+        if len(runs) >= n_first:
+            best = min(runs, key=lambda r: r["rms"])
+            agree = [r for r in runs if converged(r) and r["rms"] <= best["rms"] * (1 + AGREE_FRACTION)]
+            if converged(best) and len(agree) >= 2:
+                stop = f"the best end reached twice (within {AGREE_FRACTION:g}), both searches converged"
+                break
+    if first_rms is None:  # fewer screen points than starts
+        first_rms = min(min(r["rms"] for r in runs), getattr(obj, "best", (np.inf, None))[0])
     best = min(runs, key=lambda r: r["rms"])
     z_best, rms_best = best["z"], best["rms"]
     # the best point replayed anywhere (a Jacobian's probe included) wins: on a rough objective a
@@ -122,6 +164,10 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
         "z": z_best,
         "rms": rms_best,
         "local_best_rms": best["rms"],
+        "after_first_starts_rms": float(first_rms),
+        "starts_run": len(runs),
+        "local_searches": n_runs,
+        "stop": stop,
         "screen_best_rms": float(scored[0][0]),
         "screen_start_rms": float(next(c for c, i, _ in scored if i == 0)),
         "local": [{k: v for k, v in r.items() if k != "z"} for r in runs],

@@ -90,8 +90,16 @@ def set_dirs(root: Path) -> list[Path]:
     )
 
 
-def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
-    """Fit one recorded set blind, then score it against its hidden truth (read only here, after the fit)."""
+#: the per-set state the intervals are computed from (:func:`bcfrepl.rig.fit.fit`'s ``keep_state``, the
+#: truth in bound units beside it), under the set's directory (untracked, like the logs)
+STATE_NPZ = "fit_state.npz"
+
+
+def evaluate(set_dir: Path, config=None, family: str = "ebt", save_state: bool = True) -> dict:
+    """Fit one recorded set blind, then score it against its hidden truth (read only here, after the fit).
+    Every interval method of the fit (:data:`bcfrepl.rig.fit.INTERVAL_METHODS`) is scored: whether it
+    covers the truth, and whether it would call the parameter identifiable. ``save_state``: the fit's
+    interval state and the truth go to ``set_dir / STATE_NPZ`` (:func:`interval_state` reads it back)."""
     from ..params import load_params
     from ..selection.fluid_fit import get_value
     from . import fit as F
@@ -99,7 +107,8 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
     set_dir = Path(set_dir)
     config = config or F.FitConfig(family=family)
     trials = [F.load_trial(p) for p in sorted(set_dir.glob("*.mcap"))]
-    rep = F.fit(trials, config)
+    state: dict = {}
+    rep = F.fit(trials, config, keep_state=state)
     truth = load_params(set_dir.parent / f"{set_dir.name}.hidden.json")  # after the fit, for scoring only
     fit_i, held_i = F.split(trials, config.held_out)
     fit_t = [trials[i] for i in fit_i]
@@ -111,39 +120,52 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
             continue
         v = get_value(truth, p["key"])
         a, b = p["ci95"]
-        params.append(
-            {
-                "key": p["key"],
-                "truth": v,
-                "value": p["value"],
-                "ci95": [a, b],
-                "covers": bool(a <= v <= b),
-                "covers_independent": bool(p["ci95_independent"][0] <= v <= p["ci95_independent"][1])
-                if p.get("ci95_independent")
-                else None,
-                "covers_two_level_bootstrap": bool(
-                    p["ci95_two_level_bootstrap"][0] <= v <= p["ci95_two_level_bootstrap"][1]
-                )
-                if p.get("ci95_two_level_bootstrap")
-                else None,
-                "identifiable": p["identifiable"],
-                "error_fraction_of_bounds": (p["value"] - v) / (p["upper"] - p["lower"]),
-                "ci95_fraction_of_bounds": p["ci95_fraction_of_bounds"],
-            }
+        width = p["upper"] - p["lower"]
+        row = {
+            "key": p["key"],
+            "truth": v,
+            "value": p["value"],
+            "ci95": [a, b],
+            "covers": bool(a <= v <= b),
+            "identifiable": p["identifiable"],
+            "error_fraction_of_bounds": (p["value"] - v) / width,
+            "ci95_fraction_of_bounds": p["ci95_fraction_of_bounds"],
+        }
+        nil = p["note"].startswith("no effect")
+        for m in F.INTERVAL_METHODS:
+            lo_m, hi_m = p[f"ci95_{m}"]
+            row[f"ci95_{m}"] = [lo_m, hi_m]
+            row[f"covers_{m}"] = bool(lo_m <= v <= hi_m)
+            row[f"identifiable_{m}"] = bool(not nil and (hi_m - lo_m) / width < F.IDENTIFIABLE_FRACTION)
+        params.append(row)
+    if save_state:
+        from bcfrepl.selection.design import FAMILIES
+
+        fam = FAMILIES[family]
+        state["truth_z"] = np.array(
+            [(get_value(truth, f.key) - f.lower) / (f.upper - f.lower) for f in fam.free], float
         )
+        state["rms_truth"] = truth_rms
+        state["rms_fit"] = rep["rms_fit"]
+        np.savez_compressed(set_dir / STATE_NPZ, **state)
     truth_held = {r["file"]: F.held_out_score(r) for r in t_rows if r["held_out"]}
     held = [{**c, "truth": truth_held[c["file"]]} for c in rep["held_out_vs_default"]]
+    st = rep["search"]["stage1"]
     return {
         "set": set_dir.name,
         "rms_fit": rep["rms_fit"],
         "rms_truth": truth_rms,
         "rms_default": rep["rms_default"],
         "reaches_truth": bool(rep["rms_fit"] <= truth_rms * (1 + REACH_MARGIN)),
+        "reaches_truth_first_starts": bool(st["after_first_starts_rms"] <= truth_rms * (1 + REACH_MARGIN)),
+        "starts_run": st["starts_run"],
         "noise_floor_N": rep["noise_floor"]["rms_N"],
         "replay_error_sd_N": rep["replay_error"]["sd_rms_N"],
         "birge_ratio": rep["residual_scale"]["birge_ratio"],
         "chi2_per_dof": rep["residual_scale"]["chi2_per_dof"],
         "discrepancy_N": rep["discrepancy"]["N"],
+        "interval_method": rep["interval_method"],
+        "jackknife": rep["jackknife"],
         "evaluations": rep["evaluations"],
         "wall_s": rep["wall_s"],
         "parameters": params,
@@ -153,6 +175,72 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt") -> dict:
         "design": rep["design"],
         "search": rep["search"],
     }
+
+
+def interval_state(set_dir: Path) -> dict:
+    """What :func:`evaluate` kept of one set's fit (``set_dir / STATE_NPZ``): the linear response at the fit
+    over every log (:class:`bcfrepl.rig.fit.Linear`, ``lin_all``) and over the fitted ones (``lin``), the
+    fitted columns, the parameters without effect, the residuals' scale, the replay-error deviations per
+    fitted log, the model's error, and the truth in bound units."""
+    from .fit import Linear
+
+    d = np.load(Path(set_dir) / STATE_NPZ)
+    n = len(d["files"])
+    lin_all = Linear(d["z_fit"], d["free"], [d[f"C0_{i}"] for i in range(n)], [d[f"Jc_{i}"] for i in range(n)])
+    fit_i = [int(i) for i in d["fit_i"]]
+    nf = len(fit_i)
+    return {
+        "lin_all": lin_all,
+        "lin": lin_all.subset(fit_i),
+        "cols": d["cols"],
+        "nil": d["nil"],
+        "fit_i": fit_i,
+        "held_i": [int(i) for i in d["held_i"]],
+        "scale": {
+            "sd_N": [d[f"sd_{i}"] for i in range(nf)],
+            "floor_sd_N": [d[f"floor_sd_{i}"] for i in range(nf)],
+            "birge_ratio": float(d["birge_ratio"]),
+        },
+        "deviations_N": {i: d[f"replay_dev_{i}"] for i in range(nf) if f"replay_dev_{i}" in d},
+        "discrepancy_N": float(d["discrepancy_N"]) if "discrepancy_N" in d else 0.0,
+        "truth_z": d["truth_z"],
+        "rms_fit": float(d["rms_fit"]),
+        "rms_truth": float(d["rms_truth"]),
+    }
+
+
+def compare_intervals(dirs: list[Path], seed: int = 0) -> dict:
+    """Every interval method (:data:`bcfrepl.rig.fit.INTERVAL_METHODS`) recomputed from the kept state of
+    each set (:func:`interval_state`; no refit; the bootstraps drawn afresh from ``seed``): per method, how
+    many parameters it calls identifiable and how often its interval then covers the truth, with the
+    Wilson range of that rate."""
+    from . import fit as F
+    from .fit_uncertainty import interval_methods
+
+    acc: dict = {m: [] for m in F.INTERVAL_METHODS}
+    n_sets = 0
+    for d in dirs:
+        if not (Path(d) / STATE_NPZ).is_file():
+            continue
+        st = interval_state(d)
+        n_sets += 1
+        rng = np.random.default_rng(seed)
+        ivs, _, _ = interval_methods(
+            st["lin"], st["cols"], st["scale"], st["deviations_N"], st["discrepancy_N"], rng, F.N_BOOT
+        )
+        t = st["truth_z"][st["cols"]]
+        for m, iv in ivs.items():
+            iv = iv.copy()
+            iv[st["nil"]] = [0.0, 1.0]
+            ident = (~st["nil"]) & (iv[:, 1] - iv[:, 0] < F.IDENTIFIABLE_FRACTION)
+            cov = (iv[:, 0] <= t) & (t <= iv[:, 1])
+            acc[m] += [bool(c) for c, i in zip(cov, ident) if i]
+    return {"sets": n_sets, "methods": {m: _rate(v) for m, v in acc.items()}}
+
+
+def _rate(covers: list) -> dict:
+    k, n = int(sum(covers)), len(covers)
+    return {"identifiable": n, "covered": k, "coverage": k / n if n else None, "wilson95": _wilson(k, n)}
 
 
 def periodicity(trial, params, kv_damped_Nms: float = 0.03) -> dict:
@@ -330,13 +418,16 @@ def summarize(results: list[dict]) -> dict:
     }
 
 
-def study(root: Path = SETS_DIR, n_sets: int | None = None, config=None, out: Path = STUDY_JSON) -> dict:
-    """Evaluate every recorded set under ``root`` (or the first ``n_sets``) and write the study's JSON."""
+def study(
+    root: Path = SETS_DIR, n_sets: int | None = None, config=None, out: Path = STUDY_JSON, first: int = 0
+) -> dict:
+    """Evaluate every recorded set under ``root`` (or ``n_sets`` of them from the ``first``-th) and write the
+    study's JSON."""
     from tqdm.auto import tqdm
 
     from . import fit as F
 
-    dirs = set_dirs(root)[:n_sets]
+    dirs = set_dirs(root)[first:][:n_sets]
     if not dirs:
         raise ValueError(f"no recorded set under {root} (record them first: bcfrepl rig fit-study --record)")
     config = config or F.FitConfig()

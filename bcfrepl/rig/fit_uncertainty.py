@@ -244,3 +244,127 @@ def design_table(lin: Linear, trials: list, floors: dict, names: list) -> list[d
 def _intervals(draws: np.ndarray) -> np.ndarray:
     a = (1.0 - CI_LEVEL) / 2
     return np.quantile(draws, [a, 1.0 - a], axis=0).T  # (k, 2)
+
+
+def cluster_jackknife(lin: Linear, cols: np.ndarray) -> dict:
+    """The delete-one-log jackknife of the fit, linearised at its optimum: for each fitted log g, the fit
+    refitted (unweighted bounded least squares, as the fit) on the other logs' residuals' linear response
+    at the optimum (``lin``: the Jacobian taken there, every log's own rows); and the same refit on every
+    log (the centre the deviations are taken from: on a rough objective the fit's point need not be the
+    linear model's minimum). Returns the refits (``loo``, (G, len(cols)), bound units), the centre and G."""
+    from scipy.optimize import lsq_linear
+
+    z = lin.z
+    sel = [list(lin.free).index(k) for k in cols]
+    rs = [c.mean(axis=0).ravel() for c in lin.C0]
+    Js = [j.mean(axis=0)[:, sel] for j in lin.Jc]
+    bounds = (-z[cols], 1.0 - z[cols])
+
+    def refit(idx):
+        return (
+            z[cols]
+            + lsq_linear(np.concatenate([Js[i] for i in idx]), -np.concatenate([rs[i] for i in idx]), bounds=bounds).x
+        )
+
+    G = len(rs)
+    centre = refit(range(G))
+    loo = np.array([refit([i for i in range(G) if i != g]) for g in range(G)]) if G > 1 else np.empty((0, len(cols)))
+    return {"loo": loo, "centre": centre, "G": G}
+
+
+def jackknife_intervals(z_cols: np.ndarray, jk: dict, level: float = CI_LEVEL) -> np.ndarray:
+    """The cluster-robust interval with the logs as clusters, in its delete-one-cluster jackknife form
+    (CR3 / CV3): the variance (G - 1) / G * sum_g (theta_-g - theta)^2 (``theta``: the refit on every log,
+    :func:`cluster_jackknife`), the interval the fit's value +- t quantile with G - 1 degrees of freedom
+    times its square root, clipped to the bounds. (k, 2) in bound units; the bounds when G < 3."""
+    from scipy.stats import t as student_t
+
+    G = jk["G"]
+    if G < 3:
+        return np.tile([0.0, 1.0], (len(z_cols), 1))
+    v = (G - 1) / G * np.sum((jk["loo"] - jk["centre"]) ** 2, axis=0)
+    half = student_t.ppf(1 - (1 - level) / 2, G - 1) * np.sqrt(v)
+    return np.clip(np.stack([z_cols - half, z_cols + half], -1), 0.0, 1.0)
+
+
+def jackknife_inflation(draws: np.ndarray, jk: dict) -> float:
+    """How much more the fit moves between logs than the parametric bootstrap says it should: the
+    jackknife's deviations measured in the bootstrap's own covariance, (G - 1) / G * sum_g d_g' S^+ d_g over
+    the covariance's rank (1 when the two agree). It pools the parameters, so it is steadier than any one
+    parameter's ratio (G - 1 degrees of freedom each)."""
+    G = jk["G"]
+    if G < 3:
+        return 1.0
+    S = np.atleast_2d(np.cov(draws, rowvar=False))
+    w, V = np.linalg.eigh(S)
+    keep = w > 1e-12 * max(w.max(), 1e-30)
+    if not keep.any():
+        return 1.0
+    d = (jk["loo"] - jk["centre"]) @ V[:, keep]
+    return float((G - 1) / G * np.sum(d**2 / w[keep]) / keep.sum())
+
+
+def inflated_intervals(z_cols: np.ndarray, iv: np.ndarray, kappa: float) -> np.ndarray:
+    """The parametric bootstrap's intervals ``iv`` widened about the fit by sqrt(max(1, ``kappa``))
+    (:func:`jackknife_inflation`): the bootstrap's shape (the replay error's structure, the bounds), the
+    between-log scale of the jackknife where that is the larger. Clipped to the bounds."""
+    s = np.sqrt(max(1.0, kappa))
+    return np.clip(z_cols[:, None] + s * (iv - z_cols[:, None]), 0.0, 1.0)
+
+
+def profile_intervals(
+    lin: Linear, cols: np.ndarray, sd: list, level: float = CI_LEVEL, n_grid: int = 101
+) -> np.ndarray:
+    """The profile-likelihood interval on the linearised model: per parameter, the values (a grid of
+    ``n_grid`` over its bounds) at which the weighted chi^2 (residuals over ``sd``, per log and feature:
+    :func:`residual_scale`'s, the Birge ratio in it), minimised over the other parameters within their
+    bounds, lies within the chi^2 quantile (1 degree of freedom) of its minimum. (k, 2) in bound units."""
+    from scipy.optimize import lsq_linear
+    from scipy.stats import chi2
+
+    z = lin.z
+    sel = [list(lin.free).index(k) for k in cols]
+    w = 1.0 / np.concatenate([np.asarray(s, float) for s in sd])
+    J = lin.J[:, sel] * w[:, None]
+    r = lin.r0 * w
+    thr = chi2.ppf(level, 1)
+    grid = np.linspace(0.0, 1.0, n_grid)
+    out = np.empty((len(cols), 2))
+    for j in range(len(cols)):
+        others = [i for i in range(len(cols)) if i != j]
+        lo_b, hi_b = -z[cols][others], 1.0 - z[cols][others]
+        prof = []
+        for g in grid:
+            rr = r + J[:, j] * (g - z[cols][j])
+            if others:
+                res = lsq_linear(J[:, others], -rr, bounds=(lo_b, hi_b))
+                prof.append(float(np.sum((rr + J[:, others] @ res.x) ** 2)))
+            else:
+                prof.append(float(np.sum(rr**2)))
+        prof = np.asarray(prof)
+        inside = grid[prof <= prof.min() + thr]
+        out[j] = [inside.min(), inside.max()]
+    return out
+
+
+def interval_methods(
+    lin: Linear, cols: np.ndarray, scale: dict, deviations: dict, discrepancy_N: float, rng, n_boot: int
+) -> tuple[dict, dict, float]:
+    """Every interval of the fit (:data:`bcfrepl.rig.fit.INTERVAL_METHODS`), (k, 2) each in bound units,
+    from the linear response at the fit (``lin``: the fitted logs), the residuals' scale
+    (:func:`residual_scale`), the replay-error ensemble's deviations (:func:`replay_error`) and the
+    model's error of :func:`discrepancy`; also the jackknife's refits and its inflation over the
+    parametric bootstrap."""
+    z = lin.z
+    draws = parametric_draws(
+        lin, cols, n_boot, rng, scale["sd_N"], deviations, scale["floor_sd_N"], scale["birge_ratio"]
+    )
+    ivs = {"parametric": _intervals(draws)}
+    ivs["independent"] = _intervals(parametric_draws(lin, cols, n_boot, rng, scale["sd_N"]))
+    ivs["two_level_bootstrap"] = _intervals(bootstrap(lin, cols, n_boot, rng, discrepancy_N=discrepancy_N))
+    jk = cluster_jackknife(lin, cols)
+    ivs["jackknife"] = jackknife_intervals(z[cols], jk)
+    kappa = jackknife_inflation(draws, jk)
+    ivs["combined"] = inflated_intervals(z[cols], ivs["parametric"], kappa)
+    ivs["profile"] = profile_intervals(lin, cols, scale["sd_N"])
+    return ivs, jk, kappa
