@@ -184,6 +184,55 @@ def test_parametric_intervals_cover_a_known_truth_with_structured_replay_errors(
     assert np.mean(cov_i) < np.mean(cov_s)
 
 
+def test_the_log_jackknife_covers_a_known_truth_where_a_between_log_model_error_defeats_independent_draws():
+    """A linear problem of five logs, each with its own model error along its own parameters' directions
+    (plus noise within it): the fit absorbs that error, so draws of the residuals' own SD per feature miss
+    it, while the delete-one-log jackknife (t with G - 1 degrees of freedom) covers the truth at about
+    the stated rate."""
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(3)
+    G, k, nf, nc = 5, 2, 8, 6
+    cov_j, cov_i = [], []
+    for _ in range(80):
+        truth = rng.uniform(0.35, 0.65, k)
+        C0, Jc = [], []
+        for _g in range(G):
+            J = rng.normal(size=(nf, k))
+            err = J @ rng.normal(0, 0.03, k) + rng.normal(0, 0.01, nf)  # this log's model error
+            C0.append(err + rng.normal(0, 0.02, (nc, nf)))
+            Jc.append(np.repeat(J[None], nc, axis=0))
+        lin0 = F.Linear(truth, np.arange(k), C0, Jc)
+        zf = truth + lsq_linear(lin0.J, -lin0.r0, bounds=(-truth, 1 - truth)).x
+        lin = F.Linear(zf, np.arange(k), [c + j.mean(axis=0) @ (zf - truth) for c, j in zip(C0, Jc)], Jc)
+        sd = np.sqrt(np.sum(lin.r0**2) / (len(lin.r0) - k))  # the residuals' own scale (a Birge ratio's)
+        iv_i = F._intervals(F.parametric_draws(lin, np.arange(k), 50, rng, [np.full(nf, sd)] * G))
+        jk = F.cluster_jackknife(lin, np.arange(k))
+        assert jk["G"] == G and jk["loo"].shape == (G, k)
+        iv_j = F.jackknife_intervals(zf, jk)
+        assert np.all(iv_j[:, 0] <= zf) and np.all(zf <= iv_j[:, 1])
+        cov_j += [bool(a <= x <= b) for (a, b), x in zip(iv_j, truth)]
+        cov_i += [bool(a <= x <= b) for (a, b), x in zip(iv_i, truth)]
+    print(f"\ncoverage: log jackknife {np.mean(cov_j):.1%}, independent draws {np.mean(cov_i):.1%}")
+    assert 0.88 <= np.mean(cov_j) <= 1.0
+    assert np.mean(cov_i) < 0.8
+    # fewer than three logs: no interval from the jackknife (the bounds)
+    one = F.Linear(zf, np.arange(k), lin.C0[:2], lin.Jc[:2])
+    assert np.array_equal(F.jackknife_intervals(zf, F.cluster_jackknife(one, np.arange(k))), [[0.0, 1.0]] * k)
+
+
+def test_the_jackknife_inflation_is_one_when_the_logs_agree_with_the_bootstrap():
+    rng = np.random.default_rng(0)
+    draws = rng.normal(0.5, 0.01, (4000, 2))
+    jk = {"G": 5, "centre": np.array([0.5, 0.5]), "loo": 0.5 + rng.normal(0, 0.01 / np.sqrt(4), (5, 2))}
+    assert 0.2 < F.jackknife_inflation(draws, jk) < 3.0  # (G - 1) / G * sum d^2 over 4 dof: ~1, noisy
+    wide = {**jk, "loo": 0.5 + 10 * (jk["loo"] - 0.5)}
+    assert F.jackknife_inflation(draws, wide) == pytest.approx(100 * F.jackknife_inflation(draws, jk))
+    iv = np.array([[0.48, 0.52], [0.49, 0.51]])
+    assert np.allclose(F.inflated_intervals(np.array([0.5, 0.5]), iv, 4.0), [[0.46, 0.54], [0.48, 0.52]])
+    assert np.allclose(F.inflated_intervals(np.array([0.5, 0.5]), iv, 0.5), iv)  # never narrower
+
+
 def _result(name: str, covers: bool) -> dict:
     par = {"key": "fin_span_m", "identifiable": True, "covers": covers, "error_fraction_of_bounds": 0.1}
     par.update({"covers_independent": False, "covers_two_level_bootstrap": False})
