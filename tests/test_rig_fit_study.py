@@ -236,7 +236,12 @@ def test_the_jackknife_inflation_is_one_when_the_logs_agree_with_the_bootstrap()
 def _result(name: str, covers: bool) -> dict:
     par = {"key": "fin_span_m", "identifiable": True, "covers": covers, "error_fraction_of_bounds": 0.1}
     par.update({"covers_independent": False, "covers_two_level_bootstrap": False})
+    for m in F.INTERVAL_METHODS:
+        par.update({f"covers_{m}": covers if m == F.INTERVAL_METHOD else False, f"identifiable_{m}": m != "profile"})
     return {
+        "interval_method": F.INTERVAL_METHOD,
+        "reaches_truth_first_starts": False,
+        "search": {"stage1": {"local_searches": 4}},
         "set": name,
         "parameters": [par],
         "held_out": [{"file": "a", "fit": 0.1, "default": 0.2, "truth": 0.05}],
@@ -260,9 +265,22 @@ def test_the_coverage_rate_comes_with_its_chance_interval_and_studies_merge(tmp_
     doc = S.merge([a, b], tmp_path / "m.json")
     assert [r["set"] for r in doc["results"]] == ["set00", "set01", "set02"]
     assert doc["summary"]["sets"] == 3 and doc["summary"]["coverage_identifiable"] == 2 / 3
+    rates = doc["summary"]["interval_methods"]
+    assert rates[F.INTERVAL_METHOD]["covered"] == 2 and rates[F.INTERVAL_METHOD]["identifiable"] == 3
+    assert rates["parametric"]["covered"] == 0 and rates["profile"]["identifiable"] == 0
     b.write_text(json.dumps({**base, "record": {"seed": 8}, "results": [_result("set03", True)]}))
     with pytest.raises(ValueError, match="hidden seed"):
         S.merge([a, b], tmp_path / "m.json")
+    # a fresh seed's sets, kept beside the study as its confirmation; the block reports both seeds
+    c = tmp_path / "c.json"
+    c.write_text(json.dumps({**base, "record": {"seed": 8}, "results": [_result("set00", True)]}))
+    doc = S.merge([a], tmp_path / "m.json", confirmation=[c])
+    assert doc["confirmation"]["summary"]["sets"] == 1 and doc["both_seeds"]["summary"]["sets"] == 2
+    text = S.block(doc)
+    assert "seed 8" in text and "| 8 | set00 |" in text and "| 7 | set01 |" in text
+    assert "1 of 1 identifiable parameters (100%" in text
+    with pytest.raises(ValueError, match="another seed"):
+        S.merge([a], tmp_path / "m.json", confirmation=[b.with_name("a.json")])
 
 
 def test_the_docs_fit_block_is_the_stored_study_of_ten_or_more_hidden_sets():
@@ -281,6 +299,7 @@ def test_the_docs_fit_block_is_the_stored_study_of_ten_or_more_hidden_sets():
         d.starts,
         d.max_iter,
     )
+    assert doc["config"].get("max_starts", d.starts) == d.max_starts
     text = (paths.ROOT / "docs" / "logs_and_rig.md").read_text()
     assert blocks.read(text, "fit-study") == S.block(doc)
 

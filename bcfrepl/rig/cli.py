@@ -92,12 +92,14 @@ def cmd_fit_study(args) -> int:
         raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen, --first: >= 0")
     root = Path(args.dir) if args.dir else S.SETS_DIR
     out = Path(args.out) if args.out else S.STUDY_JSON
+    if args.confirmation and not args.merge:
+        raise UsageError("--confirmation: only with --merge")
     if args.merge:
-        missing = [m for m in args.merge if not Path(m).is_file()]
+        missing = [m for m in args.merge + (args.confirmation or []) if not Path(m).is_file()]
         if missing:
             raise UsageError(f"--merge: {missing[0]} does not exist")
         try:
-            doc = S.merge(args.merge, out, root if args.dir else None)
+            doc = S.merge(args.merge, out, root if args.dir else None, confirmation=args.confirmation)
         except ValueError as e:
             raise UsageError(str(e)) from None
         print(S.format_summary(doc))
@@ -357,6 +359,14 @@ def register(sub) -> None:
     fs.add_argument("--record", action="store_true", help="record the sets first (real time on the emulated rig)")
     fs.add_argument("--sets", type=int, default=10, help="how many hidden sets (default 10)")
     fs.add_argument("--seed", type=int, default=None, help="the hidden sets' seed (with --record; required there)")
+    fs.add_argument(
+        "--confirmation",
+        nargs="+",
+        metavar="STUDY",
+        default=None,
+        help="with --merge: the JSONs of runs over hidden sets of a fresh seed (held out from every choice), "
+        "kept beside the study as its confirmation",
+    )
     fs.add_argument(
         "--first",
         type=int,

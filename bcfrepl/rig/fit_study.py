@@ -415,6 +415,27 @@ def summarize(results: list[dict]) -> dict:
         "sets_fit_beats_default_everywhere": sum(r["beats_default"] for r in results),
         "evaluations_median": float(np.median([r["evaluations"] for r in results])),
         "wall_s_median": float(np.median([r["wall_s"] for r in results])),
+        "reaches_truth_first_starts": sum(bool(r.get("reaches_truth_first_starts")) for r in results),
+        "local_searches_median": float(
+            np.median([r["search"]["stage1"].get("local_searches", 0) for r in results if "search" in r])
+        )
+        if any("search" in r for r in results)
+        else None,
+        "interval_method": results[0].get("interval_method") if results else None,
+        "interval_methods": interval_rates(results),
+    }
+
+
+def interval_rates(results: list[dict]) -> dict:
+    """Per interval method of the fit: how many fitted parameters it calls identifiable over the sets, and
+    how often its interval then covers the truth (with the rate's Wilson range)."""
+    from .fit import INTERVAL_METHODS
+
+    allp = [p for r in results for p in r["parameters"]]
+    return {
+        m: _rate([p[f"covers_{m}"] for p in allp if p.get(f"identifiable_{m}")])
+        for m in INTERVAL_METHODS
+        if any(f"identifiable_{m}" in p for p in allp)
     }
 
 
@@ -434,7 +455,7 @@ def study(
     results = []
     protocol = {
         "replay_lowpass_hz": F.REPLAY_LOWPASS_HZ,
-        "intervals": "parametric bootstrap linearised at the fit, residual scale per feature from the data",
+        "agree_fraction": F.AGREE_FRACTION,
         "n_boot": F.N_BOOT,
         "ci_level": F.CI_LEVEL,
         "identifiable_fraction": F.IDENTIFIABLE_FRACTION,
@@ -463,7 +484,7 @@ def study(
     return doc
 
 
-def merge(paths_in: list, out: Path = STUDY_JSON, root: Path | None = None) -> dict:
+def merge(paths_in: list, out: Path = STUDY_JSON, root: Path | None = None, confirmation: list | None = None) -> dict:
     """One study from several runs over disjoint sets of one recording (run side by side, each under
     the time budget; a run stopped early keeps the sets it finished): their results in set order, the
     rates recomputed over all, the periodicity rows pooled, or measured afresh on every merged set
@@ -477,6 +498,7 @@ def merge(paths_in: list, out: Path = STUDY_JSON, root: Path | None = None) -> d
     if len(set(names)) != len(names):
         raise ValueError(f"--merge: a set appears twice ({names})")
     doc = {**docs[0], "results": results, "summary": summarize(results), "merged_from": [str(p) for p in paths_in]}
+    doc["protocol"] = {k: v for k, v in (doc.get("protocol") or {}).items() if k != "intervals"}  # per result now
     rows = [row for d in docs for row in (d.get("periodicity") or {}).get("sets", [])]
     if root is not None:
         doc["periodicity"] = periodicity_over([d for d in set_dirs(root) if d.name in names])
@@ -486,9 +508,43 @@ def merge(paths_in: list, out: Path = STUDY_JSON, root: Path | None = None) -> d
     dates = [d["date"] for d in docs if d.get("date")]
     doc["date"] = max(dates) if dates else time.strftime("%Y-%m-%d")
     doc["wall_s_total"] = sum(r["wall_s"] for r in results)
+    if confirmation:
+        doc["confirmation"] = confirm(docs[0], confirmation)
+        both = results + doc["confirmation"]["results"]
+        doc["both_seeds"] = {"summary": summarize(both)}
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_text(json.dumps(doc, indent=1) + "\n")
     return doc
+
+
+def confirm(base: dict, paths_in: list) -> dict:
+    """The confirmation of a study on hidden sets of a fresh seed, held out from every choice made on the
+    first: its runs (disjoint sets of one recording) joined as :func:`merge` joins them, with the same
+    fit configuration and protocol as ``base`` and another seed."""
+    docs = [json.loads(Path(p).read_text()) for p in paths_in]
+    seeds = {(d.get("record") or {}).get("seed") for d in docs}
+    if len(seeds) != 1:
+        raise ValueError("--confirmation: its studies differ in their hidden seed")
+    bp = base.get("protocol") or {}
+
+    def same(q):  # the protocol's entries both record agree (a later one may record more)
+        return all(q[k] == bp[k] for k in set(q) & set(bp))
+
+    if any(d.get("config") != base.get("config") or not same(d.get("protocol") or {}) for d in docs):
+        raise ValueError("--confirmation: its fit's configuration or protocol differs from the study's")
+    if seeds == {(base.get("record") or {}).get("seed")}:
+        raise ValueError("--confirmation: needs hidden sets of another seed than the study's")
+    results = sorted((r for d in docs for r in d["results"]), key=lambda r: r["set"])
+    names = [r["set"] for r in results]
+    if len(set(names)) != len(names):
+        raise ValueError(f"--confirmation: a set appears twice ({names})")
+    return {
+        "record": docs[0].get("record"),
+        "protocol": docs[0].get("protocol"),
+        "results": results,
+        "summary": summarize(results),
+        "merged_from": [str(p) for p in paths_in],
+    }
 
 
 def format_summary(doc: dict) -> str:
@@ -534,10 +590,19 @@ def block(doc: dict) -> str:
     rec = doc.get("record") or {}
     cfg = doc.get("config", {})
     des = rec.get("design") or {}
+    conf = doc.get("confirmation")
+    c_rec = (conf or {}).get("record") or {}
+    both = (doc.get("both_seeds") or {}).get("summary", s)
+    seeds = f"seed {rec.get('seed')}" + (f"; and {conf['summary']['sets']} of seed {c_rec.get('seed')}" if conf else "")
     lines = [
-        f"{s['sets']} hidden robots drawn uniformly from the `ebt` family's bounds"
-        + (f" (seed {rec['seed']})" if "seed" in rec else "")
-        + ", each recorded on the emulated rig ("
+        f"{s['sets']} hidden robots drawn uniformly from the `ebt` family's bounds ({seeds}, a fresh seed held out "
+        "from every choice below)"
+        if conf
+        else f"{s['sets']} hidden robots drawn uniformly from the `ebt` family's bounds"
+        + (f" (seed {rec['seed']})" if "seed" in rec else ""),
+    ]
+    lines[0] += (
+        ", each recorded on the emulated rig ("
         + (
             f"thrust: {', '.join(des.get('thrust_gaits', []))} at "
             f"{' and '.join(f'{f:g}' for f in des.get('thrust_freqs_hz', []))} Hz, {des.get('thrust_s', 0):g} s; "
@@ -545,37 +610,110 @@ def block(doc: dict) -> str:
             if des
             else "see record.json"
         )
-        + f") and fitted blind (screen {cfg.get('screen')}, starts {cfg.get('starts')}, "
-        f"max_iter {cfg.get('max_iter')}); `bcfrepl rig fit-study`, {doc.get('date', '')}.",
-        "",
-        "| set | rms fit (N) | the truth's (N) | the default's (N) | noise floor (N) "
-        "| identifiable (interval covers the truth) "
-        "| held out: fit beats the default |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for r in res:
-        idp = [p for p in r["parameters"] if p["identifiable"]]
-        beats = sum(h["fit"] < h["default"] for h in r["held_out"])
-        lines.append(
-            f"| {r['set']} | {r['rms_fit']:.3f} | {r['rms_truth']:.3f} | {r['rms_default']:.3f} | "
-            f"{r['noise_floor_N']:.3f} | {len(idp)} ({sum(p['covers'] for p in idp)}) | "
-            f"{beats} of {len(r['held_out'])} |"
-        )
-    cov = s["coverage_identifiable"]
+        + f") and fitted blind (screen {cfg.get('screen')}, starts {cfg.get('starts')} then up to "
+        f"{cfg.get('max_starts', cfg.get('starts'))} local searches, max_iter {cfg.get('max_iter')}); "
+        f"`bcfrepl rig fit-study`, {doc.get('date', '')}."
+    )
+    m = s.get("interval_method")
     lines += [
         "",
-        f"The fit reaches the truth's own objective (within {s['reach_margin']:.0%}) on {s['reaches_truth']} of "
-        f"{s['sets']} sets (median rms fit / truth {s['rms_fit_over_truth_median']:.2f}; the noise floor's median "
-        f"{s['noise_floor_median_N']:.3f} N, the model's error beyond it, from the held-out thrust logs, "
-        f"{s['discrepancy_median_N']:.3f} N). The 95 % intervals contain the truth for "
+        "| seed | set | rms fit (N) | the truth's (N) | the default's (N) | noise floor (N) | local searches "
+        "| identifiable (interval covers the truth) | held out: fit beats the default |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for seed, rr in ((rec.get("seed"), res), (c_rec.get("seed"), (conf or {}).get("results", []))):
+        for r in rr:
+            idp = [p for p in r["parameters"] if p["identifiable"]]
+            beats = sum(h["fit"] < h["default"] for h in r["held_out"])
+            lines.append(
+                f"| {seed} | {r['set']} | {r['rms_fit']:.3f} | {r['rms_truth']:.3f} | {r['rms_default']:.3f} | "
+                f"{r['noise_floor_N']:.3f} | {r.get('search', {}).get('stage1', {}).get('local_searches', '')} | "
+                f"{len(idp)} ({sum(p['covers'] for p in idp)}) | {beats} of {len(r['held_out'])} |"
+            )
+    agree = doc.get("protocol", {}).get("agree_fraction", (conf or {}).get("protocol", {}).get("agree_fraction"))
+    agree = float("nan") if agree is None else agree
+    per_seed = [(rec.get("seed"), s)] + ([(c_rec.get("seed"), conf["summary"])] if conf else [])
+    reach = "; ".join(
+        f"{x['reaches_truth']} of {x['sets']} sets of seed {sd}"
         + (
-            f"{cov:.0%} of the {s['identifiable']} identifiable parameters"
-            if cov is not None
-            else "no identifiable one"
+            f" ({x['reaches_truth_first_starts']} after the first {cfg.get('starts')} searches alone)"
+            if "reaches_truth_first_starts" in x
+            else ""
         )
-        + f" ({s['coverage_all']:.0%} of all fitted ones). On the held-out logs the fit beats the unfitted default "
-        f"on {s['held_out_fit_beats_default']} of {s['held_out_logs']} (on every held-out log of "
-        f"{s['sets_fit_beats_default_everywhere']} of {s['sets']} sets)." + _coverage_sentence(s),
+        for sd, x in per_seed
+    )
+    lines += [
+        "",
+        f"The search stops when two local searches, each stopped by its own rule, end within "
+        f"{agree:g} of the best end (or after "
+        f"{cfg.get('max_starts', cfg.get('starts'))} local searches); it reaches the truth's own objective (within "
+        f"{s['reach_margin']:.0%}) on {reach}, in a median {both.get('local_searches_median') or float('nan'):g} "
+        f"local searches, {both['evaluations_median']:.0f} replays and {both['wall_s_median']:.0f} s a set (median rms "
+        f"fit / truth {both['rms_fit_over_truth_median']:.2f}; the noise floor's median "
+        f"{both['noise_floor_median_N']:.3f} N, the model's error beyond it, from the held-out thrust logs, "
+        f"{both['discrepancy_median_N']:.3f} N). On the held-out logs the fit beats the unfitted default on "
+        f"{both['held_out_fit_beats_default']} of {both['held_out_logs']} (on every held-out log of "
+        f"{both['sets_fit_beats_default_everywhere']} of {both['sets']} sets).",
+    ]
+    methods = s.get("interval_methods") or {}
+    cols = per_seed + ([("both", both)] if conf else [])
+    if methods:
+        head = " | ".join(
+            ("both seeds" if sd == "both" else f"seed {sd}") + ": identifiable, covered (Wilson 95 %)" for sd, _ in cols
+        )
+        lines += [
+            "",
+            "The 95 % intervals of every method the fit computes (the reported one, by the principle in "
+            f"`bcfrepl/rig/fit.py`'s step 5 chosen before the study scored it: `{m}`), each calling a parameter "
+            "identifiable when its interval spans less than "
+            f"{doc.get('protocol', {}).get('identifiable_fraction', float('nan')):.0%} of the bounds; how often it "
+            "then contains the truth:",
+            "",
+            f"| interval | {head} |",
+            "|---|" + "---|" * len(cols),
+        ]
+
+        def cell(x):
+            if not x or not x["identifiable"]:
+                return "none identifiable"
+            w = x["wilson95"]
+            return f"{x['identifiable']}, {x['covered']} = {x['coverage']:.0%} ({w[0]:.0%} - {w[1]:.0%})"
+
+        for k in methods:
+            lines.append(
+                f"| `{k}`{' (reported)' if k == m else ''} | "
+                + " | ".join(cell((x.get("interval_methods") or {}).get(k)) for _, x in cols)
+                + " |"
+            )
+        if conf and m in (conf["summary"].get("interval_methods") or {}):
+            x = conf["summary"]["interval_methods"][m]
+            w = x["wilson95"]
+            lines += [
+                "",
+                f"On the fresh seed {c_rec.get('seed')}, the reported `{m}` intervals contain the truth for "
+                + (
+                    f"{x['covered']} of {x['identifiable']} identifiable parameters ({x['coverage']:.0%}; the true "
+                    f"rate in {w[0]:.0%} - {w[1]:.0%}, Wilson 95 %: "
+                    + (
+                        "consistent with the stated 95 %)."
+                        if w[0] <= 0.95 <= w[1]
+                        else ("too wide)." if w[0] > 0.95 else "too narrow).")
+                    )
+                    if x["identifiable"]
+                    else "none: no parameter identifiable."
+                )
+                + f" The residuals at the fit exceed the modelled noise on {both['birge_ratio_above_1']} of "
+                f"{both['sets']} sets (median Birge ratio {both['birge_ratio_median']:.2f})"
+                + (
+                    f"; the fit's residual is below the truth's own on {both['fit_below_truth']} of {both['sets']}: "
+                    "it absorbs part of the model's error into the parameters, where no scale taken from the "
+                    "residuals at the fit sees it, and only the fit's spread between logs can."
+                    if both.get("fit_below_truth")
+                    else "."
+                ),
+            ]
+    s = both
+    lines += [
         "",
         "| parameter | identifiable in | interval covers the truth when identifiable "
         "| median error (fraction of bounds) |",
@@ -688,7 +826,7 @@ def design_summary(results: list[dict]) -> dict:
     """trial (kind gait frequency) -> parameter -> the median over the sets of the design table's value."""
     acc: dict = {}
     for r in results:
-        for d in r["design"]:
+        for d in r.get("design", []):
             t = f"{d['kind']} {_gait(d['file'])} {d['freq_hz']:g} Hz"
             for k, v in d["signal_to_noise"].items():
                 acc.setdefault(t, {}).setdefault(k, []).append(v)
