@@ -273,7 +273,7 @@ class FitConfig:
     starts: int = 3  #: local searches, from the best distinct points of the screen (the default set's among them)
     #: ... then more, from the next-best screen points, until two of them end within :data:`AGREE_FRACTION`
     #: of the best end (the best reached twice, from independent starts) or this many have run
-    max_starts: int = 8
+    max_starts: int = 4
     max_iter: int = 30  #: trial steps per local search (one replay each; a fresh Jacobian costs one per parameter)
     seed: int = 0  #: the screen's points and the bootstrap
     only: tuple = ()  #: fit only these free parameters (the others stay at the start's values)
