@@ -29,8 +29,11 @@ The protocol:
    set's values where it is of the family) and ``screen`` scrambled Sobol points over the bounds
    are scored, then a Levenberg-Marquardt search (bounded steps, :func:`local_search`) runs from the
    ``starts`` best of them, each stopping after ``max_iter`` trial steps, when an accepted step
-   lowers the rms residual by less than :data:`FTOL` of it, or when no damped step lowers it; the
-   best end wins. Its Jacobian takes forward differences of :data:`JAC_STEP` of the bounds, then
+   lowers the rms residual by less than :data:`FTOL` of it, or when no damped step lowers it; then,
+   one at a time, on from the best end while its search ran out of steps, or from the next-best
+   screen point, until two searches stopped by their own rule end within :data:`AGREE_FRACTION` of
+   the best end (the best reached twice: a stopping rule that needs no truth) or ``max_starts``
+   searches have run; the best end wins. Its Jacobian takes forward differences of :data:`JAC_STEP` of the bounds, then
    Broyden's update after each step (taken afresh when a step fails).
    The best point replayed anywhere (a search's end or a point on its way) is the fit.
    **Why so wide a step, and why the screen:** the replayed force is not periodic under a periodic
