@@ -68,6 +68,28 @@ def test_the_global_search_reaches_the_truths_objective_where_a_local_one_stalls
     assert g["local"][0]["stop"] in ("max_iter", f"gain below {F.FTOL:g}", "no damped step lowers the residual")
 
 
+def test_the_global_search_stops_when_two_converged_searches_reach_the_best_end_or_its_budget():
+    truth = np.array([0.8, 0.15, 0.6])
+    start, mask = np.array([0.1, 0.9, 0.1]), np.ones(3, bool)
+    g = F.global_search(_Toy(truth), start, mask, F.FitConfig(screen=32, starts=1, max_starts=12, max_iter=30, seed=1))
+    ends = [
+        r for r in g["local"] if r["stop"] != "max_iter" and r["rms"] <= g["local_best_rms"] * (1 + F.AGREE_FRACTION)
+    ]
+    assert g["stop"].startswith("the best end reached twice") and len(ends) >= 2
+    assert g["local_searches"] <= 12 and g["after_first_starts_rms"] >= g["rms"]
+    # a budget of one search (after the first) stops on it, having run no more
+    one = F.global_search(_Toy(truth), start, mask, F.FitConfig(screen=32, starts=1, max_starts=1, max_iter=2, seed=1))
+    assert one["local_searches"] == 1 and one["stop"] == "budget of local searches spent"
+
+
+def test_a_local_search_that_fails_on_a_fresh_jacobian_damps_more_and_stops():
+    """At the truth (a minimum) no step lowers the residual: the search must stop there by its own rule
+    after damping, not run out of steps re-taking the same Jacobian."""
+    truth = np.array([0.8, 0.15, 0.6])
+    r = F.local_search(_Toy(truth), truth, np.ones(3, bool), max_iter=200)
+    assert r["stop"] == "no damped step lowers the residual" and r["iterations"] < 200
+
+
 def test_two_level_bootstrap_intervals_cover_a_known_truth():
     """A linear problem with cycle noise and a per-trial offset (what the cycles' bootstrap alone
     misses): the 95 % intervals contain the truth at about the stated rate over many problems."""
