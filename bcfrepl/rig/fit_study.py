@@ -571,6 +571,12 @@ def format_summary(doc: dict) -> str:
         f"held out: the fit beats the unfitted default on {s['held_out_fit_beats_default']} "
         f"of {s['held_out_logs']} logs",
     ]
+    for m, x in (s.get("interval_methods") or {}).items():
+        w = x["wilson95"]
+        lines.append(
+            f"  {m:20s} identifiable {x['identifiable']:3d}, covered {x['covered']:3d}"
+            + (f" = {x['coverage']:.0%} (Wilson {w[0]:.0%} - {w[1]:.0%})" if x["identifiable"] else "")
+        )
     return "\n".join(lines)
 
 
