@@ -713,7 +713,8 @@ def block(doc: dict) -> str:
                 + (
                     f"; the fit's residual is below the truth's own on {both['fit_below_truth']} of {both['sets']}: "
                     "it absorbs part of the model's error into the parameters, where no scale taken from the "
-                    "residuals at the fit sees it, and only the fit's spread between logs can."
+                    "residuals at the fit sees it; the fit's spread between logs sees only the part of that error "
+                    "that differs between them, not the part they share."
                     if both.get("fit_below_truth")
                     else "."
                 ),
