@@ -65,6 +65,15 @@ The protocol:
    with the least downward bias for few clusters, and the t quantile with G - 1 degrees of freedom
    carries its variance's own uncertainty with so few. Its price is width (few logs: few parameters come
    out identifiable), which is the honest price of knowing the model's error only through G trials.
+   **What the study found** (docs/logs_and_rig.md, fit-study block, on a fresh seed held out from
+   this choice): the premise holds only in part. The fitted logs' pulls on the parameters share a
+   part (an error of the replay common to every trial of one robot), which no spread between logs
+   can see, so these intervals too cover the truth less often than stated, and no method the fit
+   computes reaches the stated rate there. The choice is kept as made rather than exchanged for the
+   method that covered most on those sets (that would be choosing by the result); the block reports
+   every method's rate beside it. An interval that holds needs a measure of the error the trials
+   share: trials of another kind (free swims fitted, other frequencies), or a model of the replay's
+   error across trials.
    Beside it, for comparison (``ci95_NAME``, :data:`INTERVAL_METHODS`), and not used for the
    identifiable flags: ``parametric``, a parametric bootstrap of the fit linearised at its optimum
    (:func:`parametric_draws`): each of :data:`N_BOOT` replicates adds to the fitted model a residual
