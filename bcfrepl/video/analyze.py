@@ -287,9 +287,10 @@ def _start_tracker(path, src, mk, opt: AnalyzeOptions):
     from .track import TrackConfig, Tracker
 
     track, max_frames, pick = opt.track, opt.max_frames, opt.pick
-    frames_iter = src.frames()
-    buffered = []
     n_learn = max(2, int(round(LEARN_SECONDS * src.fps)))
+    n_hold = min(n_learn, LEARN_BUFFER_FRAMES, max_frames if max_frames is not None else n_learn)
+    frames_iter = src.frames(hold=n_hold)
+    buffered = []
     for i, frame in frames_iter:
         buffered.append((i, frame))
         if len(buffered) >= min(n_learn, LEARN_BUFFER_FRAMES) or (
@@ -325,7 +326,7 @@ class _Tracked:
 
     frame_idx: list = field(default_factory=list)  #: per frame found: its index
     polys: list = field(default_factory=list)  #: its midline (stations), pool frame, m
-    centres: list = field(default_factory=list)  #: its centre lines (tail's tip, fin marker), m
+    centres: list = field(default_factory=list)  #: its centre lines (tail's tip, fin marker), m; or None, None
     heads: list = field(default_factory=list)  #: its head marker (m) or NaN
     fin_seen: list = field(default_factory=list)  #: whether its fin marker was seen
     profiles: list = field(default_factory=list)  #: its width profile
@@ -410,7 +411,9 @@ def _track_frames(path, clip: _Clip, tracker, first, rest, opt: AnalyzeOptions, 
                 if res.centre_later is not None and tracker.defer_centre:  # (not once stations are certain)
                     pending.append((len(tr.centres), res.centre_later))
                 tr.centres.append(
-                    (
+                    (None, None)  # (stations certain: the centre lines are not used)
+                    if tr.centre_skipped
+                    else (
                         calibration.to_cm(res.centre_px) / 100.0,
                         None if res.centre_marker_px is None else calibration.to_cm(res.centre_marker_px) / 100.0,
                     )

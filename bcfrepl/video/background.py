@@ -93,6 +93,25 @@ def _chroma(bgr: np.ndarray) -> np.ndarray:
     return (f + 1.0) / s
 
 
+def _chroma_planes(bgr: np.ndarray) -> list:
+    """:func:`_chroma` as its three planes (B, G, R), each a contiguous float32 image: the same
+    numbers, by OpenCV's arithmetic (several times faster than numpy's on interleaved channels)."""
+    import cv2
+
+    b, g, r = cv2.split(bgr if bgr.dtype == np.float32 else bgr.astype(np.float32))
+    s = cv2.add(cv2.add(b, g), r)
+    s += 3.0
+    return [cv2.divide(c + 1.0, s) for c in (b, g, r)]
+
+
+def _norm_planes(planes) -> np.ndarray:
+    """:func:`_norm3` of three planes (the same numbers, the same order of the sums)."""
+    import cv2
+
+    p0, p1, p2 = planes
+    return cv2.sqrt(cv2.add(cv2.add(cv2.multiply(p0, p0), cv2.multiply(p1, p1)), cv2.multiply(p2, p2)))
+
+
 def _median_images(images: list) -> np.ndarray:
     """The per-pixel median (float32) of a few images of one shape: ``np.median`` over
     them stacked, the same numbers, by a sorting network of per-pixel minima and maxima
@@ -153,10 +172,12 @@ def _percentile_top(x: np.ndarray, q: float) -> float:
 
 
 def _robust_sigma(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]
+    x = x[np.isfinite(x)]  # (a copy: its medians are taken in place, the same numbers)
     if x.size == 0:
         return 0.0
-    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+    med = np.median(x, overwrite_input=True)
+    np.subtract(x, med, out=x)
+    return float(1.4826 * np.median(np.abs(x, out=x), overwrite_input=True))
 
 
 def components(mask: np.ndarray):
@@ -278,14 +299,14 @@ class Background:
         frames = [cv2.resize(f, self.size_learn, interpolation=cv2.INTER_AREA) if q > 1 else f for f in frames]
         # --- the static background: temporal median, each frame's swimmer replaced by its spatial background
         spatial = [_spatial(f) for f in frames]
-        chroma_f = [_chroma(f) for f in frames]
+        chroma_f = [_chroma_planes(f) for f in frames]  # (each frame's B, G, R planes)
         dev = []
         for f, sp, cf in zip(frames, spatial, chroma_f):
             y, ys = _gray(f), _gray(sp.astype(np.uint8))
             rel = 1.0 - y / np.maximum(ys, 1.0)
-            ch = _norm3(cf - _chroma(sp))
+            ch = _norm_planes([c - k for c, k in zip(cf, _chroma_planes(sp))])
             dev.append((rel, ch))
-        sat_sp = float(np.median(_norm3(_chroma(spatial[0]) - 1.0 / 3.0)))
+        sat_sp = float(np.median(_norm_planes([c - 1.0 / 3.0 for c in _chroma_planes(spatial[0])])))
         # a pixel is the swimmer in a learning frame when it deviates from that frame's
         # spatial background by more than 5 robust sigmas in brightness or colour
         fg, sizes = [], []
@@ -316,8 +337,9 @@ class Background:
         cover = np.mean(np.stack(fg), axis=0)
         self.station_fraction = float(np.mean(cover > 0.8))  # pixels that were the swimmer in (nearly) every frame
         self.S_y = _gray(self.S.astype(np.uint8))
-        self.S_ch = _chroma(self.S)
-        sat_map = _norm3(self.S_ch - 1.0 / 3.0)
+        S_ch = _chroma_planes(self.S)
+        self.S_ch = cv2.merge(S_ch)
+        sat_map = _norm_planes([c - 1.0 / 3.0 for c in S_ch])
         self.saturation = float(np.median(sat_map))
         # --- luma: polarity and noise in the learning frames against S (each frame's exposure
         # gain, the median of Y / S_Y, taken off first)
@@ -346,9 +368,10 @@ class Background:
         if colour:
             chd = []
             for cf in chroma_f:
-                d = cf - self.S_ch
-                d -= np.median(d[::4, ::4].reshape(-1, 3), axis=0)  # the frame's white-balance offset
-                chd.append(_norm3(d) / self.chroma_scale)
+                d = [c - k for c, k in zip(cf, S_ch)]
+                for di in d:  # the frame's white-balance offset
+                    di -= np.median(di[::4, ::4])
+                chd.append(_norm_planes(d) / self.chroma_scale)
             chd = np.stack(chd)
             self.chroma_sigma = max(_robust_sigma(chd[:, ::2, ::2].ravel()), 1e-3)
             self.chroma_peak = _percentile_top(chd, 99.8)

@@ -78,14 +78,19 @@ class VideoSource:
             )
         self.fps = f
 
-    def frames(self):
-        """Yield (index, frame) from the first frame on."""
+    def frames(self, hold: int = 0):
+        """Yield (index, frame) from the first frame on. ``hold``: the frames 1 ... hold - 1 are
+        decoded into the slots of one array allocated for them (the caller keeps them together,
+        as the background's learning frames are; one large allocation backed by huge pages
+        where the system gives them, instead of a fresh 2.7 MB per 1280x720 frame, each
+        touched page by page, which costs as much as decoding the frame); the same pixels."""
         import cv2
 
         yield 0, self.first
+        store = np.empty((hold - 1,) + self.first.shape, self.first.dtype) if hold > 1 else None
         i = 1
         while True:
-            ok, fr = self.cap.read()
+            ok, fr = self.cap.read() if store is None or i >= hold else self.cap.read(store[i - 1])
             if not ok or fr is None:
                 break
             self.pts_ms.append(float(self.cap.get(cv2.CAP_PROP_POS_MSEC)))

@@ -514,11 +514,16 @@ class Tracker:
         of a swimmer's size."""
         import cv2
 
+        f = self.sil_scale
         u0, v0, u1, v1 = roi
+        if f == 0.5:  # the region on the half-resolution grid: each pixel there the mean of 2 x 2
+            # (the pixel centres below), on the background's half-resolution level (and
+            # OpenCV's fast exact halving: an odd size takes its general area resampling)
+            u0, v0 = u0 - u0 % 2, v0 - v0 % 2
+            u1, v1 = min(u1 + u1 % 2, self.W - self.W % 2), min(v1 + v1 % 2, self.H - self.H % 2)
         crop = bgr[v0:v1, u0:u1]
         if crop.size == 0:
             return None
-        f = self.sil_scale
         small = (
             crop
             if f == 1
