@@ -352,7 +352,9 @@ class Tracker:
         if n <= 1:
             return None
         areas = all_areas[1:].astype(float)
-        if exclude is not None:
+        hm, wm = m.shape[:2]
+        if exclude is not None and -3.0 < exclude[0] < wm + 2.0 and -3.0 < exclude[1] < hm + 2.0:
+            # (a centroid lies inside the mask: none within 3 px of a point farther outside it)
             cen = component_centroids(lab, n, all_areas)
             areas[np.linalg.norm(cen[1:] - exclude, axis=1) < 3.0] = -1
             if areas.max() < 0:
@@ -601,14 +603,15 @@ class Tracker:
     def _axis(P: np.ndarray) -> _Axis | None:
         """The principal axis of the silhouette's pixels; None for a body shorter than 8 px."""
         mean = _mean_rows(P)
-        # np.cov((P - mean).T), its steps written out (the same numbers, less overhead)
-        X = np.array((P - mean).T, dtype=np.float64)
+        D = P - mean
+        # np.cov(D.T), its steps written out (the same numbers, less overhead)
+        X = np.array(D.T, dtype=np.float64)
         X -= X.mean(axis=1)[:, None]
         C = np.dot(X, X.T)
         C *= np.true_divide(1, len(P) - 1)
         evals, evecs = np.linalg.eigh(C)
         e = evecs[:, 1]
-        s = (P - mean) @ e
+        s = D @ e
         smin, smax = s.min(), s.max()
         L = smax - smin
         if L < 8:
