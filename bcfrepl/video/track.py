@@ -352,7 +352,9 @@ class Tracker:
         if n <= 1:
             return None
         areas = all_areas[1:].astype(float)
-        if exclude is not None:
+        hm, wm = m.shape[:2]
+        if exclude is not None and -3.0 < exclude[0] < wm + 2.0 and -3.0 < exclude[1] < hm + 2.0:
+            # (a centroid lies inside the mask: none within 3 px of a point farther outside it)
             cen = component_centroids(lab, n, all_areas)
             areas[np.linalg.norm(cen[1:] - exclude, axis=1) < 3.0] = -1
             if areas.max() < 0:
@@ -514,11 +516,16 @@ class Tracker:
         of a swimmer's size."""
         import cv2
 
+        f = self.sil_scale
         u0, v0, u1, v1 = roi
+        if f == 0.5:  # the region on the half-resolution grid: each pixel there the mean of 2 x 2
+            # (the pixel centres below), on the background's half-resolution level (and
+            # OpenCV's fast exact halving: an odd size takes its general area resampling)
+            u0, v0 = u0 - u0 % 2, v0 - v0 % 2
+            u1, v1 = min(u1 + u1 % 2, self.W - self.W % 2), min(v1 + v1 % 2, self.H - self.H % 2)
         crop = bgr[v0:v1, u0:u1]
         if crop.size == 0:
             return None
-        f = self.sil_scale
         small = (
             crop
             if f == 1
@@ -596,14 +603,15 @@ class Tracker:
     def _axis(P: np.ndarray) -> _Axis | None:
         """The principal axis of the silhouette's pixels; None for a body shorter than 8 px."""
         mean = _mean_rows(P)
-        # np.cov((P - mean).T), its steps written out (the same numbers, less overhead)
-        X = np.array((P - mean).T, dtype=np.float64)
+        D = P - mean
+        # np.cov(D.T), its steps written out (the same numbers, less overhead)
+        X = np.array(D.T, dtype=np.float64)
         X -= X.mean(axis=1)[:, None]
         C = np.dot(X, X.T)
         C *= np.true_divide(1, len(P) - 1)
         evals, evecs = np.linalg.eigh(C)
         e = evecs[:, 1]
-        s = (P - mean) @ e
+        s = D @ e
         smin, smax = s.min(), s.max()
         L = smax - smin
         if L < 8:
