@@ -18,8 +18,8 @@
 # frequencies are fitted with the model-selection family's declared free parameters and bounds
 # (`bcfrepl.rig.fit`: the logged servo angles replayed on the mount, the force's mean and
 # tail-beat harmonics compared); free-swimming trials are held out and predicted. Each parameter
-# gets a 95 % interval (the fit refitted without each fitted log in turn, on its linear response: the
-# delete-one-log jackknife, robust to the model's error whatever its shape within a log); the ones
+# gets a 95 % interval (the fit's parametric bootstrap widened by the factor the fit study calibrated
+# on hidden robots whose truth is known: `bcfrepl/rig/fit_calibration.py`); the ones
 # the thrust trials cannot pin down are said so. Every held-out log
 # is also predicted by the unfitted default, and the report says whether the fit beats it. The
 # fitted set is written as a parameter preset. The fit's validation over many hidden robots is
@@ -190,7 +190,7 @@ ax.errorbar(
     (par["value"] - par["lower"]) / w,
     yerr=np.nan_to_num(np.abs(np.stack([par["value"] - ci[:, 0], ci[:, 1] - par["value"]]) / w.values)),
     fmt="o",
-    label="fitted (95 % interval, delete-one-log jackknife)",
+    label=f"fitted (95 % interval, {rep['interval_method']})",
 )
 ax.plot(xs, (par["start"] - par["lower"]) / w, "k+", label="start (the default set)")
 if "hidden" in par:

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from bcfrepl.rig import fit as F
+from bcfrepl.rig import fit_calibration as C
 from bcfrepl.rig import fit_study as S
 from bcfrepl.selection.design import FAMILIES
 
@@ -169,6 +170,13 @@ def test_a_small_blind_fit_reaches_the_truths_objective_and_its_intervals_are_co
     for p in rows:
         a, b = p["ci95"]
         assert p["lower"] - 1e-9 <= a <= p["value"] <= b <= p["upper"] + 1e-9
+    # the reported interval is the one calibrated on the stored study's hidden robots: the parametric
+    # interval's half-width times the study's factor, about the fit, cut at the bounds
+    cal = C.load("ebt")
+    assert rep["interval_method"] == "calibrated" and rep["calibration"]["factor"] == cal["factor"]
+    for p in rows:
+        want = C.calibrated_interval(p["value"], p["ci95_parametric"], cal["factor"], p["lower"], p["upper"])
+        assert p["ci95"] == pytest.approx(want, rel=1e-9, abs=1e-12)
 
 
 def test_parametric_intervals_cover_a_known_truth_with_structured_replay_errors():
@@ -259,9 +267,11 @@ def _result(name: str, covers: bool) -> dict:
     par = {"key": "fin_span_m", "identifiable": True, "covers": covers, "error_fraction_of_bounds": 0.1}
     par.update({"covers_independent": False, "covers_two_level_bootstrap": False})
     for m in F.INTERVAL_METHODS:
-        par.update({f"covers_{m}": covers if m == F.INTERVAL_METHOD else False, f"identifiable_{m}": m != "profile"})
+        par.update(
+            {f"covers_{m}": covers if m == F.UNCALIBRATED_METHOD else False, f"identifiable_{m}": m != "profile"}
+        )
     return {
-        "interval_method": F.INTERVAL_METHOD,
+        "interval_method": F.UNCALIBRATED_METHOD,
         "reaches_truth_first_starts": False,
         "search": {"stage1": {"local_searches": 4}},
         "set": name,
@@ -288,7 +298,7 @@ def test_the_coverage_rate_comes_with_its_chance_interval_and_studies_merge(tmp_
     assert [r["set"] for r in doc["results"]] == ["set00", "set01", "set02"]
     assert doc["summary"]["sets"] == 3 and doc["summary"]["coverage_identifiable"] == 2 / 3
     rates = doc["summary"]["interval_methods"]
-    assert rates[F.INTERVAL_METHOD]["covered"] == 2 and rates[F.INTERVAL_METHOD]["identifiable"] == 3
+    assert rates[F.UNCALIBRATED_METHOD]["covered"] == 2 and rates[F.UNCALIBRATED_METHOD]["identifiable"] == 3
     assert rates["parametric"]["covered"] == 0 and rates["profile"]["identifiable"] == 0
     b.write_text(json.dumps({**base, "record": {"seed": 8}, "results": [_result("set03", True)]}))
     with pytest.raises(ValueError, match="hidden seed"):
@@ -303,6 +313,53 @@ def test_the_coverage_rate_comes_with_its_chance_interval_and_studies_merge(tmp_
     assert "1 of 1 identifiable parameters (100%" in text
     with pytest.raises(ValueError, match="another seed"):
         S.merge([a], tmp_path / "m.json", confirmation=[b.with_name("a.json")])
+
+
+def test_split_conformal_intervals_cover_fresh_draws_of_an_error_of_unknown_form():
+    """Calibration scores from an error of a form no interval of one case sees (most cases near the truth,
+    15 % off by a bias of three half-widths, as the fit is off where its logs share an error), each case
+    with its own half-width: the factor's intervals cover about 95 % of fresh cases, where the normal
+    rule from the same scores' mean square covers too few; too few scores give no finite factor."""
+    rng = np.random.default_rng(7)
+
+    def draw(n):
+        h = rng.uniform(0.5, 2.0, n)
+        bias = np.where(rng.uniform(size=n) < 0.15, rng.choice((-3.0, 3.0), n), 0.0)
+        return h, h * (bias + rng.normal(0.0, 0.3, n))
+
+    (h_cal, err_cal), (h_new, err_new) = draw(400), draw(20000)
+    rows = [{"value": e, "truth": 0.0, "base": (-h, h)} for e, h in zip(err_cal, h_cal)]
+    f = C.conformal_factor(C.scores(rows))
+    covered = np.mean(np.abs(err_new) <= f * h_new)
+    normal = np.mean(np.abs(err_new) <= 1.96 * np.sqrt(np.mean((err_cal / h_cal) ** 2)) * h_new)
+    print(f"\nfactor {f:.2f}: covers {covered:.3f}; the normal rule {normal:.3f}")
+    assert 0.93 <= covered <= 0.97
+    assert normal < 0.9
+    assert C.conformal_factor(np.ones(18)) == float("inf") and np.isfinite(C.conformal_factor(np.ones(19)))
+    iv = C.calibrated_interval(0.5, (0.4, 0.6), 3.0, 0.0, 0.7)
+    assert iv == pytest.approx([0.2, 0.7])
+
+
+def test_the_calibrated_intervals_hold_on_the_stored_studys_held_out_seeds():
+    """The committed study's calibration (each seed's sets scored with the other seed's factor, never
+    their own) is what the code computes from its results, and its held-out coverage of the truth is
+    consistent with the stated 95 % (the Wilson range of the rate contains it)."""
+    import json
+
+    doc = json.loads(S.STUDY_JSON.read_text())
+    c = doc["calibration"]
+    assert c == json.loads(json.dumps(C.cross_check(doc)))
+    b = C._bounds("ebt")
+    other = {
+        str(doc["record"]["seed"]): doc["confirmation"]["results"],
+        str(doc["confirmation"]["record"]["seed"]): doc["results"],
+    }
+    for seed, x in c["seeds"].items():
+        assert x["factor"] == C.conformal_factor(C.scores(C._rows(other[seed], b)))
+    lo, hi = c["held_out_all"]["wilson95"]
+    print(f"\nheld out: {c['held_out_all']['covered']} of {c['held_out_all']['n']}, Wilson {lo:.2f} - {hi:.2f}")
+    assert c["held_out_all"]["n"] >= 100 and lo <= c["level"] <= hi
+    assert C.load("ebt")["factor"] == c["factor"] and C.load("inertia") is None
 
 
 def test_the_docs_fit_block_is_the_stored_study_of_ten_or_more_hidden_sets():

@@ -50,7 +50,18 @@ The protocol:
    as part of the residuals' scale. The fit averages it: the features are means over every analysed
    cycle, every candidate is replayed from the same start (straight, at rest, the same angles), and
    the Jacobian's step is far above the roughness.
-5. **Uncertainty.** The reported 95 % interval (``ci95``, :data:`INTERVAL_METHOD`) is cluster-robust
+5. **Uncertainty.** The reported 95 % interval (``ci95``, :data:`INTERVAL_METHOD`) is calibrated on
+   hidden robots (:mod:`bcfrepl.rig.fit_calibration`): the ``parametric`` interval's half-width (below)
+   times a factor that the fit study measured by split conformal prediction over its hidden robots
+   (drawn from the bounds, recorded on the emulated rig, fitted blind: the scores are their parameters'
+   errors in units of that half-width), about the fit, cut at the bounds. **Why:** every interval taken
+   from one robot's own logs (those below) misses the part of the model's error that all its logs share
+   (the study's block: each covers the truth less often than stated); only robots whose truth is known
+   measure it, and split conformal needs nothing of its form, only that the new robot be exchangeable
+   with the calibration's (for a physical robot an assumption: the intervals are then at least as wide
+   as they must be). The block scores it with each seed's factor on the other seed's sets. Where the
+   stored study has no calibration for the family (or ``calibration=None``: the study's own fits), the
+   reported interval is :data:`UNCALIBRATED_METHOD`'s, cluster-robust
    with the fitted logs as the clusters, in its delete-one-log jackknife form (CR3 / CV3:
    :func:`cluster_jackknife`, :func:`jackknife_intervals`): the fit refitted without each fitted log in
    turn, on the residuals' linear response at the optimum (:func:`linearise`: the Jacobian there, an
@@ -69,11 +80,10 @@ The protocol:
    this choice): the premise holds only in part. The fitted logs' pulls on the parameters share a
    part (an error of the replay common to every trial of one robot), which no spread between logs
    can see, so these intervals too cover the truth less often than stated, and no method the fit
-   computes reaches the stated rate there. The choice is kept as made rather than exchanged for the
-   method that covered most on those sets (that would be choosing by the result); the block reports
-   every method's rate beside it. An interval that holds needs a measure of the error the trials
-   share: trials of another kind (free swims fitted, other frequencies), or a model of the replay's
-   error across trials.
+   computes from a robot's own logs reaches the stated rate there. The choice is kept as made rather
+   than exchanged for the method that covered most on those sets (that would be choosing by the
+   result); the block reports every method's rate beside it. The error the trials share is measured
+   across robots instead: the calibration above.
    Beside it, for comparison (``ci95_NAME``, :data:`INTERVAL_METHODS`), and not used for the
    identifiable flags: ``parametric``, a parametric bootstrap of the fit linearised at its optimum
    (:func:`parametric_draws`): each of :data:`N_BOOT` replicates adds to the fitted model a residual
@@ -123,6 +133,7 @@ import time
 import numpy as np
 
 from ..params import FITTED_DIR
+from . import fit_calibration
 from .fit_replay import (
     AGREE_FRACTION,
     CI_LEVEL,
@@ -191,6 +202,7 @@ __all__ = [
     "CI_LEVEL",
     "INTERVAL_METHOD",
     "INTERVAL_METHODS",
+    "UNCALIBRATED_METHOD",
     "FITTED_DIR",
     "FTOL",
     "FitConfig",
@@ -265,15 +277,26 @@ def _prepare(paths, config: FitConfig):
 #: the intervals the fit computes, by the name of their report field (``ci95_NAME``); ``ci95`` is
 #: :data:`INTERVAL_METHOD`'s (the module doc, step 5: why)
 INTERVAL_METHODS = ("jackknife", "parametric", "combined", "profile", "independent", "two_level_bootstrap")
-#: the interval the fit reports (``ci95``) and calls parameters identifiable by
-INTERVAL_METHOD = "jackknife"
+#: the interval the fit reports (``ci95``) and calls parameters identifiable by: calibrated on the fit
+#: study's hidden robots (:mod:`bcfrepl.rig.fit_calibration`) where the study has the family ...
+INTERVAL_METHOD = "calibrated"
+#: ... else this one (the module doc, step 5)
+UNCALIBRATED_METHOD = "jackknife"
 
 
-def fit(paths, config: FitConfig = FitConfig(), progress=None, keep_state: dict | None = None) -> dict:  # noqa: B008
+def fit(
+    paths,
+    config: FitConfig = FitConfig(),  # noqa: B008
+    progress=None,
+    keep_state: dict | None = None,
+    calibration: dict | str | None = "auto",
+) -> dict:
     """Fit ``config.family``'s free parameters to the logs; returns the report (see the module doc).
     ``keep_state``, a dict, receives what the intervals are computed from (the linear response at the fit
     over every log, the split, the replay-error ensemble, the residuals' scale), so that they can be
-    recomputed without refitting (:func:`bcfrepl.rig.fit_study.interval_state`)."""
+    recomputed without refitting (:func:`bcfrepl.rig.fit_study.interval_state`). ``calibration``: the
+    conformal factor of :func:`bcfrepl.rig.fit_calibration.calibration` (``'auto'``: the stored study's,
+    where it has the family; None: none, the fit study's own fits, from which the factor is taken)."""
     t_wall = time.time()
     fam, trials, fit_i, held_i, names, chosen = _prepare(paths, config)
     fit_t = [trials[i] for i in fit_i]
@@ -295,7 +318,16 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None, keep_state: dict 
     # (cluster-robust: the one reported), the bootstrap widened by the jackknife's between-log scale, the
     # profile likelihood of the linearised model, and the earlier two-level bootstrap
     ivs, jk, kappa = interval_methods(lin, ci, scale, rerr.get("deviations_N", {}), disc["N"], rng, N_BOOT)
-    iv1 = ivs[INTERVAL_METHOD].copy()
+    cal = fit_calibration.load(config.family) if calibration == "auto" else calibration
+    if cal:  # the parametric interval's half-width times the factor, about the fit, cut at the bounds
+        ivs["calibrated"] = np.array(
+            [
+                fit_calibration.calibrated_interval(z1[k], ivs[cal["base"]][j], cal["factor"], 0.0, 1.0)
+                for j, k in enumerate(ci)
+            ]
+        )
+    method = INTERVAL_METHOD if cal else UNCALIBRATED_METHOD
+    iv1 = ivs[method].copy()
     sens = np.sqrt(np.sum(lin.J**2, axis=0))
     nil = sens < 1e-6 * max(sens.max(), 1e-12)
     ident = (~nil) & (iv1[:, 1] - iv1[:, 0] < IDENTIFIABLE_FRACTION)
@@ -313,7 +345,8 @@ def fit(paths, config: FitConfig = FitConfig(), progress=None, keep_state: dict 
     rep["noise_floor"] = floors
     rep["discrepancy"] = disc
     rep["residual_scale"] = scale
-    rep["interval_method"] = INTERVAL_METHOD
+    rep["interval_method"] = method
+    rep["calibration"] = cal
     rep["jackknife"] = {"logs": jk["G"], "inflation_over_parametric": kappa}
     rep["replay_error"] = {
         "members": rerr.get("members"),

@@ -206,6 +206,18 @@ def format_report(rep: dict) -> str:
                 f"local {r['start_rms']:.3f} -> {r['rms']:.3f} ({r['iterations']} it, {r['stop']})" for r in st["local"]
             )
         )
+    cal = rep.get("calibration")
+    lines.append(
+        f"95 % intervals: {rep.get('interval_method')}"
+        + (
+            f" (the {cal['base']} interval's half-width x {cal['factor']:.2f}, the factor split conformal "
+            f"prediction gave over {cal['sets']} hidden robots of the fit study, {cal['from']}: valid for robots "
+            "like the study's; for a physical robot, at least this wide)"
+            if cal
+            else " (no calibration on hidden robots for this family: covers the truth less often than stated "
+            "where the logs share a model error; see the fit study)"
+        )
+    )
     lines.append(f"{'parameter':22s} {'start':>8s} {'fitted':>8s} {'95 % interval':>21s}  identifiable")
     for p in rep["parameters"]:
         if not p["fitted"]:

@@ -14,6 +14,7 @@ committed; the docs' fit-study block is generated from it by ``make readme``).
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import paths
+from .fit_calibration import cross_check
 
 #: where the sets are recorded (untracked: the logs and the hidden files)
 SETS_DIR = paths.BUILD / "fit_study"
@@ -108,7 +110,7 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt", save_state: bool =
     config = config or F.FitConfig(family=family)
     trials = [F.load_trial(p) for p in sorted(set_dir.glob("*.mcap"))]
     state: dict = {}
-    rep = F.fit(trials, config, keep_state=state)
+    rep = F.fit(trials, config, keep_state=state, calibration=None)  # the study is what calibrates
     truth = load_params(set_dir.parent / f"{set_dir.name}.hidden.json")  # after the fit, for scoring only
     fit_i, held_i = F.split(trials, config.held_out)
     fit_t = [trials[i] for i in fit_i]
@@ -350,15 +352,11 @@ def _periodicity_medians(rows: list[dict], pattern: str) -> dict:
     }
 
 
-def _wilson(k: int, n: int, z: float = 1.96) -> list | None:
-    """The Wilson score interval (95 %) of a rate k / n: how far a coverage over n parameters may fall
-    from its true rate by chance."""
-    if n == 0:
-        return None
-    p = k / n
-    c = (p + z * z / (2 * n)) / (1 + z * z / n)
-    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return [float(c - h), float(c + h)]
+def _wilson(k: int, n: int) -> list | None:
+    """The Wilson score interval (95 %) of a rate k / n (:func:`bcfrepl.rig.fit_calibration.wilson`)."""
+    from .fit_calibration import wilson
+
+    return wilson(k, n)
 
 
 def summarize(results: list[dict]) -> dict:
@@ -512,6 +510,7 @@ def merge(paths_in: list, out: Path = STUDY_JSON, root: Path | None = None, conf
         doc["confirmation"] = confirm(docs[0], confirmation)
         both = results + doc["confirmation"]["results"]
         doc["both_seeds"] = {"summary": summarize(both)}
+        doc["calibration"] = cross_check(doc, (doc.get("config") or {}).get("family", "ebt"))
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_text(json.dumps(doc, indent=1) + "\n")
     return doc
@@ -669,7 +668,8 @@ def block(doc: dict) -> str:
         )
         lines += [
             "",
-            "The 95 % intervals of every method the fit computes (the reported one, by the principle in "
+            "The 95 % intervals of every method the fit computes from a robot's own logs (the one it reports "
+            "where no calibration exists, by the principle in "
             f"`bcfrepl/rig/fit.py`'s step 5 chosen before the study scored it: `{m}`), each calling a parameter "
             "identifiable when its interval spans less than "
             f"{doc.get('protocol', {}).get('identifiable_fraction', float('nan')):.0%} of the bounds; how often it "
@@ -687,7 +687,7 @@ def block(doc: dict) -> str:
 
         for k in methods:
             lines.append(
-                f"| `{k}`{' (reported)' if k == m else ''} | "
+                f"| `{k}`{' (uncalibrated default)' if k == m else ''} | "
                 + " | ".join(cell((x.get("interval_methods") or {}).get(k)) for _, x in cols)
                 + " |"
             )
@@ -696,7 +696,7 @@ def block(doc: dict) -> str:
             w = x["wilson95"]
             lines += [
                 "",
-                f"On the fresh seed {c_rec.get('seed')}, the reported `{m}` intervals contain the truth for "
+                f"On the fresh seed {c_rec.get('seed')}, the `{m}` intervals contain the truth for "
                 + (
                     f"{x['covered']} of {x['identifiable']} identifiable parameters ({x['coverage']:.0%}; the true "
                     f"rate in {w[0]:.0%} - {w[1]:.0%}, Wilson 95 %: "
@@ -719,6 +719,7 @@ def block(doc: dict) -> str:
                     else "."
                 ),
             ]
+    lines += _calibration_lines(doc)
     s = both
     lines += [
         "",
@@ -843,6 +844,48 @@ def design_summary(results: list[dict]) -> dict:
 def _gait(file: str) -> str:
     parts = file.split("_")
     return parts[1] if len(parts) > 2 else file
+
+
+def _calibration_lines(doc: dict) -> list[str]:
+    """The block's paragraph on the intervals ``bcfrepl rig fit`` reports: calibrated on the hidden robots
+    (:mod:`bcfrepl.rig.fit_calibration`), each seed's sets scored with the other seed's factor."""
+    c = doc.get("calibration")
+    if not c:
+        return []
+
+    def pct(x):
+        w = x["wilson95"]
+        return (
+            f"{x['covered']} of {x['n']} ({x['coverage']:.0%}; Wilson 95 % {w[0]:.0%} - {w[1]:.0%})"
+            if x["n"]
+            else "none"
+        )
+
+    per = "; ".join(
+        f"seed {sd}'s sets with seed {x['calibrated_by_seed']}'s factor ({x['factor']:.2f}, "
+        f"from {x['scores']} scores): "
+        f"all {pct(x['all'])}, identifiable {pct(x['identifiable'])}"
+        for sd, x in c["seeds"].items()
+    )
+    ha, hi = c["held_out_all"], c["held_out_identifiable"]
+    if not ha["n"] or not all(math.isfinite(x["factor"]) for x in c["seeds"].values()):
+        return ["", "Too few scores for a calibrated interval (split conformal needs at least 19 per seed)."]
+    verdict = (
+        "consistent with the stated 95 %"
+        if ha["wilson95"][0] <= c["level"] <= ha["wilson95"][1]
+        else ("too wide" if ha["wilson95"][0] > c["level"] else "too narrow")
+    )
+    return [
+        "",
+        f"The interval `bcfrepl rig fit` reports (`calibrated`: `bcfrepl/rig/fit_calibration.py`): the `{c['base']}` "
+        "interval's half-width times a factor calibrated on these hidden robots by split conformal prediction (the "
+        f"ceil((n + 1) x {c['level']:g})-th smallest of the n scores |fit - truth| / half-width of the fitted "
+        "parameters with an effect), about the fit, cut at the bounds; valid for any form of the model's error, "
+        "for robots exchangeable with the calibration's. Scored here with each seed's factor on the other seed's "
+        f"sets (held out from it): {per}. Over both, held out: every parameter with an effect {pct(ha)}: "
+        f"{verdict}; those it calls identifiable {pct(hi)}. The factor the fit uses, from all {c['scores']} "
+        f"scores: {c['factor']:.2f}. The price is width: few parameters come out identifiable.",
+    ]
 
 
 def block_from_file(path: Path = STUDY_JSON) -> str | None:
