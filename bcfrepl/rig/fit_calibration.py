@@ -140,6 +140,14 @@ def cross_check(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | 
         out["seeds"][str(seed)] = {"calibrated_by_seed": seeds[1 - i], "factor": f, "scores": len(other)} | coverage(
             rows, f, IDENTIFIABLE_FRACTION
         )
+    per: dict = {}
+    for i, rows in enumerate(groups):  # per parameter, held out: each seed's sets with the other's factor
+        f = out["seeds"][str(seeds[i])]["factor"]
+        for r in rows:
+            a, b_ = calibrated_interval(r["value"], r["base"], f, *r["bounds"])
+            n, c = per.get(r["key"], (0, 0))
+            per[r["key"]] = (n + 1, c + int(a <= r["truth"] <= b_))
+    out["held_out_per_parameter"] = {k: rate(c, n) for k, (n, c) in per.items()}
     held = [out["seeds"][str(s)] for s in seeds]
     for k in ("all", "identifiable"):
         out[f"held_out_{k}"] = rate(sum(h[k]["covered"] for h in held), sum(h[k]["n"] for h in held))

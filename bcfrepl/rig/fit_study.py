@@ -883,7 +883,9 @@ def _calibration_lines(doc: dict) -> list[str]:
         "parameters with an effect), about the fit, cut at the bounds; valid for any form of the model's error, "
         "for robots exchangeable with the calibration's. Scored here with each seed's factor on the other seed's "
         f"sets (held out from it): {per}. Over both, held out: every parameter with an effect {pct(ha)}: "
-        f"{verdict}; those it calls identifiable {pct(hi)}. The factor the fit uses, from all {c['scores']} "
+        f"{verdict}; those it calls identifiable {pct(hi)}; per parameter "
+        + ", ".join(f"`{k}` {x['covered']} of {x['n']}" for k, x in (c.get("held_out_per_parameter") or {}).items())
+        + f". The factor the fit uses, from all {c['scores']} "
         f"scores: {c['factor']:.2f}. The price is width: few parameters come out identifiable.",
     ]
 
