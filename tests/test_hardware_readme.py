@@ -152,7 +152,10 @@ def _fit_values(b: str) -> tuple:
     ]
     speeds = [float(e) for e in re.findall(r"\| `[^`]+\.mcap` \|[^|]*\| [^|(]*\(([+-][\d.]+)%\) \|", b)]
     stated = re.search(r"recovered within ([\d.]+)%.*?predicted within ([\d.]+)%", b, re.S)
-    return rows, speeds, tuple(map(float, stated.groups())) if stated else None
+    if stated:
+        return rows, speeds, tuple(map(float, stated.groups()))
+    none = re.search(r"No parameter identifiable.*?predicted within ([\d.]+)%", b, re.S)
+    return rows, speeds, (None, float(none.group(1))) if none else None
 
 
 def test_fit_check_block_is_generated_and_consistent():
@@ -162,8 +165,9 @@ def test_fit_check_block_is_generated_and_consistent():
     rows, speeds, (mi, ms) = _fit_values(b)
     assert {k for k, _, _ in rows} >= {"fin_span_m", "fin_fluidcoef[0]", "big_head_mass_kg"}
     ident = [abs(e) for _, y, e in rows if y]
-    assert ident and speeds
-    assert mi == pytest.approx(max(ident), abs=0.051) and ms == pytest.approx(max(map(abs, speeds)), abs=0.051)
+    assert speeds and ms == pytest.approx(max(map(abs, speeds)), abs=0.051)
+    # the largest error stated is the identifiable rows' largest; none identifiable is said so
+    assert (mi is None) == (not ident) and (mi is None or mi == pytest.approx(max(ident), abs=0.051))
 
 
 def test_the_fit_check_block_shows_what_the_fit_recorded():
@@ -186,3 +190,5 @@ def test_the_fit_check_block_shows_what_the_fit_recorded():
     assert rows == [("fin_span_m", True, 8.4), ("big_head_mass_kg", False, -38.0)]
     assert speeds == [6.3] and stated == (8.4, 6.3)  # the held-out thrust log (no speed) shows no row
     assert fit_block({}).startswith("(not measured yet")
+    none = fit_block({"fit_check": {**f, "identifiable": [], "max_rel_error_identifiable": None}})
+    assert _fit_values(none)[2] == (None, 6.3) and "No parameter identifiable" in none

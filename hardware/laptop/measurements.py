@@ -126,33 +126,32 @@ def fit_block(doc: dict) -> str:
         rows.append(f"| `{k}` | {'yes' if k in ident else 'no (not pinned down)'} | {e:+.1%} | {iv} | {c} |")
     rows += [
         "",
-        "| held-out free-swimming log | measured speed | predicted (relative error) "
-        "| predicted over the bootstrap's draws |",
-        "|---|---|---|---|",
+        "| held-out free-swimming log | measured speed | predicted (relative error) |",
+        "|---|---|---|",
     ]
     sp = f.get("speed_cm_s", {})
     for k, e in f["speed_rel_error"].items():
         if e == e:  # held-out thrust logs carry no speed (NaN)
-            m, p, r = sp.get(k, (None, None, None))
-            rng = f"{r[0]:.1f} - {r[1]:.1f} cm/s" if r else "-"
+            m, p = sp.get(k, (None, None, None))[:2]
             rows.append(
-                f"| `{k}` | {m:.1f} cm/s | {p:.1f} cm/s ({e:+.1%}) | {rng} |"
+                f"| `{k}` | {m:.1f} cm/s | {p:.1f} cm/s ({e:+.1%}) |"
                 if m is not None
-                else f"| `{k}` | - | ({e:+.1%}) | - |"
+                else f"| `{k}` | - | ({e:+.1%}) |"
             )
     mi, ms = f.get("max_rel_error_identifiable"), f.get("max_speed_rel_error")
     if f.get("verdict"):
         rows += ["", f"Held out against the unfitted default set: {f['verdict']}."]
-    rows += [
-        "",
-        f"Identifiable parameters recovered within {mi:.1%} (the largest error); held-out swimming speeds "
-        f"predicted within {ms:.1%}. Profile {f['profile']}, {len(f.get('trials', []))} trials, "
-        f"{f['evaluations']} model evaluations, {f['date'][:10]}."
-        if mi is not None and ms is not None
-        else f"No parameter identifiable; held-out speeds within {ms:.1%}."
-        if ms is not None
-        else "",
-    ]
+    run = (
+        f"Profile {f['profile']}, {len(f.get('trials', []))} trials, {f['evaluations']} model evaluations, "
+        f"{f['date'][:10]}."
+    )
+    ident_text = (
+        f"Identifiable parameters recovered within {mi:.1%} (the largest error)"
+        if mi is not None
+        else "No parameter identifiable from these trials (every 95 % interval too wide to pin its parameter down)"
+    )
+    speed_text = f"; held-out swimming speeds predicted within {ms:.1%}" if ms is not None else ""
+    rows += ["", f"{ident_text}{speed_text}. {run}"]
     return "\n".join(rows)
 
 
