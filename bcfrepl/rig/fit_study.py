@@ -623,7 +623,7 @@ def block(doc: dict) -> str:
     lines += [
         "",
         "| seed | set | rms fit (N) | the truth's (N) | the default's (N) | noise floor (N) | local searches "
-        "| identifiable (interval covers the truth) | held out: fit beats the default |",
+        f"| identifiable by `{m}` (its interval covers the truth) | held out: fit beats the default |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for seed, rr in ((rec.get("seed"), res), (c_rec.get("seed"), (conf or {}).get("results", []))):
