@@ -412,3 +412,48 @@ def test_background_fast_paths_give_numpy_and_opencv_numbers():
             assert np.array_equal(component_centroids(lab, n, areas)[1:], cen[1:])
             k = 1 + int(np.argmax(areas[1:]))
             assert tuple(component_box(lab, k)) == tuple(int(v) for v in st[k, :4])
+
+
+def test_background_median_gives_numpy_numbers():
+    """The background's medians (sampled bounds on large arrays) and its robust sigma with the
+    median shared are numpy's numbers, dtype included, with ties, sorted input, NaN and inf."""
+    from bcfrepl.video.background import _median, _robust_sigma
+
+    rng = np.random.default_rng(11)
+    for i in range(80):
+        n = int(rng.choice([1, 2, 3, 101, 3600, 19999, 20000, 20001, 57600, 144001]))
+        x = rng.normal(size=n) ** 3
+        x = np.round(x * 2) if i % 4 == 1 else x  # ties
+        x = np.sort(x) if i % 4 == 2 else x
+        x = x.astype(np.float32) if i % 2 else x
+        if i % 10 == 3:
+            x[int(rng.integers(0, n))] = np.nan if i % 20 == 3 else np.inf
+        want, got = np.median(x), _median(x)
+        assert type(want) is type(got) and np.array_equal(want, got, equal_nan=True), (i, n, want, got)
+        y = x[np.isfinite(x)]
+        if y.size:
+            med, sig = _robust_sigma(x, with_median=True)
+            assert sig == float(1.4826 * np.median(np.abs(y - np.median(y)))), (i, n)
+            assert np.array_equal(med, np.median(x), equal_nan=True), (i, n)
+
+
+def test_background_median_images_network_selects_the_median():
+    """The per-pixel median of a few images (a pruned sorting network) leaves the median's order
+    statistics in place for every 0-1 input (hence every input, the 0-1 principle) up to 12
+    images, and gives np.median's numbers on uint8 images."""
+    import itertools
+
+    from bcfrepl.video.background import _median_images, _median_network
+
+    for n in range(1, 13):
+        for bits in itertools.product((0, 1), repeat=n):
+            a = list(bits)
+            for i, j in _median_network(n):
+                a[i], a[j] = min(a[i], a[j]), max(a[i], a[j])
+            s = sorted(bits)
+            assert a[n // 2] == s[n // 2] and (n % 2 or a[n // 2 - 1] == s[n // 2 - 1]), (n, bits)
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 7, 10, 11):
+        imgs = [rng.integers(0, 256, (9, 13, 3), dtype=np.uint8) for _ in range(n)]
+        got, want = _median_images(imgs), np.median(np.stack(imgs), axis=0).astype(np.float32)
+        assert got.dtype == np.float32 and np.array_equal(got, want), n

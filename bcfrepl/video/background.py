@@ -44,6 +44,7 @@ everything outside it before any of this.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -112,17 +113,41 @@ def _norm_planes(planes) -> np.ndarray:
     return cv2.sqrt(cv2.add(cv2.add(cv2.multiply(p0, p0), cv2.multiply(p1, p1)), cv2.multiply(p2, p2)))
 
 
+@functools.cache
+def _median_network(n: int) -> tuple:
+    """The comparators (i, j), i < j (the smaller value to i), that leave the median's one or
+    two order statistics of n values on wires n // 2 (and n // 2 - 1): Batcher's odd-even merge
+    sort (wires past n hold +inf and drop out), less the comparators neither wire needs."""
+    net = []
+    p = 1
+    while p < n:
+        k = p
+        while k > 0:
+            for j in range(k % p, n - k, 2 * k):
+                for i in range(min(k, n - j - k)):
+                    if (i + j) // (2 * p) == (i + j + k) // (2 * p):
+                        net.append((i + j, i + j + k))
+            k //= 2
+        p *= 2
+    need = {n // 2, n // 2 - 1} if n % 2 == 0 else {n // 2}
+    keep = []
+    for i, j in reversed(net):
+        if i in need or j in need:
+            keep.append((i, j))
+            need |= {i, j}
+    return tuple(keep[::-1])
+
+
 def _median_images(images: list) -> np.ndarray:
     """The per-pixel median (float32) of a few images of one shape: ``np.median`` over
-    them stacked, the same numbers, by a sorting network of per-pixel minima and maxima
-    (a sort along a short axis of a large array is many times slower)."""
+    them stacked, the same numbers, by a selection network of per-pixel minima and maxima
+    (:func:`_median_network`; a sort along a short axis of a large array is many times slower)."""
     import cv2
 
     a = list(images)
     n = len(a)
-    for i in range(n):  # odd-even transposition: after n rounds every pixel's values are sorted
-        for j in range(i % 2, n - 1, 2):
-            a[j], a[j + 1] = cv2.min(a[j], a[j + 1]), cv2.max(a[j], a[j + 1])
+    for i, j in _median_network(n):
+        a[i], a[j] = cv2.min(a[i], a[j]), cv2.max(a[i], a[j])
     mid = a[n // 2].astype(np.float32)
     return mid if n % 2 else (a[n // 2 - 1].astype(np.float32) + mid) / 2
 
@@ -171,13 +196,55 @@ def _percentile_top(x: np.ndarray, q: float) -> float:
     return float(b - d * (1 - g) if g >= 0.5 else a + d * g)
 
 
-def _robust_sigma(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]  # (a copy: its medians are taken in place, the same numbers)
+def _median_inplace(x: np.ndarray):
+    """``np.median(x)`` of a 1-D float array of finite values, the same number (the mean of the
+    same one or two order statistics, in the array's dtype); ``x`` is reordered. On a large
+    array the order statistics are found among the values near them only (bounds from a
+    sparse sample, checked to hold them; numpy's own partition otherwise)."""
+    n = x.size
+    h = n // 2
+    lo, hi = (h - 1, h) if n % 2 == 0 else (h, h)
+    if n >= 20000:
+        sample = x[::16].copy()
+        m = sample.size
+        r = (m - 1) * h / max(n - 1, 1)
+        delta = int(4 * math.sqrt(m)) + 16
+        j0, j1 = max(0, int(r) - delta), min(m - 1, int(r) + delta + 1)
+        sample.partition([j0, j1])
+        v0, v1 = sample[j0], sample[j1]
+        below = int(np.count_nonzero(x < v0))
+        cand = x[(x >= v0) & (x <= v1)]
+        if below <= lo and hi - below < cand.size:
+            x = cand
+            lo, hi = lo - below, hi - below
+    x.partition([lo, hi] if hi != lo else lo)
+    return np.mean(x[lo : hi + 1])
+
+
+def _median(x: np.ndarray):
+    """``np.median(x)``, the same number (see :func:`_median_inplace`; numpy's own with NaN or inf)."""
+    flat = x.ravel()
+    if flat.size == 0 or not np.isfinite(flat).all():
+        return np.median(x)
+    return _median_inplace(flat.copy())
+
+
+def _robust_sigma(x: np.ndarray, with_median: bool = False):
+    """1.4826 x the median absolute deviation of the finite values of ``x``; with ``with_median``,
+    (``np.median(x)``, that) (the one median taken once when all values are finite)."""
+    orig = x
+    fin = np.isfinite(x)
+    every = bool(fin.all())
+    x = x.ravel().copy() if every else x[fin]  # (a copy: its medians are taken in place, the same numbers)
     if x.size == 0:
-        return 0.0
-    med = np.median(x, overwrite_input=True)
-    np.subtract(x, med, out=x)
-    return float(1.4826 * np.median(np.abs(x, out=x), overwrite_input=True))
+        sig, med = 0.0, None
+    else:
+        med = _median_inplace(x)
+        np.subtract(x, med, out=x)
+        sig = float(1.4826 * _median_inplace(np.abs(x, out=x)))
+    if not with_median:
+        return sig
+    return (med if every and med is not None else np.median(orig)), sig
 
 
 def components(mask: np.ndarray):
@@ -232,8 +299,9 @@ def _blob_size(mask: np.ndarray):
     area = int(areas[i])
     if area < 6:
         return None
-    ys, xs = np.nonzero(lab == i)
-    (_, _), (w, h), _ = cv2.minAreaRect(np.stack([xs, ys], 1).astype(np.float32))
+    # (its pixels (u, v) in row order: np.nonzero's, from OpenCV, several times faster)
+    pts = cv2.findNonZero((lab == i).view(np.uint8)).reshape(-1, 2).astype(np.float32)
+    (_, _), (w, h), _ = cv2.minAreaRect(pts)
     length = max(w, h) + 1.0
     return length, area / length, area
 
@@ -301,20 +369,23 @@ class Background:
         spatial = [_spatial(f) for f in frames]
         chroma_f = [_chroma_planes(f) for f in frames]  # (each frame's B, G, R planes)
         dev = []
-        for f, sp, cf in zip(frames, spatial, chroma_f):
+        for i, (f, sp, cf) in enumerate(zip(frames, spatial, chroma_f)):
             y, ys = _gray(f), _gray(sp.astype(np.uint8))
             rel = 1.0 - y / np.maximum(ys, 1.0)
-            ch = _norm_planes([c - k for c, k in zip(cf, _chroma_planes(sp))])
+            sp_ch = _chroma_planes(sp)
+            if i == 0:
+                sp0_ch = sp_ch
+            ch = _norm_planes([c - k for c, k in zip(cf, sp_ch)])
             dev.append((rel, ch))
-        sat_sp = float(np.median(_norm_planes([c - 1.0 / 3.0 for c in _chroma_planes(spatial[0])])))
+        sat_sp = float(_median(_norm_planes([c - 1.0 / 3.0 for c in sp0_ch])))
         # a pixel is the swimmer in a learning frame when it deviates from that frame's
         # spatial background by more than 5 robust sigmas in brightness or colour
         fg, sizes = [], []
         for rel, ch in dev:
-            zr = np.abs(rel - np.median(rel[::3, ::3])) > max(NOISE_Z * _robust_sigma(rel[::3, ::3]), 0.04)
-            zc = ch > max(
-                NOISE_Z * _robust_sigma(ch[::3, ::3]) + np.median(ch[::3, ::3]), 0.25 * max(sat_sp, MIN_SATURATION)
-            )
+            med_r, sig_r = _robust_sigma(rel[::3, ::3], with_median=True)
+            med_c, sig_c = _robust_sigma(ch[::3, ::3], with_median=True)
+            zr = np.abs(rel - med_r) > max(NOISE_Z * sig_r, 0.04)
+            zc = ch > max(NOISE_Z * sig_c + med_c, 0.25 * max(sat_sp, MIN_SATURATION))
             m = (zr | zc).astype(np.uint8)
             sizes.append(_blob_size(m))
             fg.append(cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0)
@@ -340,13 +411,14 @@ class Background:
         S_ch = _chroma_planes(self.S)
         self.S_ch = cv2.merge(S_ch)
         sat_map = _norm_planes([c - 1.0 / 3.0 for c in S_ch])
-        self.saturation = float(np.median(sat_map))
+        self.saturation = float(_median(sat_map))
         # --- luma: polarity and noise in the learning frames against S (each frame's exposure
         # gain, the median of Y / S_Y, taken off first)
         rel = []
+        s_y1 = np.maximum(self.S_y, 1.0)
         for f in frames:
-            r = _gray(f) / np.maximum(self.S_y, 1.0)
-            rel.append(1.0 - r / max(float(np.median(r[::4, ::4])), 1e-6))
+            r = _gray(f) / s_y1
+            rel.append(1.0 - r / max(float(_median(r[::4, ::4])), 1e-6))
         dark = sum(_largest_blob(r > 0.12) for r in rel)
         light = sum(_largest_blob(r < -0.12) for r in rel)
         if config.polarity == "auto":
@@ -358,7 +430,9 @@ class Background:
         else:
             self.polarity, self.polarity_reason = config.polarity, f"--polarity {config.polarity}"
         self.sign = 1.0 if self.polarity == "dark" else -1.0
-        lum = np.stack([self.sign * r for r in rel])
+        lum = np.empty((len(rel),) + rel[0].shape, rel[0].dtype)  # (np.stack of sign x each: the same)
+        for i, r in enumerate(rel):
+            np.multiply(self.sign, r, out=lum[i])
         self.luma_sigma = max(_robust_sigma(lum[:, ::2, ::2].ravel()), 1e-3)
         self.luma_peak = _percentile_top(lum, 99.8)
         # --- chroma: distance from S's chromaticity in units of its saturation (of MIN_SATURATION
@@ -366,13 +440,15 @@ class Background:
         self.chroma_scale = max(self.saturation, MIN_SATURATION)
         colour = all(f.ndim == 3 and np.any(f[::4, ::4, 0] != f[::4, ::4, 2]) for f in frames[:1])
         if colour:
-            chd = []
-            for cf in chroma_f:
+            chd = None
+            for i, cf in enumerate(chroma_f):
                 d = [c - k for c, k in zip(cf, S_ch)]
                 for di in d:  # the frame's white-balance offset
-                    di -= np.median(di[::4, ::4])
-                chd.append(_norm_planes(d) / self.chroma_scale)
-            chd = np.stack(chd)
+                    di -= _median(di[::4, ::4])
+                nd = _norm_planes(d)
+                if chd is None:  # (np.stack of each frame's: the same)
+                    chd = np.empty((len(chroma_f),) + nd.shape, np.result_type(nd, self.chroma_scale))
+                np.divide(nd, self.chroma_scale, out=chd[i])
             self.chroma_sigma = max(_robust_sigma(chd[:, ::2, ::2].ravel()), 1e-3)
             self.chroma_peak = _percentile_top(chd, 99.8)
             # the chroma threshold (fixed, 1 - water_fraction) must clear the noise to be usable
@@ -444,11 +520,11 @@ class Background:
         ratio = y / np.maximum(self._S_y_grid, 1.0)
         if keep is not None:
             ratio = ratio[keep]
-        self.gain = float(np.median(ratio)) if ratio.size else 1.0
+        self.gain = float(_median(ratio)) if ratio.size else 1.0
         if self.method == "chroma":
             d = _chroma(g) - self._S_ch_grid
             d = d[keep] if keep is not None else d.reshape(-1, 3)
-            self.ch_offset = np.median(d, axis=0).astype(np.float32)
+            self.ch_offset = np.array([_median(d[:, i]) for i in range(3)], np.float32)  # (np.median(d, axis=0))
         else:
             rel = self.sign * (1.0 - ratio / max(self.gain, 1e-6))
             self.noise = max(_robust_sigma(rel), 1e-3)
