@@ -99,6 +99,11 @@ def _chroma_planes(bgr: np.ndarray) -> list:
     numbers, by OpenCV's arithmetic (several times faster than numpy's on interleaved channels)."""
     import cv2
 
+    if bgr.dtype == np.uint8:  # (split before the conversion: the same sums, exact in float32, on a third of the data)
+        b, g, r = cv2.split(bgr)
+        s = cv2.add(cv2.add(b, g, dtype=cv2.CV_32F), r, dtype=cv2.CV_32F)
+        s += 3.0
+        return [cv2.divide(cv2.add(c, 1.0, dtype=cv2.CV_32F), s) for c in (b, g, r)]
     b, g, r = cv2.split(bgr if bgr.dtype == np.float32 else bgr.astype(np.float32))
     s = cv2.add(cv2.add(b, g), r)
     s += 3.0
@@ -282,7 +287,11 @@ def component_centroids(lab: np.ndarray, n: int, areas: np.ndarray) -> np.ndarra
 def _largest_blob(mask: np.ndarray) -> int:
     import cv2
 
-    m = cv2.morphologyEx(mask.astype(np.uint8) * 255, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    m = cv2.morphologyEx(
+        (mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)) * 255,
+        cv2.MORPH_OPEN,
+        np.ones((3, 3), np.uint8),
+    )
     n, _, areas = components(m)
     return int(areas[1:].max()) if n > 1 else 0
 

@@ -40,11 +40,18 @@ STEPPED_OUTLINE_RATIO = 1.75
 CONTINUOUS_HEAD_FRACTION = 0.2
 
 
-def _points_along(poly_m: np.ndarray, at_m=None, *, frac=None, n: int | None = None) -> np.ndarray:
+def _arclengths(poly_m: np.ndarray) -> np.ndarray:
+    """A polyline's (K, 2) arclength at each vertex (0 at the first)."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly_m, axis=0), axis=1))])
+
+
+def _points_along(poly_m: np.ndarray, at_m=None, *, frac=None, n: int | None = None, s=None) -> np.ndarray:
     """Points along a polyline (K, 2), linear between its vertices and clamped at its ends: at
     the arclengths ``at_m``, at the fractions ``frac`` (0..1) of its length, or ``n`` points
-    equally spaced over its whole length (give one of the three)."""
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly_m, axis=0), axis=1))])
+    equally spaced over its whole length (give one of the three). ``s``: its
+    :func:`_arclengths` when already known."""
+    if s is None:
+        s = _arclengths(poly_m)
     if n is not None:
         q = np.linspace(0.0, s[-1], n)
     elif frac is not None:
@@ -192,12 +199,13 @@ def _station_points(path, bd: _Body, polys: list, geo: _Geometry, n_points, body
     if body_length_cm is not None:  # a given length scales the stations
         st_m = st_m * (body_length_cm / stations_cm[-1])
     body_m = st_m[-1]
+    arc = [_arclengths(p) for p in polys]  # (each polyline's, once for the several points along it)
     if bd.fin_tip:
         L = float(np.median(lens))
-        pts = np.array([_points_along(p, n=n_points) for p in polys])
+        pts = np.array([_points_along(p, n=n_points, s=a) for p, a in zip(polys, arc)])
         s_m = np.linspace(0.0, L, n_points)
         # each frame's stations at their fraction of that frame's polyline
-        st_pts = np.array([_points_along(p, frac=st_m / body_m) for p in polys])
+        st_pts = np.array([_points_along(p, frac=st_m / body_m, s=a) for p, a in zip(polys, arc)])
         tail_point = "fin-tip marker"
     else:
         L = float(np.percentile(lens, 10))
@@ -210,9 +218,9 @@ def _station_points(path, bd: _Body, polys: list, geo: _Geometry, n_points, body
                 "the fin tip cannot be extrapolated; check --calib/--scale, film with a fin marker "
                 "or use --body continuous"
             )
-        pts = np.array([_points_along(p, np.linspace(0.0, L, n_points)) for p in polys])
+        pts = np.array([_points_along(p, np.linspace(0.0, L, n_points), s=a) for p, a in zip(polys, arc)])
         s_m = np.linspace(0.0, L, n_points)
-        st_pts = np.array([_points_along(p, st_m[:-1]) for p in polys])
+        st_pts = np.array([_points_along(p, st_m[:-1], s=a) for p, a in zip(polys, arc)])
         # the fin tip: the rigid fin continues the last link straight. The last link's axis is
         # fitted (principal axis) to the midline over the link's interior, from 30 % of its
         # length behind the last joint (the midline rounds the joint's bend) to the
@@ -220,7 +228,7 @@ def _station_points(path, bd: _Body, polys: list, geo: _Geometry, n_points, body
         a_m = jN + 0.3 * ll_m
         b_m = min(L, jN + ll_m)
         q = np.linspace(a_m, b_m, 9)
-        seg = np.array([_points_along(p, q) for p in polys])  # (T, 9, 2)
+        seg = np.array([_points_along(p, q, s=a) for p, a in zip(polys, arc)])  # (T, 9, 2)
         cen = seg.mean(axis=1)
         c = seg - cen[:, None]
         w, v = np.linalg.eigh(np.einsum("tki,tkj->tij", c, c))
