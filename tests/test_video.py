@@ -425,11 +425,13 @@ def test_background_median_gives_numpy_numbers():
         x = rng.normal(size=n) ** 3
         x = np.round(x * 2) if i % 4 == 1 else x  # ties
         x = np.sort(x) if i % 4 == 2 else x
+        x = np.where(x > 0.5, 0.0, np.where(x < -0.5, -0.0, x)) if i % 8 == 3 else x  # signed zeros
         x = x.astype(np.float32) if i % 2 else x
         if i % 10 == 3:
             x[int(rng.integers(0, n))] = np.nan if i % 20 == 3 else np.inf
         want, got = np.median(x), _median(x)
         assert type(want) is type(got) and np.array_equal(want, got, equal_nan=True), (i, n, want, got)
+        assert np.signbit(want) == np.signbit(got), (i, n, want, got)
         y = x[np.isfinite(x)]
         if y.size:
             med, sig = _robust_sigma(x, with_median=True)

@@ -222,16 +222,24 @@ def _median_inplace(x: np.ndarray):
         if below <= lo and hi - below < cand.size:
             x = cand
             lo, hi = lo - below, hi - below
-    x.partition([lo, hi] if hi != lo else lo)
-    return np.mean(x[lo : hi + 1])
+    if hi == lo:
+        x.partition(lo)
+        v = x[lo]  # (np.mean of the one value: itself, in its dtype; a zero through np.mean, its sign)
+        return v if v != 0 else np.mean(x[lo : lo + 1])
+    x.partition([lo, hi])
+    a, b = x[lo], x[hi]
+    total = a + b
+    # np.mean of the two: their sum halved (exact, or rounded once), in the array's dtype; a
+    # zero sum through np.mean itself (the sign of a zero)
+    return total / 2 if total != 0 else np.mean(x[lo : hi + 1])
 
 
 def _median(x: np.ndarray):
     """``np.median(x)``, the same number (see :func:`_median_inplace`; numpy's own with NaN or inf)."""
-    flat = x.ravel()
+    flat = np.ravel(x)  # (a copy already of a strided view)
     if flat.size == 0 or not np.isfinite(flat).all():
         return np.median(x)
-    return _median_inplace(flat.copy())
+    return _median_inplace(flat.copy() if np.may_share_memory(flat, x) else flat)
 
 
 def _robust_sigma(x: np.ndarray, with_median: bool = False):
