@@ -513,7 +513,9 @@ class Background:
         grid = (slice(1, None, 4), slice(1, None, 4))  # of the learning resolution
         self._grid = grid
         self._S_y_grid = self.S_y[grid]
+        self._S_y_grid1 = np.maximum(self._S_y_grid, 1.0)
         self._S_ch_grid = self.S_ch[grid]
+        self._S_ch_grid_planes = [np.ascontiguousarray(self._S_ch_grid[..., i]) for i in range(3)]
         self._region_grid = (
             None if region is None else cv2.resize(region, self.size_learn, interpolation=cv2.INTER_NEAREST)[grid] > 0
         )
@@ -534,14 +536,18 @@ class Background:
             g = np.repeat(g[..., None], 3, axis=2)
         keep = self._region_grid
         y = g.astype(np.float32) @ np.array([0.114, 0.587, 0.299], np.float32)
-        ratio = y / np.maximum(self._S_y_grid, 1.0)
+        ratio = y / self._S_y_grid1
         if keep is not None:
             ratio = ratio[keep]
         self.gain = float(_median(ratio)) if ratio.size else 1.0
         if self.method == "chroma":
-            d = _chroma(g) - self._S_ch_grid
-            d = d[keep] if keep is not None else d.reshape(-1, 3)
-            self.ch_offset = np.array([_median(d[:, i]) for i in range(3)], np.float32)  # (np.median(d, axis=0))
+            # the median over the grid of each channel of (_chroma(g) - S's), as np.median(d, axis=0):
+            # the same numbers, plane by plane
+            off = []
+            for c, k in zip(_chroma_planes(g), self._S_ch_grid_planes):
+                di = c - k
+                off.append(_median(di[keep] if keep is not None else di))
+            self.ch_offset = np.array(off, np.float32)
         else:
             rel = self.sign * (1.0 - ratio / max(self.gain, 1e-6))
             self.noise = max(_robust_sigma(rel), 1e-3)
