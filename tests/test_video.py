@@ -459,3 +459,28 @@ def test_background_median_images_network_selects_the_median():
         imgs = [rng.integers(0, 256, (9, 13, 3), dtype=np.uint8) for _ in range(n)]
         got, want = _median_images(imgs), np.median(np.stack(imgs), axis=0).astype(np.float32)
         assert got.dtype == np.float32 and np.array_equal(got, want), n
+
+
+def test_background_learning_frames_downscaled_once():
+    """A learning frame's drift grid and coarse-search image come from the learning resolution
+    already computed: the same pixels as resizing the frame again; any other frame is resized."""
+    import cv2
+
+    from bcfrepl.video.background import Background
+
+    rng = np.random.default_rng(3)
+    frames = []
+    for k in range(6):
+        f = np.empty((360, 640, 3), np.uint8)
+        f[:] = (200, 120, 40)
+        f += rng.integers(0, 6, f.shape, dtype=np.uint8)
+        f[150:180, 100 + 60 * k : 220 + 60 * k] = (30, 30, 30)
+        frames.append(f)
+    bg = Background(frames)
+    assert bg.q_learn == 2
+    other = frames[2].copy()
+    for f in frames + [other]:
+        want = cv2.resize(f, bg.size_learn, interpolation=cv2.INTER_AREA)
+        assert np.array_equal(bg.downscaled(f, bg.size_learn), want)
+        assert np.array_equal(bg._grid_pixels(f), want[bg._grid])
+    assert bg._learned_small(frames[1]) is not None and bg._learned_small(other) is None

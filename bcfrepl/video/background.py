@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import functools
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -381,7 +382,11 @@ class Background:
         # everything is learned at about LEARN_WIDTH_PX wide
         self.q_learn = q = max(1, int(math.ceil(self.W / LEARN_WIDTH_PX)))
         self.size_learn = (max(self.W // q, 8), max(self.H // q, 8))
+        given = frames
         frames = [cv2.resize(f, self.size_learn, interpolation=cv2.INTER_AREA) if q > 1 else f for f in frames]
+        #: the learning frames at the learning resolution, by the frame's id (with a weak reference
+        #: to the frame itself): tracked next, their drift grid and coarse search read them here
+        self._small = {id(f): (weakref.ref(f), s) for f, s in zip(given, frames)} if q > 1 else {}
         # --- the static background: temporal median, each frame's swimmer replaced by its spatial background
         spatial = [_spatial(f) for f in frames]
         chroma_f = [_chroma_planes(f) for f in frames]  # (each frame's B, G, R planes)
@@ -563,6 +568,9 @@ class Background:
         q = self.q_learn
         if q == 1:
             return bgr[self._grid]
+        small = self._learned_small(bgr)
+        if small is not None:
+            return small[self._grid]
         H, W = bgr.shape[:2]
         if (W // q, H // q) != self.size_learn or W % q or H % q:
             return cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA)[self._grid]
@@ -570,6 +578,19 @@ class Background:
         hb, wb = blocks.shape[0], blocks.shape[2]
         blocks = np.ascontiguousarray(blocks).reshape((hb * q, wb * q) + bgr.shape[2:])
         return cv2.resize(blocks, (wb, hb), interpolation=cv2.INTER_AREA)
+
+    def _learned_small(self, bgr: np.ndarray):
+        """A learning frame at the learning resolution, as learned; None for any other frame."""
+        e = self._small.get(id(bgr))
+        return e[1] if e is not None and e[0]() is bgr else None
+
+    def downscaled(self, bgr: np.ndarray, size_wh) -> np.ndarray:
+        """``cv2.resize(bgr, size_wh, interpolation=cv2.INTER_AREA)`` (not to be written to): a
+        learning frame's at the learning resolution as already computed."""
+        import cv2
+
+        small = self._learned_small(bgr) if tuple(size_wh) == self.size_learn else None
+        return small if small is not None else cv2.resize(bgr, size_wh, interpolation=cv2.INTER_AREA)
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""

@@ -232,7 +232,7 @@ class Tracker:
         import cv2
 
         q = 1 if self.thin else (4 if self.W >= 1280 else 2)
-        small = cv2.resize(bgr, (self.W // q, self.H // q), interpolation=cv2.INTER_AREA) if q > 1 else bgr
+        small = self.bg.downscaled(bgr, (self.W // q, self.H // q)) if q > 1 else bgr
         mask = self._open(self._mask(small, (0, 0), q))
         n, lab, st, cen = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if n <= 1:
