@@ -390,9 +390,10 @@ class Background:
         # --- the static background: temporal median, each frame's swimmer replaced by its spatial background
         spatial = [_spatial(f) for f in frames]
         chroma_f = [_chroma_planes(f) for f in frames]  # (each frame's B, G, R planes)
-        dev = []
+        dev, grays = [], []  # (each frame's deviations from its spatial background; its grey image)
         for i, (f, sp, cf) in enumerate(zip(frames, spatial, chroma_f)):
-            y, ys = _gray(f), _gray(sp.astype(np.uint8))
+            y, ys = _gray(f), _gray(sp if sp.dtype == np.uint8 else sp.astype(np.uint8))
+            grays.append(y)
             rel = 1.0 - y / np.maximum(ys, 1.0)
             sp_ch = _chroma_planes(sp)
             if i == 0:
@@ -427,7 +428,10 @@ class Background:
                 "area_px": float(np.median(sizes[:, 2]) * q * q),
             }
         )
-        cover = np.mean(np.stack(fg), axis=0)
+        cover = np.zeros(fg[0].shape, np.float64)  # (np.mean(np.stack(fg), axis=0): the same exact counts / n)
+        for m in fg:
+            cover += m
+        cover /= len(fg)
         self.station_fraction = float(np.mean(cover > 0.8))  # pixels that were the swimmer in (nearly) every frame
         self.S_y = _gray(self.S.astype(np.uint8))
         S_ch = _chroma_planes(self.S)
@@ -438,8 +442,8 @@ class Background:
         # gain, the median of Y / S_Y, taken off first)
         rel = []
         s_y1 = np.maximum(self.S_y, 1.0)
-        for f in frames:
-            r = _gray(f) / s_y1
+        for y in grays:
+            r = y / s_y1
             rel.append(1.0 - r / max(float(_median(r[::4, ::4])), 1e-6))
         dark = sum(_largest_blob(r > 0.12) for r in rel)
         light = sum(_largest_blob(r < -0.12) for r in rel)
