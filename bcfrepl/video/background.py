@@ -440,11 +440,14 @@ class Background:
         self.saturation = float(_median(sat_map))
         # --- luma: polarity and noise in the learning frames against S (each frame's exposure
         # gain, the median of Y / S_Y, taken off first)
-        rel = []
+        rel = None  # (the frames' stacked: the luma deviations below are these, signed, in place)
         s_y1 = np.maximum(self.S_y, 1.0)
-        for y in grays:
+        for i, y in enumerate(grays):
             r = y / s_y1
-            rel.append(1.0 - r / max(float(_median(r[::4, ::4])), 1e-6))
+            r = 1.0 - r / max(float(_median(r[::4, ::4])), 1e-6)
+            if rel is None:
+                rel = np.empty((len(grays),) + r.shape, r.dtype)
+            rel[i] = r
         dark = sum(_largest_blob(r > 0.12) for r in rel)
         light = sum(_largest_blob(r < -0.12) for r in rel)
         if config.polarity == "auto":
@@ -456,9 +459,7 @@ class Background:
         else:
             self.polarity, self.polarity_reason = config.polarity, f"--polarity {config.polarity}"
         self.sign = 1.0 if self.polarity == "dark" else -1.0
-        lum = np.empty((len(rel),) + rel[0].shape, rel[0].dtype)  # (np.stack of sign x each: the same)
-        for i, r in enumerate(rel):
-            np.multiply(self.sign, r, out=lum[i])
+        lum = np.multiply(self.sign, rel, out=rel)  # (np.stack of sign x each: the same numbers)
         self.luma_sigma = max(_robust_sigma(lum[:, ::2, ::2].ravel()), 1e-3)
         self.luma_peak = _percentile_top(lum, 99.8)
         # --- chroma: distance from S's chromaticity in units of its saturation (of MIN_SATURATION
