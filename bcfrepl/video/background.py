@@ -44,7 +44,9 @@ everything outside it before any of this.
 
 from __future__ import annotations
 
+import functools
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,6 +100,11 @@ def _chroma_planes(bgr: np.ndarray) -> list:
     numbers, by OpenCV's arithmetic (several times faster than numpy's on interleaved channels)."""
     import cv2
 
+    if bgr.dtype == np.uint8:  # (split before the conversion: the same sums, exact in float32, on a third of the data)
+        b, g, r = cv2.split(bgr)
+        s = cv2.add(cv2.add(b, g, dtype=cv2.CV_32F), r, dtype=cv2.CV_32F)
+        s += 3.0
+        return [cv2.divide(cv2.add(c, 1.0, dtype=cv2.CV_32F), s) for c in (b, g, r)]
     b, g, r = cv2.split(bgr if bgr.dtype == np.float32 else bgr.astype(np.float32))
     s = cv2.add(cv2.add(b, g), r)
     s += 3.0
@@ -112,17 +119,41 @@ def _norm_planes(planes) -> np.ndarray:
     return cv2.sqrt(cv2.add(cv2.add(cv2.multiply(p0, p0), cv2.multiply(p1, p1)), cv2.multiply(p2, p2)))
 
 
+@functools.cache
+def _median_network(n: int) -> tuple:
+    """The comparators (i, j), i < j (the smaller value to i), that leave the median's one or
+    two order statistics of n values on wires n // 2 (and n // 2 - 1): Batcher's odd-even merge
+    sort (wires past n hold +inf and drop out), less the comparators neither wire needs."""
+    net = []
+    p = 1
+    while p < n:
+        k = p
+        while k > 0:
+            for j in range(k % p, n - k, 2 * k):
+                for i in range(min(k, n - j - k)):
+                    if (i + j) // (2 * p) == (i + j + k) // (2 * p):
+                        net.append((i + j, i + j + k))
+            k //= 2
+        p *= 2
+    need = {n // 2, n // 2 - 1} if n % 2 == 0 else {n // 2}
+    keep = []
+    for i, j in reversed(net):
+        if i in need or j in need:
+            keep.append((i, j))
+            need |= {i, j}
+    return tuple(keep[::-1])
+
+
 def _median_images(images: list) -> np.ndarray:
     """The per-pixel median (float32) of a few images of one shape: ``np.median`` over
-    them stacked, the same numbers, by a sorting network of per-pixel minima and maxima
-    (a sort along a short axis of a large array is many times slower)."""
+    them stacked, the same numbers, by a selection network of per-pixel minima and maxima
+    (:func:`_median_network`; a sort along a short axis of a large array is many times slower)."""
     import cv2
 
     a = list(images)
     n = len(a)
-    for i in range(n):  # odd-even transposition: after n rounds every pixel's values are sorted
-        for j in range(i % 2, n - 1, 2):
-            a[j], a[j + 1] = cv2.min(a[j], a[j + 1]), cv2.max(a[j], a[j + 1])
+    for i, j in _median_network(n):
+        a[i], a[j] = cv2.min(a[i], a[j]), cv2.max(a[i], a[j])
     mid = a[n // 2].astype(np.float32)
     return mid if n % 2 else (a[n // 2 - 1].astype(np.float32) + mid) / 2
 
@@ -171,13 +202,63 @@ def _percentile_top(x: np.ndarray, q: float) -> float:
     return float(b - d * (1 - g) if g >= 0.5 else a + d * g)
 
 
-def _robust_sigma(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]  # (a copy: its medians are taken in place, the same numbers)
+def _median_inplace(x: np.ndarray):
+    """``np.median(x)`` of a 1-D float array of finite values, the same number (the mean of the
+    same one or two order statistics, in the array's dtype); ``x`` is reordered. On a large
+    array the order statistics are found among the values near them only (bounds from a
+    sparse sample, checked to hold them; numpy's own partition otherwise)."""
+    n = x.size
+    h = n // 2
+    lo, hi = (h - 1, h) if n % 2 == 0 else (h, h)
+    if n >= 20000:
+        sample = x[::16].copy()
+        m = sample.size
+        r = (m - 1) * h / max(n - 1, 1)
+        delta = int(4 * math.sqrt(m)) + 16
+        j0, j1 = max(0, int(r) - delta), min(m - 1, int(r) + delta + 1)
+        sample.partition([j0, j1])
+        v0, v1 = sample[j0], sample[j1]
+        below = int(np.count_nonzero(x < v0))
+        cand = x[(x >= v0) & (x <= v1)]
+        if below <= lo and hi - below < cand.size:
+            x = cand
+            lo, hi = lo - below, hi - below
+    if hi == lo:
+        x.partition(lo)
+        v = x[lo]  # (np.mean of the one value: itself, in its dtype; a zero through np.mean, its sign)
+        return v if v != 0 else np.mean(x[lo : lo + 1])
+    x.partition([lo, hi])
+    a, b = x[lo], x[hi]
+    total = a + b
+    # np.mean of the two: their sum halved (exact, or rounded once), in the array's dtype; a
+    # zero sum through np.mean itself (the sign of a zero)
+    return total / 2 if total != 0 else np.mean(x[lo : hi + 1])
+
+
+def _median(x: np.ndarray):
+    """``np.median(x)``, the same number (see :func:`_median_inplace`; numpy's own with NaN or inf)."""
+    flat = np.ravel(x)  # (a copy already of a strided view)
+    if flat.size == 0 or not np.isfinite(flat).all():
+        return np.median(x)
+    return _median_inplace(flat.copy() if np.may_share_memory(flat, x) else flat)
+
+
+def _robust_sigma(x: np.ndarray, with_median: bool = False):
+    """1.4826 x the median absolute deviation of the finite values of ``x``; with ``with_median``,
+    (``np.median(x)``, that) (the one median taken once when all values are finite)."""
+    orig = x
+    fin = np.isfinite(x)
+    every = bool(fin.all())
+    x = x.ravel().copy() if every else x[fin]  # (a copy: its medians are taken in place, the same numbers)
     if x.size == 0:
-        return 0.0
-    med = np.median(x, overwrite_input=True)
-    np.subtract(x, med, out=x)
-    return float(1.4826 * np.median(np.abs(x, out=x), overwrite_input=True))
+        sig, med = 0.0, None
+    else:
+        med = _median_inplace(x)
+        np.subtract(x, med, out=x)
+        sig = float(1.4826 * _median_inplace(np.abs(x, out=x)))
+    if not with_median:
+        return sig
+    return (med if every and med is not None else np.median(orig)), sig
 
 
 def components(mask: np.ndarray):
@@ -215,7 +296,11 @@ def component_centroids(lab: np.ndarray, n: int, areas: np.ndarray) -> np.ndarra
 def _largest_blob(mask: np.ndarray) -> int:
     import cv2
 
-    m = cv2.morphologyEx(mask.astype(np.uint8) * 255, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    m = cv2.morphologyEx(
+        (mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)) * 255,
+        cv2.MORPH_OPEN,
+        np.ones((3, 3), np.uint8),
+    )
     n, _, areas = components(m)
     return int(areas[1:].max()) if n > 1 else 0
 
@@ -232,8 +317,9 @@ def _blob_size(mask: np.ndarray):
     area = int(areas[i])
     if area < 6:
         return None
-    ys, xs = np.nonzero(lab == i)
-    (_, _), (w, h), _ = cv2.minAreaRect(np.stack([xs, ys], 1).astype(np.float32))
+    # (its pixels (u, v) in row order: np.nonzero's, from OpenCV, several times faster)
+    pts = cv2.findNonZero((lab == i).view(np.uint8)).reshape(-1, 2).astype(np.float32)
+    (_, _), (w, h), _ = cv2.minAreaRect(pts)
     length = max(w, h) + 1.0
     return length, area / length, area
 
@@ -296,25 +382,33 @@ class Background:
         # everything is learned at about LEARN_WIDTH_PX wide
         self.q_learn = q = max(1, int(math.ceil(self.W / LEARN_WIDTH_PX)))
         self.size_learn = (max(self.W // q, 8), max(self.H // q, 8))
+        given = frames
         frames = [cv2.resize(f, self.size_learn, interpolation=cv2.INTER_AREA) if q > 1 else f for f in frames]
+        #: the learning frames at the learning resolution, by the frame's id (with a weak reference
+        #: to the frame itself): tracked next, their drift grid and coarse search read them here
+        self._small = {id(f): (weakref.ref(f), s) for f, s in zip(given, frames)} if q > 1 else {}
         # --- the static background: temporal median, each frame's swimmer replaced by its spatial background
         spatial = [_spatial(f) for f in frames]
         chroma_f = [_chroma_planes(f) for f in frames]  # (each frame's B, G, R planes)
-        dev = []
-        for f, sp, cf in zip(frames, spatial, chroma_f):
-            y, ys = _gray(f), _gray(sp.astype(np.uint8))
+        dev, grays = [], []  # (each frame's deviations from its spatial background; its grey image)
+        for i, (f, sp, cf) in enumerate(zip(frames, spatial, chroma_f)):
+            y, ys = _gray(f), _gray(sp if sp.dtype == np.uint8 else sp.astype(np.uint8))
+            grays.append(y)
             rel = 1.0 - y / np.maximum(ys, 1.0)
-            ch = _norm_planes([c - k for c, k in zip(cf, _chroma_planes(sp))])
+            sp_ch = _chroma_planes(sp)
+            if i == 0:
+                sp0_ch = sp_ch
+            ch = _norm_planes([c - k for c, k in zip(cf, sp_ch)])
             dev.append((rel, ch))
-        sat_sp = float(np.median(_norm_planes([c - 1.0 / 3.0 for c in _chroma_planes(spatial[0])])))
+        sat_sp = float(_median(_norm_planes([c - 1.0 / 3.0 for c in sp0_ch])))
         # a pixel is the swimmer in a learning frame when it deviates from that frame's
         # spatial background by more than 5 robust sigmas in brightness or colour
         fg, sizes = [], []
         for rel, ch in dev:
-            zr = np.abs(rel - np.median(rel[::3, ::3])) > max(NOISE_Z * _robust_sigma(rel[::3, ::3]), 0.04)
-            zc = ch > max(
-                NOISE_Z * _robust_sigma(ch[::3, ::3]) + np.median(ch[::3, ::3]), 0.25 * max(sat_sp, MIN_SATURATION)
-            )
+            med_r, sig_r = _robust_sigma(rel[::3, ::3], with_median=True)
+            med_c, sig_c = _robust_sigma(ch[::3, ::3], with_median=True)
+            zr = np.abs(rel - med_r) > max(NOISE_Z * sig_r, 0.04)
+            zc = ch > max(NOISE_Z * sig_c + med_c, 0.25 * max(sat_sp, MIN_SATURATION))
             m = (zr | zc).astype(np.uint8)
             sizes.append(_blob_size(m))
             fg.append(cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0)
@@ -334,19 +428,26 @@ class Background:
                 "area_px": float(np.median(sizes[:, 2]) * q * q),
             }
         )
-        cover = np.mean(np.stack(fg), axis=0)
+        cover = np.zeros(fg[0].shape, np.float64)  # (np.mean(np.stack(fg), axis=0): the same exact counts / n)
+        for m in fg:
+            cover += m
+        cover /= len(fg)
         self.station_fraction = float(np.mean(cover > 0.8))  # pixels that were the swimmer in (nearly) every frame
         self.S_y = _gray(self.S.astype(np.uint8))
         S_ch = _chroma_planes(self.S)
         self.S_ch = cv2.merge(S_ch)
         sat_map = _norm_planes([c - 1.0 / 3.0 for c in S_ch])
-        self.saturation = float(np.median(sat_map))
+        self.saturation = float(_median(sat_map))
         # --- luma: polarity and noise in the learning frames against S (each frame's exposure
         # gain, the median of Y / S_Y, taken off first)
-        rel = []
-        for f in frames:
-            r = _gray(f) / np.maximum(self.S_y, 1.0)
-            rel.append(1.0 - r / max(float(np.median(r[::4, ::4])), 1e-6))
+        rel = None  # (the frames' stacked: the luma deviations below are these, signed, in place)
+        s_y1 = np.maximum(self.S_y, 1.0)
+        for i, y in enumerate(grays):
+            r = y / s_y1
+            r = 1.0 - r / max(float(_median(r[::4, ::4])), 1e-6)
+            if rel is None:
+                rel = np.empty((len(grays),) + r.shape, r.dtype)
+            rel[i] = r
         dark = sum(_largest_blob(r > 0.12) for r in rel)
         light = sum(_largest_blob(r < -0.12) for r in rel)
         if config.polarity == "auto":
@@ -358,7 +459,7 @@ class Background:
         else:
             self.polarity, self.polarity_reason = config.polarity, f"--polarity {config.polarity}"
         self.sign = 1.0 if self.polarity == "dark" else -1.0
-        lum = np.stack([self.sign * r for r in rel])
+        lum = np.multiply(self.sign, rel, out=rel)  # (np.stack of sign x each: the same numbers)
         self.luma_sigma = max(_robust_sigma(lum[:, ::2, ::2].ravel()), 1e-3)
         self.luma_peak = _percentile_top(lum, 99.8)
         # --- chroma: distance from S's chromaticity in units of its saturation (of MIN_SATURATION
@@ -366,13 +467,15 @@ class Background:
         self.chroma_scale = max(self.saturation, MIN_SATURATION)
         colour = all(f.ndim == 3 and np.any(f[::4, ::4, 0] != f[::4, ::4, 2]) for f in frames[:1])
         if colour:
-            chd = []
-            for cf in chroma_f:
+            chd = None
+            for i, cf in enumerate(chroma_f):
                 d = [c - k for c, k in zip(cf, S_ch)]
                 for di in d:  # the frame's white-balance offset
-                    di -= np.median(di[::4, ::4])
-                chd.append(_norm_planes(d) / self.chroma_scale)
-            chd = np.stack(chd)
+                    di -= _median(di[::4, ::4])
+                nd = _norm_planes(d)
+                if chd is None:  # (np.stack of each frame's: the same)
+                    chd = np.empty((len(chroma_f),) + nd.shape, np.result_type(nd, self.chroma_scale))
+                np.divide(nd, self.chroma_scale, out=chd[i])
             self.chroma_sigma = max(_robust_sigma(chd[:, ::2, ::2].ravel()), 1e-3)
             self.chroma_peak = _percentile_top(chd, 99.8)
             # the chroma threshold (fixed, 1 - water_fraction) must clear the noise to be usable
@@ -420,7 +523,9 @@ class Background:
         grid = (slice(1, None, 4), slice(1, None, 4))  # of the learning resolution
         self._grid = grid
         self._S_y_grid = self.S_y[grid]
+        self._S_y_grid1 = np.maximum(self._S_y_grid, 1.0)
         self._S_ch_grid = self.S_ch[grid]
+        self._S_ch_grid_planes = [np.ascontiguousarray(self._S_ch_grid[..., i]) for i in range(3)]
         self._region_grid = (
             None if region is None else cv2.resize(region, self.size_learn, interpolation=cv2.INTER_NEAREST)[grid] > 0
         )
@@ -441,14 +546,18 @@ class Background:
             g = np.repeat(g[..., None], 3, axis=2)
         keep = self._region_grid
         y = g.astype(np.float32) @ np.array([0.114, 0.587, 0.299], np.float32)
-        ratio = y / np.maximum(self._S_y_grid, 1.0)
+        ratio = y / self._S_y_grid1
         if keep is not None:
             ratio = ratio[keep]
-        self.gain = float(np.median(ratio)) if ratio.size else 1.0
+        self.gain = float(_median(ratio)) if ratio.size else 1.0
         if self.method == "chroma":
-            d = _chroma(g) - self._S_ch_grid
-            d = d[keep] if keep is not None else d.reshape(-1, 3)
-            self.ch_offset = np.median(d, axis=0).astype(np.float32)
+            # the median over the grid of each channel of (_chroma(g) - S's), as np.median(d, axis=0):
+            # the same numbers, plane by plane
+            off = []
+            for c, k in zip(_chroma_planes(g), self._S_ch_grid_planes):
+                di = c - k
+                off.append(_median(di[keep] if keep is not None else di))
+            self.ch_offset = np.array(off, np.float32)
         else:
             rel = self.sign * (1.0 - ratio / max(self.gain, 1e-6))
             self.noise = max(_robust_sigma(rel), 1e-3)
@@ -464,6 +573,9 @@ class Background:
         q = self.q_learn
         if q == 1:
             return bgr[self._grid]
+        small = self._learned_small(bgr)
+        if small is not None:
+            return small[self._grid]
         H, W = bgr.shape[:2]
         if (W // q, H // q) != self.size_learn or W % q or H % q:
             return cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA)[self._grid]
@@ -471,6 +583,19 @@ class Background:
         hb, wb = blocks.shape[0], blocks.shape[2]
         blocks = np.ascontiguousarray(blocks).reshape((hb * q, wb * q) + bgr.shape[2:])
         return cv2.resize(blocks, (wb, hb), interpolation=cv2.INTER_AREA)
+
+    def _learned_small(self, bgr: np.ndarray):
+        """A learning frame at the learning resolution, as learned; None for any other frame."""
+        e = self._small.get(id(bgr))
+        return e[1] if e is not None and e[0]() is bgr else None
+
+    def downscaled(self, bgr: np.ndarray, size_wh) -> np.ndarray:
+        """``cv2.resize(bgr, size_wh, interpolation=cv2.INTER_AREA)`` (not to be written to): a
+        learning frame's at the learning resolution as already computed."""
+        import cv2
+
+        small = self._learned_small(bgr) if tuple(size_wh) == self.size_learn else None
+        return small if small is not None else cv2.resize(bgr, size_wh, interpolation=cv2.INTER_AREA)
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""
