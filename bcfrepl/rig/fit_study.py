@@ -700,11 +700,8 @@ def block(doc: dict) -> str:
                 + (
                     f"{x['covered']} of {x['identifiable']} identifiable parameters ({x['coverage']:.0%}; the true "
                     f"rate in {w[0]:.0%} - {w[1]:.0%}, Wilson 95 %: "
-                    + (
-                        "consistent with the stated 95 %)."
-                        if w[0] <= 0.95 <= w[1]
-                        else ("too wide)." if w[0] > 0.95 else "too narrow).")
-                    )
+                    + _verdict(w, "consistent with the stated 95 %", "too wide", "too narrow")
+                    + ")."
                     if x["identifiable"]
                     else "none: no parameter identifiable."
                 )
@@ -799,11 +796,8 @@ def _coverage_sentence(s: dict) -> str:
     txt = (
         f" Over {s['identifiable']} parameters a coverage of {cov:.0%} says the true rate lies in "
         f"{w[0]:.0%} - {w[1]:.0%} (Wilson, 95 %): "
-        + (
-            "consistent with the stated 95 %."
-            if w[0] <= 0.95 <= w[1]
-            else ("the intervals are too wide." if w[0] > 0.95 else "the intervals are too narrow.")
-        )
+        + _verdict(w, "consistent with the stated 95 %", "the intervals are too wide", "the intervals are too narrow")
+        + "."
         + f" The intervals' residual SD carries the cycles' noise and the replay's own error (median "
         f"{s['replay_error_sd_median_N']:.3f} N, from the ensemble of paths the logs allow); the residuals at the "
         f"fit exceeded them on {s['birge_ratio_above_1']} of {s['sets']} sets (median Birge ratio "
@@ -846,6 +840,11 @@ def _gait(file: str) -> str:
     return parts[1] if len(parts) > 2 else file
 
 
+def _verdict(w: list, consistent: str, wide: str, narrow: str, level: float = 0.95) -> str:
+    """Which of the three a coverage's Wilson range ``w`` says of intervals stated at ``level``."""
+    return consistent if w[0] <= level <= w[1] else (wide if w[0] > level else narrow)
+
+
 def _calibration_lines(doc: dict) -> list[str]:
     """The block's paragraph on the intervals ``bcfrepl rig fit`` reports: calibrated on the hidden robots
     (:mod:`bcfrepl.rig.fit_calibration`), each seed's sets scored with the other seed's factor."""
@@ -870,11 +869,7 @@ def _calibration_lines(doc: dict) -> list[str]:
     ha, hi = c["held_out_all"], c["held_out_identifiable"]
     if not ha["n"] or not all(math.isfinite(x["factor"]) for x in c["seeds"].values()):
         return ["", "Too few scores for a calibrated interval (split conformal needs at least 19 per seed)."]
-    verdict = (
-        "consistent with the stated 95 %"
-        if ha["wilson95"][0] <= c["level"] <= ha["wilson95"][1]
-        else ("too wide" if ha["wilson95"][0] > c["level"] else "too narrow")
-    )
+    verdict = _verdict(ha["wilson95"], "consistent with the stated 95 %", "too wide", "too narrow", c["level"])
     return [
         "",
         f"The interval `bcfrepl rig fit` reports (`calibrated`: `bcfrepl/rig/fit_calibration.py`): the `{c['base']}` "
