@@ -285,9 +285,9 @@ def _result(name: str, covers: bool) -> dict:
 
 
 def test_the_coverage_rate_comes_with_its_chance_interval_and_studies_merge(tmp_path):
-    lo, hi = S._wilson(38, 40)
+    lo, hi = C.wilson(38, 40)
     assert lo < 0.95 < hi and 0.8 < lo
-    assert S._wilson(20, 40)[1] < 0.95 and S._wilson(0, 0) is None
+    assert C.wilson(20, 40)[1] < 0.95 and C.wilson(0, 0) is None
     import json
 
     base = {"config": {"screen": 2}, "protocol": {"n_boot": 4}, "record": {"seed": 7}}

@@ -414,6 +414,23 @@ def test_background_fast_paths_give_numpy_and_opencv_numbers():
             assert tuple(component_box(lab, k)) == tuple(int(v) for v in st[k, :4])
 
 
+def test_background_chroma_and_norm_planes_give_numpy_numbers():
+    """The chromaticity planes and their length, by OpenCV's arithmetic, are numpy's float32 numbers of
+    their formulas, for uint8 and float32 images."""
+    from bcfrepl.video.background import _chroma_planes, _norm_planes
+
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    for x in (img, img.astype(np.float32) + rng.uniform(0, 1, img.shape).astype(np.float32)):
+        f = x.astype(np.float32)
+        want = (f + 1.0) / ((f[..., 0] + f[..., 1] + f[..., 2])[..., None] + 3.0)
+        planes = _chroma_planes(x)
+        for k in range(3):
+            np.testing.assert_array_equal(planes[k], want[..., k])
+        d = [p - np.float32(1.0 / 3.0) for p in planes]
+        np.testing.assert_array_equal(_norm_planes(d), np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
+
+
 def test_background_median_gives_numpy_numbers():
     """The background's medians (sampled bounds on large arrays) and its robust sigma with the
     median shared are numpy's numbers, dtype included, with ties, sorted input, NaN and inf."""

@@ -106,19 +106,24 @@ def _bounds(family: str) -> dict:
     return {f.key: (f.lower, f.upper) for f in FAMILIES[family].free}
 
 
+def _covers(rows: list[dict], factor: float, identifiable_fraction: float) -> list[tuple[bool, bool]]:
+    """Per row: (its calibrated interval contains the truth, the interval is narrower than
+    ``identifiable_fraction`` of the bounds)."""
+    out = []
+    for r in rows:
+        lo, hi = r["bounds"]
+        a, b = calibrated_interval(r["value"], r["base"], factor, lo, hi)
+        out.append((a <= r["truth"] <= b, (b - a) < identifiable_fraction * (hi - lo)))
+    return out
+
+
 def coverage(rows: list[dict], factor: float, identifiable_fraction: float) -> dict:
     """How often the calibrated intervals of ``rows`` contain the truth: over every parameter with an
     effect, and over those the interval calls identifiable (narrower than ``identifiable_fraction`` of the
     bounds)."""
-    all_c, id_c = [], []
-    for r in rows:
-        lo, hi = r["bounds"]
-        a, b = calibrated_interval(r["value"], r["base"], factor, lo, hi)
-        ok = a <= r["truth"] <= b
-        all_c.append(ok)
-        if (b - a) < identifiable_fraction * (hi - lo):
-            id_c.append(ok)
-    return {"all": rate(int(sum(all_c)), len(all_c)), "identifiable": rate(int(sum(id_c)), len(id_c))}
+    c = _covers(rows, factor, identifiable_fraction)
+    ident = [ok for ok, i in c if i]
+    return {"all": rate(sum(ok for ok, _ in c), len(c)), "identifiable": rate(sum(ident), len(ident))}
 
 
 def cross_check(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | None:
@@ -143,10 +148,9 @@ def cross_check(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | 
     per: dict = {}
     for i, rows in enumerate(groups):  # per parameter, held out: each seed's sets with the other's factor
         f = out["seeds"][str(seeds[i])]["factor"]
-        for r in rows:
-            a, b_ = calibrated_interval(r["value"], r["base"], f, *r["bounds"])
+        for r, (ok, _) in zip(rows, _covers(rows, f, IDENTIFIABLE_FRACTION)):
             n, c = per.get(r["key"], (0, 0))
-            per[r["key"]] = (n + 1, c + int(a <= r["truth"] <= b_))
+            per[r["key"]] = (n + 1, c + int(ok))
     out["held_out_per_parameter"] = {k: rate(c, n) for k, (n, c) in per.items()}
     held = [out["seeds"][str(s)] for s in seeds]
     for k in ("all", "identifiable"):

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import paths
-from .fit_calibration import cross_check
+from .fit_calibration import cross_check, rate, wilson
 
 #: where the sets are recorded (untracked: the logs and the hidden files)
 SETS_DIR = paths.BUILD / "fit_study"
@@ -241,8 +241,8 @@ def compare_intervals(dirs: list[Path], seed: int = 0) -> dict:
 
 
 def _rate(covers: list) -> dict:
-    k, n = int(sum(covers)), len(covers)
-    return {"identifiable": n, "covered": k, "coverage": k / n if n else None, "wilson95": _wilson(k, n)}
+    r = rate(int(sum(covers)), len(covers))
+    return {"identifiable": r.pop("n"), **r}
 
 
 def periodicity(trial, params, kv_damped_Nms: float = 0.03) -> dict:
@@ -352,13 +352,6 @@ def _periodicity_medians(rows: list[dict], pattern: str) -> dict:
     }
 
 
-def _wilson(k: int, n: int) -> list | None:
-    """The Wilson score interval (95 %) of a rate k / n (:func:`bcfrepl.rig.fit_calibration.wilson`)."""
-    from .fit_calibration import wilson
-
-    return wilson(k, n)
-
-
 def summarize(results: list[dict]) -> dict:
     """The study's numbers over the sets: how often the fit reaches the truth's objective, the 95 %
     intervals' coverage of the truth (identifiable parameters, and all), the held-out comparison with
@@ -394,7 +387,7 @@ def summarize(results: list[dict]) -> dict:
         "discrepancy_median_N": float(np.median([r["discrepancy_N"] for r in results])),
         "identifiable": len(ident),
         "coverage_identifiable": float(np.mean([p["covers"] for p in ident])) if ident else None,
-        "coverage_identifiable_wilson95": _wilson(sum(p["covers"] for p in ident), len(ident)),
+        "coverage_identifiable_wilson95": wilson(sum(p["covers"] for p in ident), len(ident)),
         "coverage_identifiable_independent": float(np.mean([bool(p.get("covers_independent")) for p in ident]))
         if ident
         else None,

@@ -88,16 +88,10 @@ def _gray(bgr: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
 
 
-def _chroma(bgr: np.ndarray) -> np.ndarray:
-    """(H, W, 3) chromaticity (B, G, R) / (B + G + R) in float32 (grey = 1/3 each)."""
-    f = bgr.astype(np.float32)
-    s = (f[..., 0] + f[..., 1] + f[..., 2])[..., None] + 3.0  # (the sum over the channels, faster)
-    return (f + 1.0) / s
-
-
 def _chroma_planes(bgr: np.ndarray) -> list:
-    """:func:`_chroma` as its three planes (B, G, R), each a contiguous float32 image: the same
-    numbers, by OpenCV's arithmetic (several times faster than numpy's on interleaved channels)."""
+    """The chromaticity (B + 1, G + 1, R + 1) / (B + G + R + 3) in float32 (grey = 1/3 each) as its
+    three planes (B, G, R), each a contiguous float32 image: numpy's float32 numbers of that formula,
+    by OpenCV's arithmetic (several times faster than numpy's on interleaved channels)."""
     import cv2
 
     if bgr.dtype == np.uint8:  # (split before the conversion: the same sums, exact in float32, on a third of the data)
@@ -112,7 +106,8 @@ def _chroma_planes(bgr: np.ndarray) -> list:
 
 
 def _norm_planes(planes) -> np.ndarray:
-    """:func:`_norm3` of three planes (the same numbers, the same order of the sums)."""
+    """The length sqrt(p0^2 + p1^2 + p2^2) of three planes, per pixel (numpy's numbers of that formula,
+    the same order of the sums)."""
     import cv2
 
     p0, p1, p2 = planes
@@ -156,11 +151,6 @@ def _median_images(images: list) -> np.ndarray:
         a[i], a[j] = cv2.min(a[i], a[j]), cv2.max(a[i], a[j])
     mid = a[n // 2].astype(np.float32)
     return mid if n % 2 else (a[n // 2 - 1].astype(np.float32) + mid) / 2
-
-
-def _norm3(d: np.ndarray) -> np.ndarray:
-    """The length of the last axis (3 channels): ``np.linalg.norm(d, axis=2)``, the same numbers, faster."""
-    return np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
 
 
 def _spatial(bgr: np.ndarray) -> np.ndarray:
@@ -551,7 +541,7 @@ class Background:
             ratio = ratio[keep]
         self.gain = float(_median(ratio)) if ratio.size else 1.0
         if self.method == "chroma":
-            # the median over the grid of each channel of (_chroma(g) - S's), as np.median(d, axis=0):
+            # the median over the grid of each channel of (g's chromaticity - S's), as np.median(d, axis=0):
             # the same numbers, plane by plane
             off = []
             for c, k in zip(_chroma_planes(g), self._S_ch_grid_planes):
