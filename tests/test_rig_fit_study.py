@@ -398,3 +398,36 @@ def test_a_hidden_robot_drawn_per_run_is_fitted_to_its_own_objective(tmp_path):
     assert r["rms_fit"] <= r["rms_truth"] * (1 + S.REACH_MARGIN)
     assert r["rms_fit"] < r["rms_default"]
     assert r["held_out"] and all(np.isfinite(h["fit"]) and np.isfinite(h["default"]) for h in r["held_out"])
+
+
+def test_local_minima_counts_converged_searches_that_end_in_another_minimum():
+    def res(*runs):
+        return {"search": {"stage1": {"local": [{"rms": r, "stop": s} for r, s in runs]}}}
+
+    gain, out = "gain below 0.001", "max_iter"
+    lm = S.local_minima(
+        [
+            res((0.02, gain), (0.05, gain), (0.2, out)),  # one converged above 1.5 x; the run out of steps not counted
+            res((0.02, gain), (0.025, "no damped step lowers the residual")),  # none above
+        ]
+    )
+    assert lm["converged"] == 4 and lm["in_another_minimum"] == 1 and lm["sets_with_another_minimum"] == 1
+    assert lm["largest_ratio"] == pytest.approx(2.5)
+
+
+def test_the_fit_report_says_when_the_search_stopped_on_its_budget():
+    st = {"screen_start_rms": 1.0, "screen_best_rms": 0.5, "local_searches": 4, "local": []}
+    rep = {
+        "family": "ebt",
+        "fitted_logs": ["a"],
+        "held_out_logs": [],
+        "rms_fit": 0.1,
+        "evaluations": 3,
+        "wall_s": 1.0,
+        "parameters": [],
+        "logs": [],
+    }
+    budget = F.format_report({**rep, "search": {"stage1": {**st, "stop": "budget of local searches spent"}}})
+    assert "a lower one may exist; --max-starts" in budget
+    agreed = F.format_report({**rep, "search": {"stage1": {**st, "stop": "the best end reached twice"}}})
+    assert "--max-starts" not in agreed and "stop: the best end reached twice" in agreed

@@ -205,7 +205,14 @@ def format_report(rep: dict) -> str:
             + "; ".join(
                 f"local {r['start_rms']:.3f} -> {r['rms']:.3f} ({r['iterations']} it, {r['stop']})" for r in st["local"]
             )
+            + f"; stop: {st.get('stop')}"
         )
+        if str(st.get("stop", "")).startswith("budget"):
+            lines.append(
+                f"  the best end was not reached twice in {st.get('local_searches')} local searches: the objective has "
+                "several minima (docs/logs_and_rig.md, the fit study), and a lower one may exist; --max-starts buys "
+                "more searches"
+            )
     cal = rep.get("calibration")
     lines.append(
         f"95 % intervals: {rep.get('interval_method')}"

@@ -83,6 +83,9 @@ def record_set(
 
 #: the fit "reaches the truth's objective" when its rms residual is at most the truth's times (1 + this)
 REACH_MARGIN = 0.05
+#: a local search that stopped by its own rule above this many times its set's best end ended in
+#: another minimum (:func:`local_minima`)
+OTHER_MINIMUM_RATIO = 1.5
 
 
 def set_dirs(root: Path) -> list[Path]:
@@ -349,6 +352,30 @@ def _periodicity_medians(rows: list[dict], pattern: str) -> dict:
         "median_profile_change_for_1g_head_N": head,
         "median_profile_rms_vs_measured_N": miss,
         "kv_damped_Nms_per_rad": rows[0]["kv_damped_Nms_per_rad"] if rows else None,
+    }
+
+
+def local_minima(results: list[dict]) -> dict:
+    """How many of the sets' local searches stopped by their own rule (a gain below ``ftol``, or no
+    damped step lowers the residual: not out of steps) and, of those, how many ended above
+    :data:`OTHER_MINIMUM_RATIO` times the best end of their set (in another minimum of the objective),
+    in how many sets; the largest such ratio."""
+    converged, other, sets_other, worst = 0, 0, 0, 1.0
+    for r in results:
+        runs = (r.get("search") or {}).get("stage1", {}).get("local") or []
+        if not runs:
+            continue
+        best = min(x["rms"] for x in runs)
+        ratios = [x["rms"] / best for x in runs if x["stop"] != "max_iter"]
+        n_other = sum(q > OTHER_MINIMUM_RATIO for q in ratios)
+        converged, other, sets_other = converged + len(ratios), other + n_other, sets_other + (n_other > 0)
+        worst = max([worst, *ratios])
+    return {
+        "converged": converged,
+        "in_another_minimum": other,
+        "sets_with_another_minimum": sets_other,
+        "largest_ratio": worst,
+        "ratio": OTHER_MINIMUM_RATIO,
     }
 
 
@@ -653,6 +680,15 @@ def block(doc: dict) -> str:
         f"{both['held_out_fit_beats_default']} of {both['held_out_logs']} (on every held-out log of "
         f"{both['sets_fit_beats_default_everywhere']} of {both['sets']} sets).",
     ]
+    lm = local_minima(res + (conf or {}).get("results", []))
+    if lm["converged"]:
+        lines[-1] += (
+            f" The objective has several minima: of the {lm['converged']} local searches that stopped by their own "
+            f"rule (not out of steps), {lm['in_another_minimum']} ended above {lm['ratio']:g} times their set's best "
+            f"end (up to {lm['largest_ratio']:.1f} times), in {lm['sets_with_another_minimum']} of "
+            f"{len(res) + len((conf or {}).get('results', []))} sets; each local search is a draw among them, and "
+            "where the fit misses the truth's objective a larger budget of searches (`--max-starts`) may reach it."
+        )
     methods = s.get("interval_methods") or {}
     cols = per_seed + ([("both", both)] if conf else [])
     if methods:
