@@ -431,3 +431,43 @@ def test_the_fit_report_says_when_the_search_stopped_on_its_budget():
     assert "a lower one may exist; --max-starts" in budget
     agreed = F.format_report({**rep, "search": {"stage1": {**st, "stop": "the best end reached twice"}}})
     assert "--max-starts" not in agreed and "stop: the best end reached twice" in agreed
+
+
+def test_a_third_seed_validates_the_calibration_it_never_was_part_of(tmp_path):
+    """--validation: the sets of a third seed, joined beside the study and its confirmation, are scored with
+    the factor of the other two seeds alone (what `bcfrepl rig fit` reports), and the factor stays theirs."""
+    import json
+
+    lo, hi = C._bounds("ebt")["fin_span_m"]
+    rng = np.random.default_rng(3)
+
+    def result(name, errs):
+        r = _result(name, True)
+        h = 0.01 * (hi - lo)
+        r["parameters"] = [
+            {
+                **r["parameters"][0],
+                "truth": lo + 0.5 * (hi - lo),
+                "value": lo + 0.5 * (hi - lo) + e * h,
+                f"ci95_{C.BASE}": [lo + 0.5 * (hi - lo) + e * h - h, lo + 0.5 * (hi - lo) + e * h + h],
+            }
+            for e in errs
+        ]
+        return r
+
+    base = {"config": {"family": "ebt"}, "protocol": {"n_boot": 4}}
+    files = {}
+    for seed, errs in ((7, rng.normal(0, 1, 20)), (8, rng.normal(0, 1, 20)), (9, [0.5, 5.0, -0.2, 9.0])):
+        files[seed] = tmp_path / f"s{seed}.json"
+        files[seed].write_text(json.dumps({**base, "record": {"seed": seed}, "results": [result("set00", errs)]}))
+    doc = S.merge([files[7]], tmp_path / "m.json", confirmation=[files[8]], validation=[files[9]])
+    v = doc["validation"]["calibrated"]
+    factor = C.conformal_factor(C.scores(C._rows(doc["results"] + doc["confirmation"]["results"], C._bounds("ebt"))))
+    assert v["factor"] == factor == C.calibration(doc)["factor"] and v["calibrated_by_seeds"] == [7, 8]
+    expect = sum(abs(e) <= factor for e in (0.5, 5.0, -0.2, 9.0))
+    assert v["all"]["n"] == 4 and v["all"]["covered"] == expect < 4
+    assert "Validation on a third seed (9" in S.block(doc)
+    with pytest.raises(ValueError, match="another seed"):
+        S.merge([files[7]], tmp_path / "m.json", confirmation=[files[8]], validation=[files[8]])
+    with pytest.raises(ValueError, match="needs --confirmation"):
+        S.merge([files[7]], tmp_path / "m.json", validation=[files[9]])

@@ -92,14 +92,16 @@ def cmd_fit_study(args) -> int:
         raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen, --first: >= 0")
     root = Path(args.dir) if args.dir else S.SETS_DIR
     out = Path(args.out) if args.out else S.STUDY_JSON
-    if args.confirmation and not args.merge:
-        raise UsageError("--confirmation: only with --merge")
+    if (args.confirmation or args.validation) and not args.merge:
+        raise UsageError("--confirmation, --validation: only with --merge")
     if args.merge:
-        missing = [m for m in args.merge + (args.confirmation or []) if not Path(m).is_file()]
+        missing = [m for m in args.merge + (args.confirmation or []) + (args.validation or []) if not Path(m).is_file()]
         if missing:
             raise UsageError(f"--merge: {missing[0]} does not exist")
         try:
-            doc = S.merge(args.merge, out, root if args.dir else None, confirmation=args.confirmation)
+            doc = S.merge(
+                args.merge, out, root if args.dir else None, confirmation=args.confirmation, validation=args.validation
+            )
         except ValueError as e:
             raise UsageError(str(e)) from None
         print(S.format_summary(doc))
@@ -365,7 +367,15 @@ def register(sub) -> None:
         metavar="STUDY",
         default=None,
         help="with --merge: the JSONs of runs over hidden sets of a fresh seed (held out from every choice), "
-        "kept beside the study as its confirmation",
+        "kept beside the study as its confirmation; with it the intervals are calibrated",
+    )
+    fs.add_argument(
+        "--validation",
+        nargs="+",
+        metavar="STUDY",
+        default=None,
+        help="with --merge and --confirmation: the JSONs of runs over hidden sets of a third seed, fitted after "
+        "the calibration was fixed: the intervals bcfrepl rig fit reports are scored on them",
     )
     fs.add_argument(
         "--first",

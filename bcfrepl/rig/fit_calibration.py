@@ -21,7 +21,8 @@ world, not against water; the calibration says how wide the intervals must at le
 
 The check (:func:`cross_check`): each seed's sets are scored with the factor of the other seed's
 alone (held out from it), so the reported coverage is never in-sample. ``bcfrepl rig fit`` uses the
-factor of every set of the stored study (:func:`load`, from :data:`STUDY_JSON`).
+factor of every set of the stored study's two seeds (:func:`load`, from :data:`STUDY_JSON`), and
+:func:`validate` scores that factor on the sets of a third seed, drawn and fitted after it was fixed.
 """
 
 from __future__ import annotations
@@ -159,6 +160,33 @@ def cross_check(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | 
     out["factor"] = conformal_factor(scores(every), level)
     out["scores"] = len(every)
     return out
+
+
+def validate(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | None:
+    """The factor ``bcfrepl rig fit`` reports (:func:`calibration`: from the study's main and confirmation
+    sets) scored on the study's validation sets (``doc['validation']``: hidden robots of a third seed,
+    drawn and fitted after the factor was fixed, never part of it): how often the interval it reports
+    contains their truth. None without validation sets or a calibration."""
+    from .fit_replay import IDENTIFIABLE_FRACTION
+
+    val, cal = doc.get("validation"), calibration(doc, family, level)
+    if not val or not cal:
+        return None
+    b = _bounds(family)
+    rows = _rows(val["results"], b)
+    per: dict = {}
+    for r, (ok, _) in zip(rows, _covers(rows, cal["factor"], IDENTIFIABLE_FRACTION)):
+        n, c = per.get(r["key"], (0, 0))
+        per[r["key"]] = (n + 1, c + int(ok))
+    return {
+        "seed": (val.get("record") or {}).get("seed"),
+        "factor": cal["factor"],
+        "scores": cal["scores"],
+        "calibrated_by_seeds": cal["seeds"],
+        "level": level,
+        "identifiable_fraction": IDENTIFIABLE_FRACTION,
+        "per_parameter": {k: rate(c, n) for k, (n, c) in per.items()},
+    } | coverage(rows, cal["factor"], IDENTIFIABLE_FRACTION)
 
 
 def calibration(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | None:

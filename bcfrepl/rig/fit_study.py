@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import paths
-from .fit_calibration import cross_check, rate, wilson
+from .fit_calibration import cross_check, rate, validate, wilson
 
 #: where the sets are recorded (untracked: the logs and the hidden files)
 SETS_DIR = paths.BUILD / "fit_study"
@@ -502,11 +502,20 @@ def study(
     return doc
 
 
-def merge(paths_in: list, out: Path = STUDY_JSON, root: Path | None = None, confirmation: list | None = None) -> dict:
+def merge(
+    paths_in: list,
+    out: Path = STUDY_JSON,
+    root: Path | None = None,
+    confirmation: list | None = None,
+    validation: list | None = None,
+) -> dict:
     """One study from several runs over disjoint sets of one recording (run side by side, each under
     the time budget; a run stopped early keeps the sets it finished): their results in set order, the
     rates recomputed over all, the periodicity rows pooled, or measured afresh on every merged set
-    recorded under ``root``. The runs must share the fit's configuration, protocol and hidden seed."""
+    recorded under ``root``. The runs must share the fit's configuration, protocol and hidden seed.
+    ``confirmation``: runs over a second seed's sets (:func:`confirm`), from which with the first the
+    intervals are calibrated; ``validation``: runs over a third seed's sets, fitted after the calibration was
+    fixed, on which it is scored (:func:`bcfrepl.rig.fit_calibration.validate`)."""
     docs = [json.loads(Path(p).read_text()) for p in paths_in]
     keys = [(d.get("config"), d.get("protocol"), (d.get("record") or {}).get("seed")) for d in docs]
     if any(k != keys[0] for k in keys):
@@ -531,32 +540,39 @@ def merge(paths_in: list, out: Path = STUDY_JSON, root: Path | None = None, conf
         both = results + doc["confirmation"]["results"]
         doc["both_seeds"] = {"summary": summarize(both)}
         doc["calibration"] = cross_check(doc, (doc.get("config") or {}).get("family", "ebt"))
+    if validation:
+        if not confirmation:
+            raise ValueError("--validation: needs --confirmation (the calibration it scores)")
+        used = {(docs[0].get("record") or {}).get("seed"), (doc["confirmation"].get("record") or {}).get("seed")}
+        doc["validation"] = confirm(docs[0], validation, "--validation", used)
+        doc["validation"]["calibrated"] = validate(doc, (doc.get("config") or {}).get("family", "ebt"))
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_text(json.dumps(doc, indent=1) + "\n")
     return doc
 
 
-def confirm(base: dict, paths_in: list) -> dict:
+def confirm(base: dict, paths_in: list, label: str = "--confirmation", used_seeds: set | None = None) -> dict:
     """The confirmation of a study on hidden sets of a fresh seed, held out from every choice made on the
     first: its runs (disjoint sets of one recording) joined as :func:`merge` joins them, with the same
-    fit configuration and protocol as ``base`` and another seed."""
+    fit configuration and protocol as ``base`` and a seed not in ``used_seeds`` (default: the study's)."""
     docs = [json.loads(Path(p).read_text()) for p in paths_in]
     seeds = {(d.get("record") or {}).get("seed") for d in docs}
     if len(seeds) != 1:
-        raise ValueError("--confirmation: its studies differ in their hidden seed")
+        raise ValueError(f"{label}: its studies differ in their hidden seed")
+    used = used_seeds if used_seeds is not None else {(base.get("record") or {}).get("seed")}
     bp = base.get("protocol") or {}
 
     def same(q):  # the protocol's entries both record agree (a later one may record more)
         return all(q[k] == bp[k] for k in set(q) & set(bp))
 
     if any(d.get("config") != base.get("config") or not same(d.get("protocol") or {}) for d in docs):
-        raise ValueError("--confirmation: its fit's configuration or protocol differs from the study's")
-    if seeds == {(base.get("record") or {}).get("seed")}:
-        raise ValueError("--confirmation: needs hidden sets of another seed than the study's")
+        raise ValueError(f"{label}: its fit's configuration or protocol differs from the study's")
+    if seeds & used:
+        raise ValueError(f"{label}: needs hidden sets of another seed than the study's")
     results = sorted((r for d in docs for r in d["results"]), key=lambda r: r["set"])
     names = [r["set"] for r in results]
     if len(set(names)) != len(names):
-        raise ValueError(f"--confirmation: a set appears twice ({names})")
+        raise ValueError(f"{label}: a set appears twice ({names})")
     return {
         "record": docs[0].get("record"),
         "protocol": docs[0].get("protocol"),
@@ -746,6 +762,7 @@ def block(doc: dict) -> str:
                 ),
             ]
     lines += _calibration_lines(doc)
+    lines += _validation_lines(doc)
     s = both
     lines += [
         "",
@@ -911,6 +928,41 @@ def _calibration_lines(doc: dict) -> list[str]:
         + ", ".join(f"`{k}` {x['covered']} of {x['n']}" for k, x in (c.get("held_out_per_parameter") or {}).items())
         + f". The factor the fit uses, from all {c['scores']} "
         f"scores: {c['factor']:.2f}. The price is width: few parameters come out identifiable.",
+    ]
+
+
+def _validation_lines(doc: dict) -> list[str]:
+    """The block's paragraph on the third seed: the reported intervals scored on robots drawn and fitted
+    after their calibration was fixed, the search's reach and the held-out logs there."""
+    val = doc.get("validation")
+    if not val or not val.get("calibrated"):
+        return []
+    v, s = val["calibrated"], val["summary"]
+    seed = (val.get("record") or {}).get("seed")
+
+    def pct(x):
+        w = x["wilson95"]
+        return (
+            f"{x['covered']} of {x['n']} ({x['coverage']:.0%}; Wilson 95 % {w[0]:.0%} - {w[1]:.0%})"
+            if x["n"]
+            else "none"
+        )
+
+    verdict = (
+        _verdict(v["all"]["wilson95"], "consistent with the stated 95 %", "too wide", "too narrow", v["level"])
+        if v["all"]["n"]
+        else "no parameter with an effect"
+    )
+    return [
+        "",
+        f"Validation on a third seed ({seed}: {s['sets']} hidden robots drawn, recorded and fitted after the factor "
+        f"was fixed, never part of it): the intervals `bcfrepl rig fit` reports (factor {v['factor']:.2f}, from "
+        f"seeds {', '.join(str(x) for x in v['calibrated_by_seeds'])}) contain the truth for every parameter with "
+        f"an effect {pct(v['all'])}: {verdict}; those they call identifiable {pct(v['identifiable'])}; per parameter "
+        + ", ".join(f"`{k}` {x['covered']} of {x['n']}" for k, x in v["per_parameter"].items())
+        + f". There the fit reaches the truth's objective (within {s['reach_margin']:.0%}) on {s['reaches_truth']} "
+        f"of {s['sets']} sets and beats the unfitted default on {s['held_out_fit_beats_default']} of "
+        f"{s['held_out_logs']} held-out logs.",
     ]
 
 
