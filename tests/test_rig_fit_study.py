@@ -471,3 +471,21 @@ def test_a_third_seed_validates_the_calibration_it_never_was_part_of(tmp_path):
         S.merge([files[7]], tmp_path / "m.json", confirmation=[files[8]], validation=[files[8]])
     with pytest.raises(ValueError, match="needs --confirmation"):
         S.merge([files[7]], tmp_path / "m.json", validation=[files[9]])
+
+
+def test_the_fit_report_names_the_calibrations_validation_on_a_third_seed():
+    rep = {
+        "family": "ebt",
+        "fitted_logs": ["a"],
+        "held_out_logs": [],
+        "rms_fit": 0.1,
+        "evaluations": 3,
+        "wall_s": 1.0,
+        "parameters": [],
+        "logs": [],
+        "interval_method": "calibrated",
+    }
+    cal = {"base": "parametric", "factor": 3.5, "sets": 20, "from": "data/rig/fit_study.json"}
+    val = {"seed": 9, "all": {"covered": 40, "n": 42}, "identifiable": {"covered": 5, "n": 5}}
+    assert "they contain the truth for 40 of 42" in F.format_report({**rep, "calibration": {**cal, "validation": val}})
+    assert "third seed" not in F.format_report({**rep, "calibration": cal})

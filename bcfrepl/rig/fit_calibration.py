@@ -213,8 +213,14 @@ def calibration(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | 
 
 
 def load(family: str = "ebt", path: Path = STUDY_JSON) -> dict | None:
-    """:func:`calibration` of the stored study, or None when there is none for ``family``."""
+    """:func:`calibration` of the stored study, or None when there is none for ``family``; with its
+    validation on a third seed (:func:`validate`) where the study has one."""
     p = Path(path)
     if not p.is_file():
         return None
-    return calibration(json.loads(p.read_text()), family)
+    doc = json.loads(p.read_text())
+    cal = calibration(doc, family)
+    v = (doc.get("validation") or {}).get("calibrated")
+    if cal and v and v.get("factor") == cal["factor"]:
+        cal["validation"] = {"seed": v["seed"], "all": v["all"], "identifiable": v["identifiable"]}
+    return cal

@@ -219,7 +219,14 @@ def format_report(rep: dict) -> str:
         + (
             f" (the {cal['base']} interval's half-width x {cal['factor']:.2f}, the factor split conformal "
             f"prediction gave over {cal['sets']} hidden robots of the fit study, {cal['from']}: valid for robots "
-            "like the study's; for a physical robot, at least this wide)"
+            "like the study's; for a physical robot, at least this wide"
+            + (
+                f"; on a third seed's robots, never part of it, they contain the truth for "
+                f"{cal['validation']['all']['covered']} of {cal['validation']['all']['n']} parameters with an effect"
+                if cal.get("validation")
+                else ""
+            )
+            + ")"
             if cal
             else " (no calibration on hidden robots for this family: covers the truth less often than stated "
             "where the logs share a model error; see the fit study)"
