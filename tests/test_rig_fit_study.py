@@ -343,7 +343,8 @@ def test_split_conformal_intervals_cover_fresh_draws_of_an_error_of_unknown_form
 def test_the_calibrated_intervals_hold_on_the_stored_studys_held_out_seeds():
     """The committed study's calibration (each seed's sets scored with the other seed's factor, never
     their own) is what the code computes from its results, and its held-out coverage of the truth is
-    consistent with the stated 95 % (the Wilson range of the rate contains it)."""
+    consistent with the stated 95 % (the Wilson range of the rate contains it); so is the factor's coverage
+    on the third seed's sets, fitted after it was fixed."""
     import json
 
     doc = json.loads(S.STUDY_JSON.read_text())
@@ -360,6 +361,14 @@ def test_the_calibrated_intervals_hold_on_the_stored_studys_held_out_seeds():
     print(f"\nheld out: {c['held_out_all']['covered']} of {c['held_out_all']['n']}, Wilson {lo:.2f} - {hi:.2f}")
     assert c["held_out_all"]["n"] >= 100 and lo <= c["level"] <= hi
     assert C.load("ebt")["factor"] == c["factor"] and C.load("inertia") is None
+    # the third seed, fitted after the factor was fixed: scored with that factor, and consistent with 95 %
+    v = doc["validation"]["calibrated"]
+    assert v == json.loads(json.dumps(C.validate(doc))) and v["factor"] == c["factor"]
+    assert v["seed"] not in (doc["record"]["seed"], doc["confirmation"]["record"]["seed"])
+    lo, hi = v["all"]["wilson95"]
+    print(f"validation seed {v['seed']}: {v['all']['covered']} of {v['all']['n']}, Wilson {lo:.2f} - {hi:.2f}")
+    assert v["all"]["n"] >= 50 and lo <= v["level"] <= hi
+    assert C.load("ebt")["validation"]["all"] == v["all"]
 
 
 def test_the_docs_fit_block_is_the_stored_study_of_ten_or_more_hidden_sets():
