@@ -501,3 +501,23 @@ def test_background_learning_frames_downscaled_once():
         assert np.array_equal(bg.downscaled(f, bg.size_learn), want)
         assert np.array_equal(bg._grid_pixels(f), want[bg._grid])
     assert bg._learned_small(frames[1]) is not None and bg._learned_small(other) is None
+
+
+def test_tracker_near_body_is_the_dilated_component():
+    """A marker's test for lying on the body (the component's 5 x 5 neighbourhood around one
+    pixel) is the component dilated by 5 x 5 (``cv2.dilate``) read at that pixel, at every pixel
+    of its box and just outside it."""
+    import cv2
+
+    from bcfrepl.video.track import _Silhouette
+
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        h, w = int(rng.integers(1, 30)), int(rng.integers(1, 30))
+        sub = rng.random((h, w)) < rng.uniform(0.01, 0.3)
+        sil = _Silhouette(None, (0, 0), 1.0, None, 0, (0, 0, w, h), (0, 0), sub)
+        near = cv2.dilate(sub.astype(np.uint8), np.ones((5, 5), np.uint8))
+        for i in range(-3, h + 3):
+            for j in range(-3, w + 3):
+                want = 0 <= i < h and 0 <= j < w and near[i, j] > 0
+                assert sil.near_body(i, j) == want, (h, w, i, j)

@@ -248,10 +248,11 @@ def _refine(P: np.ndarray, bins: np.ndarray, Q: np.ndarray, K: int) -> np.ndarra
     tc = np.where(last, np.maximum(t, 0.0), tc)  # beyond the tail: extend the last
     lat_all = ry * ux - rx * uy
     dist2 = (t - tc) ** 2 + lat_all**2
-    j = np.argmin(dist2, axis=1)[:, None]
-    seg = np.take_along_axis(cand, j, 1)[:, 0]
-    arc = S[seg] + np.take_along_axis(tc, j, 1)[:, 0]
-    lat = np.take_along_axis(lat_all, j, 1)[:, 0]
+    # each pixel's nearest candidate, by plain indexing (np.take_along_axis's values, less overhead)
+    rows, j = np.arange(len(P)), np.argmin(dist2, axis=1)
+    seg = cand[rows, j]
+    arc = S[seg] + tc[rows, j]
+    lat = lat_all[rows, j]
     a0, a1 = arc.min(), arc.max()
     span = max(a1 - a0, 1e-6)
     idx = np.minimum(((arc - a0) / span * K).astype(np.int64), K - 1)

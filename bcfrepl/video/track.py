@@ -137,12 +137,15 @@ class _Silhouette:
         f = self.scale
         return out / f + (1 / f - 1) / 2 if f != 1 else out
 
-    @functools.cached_property
-    def body_near(self) -> np.ndarray:
-        """The component dilated by 2 px (segmentation resolution): where a marker may lie."""
-        import cv2
-
-        return cv2.dilate(self.sub_mask.astype(np.uint8), np.ones((5, 5), np.uint8))
+    def near_body(self, i: int, j: int) -> bool:
+        """Whether pixel (row ``i``, column ``j``) of the component's box (segmentation
+        resolution) lies within 2 px of the component, where a marker may lie: the
+        component dilated by a 5 x 5 square (``cv2.dilate``, the box's border adding
+        nothing) at that pixel, read from the 5 x 5 window around it alone."""
+        m = self.sub_mask
+        return (
+            0 <= i < m.shape[0] and 0 <= j < m.shape[1] and bool(m[max(i - 2, 0) : i + 3, max(j - 2, 0) : j + 3].any())
+        )
 
 
 @dataclass
@@ -577,9 +580,7 @@ class Tracker:
             return None
         f = sil.scale
         i, j = int(round(pt[1] * f)) - sil.seg_corner[1], int(round(pt[0] * f)) - sil.seg_corner[0]
-        near = sil.body_near
-        inside = 0 <= i < near.shape[0] and 0 <= j < near.shape[1] and near[i, j] > 0
-        return pt if inside else None
+        return pt if sil.near_body(i, j) else None
 
     def _frame_markers(self, sil: _Silhouette):
         """The markers found on this frame's body: (head, fin tip, candidates found, the blobs
