@@ -521,3 +521,35 @@ def test_tracker_near_body_is_the_dilated_component():
             for j in range(-3, w + 3):
                 want = 0 <= i < h and 0 <= j < w and near[i, j] > 0
                 assert sil.near_body(i, j) == want, (h, w, i, j)
+
+
+def test_background_row_medians_and_largest_blob_give_numpy_numbers():
+    """The medians of several rows at once are numpy's per row (dtype, ties, signed zeros, NaN);
+    the largest blob's mask by ``cv2.compare`` is numpy's comparison of float32 with a Python
+    float (values next to the threshold included)."""
+    import cv2
+
+    from bcfrepl.video.background import _largest_blob, _row_medians, components
+
+    rng = np.random.default_rng(13)
+    for i in range(40):
+        d = rng.normal(size=(int(rng.integers(1, 5)), int(rng.choice([1, 2, 3, 7, 3600, 3601]))))
+        d = np.round(d * 2) if i % 4 == 1 else d
+        d = np.where(d > 0.5, 0.0, np.where(d < -0.5, -0.0, d)) if i % 8 == 3 else d
+        d = d.astype(np.float32) if i % 2 else d
+        if i % 10 == 6:
+            d.flat[int(rng.integers(0, d.size))] = np.nan
+        want = [np.median(row) for row in d]
+        got = _row_medians(d.copy())
+        for w, g in zip(want, got):
+            assert type(w) is type(g) and np.array_equal(w, g, equal_nan=True) and np.signbit(w) == np.signbit(g), i
+    t = np.float32(0.12)
+    near = np.array([np.nextafter(t, np.float32(-1)), t, np.nextafter(t, np.float32(1)), 0.12], np.float32)
+    for _ in range(10):
+        x = rng.normal(0, 0.1, (40, 60)).astype(np.float32)
+        x.flat[rng.integers(0, x.size, 200)] = rng.choice(np.concatenate([near, -near]), 200)
+        for thr, above in ((0.12, True), (-0.12, False)):
+            m = ((x > thr) if above else (x < thr)).view(np.uint8) * 255
+            n, _, areas = components(cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)))
+            assert _largest_blob(x, thr, above) == (int(areas[1:].max()) if n > 1 else 0)
+            assert np.array_equal(cv2.compare(x, thr, cv2.CMP_GT if above else cv2.CMP_LT), m)

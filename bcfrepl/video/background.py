@@ -233,6 +233,23 @@ def _median(x: np.ndarray):
     return _median_inplace(flat.copy() if np.may_share_memory(flat, x) else flat)
 
 
+def _row_medians(d: np.ndarray) -> list:
+    """``[np.median(row) for row in d]`` of a 2-D float array (each row reordered): the same
+    numbers (the mean of the same one or two order statistics, in the array's dtype), every
+    row's found by one partition along the rows; numpy's own per row with NaN or inf, or where
+    the two middle values sum to zero (the sign of a zero)."""
+    n = d.shape[1]
+    if n == 0 or n >= 20000 or not np.isfinite(d).all():
+        return [_median(row) for row in d]
+    h = n // 2
+    lo, hi = (h - 1, h) if n % 2 == 0 else (h, h)
+    d.partition([lo, hi] if lo != hi else lo, axis=1)
+    if lo == hi:
+        return [v if v != 0 else np.mean(row[lo : lo + 1]) for v, row in zip(d[:, lo], d)]
+    total = d[:, lo] + d[:, hi]
+    return [t / 2 if t != 0 else np.mean(row[lo : hi + 1]) for t, row in zip(total, d)]
+
+
 def _robust_sigma(x: np.ndarray, with_median: bool = False):
     """1.4826 x the median absolute deviation of the finite values of ``x``; with ``with_median``,
     (``np.median(x)``, that) (the one median taken once when all values are finite)."""
@@ -283,13 +300,14 @@ def component_centroids(lab: np.ndarray, n: int, areas: np.ndarray) -> np.ndarra
     return out
 
 
-def _largest_blob(mask: np.ndarray) -> int:
+def _largest_blob(x: np.ndarray, thr: float, above: bool = True) -> int:
+    """The area (px) of the largest component of ``x > thr`` (``above``) or ``x < thr`` after a
+    3 x 3 opening. (The mask by ``cv2.compare``, 255 where true: numpy's comparison of a float32
+    image with a Python float, which compares against the float32 number.)"""
     import cv2
 
     m = cv2.morphologyEx(
-        (mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)) * 255,
-        cv2.MORPH_OPEN,
-        np.ones((3, 3), np.uint8),
+        cv2.compare(x, thr, cv2.CMP_GT if above else cv2.CMP_LT), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)
     )
     n, _, areas = components(m)
     return int(areas[1:].max()) if n > 1 else 0
@@ -430,16 +448,16 @@ class Background:
         self.saturation = float(_median(sat_map))
         # --- luma: polarity and noise in the learning frames against S (each frame's exposure
         # gain, the median of Y / S_Y, taken off first)
-        rel = None  # (the frames' stacked: the luma deviations below are these, signed, in place)
+        # (the frames' stacked, each 1 - (Y / S_Y) / its median, computed in place: the luma
+        # deviations below are these, signed, in place)
         s_y1 = np.maximum(self.S_y, 1.0)
+        rel = np.empty((len(grays),) + s_y1.shape, np.result_type(grays[0], s_y1))
         for i, y in enumerate(grays):
-            r = y / s_y1
-            r = 1.0 - r / max(float(_median(r[::4, ::4])), 1e-6)
-            if rel is None:
-                rel = np.empty((len(grays),) + r.shape, r.dtype)
-            rel[i] = r
-        dark = sum(_largest_blob(r > 0.12) for r in rel)
-        light = sum(_largest_blob(r < -0.12) for r in rel)
+            r = np.divide(y, s_y1, out=rel[i])
+            np.divide(r, max(float(_median(r[::4, ::4])), 1e-6), out=r)
+            np.subtract(1.0, r, out=r)
+        dark = sum(_largest_blob(r, 0.12) for r in rel)
+        light = sum(_largest_blob(r, -0.12, above=False) for r in rel)
         if config.polarity == "auto":
             self.polarity = "dark" if dark >= light else "light"
             self.polarity_reason = (
@@ -460,8 +478,10 @@ class Background:
             chd = None
             for i, cf in enumerate(chroma_f):
                 d = [c - k for c, k in zip(cf, S_ch)]
-                for di in d:  # the frame's white-balance offset
-                    di -= _median(di[::4, ::4])
+                # the frame's white-balance offset: each plane's median over a sparse grid (the
+                # three at once)
+                for di, med in zip(d, _row_medians(np.stack([di[::4, ::4].ravel() for di in d]))):
+                    di -= med
                 nd = _norm_planes(d)
                 if chd is None:  # (np.stack of each frame's: the same)
                     chd = np.empty((len(chroma_f),) + nd.shape, np.result_type(nd, self.chroma_scale))
@@ -543,10 +563,14 @@ class Background:
         if self.method == "chroma":
             # the median over the grid of each channel of (g's chromaticity - S's), as np.median(d, axis=0):
             # the same numbers, plane by plane
-            off = []
-            for c, k in zip(_chroma_planes(g), self._S_ch_grid_planes):
-                di = c - k
-                off.append(_median(di[keep] if keep is not None else di))
+            planes = _chroma_planes(g)
+            if keep is None:  # (the three planes' medians at once)
+                d = np.empty((3, planes[0].size), planes[0].dtype)
+                for i, (c, k) in enumerate(zip(planes, self._S_ch_grid_planes)):
+                    np.subtract(c, k, out=d[i].reshape(c.shape))
+                off = _row_medians(d)
+            else:
+                off = [_median((c - k)[keep]) for c, k in zip(planes, self._S_ch_grid_planes)]
             self.ch_offset = np.array(off, np.float32)
         else:
             rel = self.sign * (1.0 - ratio / max(self.gain, 1e-6))
