@@ -402,8 +402,9 @@ def test_background_fast_paths_give_numpy_and_opencv_numbers():
         q = (99.8, 99.0, 95.0)[i % 3]
         want, got = float(np.percentile(x, q)), _percentile_top(x, q)
         assert want == got or (np.isnan(want) and np.isnan(got)), (i, want, got)
-    for _ in range(40):
-        m = (rng.random((int(rng.integers(1, 90)), int(rng.integers(1, 90)))) < rng.uniform(0.05, 0.8)).astype(np.uint8)
+    for i in range(44):  # (the last few larger than 16-bit labels are kept for)
+        size = (int(rng.integers(1, 90)), int(rng.integers(1, 90))) if i < 40 else (int(rng.integers(500, 600)), 520)
+        m = (rng.random(size) < rng.uniform(0.05, 0.8)).astype(np.uint8)
         m *= 255
         n0, lab0, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
         n, lab, areas = components(m)

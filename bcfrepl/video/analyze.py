@@ -165,15 +165,18 @@ def analyze_video(path, calibration=None, *, params: RobotParams, options: Analy
     times, time_source, eff_fps = _frame_times(path, clip.src, tr)
     bd = _bd._choose_body_mode(opt.body, tr.profiles)
     bd.thin = tracker.thin
-    _bd._not_the_robot(bd, tr.polys, geo, clip.length_unit)
+    # each tracked midline's length (the stations mode's, used twice)
+    poly_lens = _bd._lengths_m(tr.polys) if bd.mode == "stations" else None
+    _bd._not_the_robot(bd, tr.polys, geo, clip.length_unit, poly_lens)
     if bd.mode == "continuous" and tr.centre_skipped:  # the early guess was wrong: again, with the centre lines
         clip = _open_clip(path, opt.fps, calibration)
         tracker, first, rest = _start_tracker(path, clip.src, mk, opt)
         tr = _track_frames(path, clip, tracker, first, rest, opt, force_centre=True)
         times, time_source, eff_fps = _frame_times(path, clip.src, tr)
     times, polys, heads = _bd._centre_lines(bd, tr, times)
-    if bd.mode == "stations":
-        _bd._station_points(path, bd, polys, geo, opt.n_points, opt.body_length_cm, opt.head_length_cm)
+    if bd.mode == "stations":  # (the midlines kept by _centre_lines: those with the fin marker, when it is used)
+        lens = poly_lens[np.nonzero(tr.fin_seen)[0]] if bd.fin_tip and poly_lens is not None else poly_lens
+        _bd._station_points(path, bd, polys, geo, opt.n_points, opt.body_length_cm, opt.head_length_cm, lens)
     else:
         _bd._continuous_points(bd, polys, times, eff_fps, opt.n_points, opt.body_length_cm, opt.head_length_cm)
     head_xy, heading = _bd._head_and_heading(bd, heads, opt.n_points)

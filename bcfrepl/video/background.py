@@ -275,6 +275,13 @@ def components(mask: np.ndarray):
     centroids, when wanted, from :func:`component_box` and :func:`component_centroids`)."""
     import cv2
 
+    h, w = mask.shape[:2]
+    if ((h + 1) // 2) * ((w + 1) // 2) + 1 < 65535:
+        # every label (8-connected components lie apart, at most one per 2 x 2 block) fits 16
+        # bits: the same labels, counted by OpenCV's histogram (exact integer counts in float32
+        # up to 2^24 px), several times faster than np.bincount (which widens the labels to 64 bits)
+        n, lab = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_16U)
+        return n, lab, cv2.calcHist([lab], [0], None, [n], [0, n]).ravel().astype(np.int64)
     n, lab = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
     return n, lab, np.bincount(lab.ravel(), minlength=n)
 

@@ -183,11 +183,14 @@ def _lengths_m(polys: list) -> np.ndarray:
     return np.array([float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) for p in polys])
 
 
-def _station_points(path, bd: _Body, polys: list, geo: _Geometry, n_points, body_length_cm, head_length_cm) -> None:
+def _station_points(
+    path, bd: _Body, polys: list, geo: _Geometry, n_points, body_length_cm, head_length_cm, lens=None
+) -> None:
     """The stations mode: the nose, the joints and the fin tip at the arclengths of the
     parameter set's straight body (scaled to a given body length); the fin tip is the fin
-    marker's, or extrapolated along the last link's axis (fills ``bd``)."""
-    lens = _lengths_m(polys)
+    marker's, or extrapolated along the last link's axis (fills ``bd``). ``lens``: the
+    polylines' :func:`_lengths_m` when already known."""
+    lens = _lengths_m(polys) if lens is None else lens
     bd.measured_len_cm = float(np.median(lens) * 100)
     dp, fin_length_cm, last_link_cm = geo.params, geo.fin_length_cm, geo.last_link_cm
     if head_length_cm is None:
@@ -312,9 +315,10 @@ def _uniform_times(time_source: str, times: list, st_pts, head_xy, heading):
 ROBOT_LENGTH_SHARE = (0.5, 2.0)
 
 
-def _not_the_robot(bd: _Body, polys: list, geo: _Geometry, length_unit: str) -> None:
+def _not_the_robot(bd: _Body, polys: list, geo: _Geometry, length_unit: str, lens=None) -> None:
     """``auto`` chose the stations for a stepped outline: back to the continuous mode when the
-    silhouette is far from the robot's length (in cm; in pixels the length cannot tell)."""
+    silhouette is far from the robot's length (in cm; in pixels the length cannot tell).
+    ``lens``: the polylines' :func:`_lengths_m` when already known."""
     if bd.mode != "stations" or not bd.mode_reason.startswith("auto"):
         return
     if bd.thin:
@@ -325,7 +329,7 @@ def _not_the_robot(bd: _Body, polys: list, geo: _Geometry, length_unit: str) -> 
         return
     p = geo.params
     robot_cm = geo.robot_head_cm + 100 * (p.n_joints - 1) * p.joint_spacing_m + geo.last_link_cm + geo.fin_length_cm
-    seen_cm = float(np.median(_lengths_m(polys)) * 100)
+    seen_cm = float(np.median(_lengths_m(polys) if lens is None else lens) * 100)
     lo, hi = ROBOT_LENGTH_SHARE
     if not lo * robot_cm <= seen_cm <= hi * robot_cm:
         bd.mode = "continuous"

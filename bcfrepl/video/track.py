@@ -442,12 +442,13 @@ class Tracker:
         # within its box (and a pixel around it, inside the window): the same pixels and outline
         bx0, by0 = max(bx - 1, 0), max(by - 1, 0)
         sub = (lab[by0 : by + bh + 1, bx0 : bx + bw + 1] == k).astype(np.uint8)
-        ys, xs = np.nonzero(sub)
         cnts, _ = cv2.findContours(sub, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not cnts:
             return None, None
         out = max(cnts, key=len)[:, 0].astype(np.float64) + [x0 + bx0, y0 + by0]
-        return np.stack([xs + (x0 + bx0), ys + (y0 + by0)], 1).astype(np.float64), out
+        # its pixels (u, v) in row order (np.nonzero's, from OpenCV, several times faster)
+        pts = cv2.findNonZero(sub).reshape(-1, 2) + np.array([x0 + bx0, y0 + by0], np.int32)
+        return pts.astype(np.float64), out
 
     def _detect(self, bgr, roi) -> FrameTrack | None:
         """One frame's detection inside ``roi``, in steps: :meth:`_silhouette` (the swimmer's
@@ -556,15 +557,17 @@ class Tracker:
         if self.ref_area is None and area < self.min_first_area:
             return None
         body = lab == best
-        x, y, w, h = cv2.boundingRect(body.view(np.uint8))
+        # its pixels (u, v) in row order (np.nonzero's, from OpenCV, several times faster) and their box
+        pts = cv2.findNonZero(body.view(np.uint8)).reshape(-1, 2)
+        x, y, w, h = cv2.boundingRect(pts)
         sub_mask = body[y : y + h, x : x + w]
         if self.thin:  # hysteresis: grown into the pixels above half the threshold
             x, y, w, h, sub_mask = _grow(contrast, body, 0.5 * self.bg.thr)
             area = int(np.count_nonzero(sub_mask))
+            pts = cv2.findNonZero(sub_mask.view(np.uint8)).reshape(-1, 2) + np.array([x, y], np.int32)
         if self.bg.method == "luma":  # (only the luma threshold follows the body's contrast)
             self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
-        ys, xs = np.nonzero(sub_mask)
-        P = np.stack([xs + x, ys + y], 1).astype(np.float64)
+        P = pts.astype(np.float64)
         seg_corner = (x, y)  # the body's box at the segmentation's resolution
         if f != 1:  # centres of the half-resolution pixels in full-resolution pixels
             P = P / f + (1 / f - 1) / 2
