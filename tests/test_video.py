@@ -554,3 +554,25 @@ def test_background_row_medians_and_largest_blob_give_numpy_numbers():
             n, _, areas = components(cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)))
             assert _largest_blob(x, thr, above) == (int(areas[1:].max()) if n > 1 else 0)
             assert np.array_equal(cv2.compare(x, thr, cv2.CMP_GT if above else cv2.CMP_LT), m)
+
+
+def test_background_area_downscale_is_opencvs():
+    """The learning frames' downscale by exact halvings in 16 bits gives ``cv2.resize``'s
+    INTER_AREA pixels, by 4, 8 and 16, on noise, on ties (block means ending in .5) and on sizes
+    that do not divide (resized directly)."""
+    import cv2
+
+    from bcfrepl.video.background import _resize_area
+
+    rng = np.random.default_rng(17)
+    for i in range(24):
+        q = (4, 8, 16)[i % 3]
+        h, w = int(rng.integers(1, 12)), int(rng.integers(1, 12))
+        H, W = (q * h, q * w) if i % 4 else (q * h + 3, q * w + 1)
+        img = rng.integers(0, 256, (H, W, 3), dtype=np.uint8)
+        if i % 5 == 1:  # ties: blocks half 255 and half 0, or a mean of k + 1/2
+            img = (rng.integers(0, 2, (H, W, 3)) * 255).astype(np.uint8)
+        if i % 5 == 2:
+            img = rng.choice(np.array([0, 1, 254, 255], np.uint8), (H, W, 3))
+        want = cv2.resize(img, (W // q, H // q), interpolation=cv2.INTER_AREA)
+        assert np.array_equal(_resize_area(img, (W // q, H // q)), want), (i, q, H, W)

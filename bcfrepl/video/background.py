@@ -153,6 +153,27 @@ def _median_images(images: list) -> np.ndarray:
     return mid if n % 2 else (a[n // 2 - 1].astype(np.float32) + mid) / 2
 
 
+def _resize_area(img: np.ndarray, size_wh) -> np.ndarray:
+    """``cv2.resize(img, size_wh, interpolation=cv2.INTER_AREA)``, the same pixels. A uint8 image
+    of q x q blocks, q = 4, 8 or 16, by exact halvings instead: OpenCV's area resampling by any
+    factor but 2 is a plain loop, its halving vectorised. The pixels times q^2, in 16 bits: each
+    halving then averages four multiples of 4 (exact, whatever its rounding), leaving each block's
+    sum; divided by q^2 and rounded to the nearest, ties to even (``cv2.convertScaleAbs``, as the
+    direct resampling's float mean is)."""
+    import cv2
+
+    H, W = img.shape[:2]
+    w, h = size_wh
+    q = W // w if w > 0 else 0
+    if img.dtype != np.uint8 or q not in (4, 8, 16) or (W, H) != (q * w, q * h):
+        return cv2.resize(img, size_wh, interpolation=cv2.INTER_AREA)
+    x = img.astype(np.uint16)
+    x <<= 2 * (q.bit_length() - 1)  # x q^2 (at most 255 x 256)
+    while x.shape[1] > w:
+        x = cv2.resize(x, (x.shape[1] // 2, x.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    return cv2.convertScaleAbs(x, alpha=1.0 / (q * q))
+
+
 def _spatial(bgr: np.ndarray) -> np.ndarray:
     """A frame's spatial background: a median filter far wider than a body, at half of the
     given resolution (a swimmer narrower than a third of the window is removed), back at the
@@ -398,7 +419,7 @@ class Background:
         self.q_learn = q = max(1, int(math.ceil(self.W / LEARN_WIDTH_PX)))
         self.size_learn = (max(self.W // q, 8), max(self.H // q, 8))
         given = frames
-        frames = [cv2.resize(f, self.size_learn, interpolation=cv2.INTER_AREA) if q > 1 else f for f in frames]
+        frames = [_resize_area(f, self.size_learn) if q > 1 else f for f in frames]
         #: the learning frames at the learning resolution, by the frame's id (with a weak reference
         #: to the frame itself): tracked next, their drift grid and coarse search read them here
         self._small = {id(f): (weakref.ref(f), s) for f, s in zip(given, frames)} if q > 1 else {}
@@ -613,10 +634,8 @@ class Background:
     def downscaled(self, bgr: np.ndarray, size_wh) -> np.ndarray:
         """``cv2.resize(bgr, size_wh, interpolation=cv2.INTER_AREA)`` (not to be written to): a
         learning frame's at the learning resolution as already computed."""
-        import cv2
-
         small = self._learned_small(bgr) if tuple(size_wh) == self.size_learn else None
-        return small if small is not None else cv2.resize(bgr, size_wh, interpolation=cv2.INTER_AREA)
+        return small if small is not None else _resize_area(bgr, tuple(size_wh))
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""
