@@ -673,7 +673,7 @@ class Background:
         if self.method == "luma":  # (OpenCV's arithmetic: the same numbers as numpy's, several times faster)
             y = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             ratio = cv2.divide(y, cv2.max(by * np.float32(self.gain), 1.0), dtype=cv2.CV_32F)
-            return 1.0 - ratio if self.sign > 0 else ratio - 1.0
+            return np.subtract(1.0, ratio, out=ratio) if self.sign > 0 else np.subtract(ratio, 1.0, out=ratio)
         if img.ndim == 2:
             img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
         if fit:
@@ -682,14 +682,24 @@ class Background:
             bc = cv2.resize(sc[v0:, u0:] if sc[v0:, u0:].size else sc, (w, h), interpolation=cv2.INTER_LINEAR)
             bgc = cv2.split(bc)
         chans = cv2.split(img)
-        inv = cv2.divide(1.0, cv2.add(cv2.add(chans[0], chans[1], dtype=cv2.CV_32F), chans[2], dtype=cv2.CV_32F) + 3.0)
-        acc = None
+        inv = cv2.add(cv2.add(chans[0], chans[1], dtype=cv2.CV_32F), chans[2], dtype=cv2.CV_32F)
+        inv += 3.0
+        cv2.divide(1.0, inv, dst=inv)
+        # (each step into buffers reused across the channels: the same operations, in the same order)
+        d, sq, acc = np.empty_like(inv), np.empty_like(inv), None
         for ch, k, o in zip(chans, bgc, self.ch_offset):
             # (c + 1) / (B + G + R + 3) - the background's chromaticity - the frame's offset
-            d = cv2.subtract(cv2.add(cv2.multiply(ch, inv, dtype=cv2.CV_32F), inv), k)
+            cv2.multiply(ch, inv, dst=d, dtype=cv2.CV_32F)
+            cv2.add(d, inv, dst=d)
+            cv2.subtract(d, k, dst=d)
             d -= np.float32(o)
-            acc = cv2.multiply(d, d) if acc is None else cv2.add(acc, cv2.multiply(d, d))
-        return cv2.sqrt(acc) * np.float32(1.0 / self.chroma_scale)
+            if acc is None:
+                acc = cv2.multiply(d, d)
+            else:
+                cv2.add(acc, cv2.multiply(d, d, dst=sq), dst=acc)
+        out = cv2.sqrt(acc, dst=acc)
+        out *= np.float32(1.0 / self.chroma_scale)
+        return out
 
     def threshold(self, contrast: np.ndarray, origin_uv=(0, 0), q: float = 1.0) -> np.ndarray:
         """uint8 mask (255 = swimmer) of a :meth:`contrast` image, outside the region zeroed."""
