@@ -610,7 +610,6 @@ class Background:
         """The frame at the learning resolution (INTER_AREA), at the grid's pixels only. Where the
         frame divides into the learning resolution's blocks, only the blocks the grid holds are
         gathered (side by side) and averaged (the same numbers, a sixteenth of the work)."""
-        import cv2
 
         q = self.q_learn
         if q == 1:
@@ -620,11 +619,11 @@ class Background:
             return small[self._grid]
         H, W = bgr.shape[:2]
         if (W // q, H // q) != self.size_learn or W % q or H % q:
-            return cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA)[self._grid]
+            return _resize_area(bgr, self.size_learn)[self._grid]
         blocks = bgr.reshape(H // q, q, W // q, q, -1)[self._grid[0], :, self._grid[1]]
         hb, wb = blocks.shape[0], blocks.shape[2]
         blocks = np.ascontiguousarray(blocks).reshape((hb * q, wb * q) + bgr.shape[2:])
-        return cv2.resize(blocks, (wb, hb), interpolation=cv2.INTER_AREA)
+        return _resize_area(blocks, (wb, hb))
 
     def _learned_small(self, bgr: np.ndarray):
         """A learning frame at the learning resolution, as learned; None for any other frame."""
