@@ -168,7 +168,7 @@ def _resize_area(img: np.ndarray, size_wh) -> np.ndarray:
     if img.dtype != np.uint8 or q not in (4, 8, 16) or (W, H) != (q * w, q * h):
         return cv2.resize(img, size_wh, interpolation=cv2.INTER_AREA)
     x = img.astype(np.uint16)
-    x <<= 2 * (q.bit_length() - 1)  # x q^2 (at most 255 x 256)
+    x *= q * q  # (at most 255 x 256)
     while x.shape[1] > w:
         x = cv2.resize(x, (x.shape[1] // 2, x.shape[0] // 2), interpolation=cv2.INTER_AREA)
     return cv2.convertScaleAbs(x, alpha=1.0 / (q * q))
@@ -610,7 +610,6 @@ class Background:
         """The frame at the learning resolution (INTER_AREA), at the grid's pixels only. Where the
         frame divides into the learning resolution's blocks, only the blocks the grid holds are
         gathered (side by side) and averaged (the same numbers, a sixteenth of the work)."""
-
         q = self.q_learn
         if q == 1:
             return bgr[self._grid]
