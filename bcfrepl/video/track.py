@@ -151,7 +151,8 @@ class _Silhouette:
 @dataclass
 class _Axis:
     """The silhouette's principal axis: unit vector ``e`` (head -> tail once oriented), the
-    pixels' positions ``s`` along it from ``mean``, their extent ``smin`` .. ``smax``, ``L``."""
+    pixels' positions ``s`` along it from ``mean``, their extent ``smin`` .. ``smax``, ``L``;
+    ``D`` the pixels less ``mean``."""
 
     mean: np.ndarray
     e: np.ndarray
@@ -159,6 +160,7 @@ class _Axis:
     smin: float
     smax: float
     L: float
+    D: np.ndarray = None
 
 
 class Tracker:
@@ -620,7 +622,7 @@ class Tracker:
         L = smax - smin
         if L < 8:
             return None
-        return _Axis(mean, e, s, smin, smax, L)
+        return _Axis(mean, e, s, smin, smax, L, D)
 
     def _orient(self, ax: _Axis, head_m, origin):
         """Turn ``ax`` to point from the head to the tail: the head marker decides, else the
@@ -692,7 +694,7 @@ class Tracker:
         across that first midline. Returns (midline, width profile, each pixel's slice)."""
         mean, e, s, smin, smax, L = ax.mean, ax.e, ax.s, ax.smin, ax.smax, ax.L
         nvec = np.array([-e[1], e[0]])
-        lat = (P - mean) @ nvec
+        lat = (P - mean if ax.D is None else ax.D) @ nvec
         K = self.c.n_slices
         idx = np.minimum(((s - smin) / L * K).astype(np.int64), K - 1)
         cnt = np.bincount(idx, minlength=K)
