@@ -576,3 +576,22 @@ def test_background_area_downscale_is_opencvs():
             img = rng.choice(np.array([0, 1, 254, 255], np.uint8), (H, W, 3))
         want = cv2.resize(img, (W // q, H // q), interpolation=cv2.INTER_AREA)
         assert np.array_equal(_resize_area(img, (W // q, H // q)), want), (i, q, H, W)
+
+
+def test_find_nonzero_lists_pixels_in_numpy_order():
+    """The silhouette's pixels by ``cv2.findNonZero`` (of a bool mask's uint8 view, whole or a
+    box cut from it) are np.nonzero's, in its row order, and their box is the mask's."""
+    import cv2
+
+    rng = np.random.default_rng(19)
+    for _ in range(30):
+        body = rng.random((int(rng.integers(2, 60)), int(rng.integers(2, 60)))) < rng.uniform(0.02, 0.6)
+        body[int(rng.integers(0, body.shape[0])), int(rng.integers(0, body.shape[1]))] = True
+        y0, x0 = int(rng.integers(0, body.shape[0])), int(rng.integers(0, body.shape[1]))
+        for m in (body, body[y0:, x0:]):
+            if not m.any():
+                continue
+            pts = cv2.findNonZero(m.view(np.uint8)).reshape(-1, 2)
+            ys, xs = np.nonzero(m)
+            assert np.array_equal(pts, np.stack([xs, ys], 1))
+            assert cv2.boundingRect(pts) == cv2.boundingRect(m.view(np.uint8))
