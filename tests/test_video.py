@@ -402,8 +402,9 @@ def test_background_fast_paths_give_numpy_and_opencv_numbers():
         q = (99.8, 99.0, 95.0)[i % 3]
         want, got = float(np.percentile(x, q)), _percentile_top(x, q)
         assert want == got or (np.isnan(want) and np.isnan(got)), (i, want, got)
-    for _ in range(40):
-        m = (rng.random((int(rng.integers(1, 90)), int(rng.integers(1, 90)))) < rng.uniform(0.05, 0.8)).astype(np.uint8)
+    for i in range(44):  # (the last few larger than 16-bit labels are kept for)
+        size = (int(rng.integers(1, 90)), int(rng.integers(1, 90))) if i < 40 else (int(rng.integers(500, 600)), 520)
+        m = (rng.random(size) < rng.uniform(0.05, 0.8)).astype(np.uint8)
         m *= 255
         n0, lab0, st, cen = cv2.connectedComponentsWithStats(m, connectivity=8)
         n, lab, areas = components(m)
@@ -501,3 +502,96 @@ def test_background_learning_frames_downscaled_once():
         assert np.array_equal(bg.downscaled(f, bg.size_learn), want)
         assert np.array_equal(bg._grid_pixels(f), want[bg._grid])
     assert bg._learned_small(frames[1]) is not None and bg._learned_small(other) is None
+
+
+def test_tracker_near_body_is_the_dilated_component():
+    """A marker's test for lying on the body (the component's 5 x 5 neighbourhood around one
+    pixel) is the component dilated by 5 x 5 (``cv2.dilate``) read at that pixel, at every pixel
+    of its box and just outside it."""
+    import cv2
+
+    from bcfrepl.video.track import _Silhouette
+
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        h, w = int(rng.integers(1, 30)), int(rng.integers(1, 30))
+        sub = rng.random((h, w)) < rng.uniform(0.01, 0.3)
+        sil = _Silhouette(None, (0, 0), 1.0, None, 0, (0, 0, w, h), (0, 0), sub)
+        near = cv2.dilate(sub.astype(np.uint8), np.ones((5, 5), np.uint8))
+        for i in range(-3, h + 3):
+            for j in range(-3, w + 3):
+                want = 0 <= i < h and 0 <= j < w and near[i, j] > 0
+                assert sil.near_body(i, j) == want, (h, w, i, j)
+
+
+def test_background_row_medians_and_largest_blob_give_numpy_numbers():
+    """The medians of several rows at once are numpy's per row (dtype, ties, signed zeros, NaN);
+    the largest blob's mask by ``cv2.compare`` is numpy's comparison of float32 with a Python
+    float (values next to the threshold included)."""
+    import cv2
+
+    from bcfrepl.video.background import _largest_blob, _row_medians, components
+
+    rng = np.random.default_rng(13)
+    for i in range(40):
+        d = rng.normal(size=(int(rng.integers(1, 5)), int(rng.choice([1, 2, 3, 7, 3600, 3601]))))
+        d = np.round(d * 2) if i % 4 == 1 else d
+        d = np.where(d > 0.5, 0.0, np.where(d < -0.5, -0.0, d)) if i % 8 == 3 else d
+        d = d.astype(np.float32) if i % 2 else d
+        if i % 10 == 6:
+            d.flat[int(rng.integers(0, d.size))] = np.nan
+        want = [np.median(row) for row in d]
+        got = _row_medians(d.copy())
+        for w, g in zip(want, got):
+            assert type(w) is type(g) and np.array_equal(w, g, equal_nan=True) and np.signbit(w) == np.signbit(g), i
+    t = np.float32(0.12)
+    near = np.array([np.nextafter(t, np.float32(-1)), t, np.nextafter(t, np.float32(1)), 0.12], np.float32)
+    for _ in range(10):
+        x = rng.normal(0, 0.1, (40, 60)).astype(np.float32)
+        x.flat[rng.integers(0, x.size, 200)] = rng.choice(np.concatenate([near, -near]), 200)
+        for thr, above in ((0.12, True), (-0.12, False)):
+            m = ((x > thr) if above else (x < thr)).view(np.uint8) * 255
+            n, _, areas = components(cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)))
+            assert _largest_blob(x, thr, above) == (int(areas[1:].max()) if n > 1 else 0)
+            assert np.array_equal(cv2.compare(x, thr, cv2.CMP_GT if above else cv2.CMP_LT), m)
+
+
+def test_background_area_downscale_is_opencvs():
+    """The learning frames' downscale by exact halvings in 16 bits gives ``cv2.resize``'s
+    INTER_AREA pixels, by 4, 8 and 16, on noise, on ties (block means ending in .5) and on sizes
+    that do not divide (resized directly)."""
+    import cv2
+
+    from bcfrepl.video.background import _resize_area
+
+    rng = np.random.default_rng(17)
+    for i in range(24):
+        q = (4, 8, 16)[i % 3]
+        h, w = int(rng.integers(1, 12)), int(rng.integers(1, 12))
+        H, W = (q * h, q * w) if i % 4 else (q * h + 3, q * w + 1)
+        img = rng.integers(0, 256, (H, W, 3), dtype=np.uint8)
+        if i % 5 == 1:  # ties: blocks half 255 and half 0, or a mean of k + 1/2
+            img = (rng.integers(0, 2, (H, W, 3)) * 255).astype(np.uint8)
+        if i % 5 == 2:
+            img = rng.choice(np.array([0, 1, 254, 255], np.uint8), (H, W, 3))
+        want = cv2.resize(img, (W // q, H // q), interpolation=cv2.INTER_AREA)
+        assert np.array_equal(_resize_area(img, (W // q, H // q)), want), (i, q, H, W)
+
+
+def test_find_nonzero_lists_pixels_in_numpy_order():
+    """The silhouette's pixels by ``cv2.findNonZero`` (of a bool mask's uint8 view, whole or a
+    box cut from it) are np.nonzero's, in its row order, and their box is the mask's."""
+    import cv2
+
+    rng = np.random.default_rng(19)
+    for _ in range(30):
+        body = rng.random((int(rng.integers(2, 60)), int(rng.integers(2, 60)))) < rng.uniform(0.02, 0.6)
+        body[int(rng.integers(0, body.shape[0])), int(rng.integers(0, body.shape[1]))] = True
+        y0, x0 = int(rng.integers(0, body.shape[0])), int(rng.integers(0, body.shape[1]))
+        for m in (body, body[y0:, x0:]):
+            if not m.any():
+                continue
+            pts = cv2.findNonZero(m.view(np.uint8)).reshape(-1, 2)
+            ys, xs = np.nonzero(m)
+            assert np.array_equal(pts, np.stack([xs, ys], 1))
+            assert cv2.boundingRect(pts) == cv2.boundingRect(m.view(np.uint8))

@@ -153,6 +153,27 @@ def _median_images(images: list) -> np.ndarray:
     return mid if n % 2 else (a[n // 2 - 1].astype(np.float32) + mid) / 2
 
 
+def _resize_area(img: np.ndarray, size_wh) -> np.ndarray:
+    """``cv2.resize(img, size_wh, interpolation=cv2.INTER_AREA)``, the same pixels. A uint8 image
+    of q x q blocks, q = 4, 8 or 16, by exact halvings instead: OpenCV's area resampling by any
+    factor but 2 is a plain loop, its halving vectorised. The pixels times q^2, in 16 bits: each
+    halving then averages four multiples of 4 (exact, whatever its rounding), leaving each block's
+    sum; divided by q^2 and rounded to the nearest, ties to even (``cv2.convertScaleAbs``, as the
+    direct resampling's float mean is)."""
+    import cv2
+
+    H, W = img.shape[:2]
+    w, h = size_wh
+    q = W // w if w > 0 else 0
+    if img.dtype != np.uint8 or q not in (4, 8, 16) or (W, H) != (q * w, q * h):
+        return cv2.resize(img, size_wh, interpolation=cv2.INTER_AREA)
+    x = img.astype(np.uint16)
+    x *= q * q  # (at most 255 x 256)
+    while x.shape[1] > w:
+        x = cv2.resize(x, (x.shape[1] // 2, x.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    return cv2.convertScaleAbs(x, alpha=1.0 / (q * q))
+
+
 def _spatial(bgr: np.ndarray) -> np.ndarray:
     """A frame's spatial background: a median filter far wider than a body, at half of the
     given resolution (a swimmer narrower than a third of the window is removed), back at the
@@ -233,6 +254,23 @@ def _median(x: np.ndarray):
     return _median_inplace(flat.copy() if np.may_share_memory(flat, x) else flat)
 
 
+def _row_medians(d: np.ndarray) -> list:
+    """``[np.median(row) for row in d]`` of a 2-D float array (each row reordered): the same
+    numbers (the mean of the same one or two order statistics, in the array's dtype), every
+    row's found by one partition along the rows; numpy's own per row with NaN or inf, or where
+    the two middle values sum to zero (the sign of a zero)."""
+    n = d.shape[1]
+    if n == 0 or n >= 20000 or not np.isfinite(d).all():
+        return [_median(row) for row in d]
+    h = n // 2
+    lo, hi = (h - 1, h) if n % 2 == 0 else (h, h)
+    d.partition([lo, hi] if lo != hi else lo, axis=1)
+    if lo == hi:
+        return [v if v != 0 else np.mean(row[lo : lo + 1]) for v, row in zip(d[:, lo], d)]
+    total = d[:, lo] + d[:, hi]
+    return [t / 2 if t != 0 else np.mean(row[lo : hi + 1]) for t, row in zip(total, d)]
+
+
 def _robust_sigma(x: np.ndarray, with_median: bool = False):
     """1.4826 x the median absolute deviation of the finite values of ``x``; with ``with_median``,
     (``np.median(x)``, that) (the one median taken once when all values are finite)."""
@@ -258,6 +296,13 @@ def components(mask: np.ndarray):
     centroids, when wanted, from :func:`component_box` and :func:`component_centroids`)."""
     import cv2
 
+    h, w = mask.shape[:2]
+    if ((h + 1) // 2) * ((w + 1) // 2) + 1 < 65535:
+        # every label (8-connected components lie apart, at most one per 2 x 2 block) fits 16
+        # bits: the same labels, counted by OpenCV's histogram (exact integer counts in float32
+        # up to 2^24 px), several times faster than np.bincount (which widens the labels to 64 bits)
+        n, lab = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_16U)
+        return n, lab, cv2.calcHist([lab], [0], None, [n], [0, n]).ravel().astype(np.int64)
     n, lab = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
     return n, lab, np.bincount(lab.ravel(), minlength=n)
 
@@ -283,13 +328,14 @@ def component_centroids(lab: np.ndarray, n: int, areas: np.ndarray) -> np.ndarra
     return out
 
 
-def _largest_blob(mask: np.ndarray) -> int:
+def _largest_blob(x: np.ndarray, thr: float, above: bool = True) -> int:
+    """The area (px) of the largest component of ``x > thr`` (``above``) or ``x < thr`` after a
+    3 x 3 opening. (The mask by ``cv2.compare``, 255 where true: numpy's comparison of a float32
+    image with a Python float, which compares against the float32 number.)"""
     import cv2
 
     m = cv2.morphologyEx(
-        (mask.view(np.uint8) if mask.dtype == bool else mask.astype(np.uint8)) * 255,
-        cv2.MORPH_OPEN,
-        np.ones((3, 3), np.uint8),
+        cv2.compare(x, thr, cv2.CMP_GT if above else cv2.CMP_LT), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)
     )
     n, _, areas = components(m)
     return int(areas[1:].max()) if n > 1 else 0
@@ -373,7 +419,7 @@ class Background:
         self.q_learn = q = max(1, int(math.ceil(self.W / LEARN_WIDTH_PX)))
         self.size_learn = (max(self.W // q, 8), max(self.H // q, 8))
         given = frames
-        frames = [cv2.resize(f, self.size_learn, interpolation=cv2.INTER_AREA) if q > 1 else f for f in frames]
+        frames = [_resize_area(f, self.size_learn) if q > 1 else f for f in frames]
         #: the learning frames at the learning resolution, by the frame's id (with a weak reference
         #: to the frame itself): tracked next, their drift grid and coarse search read them here
         self._small = {id(f): (weakref.ref(f), s) for f, s in zip(given, frames)} if q > 1 else {}
@@ -430,16 +476,16 @@ class Background:
         self.saturation = float(_median(sat_map))
         # --- luma: polarity and noise in the learning frames against S (each frame's exposure
         # gain, the median of Y / S_Y, taken off first)
-        rel = None  # (the frames' stacked: the luma deviations below are these, signed, in place)
+        # (the frames' stacked, each 1 - (Y / S_Y) / its median, computed in place: the luma
+        # deviations below are these, signed, in place)
         s_y1 = np.maximum(self.S_y, 1.0)
+        rel = np.empty((len(grays),) + s_y1.shape, np.result_type(grays[0], s_y1))
         for i, y in enumerate(grays):
-            r = y / s_y1
-            r = 1.0 - r / max(float(_median(r[::4, ::4])), 1e-6)
-            if rel is None:
-                rel = np.empty((len(grays),) + r.shape, r.dtype)
-            rel[i] = r
-        dark = sum(_largest_blob(r > 0.12) for r in rel)
-        light = sum(_largest_blob(r < -0.12) for r in rel)
+            r = np.divide(y, s_y1, out=rel[i])
+            np.divide(r, max(float(_median(r[::4, ::4])), 1e-6), out=r)
+            np.subtract(1.0, r, out=r)
+        dark = sum(_largest_blob(r, 0.12) for r in rel)
+        light = sum(_largest_blob(r, -0.12, above=False) for r in rel)
         if config.polarity == "auto":
             self.polarity = "dark" if dark >= light else "light"
             self.polarity_reason = (
@@ -460,8 +506,10 @@ class Background:
             chd = None
             for i, cf in enumerate(chroma_f):
                 d = [c - k for c, k in zip(cf, S_ch)]
-                for di in d:  # the frame's white-balance offset
-                    di -= _median(di[::4, ::4])
+                # the frame's white-balance offset: each plane's median over a sparse grid (the
+                # three at once)
+                for di, med in zip(d, _row_medians(np.stack([di[::4, ::4].ravel() for di in d]))):
+                    di -= med
                 nd = _norm_planes(d)
                 if chd is None:  # (np.stack of each frame's: the same)
                     chd = np.empty((len(chroma_f),) + nd.shape, np.result_type(nd, self.chroma_scale))
@@ -543,10 +591,14 @@ class Background:
         if self.method == "chroma":
             # the median over the grid of each channel of (g's chromaticity - S's), as np.median(d, axis=0):
             # the same numbers, plane by plane
-            off = []
-            for c, k in zip(_chroma_planes(g), self._S_ch_grid_planes):
-                di = c - k
-                off.append(_median(di[keep] if keep is not None else di))
+            planes = _chroma_planes(g)
+            if keep is None:  # (the three planes' medians at once)
+                d = np.empty((3, planes[0].size), planes[0].dtype)
+                for i, (c, k) in enumerate(zip(planes, self._S_ch_grid_planes)):
+                    np.subtract(c, k, out=d[i].reshape(c.shape))
+                off = _row_medians(d)
+            else:
+                off = [_median((c - k)[keep]) for c, k in zip(planes, self._S_ch_grid_planes)]
             self.ch_offset = np.array(off, np.float32)
         else:
             rel = self.sign * (1.0 - ratio / max(self.gain, 1e-6))
@@ -558,8 +610,6 @@ class Background:
         """The frame at the learning resolution (INTER_AREA), at the grid's pixels only. Where the
         frame divides into the learning resolution's blocks, only the blocks the grid holds are
         gathered (side by side) and averaged (the same numbers, a sixteenth of the work)."""
-        import cv2
-
         q = self.q_learn
         if q == 1:
             return bgr[self._grid]
@@ -568,11 +618,11 @@ class Background:
             return small[self._grid]
         H, W = bgr.shape[:2]
         if (W // q, H // q) != self.size_learn or W % q or H % q:
-            return cv2.resize(bgr, self.size_learn, interpolation=cv2.INTER_AREA)[self._grid]
+            return _resize_area(bgr, self.size_learn)[self._grid]
         blocks = bgr.reshape(H // q, q, W // q, q, -1)[self._grid[0], :, self._grid[1]]
         hb, wb = blocks.shape[0], blocks.shape[2]
         blocks = np.ascontiguousarray(blocks).reshape((hb * q, wb * q) + bgr.shape[2:])
-        return cv2.resize(blocks, (wb, hb), interpolation=cv2.INTER_AREA)
+        return _resize_area(blocks, (wb, hb))
 
     def _learned_small(self, bgr: np.ndarray):
         """A learning frame at the learning resolution, as learned; None for any other frame."""
@@ -582,10 +632,8 @@ class Background:
     def downscaled(self, bgr: np.ndarray, size_wh) -> np.ndarray:
         """``cv2.resize(bgr, size_wh, interpolation=cv2.INTER_AREA)`` (not to be written to): a
         learning frame's at the learning resolution as already computed."""
-        import cv2
-
         small = self._learned_small(bgr) if tuple(size_wh) == self.size_learn else None
-        return small if small is not None else cv2.resize(bgr, size_wh, interpolation=cv2.INTER_AREA)
+        return small if small is not None else _resize_area(bgr, tuple(size_wh))
 
     def note_body(self, contrast: float) -> None:
         """The median contrast of the body just found (luma: sets the next frame's threshold)."""
@@ -623,7 +671,7 @@ class Background:
         if self.method == "luma":  # (OpenCV's arithmetic: the same numbers as numpy's, several times faster)
             y = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             ratio = cv2.divide(y, cv2.max(by * np.float32(self.gain), 1.0), dtype=cv2.CV_32F)
-            return 1.0 - ratio if self.sign > 0 else ratio - 1.0
+            return np.subtract(1.0, ratio, out=ratio) if self.sign > 0 else np.subtract(ratio, 1.0, out=ratio)
         if img.ndim == 2:
             img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
         if fit:
@@ -632,14 +680,24 @@ class Background:
             bc = cv2.resize(sc[v0:, u0:] if sc[v0:, u0:].size else sc, (w, h), interpolation=cv2.INTER_LINEAR)
             bgc = cv2.split(bc)
         chans = cv2.split(img)
-        inv = cv2.divide(1.0, cv2.add(cv2.add(chans[0], chans[1], dtype=cv2.CV_32F), chans[2], dtype=cv2.CV_32F) + 3.0)
-        acc = None
+        inv = cv2.add(cv2.add(chans[0], chans[1], dtype=cv2.CV_32F), chans[2], dtype=cv2.CV_32F)
+        inv += 3.0
+        cv2.divide(1.0, inv, dst=inv)
+        # (each step into buffers reused across the channels: the same operations, in the same order)
+        d, sq, acc = np.empty_like(inv), np.empty_like(inv), None
         for ch, k, o in zip(chans, bgc, self.ch_offset):
             # (c + 1) / (B + G + R + 3) - the background's chromaticity - the frame's offset
-            d = cv2.subtract(cv2.add(cv2.multiply(ch, inv, dtype=cv2.CV_32F), inv), k)
+            cv2.multiply(ch, inv, dst=d, dtype=cv2.CV_32F)
+            cv2.add(d, inv, dst=d)
+            cv2.subtract(d, k, dst=d)
             d -= np.float32(o)
-            acc = cv2.multiply(d, d) if acc is None else cv2.add(acc, cv2.multiply(d, d))
-        return cv2.sqrt(acc) * np.float32(1.0 / self.chroma_scale)
+            if acc is None:
+                acc = cv2.multiply(d, d)
+            else:
+                cv2.add(acc, cv2.multiply(d, d, dst=sq), dst=acc)
+        out = cv2.sqrt(acc, dst=acc)
+        out *= np.float32(1.0 / self.chroma_scale)
+        return out
 
     def threshold(self, contrast: np.ndarray, origin_uv=(0, 0), q: float = 1.0) -> np.ndarray:
         """uint8 mask (255 = swimmer) of a :meth:`contrast` image, outside the region zeroed."""

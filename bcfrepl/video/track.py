@@ -137,18 +137,22 @@ class _Silhouette:
         f = self.scale
         return out / f + (1 / f - 1) / 2 if f != 1 else out
 
-    @functools.cached_property
-    def body_near(self) -> np.ndarray:
-        """The component dilated by 2 px (segmentation resolution): where a marker may lie."""
-        import cv2
-
-        return cv2.dilate(self.sub_mask.astype(np.uint8), np.ones((5, 5), np.uint8))
+    def near_body(self, i: int, j: int) -> bool:
+        """Whether pixel (row ``i``, column ``j``) of the component's box (segmentation
+        resolution) lies within 2 px of the component, where a marker may lie: the
+        component dilated by a 5 x 5 square (``cv2.dilate``, the box's border adding
+        nothing) at that pixel, read from the 5 x 5 window around it alone."""
+        m = self.sub_mask
+        return (
+            0 <= i < m.shape[0] and 0 <= j < m.shape[1] and bool(m[max(i - 2, 0) : i + 3, max(j - 2, 0) : j + 3].any())
+        )
 
 
 @dataclass
 class _Axis:
     """The silhouette's principal axis: unit vector ``e`` (head -> tail once oriented), the
-    pixels' positions ``s`` along it from ``mean``, their extent ``smin`` .. ``smax``, ``L``."""
+    pixels' positions ``s`` along it from ``mean``, their extent ``smin`` .. ``smax``, ``L``;
+    ``D`` the pixels less ``mean``."""
 
     mean: np.ndarray
     e: np.ndarray
@@ -156,6 +160,7 @@ class _Axis:
     smin: float
     smax: float
     L: float
+    D: np.ndarray = None
 
 
 class Tracker:
@@ -439,12 +444,13 @@ class Tracker:
         # within its box (and a pixel around it, inside the window): the same pixels and outline
         bx0, by0 = max(bx - 1, 0), max(by - 1, 0)
         sub = (lab[by0 : by + bh + 1, bx0 : bx + bw + 1] == k).astype(np.uint8)
-        ys, xs = np.nonzero(sub)
         cnts, _ = cv2.findContours(sub, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not cnts:
             return None, None
         out = max(cnts, key=len)[:, 0].astype(np.float64) + [x0 + bx0, y0 + by0]
-        return np.stack([xs + (x0 + bx0), ys + (y0 + by0)], 1).astype(np.float64), out
+        # its pixels (u, v) in row order (np.nonzero's, from OpenCV, several times faster)
+        pts = cv2.findNonZero(sub).reshape(-1, 2) + np.array([x0 + bx0, y0 + by0], np.int32)
+        return pts.astype(np.float64), out
 
     def _detect(self, bgr, roi) -> FrameTrack | None:
         """One frame's detection inside ``roi``, in steps: :meth:`_silhouette` (the swimmer's
@@ -553,15 +559,17 @@ class Tracker:
         if self.ref_area is None and area < self.min_first_area:
             return None
         body = lab == best
-        x, y, w, h = cv2.boundingRect(body.view(np.uint8))
+        # its pixels (u, v) in row order (np.nonzero's, from OpenCV, several times faster) and their box
+        pts = cv2.findNonZero(body.view(np.uint8)).reshape(-1, 2)
+        x, y, w, h = cv2.boundingRect(pts)
         sub_mask = body[y : y + h, x : x + w]
         if self.thin:  # hysteresis: grown into the pixels above half the threshold
             x, y, w, h, sub_mask = _grow(contrast, body, 0.5 * self.bg.thr)
             area = int(np.count_nonzero(sub_mask))
+            pts = cv2.findNonZero(sub_mask.view(np.uint8)).reshape(-1, 2) + np.array([x, y], np.int32)
         if self.bg.method == "luma":  # (only the luma threshold follows the body's contrast)
             self.bg.note_body(float(np.median(contrast[y : y + h, x : x + w][sub_mask])))
-        ys, xs = np.nonzero(sub_mask)
-        P = np.stack([xs + x, ys + y], 1).astype(np.float64)
+        P = pts.astype(np.float64)
         seg_corner = (x, y)  # the body's box at the segmentation's resolution
         if f != 1:  # centres of the half-resolution pixels in full-resolution pixels
             P = P / f + (1 / f - 1) / 2
@@ -577,9 +585,7 @@ class Tracker:
             return None
         f = sil.scale
         i, j = int(round(pt[1] * f)) - sil.seg_corner[1], int(round(pt[0] * f)) - sil.seg_corner[0]
-        near = sil.body_near
-        inside = 0 <= i < near.shape[0] and 0 <= j < near.shape[1] and near[i, j] > 0
-        return pt if inside else None
+        return pt if sil.near_body(i, j) else None
 
     def _frame_markers(self, sil: _Silhouette):
         """The markers found on this frame's body: (head, fin tip, candidates found, the blobs
@@ -616,7 +622,7 @@ class Tracker:
         L = smax - smin
         if L < 8:
             return None
-        return _Axis(mean, e, s, smin, smax, L)
+        return _Axis(mean, e, s, smin, smax, L, D)
 
     def _orient(self, ax: _Axis, head_m, origin):
         """Turn ``ax`` to point from the head to the tail: the head marker decides, else the
@@ -688,7 +694,7 @@ class Tracker:
         across that first midline. Returns (midline, width profile, each pixel's slice)."""
         mean, e, s, smin, smax, L = ax.mean, ax.e, ax.s, ax.smin, ax.smax, ax.L
         nvec = np.array([-e[1], e[0]])
-        lat = (P - mean) @ nvec
+        lat = (P - mean if ax.D is None else ax.D) @ nvec
         K = self.c.n_slices
         idx = np.minimum(((s - smin) / L * K).astype(np.int64), K - 1)
         cnt = np.bincount(idx, minlength=K)
