@@ -424,9 +424,9 @@ def test_local_minima_counts_converged_searches_that_end_in_another_minimum():
     assert lm["largest_ratio"] == pytest.approx(2.5)
 
 
-def test_the_fit_report_says_when_the_search_stopped_on_its_budget():
-    st = {"screen_start_rms": 1.0, "screen_best_rms": 0.5, "local_searches": 4, "local": []}
-    rep = {
+def _report_stub() -> dict:
+    """The least a fit report holds for :func:`format_report`."""
+    return {
         "family": "ebt",
         "fitted_logs": ["a"],
         "held_out_logs": [],
@@ -436,6 +436,11 @@ def test_the_fit_report_says_when_the_search_stopped_on_its_budget():
         "parameters": [],
         "logs": [],
     }
+
+
+def test_the_fit_report_says_when_the_search_stopped_on_its_budget():
+    st = {"screen_start_rms": 1.0, "screen_best_rms": 0.5, "local_searches": 4, "local": []}
+    rep = _report_stub()
     budget = F.format_report({**rep, "search": {"stage1": {**st, "stop": "budget of local searches spent"}}})
     assert "a lower one may exist; --max-starts" in budget
     agreed = F.format_report({**rep, "search": {"stage1": {**st, "stop": "the best end reached twice"}}})
@@ -483,17 +488,7 @@ def test_a_third_seed_validates_the_calibration_it_never_was_part_of(tmp_path):
 
 
 def test_the_fit_report_names_the_calibrations_validation_on_a_third_seed():
-    rep = {
-        "family": "ebt",
-        "fitted_logs": ["a"],
-        "held_out_logs": [],
-        "rms_fit": 0.1,
-        "evaluations": 3,
-        "wall_s": 1.0,
-        "parameters": [],
-        "logs": [],
-        "interval_method": "calibrated",
-    }
+    rep = {**_report_stub(), "interval_method": "calibrated"}
     cal = {"base": "parametric", "factor": 3.5, "sets": 20, "from": "data/rig/fit_study.json"}
     val = {"seed": 9, "all": {"covered": 40, "n": 42}, "identifiable": {"covered": 5, "n": 5}}
     assert "they contain the truth for 40 of 42" in F.format_report({**rep, "calibration": {**cal, "validation": val}})

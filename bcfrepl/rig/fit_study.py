@@ -891,6 +891,14 @@ def _verdict(w: list, consistent: str, wide: str, narrow: str, level: float = 0.
     return consistent if w[0] <= level <= w[1] else (wide if w[0] > level else narrow)
 
 
+def _pct(x: dict) -> str:
+    """A coverage rate (:func:`bcfrepl.rig.fit_calibration.rate`) as the block's text."""
+    w = x["wilson95"]
+    return (
+        f"{x['covered']} of {x['n']} ({x['coverage']:.0%}; Wilson 95 % {w[0]:.0%} - {w[1]:.0%})" if x["n"] else "none"
+    )
+
+
 def _calibration_lines(doc: dict) -> list[str]:
     """The block's paragraph on the intervals ``bcfrepl rig fit`` reports: calibrated on the hidden robots
     (:mod:`bcfrepl.rig.fit_calibration`), each seed's sets scored with the other seed's factor."""
@@ -898,18 +906,10 @@ def _calibration_lines(doc: dict) -> list[str]:
     if not c:
         return []
 
-    def pct(x):
-        w = x["wilson95"]
-        return (
-            f"{x['covered']} of {x['n']} ({x['coverage']:.0%}; Wilson 95 % {w[0]:.0%} - {w[1]:.0%})"
-            if x["n"]
-            else "none"
-        )
-
     per = "; ".join(
         f"seed {sd}'s sets with seed {x['calibrated_by_seed']}'s factor ({x['factor']:.2f}, "
         f"from {x['scores']} scores): "
-        f"all {pct(x['all'])}, identifiable {pct(x['identifiable'])}"
+        f"all {_pct(x['all'])}, identifiable {_pct(x['identifiable'])}"
         for sd, x in c["seeds"].items()
     )
     ha, hi = c["held_out_all"], c["held_out_identifiable"]
@@ -923,8 +923,8 @@ def _calibration_lines(doc: dict) -> list[str]:
         f"ceil((n + 1) x {c['level']:g})-th smallest of the n scores |fit - truth| / half-width of the fitted "
         "parameters with an effect), about the fit, cut at the bounds; valid for any form of the model's error, "
         "for robots exchangeable with the calibration's. Scored here with each seed's factor on the other seed's "
-        f"sets (held out from it): {per}. Over both, held out: every parameter with an effect {pct(ha)}: "
-        f"{verdict}; those it calls identifiable {pct(hi)}; per parameter "
+        f"sets (held out from it): {per}. Over both, held out: every parameter with an effect {_pct(ha)}: "
+        f"{verdict}; those it calls identifiable {_pct(hi)}; per parameter "
         + ", ".join(f"`{k}` {x['covered']} of {x['n']}" for k, x in (c.get("held_out_per_parameter") or {}).items())
         + f". The factor the fit uses, from all {c['scores']} "
         f"scores: {c['factor']:.2f}. The price is width: few parameters come out identifiable.",
@@ -940,14 +940,6 @@ def _validation_lines(doc: dict) -> list[str]:
     v, s = val["calibrated"], val["summary"]
     seed = (val.get("record") or {}).get("seed")
 
-    def pct(x):
-        w = x["wilson95"]
-        return (
-            f"{x['covered']} of {x['n']} ({x['coverage']:.0%}; Wilson 95 % {w[0]:.0%} - {w[1]:.0%})"
-            if x["n"]
-            else "none"
-        )
-
     verdict = (
         _verdict(v["all"]["wilson95"], "consistent with the stated 95 %", "too wide", "too narrow", v["level"])
         if v["all"]["n"]
@@ -958,7 +950,7 @@ def _validation_lines(doc: dict) -> list[str]:
         f"Validation on a third seed ({seed}: {s['sets']} hidden robots drawn, recorded and fitted after the factor "
         f"was fixed, never part of it): the intervals `bcfrepl rig fit` reports (factor {v['factor']:.2f}, from "
         f"seeds {', '.join(str(x) for x in v['calibrated_by_seeds'])}) contain the truth for every parameter with "
-        f"an effect {pct(v['all'])}: {verdict}; those they call identifiable {pct(v['identifiable'])}; per parameter "
+        f"an effect {_pct(v['all'])}: {verdict}; those they call identifiable {_pct(v['identifiable'])}; per parameter "
         + ", ".join(f"`{k}` {x['covered']} of {x['n']}" for k, x in v["per_parameter"].items())
         + f". There the fit reaches the truth's objective (within {s['reach_margin']:.0%}) on {s['reaches_truth']} "
         f"of {s['sets']} sets and beats the unfitted default on {s['held_out_fit_beats_default']} of "
