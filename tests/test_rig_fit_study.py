@@ -493,3 +493,57 @@ def test_the_fit_report_names_the_calibrations_validation_on_a_third_seed():
     val = {"seed": 9, "all": {"covered": 40, "n": 42}, "identifiable": {"covered": 5, "n": 5}}
     assert "they contain the truth for 40 of 42" in F.format_report({**rep, "calibration": {**cal, "validation": val}})
     assert "third seed" not in F.format_report({**rep, "calibration": cal})
+
+
+def test_a_larger_budget_refits_the_missed_sets_and_counts_the_reach(tmp_path):
+    """--larger-budget: runs with a larger max_starts over the sets the study missed; a set the default
+    reached counts as reached; a run whose first searches start elsewhere (another screen) is refused."""
+    import json
+
+    def res(name, reaches, starts, ratio=1.0):
+        r = _result(name, True)
+        r["reaches_truth"], r["rms_fit"], r["rms_truth"] = reaches, ratio * 0.1, 0.1
+        r["search"] = {"stage1": {"local_searches": len(starts), "local": [{"start_rms": x, "rms": x} for x in starts]}}
+        return r
+
+    cfg = {"screen": 2, "max_starts": 4}
+    study = tmp_path / "s.json"
+    study.write_text(
+        json.dumps(
+            {
+                "config": cfg,
+                "record": {"seed": 7},
+                "results": [
+                    res("set00", True, [0.3, 0.4]),
+                    res("set01", False, [0.5, 0.6]),
+                    res("set02", False, [1, 2]),
+                ],
+            }
+        )
+    )
+    run = tmp_path / "r.json"
+    run.write_text(
+        json.dumps(
+            {
+                "config": {**cfg, "max_starts": 12},
+                "record": {"seed": 7},
+                "results": [res("set01", True, [0.5, 0.6, 0.7], 0.9)],
+            }
+        )
+    )
+    doc = S.merge([study], tmp_path / "m.json", larger_budget_runs=[run])
+    lb = doc["larger_budget"]["seeds"]["7"]
+    assert (lb["reaches_default"], lb["refitted"], lb["reaches"], lb["not_refitted"]) == (1, 1, 2, ["set02"])
+    assert doc["larger_budget"]["max_starts"] == 12
+    bad = tmp_path / "b.json"
+    bad.write_text(
+        json.dumps(
+            {"config": {**cfg, "max_starts": 12}, "record": {"seed": 7}, "results": [res("set01", True, [0.55])]}
+        )
+    )
+    with pytest.raises(ValueError, match="first searches differ"):
+        S.merge([study], tmp_path / "m.json", larger_budget_runs=[bad])
+    same = tmp_path / "same.json"
+    same.write_text(json.dumps({"config": cfg, "record": {"seed": 7}, "results": [res("set01", True, [0.5])]}))
+    with pytest.raises(ValueError, match="max_starts above"):
+        S.merge([study], tmp_path / "m.json", larger_budget_runs=[same])

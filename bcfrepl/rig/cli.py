@@ -92,15 +92,21 @@ def cmd_fit_study(args) -> int:
         raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen, --first: >= 0")
     root = Path(args.dir) if args.dir else S.SETS_DIR
     out = Path(args.out) if args.out else S.STUDY_JSON
-    if (args.confirmation or args.validation) and not args.merge:
-        raise UsageError("--confirmation, --validation: only with --merge")
+    if (args.confirmation or args.validation or args.larger_budget) and not args.merge:
+        raise UsageError("--confirmation, --validation, --larger-budget: only with --merge")
     if args.merge:
-        missing = [m for m in args.merge + (args.confirmation or []) + (args.validation or []) if not Path(m).is_file()]
+        given = args.merge + (args.confirmation or []) + (args.validation or []) + (args.larger_budget or [])
+        missing = [m for m in given if not Path(m).is_file()]
         if missing:
             raise UsageError(f"--merge: {missing[0]} does not exist")
         try:
             doc = S.merge(
-                args.merge, out, root if args.dir else None, confirmation=args.confirmation, validation=args.validation
+                args.merge,
+                out,
+                root if args.dir else None,
+                confirmation=args.confirmation,
+                validation=args.validation,
+                larger_budget_runs=args.larger_budget,
             )
         except ValueError as e:
             raise UsageError(str(e)) from None
@@ -376,6 +382,14 @@ def register(sub) -> None:
         default=None,
         help="with --merge and --confirmation: the JSONs of runs over hidden sets of a third seed, fitted after "
         "the calibration was fixed: the intervals bcfrepl rig fit reports are scored on them",
+    )
+    fs.add_argument(
+        "--larger-budget",
+        nargs="+",
+        metavar="RUN",
+        default=None,
+        help="with --merge: the JSONs of runs refitting sets the fit missed with a larger --max-starts (one set "
+        "each: --first K --sets 1); the block reports how often that budget reaches the truth's objective",
     )
     fs.add_argument(
         "--first",

@@ -508,6 +508,7 @@ def merge(
     root: Path | None = None,
     confirmation: list | None = None,
     validation: list | None = None,
+    larger_budget_runs: list | None = None,
 ) -> dict:
     """One study from several runs over disjoint sets of one recording (run side by side, each under
     the time budget; a run stopped early keeps the sets it finished): their results in set order, the
@@ -515,7 +516,8 @@ def merge(
     recorded under ``root``. The runs must share the fit's configuration, protocol and hidden seed.
     ``confirmation``: runs over a second seed's sets (:func:`confirm`), from which with the first the
     intervals are calibrated; ``validation``: runs over a third seed's sets, fitted after the calibration was
-    fixed, on which it is scored (:func:`bcfrepl.rig.fit_calibration.validate`)."""
+    fixed, on which it is scored (:func:`bcfrepl.rig.fit_calibration.validate`); ``larger_budget_runs``: the
+    sets the fit missed refitted with a larger ``max_starts`` (:func:`larger_budget`)."""
     docs = [json.loads(Path(p).read_text()) for p in paths_in]
     keys = [(d.get("config"), d.get("protocol"), (d.get("record") or {}).get("seed")) for d in docs]
     if any(k != keys[0] for k in keys):
@@ -546,9 +548,71 @@ def merge(
         used = {(docs[0].get("record") or {}).get("seed"), (doc["confirmation"].get("record") or {}).get("seed")}
         doc["validation"] = confirm(docs[0], validation, "--validation", used)
         doc["validation"]["calibrated"] = validate(doc, (doc.get("config") or {}).get("family", "ebt"))
+    if larger_budget_runs:
+        doc["larger_budget"] = larger_budget(doc, larger_budget_runs)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_text(json.dumps(doc, indent=1) + "\n")
     return doc
+
+
+def _seed_groups(doc: dict) -> dict:
+    """hidden seed -> its results, over the study, its confirmation and its validation."""
+    out = {(doc.get("record") or {}).get("seed"): doc["results"]}
+    for k in ("confirmation", "validation"):
+        if doc.get(k):
+            out[(doc[k].get("record") or {}).get("seed")] = doc[k]["results"]
+    return out
+
+
+def larger_budget(doc: dict, paths_in: list) -> dict:
+    """How often the fit reaches the truth's objective with a larger budget of local searches: the runs
+    (``bcfrepl rig fit-study --first K --sets 1 --max-starts M``, the study's configuration but for
+    ``max_starts``) refit sets the study's fit missed. A set the default reached is not refitted: the larger
+    budget runs the same first searches (the same screen and seed: checked on every refitted set, whose
+    first local searches must start from the study's points, scored the same) and keeps the best point
+    replayed, so it reaches there too."""
+    groups = _seed_groups(doc)
+    cfg = dict(doc.get("config") or {})
+    runs = [json.loads(Path(p).read_text()) for p in paths_in]
+    budgets = {(r.get("config") or {}).get("max_starts") for r in runs}
+    if len(budgets) != 1 or not all(isinstance(b, int) and b > cfg.get("max_starts", 0) for b in budgets):
+        raise ValueError(f"--larger-budget: the runs must share one max_starts above the study's ({budgets})")
+    m = budgets.pop()
+    refits: dict = {}
+    for run in runs:
+        if {**(run.get("config") or {}), "max_starts": cfg.get("max_starts")} != cfg:
+            raise ValueError("--larger-budget: a run's configuration differs from the study's in more than max_starts")
+        seed = (run.get("record") or {}).get("seed")
+        if seed not in groups:
+            raise ValueError(f"--larger-budget: seed {seed} is none of the study's ({sorted(groups)})")
+        base = {r["set"]: r for r in groups[seed]}
+        for r in run["results"]:
+            # the same screen, scored the same, its points searched in the same order
+            first = [x["start_rms"] for x in base[r["set"]]["search"]["stage1"]["local"]]
+            again = [x["start_rms"] for x in r["search"]["stage1"]["local"]][: len(first)]
+            if again != first:
+                raise ValueError(f"--larger-budget: seed {seed} {r['set']}: its first searches differ from the study's")
+            refits[(seed, r["set"])] = r
+    seeds = {}
+    for seed, res in groups.items():
+        missed = [r["set"] for r in res if not r["reaches_truth"]]
+        redone = [refits[(seed, n)] for n in missed if (seed, n) in refits]
+        seeds[str(seed)] = {
+            "sets": len(res),
+            "reaches_default": len(res) - len(missed),
+            "refitted": len(redone),
+            "not_refitted": [n for n in missed if (seed, n) not in refits],
+            "reaches": len(res) - len(missed) + sum(r["reaches_truth"] for r in redone),
+            "still_missed": {r["set"]: r["rms_fit"] / r["rms_truth"] for r in redone if not r["reaches_truth"]},
+        }
+    done = list(refits.values())
+    return {
+        "max_starts": m,
+        "seeds": seeds,
+        "evaluations_median": float(np.median([r["evaluations"] for r in done])) if done else None,
+        "wall_s_median": float(np.median([r["wall_s"] for r in done])) if done else None,
+        "runs": [str(p) for p in paths_in],
+    }
 
 
 def confirm(base: dict, paths_in: list, label: str = "--confirmation", used_seeds: set | None = None) -> dict:
@@ -696,6 +760,21 @@ def block(doc: dict) -> str:
         f"{both['held_out_fit_beats_default']} of {both['held_out_logs']} (on every held-out log of "
         f"{both['sets_fit_beats_default_everywhere']} of {both['sets']} sets).",
     ]
+    lb = doc.get("larger_budget")
+    if lb:
+        per = "; ".join(
+            f"{x['reaches']} of {x['sets']} sets of seed {sd}"
+            + (f" ({x['refitted']} refitted)" if x["refitted"] else "")
+            + (f", {len(x['not_refitted'])} missed sets not refitted" if x["not_refitted"] else "")
+            for sd, x in lb["seeds"].items()
+        )
+        left = [f"seed {sd} {n} ({q:.2f} x)" for sd, x in lb["seeds"].items() for n, q in x["still_missed"].items()]
+        lines[-1] += (
+            f" With a budget of {lb['max_starts']} local searches (`--max-starts {lb['max_starts']}`), the sets the "
+            f"default missed refitted (a set it reached reaches again: the same first searches, the best point kept): "
+            f"{per}, in a median {lb['evaluations_median']:.0f} replays and {lb['wall_s_median']:.0f} s a refitted set"
+            + (f"; still missed: {', '.join(left)} (rms fit / truth)." if left else ".")
+        )
     lm = local_minima(res + (conf or {}).get("results", []))
     if lm["converged"]:
         lines[-1] += (
