@@ -371,6 +371,22 @@ def test_the_calibrated_intervals_hold_on_the_stored_studys_held_out_seeds():
     assert C.load("ebt")["validation"]["all"] == v["all"]
 
 
+def test_the_stored_studys_larger_budget_counts_every_missed_set():
+    """The committed study's larger budget refitted every set its default missed, on all three seeds, and
+    its count is at least the default's (a set reached stays reached)."""
+    import json
+
+    doc = json.loads(S.STUDY_JSON.read_text())
+    lb = doc["larger_budget"]
+    groups = S._seed_groups(doc)
+    assert set(lb["seeds"]) == {str(k) for k in groups} and len(groups) == 3
+    for seed, x in lb["seeds"].items():
+        res = groups[int(seed)]
+        assert x["not_refitted"] == [] and x["reaches_default"] == sum(r["reaches_truth"] for r in res)
+        assert x["reaches_default"] <= x["reaches"] <= x["sets"] == len(res)
+    assert f"--max-starts {lb['max_starts']}" in S.block(doc)
+
+
 def test_the_docs_fit_block_is_the_stored_study_of_ten_or_more_hidden_sets():
     """docs/logs_and_rig.md's fit-study block is what the committed study (data/rig/fit_study.json)
     renders, and that study covers at least 10 hidden sets drawn from one recorded seed."""
