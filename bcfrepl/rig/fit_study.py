@@ -772,7 +772,8 @@ def block(doc: dict) -> str:
         lines[-1] += (
             f" With a budget of {lb['max_starts']} local searches (`--max-starts {lb['max_starts']}`; the sets the "
             f"default missed refitted, a set it reached reaches again: the same first searches, the best point kept) "
-            f"the fit reaches it on {per}, in a median {lb['evaluations_median']:.0f} replays and {lb['wall_s_median']:.0f} s a refitted set"
+            f"the fit reaches it on {per}, in a median {lb['evaluations_median']:.0f} replays and "
+            f"{lb['wall_s_median']:.0f} s a refitted set"
             + (f"; still missed: {', '.join(left)} (rms fit / truth)." if left else ".")
         )
     lm = local_minima(res + (conf or {}).get("results", []))
