@@ -118,13 +118,20 @@ def _covers(rows: list[dict], factor: float, identifiable_fraction: float) -> li
     return out
 
 
-def coverage(rows: list[dict], factor: float, identifiable_fraction: float) -> dict:
-    """How often the calibrated intervals of ``rows`` contain the truth: over every parameter with an
-    effect, and over those the interval calls identifiable (narrower than ``identifiable_fraction`` of the
-    bounds)."""
-    c = _covers(rows, factor, identifiable_fraction)
+def _rates(c: list[tuple[bool, bool]]) -> dict:
+    """How often the calibrated intervals contain the truth (:func:`_covers`'s pairs): over every parameter
+    with an effect, and over those the interval calls identifiable."""
     ident = [ok for ok, i in c if i]
     return {"all": rate(sum(ok for ok, _ in c), len(c)), "identifiable": rate(sum(ident), len(ident))}
+
+
+def _per_parameter(rows: list[dict], c: list[tuple[bool, bool]]) -> dict:
+    """:func:`_covers`'s pairs of ``rows`` as a coverage rate per parameter key."""
+    per: dict = {}
+    for r, (ok, _) in zip(rows, c):
+        n, k = per.get(r["key"], (0, 0))
+        per[r["key"]] = (n + 1, k + int(ok))
+    return {key: rate(k, n) for key, (n, k) in per.items()}
 
 
 def cross_check(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | None:
@@ -140,19 +147,14 @@ def cross_check(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | 
     seeds = [(doc.get("record") or {}).get("seed"), (conf.get("record") or {}).get("seed")]
     groups = [_rows(doc["results"], b), _rows(conf["results"], b)]
     out = {"level": level, "base": BASE, "identifiable_fraction": IDENTIFIABLE_FRACTION, "seeds": {}}
+    held_covers = []  # per row of both seeds, held out: each seed's sets with the other's factor
     for i, (seed, rows) in enumerate(zip(seeds, groups)):
         other = groups[1 - i]
         f = conformal_factor(scores(other), level)
-        out["seeds"][str(seed)] = {"calibrated_by_seed": seeds[1 - i], "factor": f, "scores": len(other)} | coverage(
-            rows, f, IDENTIFIABLE_FRACTION
-        )
-    per: dict = {}
-    for i, rows in enumerate(groups):  # per parameter, held out: each seed's sets with the other's factor
-        f = out["seeds"][str(seeds[i])]["factor"]
-        for r, (ok, _) in zip(rows, _covers(rows, f, IDENTIFIABLE_FRACTION)):
-            n, c = per.get(r["key"], (0, 0))
-            per[r["key"]] = (n + 1, c + int(ok))
-    out["held_out_per_parameter"] = {k: rate(c, n) for k, (n, c) in per.items()}
+        c = _covers(rows, f, IDENTIFIABLE_FRACTION)
+        held_covers += c
+        out["seeds"][str(seed)] = {"calibrated_by_seed": seeds[1 - i], "factor": f, "scores": len(other)} | _rates(c)
+    out["held_out_per_parameter"] = _per_parameter(groups[0] + groups[1], held_covers)
     held = [out["seeds"][str(s)] for s in seeds]
     for k in ("all", "identifiable"):
         out[f"held_out_{k}"] = rate(sum(h[k]["covered"] for h in held), sum(h[k]["n"] for h in held))
@@ -172,12 +174,8 @@ def validate(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | Non
     val, cal = doc.get("validation"), calibration(doc, family, level)
     if not val or not cal:
         return None
-    b = _bounds(family)
-    rows = _rows(val["results"], b)
-    per: dict = {}
-    for r, (ok, _) in zip(rows, _covers(rows, cal["factor"], IDENTIFIABLE_FRACTION)):
-        n, c = per.get(r["key"], (0, 0))
-        per[r["key"]] = (n + 1, c + int(ok))
+    rows = _rows(val["results"], _bounds(family))
+    c = _covers(rows, cal["factor"], IDENTIFIABLE_FRACTION)
     return {
         "seed": (val.get("record") or {}).get("seed"),
         "factor": cal["factor"],
@@ -185,8 +183,8 @@ def validate(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | Non
         "calibrated_by_seeds": cal["seeds"],
         "level": level,
         "identifiable_fraction": IDENTIFIABLE_FRACTION,
-        "per_parameter": {k: rate(c, n) for k, (n, c) in per.items()},
-    } | coverage(rows, cal["factor"], IDENTIFIABLE_FRACTION)
+        "per_parameter": _per_parameter(rows, c),
+    } | _rates(c)
 
 
 def calibration(doc: dict, family: str = "ebt", level: float = LEVEL) -> dict | None:

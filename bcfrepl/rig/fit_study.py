@@ -545,8 +545,7 @@ def merge(
     if validation:
         if not confirmation:
             raise ValueError("--validation: needs --confirmation (the calibration it scores)")
-        used = {(docs[0].get("record") or {}).get("seed"), (doc["confirmation"].get("record") or {}).get("seed")}
-        doc["validation"] = confirm(docs[0], validation, "--validation", used)
+        doc["validation"] = confirm(docs[0], validation, "--validation", set(_seed_groups(doc)))
         doc["validation"]["calibrated"] = validate(doc, (doc.get("config") or {}).get("family", "ebt"))
     if larger_budget_runs:
         doc["larger_budget"] = larger_budget(doc, larger_budget_runs)

@@ -160,7 +160,7 @@ class _Axis:
     smin: float
     smax: float
     L: float
-    D: np.ndarray = None
+    D: np.ndarray
 
 
 class Tracker:
@@ -694,7 +694,7 @@ class Tracker:
         across that first midline. Returns (midline, width profile, each pixel's slice)."""
         mean, e, s, smin, smax, L = ax.mean, ax.e, ax.s, ax.smin, ax.smax, ax.L
         nvec = np.array([-e[1], e[0]])
-        lat = (P - mean if ax.D is None else ax.D) @ nvec
+        lat = ax.D @ nvec
         K = self.c.n_slices
         idx = np.minimum(((s - smin) / L * K).astype(np.int64), K - 1)
         cnt = np.bincount(idx, minlength=K)
