@@ -24,9 +24,9 @@ from bcfrepl.video import larva_accuracy
 from bcfrepl.video.footage import larva
 from bcfrepl.video.footage.larva import LARVA_TEST_SEED, LARVA_TUNE_SEED, Bend, Bout, LarvaScene, LarvaSet, render
 
-#: the held-out set's misses (clip, event, quantity): the bout's end is found where the tail
-#: angle falls below the threshold, a few ms before the truth's envelope reaches zero
-EXPECTED_MISSES = {("larva_bout_500fps", "bout 1", "bout_end_s")}
+#: the held-out set's known misses (clip, event, quantity): none; a new miss fails the test, a
+#: listed one that is met is reported
+EXPECTED_MISSES: set = set()
 FAST = ("larva_bout_500fps", "adult_cstart_1057fps")
 
 

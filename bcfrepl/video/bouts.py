@@ -15,8 +15,9 @@ is swimming where the vigour exceeds the
 threshold (:data:`ACTIVE_MIN_DEG`, or :data:`NOISE_Z` times the tail angle's frame-to-frame
 noise if that is higher) and resting elsewhere; pauses shorter than a window stay inside a
 bout, and a
-bout's start and end are the first and last frames where the tail angle leaves the rest's
-angle by more than the threshold. Per bout: start, end, duration, the tail angle's extrema
+bout's start and end are where the tail angle first and last leaves the rest's angle by more
+than the threshold (between frames: the crossing linearly interpolated between the last frame
+inside the threshold and the first beyond it). Per bout: start, end, duration, the tail angle's extrema
 (half-beats, of prominence above the threshold), and
 
 * a **swimming bout** (three or more half-beats): tail-beat frequency (of the sinusoid that
@@ -143,7 +144,7 @@ def find_bouts(time_s, theta) -> tuple[list, list, dict]:
     t = np.asarray(time_s, float)
     n = len(t)
     if n < 2 * MIN_WINDOW_FRAMES:
-        return [], [], {"window_frames": 0, "threshold_deg": float("nan"), "active": np.zeros(n, bool)}
+        return [], [], {"window_frames": 0, "threshold_deg": float("nan"), "active": np.zeros(n, bool), "edges_s": []}
     w = gap = vigour_window(theta, t)
     d2 = theta[2:] - 2 * theta[1:-1] + theta[:-2]
     noise = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / np.sqrt(6.0)
@@ -157,7 +158,7 @@ def find_bouts(time_s, theta) -> tuple[list, list, dict]:
             merged[-1][1] = b
         else:
             merged.append([a, b])
-    bouts, flags = [], np.zeros(n, bool)
+    bouts, edges, flags = [], [], np.zeros(n, bool)
     for k, (a, b) in enumerate(merged):
         lo = max(a - w, merged[k - 1][1] + 1 if k else 0)
         hi = min(b + w, merged[k + 1][0] - 1 if k + 1 < len(merged) else n - 1)
@@ -174,11 +175,28 @@ def find_bouts(time_s, theta) -> tuple[list, list, dict]:
             continue
         flags[s : e + 1] = True
         bouts.append((s, e))
-    return bouts, [w, thr], {"active": flags, "window_frames": int(w), "threshold_deg": float(np.degrees(thr))}
+        edges.append((_crossing(t, theta, np.median(before), thr, s - 1, s),
+                      _crossing(t, theta, np.median(after), thr, e + 1, e)))  # fmt: skip
+    info = {"active": flags, "window_frames": int(w), "threshold_deg": float(np.degrees(thr)), "edges_s": edges}
+    return bouts, [w, thr], info
 
 
-def describe_bouts(time_s, theta, heading_rad, head_xy_m, tip_rel_m, bouts, thr) -> tuple[list, list]:
-    """Per bout its numbers (see the module doc): (swimming bouts, bends), lengths in cm."""
+def _crossing(t: np.ndarray, theta: np.ndarray, rest: float, thr: float, i_in: int, i_out: int) -> float:
+    """The time the tail angle's distance from ``rest`` crosses ``thr`` between the frame ``i_in`` (inside
+    the threshold) and ``i_out`` (beyond it), linearly interpolated; ``t[i_out]`` at the clip's ends."""
+    if not 0 <= i_in < len(t):
+        return float(t[i_out])
+    d_in, d_out = abs(theta[i_in] - rest), abs(theta[i_out] - rest)
+    if not d_out > thr >= d_in:
+        return float(t[i_out])
+    return float(t[i_in] + (thr - d_in) / (d_out - d_in) * (t[i_out] - t[i_in]))
+
+
+def describe_bouts(time_s, theta, heading_rad, head_xy_m, tip_rel_m, bouts, thr, edges_s=None) -> tuple[list, list]:
+    """Per bout its numbers (see the module doc): (swimming bouts, bends), lengths in cm. ``edges_s``: each
+    bout's start and end between frames (:func:`find_bouts`' ``edges_s``; the first and last frame's
+    times without it); the speed is the displacement between the bout's first and last frame over
+    their time apart."""
     t = np.asarray(time_s, float)
     n = len(t)
     swims, bends = [], []
@@ -188,10 +206,11 @@ def describe_bouts(time_s, theta, heading_rad, head_xy_m, tip_rel_m, bouts, thr)
         nxt = bouts[k + 1][0] if k + 1 < len(bouts) else n - 1
         dist = float(np.linalg.norm(head_xy_m[e] - head_xy_m[s]) * 100)
         dur = float(t[e] - t[s])
+        t0, t1 = edges_s[k] if edges_s else (float(t[s]), float(t[e]))
         row = {
-            "start_s": float(t[s]),
-            "end_s": float(t[e]),
-            "duration_s": dur,
+            "start_s": t0,
+            "end_s": t1,
+            "duration_s": t1 - t0,
             "half_beats": int(len(ext)),
             "distance_cm": dist,
             "speed_cm_s": dist / dur if dur > 0 else float("nan"),
@@ -256,7 +275,7 @@ def tail_angle_and_bouts(ml: kin.Midline, heading_rad: np.ndarray, frame_idx, he
     rel = ml.fin_tip_xy_m - ml.head_xy_m
     bouts, _, info = find_bouts(t, theta)
     thr = np.radians(info["threshold_deg"]) if np.isfinite(info["threshold_deg"]) else np.inf
-    swims, bends = describe_bouts(t, theta, heading_rad, ml.head_xy_m, rel, bouts, thr)
+    swims, bends = describe_bouts(t, theta, heading_rad, ml.head_xy_m, rel, bouts, thr, info["edges_s"])
     dur = float(t[-1] - t[0]) if len(t) > 1 else 0.0
     share = float(np.mean(info["active"])) if len(t) else 0.0
     w = info["window_frames"]
