@@ -122,3 +122,28 @@ def test_cli_reports_bouts_and_bends_and_writes_the_tail_angle_csv(tmp_path, cap
     assert main(["video", "analyze", str(f), "--fps", "500"]) == 0
     text = capsys.readouterr().out
     assert "bouts" in text and "1 swimming, 0 bends" in text
+
+
+def test_bout_edges_fall_between_frames_at_the_threshold_crossing():
+    """A closed form: a 25 Hz sinusoid under a linear ramp up and down, sampled at 500 fps; the first and
+    last times its distance from the rest crosses the threshold lie between frames, and the bout's start
+    and end are those crossings (linearly interpolated), not the frames beyond them."""
+    from bcfrepl.video import bouts
+
+    fps, f_hz = 500.0, 25.0
+    t = np.arange(0.0, 0.6, 1 / fps)
+    env = np.clip(np.minimum(t - 0.2, 0.4 - t) / 0.05, 0, 1) * np.radians(30)
+    theta = env * np.sin(2 * np.pi * f_hz * (t - 0.2) + 0.3)
+    found, (w, thr), info = bouts.find_bouts(t, theta)
+    assert len(found) == 1
+    (s, e), (t0, t1) = found[0], info["edges_s"][0]
+    assert t[s - 1] < t0 <= t[s] and t[e] <= t1 < t[e + 1]
+    # the interpolated crossing: the line between the frames meets the threshold there
+    for i_in, i_out, tc in ((s - 1, s, t0), (e + 1, e, t1)):
+        a, b = abs(theta[i_in]), abs(theta[i_out])
+        assert a <= thr < b
+        assert tc == pytest.approx(t[i_in] + (thr - a) / (b - a) * (t[i_out] - t[i_in]), abs=1e-12)
+    swims, bends = bouts.describe_bouts(t, theta, np.zeros_like(t), np.zeros((len(t), 2)), np.zeros((len(t), 2)),
+                                        found, thr, info["edges_s"])  # fmt: skip
+    row = (swims + bends)[0]
+    assert (row["start_s"], row["end_s"]) == (t0, t1) and row["duration_s"] == pytest.approx(t1 - t0)
