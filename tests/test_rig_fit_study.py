@@ -8,7 +8,9 @@ emulated rig and fitted blind: the fit reaches the truth's own objective within 
 
 from __future__ import annotations
 
+import json
 import os
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -563,3 +565,39 @@ def test_a_larger_budget_refits_the_missed_sets_and_counts_the_reach(tmp_path):
     same.write_text(json.dumps({"config": cfg, "record": {"seed": 7}, "results": [res("set01", True, [0.5])]}))
     with pytest.raises(ValueError, match="max_starts above"):
         S.merge([study], tmp_path / "m.json", larger_budget_runs=[same])
+
+
+def test_the_truths_neighbourhood_is_replayed_seeded_and_reported(tmp_path):
+    """truth_neighbourhood on a recorded set (two short thrust trials of a hidden set on the twin): a move
+    of SD 0 is the truth itself (ratio 1); moves of SD 0.03 change the objective and are counted against
+    the reach margin; the same seed gives the same ratios; merge refuses a recording of a seed it does not hold,
+    and the block reports the neighbourhood's numbers."""
+    draw = S.draw_hidden(1, seed=20261225)[0]
+    root = tmp_path / "rec"
+    _, logs = _record_twin(tmp_path, draw, seconds=3.0)
+    (root / "set00").mkdir(parents=True)
+    for p in logs:
+        p.rename(root / "set00" / p.name)
+    S.hidden_file(draw, root / "set00.hidden.json")
+    cfg = F.FitConfig(held_out="none")
+    a = S.truth_neighbourhood([root / "set00"], cfg, scales=(0.0, 0.03), draws=3, seed=5)
+    b = S.truth_neighbourhood([root / "set00"], cfg, scales=(0.0, 0.03), draws=3, seed=5)
+    assert a["sets"][0]["0"] == [1.0, 1.0, 1.0]
+    assert a["sets"][0]["0.03"] == b["sets"][0]["0.03"]
+    r = a["sets"][0]["0.03"]
+    assert all(abs(x - 1.0) > 1e-6 for x in r)  # the moves change the replay
+    assert a["0.03"] == {"median_ratio": float(np.median(r)), "above_margin": sum(x > 1 + S.REACH_MARGIN for x in r),
+                         "n": 3}  # fmt: skip
+    assert a["0"]["above_margin"] == 0
+    # merge: only recordings of its seeds
+    study = tmp_path / "s.json"
+    study.write_text(json.dumps({"config": {"family": "ebt", "held_out": "none"}, "protocol": {},
+                                   "record": {"seed": 7}, "results": []}))  # fmt: skip
+    S.write_record_info(root, 8, 1)
+    with pytest.raises(ValueError, match="no recording of a merged seed"), np.errstate(all="ignore"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the empty study's medians
+            S.merge([study], tmp_path / "m.json", neighbourhood_dirs=[root])
+    stored = json.loads(S.STUDY_JSON.read_text())
+    text = " ".join(line for line in S.block({**stored, "truth_neighbourhood": a}).splitlines() if "narrow" in line)
+    assert f"{a['0.03']['median_ratio']:.2f}" in text and "of 3 draws each (1 sets" in text

@@ -92,13 +92,16 @@ def cmd_fit_study(args) -> int:
         raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen, --first: >= 0")
     root = Path(args.dir) if args.dir else S.SETS_DIR
     out = Path(args.out) if args.out else S.STUDY_JSON
-    if (args.confirmation or args.validation or args.larger_budget) and not args.merge:
-        raise UsageError("--confirmation, --validation, --larger-budget: only with --merge")
+    if (args.confirmation or args.validation or args.larger_budget or args.neighbourhood) and not args.merge:
+        raise UsageError("--confirmation, --validation, --larger-budget, --neighbourhood: only with --merge")
     if args.merge:
         given = args.merge + (args.confirmation or []) + (args.validation or []) + (args.larger_budget or [])
         missing = [m for m in given if not Path(m).is_file()]
         if missing:
             raise UsageError(f"--merge: {missing[0]} does not exist")
+        no_dir = [m for m in args.neighbourhood or [] if not Path(m).is_dir()]
+        if no_dir:
+            raise UsageError(f"--neighbourhood: {no_dir[0]} is not a directory")
         try:
             doc = S.merge(
                 args.merge,
@@ -107,6 +110,7 @@ def cmd_fit_study(args) -> int:
                 confirmation=args.confirmation,
                 validation=args.validation,
                 larger_budget_runs=args.larger_budget,
+                neighbourhood_dirs=args.neighbourhood,
             )
         except ValueError as e:
             raise UsageError(str(e)) from None
@@ -390,6 +394,14 @@ def register(sub) -> None:
         default=None,
         help="with --merge: the JSONs of runs refitting sets the fit missed with a larger --max-starts (one set "
         "each: --first K --sets 1); the block reports how often that budget reaches the truth's objective",
+    )
+    fs.add_argument(
+        "--neighbourhood",
+        nargs="+",
+        metavar="DIR",
+        default=None,
+        help="with --merge: recording directories (of the merged seeds) whose every set is replayed at the truth and "
+        "at small random moves from it: how narrow the truth's minimum is (the block reports it)",
     )
     fs.add_argument(
         "--first",

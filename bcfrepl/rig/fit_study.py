@@ -355,6 +355,60 @@ def _periodicity_medians(rows: list[dict], pattern: str) -> dict:
     }
 
 
+#: the random moves from the truth of :func:`truth_neighbourhood` (bound units, the SD per fitted parameter)
+NEIGHBOURHOOD_SCALES = (0.003, 0.01, 0.03)
+NEIGHBOURHOOD_DRAWS = 4
+
+
+def truth_neighbourhood(
+    dirs: list[Path],
+    config=None,
+    scales: tuple = NEIGHBOURHOOD_SCALES,
+    draws: int = NEIGHBOURHOOD_DRAWS,
+    seed: int = 0,
+    family: str = "ebt",
+) -> dict:
+    """How narrow the truth's minimum is, which sets what reaching its objective asks of the search: on each
+    set's fitted logs, the objective at the truth (read from its hidden file) and at ``draws`` random moves
+    from it per scale (normal, SD ``scale`` of the bounds in every fitted parameter, cut at the bounds), as
+    ratios to the truth's; per scale the median ratio and the share above the reach margin
+    (:data:`REACH_MARGIN`) over every set and draw. Seeded; the sets are replayed, not refitted."""
+    from tqdm.auto import tqdm
+
+    from ..params import load_params
+    from ..selection.fluid_fit import get_value
+    from . import fit as F
+
+    config = config or F.FitConfig(family=family)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for d in tqdm(list(dirs), desc="truth's neighbourhood", unit="set"):
+        d = Path(d)
+        fam, trials, fit_i, _, _, chosen = F._prepare(sorted(d.glob("*.mcap")), config)
+        obj = F.Objective(fam, [trials[i] for i in fit_i])
+        truth = load_params(d.parent / f"{d.name}.hidden.json")
+        z_t = np.array([(get_value(truth, f.key) - f.lower) / (f.upper - f.lower) for f in fam.free], float)
+        rms_t = obj.rms(z_t)
+        row = {"set": f"{d.parent.name}/{d.name}", "rms_truth": rms_t}
+        for sc in scales:
+            ratios = []
+            for _ in range(draws):
+                z = z_t.copy()
+                z[chosen] = np.clip(z[chosen] + rng.normal(0.0, sc, int(chosen.sum())), 0.0, 1.0)
+                ratios.append(obj.rms(z) / rms_t)
+            row[f"{sc:g}"] = ratios
+        rows.append(row)
+    out = {"scales": list(scales), "draws": draws, "seed": seed, "reach_margin": REACH_MARGIN, "sets": rows}
+    for sc in scales:
+        v = np.array([x for r in rows for x in r[f"{sc:g}"]])
+        out[f"{sc:g}"] = {
+            "median_ratio": float(np.median(v)) if v.size else None,
+            "above_margin": int(np.sum(v > 1 + REACH_MARGIN)),
+            "n": int(v.size),
+        }
+    return out
+
+
 def local_minima(results: list[dict]) -> dict:
     """How many of the sets' local searches stopped by their own rule (a gain below ``ftol``, or no
     damped step lowers the residual: not out of steps) and, of those, how many ended above
@@ -509,6 +563,7 @@ def merge(
     confirmation: list | None = None,
     validation: list | None = None,
     larger_budget_runs: list | None = None,
+    neighbourhood_dirs: list | None = None,
 ) -> dict:
     """One study from several runs over disjoint sets of one recording (run side by side, each under
     the time budget; a run stopped early keeps the sets it finished): their results in set order, the
@@ -517,7 +572,9 @@ def merge(
     ``confirmation``: runs over a second seed's sets (:func:`confirm`), from which with the first the
     intervals are calibrated; ``validation``: runs over a third seed's sets, fitted after the calibration was
     fixed, on which it is scored (:func:`bcfrepl.rig.fit_calibration.validate`); ``larger_budget_runs``: the
-    sets the fit missed refitted with a larger ``max_starts`` (:func:`larger_budget`)."""
+    sets the fit missed refitted with a larger ``max_starts`` (:func:`larger_budget`); ``neighbourhood_dirs``:
+    recording roots whose every set :func:`truth_neighbourhood` replays (each must be one of the merged
+    seeds')."""
     docs = [json.loads(Path(p).read_text()) for p in paths_in]
     keys = [(d.get("config"), d.get("protocol"), (d.get("record") or {}).get("seed")) for d in docs]
     if any(k != keys[0] for k in keys):
@@ -549,6 +606,21 @@ def merge(
         doc["validation"]["calibrated"] = validate(doc, (doc.get("config") or {}).get("family", "ebt"))
     if larger_budget_runs:
         doc["larger_budget"] = larger_budget(doc, larger_budget_runs)
+    if neighbourhood_dirs:
+        seeds = set(_seed_groups(doc))
+        dirs = []
+        for root_n in map(Path, neighbourhood_dirs):
+            info = root_n / "record.json"
+            seed_n = json.loads(info.read_text()).get("seed") if info.is_file() else None
+            if seed_n not in seeds:
+                raise ValueError(f"--neighbourhood: {root_n} holds no recording of a merged seed ({sorted(seeds)})")
+            dirs += set_dirs(root_n)
+        if not dirs:
+            raise ValueError("--neighbourhood: no recorded set under the given directories")
+        cfg = doc.get("config") or {}
+        from .fit import FitConfig
+
+        doc["truth_neighbourhood"] = truth_neighbourhood(dirs, FitConfig(**cfg), family=cfg.get("family", "ebt"))
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_text(json.dumps(doc, indent=1) + "\n")
     return doc
@@ -783,6 +855,20 @@ def block(doc: dict) -> str:
             f"end (up to {lm['largest_ratio']:.1f} times), in {lm['sets_with_another_minimum']} of "
             f"{len(res) + len((conf or {}).get('results', []))} sets; each local search is a draw among them, and "
             "where the fit misses the truth's objective a larger budget of searches (`--max-starts`) may reach it."
+        )
+    tn = doc.get("truth_neighbourhood")
+    if tn:
+        per = [tn[f"{sc:g}"] for sc in tn["scales"]]
+        lines[-1] += (
+            " The truth's own minimum is narrow: random moves from the truth of SD "
+            + " / ".join(f"{sc:g}" for sc in tn["scales"])
+            + " of the bounds in every fitted parameter score a median "
+            + " / ".join(f"{x['median_ratio']:.2f}" for x in per)
+            + " times its objective, above the reach margin in "
+            + " / ".join(f"{x['above_margin'] / x['n']:.0%}" for x in per)
+            + f" of {per[0]['n']} draws each ({len(tn['sets'])} sets, {tn['draws']} draws a set and scale): to reach "
+            "the truth's objective within the margin, the search must land within a few thousandths of the bounds "
+            "of a minimum at least as deep."
         )
     methods = s.get("interval_methods") or {}
     cols = per_seed + ([("both", both)] if conf else [])
