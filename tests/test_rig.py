@@ -350,6 +350,7 @@ def test_rig_fit_cli_and_its_bad_input(tmp_path, capsys):
         (["--starts", "0"], "--starts"),
         (["--max-iter", "0"], "--max-iter"),
         (["--screen", "-1"], "--screen"),
+        (["--hops", "-1"], "--hops"),
     ):
         capsys.readouterr()
         assert main(["rig", "fit", str(log), *args]) == 2

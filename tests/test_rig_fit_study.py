@@ -601,3 +601,50 @@ def test_the_truths_neighbourhood_is_replayed_seeded_and_reported(tmp_path):
     stored = json.loads(S.STUDY_JSON.read_text())
     text = " ".join(line for line in S.block({**stored, "truth_neighbourhood": a}).splitlines() if "narrow" in line)
     assert f"{a['0.03']['median_ratio']:.2f}" in text and "of 3 draws each (1 sets" in text
+
+
+def test_hops_along_the_sloppiest_directions_leave_a_stalled_search_for_a_lower_minimum():
+    """One local search from a poor screen stalls in a local minimum of the toy objective (several minima
+    along each direction); up to three hop rounds from its end reach the truth's objective (0 here), never
+    end above where they started, and stop after a round that lowers nothing. Without hops the search is
+    the same as before (no hops field)."""
+    truth, start, mask = np.array([0.8, 0.15, 0.6]), np.array([0.1, 0.9, 0.1]), np.ones(3, bool)
+    stalled = 0
+    for seed in range(4):
+        cfg = F.FitConfig(screen=4, starts=1, max_starts=1, max_iter=8, seed=seed)
+        a = F.global_search(_Toy(truth), start, mask, cfg)
+        b = F.global_search(_Toy(truth), start, mask, F.FitConfig(**{**cfg.__dict__, "hops": 3}))
+        assert "hops" not in a and 1 <= len(b["hops"]) <= 3
+        assert b["rms"] <= a["rms"] and b["rms"] < 1e-3
+        assert all(h["rms"] <= h["start_rms"] for h in b["hops"])
+        assert len(b["hops"]) == 3 or b["hops"][-1]["rms"] == b["hops"][-1]["start_rms"]
+        stalled += a["rms"] > 0.01
+    assert stalled >= 2  # the hops had work to do
+
+
+def test_hop_runs_refit_the_missed_sets_with_the_same_search_and_count_the_reach(tmp_path):
+    """--hop-runs: runs of the study's configuration with hops over sets it missed; a run with another
+    max_starts as well is refused; the block reports the count."""
+
+    def res(name, reaches, starts, ratio=1.0):
+        r = _result(name, True)
+        r["reaches_truth"], r["rms_fit"], r["rms_truth"] = reaches, ratio * 0.1, 0.1
+        r["search"] = {"stage1": {"local_searches": len(starts), "local": [{"start_rms": x, "rms": x} for x in starts]}}
+        r["evaluations"], r["wall_s"] = 300, 100.0
+        return r
+
+    cfg = {"screen": 2, "max_starts": 4}
+    study = tmp_path / "s.json"
+    study.write_text(json.dumps({"config": cfg, "record": {"seed": 7},
+                                 "results": [res("set00", True, [0.3]), res("set01", False, [0.5, 0.6])]}))  # fmt: skip
+    run = tmp_path / "r.json"
+    run.write_text(json.dumps({"config": {**cfg, "hops": 3}, "record": {"seed": 7},
+                               "results": [res("set01", True, [0.5, 0.6], 0.9)]}))  # fmt: skip
+    doc = S.merge([study], tmp_path / "m.json", hop_runs=[run])
+    hp = doc["hops"]["seeds"]["7"]
+    assert (hp["reaches_default"], hp["refitted"], hp["reaches"]) == (1, 1, 2) and doc["hops"]["hops"] == 3
+    both = tmp_path / "both.json"
+    both.write_text(json.dumps({"config": {**cfg, "hops": 3, "max_starts": 12}, "record": {"seed": 7},
+                                "results": [res("set01", True, [0.5, 0.6])]}))  # fmt: skip
+    with pytest.raises(ValueError, match="more than hops"):
+        S.merge([study], tmp_path / "m.json", hop_runs=[both])

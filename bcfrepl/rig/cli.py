@@ -80,6 +80,13 @@ def _fit_search_args(f) -> None:
         help="local searches at most: after --starts, more from the next-best screen points until two end "
         f"within {AGREE_FRACTION:g} of the best end (default {d.max_starts})",
     )
+    f.add_argument(
+        "--hops",
+        type=int,
+        default=d.hops,
+        help="then up to this many rounds from the best end along the sloppiest directions, local searches from "
+        f"the best moved points (default {d.hops}: none)",
+    )
 
 
 def cmd_fit_study(args) -> int:
@@ -88,14 +95,19 @@ def cmd_fit_study(args) -> int:
     from . import fit as F
     from . import fit_study as S
 
-    if args.sets < 1 or args.starts < 1 or args.max_iter < 1 or args.screen < 0 or args.first < 0:
-        raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen, --first: >= 0")
+    if args.sets < 1 or args.starts < 1 or args.max_iter < 1 or args.screen < 0 or args.first < 0 or args.hops < 0:
+        raise UsageError("--sets, --starts, --max-iter: must be >= 1; --screen, --first, --hops: >= 0")
     root = Path(args.dir) if args.dir else S.SETS_DIR
     out = Path(args.out) if args.out else S.STUDY_JSON
-    if (args.confirmation or args.validation or args.larger_budget or args.neighbourhood) and not args.merge:
-        raise UsageError("--confirmation, --validation, --larger-budget, --neighbourhood: only with --merge")
+    if (args.confirmation or args.validation or args.larger_budget or args.hop_runs or args.neighbourhood) and not (
+        args.merge
+    ):
+        raise UsageError(
+            "--confirmation, --validation, --larger-budget, --hop-runs, --neighbourhood: with --merge only"
+        )
     if args.merge:
         given = args.merge + (args.confirmation or []) + (args.validation or []) + (args.larger_budget or [])
+        given += args.hop_runs or []
         missing = [m for m in given if not Path(m).is_file()]
         if missing:
             raise UsageError(f"--merge: {missing[0]} does not exist")
@@ -111,6 +123,7 @@ def cmd_fit_study(args) -> int:
                 validation=args.validation,
                 larger_budget_runs=args.larger_budget,
                 neighbourhood_dirs=args.neighbourhood,
+                hop_runs=args.hop_runs,
             )
         except ValueError as e:
             raise UsageError(str(e)) from None
@@ -134,7 +147,11 @@ def cmd_fit_study(args) -> int:
                 flush=True,
             )
     cfg = F.FitConfig(
-        screen=args.screen, starts=args.starts, max_iter=args.max_iter, max_starts=max(args.starts, args.max_starts)
+        screen=args.screen,
+        starts=args.starts,
+        max_iter=args.max_iter,
+        max_starts=max(args.starts, args.max_starts),
+        hops=args.hops,
     )
     try:
         doc = S.study(root, args.sets, cfg, out=out, first=args.first)
@@ -162,8 +179,8 @@ def cmd_fit(args) -> int:
     bad = [k for k in only if k not in keys]
     if bad:
         raise UsageError(f"--only: {bad[0]!r} is not a free parameter of {args.family} ({', '.join(keys)})")
-    if args.starts < 1 or args.max_iter < 1 or args.screen < 0:
-        raise UsageError("--starts and --max-iter: must be >= 1; --screen: >= 0")
+    if args.starts < 1 or args.max_iter < 1 or args.screen < 0 or args.hops < 0:
+        raise UsageError("--starts and --max-iter: must be >= 1; --screen, --hops: >= 0")
     try:
         if args.out:
             F.preset_path(args.out)
@@ -179,6 +196,7 @@ def cmd_fit(args) -> int:
         starts=args.starts,
         max_iter=args.max_iter,
         max_starts=max(args.starts, args.max_starts),
+        hops=args.hops,
         seed=args.seed,
         only=only,
     )
@@ -394,6 +412,14 @@ def register(sub) -> None:
         default=None,
         help="with --merge: the JSONs of runs refitting sets the fit missed with a larger --max-starts (one set "
         "each: --first K --sets 1); the block reports how often that budget reaches the truth's objective",
+    )
+    fs.add_argument(
+        "--hop-runs",
+        nargs="+",
+        metavar="RUN",
+        default=None,
+        help="with --merge: the JSONs of runs refitting sets the fit missed with --hops H (one set each: --first K "
+        "--sets 1); the block reports how often the hops reach the truth's objective",
     )
     fs.add_argument(
         "--neighbourhood",

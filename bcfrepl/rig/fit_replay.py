@@ -276,6 +276,9 @@ class FitConfig:
     max_starts: int = 4
     max_iter: int = 30  #: trial steps per local search (one replay each; a fresh Jacobian costs one per parameter)
     seed: int = 0  #: the screen's points and the bootstrap
+    #: then at most this many hop rounds from the best end along the Jacobian's sloppiest directions
+    #: (:func:`bcfrepl.rig.fit_search.hop`; 0: none)
+    hops: int = 0
     only: tuple = ()  #: fit only these free parameters (the others stay at the start's values)
 
 

@@ -207,11 +207,17 @@ def format_report(rep: dict) -> str:
             )
             + f"; stop: {st.get('stop')}"
         )
+        if st.get("hops"):
+            lines.append(
+                "  then hops along the sloppiest directions: "
+                + "; ".join(f"{h['start_rms']:.3f} -> {h['rms']:.3f}" for h in st["hops"])
+            )
         if str(st.get("stop", "")).startswith("budget"):
             lines.append(
                 f"  the best end was not reached twice in {st.get('local_searches')} local searches: the objective has "
                 "several minima (docs/logs_and_rig.md, the fit study), and a lower one may exist; --max-starts buys "
                 "more searches"
+                + ("" if st.get("hops") else ", --hops moves from the best end along the sloppiest directions")
             )
     cal = rep.get("calibration")
     lines.append(

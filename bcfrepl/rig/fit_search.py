@@ -1,7 +1,8 @@
 """The search of the twin's fit (:mod:`bcfrepl.rig.fit`, step 4): bounded Levenberg-Marquardt from a Sobol screen.
 
 :func:`linearise` (forward differences, :class:`Linear`), :func:`local_search` (damped bounded steps with
-Broyden's update) and :func:`global_search` (the screen, then local searches from its best points).
+Broyden's update), :func:`global_search` (the screen, then local searches from its best points) and
+:func:`hop` (from the best end along the sloppiest directions, where a lower minimum often lies).
 """
 
 from __future__ import annotations
@@ -109,8 +110,9 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
     different points of the screen, both stopped by their own rule (not out of steps), end within
     :data:`~bcfrepl.rig.fit_replay.AGREE_FRACTION` of the best end's rms (a declared stopping rule that
     needs no truth), or ``config.max_starts`` local searches (continuations counted) have run. The best
-    point replayed (a search's end, or any point it replayed on the way) wins. What the first
-    ``config.starts`` searches alone reached is kept (``after_first_starts_rms``)."""
+    point replayed (a search's end, or any point it replayed on the way) wins, after ``config.hops`` rounds
+    of :func:`hop` from the best end (none by default). What the first ``config.starts`` searches alone
+    reached is kept (``after_first_starts_rms``)."""
     from scipy.stats import qmc
 
     pts = [z_start.copy()]
@@ -156,6 +158,9 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
         first_rms = min(min(r["rms"] for r in runs), getattr(obj, "best", (np.inf, None))[0])
     best = min(runs, key=lambda r: r["rms"])
     z_best, rms_best = best["z"], best["rms"]
+    hops = []
+    if getattr(config, "hops", 0) > 0:
+        z_best, rms_best, hops = hop(obj, z_best, rms_best, mask, config)
     # the best point replayed anywhere (a Jacobian's probe included) wins: on a rough objective a
     # probe can score below the end of every local search
     if getattr(obj, "best", (np.inf, None))[0] < rms_best:
@@ -171,4 +176,48 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
         "screen_best_rms": float(scored[0][0]),
         "screen_start_rms": float(next(c for c, i, _ in scored if i == 0)),
         "local": [{k: v for k, v in r.items() if k != "z"} for r in runs],
+        **({"hops": hops} if getattr(config, "hops", 0) > 0 else {}),
     }
+
+
+#: :func:`hop`'s moves: along this many of the sloppiest directions, by these steps (bound units) each way,
+#: and local searches from this many of the best moved points
+HOP_DIRECTIONS = 2
+HOP_STEPS = (0.2, 0.5)
+HOP_SEARCHES = 2
+
+
+def hop(obj: Objective, z: np.ndarray, rms: float, mask: np.ndarray, config: FitConfig) -> tuple:
+    """Up to ``config.hops`` rounds from the best end ``z`` (its rms ``rms``): the Jacobian there (a fresh
+    one), its :data:`HOP_DIRECTIONS` sloppiest directions with an effect (the right singular vectors of the
+    smallest singular values above 1e-6 of the largest: the valleys along which the objective changes least,
+    where the multi-start's ends differ most), moves of :data:`HOP_STEPS` along each both ways (cut at the
+    bounds), and :func:`local_search` from the :data:`HOP_SEARCHES` best moved points that changed the
+    objective; the lowest end becomes the next round's start. Stops after a round that lowers nothing.
+    Returns (z, rms, one row per round)."""
+    free = np.nonzero(mask)[0]
+    rows = []
+    for _ in range(int(config.hops)):
+        J = linearise(obj, z, free).J
+        _, sv, Vt = np.linalg.svd(J, full_matrices=False)
+        live = [v for s_i, v in zip(sv, Vt) if s_i > 1e-6 * sv[0]]
+        moved = []
+        for v in live[::-1][:HOP_DIRECTIONS]:
+            for step in HOP_STEPS:
+                for sign in (1.0, -1.0):
+                    zc = z.copy()
+                    zc[free] = np.clip(z[free] + sign * step * v, 0.0, 1.0)
+                    c = obj.rms(zc)
+                    if abs(c - rms) > 1e-12 * rms:  # (a move cut back to z by the bounds changes nothing)
+                        moved.append((c, zc))
+        moved.sort(key=lambda t: t[0])
+        start, ends = rms, []
+        for _, zc in moved[:HOP_SEARCHES]:
+            r = local_search(obj, zc, mask, config.max_iter)
+            ends.append(r["rms"])
+            if r["rms"] < rms:
+                z, rms = r["z"], r["rms"]
+        rows.append({"start_rms": start, "ends_rms": ends, "rms": rms})
+        if rms >= start:
+            break
+    return z, rms, rows

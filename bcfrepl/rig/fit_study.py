@@ -564,6 +564,7 @@ def merge(
     validation: list | None = None,
     larger_budget_runs: list | None = None,
     neighbourhood_dirs: list | None = None,
+    hop_runs: list | None = None,
 ) -> dict:
     """One study from several runs over disjoint sets of one recording (run side by side, each under
     the time budget; a run stopped early keeps the sets it finished): their results in set order, the
@@ -572,7 +573,8 @@ def merge(
     ``confirmation``: runs over a second seed's sets (:func:`confirm`), from which with the first the
     intervals are calibrated; ``validation``: runs over a third seed's sets, fitted after the calibration was
     fixed, on which it is scored (:func:`bcfrepl.rig.fit_calibration.validate`); ``larger_budget_runs``: the
-    sets the fit missed refitted with a larger ``max_starts`` (:func:`larger_budget`); ``neighbourhood_dirs``:
+    sets the fit missed refitted with a larger ``max_starts`` (:func:`larger_budget`); ``hop_runs``: those
+    sets refitted with hop rounds after the same search (``--hops``); ``neighbourhood_dirs``:
     recording roots whose every set :func:`truth_neighbourhood` replays (each must be one of the merged
     seeds')."""
     docs = [json.loads(Path(p).read_text()) for p in paths_in]
@@ -606,6 +608,8 @@ def merge(
         doc["validation"]["calibrated"] = validate(doc, (doc.get("config") or {}).get("family", "ebt"))
     if larger_budget_runs:
         doc["larger_budget"] = larger_budget(doc, larger_budget_runs)
+    if hop_runs:
+        doc["hops"] = larger_budget(doc, hop_runs, "hops", "--hop-runs")
     if neighbourhood_dirs:
         seeds = set(_seed_groups(doc))
         dirs = []
@@ -635,34 +639,35 @@ def _seed_groups(doc: dict) -> dict:
     return out
 
 
-def larger_budget(doc: dict, paths_in: list) -> dict:
+def larger_budget(doc: dict, paths_in: list, field: str = "max_starts", flag: str = "--larger-budget") -> dict:
     """How often the fit reaches the truth's objective with a larger budget of local searches: the runs
     (``bcfrepl rig fit-study --first K --sets 1 --max-starts M``, the study's configuration but for
-    ``max_starts``) refit sets the study's fit missed. A set the default reached is not refitted: the larger
+    ``max_starts``; with ``field="hops"``, ``--hops H``: :func:`bcfrepl.rig.fit_search.hop`'s rounds after
+    the same search) refit sets the study's fit missed. A set the default reached is not refitted: the larger
     budget runs the same first searches (the same screen and seed: checked on every refitted set, whose
     first local searches must start from the study's points, scored the same) and keeps the best point
     replayed, so it reaches there too."""
     groups = _seed_groups(doc)
-    cfg = dict(doc.get("config") or {})
+    cfg = {"hops": 0, **(doc.get("config") or {})}  # (a study without hops ran none)
     runs = [json.loads(Path(p).read_text()) for p in paths_in]
-    budgets = {(r.get("config") or {}).get("max_starts") for r in runs}
-    if len(budgets) != 1 or not all(isinstance(b, int) and b > cfg.get("max_starts", 0) for b in budgets):
-        raise ValueError(f"--larger-budget: the runs must share one max_starts above the study's ({budgets})")
+    budgets = {(r.get("config") or {}).get(field) for r in runs}
+    if len(budgets) != 1 or not all(isinstance(b, int) and b > cfg.get(field, 0) for b in budgets):
+        raise ValueError(f"{flag}: the runs must share one {field} above the study's ({budgets})")
     m = budgets.pop()
     refits: dict = {}
     for run in runs:
-        if {**(run.get("config") or {}), "max_starts": cfg.get("max_starts")} != cfg:
-            raise ValueError("--larger-budget: a run's configuration differs from the study's in more than max_starts")
+        if {"hops": 0, **(run.get("config") or {}), field: cfg.get(field)} != cfg:
+            raise ValueError(f"{flag}: a run's configuration differs from the study's in more than {field}")
         seed = (run.get("record") or {}).get("seed")
         if seed not in groups:
-            raise ValueError(f"--larger-budget: seed {seed} is none of the study's ({sorted(groups)})")
+            raise ValueError(f"{flag}: seed {seed} is none of the study's ({sorted(groups)})")
         base = {r["set"]: r for r in groups[seed]}
         for r in run["results"]:
             # the same screen, scored the same, its points searched in the same order
             first = [x["start_rms"] for x in base[r["set"]]["search"]["stage1"]["local"]]
             again = [x["start_rms"] for x in r["search"]["stage1"]["local"]][: len(first)]
             if again != first:
-                raise ValueError(f"--larger-budget: seed {seed} {r['set']}: its first searches differ from the study's")
+                raise ValueError(f"{flag}: seed {seed} {r['set']}: its first searches differ from the study's")
             refits[(seed, r["set"])] = r
     seeds = {}
     for seed, res in groups.items():
@@ -678,7 +683,7 @@ def larger_budget(doc: dict, paths_in: list) -> dict:
         }
     done = list(refits.values())
     return {
-        "max_starts": m,
+        field: m,
         "seeds": seeds,
         "evaluations_median": float(np.median([r["evaluations"] for r in done])) if done else None,
         "wall_s_median": float(np.median([r["wall_s"] for r in done])) if done else None,
@@ -845,6 +850,22 @@ def block(doc: dict) -> str:
             f"default missed refitted, a set it reached reaches again: the same first searches, the best point kept) "
             f"the fit reaches it on {per}, in a median {lb['evaluations_median']:.0f} replays and "
             f"{lb['wall_s_median']:.0f} s a refitted set"
+            + (f"; still missed: {', '.join(left)} (rms fit / truth)." if left else ".")
+        )
+    hp = doc.get("hops")
+    if hp:
+        per = "; ".join(
+            f"{x['reaches']} of {x['sets']} sets of seed {sd}"
+            + (f" ({x['refitted']} refitted)" if x["refitted"] else "")
+            + (f", {len(x['not_refitted'])} missed sets not refitted" if x["not_refitted"] else "")
+            for sd, x in hp["seeds"].items()
+        )
+        left = [f"seed {sd} {n} ({q:.2f} x)" for sd, x in hp["seeds"].items() for n, q in x["still_missed"].items()]
+        lines[-1] += (
+            f" With up to {hp['hops']} hop rounds after the default search (`--hops {hp['hops']}`: from the best "
+            "end, moves along the Jacobian's sloppiest directions and local searches from the best of them; the "
+            f"best point kept, so a set the default reached reaches again) the fit reaches it on {per}, in a "
+            f"median {hp['evaluations_median']:.0f} replays and {hp['wall_s_median']:.0f} s a refitted set"
             + (f"; still missed: {', '.join(left)} (rms fit / truth)." if left else ".")
         )
     lm = local_minima(res + (conf or {}).get("results", []))
