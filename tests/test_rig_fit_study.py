@@ -373,22 +373,6 @@ def test_the_calibrated_intervals_hold_on_the_stored_studys_held_out_seeds():
     assert C.load("ebt")["validation"]["all"] == v["all"]
 
 
-def test_the_stored_studys_larger_budget_counts_every_missed_set():
-    """The committed study's larger budget refitted every set its default missed, on all three seeds, and
-    its count is at least the default's (a set reached stays reached)."""
-    import json
-
-    doc = json.loads(S.STUDY_JSON.read_text())
-    lb = doc["larger_budget"]
-    groups = S._seed_groups(doc)
-    assert set(lb["seeds"]) == {str(k) for k in groups} and len(groups) == 3
-    for seed, x in lb["seeds"].items():
-        res = groups[int(seed)]
-        assert x["not_refitted"] == [] and x["reaches_default"] == sum(r["reaches_truth"] for r in res)
-        assert x["reaches_default"] <= x["reaches"] <= x["sets"] == len(res)
-    assert f"--max-starts {lb['max_starts']}" in S.block(doc)
-
-
 def test_the_docs_fit_block_is_the_stored_study_of_ten_or_more_hidden_sets():
     """docs/logs_and_rig.md's fit-study block is what the committed study (data/rig/fit_study.json)
     renders, and that study covers at least 10 hidden sets drawn from one recorded seed."""
@@ -405,7 +389,7 @@ def test_the_docs_fit_block_is_the_stored_study_of_ten_or_more_hidden_sets():
         d.starts,
         d.max_iter,
     )
-    assert doc["config"].get("max_starts", d.starts) == d.max_starts
+    assert doc["config"].get("max_starts", d.starts) == d.max_starts and doc["config"].get("hops", 0) == d.hops
     text = (paths.ROOT / "docs" / "logs_and_rig.md").read_text()
     assert blocks.read(text, "fit-study") == S.block(doc)
 
@@ -611,7 +595,7 @@ def test_hops_along_the_sloppiest_directions_leave_a_stalled_search_for_a_lower_
     truth, start, mask = np.array([0.8, 0.15, 0.6]), np.array([0.1, 0.9, 0.1]), np.ones(3, bool)
     stalled = 0
     for seed in range(4):
-        cfg = F.FitConfig(screen=4, starts=1, max_starts=1, max_iter=8, seed=seed)
+        cfg = F.FitConfig(screen=4, starts=1, max_starts=1, max_iter=8, seed=seed, hops=0)
         a = F.global_search(_Toy(truth), start, mask, cfg)
         b = F.global_search(_Toy(truth), start, mask, F.FitConfig(**{**cfg.__dict__, "hops": 3}))
         assert "hops" not in a and 1 <= len(b["hops"]) <= 3

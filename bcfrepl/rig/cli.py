@@ -85,7 +85,7 @@ def _fit_search_args(f) -> None:
         type=int,
         default=d.hops,
         help="then up to this many rounds from the best end along the sloppiest directions, local searches from "
-        f"the best moved points (default {d.hops}: none)",
+        f"the best moved points (default {d.hops}; 0: none)",
     )
 
 

@@ -34,10 +34,10 @@ The protocol:
    screen point, until two searches stopped by their own rule end within :data:`AGREE_FRACTION` of
    the best end (the best reached twice: a stopping rule that needs no truth) or ``max_starts``
    searches have run; the best end wins. Its Jacobian takes forward differences of :data:`JAC_STEP` of the bounds, then
-   Broyden's update after each step (taken afresh when a step fails). With ``hops`` (none by
-   default), up to that many rounds from the best end along the Jacobian's sloppiest directions
-   follow (:func:`bcfrepl.rig.fit_search.hop`: moves of 0.2 and 0.5 of the bounds, local searches
-   from the best moved points; a round that lowers nothing ends them).
+   Broyden's update after each step (taken afresh when a step fails). Then up to ``hops`` rounds
+   from the best end along the Jacobian's sloppiest directions (:func:`bcfrepl.rig.fit_search.hop`:
+   moves of 0.2 and 0.5 of the bounds, local searches from the best moved points; a round that
+   lowers nothing ends them).
    The best point replayed anywhere (a search's end or a point on its way) is the fit.
    **Why so wide a step, and why the screen:** the replayed force is not periodic under a periodic
    command, and its objective is rough on small scales, which :func:`bcfrepl.rig.fit_study.periodicity`

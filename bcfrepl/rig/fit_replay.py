@@ -278,7 +278,7 @@ class FitConfig:
     seed: int = 0  #: the screen's points and the bootstrap
     #: then at most this many hop rounds from the best end along the Jacobian's sloppiest directions
     #: (:func:`bcfrepl.rig.fit_search.hop`; 0: none)
-    hops: int = 0
+    hops: int = 3
     only: tuple = ()  #: fit only these free parameters (the others stay at the start's values)
 
 

@@ -111,7 +111,7 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
     :data:`~bcfrepl.rig.fit_replay.AGREE_FRACTION` of the best end's rms (a declared stopping rule that
     needs no truth), or ``config.max_starts`` local searches (continuations counted) have run. The best
     point replayed (a search's end, or any point it replayed on the way) wins, after ``config.hops`` rounds
-    of :func:`hop` from the best end (none by default). What the first ``config.starts`` searches alone
+    of :func:`hop` from the best end. What the first ``config.starts`` searches alone
     reached is kept (``after_first_starts_rms``)."""
     from scipy.stats import qmc
 

@@ -792,7 +792,9 @@ def block(doc: dict) -> str:
             else "see record.json"
         )
         + f") and fitted blind (screen {cfg.get('screen')}, starts {cfg.get('starts')} then up to "
-        f"{cfg.get('max_starts', cfg.get('starts'))} local searches, max_iter {cfg.get('max_iter')}); "
+        f"{cfg.get('max_starts', cfg.get('starts'))} local searches, max_iter {cfg.get('max_iter')}"
+        + (f", then up to {cfg['hops']} hop rounds" if cfg.get("hops") else "")
+        + "); "
         f"`bcfrepl rig fit-study`, {doc.get('date', '')}."
     )
     m = s.get("interval_method")
@@ -827,7 +829,15 @@ def block(doc: dict) -> str:
         "",
         f"The search stops when two local searches, each stopped by its own rule, end within "
         f"{agree:g} of the best end (or after "
-        f"{cfg.get('max_starts', cfg.get('starts'))} local searches); it reaches the truth's own objective (within "
+        f"{cfg.get('max_starts', cfg.get('starts'))} local searches)"
+        + (
+            f", then up to {cfg['hops']} rounds hop from the best end along the Jacobian's sloppiest directions "
+            "(moves of 0.2 and 0.5 of the bounds, local searches from the best moved points; a round that lowers "
+            "nothing ends them)"
+            if cfg.get("hops")
+            else ""
+        )
+        + "; it reaches the truth's own objective (within "
         f"{s['reach_margin']:.0%}) on {reach}, in a median {both.get('local_searches_median') or float('nan'):g} "
         f"local searches, {both['evaluations_median']:.0f} replays and {both['wall_s_median']:.0f} s a set (median rms "
         f"fit / truth {both['rms_fit_over_truth_median']:.2f}; the noise floor's median "
@@ -875,7 +885,9 @@ def block(doc: dict) -> str:
             f"rule (not out of steps), {lm['in_another_minimum']} ended above {lm['ratio']:g} times their set's best "
             f"end (up to {lm['largest_ratio']:.1f} times), in {lm['sets_with_another_minimum']} of "
             f"{len(res) + len((conf or {}).get('results', []))} sets; each local search is a draw among them, and "
-            "where the fit misses the truth's objective a larger budget of searches (`--max-starts`) may reach it."
+            "where the fit misses the truth's objective a larger budget of searches (`--max-starts`"
+            + (", more `--hops`" if cfg.get("hops") else ", `--hops`")
+            + ") may reach it."
         )
     tn = doc.get("truth_neighbourhood")
     if tn:
