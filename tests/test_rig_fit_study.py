@@ -537,6 +537,9 @@ def test_a_larger_budget_refits_the_missed_sets_and_counts_the_reach(tmp_path):
     lb = doc["larger_budget"]["seeds"]["7"]
     assert (lb["reaches_default"], lb["refitted"], lb["reaches"], lb["not_refitted"]) == (1, 1, 2, ["set02"])
     assert doc["larger_budget"]["max_starts"] == 12
+    stored = json.loads(S.STUDY_JSON.read_text())
+    text = S.block({**stored, "larger_budget": doc["larger_budget"]})
+    assert "`--max-starts 12`" in text and "2 of 3 sets of seed 7 (1 refitted), 1 missed sets not refitted" in text
     bad = tmp_path / "b.json"
     bad.write_text(
         json.dumps(
@@ -627,6 +630,10 @@ def test_hop_runs_refit_the_missed_sets_with_the_same_search_and_count_the_reach
     doc = S.merge([study], tmp_path / "m.json", hop_runs=[run])
     hp = doc["hops"]["seeds"]["7"]
     assert (hp["reaches_default"], hp["refitted"], hp["reaches"]) == (1, 1, 2) and doc["hops"]["hops"] == 3
+    stored = json.loads(S.STUDY_JSON.read_text())
+    assert "(`--hops 3`:" in S.block(
+        {**stored, "hops": doc["hops"]}
+    ) and "2 of 2 sets of seed 7 (1 refitted)" in S.block({**stored, "hops": doc["hops"]})
     both = tmp_path / "both.json"
     both.write_text(json.dumps({"config": {**cfg, "hops": 3, "max_starts": 12}, "record": {"seed": 7},
                                 "results": [res("set01", True, [0.5, 0.6])]}))  # fmt: skip

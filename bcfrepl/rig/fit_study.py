@@ -765,6 +765,18 @@ def write_record_info(root: Path, seed: int, n_sets: int, design: Design = Desig
     return p
 
 
+def _refit_reach(group: dict) -> tuple[str, list[str]]:
+    """A refit group's (:func:`larger_budget`) reach per seed as text, and its still-missed sets."""
+    per = "; ".join(
+        f"{x['reaches']} of {x['sets']} sets of seed {sd}"
+        + (f" ({x['refitted']} refitted)" if x["refitted"] else "")
+        + (f", {len(x['not_refitted'])} missed sets not refitted" if x["not_refitted"] else "")
+        for sd, x in group["seeds"].items()
+    )
+    left = [f"seed {sd} {n} ({q:.2f} x)" for sd, x in group["seeds"].items() for n, q in x["still_missed"].items()]
+    return per, left
+
+
 def block(doc: dict) -> str:
     """The study as the markdown block of docs/logs_and_rig.md (``make readme``: scripts/update_readme.py)."""
     s, res = doc["summary"], doc["results"]
@@ -848,13 +860,7 @@ def block(doc: dict) -> str:
     ]
     lb = doc.get("larger_budget")
     if lb:
-        per = "; ".join(
-            f"{x['reaches']} of {x['sets']} sets of seed {sd}"
-            + (f" ({x['refitted']} refitted)" if x["refitted"] else "")
-            + (f", {len(x['not_refitted'])} missed sets not refitted" if x["not_refitted"] else "")
-            for sd, x in lb["seeds"].items()
-        )
-        left = [f"seed {sd} {n} ({q:.2f} x)" for sd, x in lb["seeds"].items() for n, q in x["still_missed"].items()]
+        per, left = _refit_reach(lb)
         lines[-1] += (
             f" With a budget of {lb['max_starts']} local searches (`--max-starts {lb['max_starts']}`; the sets the "
             f"default missed refitted, a set it reached reaches again: the same first searches, the best point kept) "
@@ -864,18 +870,12 @@ def block(doc: dict) -> str:
         )
     hp = doc.get("hops")
     if hp:
-        per = "; ".join(
-            f"{x['reaches']} of {x['sets']} sets of seed {sd}"
-            + (f" ({x['refitted']} refitted)" if x["refitted"] else "")
-            + (f", {len(x['not_refitted'])} missed sets not refitted" if x["not_refitted"] else "")
-            for sd, x in hp["seeds"].items()
-        )
-        left = [f"seed {sd} {n} ({q:.2f} x)" for sd, x in hp["seeds"].items() for n, q in x["still_missed"].items()]
+        per, left = _refit_reach(hp)
         lines[-1] += (
-            f" With up to {hp['hops']} hop rounds after the default search (`--hops {hp['hops']}`: from the best "
-            "end, moves along the Jacobian's sloppiest directions and local searches from the best of them; the "
-            f"best point kept, so a set the default reached reaches again) the fit reaches it on {per}, in a "
-            f"median {hp['evaluations_median']:.0f} replays and {hp['wall_s_median']:.0f} s a refitted set"
+            f" With up to {hp['hops']} hop rounds (`--hops {hp['hops']}`: from the best end, moves along the "
+            "Jacobian's sloppiest directions and local searches from the best of them; the sets the study missed "
+            "refitted, the best point kept, so a set it reached reaches again) the fit reaches it on "
+            f"{per}, in a median {hp['evaluations_median']:.0f} replays and {hp['wall_s_median']:.0f} s a refitted set"
             + (f"; still missed: {', '.join(left)} (rms fit / truth)." if left else ".")
         )
     lm = local_minima(res + (conf or {}).get("results", []))
