@@ -36,8 +36,8 @@ The protocol:
    searches have run; the best end wins. Its Jacobian takes forward differences of :data:`JAC_STEP` of the bounds, then
    Broyden's update after each step (taken afresh when a step fails). Then up to ``hops`` rounds
    from the best end along the Jacobian's sloppiest directions (:func:`bcfrepl.rig.fit_search.hop`:
-   moves of 0.2 and 0.5 of the bounds, local searches from the best moved points; a round that
-   lowers nothing ends them).
+   moves of :data:`~bcfrepl.rig.fit_search.HOP_STEPS` of the bounds, local searches from the best
+   moved points; a round that lowers nothing ends them).
    The best point replayed anywhere (a search's end or a point on its way) is the fit.
    **Why so wide a step, and why the screen:** the replayed force is not periodic under a periodic
    command, and its objective is rough on small scales, which :func:`bcfrepl.rig.fit_study.periodicity`

@@ -158,8 +158,8 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
         first_rms = min(min(r["rms"] for r in runs), getattr(obj, "best", (np.inf, None))[0])
     best = min(runs, key=lambda r: r["rms"])
     z_best, rms_best = best["z"], best["rms"]
-    hops = []
-    if getattr(config, "hops", 0) > 0:
+    n_hops, hops = getattr(config, "hops", 0), []
+    if n_hops > 0:
         z_best, rms_best, hops = hop(obj, z_best, rms_best, mask, config)
     # the best point replayed anywhere (a Jacobian's probe included) wins: on a rough objective a
     # probe can score below the end of every local search
@@ -176,7 +176,7 @@ def global_search(obj: Objective, z_start: np.ndarray, mask: np.ndarray, config:
         "screen_best_rms": float(scored[0][0]),
         "screen_start_rms": float(next(c for c, i, _ in scored if i == 0)),
         "local": [{k: v for k, v in r.items() if k != "z"} for r in runs],
-        **({"hops": hops} if getattr(config, "hops", 0) > 0 else {}),
+        **({"hops": hops} if n_hops > 0 else {}),
     }
 
 

@@ -100,6 +100,13 @@ def set_dirs(root: Path) -> list[Path]:
 STATE_NPZ = "fit_state.npz"
 
 
+def _truth_z(truth, fam) -> np.ndarray:
+    """A hidden set's free parameters of ``fam`` in bound units (0 at the lower bound, 1 at the upper)."""
+    from ..selection.fluid_fit import get_value
+
+    return np.array([(get_value(truth, f.key) - f.lower) / (f.upper - f.lower) for f in fam.free], float)
+
+
 def evaluate(set_dir: Path, config=None, family: str = "ebt", save_state: bool = True) -> dict:
     """Fit one recorded set blind, then score it against its hidden truth (read only here, after the fit).
     Every interval method of the fit (:data:`bcfrepl.rig.fit.INTERVAL_METHODS`) is scored: whether it
@@ -147,9 +154,7 @@ def evaluate(set_dir: Path, config=None, family: str = "ebt", save_state: bool =
         from bcfrepl.selection.design import FAMILIES
 
         fam = FAMILIES[family]
-        state["truth_z"] = np.array(
-            [(get_value(truth, f.key) - f.lower) / (f.upper - f.lower) for f in fam.free], float
-        )
+        state["truth_z"] = _truth_z(truth, fam)
         state["rms_truth"] = truth_rms
         state["rms_fit"] = rep["rms_fit"]
         np.savez_compressed(set_dir / STATE_NPZ, **state)
@@ -376,7 +381,6 @@ def truth_neighbourhood(
     from tqdm.auto import tqdm
 
     from ..params import load_params
-    from ..selection.fluid_fit import get_value
     from . import fit as F
 
     config = config or F.FitConfig(family=family)
@@ -387,7 +391,7 @@ def truth_neighbourhood(
         fam, trials, fit_i, _, _, chosen = F._prepare(sorted(d.glob("*.mcap")), config)
         obj = F.Objective(fam, [trials[i] for i in fit_i])
         truth = load_params(d.parent / f"{d.name}.hidden.json")
-        z_t = np.array([(get_value(truth, f.key) - f.lower) / (f.upper - f.lower) for f in fam.free], float)
+        z_t = _truth_z(truth, fam)
         rms_t = obj.rms(z_t)
         row = {"set": f"{d.parent.name}/{d.name}", "rms_truth": rms_t}
         for sc in scales:
@@ -765,6 +769,17 @@ def write_record_info(root: Path, seed: int, n_sets: int, design: Design = Desig
     return p
 
 
+def _hops_text() -> str:
+    """What a hop round does (:func:`bcfrepl.rig.fit_search.hop`), in the block's words."""
+    from .fit_search import HOP_STEPS  # (here: the search's module brings the simulator with it)
+
+    return (
+        "from the best end along the Jacobian's sloppiest directions, moves of "
+        + " and ".join(f"{x:g}" for x in HOP_STEPS)
+        + " of the bounds, local searches from the best moved points; a round that lowers nothing ends them"
+    )
+
+
 def _refit_reach(group: dict) -> tuple[str, list[str]]:
     """A refit group's (:func:`larger_budget`) reach per seed as text, and its still-missed sets."""
     per = "; ".join(
@@ -842,13 +857,7 @@ def block(doc: dict) -> str:
         f"The search stops when two local searches, each stopped by its own rule, end within "
         f"{agree:g} of the best end (or after "
         f"{cfg.get('max_starts', cfg.get('starts'))} local searches)"
-        + (
-            f", then up to {cfg['hops']} rounds hop from the best end along the Jacobian's sloppiest directions "
-            "(moves of 0.2 and 0.5 of the bounds, local searches from the best moved points; a round that lowers "
-            "nothing ends them)"
-            if cfg.get("hops")
-            else ""
-        )
+        + (f", then up to {cfg['hops']} hop rounds ({_hops_text()})" if cfg.get("hops") else "")
         + "; it reaches the truth's own objective (within "
         f"{s['reach_margin']:.0%}) on {reach}, in a median {both.get('local_searches_median') or float('nan'):g} "
         f"local searches, {both['evaluations_median']:.0f} replays and {both['wall_s_median']:.0f} s a set (median rms "
@@ -872,8 +881,7 @@ def block(doc: dict) -> str:
     if hp:
         per, left = _refit_reach(hp)
         lines[-1] += (
-            f" With up to {hp['hops']} hop rounds (`--hops {hp['hops']}`: from the best end, moves along the "
-            "Jacobian's sloppiest directions and local searches from the best of them; the sets the study missed "
+            f" With up to {hp['hops']} hop rounds (`--hops {hp['hops']}`: {_hops_text()}; the sets the study missed "
             "refitted, the best point kept, so a set it reached reaches again) the fit reaches it on "
             f"{per}, in a median {hp['evaluations_median']:.0f} replays and {hp['wall_s_median']:.0f} s a refitted set"
             + (f"; still missed: {', '.join(left)} (rms fit / truth)." if left else ".")
