@@ -615,6 +615,11 @@ def test_bench_block_is_the_saved_record():
     doc = json.loads((paths.DATA / "video" / bench.BENCH_JSON).read_text())
     assert blocks.read_file(Path(bench.__file__).with_name("README.md"), bench.BLOCK) == bench.render_block(doc)
     assert doc["record"]["target_x_realtime"] == 4.0 and doc["repeats"] >= 3
+    # the saved run carries its A/A control (the new code timed against itself), rendered beside new / old
+    for k in ("robot sample", "fishgen"):
+        lo, hi = doc["record"][f"new/again {k} ratio quartiles"]
+        assert lo <= doc["record"][f"new/again {k} median ratio"] <= hi
+        assert f"{doc['record'][f'new/again {k} median ratio']:.2f} ({lo:.2f} - {hi:.2f})" in bench.render_block(doc)
 
 
 def test_docs_bench_block_has_the_saved_record_line():

@@ -67,7 +67,9 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
     on a clip of the independent generator (``fishgen``, a 45 cm swimmer; the new code's
     continuous centre line). Medians over ``repeats`` of the real-time factor (clip length /
     wall time; and clip length / CPU time, which the machine's other jobs inflate less), and the
-    decode-only factor of the sample."""
+    decode-only factor of the sample. The new code also runs a second time in every repeat (an
+    A/A control, ``new/again``): the ratio identical code shows is the noise of the new / old
+    ratio; the codes' order turns every repeat, and each ratio's quartiles over the repeats are kept."""
     import tempfile
     import time
 
@@ -100,7 +102,13 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
         grey,
     )
     old = reference_analyze()
-    codes = {"new": functools.partial(analyze_video, params=params)} | ({"old": old} if old is not None else {})
+    # "again": the new code a second time, interleaved like the rest (an A/A control): the
+    # ratio identical code shows in the same run is the noise a new / old ratio is read against
+    codes = (
+        {"new": functools.partial(analyze_video, params=params)}
+        | ({"old": old} if old is not None else {})
+        | {"again": functools.partial(analyze_video, params=params)}
+    )
     clips = {"robot sample": Path(clip), "fishgen": fish, "fishgen grey floor": grey}
     blue_only = {"fishgen grey floor"}  # the reference analysis refuses water that is not blue
     affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
@@ -113,10 +121,14 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
     try:
         for fn in codes.values():  # warm-up (imports, caches: a whole clip, so every lazy import is done), not timed
             fn(clip, progress=False)
-        for _ in range(repeats):
+        names = list(codes)
+        for rep in range(repeats):
+            # the codes' order turned by one every repeat (none always runs first, or after another)
+            order = names[rep % len(names) :] + names[: rep % len(names)]
             for k, f in clips.items():
-                for c, fn in codes.items():
-                    if c == "old" and k in blue_only:
+                for c in order:
+                    fn = codes[c]
+                    if c in ("old", "again") and k in blue_only:
                         continue
                     t, tc = time.perf_counter(), time.process_time()
                     try:
@@ -143,14 +155,16 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
         n, fps = frames[k]
         out[f"{c} {k} x_realtime_median"] = float(n / fps / np.median(ts))
         out[f"{c} {k} x_realtime_cpu_median"] = float(n / fps / np.median(cpu[(c, k)]))
-    if "old" in codes:
+    for c in ("old", "again"):
+        if c not in codes:
+            continue
         for k in clips.keys() - blue_only:
-            out[f"new/old {k} median ratio"] = float(
-                np.median([o / n for o, n in zip(times[("old", k)], times[("new", k)])])
-            )
-            out[f"new/old {k} cpu median ratio"] = float(
-                np.median([o / n for o, n in zip(cpu[("old", k)], cpu[("new", k)])])
-            )
+            # per repeat, how much faster the new code ran than ``c`` (the same repeat's two runs)
+            r_wall = [o / n for o, n in zip(times[(c, k)], times[("new", k)])]
+            r_cpu = [o / n for o, n in zip(cpu[(c, k)], cpu[("new", k)])]
+            out[f"new/{c} {k} median ratio"] = float(np.median(r_wall))
+            out[f"new/{c} {k} cpu median ratio"] = float(np.median(r_cpu))
+            out[f"new/{c} {k} ratio quartiles"] = [float(np.percentile(r_wall, 25)), float(np.percentile(r_wall, 75))]
     n, fps = frames["robot sample"]
     out["decode_only_x_realtime_median"] = float(n / fps / np.median(dec))
     out["analyze_x_realtime_median"] = out["new robot sample x_realtime_median"]
@@ -161,6 +175,8 @@ def bench(seconds: float = 4.0, repeats: int = 3, clip=None) -> dict:
                 f", old ({REFERENCE_COMMIT[:7]}) {out[f'old {k} x_realtime_median']:.1f} x, new/old speed "
                 f"{out[f'new/old {k} median ratio']:.2f} (by CPU time {out[f'new/old {k} cpu median ratio']:.2f})"
             )
+        if k not in blue_only:
+            line += f", new against itself {out[f'new/again {k} median ratio']:.2f}"
         print(line + " (1280x720 @ 30 fps, one core; target 4 x)")
     print(f"decoding alone {out['decode_only_x_realtime_median']:.1f} x")
     fish.unlink(missing_ok=True)
@@ -340,23 +356,30 @@ def render_block(doc: dict) -> str:
         f"rates are lower than on an idle machine; rows in `data/video/bench.json`)",
         "",
         f"| clip ({r['size']}, {r['fps']:g} fps) | new x real time | old ({r['reference_commit'][:7]}) x real time "
-        "| new / old | by CPU time: new x, new / old | target |",
-        "|---|---|---|---|---|---|",
+        "| new / old (quartiles) | by CPU time: new x, new / old | new / itself (quartiles) | target |",
+        "|---|---|---|---|---|---|---|",
     ]
+
+    def ratio_cell(key, k):
+        v, q = r.get(f"{key} {k} median ratio"), r.get(f"{key} {k} ratio quartiles")
+        return "-" if v is None else f"{v:.2f}" + ("" if q is None else f" ({q[0]:.2f} - {q[1]:.2f})")
+
     for k in ("robot sample", "fishgen", "fishgen grey floor"):
         new = r.get(f"new {k} x_realtime_median")
         if new is None:
             continue
         old = r.get(f"old {k} x_realtime_median")
-        ratio = r.get(f"new/old {k} median ratio")
         new_cpu, ratio_cpu = r.get(f"new {k} x_realtime_cpu_median"), r.get(f"new/old {k} cpu median ratio")
         by_cpu = "-" if new_cpu is None else f"{new_cpu:.2f}" + ("" if ratio_cpu is None else f", {ratio_cpu:.2f}")
         lines.append(
-            f"| {k} | {new:.2f} | {'-' if old is None else f'{old:.2f}'} | "
-            f"{'-' if ratio is None else f'{ratio:.2f}'} | {by_cpu} | >= {r['target_x_realtime']:g} x, new / old >= 1 |"
+            f"| {k} | {new:.2f} | {'-' if old is None else f'{old:.2f}'} | {ratio_cell('new/old', k)} | {by_cpu} | "
+            f"{ratio_cell('new/again', k)} | >= {r['target_x_realtime']:g} x, new / old >= 1 |"
         )
     load = doc.get("load_average")
     lines += [
+        "",
+        "New / itself: the new code timed a second time in every repeat, as a control: identical code's "
+        "ratio, the noise a new / old ratio is read against (quartiles: of the per-repeat ratios).",
         "",
         f"Decoding alone: {r['decode_only_x_realtime_median']:.1f} x real time (the robot sample)."
         + ("" if load is None else f" Load average (1 min) at the end: {load:.2f} on {doc.get('cores', '?')} cores."),
@@ -377,6 +400,8 @@ def summary_line(doc: dict) -> str:
             part += f", old {r[f'old {k} x_realtime_median']:.2f} x, new/old {r[f'new/old {k} median ratio']:.2f}"
             if r.get(f"new/old {k} cpu median ratio") is not None:
                 part += f" (by CPU time {r[f'new/old {k} cpu median ratio']:.2f})"
+            if r.get(f"new/again {k} median ratio") is not None:
+                part += f", new against itself {r[f'new/again {k} median ratio']:.2f}"
         parts.append(part)
     return (
         f"{doc['date']}, `python -m bcfrepl.video.bench --write` (`data/video/bench.json`; {r['size']}, "
