@@ -534,12 +534,29 @@ def test_a_larger_budget_refits_the_missed_sets_and_counts_the_reach(tmp_path):
         )
     )
     doc = S.merge([study], tmp_path / "m.json", larger_budget_runs=[run])
-    lb = doc["larger_budget"]["seeds"]["7"]
+    (group,) = doc["larger_budgets"]
+    lb = group["seeds"]["7"]
     assert (lb["reaches_default"], lb["refitted"], lb["reaches"], lb["not_refitted"]) == (1, 1, 2, ["set02"])
-    assert doc["larger_budget"]["max_starts"] == 12
+    assert group["max_starts"] == 12
     stored = json.loads(S.STUDY_JSON.read_text())
-    text = S.block({**stored, "larger_budget": doc["larger_budget"]})
+    text = S.block({**stored, "larger_budgets": doc["larger_budgets"]})
     assert "`--max-starts 12`" in text and "2 of 3 sets of seed 7 (1 refitted), 1 missed sets not refitted" in text
+    # runs of two budgets: a group each, smallest first, each in the block
+    run24 = tmp_path / "r24.json"
+    run24.write_text(
+        json.dumps(
+            {
+                "config": {**cfg, "max_starts": 24},
+                "record": {"seed": 7},
+                "results": [res("set01", True, [0.5, 0.6, 0.8], 0.8), res("set02", True, [1, 2, 3], 0.9)],
+            }
+        )
+    )
+    doc = S.merge([study], tmp_path / "m.json", larger_budget_runs=[run24, run])
+    assert [g["max_starts"] for g in doc["larger_budgets"]] == [12, 24]
+    assert doc["larger_budgets"][1]["seeds"]["7"]["reaches"] == 3
+    text = S.block({**stored, "larger_budgets": doc["larger_budgets"]})
+    assert "With 24 (`--max-starts 24`, the same refits) on 3 of 3 sets of seed 7 (2 refitted)" in text
     bad = tmp_path / "b.json"
     bad.write_text(
         json.dumps(

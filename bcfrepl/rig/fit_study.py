@@ -577,7 +577,7 @@ def merge(
     ``confirmation``: runs over a second seed's sets (:func:`confirm`), from which with the first the
     intervals are calibrated; ``validation``: runs over a third seed's sets, fitted after the calibration was
     fixed, on which it is scored (:func:`bcfrepl.rig.fit_calibration.validate`); ``larger_budget_runs``: the
-    sets the fit missed refitted with a larger ``max_starts`` (:func:`larger_budget`); ``hop_runs``: those
+    sets the fit missed refitted with a larger ``max_starts`` (:func:`larger_budgets`: a group per budget); ``hop_runs``: those
     sets refitted with hop rounds after the same search (``--hops``); ``neighbourhood_dirs``:
     recording roots whose every set :func:`truth_neighbourhood` replays (each must be one of the merged
     seeds')."""
@@ -611,7 +611,7 @@ def merge(
         doc["validation"] = confirm(docs[0], validation, "--validation", set(_seed_groups(doc)))
         doc["validation"]["calibrated"] = validate(doc, (doc.get("config") or {}).get("family", "ebt"))
     if larger_budget_runs:
-        doc["larger_budget"] = larger_budget(doc, larger_budget_runs)
+        doc["larger_budgets"] = larger_budgets(doc, larger_budget_runs)
     if hop_runs:
         doc["hops"] = larger_budget(doc, hop_runs, "hops", "--hop-runs")
     if neighbourhood_dirs:
@@ -641,6 +641,17 @@ def _seed_groups(doc: dict) -> dict:
         if doc.get(k):
             out[(doc[k].get("record") or {}).get("seed")] = doc[k]["results"]
     return out
+
+
+def larger_budgets(doc: dict, paths_in: list) -> list:
+    """:func:`larger_budget` for each ``max_starts`` the runs were fitted with, smallest first: how the reach
+    grows with the budget (runs of 12 and of 24 local searches give two groups)."""
+    by: dict = {}
+    for p in paths_in:
+        by.setdefault((json.loads(Path(p).read_text()).get("config") or {}).get("max_starts"), []).append(p)
+    if not all(isinstance(b, int) for b in by):  # (larger_budget says what is wrong)
+        return [larger_budget(doc, paths_in)]
+    return [larger_budget(doc, by[b]) for b in sorted(by)]
 
 
 def larger_budget(doc: dict, paths_in: list, field: str = "max_starts", flag: str = "--larger-budget") -> dict:
@@ -867,14 +878,17 @@ def block(doc: dict) -> str:
         f"{both['held_out_fit_beats_default']} of {both['held_out_logs']} (on every held-out log of "
         f"{both['sets_fit_beats_default_everywhere']} of {both['sets']} sets).",
     ]
-    lb = doc.get("larger_budget")
-    if lb:
+    for k, lb in enumerate(doc.get("larger_budgets") or []):
         per, left = _refit_reach(lb)
         lines[-1] += (
-            f" With a budget of {lb['max_starts']} local searches (`--max-starts {lb['max_starts']}`; the sets the "
-            f"default missed refitted, a set it reached reaches again: the same first searches, the best point kept) "
-            f"the fit reaches it on {per}, in a median {lb['evaluations_median']:.0f} replays and "
-            f"{lb['wall_s_median']:.0f} s a refitted set"
+            (
+                f" With a budget of {lb['max_starts']} local searches (`--max-starts {lb['max_starts']}`; the sets the "
+                "default missed refitted, a set it reached reaches again: the same first searches, the best point "
+                "kept) the fit reaches it on "
+                if k == 0
+                else f" With {lb['max_starts']} (`--max-starts {lb['max_starts']}`, the same refits) on "
+            )
+            + f"{per}, in a median {lb['evaluations_median']:.0f} replays and {lb['wall_s_median']:.0f} s a refitted set"
             + (f"; still missed: {', '.join(left)} (rms fit / truth)." if left else ".")
         )
     hp = doc.get("hops")
