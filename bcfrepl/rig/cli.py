@@ -411,7 +411,8 @@ def register(sub) -> None:
         metavar="RUN",
         default=None,
         help="with --merge: the JSONs of runs refitting sets the fit missed with a larger --max-starts (one set "
-        "each: --first K --sets 1); the block reports how often that budget reaches the truth's objective",
+        "each: --first K --sets 1; runs of several budgets: a group each); the block reports how often each "
+        "budget reaches the truth's objective",
     )
     fs.add_argument(
         "--hop-runs",
