@@ -577,8 +577,8 @@ def merge(
     ``confirmation``: runs over a second seed's sets (:func:`confirm`), from which with the first the
     intervals are calibrated; ``validation``: runs over a third seed's sets, fitted after the calibration was
     fixed, on which it is scored (:func:`bcfrepl.rig.fit_calibration.validate`); ``larger_budget_runs``: the
-    sets the fit missed refitted with a larger ``max_starts`` (:func:`larger_budgets`: a group per budget); ``hop_runs``: those
-    sets refitted with hop rounds after the same search (``--hops``); ``neighbourhood_dirs``:
+    sets the fit missed refitted with a larger ``max_starts`` (:func:`larger_budgets`: a group per budget);
+    ``hop_runs``: those sets refitted with hop rounds after the same search (``--hops``); ``neighbourhood_dirs``:
     recording roots whose every set :func:`truth_neighbourhood` replays (each must be one of the merged
     seeds')."""
     docs = [json.loads(Path(p).read_text()) for p in paths_in]
@@ -888,7 +888,8 @@ def block(doc: dict) -> str:
                 if k == 0
                 else f" With {lb['max_starts']} (`--max-starts {lb['max_starts']}`, the same refits) on "
             )
-            + f"{per}, in a median {lb['evaluations_median']:.0f} replays and {lb['wall_s_median']:.0f} s a refitted set"
+            + f"{per}, in a median {lb['evaluations_median']:.0f} replays and "
+            + f"{lb['wall_s_median']:.0f} s a refitted set"
             + (f"; still missed: {', '.join(left)} (rms fit / truth)." if left else ".")
         )
     hp = doc.get("hops")
